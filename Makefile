@@ -1,0 +1,52 @@
+# rcfd: the two commands are `make demo` and `make test` (see README.md).
+# catkin's Python tools live in Debian's /usr/bin/python3; put /usr/bin ahead of any pyenv shim.
+export PATH := /usr/bin:/bin:$(PATH)
+export PYTHONNOUSERSITE := 1
+unexport PYTHONPATH PYTHONHOME VIRTUAL_ENV
+SHELL := /bin/bash
+
+JOBS ?= $(shell nproc)
+SANITIZE ?= 0
+ifeq ($(SANITIZE),1)
+  BUILD_DIR := build-asan
+  DEVEL_DIR := devel-asan
+  CMAKE_ARGS := -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRCFD_SANITIZE=ON
+  export ASAN_OPTIONS := detect_leaks=1:abort_on_error=0:strict_string_checks=1
+  export UBSAN_OPTIONS := print_stacktrace=1:halt_on_error=1
+else
+  BUILD_DIR := build
+  DEVEL_DIR := devel
+  CMAKE_ARGS := -DCMAKE_BUILD_TYPE=Release
+endif
+CATKIN := catkin_make --directory $(CURDIR) --build $(BUILD_DIR) -DCATKIN_DEVEL_PREFIX=$(CURDIR)/$(DEVEL_DIR) $(CMAKE_ARGS)
+export ROS_HOME := $(CURDIR)/$(BUILD_DIR)/ros_home
+RCFD := $(CURDIR)/$(DEVEL_DIR)/lib/rcfd_ros/rcfd
+
+.PHONY: all deps build test demo bench clean
+all: build
+
+deps:
+	@bash scripts/deps.sh
+
+build: deps
+	$(CATKIN) -j$(JOBS)
+
+# builds, runs every gtest and rostest, prints `N passed, N failed` last and fails on any failure
+test: build
+	@rm -rf $(BUILD_DIR)/test_results
+	@mkdir -p $(ROS_HOME)
+	@echo "[test] running every gtest and rostest (log: $(BUILD_DIR)/run_tests.log)"
+	@$(CATKIN) -j$(JOBS) run_tests > $(BUILD_DIR)/run_tests.log 2>&1 || { tail -n 60 $(BUILD_DIR)/run_tests.log; echo "0 passed, 1 failed"; exit 1; }
+	@grep -E '^\[  (FAILED|PASSED) |^\[ROSTEST\]|^SUMMARY|^ \* RESULT' $(BUILD_DIR)/run_tests.log || true
+	@/usr/bin/python3 scripts/test_summary.py $(BUILD_DIR)/test_results
+
+# the main job on the shipped data (grows as the pipeline lands)
+demo: build
+	@bash scripts/demo.sh $(RCFD)
+
+bench: build
+	RCFD_BENCH_DEPS=1 bash scripts/deps.sh
+	$(RCFD) bench engine
+
+clean:
+	rm -rf build devel build-asan devel-asan

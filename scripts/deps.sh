@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages rcfd needs (only the missing ones; apt-get update once first).
+set -euo pipefail
+pkgs=(
+  build-essential cmake pkg-config
+  catkin ros-core-dev libroscpp-dev librosbag-dev libstd-msgs-dev libsensor-msgs-dev
+  librostest-dev python3-rostest python3-rosunit python3-roslaunch python3-rosbag rosbash
+  ros-message-generation ros-message-runtime python3-catkin-pkg
+  libdiagnostic-updater-dev libdiagnostic-msgs-dev
+  libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
+  libgtest-dev googletest
+)
+# benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1
+if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib); fi
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then exit 0; fi
+echo "[deps] installing: ${missing[*]}"
+SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update
+$SUDO apt-get install -y --no-install-recommends "${missing[@]}"

@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.16)
+project(rcfd_core CXX)
+
+find_package(catkin REQUIRED)
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/rcfd_flags.cmake)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.2 REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(mujoco 2.2 REQUIRED)
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES rcfd_core
+  CFG_EXTRAS rcfd_flags.cmake
+  DEPENDS EIGEN3 ZLIB)
+
+add_library(rcfd_core
+  src/tape.cpp
+  src/layers.cpp
+  src/optim.cpp
+  src/bundle.cpp
+  src/iql.cpp
+  src/bench.cpp)
+target_include_directories(rcfd_core PUBLIC include)
+target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
+rcfd_apply_flags(rcfd_core)
+
+install(TARGETS rcfd_core ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
+  foreach(t tape_grad layers optim bundle iql)
+    catkin_add_gtest(test_core_${t} ${RCFD_TEST_DIR}/test_${t}.cpp)
+    target_link_libraries(test_core_${t} rcfd_core gtest_main)
+    rcfd_apply_flags(test_core_${t})
+  endforeach()
+  # the no-allocation proof counts malloc calls itself
+  catkin_add_gtest(test_core_no_alloc ${RCFD_TEST_DIR}/test_no_alloc.cpp)
+  target_link_libraries(test_core_no_alloc rcfd_core gtest_main)
+  rcfd_apply_flags(test_core_no_alloc)
+endif()

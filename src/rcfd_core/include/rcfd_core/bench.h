@@ -1,0 +1,38 @@
+// rcfd_core: engine benchmarks (run by `rcfd bench engine`). Timings, never tests.
+#pragma once
+
+#include "rcfd_core/iql.h"
+
+#include <map>
+#include <vector>
+
+namespace rcfd {
+
+struct EngineBenchOptions {
+  int obs_dim = 11;  // Hopper
+  int act_dim = 3;
+  int hidden = 256;
+  int batch = 256;
+  int warmup_steps = 20;
+  int steps = 200;
+  int infer_reps = 200000;
+  std::vector<int> threads = {1, 2};
+  uint64_t seed = 0;
+};
+
+struct EngineBenchResult {
+  std::map<int, double> iql_step_ms_by_threads;
+  int best_threads = 1;
+  double iql_step_ms = 0;       // at best_threads
+  double iql_step_gflop = 0;    // floating-point work of one step (matrix products), GFLOP
+  double iql_step_gflops = 0;   // achieved GFLOP/s at best_threads
+  double policy_infer_us = 0;   // one observation through the 11-256-256-3 actor
+};
+
+/// Multiply-add work of one IQL step's matrix products (forward 2*in*out*B per layer; backward
+/// 2*in*out*B for dW plus the same for dx where the input needs a gradient).
+double iql_step_flop(const IqlConfig& cfg, int batch);
+
+EngineBenchResult bench_engine(const EngineBenchOptions& opt);
+
+}  // namespace rcfd

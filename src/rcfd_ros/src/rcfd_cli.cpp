@@ -1,0 +1,173 @@
+// rcfd: the command-line tool. One binary, one subcommand per job (`rcfd <command> --help`).
+// Every command validates its inputs before work starts, exits non-zero with a message naming
+// the file/field and what was expected, and with --json prints a one-line JSON summary last.
+#include <rcfd_core/bench.h>
+#include <rcfd_core/bundle.h>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+struct UserError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// runs a command, returns its stdout (stderr passes through) and exit status
+std::pair<std::string, int> run_capture(const std::string& cmd) {
+  std::string out;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return {"", -1};
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int status = ::pclose(p);
+  return {out, WIFEXITED(status) ? WEXITSTATUS(status) : -1};
+}
+
+std::string last_line(const std::string& s) {
+  auto end = s.find_last_not_of("\n");
+  if (end == std::string::npos) return "";
+  auto begin = s.rfind('\n', end);
+  return s.substr(begin == std::string::npos ? 0 : begin + 1, end - (begin == std::string::npos ? 0 : begin + 1) + 1);
+}
+
+// ---- rcfd bench engine ----
+struct BenchEngineArgs {
+  int steps = 200;
+  bool torch = true;
+  std::string torch_script = std::string(RCFD_WORKSPACE_DIR) + "/bench/torch_iql_step.py";
+  std::string python = "/usr/bin/python3";
+  bool json = false;
+};
+
+int bench_engine(const BenchEngineArgs& a) {
+  if (a.steps <= 0) throw UserError("--steps must be positive, got " + std::to_string(a.steps));
+  if (a.torch && !fs::exists(a.torch_script))
+    throw UserError("--torch-script " + a.torch_script + ": no such file (or pass --no-torch)");
+  rcfd::EngineBenchOptions opt;
+  opt.steps = a.steps;
+  std::cerr << "[bench engine] IQL update step, Hopper sizes (obs 11, act 3, hidden 256x256, batch 256), "
+            << opt.steps << " steps per thread setting...\n";
+  const rcfd::EngineBenchResult r = rcfd::bench_engine(opt);
+  json j;
+  for (const auto& [th, ms] : r.iql_step_ms_by_threads) {
+    std::printf("rcfd  IQL step, %d thread(s): %.3f ms\n", th, ms);
+    j["iql_step_ms_by_threads"][std::to_string(th)] = ms;
+  }
+  std::printf("rcfd  IQL step best (%d threads): %.3f ms, %.3f GFLOP per step, %.1f GFLOP/s achieved\n",
+              r.best_threads, r.iql_step_ms, r.iql_step_gflop, r.iql_step_gflops);
+  std::printf("rcfd  policy inference 11-256-256-3, single sample: %.3f us\n", r.policy_infer_us);
+  j["iql_step_ms"] = r.iql_step_ms;
+  j["iql_best_threads"] = r.best_threads;
+  j["iql_step_gflop"] = r.iql_step_gflop;
+  j["iql_step_gflops"] = r.iql_step_gflops;
+  j["policy_infer_us"] = r.policy_infer_us;
+  j["torch_iql_step_ms"] = nullptr;
+  j["torch_policy_infer_us"] = nullptr;
+  if (a.torch) {
+    std::cerr << "[bench engine] PyTorch reference (" << a.torch_script << ")...\n";
+    const auto [out, rc] = run_capture(a.python + " " + a.torch_script + " --json");
+    json tj;
+    bool ok = rc == 0;
+    if (ok) {
+      try {
+        tj = json::parse(last_line(out));
+      } catch (const std::exception&) {
+        ok = false;
+      }
+    }
+    if (!ok) {
+      std::printf("torch reference failed (exit %d): install it with `RCFD_BENCH_DEPS=1 bash scripts/deps.sh`\n", rc);
+    } else {
+      std::fputs(out.substr(0, out.size() - last_line(out).size() - 1).c_str(), stdout);
+      std::fputs("\n", stdout);
+      for (auto it = tj.begin(); it != tj.end(); ++it) j[it.key()] = it.value();
+      const double ratio = tj["torch_iql_step_ms"].get<double>() / r.iql_step_ms;
+      const double iratio = tj["torch_policy_infer_us"].get<double>() / r.policy_infer_us;
+      j["iql_speedup_vs_torch"] = ratio;
+      j["infer_speedup_vs_torch"] = iratio;
+      std::printf("speed-up over PyTorch's best thread setting: IQL step %.2fx, policy inference %.1fx\n", ratio, iratio);
+    }
+  }
+  if (a.json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+// ---- rcfd inspect ----
+int inspect(const std::string& path, bool as_json) {
+  if (!fs::exists(path)) throw UserError(path + ": no such file");
+  const std::string ext = fs::path(path).extension().string();
+  if (ext != ".rcfd" && ext != ".safetensors")
+    throw UserError(path + ": unknown file type '" + ext + "', expected a model bundle (.rcfd)");
+  const rcfd::Bundle b = rcfd::Bundle::load(path);
+  json j;
+  j["file"] = path;
+  j["kind"] = "model_bundle";
+  j["format_version"] = b.meta("rcfd.format_version");
+  size_t n_values = 0;
+  std::printf("model bundle %s (format version %s, checksum OK)\n", path.c_str(), b.meta("rcfd.format_version").c_str());
+  std::printf("metadata:\n");
+  for (const auto& [k, v] : b.metadata) {
+    std::printf("  %-28s %s\n", k.c_str(), v.size() > 100 ? (v.substr(0, 97) + "...").c_str() : v.c_str());
+    j["metadata"][k] = v;
+  }
+  std::printf("tensors:\n");
+  for (const auto& [name, m] : b.tensors) {
+    std::printf("  %-28s %ldx%ld\n", name.c_str(), static_cast<long>(m.rows()), static_cast<long>(m.cols()));
+    j["tensors"][name] = {m.rows(), m.cols()};
+    n_values += static_cast<size_t>(m.size());
+    if (!m.allFinite()) throw UserError(path + ": tensor '" + name + "' holds NaN or Inf");
+  }
+  std::printf("%zu tensors, %zu parameters\n", b.tensors.size(), n_values);
+  j["num_tensors"] = b.tensors.size();
+  j["num_values"] = n_values;
+  if (as_json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"rcfd: robust offline policy learning and serving (RCFD, Electronics 2025, 14, 4064)", "rcfd"};
+  app.require_subcommand(1);
+
+  auto* bench = app.add_subcommand("bench", "performance benchmarks, each against a baseline measured in the same run");
+  bench->require_subcommand(1);
+  BenchEngineArgs be;
+  auto* bench_eng = bench->add_subcommand("engine", "IQL update step and policy inference vs PyTorch on the CPU");
+  bench_eng->add_option("--steps", be.steps, "timed IQL steps per thread setting")->capture_default_str();
+  bench_eng->add_flag("!--no-torch", be.torch, "skip the PyTorch reference");
+  bench_eng->add_option("--torch-script", be.torch_script, "PyTorch reference script")->capture_default_str();
+  bench_eng->add_option("--python", be.python, "Python interpreter with torch")->capture_default_str();
+  bench_eng->add_flag("--json", be.json, "print a one-line JSON summary last");
+
+  std::string inspect_path;
+  bool inspect_json = false;
+  auto* insp = app.add_subcommand("inspect", "describe and validate a model bundle (.rcfd)");
+  insp->add_option("file", inspect_path, "file to inspect")->required();
+  insp->add_flag("--json", inspect_json, "print a one-line JSON summary last");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (bench_eng->parsed()) return bench_engine(be);
+    if (insp->parsed()) return inspect(inspect_path, inspect_json);
+  } catch (const std::exception& e) {
+    std::cerr << "rcfd: error: " << e.what() << std::endl;
+    return 2;
+  }
+  return 1;
+}

@@ -1,0 +1,140 @@
+// Proves that a steady-state training step and single-sample inference do no heap allocation:
+// every malloc/calloc/realloc/aligned allocation in the process is counted while they run.
+#include <rcfd_core/iql.h>
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <execinfo.h>
+
+namespace {
+std::atomic<long> g_allocs{0};
+std::atomic<bool> g_counting{false};
+// RCFD_ALLOC_TRACE=1 prints a backtrace of each counted allocation (to find the culprit)
+inline void note_alloc() {
+  if (!g_counting.load(std::memory_order_relaxed)) return;
+  g_allocs.fetch_add(1, std::memory_order_relaxed);
+  static const bool trace = std::getenv("RCFD_ALLOC_TRACE") != nullptr;
+  if (trace && g_allocs.load() < 4) {
+    g_counting = false;
+    void* frames[16];
+    const int n = backtrace(frames, 16);
+    backtrace_symbols_fd(frames, n, 2);
+    g_counting = true;
+  }
+}
+}  // namespace
+
+#if defined(__SANITIZE_ADDRESS__)
+// under ASan the allocator is the sanitizer's: use its hooks
+#include <sanitizer/allocator_interface.h>
+extern "C" {
+static void count_malloc(const volatile void*, size_t) { note_alloc(); }
+static void count_free(const volatile void*) {}
+}
+static const int kHooks = __sanitizer_install_malloc_and_free_hooks(count_malloc, count_free);
+#else
+// glibc: interpose the allocation entry points and forward to glibc's implementations
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* __libc_memalign(size_t, size_t);
+void* malloc(size_t n) {
+  note_alloc();
+  return __libc_malloc(n);
+}
+void* calloc(size_t n, size_t s) {
+  note_alloc();
+  return __libc_calloc(n, s);
+}
+void* realloc(void* p, size_t n) {
+  note_alloc();
+  return __libc_realloc(p, n);
+}
+void* memalign(size_t a, size_t n) {
+  note_alloc();
+  return __libc_memalign(a, n);
+}
+void* aligned_alloc(size_t a, size_t n) {
+  note_alloc();
+  return __libc_memalign(a, n);
+}
+int posix_memalign(void** p, size_t a, size_t n) {
+  note_alloc();
+  *p = __libc_memalign(a, n);
+  return *p ? 0 : 12;
+}
+}
+static const int kHooks = 1;
+#endif
+
+using namespace rcfd;
+
+namespace {
+Batch make_batch(int obs, int act, int B, uint64_t seed) {
+  Rng rng(seed);
+  Batch b;
+  b.obs.resize(obs, B);
+  b.act.resize(act, B);
+  b.next_obs.resize(obs, B);
+  b.rew.resize(1, B);
+  b.done = MatF::Zero(1, B);
+  rng.fill_normal(b.obs);
+  rng.fill_uniform(b.act, -1, 1);
+  rng.fill_normal(b.next_obs);
+  rng.fill_normal(b.rew);
+  b.done(0, 3) = 1;
+  return b;
+}
+}  // namespace
+
+TEST(NoAlloc, CounterWorks) {
+  ASSERT_TRUE(kHooks);
+  g_allocs = 0;
+  g_counting = true;
+  void* volatile p = std::malloc(64);
+  std::vector<int>* volatile v = new std::vector<int>(100);
+  g_counting = false;
+  delete v;
+  std::free(p);
+  EXPECT_GE(g_allocs.load(), 2) << "the allocation counter does not see allocations";
+}
+
+class NoAllocThreads : public ::testing::TestWithParam<int> {};
+
+TEST_P(NoAllocThreads, SteadyStateIqlStep) {
+  Eigen::setNbThreads(GetParam());
+  IqlConfig cfg;
+  cfg.obs_dim = 11;
+  cfg.act_dim = 3;
+  cfg.hidden = {256, 256};
+  Iql iql(cfg, 7);
+  const Batch b1 = make_batch(11, 3, 256, 1), b2 = make_batch(11, 3, 256, 2);
+  for (int i = 0; i < 3; ++i) iql.update(i % 2 ? b1 : b2);  // warm-up: buffers and thread pool
+  g_allocs = 0;
+  g_counting = true;
+  for (int i = 0; i < 5; ++i) iql.update(i % 2 ? b1 : b2);
+  g_counting = false;
+  EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 5 steady-state IQL steps with " << GetParam() << " thread(s)";
+}
+
+INSTANTIATE_TEST_SUITE_P(Threads, NoAllocThreads, ::testing::Values(1, 2));
+
+TEST(NoAlloc, SingleSampleInference) {
+  Rng rng(3);
+  DeterministicTanhPolicy pi("actor", 11, 3, {256, 256});
+  pi.init(rng);
+  VecF obs = VecF::Random(11), act(3);
+  pi.act(obs, act);
+  g_allocs = 0;
+  g_counting = true;
+  for (int i = 0; i < 100; ++i) {
+    obs(0) = static_cast<float>(i) * 0.01f;
+    pi.act(obs, act);
+  }
+  g_counting = false;
+  EXPECT_EQ(g_allocs.load(), 0);
+  EXPECT_TRUE(act.allFinite());
+}

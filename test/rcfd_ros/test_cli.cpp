@@ -1,0 +1,71 @@
+// The rcfd tool as a user runs it: a real process, exit codes and messages.
+#include <rcfd_core/bundle.h>
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Result {
+  int rc;
+  std::string out;
+};
+Result run(const std::string& args) {
+  const std::string cmd = std::string(RCFD_BIN) + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
+  const int st = ::pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+std::string last_line(const std::string& s) {
+  auto e = s.find_last_not_of('\n');
+  auto b = s.rfind('\n', e);
+  return s.substr(b == std::string::npos ? 0 : b + 1, e - (b == std::string::npos ? 0 : b + 1) + 1);
+}
+}  // namespace
+
+TEST(Cli, InspectModelBundleJson) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  rcfd::Bundle b;
+  b.tensors["actor.l0.weight"] = rcfd::MatF::Constant(4, 3, 0.5f);
+  b.metadata["algo"] = "iql";
+  b.save((dir / "m.rcfd").string());
+  Result r = run("inspect " + (dir / "m.rcfd").string() + " --json");
+  EXPECT_EQ(r.rc, 0) << r.out;
+  const auto j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["num_values"], 12);
+  EXPECT_EQ(j["metadata"]["algo"], "iql");
+
+  // a corrupted file: non-zero exit and a message naming the file
+  {
+    FILE* f = std::fopen((dir / "m.rcfd").c_str(), "r+b");
+    std::fseek(f, -2, SEEK_END);
+    std::fputc(0x7f, f);
+    std::fclose(f);
+  }
+  r = run("inspect " + (dir / "m.rcfd").string());
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("m.rcfd"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("checksum mismatch"), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}
+
+TEST(Cli, BadInputsExitNonZeroWithAMessage) {
+  Result r = run("inspect /nonexistent/file.rcfd");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("/nonexistent/file.rcfd: no such file"), std::string::npos) << r.out;
+  r = run("frobnicate");
+  EXPECT_NE(r.rc, 0);
+  r = run("bench engine --steps 0 --no-torch");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("--steps must be positive"), std::string::npos) << r.out;
+}
