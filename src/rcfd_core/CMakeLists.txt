@@ -16,15 +16,28 @@ catkin_package(
   CFG_EXTRAS rcfd_flags.cmake
   DEPENDS EIGEN3 ZLIB)
 
+# the MJCF robot models, compiled into the library (config/mjcf/*.xml stay the source of truth)
+set(RCFD_MJCF_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../config/mjcf)
+set(RCFD_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set(RCFD_MJCF_HEADER ${RCFD_GEN_DIR}/rcfd_mjcf_models.h)
+add_custom_command(OUTPUT ${RCFD_MJCF_HEADER}
+  COMMAND ${CMAKE_COMMAND} -DMJCF_DIR=${RCFD_MJCF_DIR} -DOUT=${RCFD_MJCF_HEADER} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_mjcf.cmake
+  DEPENDS ${RCFD_MJCF_DIR}/hopper.xml ${RCFD_MJCF_DIR}/walker2d.xml ${RCFD_MJCF_DIR}/halfcheetah.xml
+          ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_mjcf.cmake
+  COMMENT "Embedding MJCF robot models")
+
 add_library(rcfd_core
   src/tape.cpp
   src/layers.cpp
   src/optim.cpp
   src/bundle.cpp
   src/iql.cpp
-  src/bench.cpp)
-target_include_directories(rcfd_core PUBLIC include)
-target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
+  src/bench.cpp
+  src/env.cpp
+  src/eval.cpp
+  ${RCFD_MJCF_HEADER})
+target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
+target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco)
 rcfd_apply_flags(rcfd_core)
 
 install(TARGETS rcfd_core ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -33,7 +46,7 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
-  foreach(t tape_grad layers optim bundle iql)
+  foreach(t tape_grad layers optim bundle iql env)
     catkin_add_gtest(test_core_${t} ${RCFD_TEST_DIR}/test_${t}.cpp)
     target_link_libraries(test_core_${t} rcfd_core gtest_main)
     rcfd_apply_flags(test_core_${t})

@@ -3,6 +3,7 @@
 // the file/field and what was expected, and with --json prints a one-line JSON summary last.
 #include <rcfd_core/bench.h>
 #include <rcfd_core/bundle.h>
+#include <rcfd_core/eval.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -103,6 +104,42 @@ int bench_engine(const BenchEngineArgs& a) {
   return 0;
 }
 
+// ---- rcfd eval ----
+struct EvalArgs {
+  std::string env;
+  std::string policy = "random";
+  int episodes = 10;
+  uint64_t seed = 0;
+  bool json = false;
+};
+
+int eval_cmd(const EvalArgs& a) {
+  if (a.episodes <= 0) throw UserError("--episodes must be positive, got " + std::to_string(a.episodes));
+  if (a.policy != "random") throw UserError("--policy '" + a.policy + "': expected 'random'");
+  rcfd::MujocoEnv env(a.env);
+  std::fprintf(stderr, "[eval] %s, %s policy, %d episodes, seed %llu\n", env.name().c_str(), a.policy.c_str(),
+               a.episodes, static_cast<unsigned long long>(a.seed));
+  const auto policy = rcfd::random_policy(env.act_dim(), a.seed);
+  const rcfd::EvalResult r = rcfd::evaluate(env, policy, a.episodes, a.seed, [&](int done, const rcfd::EpisodeResult&) {
+    std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
+    if (done == a.episodes) std::fprintf(stderr, "\n");
+  });
+  std::printf("%s: return %.2f +- %.2f over %d episodes (mean length %.1f), D4RL normalised score %.2f +- %.2f\n",
+              env.name().c_str(), r.mean_return, r.std_return, a.episodes, r.mean_length, r.mean_normalized,
+              r.std_normalized);
+  if (r.warnings > 0) std::printf("MuJoCo warnings: %s\n", env.warning_summary().c_str());
+  if (a.json) {
+    json j = {{"env", env.name()},           {"policy", a.policy},
+              {"episodes", a.episodes},      {"seed", a.seed},
+              {"mean_return", r.mean_return}, {"std_return", r.std_return},
+              {"mean_normalized_score", r.mean_normalized}, {"std_normalized_score", r.std_normalized},
+              {"mean_length", r.mean_length}, {"mujoco_warnings", r.warnings},
+              {"ref_random", env.reference_scores().random}, {"ref_expert", env.reference_scores().expert}};
+    std::cout << j.dump() << std::endl;
+  }
+  return 0;
+}
+
 // ---- rcfd inspect ----
 int inspect(const std::string& path, bool as_json) {
   if (!fs::exists(path)) throw UserError(path + ": no such file");
@@ -157,6 +194,14 @@ int main(int argc, char** argv) {
   insp->add_option("file", inspect_path, "file to inspect")->required();
   insp->add_flag("--json", inspect_json, "print a one-line JSON summary last");
 
+  EvalArgs ev;
+  auto* evc = app.add_subcommand("eval", "run a policy in the MuJoCo environment: returns and D4RL-normalised score");
+  evc->add_option("--env", ev.env, "hopper, walker2d or halfcheetah")->required();
+  evc->add_option("--policy", ev.policy, "policy to run: random")->capture_default_str();
+  evc->add_option("--episodes", ev.episodes, "number of episodes")->capture_default_str();
+  evc->add_option("--seed", ev.seed, "seed of the reset noise and of the random policy")->capture_default_str();
+  evc->add_flag("--json", ev.json, "print a one-line JSON summary last");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -165,6 +210,7 @@ int main(int argc, char** argv) {
   try {
     if (bench_eng->parsed()) return bench_engine(be);
     if (insp->parsed()) return inspect(inspect_path, inspect_json);
+    if (evc->parsed()) return eval_cmd(ev);
   } catch (const std::exception& e) {
     std::cerr << "rcfd: error: " << e.what() << std::endl;
     return 2;

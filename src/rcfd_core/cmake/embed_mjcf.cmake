@@ -1,0 +1,10 @@
+# Writes a header with each MJCF file of MJCF_DIR as a raw string literal (cmake -P script).
+set(content "// generated from config/mjcf by embed_mjcf.cmake; do not edit\n#pragma once\n")
+foreach(pair "hopper;kHopperXml" "walker2d;kWalker2dXml" "halfcheetah;kHalfCheetahXml")
+  list(GET pair 0 file)
+  list(GET pair 1 var)
+  file(READ ${MJCF_DIR}/${file}.xml xml)
+  string(APPEND content "static const char ${var}[] = R\"RCFDMJCF(${xml})RCFDMJCF\";\n")
+endforeach()
+file(WRITE ${OUT}.tmp "${content}")
+file(RENAME ${OUT}.tmp ${OUT})
