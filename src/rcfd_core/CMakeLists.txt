@@ -35,6 +35,9 @@ add_library(rcfd_core
   src/bench.cpp
   src/env.cpp
   src/eval.cpp
+  src/dataset.cpp
+  src/sac.cpp
+  src/collect.cpp
   ${RCFD_MJCF_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
 target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco)

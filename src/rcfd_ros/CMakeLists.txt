@@ -11,14 +11,20 @@ set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
 
 # the `rcfd` command-line tool
+add_library(rcfd_ros_io src/bag_io.cpp)
+target_include_directories(rcfd_ros_io PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(rcfd_ros_io ${catkin_LIBRARIES})
+add_dependencies(rcfd_ros_io ${catkin_EXPORTED_TARGETS})
+rcfd_apply_flags(rcfd_ros_io)
+
 add_executable(rcfd src/rcfd_cli.cpp)
 target_include_directories(rcfd PRIVATE include ${catkin_INCLUDE_DIRS})
-target_link_libraries(rcfd ${catkin_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(rcfd rcfd_ros_io ${catkin_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}")
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd)
 
-install(TARGETS rcfd RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(TARGETS rcfd rcfd_ros_io RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${RCFD_WORKSPACE_DIR}/test/rcfd_ros)

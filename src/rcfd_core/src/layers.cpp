@@ -267,8 +267,8 @@ TanhGaussianPolicy::TanhGaussianPolicy(std::string name, int obs_dim, int act_di
     : mlp_(std::move(name), MlpConfig{obs_dim, std::move(hidden), 2 * act_dim, Activation::kRelu, Activation::kNone, false, 1}),
       act_dim_(act_dim), max_action_(max_action) {}
 
-TanhGaussianPolicy::Sample TanhGaussianPolicy::sample(TapeF& t, Var obs, Var eps) {
-  Var out = mlp_.forward(t, obs);
+TanhGaussianPolicy::Sample TanhGaussianPolicy::sample(TapeF& t, Var obs, Var eps, bool frozen) {
+  Var out = mlp_.forward(t, obs, frozen);
   Var mu = t.slice_rows(out, 0, act_dim_);
   Var log_std = t.clamp(t.slice_rows(out, act_dim_, act_dim_), Real(-20), Real(2));
   // u = mu + std eps; a = max_action tanh(u)

@@ -3,7 +3,12 @@
 // the file/field and what was expected, and with --json prints a one-line JSON summary last.
 #include <rcfd_core/bench.h>
 #include <rcfd_core/bundle.h>
+#include <rcfd_core/collect.h>
 #include <rcfd_core/eval.h>
+#include <rcfd_ros/bag_io.h>
+
+#include <cmath>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -140,12 +145,136 @@ int eval_cmd(const EvalArgs& a) {
   return 0;
 }
 
+std::string fmt_duration(double s) {
+  char buf[32];
+  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
+  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
+  return buf;
+}
+
+std::string command_line(int argc, char** argv) {
+  std::string s = "rcfd";
+  for (int i = 1; i < argc; ++i) s += std::string(" ") + argv[i];
+  return s;
+}
+
+// ---- rcfd collect ----
+struct CollectArgs {
+  rcfd::CollectConfig cfg;
+  std::string out, policy_out, compression = "bz2";
+  bool json = false;
+};
+
+int collect_cmd(const CollectArgs& a, const std::string& cmdline) {
+  if (a.out.empty()) throw UserError("--out is required");
+  const fs::path out_dir = fs::absolute(a.out).parent_path();
+  if (!fs::is_directory(out_dir)) throw UserError("--out " + a.out + ": directory " + out_dir.string() + " does not exist");
+  rcfd::MujocoEnv probe(a.cfg.env);  // validates --env
+  const std::string policy_out = a.policy_out.empty() ? (fs::path(a.out).replace_extension(".sac.rcfd").string()) : a.policy_out;
+  std::fprintf(stderr, "[collect] SAC on %s until evaluation return %.1f or %lld steps, seed %llu -> %s\n",
+               probe.name().c_str(), a.cfg.until_return, static_cast<long long>(a.cfg.max_steps),
+               static_cast<unsigned long long>(a.cfg.seed), a.out.c_str());
+  const bool tty = ::isatty(2);
+  auto res = rcfd::collect_sac(a.cfg, [&](const rcfd::CollectProgress& p) {
+    const double eta = p.steps_per_s > 0 ? (p.max_steps - p.step) / p.steps_per_s : 0;
+    std::fprintf(stderr, "%s[collect] step %lld/%lld | episodes %zu | last-10 return %.1f | eval %.1f | %.0f steps/s | ETA %s%s",
+                 tty ? "\r" : "", static_cast<long long>(p.step), static_cast<long long>(p.max_steps), p.episodes,
+                 p.recent_return, p.last_eval, p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
+  });
+  if (tty) std::fprintf(stderr, "\n");
+  rcfd::Dataset& D = res.data;
+  D.info.producer = cmdline;
+  rcfd_ros::write_transition_bag(a.out, D, probe.dt(), a.compression);
+  // the final SAC policy as a model bundle
+  rcfd::Bundle b;
+  b.put(res.agent->actor_params());
+  b.metadata["rcfd.algo"] = "sac";
+  b.metadata["rcfd.env"] = probe.name();
+  b.metadata["rcfd.obs_names"] = json(probe.obs_names()).dump();
+  b.metadata["rcfd.act_names"] = json(probe.act_names()).dump();
+  b.metadata["rcfd.hidden"] = json(a.cfg.sac.hidden).dump();
+  b.metadata["rcfd.policy"] = "tanh_gaussian";
+  b.metadata["rcfd.producer"] = cmdline;
+  b.save(policy_out);
+  const auto rets = D.episode_returns();
+  std::printf("collected %lld transitions in %zu episodes (%.0f s); final evaluation return %.1f (normalised %.1f)%s\n",
+              static_cast<long long>(D.size()), D.num_episodes(), res.seconds, res.final_eval_return,
+              probe.normalized_score(res.final_eval_return), res.reached ? "" : " (target not reached)");
+  std::printf("wrote %s and %s\n", a.out.c_str(), policy_out.c_str());
+  if (a.json) {
+    json j = {{"env", probe.name()}, {"out", a.out}, {"policy_out", policy_out}, {"transitions", D.size()},
+              {"episodes", D.num_episodes()}, {"steps", res.steps}, {"seconds", res.seconds},
+              {"final_eval_return", res.final_eval_return},
+              {"final_eval_normalized", probe.normalized_score(res.final_eval_return)}, {"reached", res.reached},
+              {"mujoco_warnings", res.mujoco_warnings}, {"seed", a.cfg.seed}};
+    std::cout << j.dump() << std::endl;
+  }
+  return 0;
+}
+
 // ---- rcfd inspect ----
+int inspect_bag(const std::string& path, bool as_json) {
+  rcfd_ros::BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep);
+  const auto rets = d.episode_returns();
+  json j;
+  j["file"] = path;
+  j["kind"] = "transition_bag";
+  j["env"] = d.info.env;
+  j["transitions"] = d.size();
+  j["episodes"] = d.num_episodes();
+  j["complete_episodes"] = rets.size();
+  std::printf("transition bag %s\n  env %s, %lld transitions, %zu episodes (%zu complete), %.1f s of data\n",
+              path.c_str(), d.info.env.c_str(), static_cast<long long>(d.size()), d.num_episodes(), rets.size(),
+              rep.duration_s);
+  std::printf("  producer: %s\n", d.info.producer.c_str());
+  if (!rets.empty()) {
+    double mean = 0, lo = rets[0], hi = rets[0];
+    for (double r : rets) {
+      mean += r;
+      lo = std::min(lo, r);
+      hi = std::max(hi, r);
+    }
+    mean /= rets.size();
+    std::printf("  episode return: mean %.1f, min %.1f, max %.1f\n", mean, lo, hi);
+    j["return_mean"] = mean;
+    j["return_min"] = lo;
+    j["return_max"] = hi;
+  }
+  size_t terminals = 0, timeouts = 0;
+  for (size_t i = 0; i < d.terminal.size(); ++i) {
+    terminals += d.terminal[i];
+    timeouts += d.timeout[i];
+  }
+  std::printf("  terminals %zu, timeouts %zu\n", terminals, timeouts);
+  j["terminals"] = terminals;
+  j["timeouts"] = timeouts;
+  std::printf("  %-28s %10s %10s %10s %10s\n", "channel", "mean", "std", "min", "max");
+  auto stats = [&](const std::string& name, const Eigen::Ref<const Eigen::RowVectorXf>& row) {
+    const double mean = row.cast<double>().mean();
+    const double sd = std::sqrt(std::max(0.0, row.cast<double>().array().square().mean() - mean * mean));
+    std::printf("  %-28s %10.4f %10.4f %10.4f %10.4f\n", name.c_str(), mean, sd, row.minCoeff(), row.maxCoeff());
+    j["channels"][name] = {{"mean", mean}, {"std", sd}, {"min", row.minCoeff()}, {"max", row.maxCoeff()}};
+  };
+  for (int i = 0; i < d.obs_dim(); ++i) stats(d.info.observation_names[static_cast<size_t>(i)], d.obs.row(i));
+  for (int i = 0; i < d.act_dim(); ++i) stats("action/" + d.info.action_names[static_cast<size_t>(i)], d.act.row(i));
+  stats("reward", d.rew.row(0));
+  std::printf("  validation: %s\n", rep.findings.empty() ? "no findings" : "");
+  for (const auto& f : rep.findings) {
+    std::printf("    %s: %s\n", f.severity.c_str(), f.message.c_str());
+    j["findings"].push_back({{"severity", f.severity}, {"message", f.message}});
+  }
+  j["ok"] = rep.ok();
+  if (as_json) std::cout << j.dump() << std::endl;
+  return rep.ok() ? 0 : 3;
+}
+
 int inspect(const std::string& path, bool as_json) {
   if (!fs::exists(path)) throw UserError(path + ": no such file");
   const std::string ext = fs::path(path).extension().string();
+  if (ext == ".bag") return inspect_bag(path, as_json);
   if (ext != ".rcfd" && ext != ".safetensors")
-    throw UserError(path + ": unknown file type '" + ext + "', expected a model bundle (.rcfd)");
+    throw UserError(path + ": unknown file type '" + ext + "', expected a transition bag (.bag) or a model bundle (.rcfd)");
   const rcfd::Bundle b = rcfd::Bundle::load(path);
   json j;
   j["file"] = path;
@@ -190,7 +319,7 @@ int main(int argc, char** argv) {
 
   std::string inspect_path;
   bool inspect_json = false;
-  auto* insp = app.add_subcommand("inspect", "describe and validate a model bundle (.rcfd)");
+  auto* insp = app.add_subcommand("inspect", "describe and validate a transition bag (.bag) or a model bundle (.rcfd)");
   insp->add_option("file", inspect_path, "file to inspect")->required();
   insp->add_flag("--json", inspect_json, "print a one-line JSON summary last");
 
@@ -202,6 +331,20 @@ int main(int argc, char** argv) {
   evc->add_option("--seed", ev.seed, "seed of the reset noise and of the random policy")->capture_default_str();
   evc->add_flag("--json", ev.json, "print a one-line JSON summary last");
 
+  CollectArgs co;
+  auto* col = app.add_subcommand("collect", "train online SAC and write every transition it saw to a bag (medium-replay)");
+  col->add_option("--env", co.cfg.env, "hopper, walker2d or halfcheetah")->required();
+  col->add_option("--until-return", co.cfg.until_return, "stop when the deterministic evaluation return reaches this")->capture_default_str();
+  col->add_option("--max-steps", co.cfg.max_steps, "environment steps at most")->capture_default_str();
+  col->add_option("--start-steps", co.cfg.start_steps, "uniform random actions first")->capture_default_str();
+  col->add_option("--eval-every", co.cfg.eval_every, "steps between evaluations")->capture_default_str();
+  col->add_option("--eval-episodes", co.cfg.eval_episodes, "episodes per evaluation")->capture_default_str();
+  col->add_option("--seed", co.cfg.seed, "seed of the whole run")->capture_default_str();
+  col->add_option("--out", co.out, "output bag")->required();
+  col->add_option("--policy-out", co.policy_out, "final SAC policy bundle (default: <out>.sac.rcfd)");
+  col->add_option("--compression", co.compression, "bag compression: none, lz4, bz2")->capture_default_str();
+  col->add_flag("--json", co.json, "print a one-line JSON summary last");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -211,6 +354,7 @@ int main(int argc, char** argv) {
     if (bench_eng->parsed()) return bench_engine(be);
     if (insp->parsed()) return inspect(inspect_path, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);
+    if (col->parsed()) return collect_cmd(co, command_line(argc, argv));
   } catch (const std::exception& e) {
     std::cerr << "rcfd: error: " << e.what() << std::endl;
     return 2;

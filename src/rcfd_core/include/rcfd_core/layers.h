@@ -169,11 +169,13 @@ class TanhGaussianPolicy {
     Var log_prob;  // 1 x B
   };
   /// eps: act x B standard normal noise (a tape input), so sampling is reproducible.
-  Sample sample(TapeF& t, Var obs, Var eps);
+  Sample sample(TapeF& t, Var obs, Var eps, bool frozen = false);
   /// deterministic action max_action * tanh(mean)
   Var mode(TapeF& t, Var obs);
   void collect(ParamList& out) { mlp_.collect(out); }
   int act_dim() const { return act_dim_; }
+  /// outputs (mean, log-std) stacked: 2*act_dim values
+  const Mlp& mlp() const { return mlp_; }
 
  private:
   Mlp mlp_;

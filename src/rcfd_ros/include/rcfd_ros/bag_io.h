@@ -1,0 +1,44 @@
+// rcfd_ros: transition logs in rosbags.
+//
+// An rcfd transition bag holds one rcfd_msgs/DatasetInfo on `rcfd/dataset_info` followed by
+// rcfd_msgs/Transition messages on `rcfd/transitions`, in order, stamped with simulated time.
+#pragma once
+
+#include <rcfd_core/dataset.h>
+
+#include <string>
+#include <vector>
+
+namespace rcfd_ros {
+
+constexpr const char* kDatasetInfoTopic = "rcfd/dataset_info";
+constexpr const char* kTransitionTopic = "rcfd/transitions";
+
+/// Writes a transition bag atomically (temporary file, then rename). compression: none, lz4, bz2.
+/// Message stamps: 1 s + global step * dt.
+void write_transition_bag(const std::string& path, const rcfd::Dataset& d, double dt,
+                          const std::string& compression = "bz2");
+
+/// One problem found while reading a bag: "error" findings make the bag unusable.
+struct BagFinding {
+  std::string severity;  // "error" or "warning"
+  std::string message;   // names the topic and message index
+};
+
+struct BagReport {
+  std::vector<BagFinding> findings;
+  size_t messages = 0;
+  double duration_s = 0;
+  bool ok() const {
+    for (const auto& f : findings)
+      if (f.severity == "error") return false;
+    return true;
+  }
+};
+
+/// Reads and validates a transition bag: missing topics, wrong sizes, NaN/Inf, non-monotonic time,
+/// episode/step discontinuities, episodes without an end. Throws std::runtime_error naming the
+/// file, topic and message index when the bag cannot be used; otherwise fills the report.
+rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report = nullptr);
+
+}  // namespace rcfd_ros

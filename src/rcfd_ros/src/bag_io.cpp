@@ -1,0 +1,162 @@
+// rcfd_ros: transition bag I/O.
+#include "rcfd_ros/bag_io.h"
+
+#include <rcfd_msgs/DatasetInfo.h>
+#include <rcfd_msgs/Transition.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+
+#include <cmath>
+#include <cstdio>
+#include <unistd.h>
+
+namespace rcfd_ros {
+
+namespace {
+[[noreturn]] void fail(const std::string& path, const std::string& what) {
+  throw std::runtime_error("bag " + path + ": " + what);
+}
+
+bool all_finite(const std::vector<float>& v) {
+  for (float x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+}  // namespace
+
+void write_transition_bag(const std::string& path, const rcfd::Dataset& d, double dt, const std::string& compression) {
+  if (d.obs.cols() != d.size()) throw std::invalid_argument("write_transition_bag: dataset not shrunk");
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  try {
+    rosbag::Bag bag;
+    bag.open(tmp, rosbag::bagmode::Write);
+    if (compression == "bz2") bag.setCompression(rosbag::compression::BZ2);
+    else if (compression == "lz4") bag.setCompression(rosbag::compression::LZ4);
+    else if (compression != "none") throw std::invalid_argument("compression '" + compression + "': expected none, lz4 or bz2");
+    const ros::Time t0(1.0);
+    rcfd_msgs::DatasetInfo info;
+    info.header.stamp = t0;
+    info.env = d.info.env;
+    info.observation_names = d.info.observation_names;
+    info.action_names = d.info.action_names;
+    info.action_low = d.info.action_low;
+    info.action_high = d.info.action_high;
+    info.producer = d.info.producer;
+    info.rcfd_version = "0.1.0";
+    bag.write(kDatasetInfoTopic, t0, info);
+    rcfd_msgs::Transition m;
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      const ros::Time t = t0 + ros::Duration(static_cast<double>(i + 1) * dt);
+      m.header.stamp = t;
+      m.header.seq = static_cast<uint32_t>(i);
+      m.episode = d.episode[static_cast<size_t>(i)];
+      m.step = d.step[static_cast<size_t>(i)];
+      m.observation.assign(d.obs.col(i).data(), d.obs.col(i).data() + d.obs.rows());
+      m.action.assign(d.act.col(i).data(), d.act.col(i).data() + d.act.rows());
+      m.reward = d.rew(0, i);
+      m.next_observation.assign(d.next_obs.col(i).data(), d.next_obs.col(i).data() + d.next_obs.rows());
+      m.terminal = d.terminal[static_cast<size_t>(i)];
+      m.timeout = d.timeout[static_cast<size_t>(i)];
+      bag.write(kTransitionTopic, t, m);
+    }
+    bag.close();
+  } catch (const std::exception& e) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error("cannot write bag " + path + ": " + e.what());
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error("cannot rename " + tmp + " to " + path);
+  }
+}
+
+rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report) {
+  BagReport local;
+  BagReport& rep = report ? *report : local;
+  rep = BagReport{};
+  rosbag::Bag bag;
+  try {
+    bag.open(path, rosbag::bagmode::Read);
+  } catch (const std::exception& e) {
+    fail(path, std::string("cannot open: ") + e.what());
+  }
+  rcfd::Dataset d;
+  bool have_info = false;
+  {
+    rosbag::View info_view(bag, rosbag::TopicQuery(std::vector<std::string>{kDatasetInfoTopic}));
+    for (const rosbag::MessageInstance& mi : info_view) {
+      auto info = mi.instantiate<rcfd_msgs::DatasetInfo>();
+      if (!info) fail(path, std::string("topic ") + kDatasetInfoTopic + ": message 0 is not rcfd_msgs/DatasetInfo (type " + mi.getDataType() + ")");
+      d.info.env = info->env;
+      d.info.observation_names = info->observation_names;
+      d.info.action_names = info->action_names;
+      d.info.action_low = info->action_low;
+      d.info.action_high = info->action_high;
+      d.info.producer = info->producer;
+      have_info = true;
+      break;
+    }
+  }
+  if (!have_info) fail(path, std::string("missing topic ") + kDatasetInfoTopic + " (expected one rcfd_msgs/DatasetInfo)");
+  const size_t od = d.info.observation_names.size(), ad = d.info.action_names.size();
+  if (od == 0 || ad == 0) fail(path, std::string("topic ") + kDatasetInfoTopic + ": empty observation_names or action_names");
+  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{kTransitionTopic}));
+  const size_t n = view.size();
+  if (n == 0) fail(path, std::string("missing topic ") + kTransitionTopic + " (no rcfd_msgs/Transition messages)");
+  d.reset(static_cast<int>(od), static_cast<int>(ad), static_cast<Eigen::Index>(n));
+  size_t idx = 0;
+  ros::Time last_t;
+  int64_t last_ep = -1, last_step = -1;
+  bool last_ended = true;
+  size_t nan_count = 0, time_back = 0, gaps = 0, unended = 0;
+  Eigen::VectorXf o(od), a(ad), o2(od);
+  const std::string where = std::string("topic ") + kTransitionTopic + ", message ";
+  for (const rosbag::MessageInstance& mi : view) {
+    auto m = mi.instantiate<rcfd_msgs::Transition>();
+    if (!m) fail(path, where + std::to_string(idx) + ": not rcfd_msgs/Transition (type " + mi.getDataType() + ")");
+    if (m->observation.size() != od || m->next_observation.size() != od || m->action.size() != ad)
+      fail(path, where + std::to_string(idx) + ": observation/next_observation/action sizes " +
+                     std::to_string(m->observation.size()) + "/" + std::to_string(m->next_observation.size()) + "/" +
+                     std::to_string(m->action.size()) + ", expected " + std::to_string(od) + "/" + std::to_string(od) +
+                     "/" + std::to_string(ad) + " from DatasetInfo");
+    if (!all_finite(m->observation) || !all_finite(m->next_observation) || !all_finite(m->action) ||
+        !std::isfinite(m->reward)) {
+      if (nan_count++ < 5)
+        rep.findings.push_back({"error", where + std::to_string(idx) + ": NaN or Inf value"});
+    }
+    if (idx > 0 && mi.getTime() < last_t && time_back++ < 5)
+      rep.findings.push_back({"warning", where + std::to_string(idx) + ": time goes backwards"});
+    const int64_t ep = m->episode, st = m->step;
+    if (ep != last_ep) {
+      if (!last_ended && last_ep >= 0) ++unended;
+      if (st != 0 && gaps++ < 5) rep.findings.push_back({"warning", where + std::to_string(idx) + ": episode " + std::to_string(ep) + " starts at step " + std::to_string(st)});
+    } else if (st != last_step + 1 && gaps++ < 5) {
+      rep.findings.push_back({"warning", where + std::to_string(idx) + ": step " + std::to_string(st) + " follows step " + std::to_string(last_step)});
+    } else if (last_ended && gaps++ < 5) {
+      rep.findings.push_back({"warning", where + std::to_string(idx) + ": episode " + std::to_string(ep) + " continues after its end"});
+    }
+    for (size_t i = 0; i < od; ++i) {
+      o(static_cast<Eigen::Index>(i)) = m->observation[i];
+      o2(static_cast<Eigen::Index>(i)) = m->next_observation[i];
+    }
+    for (size_t i = 0; i < ad; ++i) a(static_cast<Eigen::Index>(i)) = m->action[i];
+    d.push(o, a, m->reward, o2, m->terminal, m->timeout, m->episode, m->step);
+    last_ep = ep;
+    last_step = st;
+    last_ended = m->terminal || m->timeout;
+    if (idx == 0) rep.duration_s = 0;
+    rep.duration_s = (mi.getTime() - view.getBeginTime()).toSec();
+    last_t = mi.getTime();
+    ++idx;
+  }
+  if (!last_ended) ++unended;
+  d.shrink();
+  rep.messages = idx + 1;
+  if (nan_count > 0) rep.findings.push_back({"error", std::to_string(nan_count) + " transitions hold NaN or Inf"});
+  if (time_back > 0) rep.findings.push_back({"warning", std::to_string(time_back) + " messages go back in time"});
+  if (unended > 0)
+    rep.findings.push_back({"warning", std::to_string(unended) + " episodes end without a terminal or timeout flag (cut logs)"});
+  return d;
+}
+
+}  // namespace rcfd_ros
