@@ -31,7 +31,11 @@ deps:
 build: deps
 	$(CATKIN) -j$(JOBS)
 
-# builds, runs every gtest and rostest, prints `N passed, N failed` last and fails on any failure
+# builds, runs every gtest and rostest, prints `N passed, N failed` last and fails on any failure.
+# Tests run two at a time: one Eigen thread each by default (tests that exercise two threads ask
+# for them) and passive OpenMP waiting, so concurrent tests do not spin against each other.
+test: export OMP_NUM_THREADS = 1
+test: export OMP_WAIT_POLICY = passive
 test: build
 	@rm -rf $(BUILD_DIR)/test_results
 	@mkdir -p $(ROS_HOME)

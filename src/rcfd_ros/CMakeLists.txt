@@ -34,4 +34,8 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_ros_cli PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>")
   add_dependencies(test_ros_cli rcfd)
   rcfd_apply_flags(test_ros_cli)
+
+  catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
+  target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
+  rcfd_apply_flags(test_ros_bag_io)
 endif()

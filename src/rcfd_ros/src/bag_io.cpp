@@ -124,8 +124,9 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report) {
       if (nan_count++ < 5)
         rep.findings.push_back({"error", where + std::to_string(idx) + ": NaN or Inf value"});
     }
-    if (idx > 0 && mi.getTime() < last_t && time_back++ < 5)
-      rep.findings.push_back({"warning", where + std::to_string(idx) + ": time goes backwards"});
+    // the view is ordered by record time; the header stamps must not go backwards either
+    if (idx > 0 && m->header.stamp < last_t && time_back++ < 5)
+      rep.findings.push_back({"warning", where + std::to_string(idx) + ": header stamp goes backwards"});
     const int64_t ep = m->episode, st = m->step;
     if (ep != last_ep) {
       if (!last_ended && last_ep >= 0) ++unended;
@@ -146,7 +147,7 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report) {
     last_ended = m->terminal || m->timeout;
     if (idx == 0) rep.duration_s = 0;
     rep.duration_s = (mi.getTime() - view.getBeginTime()).toSec();
-    last_t = mi.getTime();
+    last_t = m->header.stamp;
     ++idx;
   }
   if (!last_ended) ++unended;
