@@ -148,3 +148,118 @@ TEST(BagIo, ReportsNanTimeAndEpisodeProblems) {
   EXPECT_TRUE(has("warning", "message 2: header stamp goes backwards"));
   fs::remove_all(dir);
 }
+
+// ---- raw robot logs: JointState + command + reward (+ EpisodeStats), aligned by time ----
+#include <rcfd_core/eval.h>
+#include <rcfd_msgs/EpisodeStats.h>
+#include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64.h>
+#include <std_msgs/Float64MultiArray.h>
+
+namespace {
+sensor_msgs::JointState joint_state(const rcfd::MujocoEnv& env, bool reversed) {
+  sensor_msgs::JointState js;
+  const auto q = env.qpos(), v = env.qvel();
+  for (size_t j = 0; j < env.joint_names().size(); ++j) {
+    const size_t k = reversed ? env.joint_names().size() - 1 - j : j;
+    js.name.push_back(env.joint_names()[k]);
+    js.position.push_back(q(static_cast<Eigen::Index>(k)));
+    js.velocity.push_back(v(static_cast<Eigen::Index>(k)));
+    js.effort.push_back(0.0);
+  }
+  return js;
+}
+
+// a real MuJoCo rollout logged the way a robot would log it, plus the transitions it should give
+rcfd::Dataset write_robot_log(const std::string& path, int steps, size_t action_size = 3) {
+  rcfd::MujocoEnv env("hopper");
+  rosbag::Bag bag(path, rosbag::bagmode::Write);
+  auto policy = rcfd::random_policy(3, 1);
+  rcfd::Dataset truth;
+  rcfd::VecD obs = env.reset(5), next(11), a;
+  double T = 10.0;
+  uint32_t ep = 0, st = 0;
+  bag.write("joint_states", ros::Time(T), joint_state(env, false));
+  for (int k = 0; k < steps; ++k) {
+    policy(obs, a);
+    std_msgs::Float64MultiArray cmd;
+    cmd.data.assign(a.data(), a.data() + a.size());
+    cmd.data.resize(action_size, 0.0);
+    bag.write("rcfd/command", ros::Time(T + 0.001), cmd);
+    const rcfd::StepResult r = env.step(a, next);
+    std_msgs::Float64 rew;
+    rew.data = r.reward;
+    bag.write("rcfd/reward", ros::Time(T + 0.002), rew);
+    bag.write("joint_states", ros::Time(T + 0.003), joint_state(env, k % 3 == 1));  // order changes: by name
+    truth.push(obs.cast<float>(), a.cast<float>(), static_cast<float>(r.reward), next.cast<float>(), r.terminated,
+               r.truncated, ep, st++);
+    T += env.dt();
+    obs = next;
+    if (r.terminated || r.truncated) {
+      rcfd_msgs::EpisodeStats es;
+      es.terminated = r.terminated;
+      es.truncated = r.truncated;
+      bag.write("rcfd/episode", ros::Time(T + 0.004), es);
+      obs = env.reset(100 + ep);
+      bag.write("joint_states", ros::Time(T + 0.005), joint_state(env, false));
+      ++ep;
+      st = 0;
+      T += 0.01;
+    }
+  }
+  bag.close();
+  truth.shrink();
+  return truth;
+}
+}  // namespace
+
+TEST(RawLog, AlignsJointStatesCommandsAndRewardsIntoTransitions) {
+  const fs::path dir = tmp_dir();
+  const std::string p = (dir / "robot.bag").string();
+  const rcfd::Dataset truth = write_robot_log(p, 120);
+  BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_raw_log_bag(p, "hopper", {}, &rep);
+  ASSERT_EQ(d.size(), truth.size());
+  EXPECT_TRUE(d.obs.isApprox(truth.obs, 1e-6f));
+  EXPECT_TRUE(d.next_obs.isApprox(truth.next_obs, 1e-6f));
+  EXPECT_EQ(d.act, truth.act);
+  EXPECT_EQ(d.rew, truth.rew);
+  EXPECT_EQ(d.terminal, truth.terminal);
+  EXPECT_EQ(d.episode, truth.episode);
+  EXPECT_GE(d.num_episodes(), 2u) << "the random hopper falls within 120 steps";
+  bool drift_reported = false;
+  for (const auto& f : rep.findings) drift_reported |= f.message.find("joint names or order changed") != std::string::npos;
+  EXPECT_TRUE(drift_reported);
+  EXPECT_TRUE(rep.ok());
+  fs::remove_all(dir);
+}
+
+TEST(RawLog, RefusesMissingJointsTopicsAndWrongActionSizes) {
+  const fs::path dir = tmp_dir();
+  const std::string wrong = (dir / "wrong_action.bag").string();
+  write_robot_log(wrong, 5, 4);
+  try {
+    rcfd_ros::read_raw_log_bag(wrong, "hopper");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("topic rcfd/command, message 0: 4 action values, expected 3"), std::string::npos) << e.what();
+  }
+  // the walker needs joints the hopper log does not have
+  const std::string ok = (dir / "hopper.bag").string();
+  write_robot_log(ok, 5);
+  try {
+    rcfd_ros::read_raw_log_bag(ok, "walker2d");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("joint 'thigh_left_joint' missing"), std::string::npos) << e.what();
+  }
+  rcfd_ros::RawLogTopics t;
+  t.reward = "reward_typo";
+  try {
+    rcfd_ros::read_raw_log_bag(ok, "hopper", t);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing topic reward_typo"), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir);
+}

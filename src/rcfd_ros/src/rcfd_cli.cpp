@@ -213,9 +213,10 @@ int collect_cmd(const CollectArgs& a, const std::string& cmdline) {
 }
 
 // ---- rcfd inspect ----
-int inspect_bag(const std::string& path, bool as_json) {
+int inspect_bag(const std::string& path, const std::string& raw_env, bool as_json) {
   rcfd_ros::BagReport rep;
-  const rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep);
+  const rcfd::Dataset d =
+      raw_env.empty() ? rcfd_ros::read_transition_bag(path, &rep) : rcfd_ros::read_raw_log_bag(path, raw_env, {}, &rep);
   const auto rets = d.episode_returns();
   json j;
   j["file"] = path;
@@ -269,10 +270,10 @@ int inspect_bag(const std::string& path, bool as_json) {
   return rep.ok() ? 0 : 3;
 }
 
-int inspect(const std::string& path, bool as_json) {
+int inspect(const std::string& path, const std::string& raw_env, bool as_json) {
   if (!fs::exists(path)) throw UserError(path + ": no such file");
   const std::string ext = fs::path(path).extension().string();
-  if (ext == ".bag") return inspect_bag(path, as_json);
+  if (ext == ".bag") return inspect_bag(path, raw_env, as_json);
   if (ext != ".rcfd" && ext != ".safetensors")
     throw UserError(path + ": unknown file type '" + ext + "', expected a transition bag (.bag) or a model bundle (.rcfd)");
   const rcfd::Bundle b = rcfd::Bundle::load(path);
@@ -322,6 +323,9 @@ int main(int argc, char** argv) {
   auto* insp = app.add_subcommand("inspect", "describe and validate a transition bag (.bag) or a model bundle (.rcfd)");
   insp->add_option("file", inspect_path, "file to inspect")->required();
   insp->add_flag("--json", inspect_json, "print a one-line JSON summary last");
+  std::string inspect_env;
+  insp->add_option("--raw-env", inspect_env,
+                   "read a raw robot log (joint_states, rcfd/command, rcfd/reward, rcfd/episode) for this robot");
 
   EvalArgs ev;
   auto* evc = app.add_subcommand("eval", "run a policy in the MuJoCo environment: returns and D4RL-normalised score");
@@ -352,7 +356,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (bench_eng->parsed()) return bench_engine(be);
-    if (insp->parsed()) return inspect(inspect_path, inspect_json);
+    if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);
     if (col->parsed()) return collect_cmd(co, command_line(argc, argv));
   } catch (const std::exception& e) {
