@@ -1,10 +1,14 @@
 // rcfd_core: engine benchmarks.
 #include "rcfd_core/bench.h"
 
-#include <Eigen/Core>
+#include <mujoco/mujoco.h>
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
+
+#include "rcfd_core/eval.h"
+#include "rcfd_core/sac.h"
 
 namespace rcfd {
 
@@ -37,11 +41,11 @@ double iql_step_flop(const IqlConfig& cfg, int batch) {
                 pi = mlp_work(cfg.obs_dim, cfg.hidden, cfg.act_dim);
   auto fwd = [&](const MlpWork& w) { return 2 * B * w.all; };
   auto bwd = [&](const MlpWork& w) { return 2 * B * w.all + 2 * B * w.after_first; };  // dW + dx (no dx at the input)
-  return N * fwd(q)                // Q target
-         + fwd(v)                  // V(s')
-         + fwd(v) + bwd(v)         // V(s)
-         + N * (fwd(q) + bwd(q))   // Q(s, a)
-         + fwd(pi) + bwd(pi);      // actor
+  return N * fwd(q)                                                                    // Q target
+         + fwd(v)                                                                      // V(s')
+         + fwd(v) + bwd(v)                                                             // V(s)
+         + N * (fwd(q) + bwd(q))                                                       // Q(s, a)
+         + fwd(pi) + bwd(pi);                                                          // actor
 }
 
 EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
@@ -97,6 +101,90 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
   }
   r.policy_infer_us = seconds_since(t0) * 1e6 / opt.infer_reps;
   if (sink == 12345.678f) r.policy_infer_us += 0;  // keep the loop observable
+  return r;
+}
+
+EnvBenchResult bench_env(const std::string& name, int steps, int sac_updates, uint64_t seed) {
+  EnvBenchResult r;
+  MujocoEnv env(name);
+  r.env = env.name();
+  const int frame_skip = static_cast<int>(std::lround(env.dt() / env.model()->opt.timestep));
+  // the same random actions for both loops
+  Rng rng(seed);
+  MatD actions(env.act_dim(), steps);
+  rng.fill_uniform(actions, -1, 1);
+  // wrapper: reset on termination, as a data collector would; remember each reset state
+  struct Reset {
+    int t;
+    VecD qpos, qvel;
+  };
+  std::vector<Reset> resets;
+  resets.reserve(static_cast<size_t>(steps));
+  VecD next(env.obs_dim());
+  env.reset(seed);
+  const VecD qpos0 = env.qpos(), qvel0 = env.qvel();
+  mjModel* m = mj_copyModel(nullptr, env.model());
+  mjData* d = mj_makeData(m);
+  auto set_state = [&](const VecD& q, const VecD& v) {
+    mj_resetData(m, d);
+    for (int i = 0; i < m->nq; ++i) d->qpos[i] = q(i);
+    for (int i = 0; i < m->nv; ++i) d->qvel[i] = v(i);
+    mj_forward(m, d);
+  };
+  // three alternating rounds of both loops, the best of each counts (robust to a busy machine)
+  for (int round = 0; round < 3; ++round) {
+    resets.clear();
+    env.reset(seed);
+    auto t0 = std::chrono::steady_clock::now();
+    for (int t = 0; t < steps; ++t) {
+      const StepResult s = env.step(actions.col(t), next);
+      if (s.terminated || s.truncated) {
+        env.reset(seed + static_cast<uint64_t>(t));
+        resets.push_back({t, env.qpos(), env.qvel()});
+      }
+    }
+    r.env_steps_per_s = std::max(r.env_steps_per_s, steps / seconds_since(t0));
+    const VecD final_qpos = env.qpos();
+    // bare loop on the copied model: ctrl, frame_skip x mj_step, and the same resets
+    set_state(qpos0, qvel0);
+    size_t next_reset = 0;
+    t0 = std::chrono::steady_clock::now();
+    for (int t = 0; t < steps; ++t) {
+      for (int a = 0; a < m->nu; ++a) d->ctrl[a] = actions(a, t);
+      for (int k = 0; k < frame_skip; ++k) mj_step(m, d);
+      if (next_reset < resets.size() && resets[next_reset].t == t) {
+        set_state(resets[next_reset].qpos, resets[next_reset].qvel);
+        ++next_reset;
+      }
+    }
+    r.bare_steps_per_s = std::max(r.bare_steps_per_s, steps / seconds_since(t0));
+    // both loops simulated the same trajectory
+    for (int i = 0; i < m->nq; ++i)
+      if (d->qpos[i] != final_qpos(i)) throw std::logic_error("bench_env: the bare loop diverged from the wrapper");
+  }
+  mj_deleteData(d);
+  mj_deleteModel(m);
+  r.wrapper_overhead = r.bare_steps_per_s / r.env_steps_per_s - 1.0;
+  if (sac_updates > 0) {
+    SacConfig sc;
+    sc.obs_dim = env.obs_dim();
+    sc.act_dim = env.act_dim();
+    Sac sac(sc, seed);
+    Batch b;
+    b.obs.resize(sc.obs_dim, 256);
+    b.next_obs.resize(sc.obs_dim, 256);
+    b.act.resize(sc.act_dim, 256);
+    b.rew.resize(1, 256);
+    b.done = MatF::Zero(1, 256);
+    rng.fill_normal(b.obs);
+    rng.fill_normal(b.next_obs);
+    rng.fill_uniform(b.act, -1, 1);
+    rng.fill_normal(b.rew);
+    for (int i = 0; i < 5; ++i) sac.update(b);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < sac_updates; ++i) sac.update(b);
+    r.sac_updates_per_s = sac_updates / seconds_since(t0);
+  }
   return r;
 }
 

@@ -7,6 +7,7 @@
 #include <rcfd_core/eval.h>
 #include <rcfd_ros/bag_io.h>
 
+#include <chrono>
 #include <cmath>
 #include <unistd.h>
 
@@ -105,6 +106,67 @@ int bench_engine(const BenchEngineArgs& a) {
       std::printf("speed-up over PyTorch's best thread setting: IQL step %.2fx, policy inference %.1fx\n", ratio, iratio);
     }
   }
+  if (a.json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+// ---- rcfd bench env ----
+struct BenchEnvArgs {
+  std::string env = "all";
+  int steps = 20000;
+  int sac_updates = 200;
+  int bag_transitions = 50000;
+  bool json = false;
+};
+
+int bench_env_cmd(const BenchEnvArgs& a) {
+  if (a.steps <= 0 || a.sac_updates < 0 || a.bag_transitions <= 0) throw UserError("--steps and --bag-transitions must be positive");
+  std::vector<std::string> envs = a.env == "all" ? rcfd::MujocoEnv::names() : std::vector<std::string>{a.env};
+  json j;
+  for (const auto& e : envs) {
+    const rcfd::EnvBenchResult r = rcfd::bench_env(e, a.steps, a.sac_updates);
+    std::printf("%-12s env %8.0f steps/s | bare mj_step loop %8.0f steps/s | wrapper overhead %5.1f %% | SAC %6.1f updates/s\n",
+                r.env.c_str(), r.env_steps_per_s, r.bare_steps_per_s, 100 * r.wrapper_overhead, r.sac_updates_per_s);
+    j["envs"][r.env] = {{"env_steps_per_s", r.env_steps_per_s}, {"bare_steps_per_s", r.bare_steps_per_s},
+                        {"wrapper_overhead", r.wrapper_overhead}, {"sac_updates_per_s", r.sac_updates_per_s}};
+  }
+  // bag read throughput: a random-policy hopper log written with each compression, read back
+  rcfd::MujocoEnv env("hopper");
+  rcfd::Dataset d;
+  d.info.env = env.name();
+  d.info.observation_names = env.obs_names();
+  d.info.action_names = env.act_names();
+  auto policy = rcfd::random_policy(env.act_dim(), 0);
+  rcfd::VecD obs = env.reset(0), next(env.obs_dim()), act;
+  uint32_t ep = 0, st = 0;
+  for (int i = 0; i < a.bag_transitions; ++i) {
+    policy(obs, act);
+    const auto s = env.step(act, next);
+    d.push(obs.cast<float>(), act.cast<float>(), static_cast<float>(s.reward), next.cast<float>(), s.terminated, s.truncated, ep, st++);
+    obs = next;
+    if (s.terminated || s.truncated) {
+      obs = env.reset(++ep);
+      st = 0;
+    }
+  }
+  d.shrink();
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_bench_bag_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  for (const std::string c : {"none", "lz4", "bz2"}) {
+    const std::string p = (dir / (c + ".bag")).string();
+    auto t0 = std::chrono::steady_clock::now();
+    rcfd_ros::write_transition_bag(p, d, env.dt(), c);
+    const double w = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    t0 = std::chrono::steady_clock::now();
+    const rcfd::Dataset back = rcfd_ros::read_transition_bag(p);
+    const double rd = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (back.size() != d.size()) throw std::runtime_error("bench: bag round trip lost transitions");
+    const double mb = static_cast<double>(fs::file_size(p)) / 1e6;
+    std::printf("bag %-4s %d transitions, %.1f MB: write %8.0f transitions/s, read %8.0f transitions/s (%.1f MB/s)\n",
+                c.c_str(), a.bag_transitions, mb, a.bag_transitions / w, a.bag_transitions / rd, mb / rd);
+    j["bag"][c] = {{"mb", mb}, {"write_per_s", a.bag_transitions / w}, {"read_per_s", a.bag_transitions / rd}};
+  }
+  fs::remove_all(dir);
   if (a.json) std::cout << j.dump() << std::endl;
   return 0;
 }
@@ -318,6 +380,14 @@ int main(int argc, char** argv) {
   bench_eng->add_option("--python", be.python, "Python interpreter with torch")->capture_default_str();
   bench_eng->add_flag("--json", be.json, "print a one-line JSON summary last");
 
+  BenchEnvArgs bv;
+  auto* bench_env = bench->add_subcommand("env", "environment steps vs a bare mj_step loop, SAC updates, bag throughput");
+  bench_env->add_option("--env", bv.env, "hopper, walker2d, halfcheetah or all")->capture_default_str();
+  bench_env->add_option("--steps", bv.steps, "control steps timed per loop")->capture_default_str();
+  bench_env->add_option("--sac-updates", bv.sac_updates, "SAC updates timed (0 skips)")->capture_default_str();
+  bench_env->add_option("--bag-transitions", bv.bag_transitions, "transitions in the bag throughput test")->capture_default_str();
+  bench_env->add_flag("--json", bv.json, "print a one-line JSON summary last");
+
   std::string inspect_path;
   bool inspect_json = false;
   auto* insp = app.add_subcommand("inspect", "describe and validate a transition bag (.bag) or a model bundle (.rcfd)");
@@ -356,6 +426,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (bench_eng->parsed()) return bench_engine(be);
+    if (bench_env->parsed()) return bench_env_cmd(bv);
     if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);
     if (col->parsed()) return collect_cmd(co, command_line(argc, argv));

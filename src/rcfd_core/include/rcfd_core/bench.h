@@ -35,4 +35,15 @@ double iql_step_flop(const IqlConfig& cfg, int batch);
 
 EngineBenchResult bench_engine(const EngineBenchOptions& opt);
 
+struct EnvBenchResult {
+  std::string env;
+  double env_steps_per_s = 0;      // MujocoEnv::step with random actions, resets included
+  double bare_steps_per_s = 0;     // the same control steps as a bare loop of mj_step on the same model
+  double wrapper_overhead = 0;     // bare / env - 1
+  double sac_updates_per_s = 0;    // SAC update, batch 256, hidden 256x256
+};
+
+/// steps: control steps timed per loop; sac_updates: SAC updates timed (0 skips)
+EnvBenchResult bench_env(const std::string& env, int steps, int sac_updates, uint64_t seed = 0);
+
 }  // namespace rcfd
