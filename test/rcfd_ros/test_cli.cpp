@@ -69,3 +69,47 @@ TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   EXPECT_NE(r.rc, 0);
   EXPECT_NE(r.out.find("--steps must be positive"), std::string::npos) << r.out;
 }
+
+TEST(Cli, CollectInspectSubsampleEval) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_pipe_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string bag = (dir / "h.bag").string();
+  Result r = run("collect --env hopper --max-steps 600 --start-steps 300 --eval-every 300 --eval-episodes 1 --seed 3 --out " +
+                 bag + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  auto j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["transitions"], 600);
+  EXPECT_EQ(j["mujoco_warnings"], 0);
+  EXPECT_TRUE(fs::exists(dir / "h.sac.rcfd"));
+
+  r = run("inspect " + bag + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["transitions"], 600);
+  EXPECT_EQ(j["env"], "hopper");
+  EXPECT_TRUE(j["ok"].get<bool>());
+  EXPECT_TRUE(j["channels"].contains("thigh_joint/velocity"));
+
+  const std::string sub = (dir / "sub.bag").string();
+  r = run("subsample " + bag + " --out " + sub + " --max-transitions 200 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_LE(j["transitions"].get<int>(), 200);
+  EXPECT_GT(j["transitions"].get<int>(), 0);
+  r = run("inspect " + sub + " --json");
+  EXPECT_EQ(r.rc, 0) << r.out;
+
+  r = run("eval --env hopper --policy random --episodes 3 --seed 1 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["episodes"], 3);
+  EXPECT_EQ(j["mujoco_warnings"], 0);
+
+  r = run("collect --env hopper --out /nonexistent/dir/x.bag");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("/nonexistent/dir"), std::string::npos) << r.out;
+  r = run("eval --env ant");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("unknown environment 'ant'"), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}

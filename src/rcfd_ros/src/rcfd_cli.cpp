@@ -7,6 +7,7 @@
 #include <rcfd_core/eval.h>
 #include <rcfd_ros/bag_io.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <unistd.h>
@@ -223,7 +224,7 @@ std::string command_line(int argc, char** argv) {
 // ---- rcfd collect ----
 struct CollectArgs {
   rcfd::CollectConfig cfg;
-  std::string out, policy_out, compression = "bz2";
+  std::string out, policy_out, compression = "lz4";
   bool json = false;
 };
 
@@ -271,6 +272,52 @@ int collect_cmd(const CollectArgs& a, const std::string& cmdline) {
               {"mujoco_warnings", res.mujoco_warnings}, {"seed", a.cfg.seed}};
     std::cout << j.dump() << std::endl;
   }
+  return 0;
+}
+
+// ---- rcfd subsample ----
+int subsample_cmd(const std::string& in, const std::string& out, int64_t max_transitions, uint64_t seed,
+                  const std::string& compression, bool as_json, const std::string& cmdline) {
+  if (max_transitions <= 0) throw UserError("--max-transitions must be positive");
+  if (!fs::exists(in)) throw UserError(in + ": no such file");
+  rcfd_ros::BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_transition_bag(in, &rep);
+  if (!rep.ok()) throw UserError(in + ": the bag has errors (see rcfd inspect " + in + ")");
+  // whole episodes, chosen uniformly at random without replacement, kept in their original order
+  std::vector<uint32_t> eps;
+  std::vector<int64_t> len;
+  for (size_t i = 0; i < d.episode.size(); ++i) {
+    if (eps.empty() || d.episode[i] != eps.back()) {
+      eps.push_back(d.episode[i]);
+      len.push_back(0);
+    }
+    ++len.back();
+  }
+  std::vector<size_t> order(eps.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  rcfd::Rng rng(seed);
+  for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.index(i)]);
+  std::vector<size_t> chosen;
+  int64_t total = 0;
+  for (size_t k : order) {
+    if (total + len[k] > max_transitions) continue;
+    chosen.push_back(k);
+    total += len[k];
+  }
+  std::sort(chosen.begin(), chosen.end());
+  std::vector<uint32_t> keep;
+  for (size_t k : chosen) keep.push_back(eps[k]);
+  rcfd::Dataset sub = d.select_episodes(keep);
+  sub.info.producer = d.info.producer + " | " + cmdline;
+  rcfd::MujocoEnv env(d.info.env);
+  rcfd_ros::write_transition_bag(out, sub, env.dt(), compression);
+  std::printf("kept %zu of %zu episodes, %lld of %lld transitions -> %s\n", keep.size(), eps.size(),
+              static_cast<long long>(sub.size()), static_cast<long long>(d.size()), out.c_str());
+  if (as_json)
+    std::cout << json({{"in", in}, {"out", out}, {"episodes", keep.size()}, {"transitions", sub.size()},
+                       {"source_episodes", eps.size()}, {"source_transitions", d.size()}})
+                     .dump()
+              << std::endl;
   return 0;
 }
 
@@ -380,6 +427,18 @@ int main(int argc, char** argv) {
   bench_eng->add_option("--python", be.python, "Python interpreter with torch")->capture_default_str();
   bench_eng->add_flag("--json", be.json, "print a one-line JSON summary last");
 
+  std::string ss_in, ss_out, ss_comp = "lz4";
+  int64_t ss_max = 100000;
+  uint64_t ss_seed = 0;
+  bool ss_json = false;
+  auto* ssc = app.add_subcommand("subsample", "keep whole episodes of a transition bag, chosen at random, up to a size");
+  ssc->add_option("bag", ss_in, "input transition bag")->required();
+  ssc->add_option("--out", ss_out, "output bag")->required();
+  ssc->add_option("--max-transitions", ss_max, "at most this many transitions")->capture_default_str();
+  ssc->add_option("--seed", ss_seed, "seed of the episode choice")->capture_default_str();
+  ssc->add_option("--compression", ss_comp, "none, lz4 or bz2")->capture_default_str();
+  ssc->add_flag("--json", ss_json, "print a one-line JSON summary last");
+
   BenchEnvArgs bv;
   auto* bench_env = bench->add_subcommand("env", "environment steps vs a bare mj_step loop, SAC updates, bag throughput");
   bench_env->add_option("--env", bv.env, "hopper, walker2d, halfcheetah or all")->capture_default_str();
@@ -429,6 +488,7 @@ int main(int argc, char** argv) {
     if (bench_env->parsed()) return bench_env_cmd(bv);
     if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);
+    if (ssc->parsed()) return subsample_cmd(ss_in, ss_out, ss_max, ss_seed, ss_comp, ss_json, command_line(argc, argv));
     if (col->parsed()) return collect_cmd(co, command_line(argc, argv));
   } catch (const std::exception& e) {
     std::cerr << "rcfd: error: " << e.what() << std::endl;
