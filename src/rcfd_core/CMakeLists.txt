@@ -9,6 +9,7 @@ find_package(nlohmann_json 3.2 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(mujoco 2.2 REQUIRED)
+find_package(yaml-cpp REQUIRED)
 
 catkin_package(
   INCLUDE_DIRS include
@@ -38,9 +39,12 @@ add_library(rcfd_core
   src/dataset.cpp
   src/sac.cpp
   src/collect.cpp
+  src/offline.cpp
+  src/train.cpp
+  src/policy.cpp
   ${RCFD_MJCF_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
-target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco)
+target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco yaml-cpp)
 rcfd_apply_flags(rcfd_core)
 
 install(TARGETS rcfd_core ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -49,7 +53,7 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
-  foreach(t tape_grad layers optim bundle iql env sac)
+  foreach(t tape_grad layers optim bundle iql env sac train)
     catkin_add_gtest(test_core_${t} ${RCFD_TEST_DIR}/test_${t}.cpp)
     target_link_libraries(test_core_${t} rcfd_core gtest_main)
     rcfd_apply_flags(test_core_${t})

@@ -32,7 +32,8 @@ Iql::Iql(const IqlConfig& cfg, uint64_t seed)
       v_("v", MlpConfig{cfg.obs_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 1}),
       actor_("actor", cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.max_action) {
   if (cfg.obs_dim <= 0 || cfg.act_dim <= 0) throw std::invalid_argument("IQL: obs_dim and act_dim must be positive");
-  q_.init(rng_);
+  if (cfg.edac_init) q_.init(rng_, LinearInit::uniform(3e-3), /*constant_hidden_bias=*/true, 0.1);
+  else q_.init(rng_);
   v_.init(rng_);
   actor_.init(rng_);
   q_.collect(q_params_);
@@ -74,7 +75,7 @@ IqlLosses Iql::update(const Batch& b) {
 
   // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') before this step's update, and V(s)
   run_pair(
-      parallel, [&] { q_min_ = tq.value(tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), 0.0f)); },
+      parallel, [&] { q_min_ = tq.value(tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile))); },
       [&] {
         next_v_ = tv.value(v_.forward(tv, tv.constant(b.next_obs), /*frozen=*/true));
         v_pred = v_.forward(tv, tv.constant(b.obs));
@@ -82,6 +83,7 @@ IqlLosses Iql::update(const Batch& b) {
   // td target y = r + gamma (1 - done) V(s')
   y_.resize(1, B);
   y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * next_v_.array();
+  if (cfg_.clip_target) y_ = y_.cwiseMax(Real(-100)).cwiseMin(Real(1000));
 
   // phase 2: critics | value and actor, each half with its own backward pass and optimiser steps
   IqlLosses out;
@@ -89,7 +91,10 @@ IqlLosses Iql::update(const Batch& b) {
       parallel,
       [&] {
         // L_Q = mean over members and batch of (Q_i(s, a) - y)^2
-        loss_q = tq.mean(tq.square(tq.sub(q_.forward(tq, tq.constant(sa_)), tq.constant(y_))));
+        Var td = tq.sub(q_.forward(tq, tq.constant(sa_)), tq.constant(y_));
+        loss_q = cfg_.huber_sigma > 0
+                     ? tq.mean(tq.smooth_l1(td, static_cast<Real>(1.0 / (cfg_.huber_sigma * cfg_.huber_sigma))))
+                     : tq.mean(tq.square(td));
         tq.backward(loss_q);
         q_opt_.step();
         polyak_update(q_target_params_, q_params_, cfg_.tau);

@@ -5,6 +5,7 @@
 #include <rcfd_core/bundle.h>
 #include <rcfd_core/collect.h>
 #include <rcfd_core/eval.h>
+#include <rcfd_core/train.h>
 #include <rcfd_ros/bag_io.h>
 
 #include <algorithm>
@@ -47,6 +48,19 @@ std::string last_line(const std::string& s) {
   if (end == std::string::npos) return "";
   auto begin = s.rfind('\n', end);
   return s.substr(begin == std::string::npos ? 0 : begin + 1, end - (begin == std::string::npos ? 0 : begin + 1) + 1);
+}
+
+std::string fmt_duration(double s) {
+  char buf[32];
+  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
+  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
+  return buf;
+}
+
+std::string command_line(int argc, char** argv) {
+  std::string s = "rcfd";
+  for (int i = 1; i < argc; ++i) s += std::string(" ") + argv[i];
+  return s;
 }
 
 // ---- rcfd bench engine ----
@@ -172,9 +186,83 @@ int bench_env_cmd(const BenchEnvArgs& a) {
   return 0;
 }
 
+// ---- rcfd train ----
+struct TrainArgs {
+  std::string algo, config, out, run_dir;
+  std::vector<std::string> bags;
+  int64_t steps = 100000, eval_every = -1;
+  int eval_episodes = -1;
+  uint64_t seed = 0;
+  bool resume = false, json = false;
+};
+
+int train_cmd(const TrainArgs& a, const std::string& cmdline) {
+  if (a.bags.empty()) throw UserError("--bag is required (one or more transition bags)");
+  if (!fs::exists(a.config)) throw UserError("--config " + a.config + ": no such file");
+  if (a.steps <= 0) throw UserError("--steps must be positive");
+  for (const auto& b : a.bags)
+    if (!fs::exists(b)) throw UserError("--bag " + b + ": no such file");
+  const fs::path out_dir = fs::absolute(a.out).parent_path();
+  if (!fs::is_directory(out_dir)) throw UserError("--out " + a.out + ": directory " + out_dir.string() + " does not exist");
+  rcfd::TrainOptions opt = rcfd::load_train_options(a.config, a.algo);
+  opt.steps = a.steps;
+  opt.seed = a.seed;
+  opt.resume = a.resume;
+  if (a.eval_every >= 0) opt.eval_every = a.eval_every;
+  if (a.eval_episodes > 0) opt.eval_episodes = a.eval_episodes;
+  opt.run_dir = a.run_dir.empty() ? (fs::path("runs") / fs::path(a.out).stem()).string() : a.run_dir;
+  // all bags are read and validated before training starts
+  rcfd::Dataset data;
+  for (const auto& path : a.bags) {
+    rcfd_ros::BagReport rep;
+    rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep);
+    if (!rep.ok()) throw UserError(path + ": the bag has errors (see rcfd inspect " + path + ")");
+    if (data.size() == 0) {
+      data = std::move(d);
+      continue;
+    }
+    if (d.info.env != data.info.env || d.info.observation_names != data.info.observation_names)
+      throw UserError(path + ": environment or observation channels differ from " + a.bags[0]);
+    const uint32_t ep0 = data.episode.back() + 1;
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      const auto k = static_cast<size_t>(i);
+      data.push(d.obs.col(i), d.act.col(i), d.rew(0, i), d.next_obs.col(i), d.terminal[k], d.timeout[k], ep0 + d.episode[k], d.step[k]);
+    }
+    data.shrink();
+  }
+  std::fprintf(stderr, "[train] %s on %lld transitions (%s), %lld steps, seed %llu, run folder %s%s\n", a.algo.c_str(),
+               static_cast<long long>(data.size()), data.info.env.c_str(), static_cast<long long>(a.steps),
+               static_cast<unsigned long long>(a.seed), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
+  const bool tty = ::isatty(2);
+  const rcfd::TrainResult r = rcfd::train_offline(data, opt, a.out, cmdline, [&](const rcfd::TrainProgress& p) {
+    std::string losses;
+    char buf[64];
+    for (const auto& [k, v] : p.losses) {
+      std::snprintf(buf, sizeof buf, " %s %.4g", k.c_str(), v);
+      losses += buf;
+    }
+    const double eta = p.steps_per_s > 0 ? (p.steps - p.step) / p.steps_per_s : 0;
+    std::fprintf(stderr, "%s[train] step %lld/%lld |%s | eval %.1f | %.0f steps/s | ETA %s%s", tty ? "\r" : "",
+                 static_cast<long long>(p.step), static_cast<long long>(p.steps), losses.c_str(), p.last_eval_normalized,
+                 p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
+  });
+  if (tty) std::fprintf(stderr, "\n");
+  std::printf("trained %s for %lld steps in %.0f s (%.0f steps/s); final evaluation return %.1f, normalised %.1f\n",
+              a.algo.c_str(), static_cast<long long>(r.steps), r.seconds, r.steps_per_s, r.final_return, r.final_normalized);
+  std::printf("wrote %s; run folder %s\n", a.out.c_str(), opt.run_dir.c_str());
+  if (a.json) {
+    json j = {{"algo", a.algo}, {"out", a.out}, {"run_dir", opt.run_dir}, {"steps", r.steps}, {"seconds", r.seconds},
+              {"steps_per_s", r.steps_per_s}, {"final_return", r.final_return}, {"final_normalized", r.final_normalized},
+              {"resumed_from", r.resumed_from}, {"transitions", data.size()}, {"seed", a.seed}};
+    for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
+    std::cout << j.dump() << std::endl;
+  }
+  return 0;
+}
+
 // ---- rcfd eval ----
 struct EvalArgs {
-  std::string env;
+  std::string env, model;
   std::string policy = "random";
   int episodes = 10;
   uint64_t seed = 0;
@@ -183,11 +271,25 @@ struct EvalArgs {
 
 int eval_cmd(const EvalArgs& a) {
   if (a.episodes <= 0) throw UserError("--episodes must be positive, got " + std::to_string(a.episodes));
-  if (a.policy != "random") throw UserError("--policy '" + a.policy + "': expected 'random'");
+  if (a.model.empty() && a.policy != "random") throw UserError("--policy '" + a.policy + "': expected 'random' (or pass --model)");
   rcfd::MujocoEnv env(a.env);
-  std::fprintf(stderr, "[eval] %s, %s policy, %d episodes, seed %llu\n", env.name().c_str(), a.policy.c_str(),
-               a.episodes, static_cast<unsigned long long>(a.seed));
-  const auto policy = rcfd::random_policy(env.act_dim(), a.seed);
+  rcfd::PolicyFn policy;
+  std::unique_ptr<rcfd::LoadedPolicy> loaded;
+  std::string what = a.policy;
+  if (!a.model.empty()) {
+    if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
+    loaded = std::make_unique<rcfd::LoadedPolicy>(a.model, env.obs_names());
+    what = a.model + " (" + loaded->meta().algo + ")";
+    policy = [&, of = rcfd::VecF(env.obs_dim()), af = rcfd::VecF(env.act_dim())](const rcfd::VecD& x, rcfd::VecD& y) mutable {
+      of = x.cast<float>();
+      loaded->act(of, af);
+      y = af.cast<double>();
+    };
+  } else {
+    policy = rcfd::random_policy(env.act_dim(), a.seed);
+  }
+  std::fprintf(stderr, "[eval] %s, %s policy, %d episodes, seed %llu\n", env.name().c_str(), what.c_str(), a.episodes,
+               static_cast<unsigned long long>(a.seed));
   const rcfd::EvalResult r = rcfd::evaluate(env, policy, a.episodes, a.seed, [&](int done, const rcfd::EpisodeResult&) {
     std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
     if (done == a.episodes) std::fprintf(stderr, "\n");
@@ -197,7 +299,7 @@ int eval_cmd(const EvalArgs& a) {
               r.std_normalized);
   if (r.warnings > 0) std::printf("MuJoCo warnings: %s\n", env.warning_summary().c_str());
   if (a.json) {
-    json j = {{"env", env.name()},           {"policy", a.policy},
+    json j = {{"env", env.name()},           {"policy", what},
               {"episodes", a.episodes},      {"seed", a.seed},
               {"mean_return", r.mean_return}, {"std_return", r.std_return},
               {"mean_normalized_score", r.mean_normalized}, {"std_normalized_score", r.std_normalized},
@@ -206,19 +308,6 @@ int eval_cmd(const EvalArgs& a) {
     std::cout << j.dump() << std::endl;
   }
   return 0;
-}
-
-std::string fmt_duration(double s) {
-  char buf[32];
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
-  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
-  return buf;
-}
-
-std::string command_line(int argc, char** argv) {
-  std::string s = "rcfd";
-  for (int i = 1; i < argc; ++i) s += std::string(" ") + argv[i];
-  return s;
 }
 
 // ---- rcfd collect ----
@@ -439,6 +528,20 @@ int main(int argc, char** argv) {
   ssc->add_option("--compression", ss_comp, "none, lz4 or bz2")->capture_default_str();
   ssc->add_flag("--json", ss_json, "print a one-line JSON summary last");
 
+  TrainArgs tr;
+  auto* trc = app.add_subcommand("train", "train an offline RL algorithm from transition bags");
+  trc->add_option("--algo", tr.algo, "bc, iql or riql")->required();
+  trc->add_option("--bag", tr.bags, "transition bag (repeatable)")->required();
+  trc->add_option("--config", tr.config, "per-robot YAML, e.g. config/hopper.yaml")->required();
+  trc->add_option("--steps", tr.steps, "gradient steps")->capture_default_str();
+  trc->add_option("--seed", tr.seed, "seed of the whole run")->capture_default_str();
+  trc->add_option("--out", tr.out, "model bundle to write")->required();
+  trc->add_option("--run-dir", tr.run_dir, "run folder (default runs/<out name>)");
+  trc->add_option("--eval-every", tr.eval_every, "steps between evaluations (default from the config)");
+  trc->add_option("--eval-episodes", tr.eval_episodes, "episodes per evaluation (default from the config)");
+  trc->add_flag("--resume", tr.resume, "continue from the run folder's checkpoint");
+  trc->add_flag("--json", tr.json, "print a one-line JSON summary last");
+
   BenchEnvArgs bv;
   auto* bench_env = bench->add_subcommand("env", "environment steps vs a bare mj_step loop, SAC updates, bag throughput");
   bench_env->add_option("--env", bv.env, "hopper, walker2d, halfcheetah or all")->capture_default_str();
@@ -460,6 +563,7 @@ int main(int argc, char** argv) {
   auto* evc = app.add_subcommand("eval", "run a policy in the MuJoCo environment: returns and D4RL-normalised score");
   evc->add_option("--env", ev.env, "hopper, walker2d or halfcheetah")->required();
   evc->add_option("--policy", ev.policy, "policy to run: random")->capture_default_str();
+  evc->add_option("--model", ev.model, "model bundle (.rcfd) to run instead");
   evc->add_option("--episodes", ev.episodes, "number of episodes")->capture_default_str();
   evc->add_option("--seed", ev.seed, "seed of the reset noise and of the random policy")->capture_default_str();
   evc->add_flag("--json", ev.json, "print a one-line JSON summary last");
@@ -488,6 +592,7 @@ int main(int argc, char** argv) {
     if (bench_env->parsed()) return bench_env_cmd(bv);
     if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);
+    if (trc->parsed()) return train_cmd(tr, command_line(argc, argv));
     if (ssc->parsed()) return subsample_cmd(ss_in, ss_out, ss_max, ss_seed, ss_comp, ss_json, command_line(argc, argv));
     if (col->parsed()) return collect_cmd(co, command_line(argc, argv));
   } catch (const std::exception& e) {

@@ -33,6 +33,11 @@ struct IqlConfig {
   double lr = 3e-4;
   int64_t actor_lr_steps = 1000000;  // cosine schedule length of the actor's learning rate
   float max_action = 1.0f;
+  // RIQL (Yang et al., ICLR 2024) options; the defaults give plain IQL
+  double quantile = 0.0;       // V regresses on this quantile of the target ensemble (0 = min)
+  double huber_sigma = 0.0;    // > 0: critic loss huber(d; sigma) = smooth_l1(d, beta = 1/sigma^2)
+  bool clip_target = false;    // y = clamp(r + gamma (1 - d) V(s'), -100, 1000)
+  bool edac_init = false;      // critic biases 0.1, last layer U(-3e-3, 3e-3)
 };
 
 struct IqlLosses {
@@ -54,6 +59,9 @@ class Iql {
   const IqlConfig& config() const { return cfg_; }
   int64_t steps() const { return steps_; }
   DeterministicTanhPolicy& actor() { return actor_; }
+  /// optimisers, for checkpoints: critics, value, actor
+  std::vector<Adam*> optimizers() { return {&q_opt_, &v_opt_, &actor_opt_}; }
+  void set_steps(int64_t s) { steps_ = s; }
 
  private:
   IqlConfig cfg_;

@@ -1,0 +1,41 @@
+// rcfd_core: deployable policies in model bundles: weights, channel names, normalisation.
+#pragma once
+
+#include "rcfd_core/bundle.h"
+#include "rcfd_core/offline.h"
+
+#include <string>
+#include <vector>
+
+namespace rcfd {
+
+struct PolicyMeta {
+  std::string algo, env;
+  std::vector<std::string> obs_names, act_names;
+  std::vector<int> hidden;
+  VecF obs_mean, obs_std;  // the policy sees (obs - mean) / std
+  std::string producer;
+};
+
+/// Writes the actor, its normalisation and channel names as a bundle (atomic).
+void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const ParamList& actor_params,
+                        const std::map<std::string, std::string>& extra = {});
+
+/// A deterministic tanh policy loaded from a bundle; act() takes raw observations.
+class LoadedPolicy {
+ public:
+  /// Loads and validates; refuses a bundle whose observation channels differ from
+  /// `expected_obs_names` (when given) with a message listing the mismatch.
+  explicit LoadedPolicy(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
+  const PolicyMeta& meta() const { return meta_; }
+  const Bundle& bundle() const { return bundle_; }
+
+ private:
+  PolicyMeta meta_;
+  Bundle bundle_;
+  DeterministicTanhPolicy actor_;
+  mutable VecF norm_;
+};
+
+}  // namespace rcfd

@@ -1,0 +1,60 @@
+// rcfd_core: offline training from datasets: minibatches, observation normalisation, periodic
+// in-process evaluation, a CSV log, checkpoints and exact resume.
+#pragma once
+
+#include "rcfd_core/dataset.h"
+#include "rcfd_core/offline.h"
+#include "rcfd_core/policy.h"
+
+#include <functional>
+#include <map>
+#include <string>
+
+namespace rcfd {
+
+struct TrainOptions {
+  std::string algo = "iql";  // bc, iql, riql
+  int64_t steps = 100000;
+  uint64_t seed = 0;
+  int batch = 256;
+  bool normalize_obs = false;
+  int64_t eval_every = 10000;  // 0 = only at the end
+  int eval_episodes = 10;
+  uint64_t eval_seed = 42;     // every evaluation starts from the same initial states
+  int64_t checkpoint_every = 10000;
+  int64_t log_every = 1000;
+  std::string run_dir;         // resolved config, log.csv, checkpoint.rcfd
+  bool resume = false;
+  IqlConfig iql;               // iql and riql (obs/act dims filled from the data)
+  BcConfig bc;
+  std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
+};
+
+/// Reads `config/<robot>.yaml`: the `train` section and the section named after the algorithm.
+/// Unknown keys are refused, naming the file and key.
+TrainOptions load_train_options(const std::string& yaml_path, const std::string& algo);
+
+struct TrainProgress {
+  int64_t step = 0, steps = 0;
+  double steps_per_s = 0;
+  std::map<std::string, double> losses;
+  double last_eval_return = 0, last_eval_normalized = 0;
+  bool evaluated = false;
+};
+
+struct TrainResult {
+  int64_t steps = 0;
+  double seconds = 0, steps_per_s = 0;
+  double final_return = 0, final_normalized = 0;
+  std::vector<std::pair<int64_t, double>> eval_curve;  // (step, normalised score)
+  int64_t resumed_from = 0;
+};
+
+/// Trains and writes the policy bundle to out_path (atomic). Throws on bad options or data.
+TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const std::string& out_path,
+                          const std::string& producer, const std::function<void(const TrainProgress&)>& progress = {});
+
+/// Observation mean and std over a dataset (std floored at 1e-3, as RIQL/CORL do).
+void obs_stats(const Dataset& d, VecF& mean, VecF& std);
+
+}  // namespace rcfd

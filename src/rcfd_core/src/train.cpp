@@ -1,0 +1,321 @@
+// rcfd_core: offline training loop.
+#include "rcfd_core/train.h"
+
+#include "rcfd_core/eval.h"
+
+#include <nlohmann/json.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace rcfd {
+
+namespace {
+[[noreturn]] void config_error(const std::string& path, const std::string& what) {
+  throw std::invalid_argument("config " + path + ": " + what);
+}
+
+template <typename T>
+void read_key(const YAML::Node& sec, const std::string& path, const std::string& section, const std::string& key, T& out,
+              std::set<std::string>& seen) {
+  seen.insert(key);
+  if (!sec[key]) return;
+  try {
+    out = sec[key].as<T>();
+  } catch (const std::exception& e) {
+    config_error(path, section + "." + key + ": " + e.what());
+  }
+}
+
+void refuse_unknown(const YAML::Node& sec, const std::string& path, const std::string& section,
+                    const std::set<std::string>& seen) {
+  for (auto it = sec.begin(); it != sec.end(); ++it) {
+    const auto k = it->first.as<std::string>();
+    if (!seen.count(k)) {
+      std::string known;
+      for (const auto& s : seen) known += (known.empty() ? "" : ", ") + s;
+      config_error(path, "unknown key " + section + "." + k + " (known: " + known + ")");
+    }
+  }
+}
+}  // namespace
+
+TrainOptions load_train_options(const std::string& path, const std::string& algo) {
+  if (algo != "bc" && algo != "iql" && algo != "riql")
+    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql or riql");
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const std::exception& e) {
+    config_error(path, e.what());
+  }
+  TrainOptions o;
+  o.algo = algo;
+  if (algo == "riql") {
+    // RIQL defaults (RIQL_config.py): N = 5, sigma = 1, alpha = 0.25, normalised observations
+    o.iql.num_critics = 5;
+    o.iql.huber_sigma = 1.0;
+    o.iql.quantile = 0.25;
+    o.iql.clip_target = true;
+    o.iql.edac_init = true;
+    o.normalize_obs = true;
+  }
+  if (const YAML::Node t = root["train"]) {
+    std::set<std::string> seen;
+    read_key(t, path, "train", "batch_size", o.batch, seen);
+    read_key(t, path, "train", "eval_every", o.eval_every, seen);
+    read_key(t, path, "train", "eval_episodes", o.eval_episodes, seen);
+    read_key(t, path, "train", "eval_seed", o.eval_seed, seen);
+    read_key(t, path, "train", "checkpoint_every", o.checkpoint_every, seen);
+    read_key(t, path, "train", "log_every", o.log_every, seen);
+    refuse_unknown(t, path, "train", seen);
+  }
+  if (const YAML::Node a = root[algo]) {
+    std::set<std::string> seen;
+    if (algo == "bc") {
+      read_key(a, path, algo, "hidden", o.bc.hidden, seen);
+      read_key(a, path, algo, "lr", o.bc.lr, seen);
+      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+    } else {
+      read_key(a, path, algo, "hidden", o.iql.hidden, seen);
+      read_key(a, path, algo, "lr", o.iql.lr, seen);
+      read_key(a, path, algo, "gamma", o.iql.gamma, seen);
+      read_key(a, path, algo, "tau", o.iql.tau, seen);
+      read_key(a, path, algo, "expectile", o.iql.expectile, seen);
+      read_key(a, path, algo, "beta", o.iql.beta, seen);
+      read_key(a, path, algo, "max_weight", o.iql.max_weight, seen);
+      read_key(a, path, algo, "num_critics", o.iql.num_critics, seen);
+      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+      read_key(a, path, algo, "actor_lr_steps", o.iql.actor_lr_steps, seen);
+      if (algo == "riql") {
+        read_key(a, path, algo, "quantile", o.iql.quantile, seen);
+        read_key(a, path, algo, "huber_sigma", o.iql.huber_sigma, seen);
+        read_key(a, path, algo, "clip_target", o.iql.clip_target, seen);
+      }
+    }
+    refuse_unknown(a, path, algo, seen);
+  }
+  if (o.batch <= 0) config_error(path, "train.batch_size must be positive");
+  if (o.eval_episodes <= 0) config_error(path, "train.eval_episodes must be positive");
+  if (o.iql.num_critics < 1) config_error(path, algo + ".num_critics must be >= 1");
+  if (o.iql.quantile < 0 || o.iql.quantile > 1) config_error(path, algo + ".quantile must be in [0, 1]");
+  std::ostringstream ss;
+  ss << root;
+  o.config_text = ss.str();
+  return o;
+}
+
+void obs_stats(const Dataset& d, VecF& mean, VecF& sd) {
+  const Eigen::VectorXd m = d.obs.cast<double>().rowwise().mean();
+  const Eigen::VectorXd var = (d.obs.cast<double>().colwise() - m).array().square().rowwise().mean();
+  mean = m.cast<float>();
+  sd = var.cwiseSqrt().cwiseMax(1e-3).cast<float>();
+}
+
+namespace {
+std::unique_ptr<OfflineAlgorithm> make_algorithm(const TrainOptions& o, int od, int ad) {
+  if (o.algo == "bc") {
+    BcConfig c = o.bc;
+    c.obs_dim = od;
+    c.act_dim = ad;
+    return std::make_unique<Bc>(c, o.seed);
+  }
+  IqlConfig c = o.iql;
+  c.obs_dim = od;
+  c.act_dim = ad;
+  if (c.actor_lr_steps <= 0) c.actor_lr_steps = o.steps;
+  return std::make_unique<IqlAlgorithm>(c, o.seed, o.algo == "riql" ? "riql" : "iql");
+}
+
+std::string rng_state(const Rng& r) {
+  std::ostringstream s;
+  s << const_cast<Rng&>(r).engine();
+  return s.str();
+}
+
+void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, const Rng& rng, int64_t step) {
+  Bundle b;
+  b.put(algo.state_params());
+  const auto opts = algo.optimizers();
+  for (size_t k = 0; k < opts.size(); ++k) {
+    const auto st = opts[k]->state();
+    for (size_t i = 0; i < st.size(); ++i) b.tensors["opt" + std::to_string(k) + "." + std::to_string(i)] = *st[i];
+    b.metadata["opt" + std::to_string(k) + ".t"] = std::to_string(opts[k]->steps());
+  }
+  b.metadata["rcfd.checkpoint_step"] = std::to_string(step);
+  b.metadata["rcfd.algo"] = algo.name();
+  b.metadata["rcfd.rng"] = rng_state(rng);
+  b.save(path);
+}
+
+int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng) {
+  const Bundle b = Bundle::load(path);
+  if (b.meta("rcfd.algo") != algo.name())
+    throw std::runtime_error("checkpoint " + path + " is for algorithm '" + b.meta("rcfd.algo") + "', not '" + algo.name() + "'");
+  b.get(algo.state_params());
+  const auto opts = algo.optimizers();
+  for (size_t k = 0; k < opts.size(); ++k) {
+    const auto st = opts[k]->state();
+    for (size_t i = 0; i < st.size(); ++i) *st[i] = b.tensor("opt" + std::to_string(k) + "." + std::to_string(i));
+    opts[k]->set_steps(std::stoll(b.meta("opt" + std::to_string(k) + ".t")));
+  }
+  std::istringstream s(b.meta("rcfd.rng"));
+  s >> rng.engine();
+  const int64_t step = std::stoll(b.meta("rcfd.checkpoint_step"));
+  algo.set_steps(step);
+  return step;
+}
+}  // namespace
+
+TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const std::string& out_path,
+                          const std::string& producer, const std::function<void(const TrainProgress&)>& progress) {
+  if (data.size() < 2) throw std::invalid_argument("train: the dataset has fewer than 2 transitions");
+  if (opt.steps <= 0) throw std::invalid_argument("train: steps must be positive");
+  if (opt.run_dir.empty()) throw std::invalid_argument("train: a run directory is required");
+  MujocoEnv env(data.info.env);
+  if (env.obs_names() != data.info.observation_names)
+    throw std::invalid_argument("train: the dataset's observation channels do not match environment '" + env.name() + "'");
+  const int od = data.obs_dim(), ad = data.act_dim();
+  auto algo = make_algorithm(opt, od, ad);
+  VecF mean = VecF::Zero(od), sd = VecF::Ones(od);
+  if (opt.normalize_obs) obs_stats(data, mean, sd);
+  // the training data, normalised once
+  const MatF obs_n = (data.obs.colwise() - mean).array().colwise() / sd.array();
+  const MatF next_n = (data.next_obs.colwise() - mean).array().colwise() / sd.array();
+
+  fs::create_directories(opt.run_dir);
+  const std::string ckpt = (fs::path(opt.run_dir) / "checkpoint.rcfd").string();
+  const std::string csv_path = (fs::path(opt.run_dir) / "log.csv").string();
+  write_file_atomic((fs::path(opt.run_dir) / "config.yaml").string(),
+                    "# resolved by: " + producer + "\n" + opt.config_text + "\n# algo: " + opt.algo +
+                        "\n# steps: " + std::to_string(opt.steps) + "\n# seed: " + std::to_string(opt.seed) + "\n");
+  Rng rng(opt.seed * 0x9e3779b97f4a7c15ULL + 1);
+  TrainResult res;
+  int64_t start = 0;
+  std::vector<std::string> kept_rows;
+  if (opt.resume && fs::exists(ckpt)) {
+    start = load_checkpoint(ckpt, *algo, rng);
+    res.resumed_from = start;
+    // keep the log up to the checkpoint: nothing after it survives, nothing before it is lost
+    std::ifstream in(csv_path);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      if (line.rfind("step,", 0) == 0) continue;
+      if (std::stoll(line.substr(0, line.find(','))) <= start) kept_rows.push_back(line);
+    }
+  }
+  std::vector<std::string> loss_names;
+  auto evaluate_now = [&](int64_t step) {
+    VecF of(od), af(ad);
+    const EvalResult er = evaluate(
+        env,
+        [&](const VecD& x, VecD& y) {
+          of = x.cast<float>();
+          algo->act(((of - mean).array() / sd.array()).matrix(), af);
+          y = af.cast<double>();
+        },
+        opt.eval_episodes, opt.eval_seed);
+    res.eval_curve.emplace_back(step, er.mean_normalized);
+    res.final_return = er.mean_return;
+    res.final_normalized = er.mean_normalized;
+    return er;
+  };
+  std::string csv;
+  auto csv_flush = [&] { write_file_atomic(csv_path, csv); };
+  Batch b;
+  b.obs.resize(od, opt.batch);
+  b.next_obs.resize(od, opt.batch);
+  b.act.resize(ad, opt.batch);
+  b.rew.resize(1, opt.batch);
+  b.done.resize(1, opt.batch);
+  const auto n = static_cast<uint64_t>(data.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last_report = t0;
+  TrainProgress pg;
+  pg.steps = opt.steps;
+  for (int64_t step = start + 1; step <= opt.steps; ++step) {
+    for (int j = 0; j < opt.batch; ++j) {
+      const auto i = static_cast<Eigen::Index>(rng.index(n));
+      b.obs.col(j) = obs_n.col(i);
+      b.next_obs.col(j) = next_n.col(i);
+      b.act.col(j) = data.act.col(i);
+      b.rew(0, j) = data.rew(0, i);
+      b.done(0, j) = data.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
+    }
+    pg.losses = algo->update(b);
+    for (const auto& [k, v] : pg.losses)
+      if (!std::isfinite(v))
+        throw std::runtime_error("train: loss '" + k + "' became " + std::to_string(v) + " at step " + std::to_string(step));
+    if (loss_names.empty()) {
+      for (const auto& kv : pg.losses) loss_names.push_back(kv.first);
+      csv = "step,time_s,steps_per_s";
+      for (const auto& k : loss_names) csv += "," + k;
+      csv += ",eval_return,eval_normalized\n";
+      for (const auto& r : kept_rows) csv += r + "\n";
+    }
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    pg.step = step;
+    pg.steps_per_s = (step - start) / std::max(secs, 1e-9);
+    pg.evaluated = (opt.eval_every > 0 && step % opt.eval_every == 0) || step == opt.steps;
+    if (pg.evaluated) {
+      const EvalResult er = evaluate_now(step);
+      pg.last_eval_return = er.mean_return;
+      pg.last_eval_normalized = er.mean_normalized;
+    }
+    if (pg.evaluated || step % opt.log_every == 0) {
+      char buf[64];
+      csv += std::to_string(step);
+      std::snprintf(buf, sizeof buf, ",%.3f,%.1f", secs, pg.steps_per_s);
+      csv += buf;
+      for (const auto& k : loss_names) {
+        std::snprintf(buf, sizeof buf, ",%.6g", pg.losses[k]);
+        csv += buf;
+      }
+      if (pg.evaluated) {
+        std::snprintf(buf, sizeof buf, ",%.3f,%.3f", pg.last_eval_return, pg.last_eval_normalized);
+        csv += buf;
+      } else {
+        csv += ",,";
+      }
+      csv += "\n";
+    }
+    if ((opt.checkpoint_every > 0 && step % opt.checkpoint_every == 0) || step == opt.steps) {
+      save_checkpoint(ckpt, *algo, rng, step);
+      csv_flush();  // the log and the checkpoint always agree
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (progress && (pg.evaluated || std::chrono::duration<double>(now - last_report).count() >= 1.0)) {
+      last_report = now;
+      progress(pg);
+    }
+  }
+  res.steps = opt.steps;
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.steps_per_s = (opt.steps - start) / std::max(res.seconds, 1e-9);
+  if (start >= opt.steps) evaluate_now(opt.steps);
+  PolicyMeta meta;
+  meta.algo = opt.algo;
+  meta.env = env.name();
+  meta.obs_names = data.info.observation_names;
+  meta.act_names = data.info.action_names;
+  meta.hidden = opt.algo == "bc" ? opt.bc.hidden : opt.iql.hidden;
+  meta.obs_mean = mean;
+  meta.obs_std = sd;
+  meta.producer = producer;
+  save_policy_bundle(out_path, meta, algo->actor_params(),
+                     {{"rcfd.train_steps", std::to_string(opt.steps)},
+                      {"rcfd.final_eval_return", std::to_string(res.final_return)},
+                      {"rcfd.final_eval_normalized", std::to_string(res.final_normalized)},
+                      {"rcfd.config", opt.config_text}});
+  return res;
+}
+
+}  // namespace rcfd
