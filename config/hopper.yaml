@@ -42,3 +42,12 @@ riql:                      # Robust IQL (Yang et al., ICLR 2024; RIQL_config.py 
   clip_target: true        # clamp the TD target to [-100, 1000] [true]
   normalize_obs: true      # standardise observations with the (corrupted) data's statistics [true]
   actor_lr_steps: 0        # 0 = the run's --steps [0]
+
+edac:                      # EDAC (An et al., 2021; the RIQL repository's EDAC.py settings)
+  hidden: [256, 256]       # widths of actor and critics [256, 256]
+  lr: 3.0e-4               # Adam learning rate of actor, critics and temperature [3e-4]
+  gamma: 0.99              # [0.99]
+  tau: 0.005               # [0.005]
+  num_critics: 10          # critic ensemble size N [10]
+  eta: 1.0                 # weight of the ensemble-diversity term [1.0]
+  normalize_obs: false     # the attacker EDAC of RIQL is trained on raw observations [false]

@@ -136,12 +136,13 @@ void Mlp::init(Rng& rng, const LinearInit& last, bool constant_hidden_bias, doub
   layers_.back().init(rng, last);
 }
 
-Var Mlp::forward(TapeF& t, Var x, bool frozen) {
+Var Mlp::forward(TapeF& t, Var x, bool frozen, std::vector<Var>* pre_activations) {
   Var h = x;
   for (size_t i = 0; i < layers_.size(); ++i) {
     h = layers_[i].forward(t, h, frozen);
     const bool last = i + 1 == layers_.size();
     if (!last && cfg_.layer_norm) h = norms_[i].forward(t, h, frozen);
+    if (!last && pre_activations) pre_activations->push_back(h);
     h = apply_activation(t, h, last ? cfg_.output_activation : cfg_.activation);
   }
   return h;

@@ -16,7 +16,7 @@ void save_policy_bundle(const std::string& path, const PolicyMeta& m, const Para
   b.metadata = extra;
   b.metadata["rcfd.algo"] = m.algo;
   b.metadata["rcfd.env"] = m.env;
-  b.metadata["rcfd.policy"] = "deterministic_tanh";
+  b.metadata["rcfd.policy"] = m.kind;
   b.metadata["rcfd.obs_names"] = json(m.obs_names).dump();
   b.metadata["rcfd.act_names"] = json(m.act_names).dump();
   b.metadata["rcfd.hidden"] = json(m.hidden).dump();
@@ -32,9 +32,10 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
       throw std::runtime_error("model bundle " + path + ": metadata '" + key + "': " + e.what());
     }
   };
-  if (bundle_.meta("rcfd.policy") != "deterministic_tanh")
-    throw std::runtime_error("model bundle " + path + ": policy kind '" + bundle_.meta("rcfd.policy") +
-                             "', expected deterministic_tanh");
+  meta_.kind = bundle_.meta("rcfd.policy");
+  if (meta_.kind != "deterministic_tanh" && meta_.kind != "tanh_gaussian")
+    throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind +
+                             "', expected deterministic_tanh or tanh_gaussian");
   meta_.algo = bundle_.meta("rcfd.algo");
   meta_.env = bundle_.meta("rcfd.env");
   meta_.obs_names = parse("rcfd.obs_names").get<std::vector<std::string>>();
@@ -56,20 +57,26 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
     throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " + std::to_string(meta_.obs_mean.size()) +
                              " values, expected " + std::to_string(od));
   if ((meta_.obs_std.array() <= 0).any()) throw std::runtime_error("model bundle " + path + ": obs_std must be positive");
-  actor_ = DeterministicTanhPolicy("actor", od, ad, meta_.hidden);
+  // deterministic_tanh: a = tanh(mlp(s)); tanh_gaussian: the mlp gives (mean, log-std), a = tanh(mean)
+  const bool gaussian = meta_.kind == "tanh_gaussian";
+  mlp_ = Mlp("actor", MlpConfig{od, meta_.hidden, gaussian ? 2 * ad : ad, Activation::kRelu,
+                                gaussian ? Activation::kNone : Activation::kTanh, false, 1});
   ParamList p;
-  actor_.collect(p);
+  mlp_.collect(p);
   try {
     bundle_.get(p);
   } catch (const std::exception& e) {
     throw std::runtime_error("model bundle " + path + ": " + e.what());
   }
   norm_.resize(od);
+  out_.resize(gaussian ? 2 * ad : ad);
 }
 
 void LoadedPolicy::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const {
   norm_ = ((obs - meta_.obs_mean).array() / meta_.obs_std.array()).matrix();
-  actor_.act(norm_, action);
+  mlp_.infer(norm_, out_);
+  if (meta_.kind == "tanh_gaussian") action = out_.head(action.size()).array().tanh().matrix();
+  else action = out_;
 }
 
 }  // namespace rcfd

@@ -48,8 +48,8 @@ void refuse_unknown(const YAML::Node& sec, const std::string& path, const std::s
 }  // namespace
 
 TrainOptions load_train_options(const std::string& path, const std::string& algo) {
-  if (algo != "bc" && algo != "iql" && algo != "riql")
-    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql or riql");
+  if (algo != "bc" && algo != "iql" && algo != "riql" && algo != "edac")
+    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql, riql or edac");
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
@@ -79,7 +79,15 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
   }
   if (const YAML::Node a = root[algo]) {
     std::set<std::string> seen;
-    if (algo == "bc") {
+    if (algo == "edac") {
+      read_key(a, path, algo, "hidden", o.edac.hidden, seen);
+      read_key(a, path, algo, "lr", o.edac.lr, seen);
+      read_key(a, path, algo, "gamma", o.edac.gamma, seen);
+      read_key(a, path, algo, "tau", o.edac.tau, seen);
+      read_key(a, path, algo, "num_critics", o.edac.num_critics, seen);
+      read_key(a, path, algo, "eta", o.edac.eta, seen);
+      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+    } else if (algo == "bc") {
       read_key(a, path, algo, "hidden", o.bc.hidden, seen);
       read_key(a, path, algo, "lr", o.bc.lr, seen);
       read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
@@ -121,6 +129,12 @@ void obs_stats(const Dataset& d, VecF& mean, VecF& sd) {
 
 namespace {
 std::unique_ptr<OfflineAlgorithm> make_algorithm(const TrainOptions& o, int od, int ad) {
+  if (o.algo == "edac") {
+    EdacConfig c = o.edac;
+    c.obs_dim = od;
+    c.act_dim = ad;
+    return std::make_unique<Edac>(c, o.seed);
+  }
   if (o.algo == "bc") {
     BcConfig c = o.bc;
     c.obs_dim = od;
@@ -306,7 +320,8 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   meta.env = env.name();
   meta.obs_names = data.info.observation_names;
   meta.act_names = data.info.action_names;
-  meta.hidden = opt.algo == "bc" ? opt.bc.hidden : opt.iql.hidden;
+  meta.hidden = opt.algo == "bc" ? opt.bc.hidden : opt.algo == "edac" ? opt.edac.hidden : opt.iql.hidden;
+  if (opt.algo == "edac") meta.kind = "tanh_gaussian";
   meta.obs_mean = mean;
   meta.obs_std = sd;
   meta.producer = producer;

@@ -337,17 +337,19 @@ int collect_cmd(const CollectArgs& a, const std::string& cmdline) {
   rcfd::Dataset& D = res.data;
   D.info.producer = cmdline;
   rcfd_ros::write_transition_bag(a.out, D, probe.dt(), a.compression);
-  // the final SAC policy as a model bundle
-  rcfd::Bundle b;
-  b.put(res.agent->actor_params());
-  b.metadata["rcfd.algo"] = "sac";
-  b.metadata["rcfd.env"] = probe.name();
-  b.metadata["rcfd.obs_names"] = json(probe.obs_names()).dump();
-  b.metadata["rcfd.act_names"] = json(probe.act_names()).dump();
-  b.metadata["rcfd.hidden"] = json(a.cfg.sac.hidden).dump();
-  b.metadata["rcfd.policy"] = "tanh_gaussian";
-  b.metadata["rcfd.producer"] = cmdline;
-  b.save(policy_out);
+  // the final SAC policy as a model bundle (acts with tanh(mean), raw observations)
+  rcfd::PolicyMeta pm;
+  pm.algo = "sac";
+  pm.kind = "tanh_gaussian";
+  pm.env = probe.name();
+  pm.obs_names = probe.obs_names();
+  pm.act_names = probe.act_names();
+  pm.hidden = a.cfg.sac.hidden;
+  pm.obs_mean = rcfd::VecF::Zero(probe.obs_dim());
+  pm.obs_std = rcfd::VecF::Ones(probe.obs_dim());
+  pm.producer = cmdline;
+  rcfd::save_policy_bundle(policy_out, pm, res.agent->actor_params(),
+                           {{"rcfd.final_eval_return", std::to_string(res.final_eval_return)}});
   const auto rets = D.episode_returns();
   std::printf("collected %lld transitions in %zu episodes (%.0f s); final evaluation return %.1f (normalised %.1f)%s\n",
               static_cast<long long>(D.size()), D.num_episodes(), res.seconds, res.final_eval_return,

@@ -89,8 +89,11 @@ class Mlp {
   /// (if set) sets every bias to a constant first (EDAC/RIQL critics: 0.1).
   void init(Rng& rng, const LinearInit& last = LinearInit::torch_default(), bool constant_hidden_bias = false,
             double hidden_bias = 0.0);
-  /// frozen: parameters enter the tape as constants (no gradient is computed for them)
-  Var forward(TapeF& t, Var x, bool frozen = false);
+  /// frozen: parameters enter the tape as constants (no gradient is computed for them).
+  /// pre_activations, if given, receives each hidden layer's value before its activation.
+  Var forward(TapeF& t, Var x, bool frozen = false, std::vector<Var>* pre_activations = nullptr);
+  Linear& layer(size_t i) { return layers_.at(i); }
+  size_t num_layers() const { return layers_.size(); }
   void collect(ParamList& out);
   const MlpConfig& config() const { return cfg_; }
   const std::string& name() const { return name_; }

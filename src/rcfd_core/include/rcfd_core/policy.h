@@ -11,6 +11,7 @@ namespace rcfd {
 
 struct PolicyMeta {
   std::string algo, env;
+  std::string kind = "deterministic_tanh";  // or "tanh_gaussian" (SAC, EDAC: acts with tanh(mean))
   std::vector<std::string> obs_names, act_names;
   std::vector<int> hidden;
   VecF obs_mean, obs_std;  // the policy sees (obs - mean) / std
@@ -21,7 +22,7 @@ struct PolicyMeta {
 void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const ParamList& actor_params,
                         const std::map<std::string, std::string>& extra = {});
 
-/// A deterministic tanh policy loaded from a bundle; act() takes raw observations.
+/// A policy loaded from a bundle, acting deterministically; act() takes raw observations.
 class LoadedPolicy {
  public:
   /// Loads and validates; refuses a bundle whose observation channels differ from
@@ -34,8 +35,8 @@ class LoadedPolicy {
  private:
   PolicyMeta meta_;
   Bundle bundle_;
-  DeterministicTanhPolicy actor_;
-  mutable VecF norm_;
+  Mlp mlp_;
+  mutable VecF norm_, out_;
 };
 
 }  // namespace rcfd

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "rcfd_core/dataset.h"
+#include "rcfd_core/edac.h"
 #include "rcfd_core/offline.h"
 #include "rcfd_core/policy.h"
 
@@ -13,7 +14,7 @@
 namespace rcfd {
 
 struct TrainOptions {
-  std::string algo = "iql";  // bc, iql, riql
+  std::string algo = "iql";  // bc, iql, riql, edac
   int64_t steps = 100000;
   uint64_t seed = 0;
   int batch = 256;
@@ -27,6 +28,7 @@ struct TrainOptions {
   bool resume = false;
   IqlConfig iql;               // iql and riql (obs/act dims filled from the data)
   BcConfig bc;
+  EdacConfig edac;
   std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
 };
 
