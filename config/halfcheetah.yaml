@@ -51,3 +51,15 @@ edac:                      # EDAC (An et al., 2021; the RIQL repository's EDAC.p
   num_critics: 10          # critic ensemble size N [10]
   eta: 1.0                 # weight of the ensemble-diversity term [1.0]
   normalize_obs: false     # the attacker EDAC of RIQL is trained on raw observations [false]
+
+cql:                       # CQL(H) with importance-sampled logsumexp (Kumar et al., 2020)
+  hidden: [256, 256]       # widths of actor and critics [256, 256]
+  critic_lr: 3.0e-4        # [3e-4]
+  actor_lr: 1.0e-4         # [1e-4]
+  alpha_lr: 3.0e-4         # temperature learning rate [3e-4]
+  gamma: 0.99              # [0.99]
+  tau: 0.005               # [0.005]
+  cql_alpha: 5.0           # weight of the conservative term [5.0]
+  n_actions: 10            # sampled actions per source: random, pi(s), pi(s') [10]
+  temperature: 1.0         # logsumexp temperature [1.0]
+  normalize_obs: false     # [false]

@@ -43,6 +43,7 @@ add_library(rcfd_core
   src/train.cpp
   src/policy.cpp
   src/edac.cpp
+  src/cql.cpp
   ${RCFD_MJCF_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
 target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco yaml-cpp)
@@ -54,7 +55,7 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
-  foreach(t tape_grad layers optim bundle iql env sac train edac)
+  foreach(t tape_grad layers optim bundle iql env sac train edac cql)
     catkin_add_gtest(test_core_${t} ${RCFD_TEST_DIR}/test_${t}.cpp)
     target_link_libraries(test_core_${t} rcfd_core gtest_main)
     rcfd_apply_flags(test_core_${t})

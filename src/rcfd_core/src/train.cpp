@@ -48,8 +48,8 @@ void refuse_unknown(const YAML::Node& sec, const std::string& path, const std::s
 }  // namespace
 
 TrainOptions load_train_options(const std::string& path, const std::string& algo) {
-  if (algo != "bc" && algo != "iql" && algo != "riql" && algo != "edac")
-    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql, riql or edac");
+  if (algo != "bc" && algo != "iql" && algo != "riql" && algo != "edac" && algo != "cql")
+    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql, riql, cql or edac");
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
@@ -79,7 +79,18 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
   }
   if (const YAML::Node a = root[algo]) {
     std::set<std::string> seen;
-    if (algo == "edac") {
+    if (algo == "cql") {
+      read_key(a, path, algo, "hidden", o.cql.hidden, seen);
+      read_key(a, path, algo, "critic_lr", o.cql.critic_lr, seen);
+      read_key(a, path, algo, "actor_lr", o.cql.actor_lr, seen);
+      read_key(a, path, algo, "alpha_lr", o.cql.alpha_lr, seen);
+      read_key(a, path, algo, "gamma", o.cql.gamma, seen);
+      read_key(a, path, algo, "tau", o.cql.tau, seen);
+      read_key(a, path, algo, "cql_alpha", o.cql.cql_alpha, seen);
+      read_key(a, path, algo, "n_actions", o.cql.n_actions, seen);
+      read_key(a, path, algo, "temperature", o.cql.temperature, seen);
+      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+    } else if (algo == "edac") {
       read_key(a, path, algo, "hidden", o.edac.hidden, seen);
       read_key(a, path, algo, "lr", o.edac.lr, seen);
       read_key(a, path, algo, "gamma", o.edac.gamma, seen);
@@ -129,6 +140,12 @@ void obs_stats(const Dataset& d, VecF& mean, VecF& sd) {
 
 namespace {
 std::unique_ptr<OfflineAlgorithm> make_algorithm(const TrainOptions& o, int od, int ad) {
+  if (o.algo == "cql") {
+    CqlConfig c = o.cql;
+    c.obs_dim = od;
+    c.act_dim = ad;
+    return std::make_unique<Cql>(c, o.seed);
+  }
   if (o.algo == "edac") {
     EdacConfig c = o.edac;
     c.obs_dim = od;
@@ -320,8 +337,11 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   meta.env = env.name();
   meta.obs_names = data.info.observation_names;
   meta.act_names = data.info.action_names;
-  meta.hidden = opt.algo == "bc" ? opt.bc.hidden : opt.algo == "edac" ? opt.edac.hidden : opt.iql.hidden;
-  if (opt.algo == "edac") meta.kind = "tanh_gaussian";
+  meta.hidden = opt.algo == "bc"     ? opt.bc.hidden
+                : opt.algo == "edac" ? opt.edac.hidden
+                : opt.algo == "cql"  ? opt.cql.hidden
+                                     : opt.iql.hidden;
+  if (opt.algo == "edac" || opt.algo == "cql") meta.kind = "tanh_gaussian";
   meta.obs_mean = mean;
   meta.obs_std = sd;
   meta.producer = producer;

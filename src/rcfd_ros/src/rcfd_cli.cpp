@@ -532,7 +532,7 @@ int main(int argc, char** argv) {
 
   TrainArgs tr;
   auto* trc = app.add_subcommand("train", "train an offline RL algorithm from transition bags");
-  trc->add_option("--algo", tr.algo, "bc, iql or riql")->required();
+  trc->add_option("--algo", tr.algo, "bc, iql, riql, cql or edac")->required();
   trc->add_option("--bag", tr.bags, "transition bag (repeatable)")->required();
   trc->add_option("--config", tr.config, "per-robot YAML, e.g. config/hopper.yaml")->required();
   trc->add_option("--steps", tr.steps, "gradient steps")->capture_default_str();

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "rcfd_core/dataset.h"
+#include "rcfd_core/cql.h"
 #include "rcfd_core/edac.h"
 #include "rcfd_core/offline.h"
 #include "rcfd_core/policy.h"
@@ -14,7 +15,7 @@
 namespace rcfd {
 
 struct TrainOptions {
-  std::string algo = "iql";  // bc, iql, riql, edac
+  std::string algo = "iql";  // bc, iql, riql, cql, edac
   int64_t steps = 100000;
   uint64_t seed = 0;
   int batch = 256;
@@ -29,6 +30,7 @@ struct TrainOptions {
   IqlConfig iql;               // iql and riql (obs/act dims filled from the data)
   BcConfig bc;
   EdacConfig edac;
+  CqlConfig cql;
   std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
 };
 
