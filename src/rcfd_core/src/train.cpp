@@ -132,10 +132,14 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
 }
 
 void obs_stats(const Dataset& d, VecF& mean, VecF& sd) {
-  const Eigen::VectorXd m = d.obs.cast<double>().rowwise().mean();
-  const Eigen::VectorXd var = (d.obs.cast<double>().colwise() - m).array().square().rowwise().mean();
+  // as RIQL: mean and population std over concat(observations, next_observations), std + 1e-3
+  const auto n = static_cast<double>(2 * d.size());
+  const Eigen::VectorXd m = (d.obs.cast<double>().rowwise().sum() + d.next_obs.cast<double>().rowwise().sum()) / n;
+  const Eigen::VectorXd var = ((d.obs.cast<double>().colwise() - m).array().square().rowwise().sum() +
+                               (d.next_obs.cast<double>().colwise() - m).array().square().rowwise().sum()) /
+                              n;
   mean = m.cast<float>();
-  sd = var.cwiseSqrt().cwiseMax(1e-3).cast<float>();
+  sd = (var.cwiseSqrt().array() + 1e-3).cast<float>().matrix();
 }
 
 namespace {

@@ -58,7 +58,7 @@ struct TrainResult {
 TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const std::string& out_path,
                           const std::string& producer, const std::function<void(const TrainProgress&)>& progress = {});
 
-/// Observation mean and std over a dataset (std floored at 1e-3, as RIQL/CORL do).
+/// Observation mean and std over observations and next observations, std + 1e-3 (as RIQL).
 void obs_stats(const Dataset& d, VecF& mean, VecF& std);
 
 }  // namespace rcfd
