@@ -1,6 +1,10 @@
 // rcfd_core: EDAC update.
 #include "rcfd_core/edac.h"
 
+#include "rcfd_core/bundle.h"
+
+#include <nlohmann/json.hpp>
+
 #include <cmath>
 
 namespace rcfd {
@@ -127,6 +131,23 @@ double Edac::diversity(const MatF& obs, const MatF& act, bool backward) {
                     static_cast<Real>(1.0 / (N - 1)));
   if (backward) t.backward(div);
   return t.scalar(div);
+}
+
+std::unique_ptr<Edac> load_edac(const std::string& path) {
+  const Bundle b = Bundle::load(path);
+  if (b.meta("rcfd.algo") != "edac" || !b.has_meta("rcfd.num_critics"))
+    throw std::runtime_error("model bundle " + path + ": not an EDAC bundle with critics (algo '" + b.meta("rcfd.algo") +
+                             "'); train one with rcfd train --algo edac");
+  EdacConfig c;
+  c.obs_dim = static_cast<int>(nlohmann::json::parse(b.meta("rcfd.obs_names")).size());
+  c.act_dim = static_cast<int>(nlohmann::json::parse(b.meta("rcfd.act_names")).size());
+  c.hidden = nlohmann::json::parse(b.meta("rcfd.hidden")).get<std::vector<int>>();
+  c.num_critics = std::stoi(b.meta("rcfd.num_critics"));
+  auto e = std::make_unique<Edac>(c, 0);
+  ParamList p = e->actor_params();
+  e->critics().collect(p);
+  b.get(p);
+  return e;
 }
 
 }  // namespace rcfd

@@ -349,11 +349,17 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   meta.obs_mean = mean;
   meta.obs_std = sd;
   meta.producer = producer;
-  save_policy_bundle(out_path, meta, algo->actor_params(),
-                     {{"rcfd.train_steps", std::to_string(opt.steps)},
-                      {"rcfd.final_eval_return", std::to_string(res.final_return)},
-                      {"rcfd.final_eval_normalized", std::to_string(res.final_normalized)},
-                      {"rcfd.config", opt.config_text}});
+  ParamList to_save = algo->actor_params();
+  std::map<std::string, std::string> extra_meta;
+  if (opt.algo == "edac") {  // the critics too: an EDAC bundle can serve as the adversarial attacker
+    static_cast<Edac&>(*algo).critics().collect(to_save);
+    extra_meta["rcfd.num_critics"] = std::to_string(opt.edac.num_critics);
+  }
+  extra_meta["rcfd.train_steps"] = std::to_string(opt.steps);
+  extra_meta["rcfd.final_eval_return"] = std::to_string(res.final_return);
+  extra_meta["rcfd.final_eval_normalized"] = std::to_string(res.final_normalized);
+  extra_meta["rcfd.config"] = opt.config_text;
+  save_policy_bundle(out_path, meta, to_save, extra_meta);
   return res;
 }
 

@@ -2,6 +2,7 @@
 #include "rcfd_ros/bag_io.h"
 
 #include <rcfd_core/env.h>
+#include <rcfd_msgs/CorruptionRecord.h>
 #include <rcfd_msgs/DatasetInfo.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <sensor_msgs/JointState.h>
@@ -32,7 +33,8 @@ bool all_finite(const std::vector<float>& v) {
 }
 }  // namespace
 
-void write_transition_bag(const std::string& path, const rcfd::Dataset& d, double dt, const std::string& compression) {
+void write_transition_bag(const std::string& path, const rcfd::Dataset& d, double dt, const std::string& compression,
+                          const std::vector<rcfd::CorruptionEntry>* records) {
   if (d.obs.cols() != d.size()) throw std::invalid_argument("write_transition_bag: dataset not shrunk");
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   try {
@@ -67,6 +69,21 @@ void write_transition_bag(const std::string& path, const rcfd::Dataset& d, doubl
       m.timeout = d.timeout[static_cast<size_t>(i)];
       bag.write(kTransitionTopic, t, m);
     }
+    if (records) {
+      rcfd_msgs::CorruptionRecord r;
+      for (const auto& e : *records) {
+        if (e.index >= static_cast<uint32_t>(d.size()))
+          throw std::invalid_argument("corruption record for transition " + std::to_string(e.index) + " of " + std::to_string(d.size()));
+        r.header.stamp = t0 + ros::Duration(static_cast<double>(e.index + 1) * dt);
+        r.index = e.index;
+        r.field = e.field;
+        r.mode = e.mode;
+        r.dims = e.dims;
+        r.clean_values = e.clean;
+        r.corrupted_values = e.corrupted;
+        bag.write(kCorruptionTopic, r.header.stamp, r);
+      }
+    }
     bag.close();
   } catch (const std::exception& e) {
     std::remove(tmp.c_str());
@@ -78,7 +95,7 @@ void write_transition_bag(const std::string& path, const rcfd::Dataset& d, doubl
   }
 }
 
-rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report) {
+rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, std::vector<rcfd::CorruptionEntry>* records) {
   BagReport local;
   BagReport& rep = report ? *report : local;
   rep = BagReport{};
@@ -160,6 +177,20 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report) {
   }
   if (!last_ended) ++unended;
   d.shrink();
+  if (records) {
+    records->clear();
+    rosbag::View rv(bag, rosbag::TopicQuery(std::vector<std::string>{kCorruptionTopic}));
+    size_t ri = 0;
+    for (const rosbag::MessageInstance& mi : rv) {
+      auto r = mi.instantiate<rcfd_msgs::CorruptionRecord>();
+      const std::string w = std::string("topic ") + kCorruptionTopic + ", message " + std::to_string(ri++);
+      if (!r) fail(path, w + ": not rcfd_msgs/CorruptionRecord (type " + mi.getDataType() + ")");
+      if (r->index >= static_cast<uint32_t>(d.size()) || r->dims.size() != r->clean_values.size() ||
+          r->dims.size() != r->corrupted_values.size())
+        fail(path, w + ": index " + std::to_string(r->index) + " or dims/values sizes inconsistent");
+      records->push_back({r->index, r->field, r->mode, r->dims, r->clean_values, r->corrupted_values});
+    }
+  }
   rep.messages = idx + 1;
   if (nan_count > 0) rep.findings.push_back({"error", std::to_string(nan_count) + " transitions hold NaN or Inf"});
   if (time_back > 0) rep.findings.push_back({"warning", std::to_string(time_back) + " messages go back in time"});

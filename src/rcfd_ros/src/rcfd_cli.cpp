@@ -4,6 +4,8 @@
 #include <rcfd_core/bench.h>
 #include <rcfd_core/bundle.h>
 #include <rcfd_core/collect.h>
+#include <rcfd_core/corrupt.h>
+#include <rcfd_core/edac.h>
 #include <rcfd_core/eval.h>
 #include <rcfd_core/train.h>
 #include <rcfd_ros/bag_io.h>
@@ -19,6 +21,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -366,6 +369,85 @@ int collect_cmd(const CollectArgs& a, const std::string& cmdline) {
   return 0;
 }
 
+// ---- rcfd corrupt ----
+struct CorruptArgs {
+  std::string in, out, elements, mode = "random", attacker, config;
+  double rate = 0.3, scale = 1.0;
+  uint64_t seed = 0;
+  int64_t attacker_steps = 20000;
+  int pgd_iterations = 100;
+  bool json = false;
+};
+
+int corrupt_cmd(const CorruptArgs& a, const std::string& cmdline) {
+  if (!fs::exists(a.in)) throw UserError("--in " + a.in + ": no such file");
+  if (a.mode != "random" && a.mode != "adversarial") throw UserError("--mode '" + a.mode + "': expected random or adversarial");
+  if (!(a.rate >= 0 && a.rate <= 1)) throw UserError("--rate must be in [0, 1]");
+  if (!(a.scale >= 0)) throw UserError("--scale must be >= 0");
+  rcfd::CorruptionOptions opt;
+  opt.elements = rcfd::parse_elements(a.elements);
+  opt.adversarial = a.mode == "adversarial";
+  opt.rate = a.rate;
+  opt.scale = a.scale;
+  opt.seed = a.seed;
+  opt.pgd_iterations = a.pgd_iterations;
+  rcfd_ros::BagReport rep;
+  std::vector<rcfd::CorruptionEntry> existing;
+  const rcfd::Dataset clean = rcfd_ros::read_transition_bag(a.in, &rep, &existing);
+  if (!rep.ok()) throw UserError(a.in + ": the bag has errors (see rcfd inspect " + a.in + ")");
+  if (!existing.empty()) throw UserError(a.in + ": already corrupted (" + std::to_string(existing.size()) + " CorruptionRecords); start from a clean log");
+  std::unique_ptr<rcfd::Edac> attacker;
+  bool needs_attacker = false;
+  for (auto e : opt.elements) needs_attacker |= opt.adversarial && e != rcfd::CorruptElement::kRew;
+  std::string attacker_path = a.attacker;
+  if (needs_attacker) {
+    if (attacker_path.empty()) attacker_path = fs::path(a.in).replace_extension(".edac.rcfd").string();
+    if (!fs::exists(attacker_path)) {
+      if (!a.attacker.empty()) throw UserError("--attacker " + a.attacker + ": no such file");
+      // train an EDAC attacker on the clean log and cache it next to the input
+      const std::string cfg = a.config.empty() ? "config/" + clean.info.env + ".yaml" : a.config;
+      if (!fs::exists(cfg)) throw UserError("no attacker: pass --attacker, or --config for training one (" + cfg + " not found)");
+      rcfd::TrainOptions to = rcfd::load_train_options(cfg, "edac");
+      to.steps = a.attacker_steps;
+      to.seed = 0;
+      to.eval_every = 0;
+      to.run_dir = (fs::path("runs") / (fs::path(attacker_path).stem().string())).string();
+      std::fprintf(stderr, "[corrupt] training the EDAC attacker on %s (%lld steps) -> %s\n", a.in.c_str(),
+                   static_cast<long long>(to.steps), attacker_path.c_str());
+      const bool tty = ::isatty(2);
+      rcfd::train_offline(clean, to, attacker_path, cmdline + " (attacker)", [&](const rcfd::TrainProgress& p) {
+        std::fprintf(stderr, "%s[corrupt] attacker step %lld/%lld | %.0f steps/s%s", tty ? "\r" : "",
+                     static_cast<long long>(p.step), static_cast<long long>(p.steps), p.steps_per_s, tty ? "   " : "\n");
+      });
+      if (tty) std::fprintf(stderr, "\n");
+    }
+    attacker = rcfd::load_edac(attacker_path);
+  }
+  std::fprintf(stderr, "[corrupt] %s %s corruption of %s, rate %.2f, scale %.2f, seed %llu\n", a.mode.c_str(),
+               a.elements.c_str(), a.in.c_str(), a.rate, a.scale, static_cast<unsigned long long>(a.seed));
+  rcfd::CorruptionResult r = rcfd::corrupt_dataset(clean, opt, attacker.get());
+  r.data.info.producer = clean.info.producer + " | " + cmdline;
+  rcfd::MujocoEnv env(clean.info.env);
+  rcfd_ros::write_transition_bag(a.out, r.data, env.dt(), "bz2", &r.records);
+  json j = {{"in", a.in}, {"out", a.out}, {"transitions", clean.size()}, {"mode", a.mode}, {"rate", a.rate},
+            {"scale", a.scale}, {"seed", a.seed}, {"records", r.records.size()}};
+  for (const auto& s : r.summary) {
+    std::printf("%s: %zu transitions corrupted", s.element.c_str(), s.corrupted);
+    if (s.element != "rew") std::printf(", mean |delta| %.3f std", s.mean_abs_delta_std);
+    if (opt.adversarial && s.element != "rew") std::printf(", attacker mean Q %.2f -> %.2f", s.q_before, s.q_after);
+    std::printf("\n");
+    j["elements"][s.element] = {{"corrupted", s.corrupted}, {"mean_abs_delta_std", s.mean_abs_delta_std}};
+    if (opt.adversarial && s.element != "rew") {
+      j["elements"][s.element]["q_before"] = s.q_before;
+      j["elements"][s.element]["q_after"] = s.q_after;
+    }
+  }
+  if (needs_attacker) j["attacker"] = attacker_path;
+  std::printf("wrote %s (%zu CorruptionRecords)\n", a.out.c_str(), r.records.size());
+  if (a.json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
 // ---- rcfd subsample ----
 int subsample_cmd(const std::string& in, const std::string& out, int64_t max_transitions, uint64_t seed,
                   const std::string& compression, bool as_json, const std::string& cmdline) {
@@ -415,8 +497,9 @@ int subsample_cmd(const std::string& in, const std::string& out, int64_t max_tra
 // ---- rcfd inspect ----
 int inspect_bag(const std::string& path, const std::string& raw_env, bool as_json) {
   rcfd_ros::BagReport rep;
-  const rcfd::Dataset d =
-      raw_env.empty() ? rcfd_ros::read_transition_bag(path, &rep) : rcfd_ros::read_raw_log_bag(path, raw_env, {}, &rep);
+  std::vector<rcfd::CorruptionEntry> records;
+  const rcfd::Dataset d = raw_env.empty() ? rcfd_ros::read_transition_bag(path, &rep, &records)
+                                          : rcfd_ros::read_raw_log_bag(path, raw_env, {}, &rep);
   const auto rets = d.episode_returns();
   json j;
   j["file"] = path;
@@ -448,6 +531,15 @@ int inspect_bag(const std::string& path, const std::string& raw_env, bool as_jso
     timeouts += d.timeout[i];
   }
   std::printf("  terminals %zu, timeouts %zu\n", terminals, timeouts);
+  if (!records.empty()) {
+    std::map<std::string, size_t> per_field;
+    for (const auto& r : records) per_field[r.field + " (" + r.mode + ")"]++;
+    std::printf("  corruption records: %zu\n", records.size());
+    for (const auto& [f, c] : per_field) {
+      std::printf("    %-34s %zu\n", f.c_str(), c);
+      j["corruption"][f] = c;
+    }
+  }
   j["terminals"] = terminals;
   j["timeouts"] = timeouts;
   std::printf("  %-28s %10s %10s %10s %10s\n", "channel", "mean", "std", "min", "max");
@@ -530,6 +622,21 @@ int main(int argc, char** argv) {
   ssc->add_option("--compression", ss_comp, "none, lz4 or bz2")->capture_default_str();
   ssc->add_flag("--json", ss_json, "print a one-line JSON summary last");
 
+  CorruptArgs ca;
+  auto* cor = app.add_subcommand("corrupt", "apply the paper's random or adversarial corruption to a transition bag");
+  cor->add_option("--in", ca.in, "clean transition bag")->required();
+  cor->add_option("--out", ca.out, "corrupted bag (with CorruptionRecords)")->required();
+  cor->add_option("--element", ca.elements, "obs, act, rew, dyn, comma-separated")->required();
+  cor->add_option("--mode", ca.mode, "random or adversarial")->capture_default_str();
+  cor->add_option("--rate", ca.rate, "probability that a transition is corrupted, per element")->capture_default_str();
+  cor->add_option("--scale", ca.scale, "epsilon, in units of the per-dimension std")->capture_default_str();
+  cor->add_option("--seed", ca.seed, "seed of the selection and the noise")->capture_default_str();
+  cor->add_option("--attacker", ca.attacker, "EDAC bundle (rcfd train --algo edac); default <in>.edac.rcfd, trained if missing");
+  cor->add_option("--attacker-steps", ca.attacker_steps, "gradient steps when training the attacker")->capture_default_str();
+  cor->add_option("--config", ca.config, "config for training the attacker (default config/<env>.yaml)");
+  cor->add_option("--pgd-iterations", ca.pgd_iterations, "attack iterations")->capture_default_str();
+  cor->add_flag("--json", ca.json, "print a one-line JSON summary last");
+
   TrainArgs tr;
   auto* trc = app.add_subcommand("train", "train an offline RL algorithm from transition bags");
   trc->add_option("--algo", tr.algo, "bc, iql, riql, cql or edac")->required();
@@ -595,6 +702,7 @@ int main(int argc, char** argv) {
     if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);
     if (trc->parsed()) return train_cmd(tr, command_line(argc, argv));
+    if (cor->parsed()) return corrupt_cmd(ca, command_line(argc, argv));
     if (ssc->parsed()) return subsample_cmd(ss_in, ss_out, ss_max, ss_seed, ss_comp, ss_json, command_line(argc, argv));
     if (col->parsed()) return collect_cmd(co, command_line(argc, argv));
   } catch (const std::exception& e) {

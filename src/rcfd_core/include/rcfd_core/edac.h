@@ -7,6 +7,8 @@
 
 #include "rcfd_core/offline.h"
 
+#include <memory>
+
 namespace rcfd {
 
 struct EdacConfig {
@@ -54,5 +56,8 @@ class Edac : public OfflineAlgorithm {
   mutable VecF out_buf_;
   int64_t steps_ = 0;
 };
+
+/// An EDAC agent (actor and critics) from a bundle written by `rcfd train --algo edac`.
+std::unique_ptr<Edac> load_edac(const std::string& path);
 
 }  // namespace rcfd

@@ -4,6 +4,7 @@
 // rcfd_msgs/Transition messages on `rcfd/transitions`, in order, stamped with simulated time.
 #pragma once
 
+#include <rcfd_core/corrupt.h>
 #include <rcfd_core/dataset.h>
 
 #include <string>
@@ -13,11 +14,15 @@ namespace rcfd_ros {
 
 constexpr const char* kDatasetInfoTopic = "rcfd/dataset_info";
 constexpr const char* kTransitionTopic = "rcfd/transitions";
+constexpr const char* kCorruptionTopic = "rcfd/corruption";  // rcfd_msgs/CorruptionRecord ground truth
 
 /// Writes a transition bag atomically (temporary file, then rename). compression: none, lz4, bz2.
 /// Message stamps: 1 s + global step * dt.
+/// `records`, if given, are written as rcfd_msgs/CorruptionRecord on kCorruptionTopic, each
+/// stamped like the transition it describes.
 void write_transition_bag(const std::string& path, const rcfd::Dataset& d, double dt,
-                          const std::string& compression = "bz2");
+                          const std::string& compression = "bz2",
+                          const std::vector<rcfd::CorruptionEntry>* records = nullptr);
 
 /// One problem found while reading a bag: "error" findings make the bag unusable.
 struct BagFinding {
@@ -39,7 +44,9 @@ struct BagReport {
 /// Reads and validates a transition bag: missing topics, wrong sizes, NaN/Inf, non-monotonic time,
 /// episode/step discontinuities, episodes without an end. Throws std::runtime_error naming the
 /// file, topic and message index when the bag cannot be used; otherwise fills the report.
-rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report = nullptr);
+/// `records`, if given, receives the bag's CorruptionRecords (empty for a clean log).
+rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report = nullptr,
+                                  std::vector<rcfd::CorruptionEntry>* records = nullptr);
 
 /// Where a raw robot log keeps its streams (all remappable).
 struct RawLogTopics {
