@@ -6,8 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <tuple>
 
 namespace fs = std::filesystem;
 using rcfd_ros::BagReport;
@@ -97,6 +99,39 @@ TEST(BagIo, RoundTripIsExact) {
     EXPECT_NEAR(rep.duration_s, 0.008 * 14, 1e-6);
     EXPECT_TRUE(rep.findings.empty());
     EXPECT_EQ(r.episode_returns().size(), 3u);
+  }
+  fs::remove_all(dir);
+}
+
+TEST(BagIo, CorruptionRecordsRoundTrip) {
+  const fs::path dir = tmp_dir();
+  const rcfd::Dataset d = small_dataset();
+  rcfd::CorruptionOptions o;
+  o.elements = rcfd::parse_elements("obs,rew");
+  o.rate = 0.5;
+  o.seed = 3;
+  const rcfd::CorruptionResult r = rcfd::corrupt_dataset(d, o);
+  ASSERT_FALSE(r.records.empty());
+  const std::string p = (dir / "corrupted.bag").string();
+  rcfd_ros::write_transition_bag(p, r.data, 0.008, "lz4", &r.records);
+  std::vector<rcfd::CorruptionEntry> back, want = r.records;
+  const rcfd::Dataset rd = rcfd_ros::read_transition_bag(p, nullptr, &back);
+  EXPECT_EQ(rd.obs, r.data.obs);
+  ASSERT_EQ(back.size(), want.size());
+  // the bag orders records by time (transition index); compare in that order
+  auto by_index = [](const rcfd::CorruptionEntry& a, const rcfd::CorruptionEntry& b) {
+    return std::tie(a.index, a.field) < std::tie(b.index, b.field);
+  };
+  std::sort(back.begin(), back.end(), by_index);
+  std::sort(want.begin(), want.end(), by_index);
+  const auto& rr = want;
+  for (size_t i = 0; i < back.size(); ++i) {
+    EXPECT_EQ(back[i].index, rr[i].index);
+    EXPECT_EQ(back[i].field, rr[i].field);
+    EXPECT_EQ(back[i].mode, rr[i].mode);
+    EXPECT_EQ(back[i].dims, rr[i].dims);
+    EXPECT_EQ(back[i].clean, rr[i].clean);
+    EXPECT_EQ(back[i].corrupted, rr[i].corrupted);
   }
   fs::remove_all(dir);
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -98,6 +99,29 @@ TEST(Cli, CollectInspectSubsampleEval) {
   EXPECT_GT(j["transitions"].get<int>(), 0);
   r = run("inspect " + sub + " --json");
   EXPECT_EQ(r.rc, 0) << r.out;
+
+  // corruption, random and adversarial (a tiny attacker trained and cached on the way)
+  const std::string cor = (dir / "c.bag").string();
+  r = run("corrupt --in " + bag + " --out " + cor + " --element obs,rew --mode random --seed 2 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_GT(j["elements"]["obs"]["corrupted"].get<int>(), 100);
+  r = run("inspect " + cor + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_GT(nlohmann::json::parse(last_line(r.out))["corruption"]["observation (random)"].get<int>(), 100);
+  r = run("corrupt --in " + cor + " --out " + (dir / "cc.bag").string() + " --element act");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("already corrupted"), std::string::npos) << r.out;
+  const std::string adv = (dir / "a.bag").string();
+  r = run("corrupt --in " + bag + " --out " + adv + " --element act --mode adversarial --attacker-steps 50 --pgd-iterations 5 --config " +
+          std::string(RCFD_CONFIG_DIR) + "/hopper.yaml --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_TRUE(fs::exists(dir / "h.edac.rcfd"));
+  EXPECT_TRUE(std::isfinite(j["elements"]["act"]["q_after"].get<double>()));  // lowering Q: test_corrupt.cpp
+  r = run("corrupt --in " + bag + " --out " + adv + " --element speed");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("--element 'speed'"), std::string::npos) << r.out;
 
   r = run("eval --env hopper --policy random --episodes 3 --seed 1 --json");
   ASSERT_EQ(r.rc, 0) << r.out;

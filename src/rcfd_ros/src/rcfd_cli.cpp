@@ -411,7 +411,7 @@ int corrupt_cmd(const CorruptArgs& a, const std::string& cmdline) {
       to.steps = a.attacker_steps;
       to.seed = 0;
       to.eval_every = 0;
-      to.run_dir = (fs::path("runs") / (fs::path(attacker_path).stem().string())).string();
+      to.run_dir = attacker_path + ".run";
       std::fprintf(stderr, "[corrupt] training the EDAC attacker on %s (%lld steps) -> %s\n", a.in.c_str(),
                    static_cast<long long>(to.steps), attacker_path.c_str());
       const bool tty = ::isatty(2);
