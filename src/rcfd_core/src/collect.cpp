@@ -107,6 +107,10 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
       progress(pg);
     }
     res.steps = t;
+    if (cfg.stop && cfg.stop->load()) {
+      res.interrupted = true;
+      break;
+    }
     if (eval_now && cfg.until_return > 0 && pg.last_eval >= cfg.until_return) {
       res.reached = true;
       break;

@@ -326,6 +326,13 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       save_checkpoint(ckpt, *algo, rng, step);
       csv_flush();  // the log and the checkpoint always agree
     }
+    if (opt.stop && opt.stop->load()) {
+      save_checkpoint(ckpt, *algo, rng, step);
+      csv_flush();
+      res.interrupted = true;
+      res.steps = step;
+      return res;
+    }
     const auto now = std::chrono::steady_clock::now();
     if (progress && (pg.evaluated || std::chrono::duration<double>(now - last_report).count() >= 1.0)) {
       last_report = now;

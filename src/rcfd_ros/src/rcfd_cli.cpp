@@ -12,7 +12,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <atomic>
 #include <cmath>
+#include <csignal>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -29,6 +31,10 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+// SIGINT/SIGTERM: long jobs finish cleanly (collect writes what it has, train checkpoints)
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
 
 struct UserError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -214,6 +220,7 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
   if (a.eval_every >= 0) opt.eval_every = a.eval_every;
   if (a.eval_episodes > 0) opt.eval_episodes = a.eval_episodes;
   opt.run_dir = a.run_dir.empty() ? (fs::path("runs") / fs::path(a.out).stem()).string() : a.run_dir;
+  opt.stop = &g_stop;
   // all bags are read and validated before training starts
   rcfd::Dataset data;
   for (const auto& path : a.bags) {
@@ -250,6 +257,11 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
                  p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
   });
   if (tty) std::fprintf(stderr, "\n");
+  if (r.interrupted) {
+    std::printf("interrupted at step %lld: checkpoint in %s; continue with the same command and --resume\n",
+                static_cast<long long>(r.steps), opt.run_dir.c_str());
+    return 130;
+  }
   std::printf("trained %s for %lld steps in %.0f s (%.0f steps/s); final evaluation return %.1f, normalised %.1f\n",
               a.algo.c_str(), static_cast<long long>(r.steps), r.seconds, r.steps_per_s, r.final_return, r.final_normalized);
   std::printf("wrote %s; run folder %s\n", a.out.c_str(), opt.run_dir.c_str());
@@ -330,13 +342,16 @@ int collect_cmd(const CollectArgs& a, const std::string& cmdline) {
                probe.name().c_str(), a.cfg.until_return, static_cast<long long>(a.cfg.max_steps),
                static_cast<unsigned long long>(a.cfg.seed), a.out.c_str());
   const bool tty = ::isatty(2);
-  auto res = rcfd::collect_sac(a.cfg, [&](const rcfd::CollectProgress& p) {
+  rcfd::CollectConfig cfg = a.cfg;
+  cfg.stop = &g_stop;
+  auto res = rcfd::collect_sac(cfg, [&](const rcfd::CollectProgress& p) {
     const double eta = p.steps_per_s > 0 ? (p.max_steps - p.step) / p.steps_per_s : 0;
     std::fprintf(stderr, "%s[collect] step %lld/%lld | episodes %zu | last-10 return %.1f | eval %.1f | %.0f steps/s | ETA %s%s",
                  tty ? "\r" : "", static_cast<long long>(p.step), static_cast<long long>(p.max_steps), p.episodes,
                  p.recent_return, p.last_eval, p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
   });
   if (tty) std::fprintf(stderr, "\n");
+  if (res.interrupted) std::fprintf(stderr, "[collect] interrupted at step %lld: writing what was collected\n", static_cast<long long>(res.steps));
   rcfd::Dataset& D = res.data;
   D.info.producer = cmdline;
   rcfd_ros::write_transition_bag(a.out, D, probe.dt(), a.compression);
@@ -597,6 +612,8 @@ int inspect(const std::string& path, const std::string& raw_env, bool as_json) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
   CLI::App app{"rcfd: robust offline policy learning and serving (RCFD, Electronics 2025, 14, 4064)", "rcfd"};
   app.require_subcommand(1);
 

@@ -6,6 +6,7 @@
 #include "rcfd_core/env.h"
 #include "rcfd_core/sac.h"
 
+#include <atomic>
 #include <functional>
 #include <memory>
 
@@ -22,6 +23,7 @@ struct CollectConfig {
   int eval_episodes = 5;
   uint64_t seed = 0;
   SacConfig sac;  // obs_dim/act_dim are filled from the environment
+  const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT): finish now, keep what was collected
 };
 
 struct CollectProgress {
@@ -39,6 +41,7 @@ struct CollectResult {
   double final_eval_return = 0;
   int64_t steps = 0;
   bool reached = false;
+  bool interrupted = false;
   double seconds = 0;
   int mujoco_warnings = 0;
 };

@@ -8,6 +8,7 @@
 #include "rcfd_core/offline.h"
 #include "rcfd_core/policy.h"
 
+#include <atomic>
 #include <functional>
 #include <map>
 #include <string>
@@ -32,6 +33,7 @@ struct TrainOptions {
   EdacConfig edac;
   CqlConfig cql;
   std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
+  const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT): checkpoint now and return
 };
 
 /// Reads `config/<robot>.yaml`: the `train` section and the section named after the algorithm.
@@ -52,9 +54,12 @@ struct TrainResult {
   double final_return = 0, final_normalized = 0;
   std::vector<std::pair<int64_t, double>> eval_curve;  // (step, normalised score)
   int64_t resumed_from = 0;
+  bool interrupted = false;  // stopped early; the checkpoint holds the last step (resume with --resume)
 };
 
 /// Trains and writes the policy bundle to out_path (atomic). Throws on bad options or data.
+/// When opt.stop is set during training, the run checkpoints, writes nothing else and returns
+/// with interrupted = true.
 TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const std::string& out_path,
                           const std::string& producer, const std::function<void(const TrainProgress&)>& progress = {});
 
