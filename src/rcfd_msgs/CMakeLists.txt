@@ -9,5 +9,6 @@ add_message_files(FILES
   Diagnosis.msg
   EpisodeStats.msg
   Fault.msg)
+add_service_files(FILES Reset.srv)
 generate_messages(DEPENDENCIES std_msgs)
 catkin_package(CATKIN_DEPENDS message_runtime std_msgs)

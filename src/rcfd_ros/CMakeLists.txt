@@ -1,14 +1,26 @@
 cmake_minimum_required(VERSION 3.16)
 project(rcfd_ros CXX)
 
-find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs sensor_msgs diagnostic_updater)
+find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 
-catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs sensor_msgs diagnostic_updater)
+catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater)
 
 set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
+
+# nodes: a thin class per node, a few-line main
+add_library(rcfd_nodes src/sim_node.cpp)
+target_include_directories(rcfd_nodes PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(rcfd_nodes ${catkin_LIBRARIES})
+add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS})
+rcfd_apply_flags(rcfd_nodes)
+add_executable(sim_node src/sim_node_main.cpp)
+target_link_libraries(sim_node rcfd_nodes ${catkin_LIBRARIES})
+rcfd_apply_flags(sim_node)
+install(TARGETS rcfd_nodes sim_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
 add_library(rcfd_ros_io src/bag_io.cpp)
@@ -34,6 +46,14 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_ros_cli PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>" RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config")
   add_dependencies(test_ros_cli rcfd)
   rcfd_apply_flags(test_ros_cli)
+
+  # rostests: a real roscore, the real node, a gtest node talking to it
+  find_package(rostest REQUIRED)
+  add_rostest_gtest(test_sim_node ${RCFD_WORKSPACE_DIR}/test/rcfd_ros/sim_node.test ${RCFD_TEST_DIR}/test_sim_node.cpp)
+  target_include_directories(test_sim_node PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_sim_node ${catkin_LIBRARIES})
+  add_dependencies(test_sim_node sim_node ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_sim_node)
 
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)

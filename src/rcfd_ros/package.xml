@@ -12,6 +12,8 @@
   <depend>roscpp</depend>
   <depend>rosbag</depend>
   <depend>std_msgs</depend>
+  <depend>std_srvs</depend>
+  <depend>rosgraph_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>diagnostic_updater</depend>
   <build_depend>cli11</build_depend>

@@ -87,6 +87,11 @@ MujocoEnv::~MujocoEnv() {
 
 double MujocoEnv::dt() const { return m_->opt.timestep * frame_skip_; }
 
+double MujocoEnv::gear(int a) const {
+  if (a < 0 || a >= m_->nu) throw std::out_of_range("actuator index " + std::to_string(a));
+  return m_->actuator_gear[6 * a];
+}
+
 VecD MujocoEnv::qpos() const { return Eigen::Map<const VecD>(d_->qpos, m_->nq); }
 VecD MujocoEnv::qvel() const { return Eigen::Map<const VecD>(d_->qvel, m_->nv); }
 

@@ -59,6 +59,8 @@ class MujocoEnv {
   /// every joint of the MJCF in qpos order (for sensor_msgs/JointState)
   const std::vector<std::string>& joint_names() const { return joint_names_; }
   double dt() const;  // control period, s
+  /// joint torque per unit of action for actuator a (motor gear), N m
+  double gear(int a) const;
   int max_episode_steps() const { return 1000; }
   int elapsed_steps() const { return steps_; }
   ReferenceScores reference_scores() const { return ref_; }

@@ -1,0 +1,71 @@
+// rcfd_ros: sim_node, the MuJoCo robot behind ROS topics (a thin wrapper of rcfd::MujocoEnv).
+//
+// Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
+// rcfd/transitions, rcfd/episode and, with /use_sim_time, /clock (one tick per control step; never
+// backwards, across resets too). Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
+// actuator, ros_control JointGroupEffortController layout). Services ~reset (rcfd_msgs/Reset) and
+// ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the command, step: as
+// fast as the policy answers, deterministic) and realtime (step at the control rate times the
+// real-time factor, holding the last command and counting late or missing ones).
+#pragma once
+
+#include <rcfd_core/env.h>
+#include <rcfd_msgs/Reset.h>
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <ros/ros.h>
+#include <std_msgs/Float64MultiArray.h>
+#include <std_srvs/SetBool.h>
+
+#include <memory>
+#include <mutex>
+#include <string>
+
+namespace rcfd_ros {
+
+struct SimParams {
+  std::string robot = "hopper";
+  uint64_t seed = 0;
+  std::string mode = "lockstep";   // lockstep | realtime
+  double real_time_factor = 1.0;   // realtime: simulated seconds per wall second
+  double republish_period = 0.5;   // lockstep: wall seconds before the state is sent again unanswered
+  bool use_sim_time = false;       // from /use_sim_time, which must be set explicitly
+  /// reads ~ parameters and /use_sim_time; throws std::invalid_argument naming the bad one
+  static SimParams load(ros::NodeHandle& pnh, ros::NodeHandle& nh);
+};
+
+class SimNode {
+ public:
+  SimNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// realtime mode steps from a timer; lockstep steps in the command callback
+  void start();
+
+ private:
+  void on_command(const std_msgs::Float64MultiArray::ConstPtr& msg);
+  bool on_reset(rcfd_msgs::Reset::Request& req, rcfd_msgs::Reset::Response& res);
+  bool on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res);
+  void step_once(const rcfd::VecD& action);
+  void publish_state();
+  void new_episode(uint64_t seed);
+  void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
+
+  ros::NodeHandle nh_, pnh_;
+  SimParams p_;
+  std::unique_ptr<rcfd::MujocoEnv> env_;
+  ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_;
+  ros::Subscriber cmd_sub_;
+  ros::ServiceServer reset_srv_, pause_srv_;
+  ros::WallTimer timer_;
+  diagnostic_updater::Updater diag_;
+  std::mutex mu_;
+  rcfd::VecD obs_, next_, action_;
+  ros::Time sim_time_;
+  uint32_t episode_ = 0, step_ = 0;
+  uint64_t episode_seed_ = 0;
+  double episode_return_ = 0;
+  bool paused_ = false, have_command_ = false;
+  uint64_t commands_ = 0, rejected_ = 0, late_ = 0, steps_total_ = 0;
+  ros::WallTime last_publish_, started_;
+};
+
+}  // namespace rcfd_ros

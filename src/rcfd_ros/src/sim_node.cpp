@@ -1,0 +1,195 @@
+// rcfd_ros: sim_node.
+#include "rcfd_ros/sim_node.h"
+
+#include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_msgs/Transition.h>
+#include <rosgraph_msgs/Clock.h>
+#include <sensor_msgs/JointState.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace rcfd_ros {
+
+SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
+  SimParams p;
+  pnh.param("robot", p.robot, p.robot);
+  int seed = 0;
+  pnh.param("seed", seed, 0);
+  if (seed < 0) throw std::invalid_argument("~seed must be >= 0, got " + std::to_string(seed));
+  p.seed = static_cast<uint64_t>(seed);
+  pnh.param("mode", p.mode, p.mode);
+  if (p.mode != "lockstep" && p.mode != "realtime")
+    throw std::invalid_argument("~mode must be lockstep or realtime, got '" + p.mode + "'");
+  pnh.param("real_time_factor", p.real_time_factor, p.real_time_factor);
+  if (!(p.real_time_factor > 0)) throw std::invalid_argument("~real_time_factor must be > 0");
+  pnh.param("republish_period", p.republish_period, p.republish_period);
+  if (!ros::param::has("/use_sim_time"))
+    throw std::invalid_argument("/use_sim_time must be set explicitly (true: sim_node drives /clock; false: wall time)");
+  ros::param::get("/use_sim_time", p.use_sim_time);
+  (void)nh;
+  return p;
+}
+
+SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+  p_ = SimParams::load(pnh_, nh_);
+  env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
+  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
+  tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 100);
+  ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
+  if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 10);
+  cmd_sub_ = nh_.subscribe("rcfd/command", 10, &SimNode::on_command, this, ros::TransportHints().tcpNoDelay());
+  reset_srv_ = pnh_.advertiseService("reset", &SimNode::on_reset, this);
+  pause_srv_ = pnh_.advertiseService("pause", &SimNode::on_pause, this);
+  diag_.setHardwareID("mujoco/" + env_->name());
+  diag_.add("simulation", this, &SimNode::diagnose);
+  action_ = rcfd::VecD::Zero(env_->act_dim());
+  next_.resize(env_->obs_dim());
+  // simulated time starts at 1 s (ROS time zero means "unset")
+  sim_time_ = ros::Time(1.0);
+  started_ = ros::WallTime::now();
+  new_episode(p_.seed);
+  ROS_INFO("sim_node: %s, %s mode, seed %llu, dt %.3f s, use_sim_time %s", env_->name().c_str(), p_.mode.c_str(),
+           static_cast<unsigned long long>(p_.seed), env_->dt(), p_.use_sim_time ? "true" : "false");
+}
+
+void SimNode::start() {
+  if (p_.mode == "realtime") {
+    timer_ = nh_.createWallTimer(ros::WallDuration(env_->dt() / p_.real_time_factor), [this](const ros::WallTimerEvent&) {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (paused_) return;
+      if (!have_command_) ++late_;  // no fresh command for this control period: hold the last one
+      have_command_ = false;
+      step_once(action_);
+    });
+  } else {
+    // lockstep: resend the state when nobody answered (a policy that joined late)
+    timer_ = nh_.createWallTimer(ros::WallDuration(p_.republish_period), [this](const ros::WallTimerEvent&) {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!paused_ && (ros::WallTime::now() - last_publish_).toSec() >= p_.republish_period) publish_state();
+      diag_.update();
+    });
+  }
+}
+
+void SimNode::new_episode(uint64_t seed) {
+  episode_seed_ = seed;
+  obs_ = env_->reset(seed);
+  step_ = 0;
+  episode_return_ = 0;
+  publish_state();
+}
+
+void SimNode::publish_state() {
+  if (p_.use_sim_time) {
+    rosgraph_msgs::Clock c;
+    c.clock = sim_time_;
+    clock_pub_.publish(c);
+  }
+  sensor_msgs::JointState js;
+  js.header.stamp = p_.use_sim_time ? sim_time_ : ros::Time::now();
+  js.name = env_->joint_names();
+  const rcfd::VecD q = env_->qpos(), v = env_->qvel();
+  js.position.assign(q.data(), q.data() + q.size());
+  js.velocity.assign(v.data(), v.data() + v.size());
+  js.effort.assign(js.name.size(), 0.0);
+  // effort: actuator torque gear * ctrl on actuated joints
+  for (int a = 0; a < env_->act_dim(); ++a) {
+    const auto it = std::find(js.name.begin(), js.name.end(), env_->act_names()[static_cast<size_t>(a)]);
+    if (it != js.name.end())
+      js.effort[static_cast<size_t>(it - js.name.begin())] = env_->gear(a) * std::clamp(action_(a), -1.0, 1.0);
+  }
+  js_pub_.publish(js);
+  last_publish_ = ros::WallTime::now();
+}
+
+void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++commands_;
+  const int ad = env_->act_dim();
+  bool ok = static_cast<int>(msg->data.size()) == ad;
+  for (double x : msg->data) ok = ok && std::isfinite(x);
+  if (!ok) {
+    ++rejected_;
+    ROS_WARN_THROTTLE(1.0, "sim_node: rejected command with %zu values (expected %d finite values); holding the previous one",
+                      msg->data.size(), ad);
+    return;
+  }
+  for (int i = 0; i < ad; ++i) action_(i) = msg->data[static_cast<size_t>(i)];
+  have_command_ = true;
+  if (p_.mode == "lockstep" && !paused_) step_once(action_);
+}
+
+void SimNode::step_once(const rcfd::VecD& action) {
+  const rcfd::StepResult r = env_->step(action, next_);
+  ++steps_total_;
+  sim_time_ += ros::Duration(env_->dt());
+  rcfd_msgs::Transition t;
+  t.header.stamp = p_.use_sim_time ? sim_time_ : ros::Time::now();
+  t.episode = episode_;
+  t.step = step_;
+  t.observation.assign(obs_.data(), obs_.data() + obs_.size());
+  t.action.reserve(static_cast<size_t>(action.size()));
+  for (int i = 0; i < action.size(); ++i) t.action.push_back(static_cast<float>(std::clamp(action(i), -1.0, 1.0)));
+  t.reward = static_cast<float>(r.reward);
+  t.next_observation.assign(next_.data(), next_.data() + next_.size());
+  t.terminal = r.terminated;
+  t.timeout = r.truncated;
+  tr_pub_.publish(t);
+  episode_return_ += r.reward;
+  ++step_;
+  obs_ = next_;
+  if (r.terminated || r.truncated) {
+    publish_state();  // the final state, before the reset
+    rcfd_msgs::EpisodeStats es;
+    es.header.stamp = t.header.stamp;
+    es.episode = episode_;
+    es.return_value = episode_return_;
+    es.length = step_;
+    es.normalized_score = env_->normalized_score(episode_return_);
+    es.terminated = r.terminated;
+    es.truncated = r.truncated;
+    ep_pub_.publish(es);
+    ROS_INFO("sim_node: episode %u: return %.1f, %u steps, normalised %.1f", episode_, episode_return_, step_,
+             es.normalized_score);
+    ++episode_;
+    new_episode(p_.seed + episode_);
+  } else {
+    publish_state();
+  }
+}
+
+bool SimNode::on_reset(rcfd_msgs::Reset::Request& req, rcfd_msgs::Reset::Response& res) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++episode_;
+  new_episode(req.seed);
+  res.success = true;
+  res.message = "episode " + std::to_string(episode_) + " started with seed " + std::to_string(req.seed);
+  return true;
+}
+
+bool SimNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res) {
+  std::lock_guard<std::mutex> lock(mu_);
+  paused_ = req.data;
+  res.success = true;
+  res.message = paused_ ? "paused" : "running";
+  if (!paused_) publish_state();
+  return true;
+}
+
+void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
+  const double wall = (ros::WallTime::now() - started_).toSec();
+  const double rtf = wall > 0 ? steps_total_ * env_->dt() / wall : 0;
+  stat.summary(rejected_ > 0 || late_ > 0 ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK,
+               paused_ ? "paused" : "running");
+  stat.add("robot", env_->name());
+  stat.add("mode", p_.mode);
+  stat.add("real-time factor", rtf);
+  stat.add("command rate (Hz)", wall > 0 ? commands_ / wall : 0.0);
+  stat.add("rejected commands", rejected_);
+  stat.add("late or missing commands", late_);
+  stat.add("episode", episode_);
+  stat.add("mujoco warnings", env_->warning_count());
+}
+
+}  // namespace rcfd_ros

@@ -1,0 +1,143 @@
+// rostest: sim_node with a real roscore, driven through its topics and services.
+#include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_msgs/Reset.h>
+#include <rcfd_msgs/Transition.h>
+#include <ros/ros.h>
+#include <rosgraph_msgs/Clock.h>
+#include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64MultiArray.h>
+#include <std_srvs/SetBool.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <mutex>
+#include <vector>
+
+namespace {
+struct Probe {
+  std::mutex mu;
+  std::vector<sensor_msgs::JointState> states;
+  std::vector<rcfd_msgs::Transition> transitions;
+  std::vector<rcfd_msgs::EpisodeStats> episodes;
+  std::vector<ros::Time> clocks;
+  ros::NodeHandle nh;
+  ros::Subscriber js, tr, ep, clk;
+  ros::Publisher cmd;
+  Probe() {
+    js = nh.subscribe<sensor_msgs::JointState>("joint_states", 100, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); states.push_back(*m); });
+    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
+    ep = nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); episodes.push_back(*m); });
+    clk = nh.subscribe<rosgraph_msgs::Clock>("/clock", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); clocks.push_back(m->clock); });
+    cmd = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
+  }
+  bool wait(const std::function<bool()>& done, double seconds = 10.0) {
+    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
+    while (ros::WallTime::now() < end) {
+      {
+        std::lock_guard<std::mutex> l(mu);
+        if (done()) return true;
+      }
+      ros::WallDuration(0.005).sleep();
+    }
+    return false;
+  }
+  void send(std::vector<double> a) {
+    std_msgs::Float64MultiArray m;
+    m.data = std::move(a);
+    cmd.publish(m);
+  }
+  size_t n_transitions() {
+    std::lock_guard<std::mutex> l(mu);
+    return transitions.size();
+  }
+};
+}  // namespace
+
+TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return !p.states.empty(); })) << "no joint_states from sim_node";
+  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    const auto& js = p.states.back();
+    EXPECT_EQ(js.name, (std::vector<std::string>{"rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"}));
+    EXPECT_EQ(js.position.size(), 6u);
+    EXPECT_NEAR(js.position[1], 1.25, 0.01);  // torso height after reset noise
+  }
+  // ten steps, one per command
+  for (int k = 0; k < 10; ++k) {
+    const size_t before = p.n_transitions();
+    p.send({0.1, -0.1, 0.0});
+    ASSERT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; })) << "step " << k;
+  }
+  std::lock_guard<std::mutex> l(p.mu);
+  for (size_t i = 1; i < p.transitions.size(); ++i) {
+    EXPECT_NEAR((p.transitions[i].header.stamp - p.transitions[i - 1].header.stamp).toSec(), 0.008, 1e-6);
+    EXPECT_EQ(p.transitions[i].step, p.transitions[i - 1].step + 1);
+    EXPECT_EQ(p.transitions[i].observation, p.transitions[i - 1].next_observation);
+  }
+  EXPECT_EQ(p.transitions.back().action, (std::vector<float>{0.1f, -0.1f, 0.0f}));
+  for (size_t i = 1; i < p.clocks.size(); ++i) EXPECT_GE(p.clocks[i], p.clocks[i - 1]);
+}
+
+TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  const size_t before = p.n_transitions();
+  p.send({0.1, 0.2});                  // wrong size
+  p.send({0.1, std::nan(""), 0.0});   // NaN
+  ros::WallDuration(0.5).sleep();
+  EXPECT_EQ(p.n_transitions(), before) << "a bad command made the simulation step";
+  p.send({0.0, 0.0, 0.0});
+  EXPECT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; })) << "sim_node stopped answering";
+}
+
+TEST(SimNode, EpisodesEndAndTimeNeverGoesBack) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  // no torque: the hopper falls within a few hundred steps
+  for (int k = 0; k < 1000 && p.wait([&] { return true; }); ++k) {
+    const size_t before = p.n_transitions();
+    p.send({0.0, 0.0, 0.0});
+    ASSERT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; }));
+    std::lock_guard<std::mutex> l(p.mu);
+    if (!p.episodes.empty() && p.transitions.back().terminal) break;
+  }
+  ASSERT_TRUE(p.wait([&] { return !p.episodes.empty(); })) << "no rcfd/episode after the hopper fell";
+  std::lock_guard<std::mutex> l(p.mu);
+  EXPECT_TRUE(p.episodes.back().terminated);
+  EXPECT_GT(p.episodes.back().length, 5u);
+  for (size_t i = 1; i < p.clocks.size(); ++i) ASSERT_GE(p.clocks[i], p.clocks[i - 1]) << "clock went back at " << i;
+}
+
+TEST(SimNode, ResetAndPauseServices) {
+  ros::NodeHandle nh;
+  ASSERT_TRUE(ros::service::waitForService("/sim/reset", ros::Duration(10)));
+  rcfd_msgs::Reset r;
+  r.request.seed = 42;
+  ASSERT_TRUE(ros::service::call("/sim/reset", r));
+  EXPECT_TRUE(r.response.success);
+  std_srvs::SetBool pause;
+  pause.request.data = true;
+  ASSERT_TRUE(ros::service::call("/sim/pause", pause));
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  const size_t before = p.n_transitions();
+  p.send({0.0, 0.0, 0.0});
+  ros::WallDuration(0.4).sleep();
+  EXPECT_EQ(p.n_transitions(), before) << "stepped while paused";
+  pause.request.data = false;
+  ASSERT_TRUE(ros::service::call("/sim/pause", pause));
+  p.send({0.0, 0.0, 0.0});
+  EXPECT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; }));
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_sim_node");
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  return RUN_ALL_TESTS();
+}
