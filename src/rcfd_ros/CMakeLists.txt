@@ -11,7 +11,7 @@ set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
 
 # nodes: a thin class per node, a few-line main
-add_library(rcfd_nodes src/sim_node.cpp)
+add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp)
 target_include_directories(rcfd_nodes PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(rcfd_nodes ${catkin_LIBRARIES})
 add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS})
@@ -19,7 +19,10 @@ rcfd_apply_flags(rcfd_nodes)
 add_executable(sim_node src/sim_node_main.cpp)
 target_link_libraries(sim_node rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(sim_node)
-install(TARGETS rcfd_nodes sim_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+add_executable(policy_node src/policy_node_main.cpp)
+target_link_libraries(policy_node rcfd_nodes ${catkin_LIBRARIES})
+rcfd_apply_flags(policy_node)
+install(TARGETS rcfd_nodes sim_node policy_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
@@ -54,6 +57,21 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_sim_node ${catkin_LIBRARIES})
   add_dependencies(test_sim_node sim_node ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_sim_node)
+
+  # closed loop sim_node <-> policy_node with a fixture bundle made at build time
+  add_executable(make_test_policy ${RCFD_TEST_DIR}/make_test_policy.cpp)
+  target_include_directories(make_test_policy PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(make_test_policy ${catkin_LIBRARIES})
+  rcfd_apply_flags(make_test_policy)
+  set(RCFD_TEST_POLICY ${CMAKE_CURRENT_BINARY_DIR}/test_hopper_policy.rcfd)
+  add_custom_command(OUTPUT ${RCFD_TEST_POLICY} COMMAND make_test_policy ${RCFD_TEST_POLICY} hopper DEPENDS make_test_policy)
+  add_custom_target(rcfd_test_policy ALL DEPENDS ${RCFD_TEST_POLICY})
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/serve.test.in ${CMAKE_CURRENT_BINARY_DIR}/serve.test @ONLY)
+  add_rostest_gtest(test_serve ${CMAKE_CURRENT_BINARY_DIR}/serve.test ${RCFD_TEST_DIR}/test_serve.cpp)
+  target_include_directories(test_serve PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_serve ${catkin_LIBRARIES})
+  add_dependencies(test_serve sim_node policy_node rcfd_test_policy ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_serve)
 
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)

@@ -44,6 +44,8 @@ mjModel* load_embedded(const std::string& file, const char* xml) {
 
 std::vector<std::string> MujocoEnv::names() { return {"hopper", "walker2d", "halfcheetah"}; }
 
+bool MujocoEnv::clips_velocity(const std::string& env) { return lower(env) != "halfcheetah"; }
+
 MujocoEnv::MujocoEnv(const std::string& requested) {
   std::call_once(g_warning_hook, [] { mju_user_warning = quiet_warning; });
   std::string n = lower(requested);
@@ -117,7 +119,7 @@ VecD MujocoEnv::observation() const {
   VecD o(obs_dim());
   const int np = m_->nq - 1;
   for (int i = 0; i < np; ++i) o(i) = d_->qpos[i + 1];
-  const bool clip = kind_ != Kind::kHalfCheetah;  // hopper, walker: clip(qvel, -10, 10)
+  const bool clip = clips_velocity(name_);  // hopper, walker: clip(qvel, -10, 10)
   for (int i = 0; i < m_->nv; ++i) o(np + i) = clip ? std::clamp(d_->qvel[i], -10.0, 10.0) : d_->qvel[i];
   return o;
 }

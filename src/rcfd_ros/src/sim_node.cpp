@@ -5,6 +5,7 @@
 #include <rcfd_msgs/Transition.h>
 #include <rosgraph_msgs/Clock.h>
 #include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64.h>
 
 #include <algorithm>
 #include <cmath>
@@ -37,6 +38,7 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
   tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 100);
   ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
+  rew_pub_ = nh_.advertise<std_msgs::Float64>("rcfd/reward", 100);
   if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 10);
   cmd_sub_ = nh_.subscribe("rcfd/command", 10, &SimNode::on_command, this, ros::TransportHints().tcpNoDelay());
   reset_srv_ = pnh_.advertiseService("reset", &SimNode::on_reset, this);
@@ -73,6 +75,8 @@ void SimNode::start() {
 }
 
 void SimNode::new_episode(uint64_t seed) {
+  // a reset takes one control period of simulated time: every JointState has a new stamp
+  if (steps_total_ > 0 || episode_ > 0) sim_time_ += ros::Duration(env_->dt());
   episode_seed_ = seed;
   obs_ = env_->reset(seed);
   step_ = 0;
@@ -115,6 +119,13 @@ void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {
                       msg->data.size(), ad);
     return;
   }
+  if (p_.mode == "lockstep" && pending_reset_ && !paused_) {
+    // the answer to the terminal state: start the next episode instead of stepping
+    pending_reset_ = false;
+    ++episode_;
+    new_episode(p_.seed + episode_);
+    return;
+  }
   for (int i = 0; i < ad; ++i) action_(i) = msg->data[static_cast<size_t>(i)];
   have_command_ = true;
   if (p_.mode == "lockstep" && !paused_) step_once(action_);
@@ -136,6 +147,9 @@ void SimNode::step_once(const rcfd::VecD& action) {
   t.terminal = r.terminated;
   t.timeout = r.truncated;
   tr_pub_.publish(t);
+  std_msgs::Float64 rew;
+  rew.data = r.reward;
+  rew_pub_.publish(rew);
   episode_return_ += r.reward;
   ++step_;
   obs_ = next_;
@@ -152,8 +166,12 @@ void SimNode::step_once(const rcfd::VecD& action) {
     ep_pub_.publish(es);
     ROS_INFO("sim_node: episode %u: return %.1f, %u steps, normalised %.1f", episode_, episode_return_, step_,
              es.normalized_score);
-    ++episode_;
-    new_episode(p_.seed + episode_);
+    if (p_.mode == "lockstep") {
+      pending_reset_ = true;  // reset when the answer to the terminal state arrives
+    } else {
+      ++episode_;
+      new_episode(p_.seed + episode_);
+    }
   } else {
     publish_state();
   }
@@ -161,6 +179,7 @@ void SimNode::step_once(const rcfd::VecD& action) {
 
 bool SimNode::on_reset(rcfd_msgs::Reset::Request& req, rcfd_msgs::Reset::Response& res) {
   std::lock_guard<std::mutex> lock(mu_);
+  pending_reset_ = false;
   ++episode_;
   new_episode(req.seed);
   res.success = true;

@@ -41,6 +41,8 @@ class MujocoEnv {
 
   /// All environment names.
   static std::vector<std::string> names();
+  /// whether the observation clips joint velocities to [-10, 10] (hopper, walker2d)
+  static bool clips_velocity(const std::string& env);
 
   /// Resets with reset noise drawn from a generator seeded with `seed`; returns the observation.
   VecD reset(uint64_t seed);

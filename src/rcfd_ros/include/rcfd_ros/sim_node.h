@@ -1,8 +1,10 @@
 // rcfd_ros: sim_node, the MuJoCo robot behind ROS topics (a thin wrapper of rcfd::MujocoEnv).
 //
 // Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
-// rcfd/transitions, rcfd/episode and, with /use_sim_time, /clock (one tick per control step; never
-// backwards, across resets too). Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
+// rcfd/transitions, rcfd/reward (std_msgs/Float64), rcfd/episode and, with /use_sim_time, /clock
+// (one tick per control step; never backwards, across resets too). At an episode end the terminal
+// state is published first; in lockstep mode the answer to it is discarded and the reset state
+// follows, so every command acts on the state it was computed from. Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
 // actuator, ros_control JointGroupEffortController layout). Services ~reset (rcfd_msgs/Reset) and
 // ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the command, step: as
 // fast as the policy answers, deterministic) and realtime (step at the control rate times the
@@ -52,7 +54,7 @@ class SimNode {
   ros::NodeHandle nh_, pnh_;
   SimParams p_;
   std::unique_ptr<rcfd::MujocoEnv> env_;
-  ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_;
+  ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_, rew_pub_;
   ros::Subscriber cmd_sub_;
   ros::ServiceServer reset_srv_, pause_srv_;
   ros::WallTimer timer_;
@@ -64,6 +66,7 @@ class SimNode {
   uint64_t episode_seed_ = 0;
   double episode_return_ = 0;
   bool paused_ = false, have_command_ = false;
+  bool pending_reset_ = false;  // lockstep: the terminal state was published; its answer is discarded
   uint64_t commands_ = 0, rejected_ = 0, late_ = 0, steps_total_ = 0;
   ros::WallTime last_publish_, started_;
 };

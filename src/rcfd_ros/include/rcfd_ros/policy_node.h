@@ -1,0 +1,64 @@
+// rcfd_ros: policy_node, a model bundle serving actions from JointState messages.
+//
+// Subscribes joint_states (sensor_msgs/JointState, mapped by joint name, never by index); for each
+// message: validates it (every needed joint present, sizes, NaN/Inf, stale or out-of-order stamps),
+// builds the observation the model was trained on, acts, clips the action to [-1, 1] and publishes
+// rcfd/command (std_msgs/Float64MultiArray) and rcfd/diagnosis. A watchdog, armed by the first
+// valid JointState, publishes the safe command (zeros) with an ERROR diagnostic when no valid
+// JointState arrived for ~input_timeout; an invalid one gets the safe command at once.
+// Never publishes NaN. (Channel diagnosis and repair come with RCFD bundles; for baseline bundles
+// every channel is passed through and reported.)
+#pragma once
+
+#include <rcfd_core/policy.h>
+#include <rcfd_msgs/Diagnosis.h>
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
+
+#include <memory>
+#include <mutex>
+#include <string>
+
+namespace rcfd_ros {
+
+struct PolicyParams {
+  std::string model;             // model bundle (.rcfd), required
+  double input_timeout = 0.5;    // s without a valid JointState before the safe command
+  double max_stamp_age = 1.0;    // s: older messages are stale and dropped
+  static PolicyParams load(ros::NodeHandle& pnh);
+};
+
+class PolicyNode {
+ public:
+  PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+
+ private:
+  void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
+  void publish_safe(const std::string& why);
+  void on_watchdog(const ros::WallTimerEvent&);
+  void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
+  /// fills obs_ from the message; returns an empty string or the reason it is invalid
+  std::string observation_from(const sensor_msgs::JointState& js);
+
+  ros::NodeHandle nh_, pnh_;
+  PolicyParams p_;
+  std::unique_ptr<rcfd::LoadedPolicy> policy_;
+  std::vector<std::pair<std::string, bool>> channels_;  // (joint, is_position) per observation entry
+  bool clip_velocity_ = false;
+  ros::Subscriber js_sub_;
+  ros::Publisher cmd_pub_, diag_pub_;
+  ros::WallTimer watchdog_;
+  diagnostic_updater::Updater diag_;
+  std::mutex mu_;
+  rcfd::VecF obs_, act_;
+  ros::Time last_stamp_;
+  ros::WallTime last_valid_, started_;
+  bool timed_out_ = false;
+  uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0;
+  double last_compute_us_ = 0, max_compute_us_ = 0;
+  std::string last_problem_;
+};
+
+}  // namespace rcfd_ros

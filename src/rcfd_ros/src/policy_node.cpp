@@ -1,0 +1,167 @@
+// rcfd_ros: policy_node.
+#include "rcfd_ros/policy_node.h"
+
+#include <rcfd_core/env.h>
+#include <std_msgs/Float64MultiArray.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace rcfd_ros {
+
+PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
+  PolicyParams p;
+  if (!pnh.getParam("model", p.model) || p.model.empty())
+    throw std::invalid_argument("~model is required: the model bundle (.rcfd) to serve");
+  pnh.param("input_timeout", p.input_timeout, p.input_timeout);
+  pnh.param("max_stamp_age", p.max_stamp_age, p.max_stamp_age);
+  if (!(p.input_timeout > 0)) throw std::invalid_argument("~input_timeout must be > 0");
+  if (!(p.max_stamp_age > 0)) throw std::invalid_argument("~max_stamp_age must be > 0");
+  return p;
+}
+
+PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+  p_ = PolicyParams::load(pnh_);
+  policy_ = std::make_unique<rcfd::LoadedPolicy>(p_.model);
+  const auto& m = policy_->meta();
+  for (const auto& n : m.obs_names) {
+    const auto slash = n.rfind('/');
+    if (slash == std::string::npos) throw std::invalid_argument("model channel '" + n + "' is not <joint>/position|velocity");
+    channels_.emplace_back(n.substr(0, slash), n.substr(slash + 1) == "position");
+  }
+  clip_velocity_ = rcfd::MujocoEnv::clips_velocity(m.env);
+  obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
+  act_.resize(static_cast<Eigen::Index>(m.act_names.size()));
+  cmd_pub_ = nh_.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
+  diag_pub_ = nh_.advertise<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10);
+  js_sub_ = nh_.subscribe("joint_states", 10, &PolicyNode::on_joint_state, this, ros::TransportHints().tcpNoDelay());
+  diag_.setHardwareID("policy/" + m.algo);
+  diag_.add("policy", this, &PolicyNode::diagnose);
+  started_ = last_valid_ = ros::WallTime::now();
+  watchdog_ = nh_.createWallTimer(ros::WallDuration(std::min(0.1, p_.input_timeout / 2)), &PolicyNode::on_watchdog, this);
+  ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions", p_.model.c_str(),
+           m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size());
+}
+
+std::string PolicyNode::observation_from(const sensor_msgs::JointState& js) {
+  for (size_t c = 0; c < channels_.size(); ++c) {
+    const auto& [joint, is_pos] = channels_[c];
+    const auto it = std::find(js.name.begin(), js.name.end(), joint);
+    if (it == js.name.end()) return "joint '" + joint + "' missing from joint_states";
+    const auto j = static_cast<size_t>(it - js.name.begin());
+    const auto& field = is_pos ? js.position : js.velocity;
+    if (field.size() != js.name.size())
+      return std::string(is_pos ? "position" : "velocity") + " has " + std::to_string(field.size()) + " values for " +
+             std::to_string(js.name.size()) + " names";
+    double v = field[j];
+    if (!std::isfinite(v)) return "joint '" + joint + "' " + (is_pos ? "position" : "velocity") + " is not finite";
+    if (!is_pos && clip_velocity_) v = std::clamp(v, -10.0, 10.0);
+    obs_(static_cast<Eigen::Index>(c)) = static_cast<float>(v);
+  }
+  return "";
+}
+
+void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++received_;
+  // out-of-order or stale stamps are dropped (a zero stamp is accepted: some drivers leave it unset)
+  if (!msg->header.stamp.isZero()) {
+    if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_) {
+      ++stale_;
+      ROS_WARN_THROTTLE(1.0, "policy_node: dropped an out-of-order JointState (stamp %.3f after %.3f)",
+                        msg->header.stamp.toSec(), last_stamp_.toSec());
+      return;
+    }
+    const double age = (ros::Time::now() - msg->header.stamp).toSec();
+    if (age > p_.max_stamp_age) {
+      ++stale_;
+      ROS_WARN_THROTTLE(1.0, "policy_node: dropped a stale JointState (%.3f s old)", age);
+      return;
+    }
+    last_stamp_ = msg->header.stamp;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string problem = observation_from(*msg);
+  if (!problem.empty()) {
+    ++rejected_;
+    last_problem_ = problem;
+    ROS_WARN_THROTTLE(1.0, "policy_node: invalid JointState: %s; publishing the safe command", problem.c_str());
+    publish_safe(problem);
+    return;
+  }
+  policy_->act(obs_, act_);
+  std_msgs::Float64MultiArray cmd;
+  cmd.data.resize(static_cast<size_t>(act_.size()));
+  bool finite = true;
+  for (Eigen::Index i = 0; i < act_.size(); ++i) {
+    finite = finite && std::isfinite(act_(i));
+    cmd.data[static_cast<size_t>(i)] = std::clamp(static_cast<double>(act_(i)), -1.0, 1.0);
+  }
+  if (!finite) {  // never put NaN on the wire
+    ++rejected_;
+    publish_safe("the policy produced a non-finite action");
+    return;
+  }
+  const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  cmd_pub_.publish(cmd);
+  ++acted_;
+  last_valid_ = ros::WallTime::now();
+  timed_out_ = false;
+  last_compute_us_ = us;
+  max_compute_us_ = std::max(max_compute_us_, us);
+  if (diag_pub_.getNumSubscribers() > 0) {
+    rcfd_msgs::Diagnosis d;
+    d.header = msg->header;
+    d.channels.resize(channels_.size());
+    for (size_t c = 0; c < channels_.size(); ++c) {
+      d.channels[c].name = policy_->meta().obs_names[c];
+      d.channels[c].observed = obs_(static_cast<Eigen::Index>(c));
+      d.channels[c].repaired = obs_(static_cast<Eigen::Index>(c));
+      d.channels[c].anomaly_score = 0;
+      d.channels[c].corrupted = false;
+    }
+    d.num_repaired = 0;
+    d.fallback = false;
+    d.compute_time_us = static_cast<float>(us);
+    diag_pub_.publish(d);
+  }
+}
+
+void PolicyNode::publish_safe(const std::string& why) {
+  std_msgs::Float64MultiArray cmd;
+  cmd.data.assign(static_cast<size_t>(act_.size()), 0.0);
+  cmd_pub_.publish(cmd);
+  ++safe_;
+  last_problem_ = why;
+}
+
+void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
+  std::lock_guard<std::mutex> lock(mu_);
+  // armed by the first valid JointState: before it, nothing is commanded (diagnostics say waiting)
+  if (acted_ > 0 && (ros::WallTime::now() - last_valid_).toSec() > p_.input_timeout) {
+    if (!timed_out_) ROS_ERROR("policy_node: no valid JointState for %.2f s: publishing the safe command", p_.input_timeout);
+    timed_out_ = true;
+    publish_safe("input timeout");
+  }
+  diag_.update();
+}
+
+void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
+  const double wall = (ros::WallTime::now() - started_).toSec();
+  if (acted_ == 0) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "waiting for valid joint_states");
+  else if (timed_out_) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "no valid joint_states: safe command");
+  else if (rejected_ > 0 || stale_ > 0) stat.summary(diagnostic_msgs::DiagnosticStatus::WARN, "rejected or stale inputs");
+  else stat.summary(diagnostic_msgs::DiagnosticStatus::OK, "acting");
+  stat.add("model", p_.model);
+  stat.add("input rate (Hz)", wall > 0 ? received_ / wall : 0.0);
+  stat.add("actions", acted_);
+  stat.add("rejected inputs", rejected_);
+  stat.add("stale or out-of-order inputs", stale_);
+  stat.add("safe commands", safe_);
+  stat.add("compute time (us)", last_compute_us_);
+  stat.add("max compute time (us)", max_compute_us_);
+  stat.add("last problem", last_problem_);
+}
+
+}  // namespace rcfd_ros

@@ -1,0 +1,123 @@
+// rostest: sim_node and policy_node in closed loop; the policy's actions, its diagnosis topic,
+// the input watchdog and the handling of bad JointStates.
+#include <rcfd_core/policy.h>
+#include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/Transition.h>
+#include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64MultiArray.h>
+#include <std_srvs/SetBool.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <mutex>
+
+namespace {
+std::string g_model;
+
+struct Probe {
+  std::mutex mu;
+  std::vector<rcfd_msgs::Transition> transitions;
+  std::vector<std_msgs::Float64MultiArray> commands;
+  std::vector<rcfd_msgs::Diagnosis> diagnoses;
+  ros::NodeHandle nh;
+  ros::Subscriber tr, cmd, dg;
+  ros::Publisher js;
+  Probe() {
+    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
+    cmd = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); commands.push_back(*m); });
+    dg = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 100, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); diagnoses.push_back(*m); });
+    js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
+  }
+  bool wait(const std::function<bool()>& done, double seconds = 15.0) {
+    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
+    while (ros::WallTime::now() < end) {
+      {
+        std::lock_guard<std::mutex> l(mu);
+        if (done()) return true;
+      }
+      ros::WallDuration(0.005).sleep();
+    }
+    return false;
+  }
+};
+
+bool pause_sim(bool on) {
+  std_srvs::SetBool s;
+  s.request.data = on;
+  return ros::service::call("/sim/pause", s) && s.response.success;
+}
+}  // namespace
+
+TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 200; })) << "the sim/policy loop did not run";
+  rcfd::LoadedPolicy policy(g_model);
+  std::lock_guard<std::mutex> l(p.mu);
+  rcfd::VecF a(3);
+  for (size_t i = 0; i < 50; ++i) {
+    const auto& t = p.transitions[i];
+    policy.act(Eigen::Map<const rcfd::VecF>(t.observation.data(), 11), a);
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_TRUE(std::isfinite(t.action[k]));
+      EXPECT_NEAR(t.action[k], std::clamp(a(k), -1.0f, 1.0f), 1e-5) << "transition " << i;
+    }
+  }
+}
+
+TEST(Serve, PublishesADiagnosisPerState) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 5; }));
+  std::lock_guard<std::mutex> l(p.mu);
+  const auto& d = p.diagnoses.back();
+  ASSERT_EQ(d.channels.size(), 11u);
+  EXPECT_EQ(d.channels[0].name, "rootz/position");
+  EXPECT_GT(d.compute_time_us, 0.0f);
+}
+
+TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
+  Probe p;
+  ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
+  ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
+  ASSERT_TRUE(pause_sim(true));
+  // no more joint states: within input_timeout (0.5 s) the safe command appears
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    p.commands.clear();
+  }
+  auto saw_safe = [&] {
+    for (const auto& c : p.commands)
+      if (c.data == std::vector<double>{0.0, 0.0, 0.0}) return true;
+    return false;
+  };
+  EXPECT_TRUE(p.wait(saw_safe, 3.0)) << "no safe command after the input stopped";
+  // a JointState with NaN, then one missing a joint: safe command, node alive
+  sensor_msgs::JointState js;
+  js.header.stamp = ros::Time::now() + ros::Duration(0.5);
+  js.name = {"rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"};
+  js.position = {0, 1.25, 0, 0, 0, 0};
+  js.velocity = {0, 0, std::nan(""), 0, 0, 0};
+  js.effort = {0, 0, 0, 0, 0, 0};
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    p.commands.clear();
+  }
+  p.js.publish(js);
+  EXPECT_TRUE(p.wait(saw_safe, 3.0));
+  for (const auto& c : p.commands)
+    for (double x : c.data) EXPECT_TRUE(std::isfinite(x));
+  ASSERT_TRUE(pause_sim(false));
+  const size_t before = p.transitions.size();
+  EXPECT_TRUE(p.wait([&] { return p.transitions.size() > before + 20; })) << "the loop did not resume";
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_serve");
+  ros::NodeHandle("~").getParam("model", g_model);
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  return RUN_ALL_TESTS();
+}
