@@ -1,4 +1,6 @@
 // CQL: pushes down the value of actions the data never took; learns a bandit from uniform data.
+#include "bandit.h"
+
 #include <rcfd_core/cql.h>
 
 #include <gtest/gtest.h>
@@ -44,23 +46,6 @@ TEST(Cql, LearnsTheBestActionOfABandit) {
   c.cql_alpha = 1.0;
   Cql cql(c, 2);
   Rng rng(3);
-  Batch b;
-  for (int i = 0; i < 3000; ++i) {
-    b.obs.resize(1, 128);
-    b.act.resize(1, 128);
-    rng.fill_uniform(b.obs, -1, 1);
-    rng.fill_uniform(b.act, -1, 1);
-    b.rew = -(b.act - 0.5f * b.obs).array().square().matrix();
-    b.next_obs = b.obs;
-    b.done = MatF::Ones(1, 128);
-    cql.update(b);
-  }
-  VecF s(1), a(1);
-  double err = 0;
-  for (int k = 0; k <= 10; ++k) {
-    s(0) = -0.8f + 0.16f * k;
-    cql.act(s, a);
-    err += std::abs(a(0) - 0.5f * s(0));
-  }
-  EXPECT_LT(err / 11, 0.12);
+  for (int i = 0; i < 3000; ++i) cql.update(rcfd_test::bandit_batch(rng, 128));
+  EXPECT_LT(rcfd_test::bandit_error([&](const VecF& s, VecF& a) { cql.act(s, a); }), 0.12);
 }

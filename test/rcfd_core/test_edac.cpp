@@ -1,6 +1,8 @@
 // EDAC: the action gradients built on the tape equal autodiff's input gradients, the diversity
 // term responds to every weight as the autodiff-based reference does, the tape's backward of the
 // diversity term matches finite differences, and EDAC learns a bandit.
+#include "bandit.h"
+
 #include <rcfd_core/edac.h>
 
 #include <gtest/gtest.h>
@@ -93,24 +95,9 @@ TEST(Edac, LearnsTheBestActionOfABandit) {
   c.lr = 1e-3;
   Edac e(c, 0);
   Rng rng(1);
-  Batch b;
   for (int i = 0; i < 1500; ++i) {
-    b.obs.resize(1, 128);
-    b.act.resize(1, 128);
-    rng.fill_uniform(b.obs, -1, 1);
-    rng.fill_uniform(b.act, -1, 1);
-    b.rew = -(b.act - 0.5f * b.obs).array().square().matrix();
-    b.next_obs = b.obs;
-    b.done = MatF::Ones(1, 128);
-    const auto l = e.update(b);
+    const auto l = e.update(rcfd_test::bandit_batch(rng, 128));
     ASSERT_TRUE(std::isfinite(l.at("q")) && std::isfinite(l.at("diversity")));
   }
-  VecF s(1), a(1);
-  double err = 0;
-  for (int k = 0; k <= 10; ++k) {
-    s(0) = -0.8f + 0.16f * k;
-    e.act(s, a);
-    err += std::abs(a(0) - 0.5f * s(0));
-  }
-  EXPECT_LT(err / 11, 0.12);
+  EXPECT_LT(rcfd_test::bandit_error([&](const VecF& s, VecF& a) { e.act(s, a); }), 0.12);
 }

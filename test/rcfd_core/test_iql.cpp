@@ -1,4 +1,6 @@
 // IQL: learning on a contextual bandit with a known optimal policy; bit-identical reproducibility.
+#include "bandit.h"
+
 #include <rcfd_core/iql.h>
 
 #include <gtest/gtest.h>
@@ -7,21 +9,7 @@
 
 using namespace rcfd;
 
-namespace {
-// one-step episodes: s ~ U(-1, 1), behaviour a ~ U(-1, 1), r = -(a - 0.5 s)^2, terminal.
-// The best action is a* = 0.5 s; advantage weighting must pull the actor there.
-Batch bandit_batch(Rng& rng, int B) {
-  Batch b;
-  b.obs.resize(1, B);
-  b.act.resize(1, B);
-  rng.fill_uniform(b.obs, -1, 1);
-  rng.fill_uniform(b.act, -1, 1);
-  b.rew = -(b.act - 0.5f * b.obs).array().square().matrix();
-  b.next_obs = b.obs;
-  b.done = MatF::Ones(1, B);
-  return b;
-}
-}  // namespace
+using rcfd_test::bandit_batch;
 
 TEST(Iql, LearnsTheBestActionOfABandit) {
   IqlConfig cfg;
@@ -35,14 +23,7 @@ TEST(Iql, LearnsTheBestActionOfABandit) {
   Rng rng(1);
   IqlLosses l;
   for (int i = 0; i < 3000; ++i) l = iql.update(bandit_batch(rng, 256));
-  double err = 0;
-  VecF s(1), a(1);
-  for (int k = 0; k <= 20; ++k) {
-    s(0) = -0.9f + 0.09f * k;
-    iql.act(s, a);
-    err += std::abs(a(0) - 0.5f * s(0));
-  }
-  err /= 21;
+  const double err = rcfd_test::bandit_error([&](const VecF& s, VecF& a) { iql.act(s, a); }, -0.9f, 0.9f, 21);
   EXPECT_LT(err, 0.08) << "mean |pi(s) - 0.5 s| over a grid";
   // Q fits the reward (terminal: no bootstrap), so its loss approaches 0
   EXPECT_LT(l.q, 5e-3);

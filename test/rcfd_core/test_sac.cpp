@@ -1,4 +1,6 @@
 // SAC: learning on a bandit with a known optimum; collection bookkeeping on a real environment.
+#include "bandit.h"
+
 #include <rcfd_core/collect.h>
 
 #include <gtest/gtest.h>
@@ -14,25 +16,8 @@ TEST(Sac, LearnsTheBestActionOfABandit) {
   cfg.lr = 1e-3;
   Sac sac(cfg, 0);
   Rng rng(1);
-  Batch b;
-  for (int i = 0; i < 2500; ++i) {
-    b.obs.resize(1, 128);
-    b.act.resize(1, 128);
-    rng.fill_uniform(b.obs, -1, 1);
-    rng.fill_uniform(b.act, -1, 1);
-    b.rew = -(b.act - 0.5f * b.obs).array().square().matrix();
-    b.next_obs = b.obs;
-    b.done = MatF::Ones(1, 128);
-    sac.update(b);
-  }
-  double err = 0;
-  VecF s(1), a(1);
-  for (int k = 0; k <= 20; ++k) {
-    s(0) = -0.9f + 0.09f * k;
-    sac.act(s, a);
-    err += std::abs(a(0) - 0.5f * s(0));
-  }
-  EXPECT_LT(err / 21, 0.1);
+  for (int i = 0; i < 2500; ++i) sac.update(rcfd_test::bandit_batch(rng, 128));
+  EXPECT_LT(rcfd_test::bandit_error([&](const VecF& s, VecF& a) { sac.act(s, a); }, -0.9f, 0.9f, 21), 0.1);
   EXPECT_LT(sac.alpha(), 1.0);  // the temperature moved towards the target entropy
 }
 
