@@ -27,8 +27,10 @@ inline void note_alloc() {
 }  // namespace
 
 #if defined(__SANITIZE_ADDRESS__)
-// under ASan the allocator is the sanitizer's: use its hooks
-#include <sanitizer/allocator_interface.h>
+// under ASan the allocator is the sanitizer's: use its hooks (declared here: GCC ships no
+// sanitizer/allocator_interface.h, but its libasan exports the function)
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, size_t),
+                                                         void (*free_hook)(const volatile void*));
 extern "C" {
 static void count_malloc(const volatile void*, size_t) { note_alloc(); }
 static void count_free(const volatile void*) {}
