@@ -305,7 +305,9 @@ int eval_cmd(const EvalArgs& a) {
   }
   std::fprintf(stderr, "[eval] %s, %s policy, %d episodes, seed %llu\n", env.name().c_str(), what.c_str(), a.episodes,
                static_cast<unsigned long long>(a.seed));
+  const bool tty = ::isatty(2);
   const rcfd::EvalResult r = rcfd::evaluate(env, policy, a.episodes, a.seed, [&](int done, const rcfd::EpisodeResult&) {
+    if (!tty) return;  // progress only on a terminal; logs get the summary line
     std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
     if (done == a.episodes) std::fprintf(stderr, "\n");
   });
