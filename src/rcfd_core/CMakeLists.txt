@@ -38,6 +38,7 @@ add_library(rcfd_core
   src/eval.cpp
   src/dataset.cpp
   src/sac.cpp
+  src/soft_actor.cpp
   src/collect.cpp
   src/offline.cpp
   src/train.cpp

@@ -6,28 +6,23 @@
 namespace rcfd {
 
 Cql::Cql(const CqlConfig& cfg, uint64_t seed)
-    : cfg_(cfg), rng_(seed), actor_("actor", cfg.obs_dim, cfg.act_dim, cfg.hidden),
+    : cfg_(cfg), rng_(seed),
+      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.actor_lr, cfg.alpha_lr, cfg.target_entropy, 0.0, rng_),
       q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 2}),
-      q_target_("q_target", q_.config()), log_alpha_("log_alpha", 1, 1) {
+      q_target_("q_target", q_.config()) {
   if (cfg.n_actions < 1) throw std::invalid_argument("CQL: n_actions must be >= 1");
-  if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
-  actor_.init(rng_);
   q_.init(rng_);
-  actor_.collect(actor_params_);
   q_.collect(q_params_);
   q_target_.collect(q_target_params_);
   hard_update(q_target_params_, q_params_);
   q_opt_ = Adam(q_params_, AdamConfig{cfg.critic_lr});
-  actor_opt_ = Adam(actor_params_, AdamConfig{cfg.actor_lr});
-  alpha_opt_ = Adam({&log_alpha_}, AdamConfig{cfg.alpha_lr});
-  out_buf_.resize(2 * cfg.act_dim);
 }
 
 ParamList Cql::state_params() {
-  ParamList all = actor_params_;
+  ParamList all = actor_.params();
   all.insert(all.end(), q_params_.begin(), q_params_.end());
   all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
-  all.push_back(&log_alpha_);
+  all.push_back(&actor_.log_alpha());
   return all;
 }
 
@@ -36,7 +31,7 @@ std::map<std::string, double> Cql::update(const Batch& b) {
   const int ad = cfg_.act_dim, n = cfg_.n_actions;
   TapeF& t = tape_;
   t.reset();
-  const auto alpha = static_cast<Real>(std::exp(static_cast<double>(log_alpha_.value(0, 0))));
+  const auto alpha = static_cast<Real>(actor_.alpha());
   eps_next_.resize(ad, B);
   eps_.resize(ad, B);
   rng_.fill_normal(eps_next_);
@@ -97,19 +92,14 @@ std::map<std::string, double> Cql::update(const Batch& b) {
   t.backward(t.add(t.add(loss_td, loss_cql), loss_pi));
   const double mean_logp = t.value(s1.log_prob).mean();
   q_opt_.step();
-  actor_opt_.step();
-  log_alpha_.grad(0, 0) = static_cast<Real>(-(mean_logp + cfg_.target_entropy));
-  alpha_opt_.step();
+  actor_.step(mean_logp);  // actor, then temperature
   polyak_update(q_target_params_, q_params_, cfg_.tau);
   ++steps_;
   return {{"q", t.scalar(loss_td) / 2}, {"cql", t.scalar(loss_cql)}, {"actor", t.scalar(loss_pi)},
-          {"alpha", std::exp(static_cast<double>(log_alpha_.value(0, 0)))}};
+          {"alpha", actor_.alpha()}};
 }
 
-void Cql::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const {
-  actor_.mlp().infer(obs, out_buf_);
-  action = out_buf_.head(cfg_.act_dim).array().tanh().matrix();
-}
+void Cql::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
 
 MatF Cql::q_values(const MatF& obs, const MatF& act) {
   TapeF t;

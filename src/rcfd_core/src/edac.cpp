@@ -10,30 +10,23 @@
 namespace rcfd {
 
 Edac::Edac(const EdacConfig& cfg, uint64_t seed)
-    : cfg_(cfg), rng_(seed), actor_("actor", cfg.obs_dim, cfg.act_dim, cfg.hidden),
+    : cfg_(cfg), rng_(seed), actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, 0.0, rng_),
       q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, cfg.num_critics}),
-      q_target_("q_target", q_.config()), log_alpha_("log_alpha", 1, 1) {
+      q_target_("q_target", q_.config()) {
   if (cfg.num_critics < 2) throw std::invalid_argument("EDAC: num_critics must be >= 2");
-  if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
-  actor_.init(rng_);
   // EDAC critic init: biases 0.1, last layer U(-3e-3, 3e-3)
   q_.init(rng_, LinearInit::uniform(3e-3), true, 0.1);
-  actor_.collect(actor_params_);
   q_.collect(q_params_);
   q_target_.collect(q_target_params_);
   hard_update(q_target_params_, q_params_);
-  const AdamConfig adam{cfg.lr};
-  q_opt_ = Adam(q_params_, adam);
-  actor_opt_ = Adam(actor_params_, adam);
-  alpha_opt_ = Adam({&log_alpha_}, adam);
-  out_buf_.resize(2 * cfg.act_dim);
+  q_opt_ = Adam(q_params_, AdamConfig{cfg.lr});
 }
 
 ParamList Edac::state_params() {
-  ParamList all = actor_params_;
+  ParamList all = actor_.params();
   all.insert(all.end(), q_params_.begin(), q_params_.end());
   all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
-  all.push_back(&log_alpha_);
+  all.push_back(&actor_.log_alpha());
   return all;
 }
 
@@ -70,7 +63,7 @@ std::map<std::string, double> Edac::update(const Batch& b) {
   eps_.resize(ad, B);
   rng_.fill_normal(eps_next_);
   rng_.fill_normal(eps_);
-  const auto alpha = static_cast<Real>(std::exp(static_cast<double>(log_alpha_.value(0, 0))));
+  const auto alpha = static_cast<Real>(actor_.alpha());
   Var obs = t.constant(b.obs), act = t.constant(b.act), next_obs = t.constant(b.next_obs);
 
   // target: y = r + gamma (1 - d) (min_i Q_target_i(s', a') - alpha log pi(a'|s'))
@@ -98,19 +91,14 @@ std::map<std::string, double> Edac::update(const Batch& b) {
   t.backward(t.add(loss_critic, loss_pi));
   const double mean_logp = t.value(s1.log_prob).mean();
   q_opt_.step();
-  actor_opt_.step();
-  log_alpha_.grad(0, 0) = static_cast<Real>(-(mean_logp + cfg_.target_entropy));
-  alpha_opt_.step();
+  actor_.step(mean_logp);  // actor, then temperature
   polyak_update(q_target_params_, q_params_, cfg_.tau);
   ++steps_;
   return {{"q", t.scalar(loss_q) / N}, {"diversity", t.scalar(div)}, {"actor", t.scalar(loss_pi)},
-          {"alpha", std::exp(static_cast<double>(log_alpha_.value(0, 0)))}, {"entropy", -mean_logp}};
+          {"alpha", actor_.alpha()}, {"entropy", -mean_logp}};
 }
 
-void Edac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const {
-  actor_.mlp().infer(obs, out_buf_);
-  action = out_buf_.head(cfg_.act_dim).array().tanh().matrix();
-}
+void Edac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
 
 double Edac::mean_q(const MatF& obs, const MatF& act) {
   TapeF t;

@@ -7,35 +7,22 @@ namespace rcfd {
 
 Sac::Sac(const SacConfig& cfg, uint64_t seed)
     : cfg_(cfg), rng_(seed),
-      actor_("actor", cfg.obs_dim, cfg.act_dim, cfg.hidden),
+      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, cfg.init_log_alpha, rng_),
       q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 2}),
-      q_target_("q_target", q_.config()),
-      log_alpha_("log_alpha", 1, 1) {
-  if (cfg.obs_dim <= 0 || cfg.act_dim <= 0) throw std::invalid_argument("SAC: obs_dim and act_dim must be positive");
+      q_target_("q_target", q_.config()) {
   if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
-  actor_.init(rng_);
   q_.init(rng_);
-  actor_.collect(actor_params_);
   q_.collect(q_params_);
   q_target_.collect(q_target_params_);
   hard_update(q_target_params_, q_params_);
-  log_alpha_.value(0, 0) = static_cast<Real>(cfg.init_log_alpha);
-  const AdamConfig adam{cfg.lr};
-  q_opt_ = Adam(q_params_, adam);
-  actor_opt_ = Adam(actor_params_, adam);
-  alpha_opt_ = Adam({&log_alpha_}, adam);
-  out_buf_.resize(2 * cfg.act_dim);
+  q_opt_ = Adam(q_params_, AdamConfig{cfg.lr});
 }
 
-double Sac::alpha() const { return std::exp(static_cast<double>(log_alpha_.value(0, 0))); }
-
-ParamList Sac::actor_params() { return actor_params_; }
-
 ParamList Sac::params() {
-  ParamList all = actor_params_;
+  ParamList all = actor_.params();
   all.insert(all.end(), q_params_.begin(), q_params_.end());
   all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
-  all.push_back(&log_alpha_);
+  all.push_back(&actor_.log_alpha());
   return all;
 }
 
@@ -71,30 +58,20 @@ SacLosses Sac::update(const Batch& b) {
   t.backward(t.add(loss_q, loss_pi));
   const double mean_logp = t.value(s1.log_prob).mean();
   q_opt_.step();
-  actor_opt_.step();
-  // temperature: L_alpha = -log_alpha (log pi + target_entropy); d/d log_alpha = -(mean log pi + H)
-  log_alpha_.grad(0, 0) = static_cast<Real>(-(mean_logp + cfg_.target_entropy));
-  alpha_opt_.step();
+  actor_.step(mean_logp);  // actor, then temperature
   polyak_update(q_target_params_, q_params_, cfg_.tau);
   SacLosses l;
   l.q = t.scalar(loss_q);
   l.actor = t.scalar(loss_pi);
-  l.alpha = -static_cast<double>(log_alpha_.value(0, 0)) * (mean_logp + cfg_.target_entropy);
+  l.alpha = -static_cast<double>(actor_.log_alpha().value(0, 0)) * (mean_logp + cfg_.target_entropy);
   l.entropy = -mean_logp;
   return l;
 }
 
-void Sac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const {
-  actor_.mlp().infer(obs, out_buf_);
-  action = out_buf_.head(cfg_.act_dim).array().tanh().matrix();
-}
+void Sac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
 
 void Sac::sample_action(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) {
-  act(obs, action);  // fills out_buf_ with mean and log-std
-  for (int i = 0; i < cfg_.act_dim; ++i) {
-    const float ls = std::clamp(out_buf_(cfg_.act_dim + i), -20.0f, 2.0f);
-    action(i) = std::tanh(out_buf_(i) + std::exp(ls) * static_cast<float>(rng_.normal()));
-  }
+  actor_.sample_action(obs, action, rng_);
 }
 
 }  // namespace rcfd

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "rcfd_core/offline.h"
+#include "rcfd_core/soft_actor.h"
 
 namespace rcfd {
 
@@ -25,9 +26,9 @@ class Cql : public OfflineAlgorithm {
   const char* name() const override { return "cql"; }
   std::map<std::string, double> update(const Batch& b) override;
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
-  ParamList actor_params() override { return actor_params_; }
+  ParamList actor_params() override { return actor_.params(); }
   ParamList state_params() override;
-  std::vector<Adam*> optimizers() override { return {&q_opt_, &actor_opt_, &alpha_opt_}; }
+  std::vector<Adam*> optimizers() override { return {&q_opt_, actor_.actor_opt(), actor_.alpha_opt()}; }
   int64_t steps() const override { return steps_; }
   void set_steps(int64_t s) override { steps_ = s; }
   /// min over the twin critics of Q(s, a), for tests
@@ -36,14 +37,12 @@ class Cql : public OfflineAlgorithm {
  private:
   CqlConfig cfg_;
   Rng rng_;
-  TanhGaussianPolicy actor_;
+  SoftActor actor_;
   Mlp q_, q_target_;
-  ParamF log_alpha_;
-  ParamList q_params_, q_target_params_, actor_params_;
-  Adam q_opt_, actor_opt_, alpha_opt_;
+  ParamList q_params_, q_target_params_;
+  Adam q_opt_;
   TapeF tape_;
   MatF eps_next_, eps_, y_, obs_rep_, next_rep_, a_rand_, eps_cur_, eps_nxt_;
-  mutable VecF out_buf_;
   int64_t steps_ = 0;
 };
 

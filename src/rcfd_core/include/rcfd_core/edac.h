@@ -6,6 +6,7 @@
 #pragma once
 
 #include "rcfd_core/offline.h"
+#include "rcfd_core/soft_actor.h"
 
 #include <memory>
 
@@ -28,16 +29,16 @@ class Edac : public OfflineAlgorithm {
   std::map<std::string, double> update(const Batch& b) override;
   /// deterministic action tanh(mean)
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
-  ParamList actor_params() override { return actor_params_; }
+  ParamList actor_params() override { return actor_.params(); }
   ParamList state_params() override;
-  std::vector<Adam*> optimizers() override { return {&q_opt_, &actor_opt_, &alpha_opt_}; }
+  std::vector<Adam*> optimizers() override { return {&q_opt_, actor_.actor_opt(), actor_.alpha_opt()}; }
   int64_t steps() const override { return steps_; }
   void set_steps(int64_t s) override { steps_ = s; }
   /// mean over critics and batch of Q(s, a) (the adversarial attacker's objective)
   double mean_q(const MatF& obs, const MatF& act);
   /// diversity term alone; with backward, its gradient is left in the critics' Param::grad
   double diversity(const MatF& obs, const MatF& act, bool backward = false);
-  TanhGaussianPolicy& actor() { return actor_; }
+  SoftActor& actor() { return actor_; }
   Mlp& critics() { return q_; }
   const EdacConfig& config() const { return cfg_; }
 
@@ -45,15 +46,13 @@ class Edac : public OfflineAlgorithm {
   Var action_gradients(TapeF& t, const std::vector<Var>& pre);
   EdacConfig cfg_;
   Rng rng_;
-  TanhGaussianPolicy actor_;
+  SoftActor actor_;
   Mlp q_, q_target_;
-  ParamF log_alpha_;
-  ParamList q_params_, q_target_params_, actor_params_;
-  Adam q_opt_, actor_opt_, alpha_opt_;
+  ParamList q_params_, q_target_params_;
+  Adam q_opt_;
   TapeF tape_;
   MatF eps_next_, eps_, y_;
   std::vector<MatF> masks_;
-  mutable VecF out_buf_;
   int64_t steps_ = 0;
 };
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "rcfd_core/iql.h"  // Batch
+#include "rcfd_core/soft_actor.h"
 
 namespace rcfd {
 
@@ -29,8 +30,8 @@ class Sac {
   void sample_action(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action);
   /// deterministic action tanh(mean)
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
-  double alpha() const;
-  ParamList actor_params();
+  double alpha() const { return actor_.alpha(); }
+  ParamList actor_params() { return actor_.params(); }
   ParamList params();  // everything, for checkpoints
   const SacConfig& config() const { return cfg_; }
   const Mlp& actor_mlp() const { return actor_.mlp(); }
@@ -38,14 +39,12 @@ class Sac {
  private:
   SacConfig cfg_;
   Rng rng_;
-  TanhGaussianPolicy actor_;
+  SoftActor actor_;
   Mlp q_, q_target_;
-  ParamF log_alpha_;
-  ParamList q_params_, q_target_params_, actor_params_;
-  Adam q_opt_, actor_opt_, alpha_opt_;
+  ParamList q_params_, q_target_params_;
+  Adam q_opt_;
   TapeF tape_;
   MatF eps_next_, eps_, y_;
-  mutable VecF out_buf_;
 };
 
 }  // namespace rcfd
