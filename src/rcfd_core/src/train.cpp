@@ -69,54 +69,53 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
   }
   if (const YAML::Node t = root["train"]) {
     std::set<std::string> seen;
-    read_key(t, path, "train", "batch_size", o.batch, seen);
-    read_key(t, path, "train", "eval_every", o.eval_every, seen);
-    read_key(t, path, "train", "eval_episodes", o.eval_episodes, seen);
-    read_key(t, path, "train", "eval_seed", o.eval_seed, seen);
-    read_key(t, path, "train", "checkpoint_every", o.checkpoint_every, seen);
-    read_key(t, path, "train", "log_every", o.log_every, seen);
+    auto key = [&](const char* name, auto& field) { read_key(t, path, "train", name, field, seen); };
+    key("batch_size", o.batch);
+    key("eval_every", o.eval_every);
+    key("eval_episodes", o.eval_episodes);
+    key("eval_seed", o.eval_seed);
+    key("checkpoint_every", o.checkpoint_every);
+    key("log_every", o.log_every);
     refuse_unknown(t, path, "train", seen);
   }
   if (const YAML::Node a = root[algo]) {
     std::set<std::string> seen;
+    auto key = [&](const char* name, auto& field) { read_key(a, path, algo, name, field, seen); };
+    // keys every RL algorithm's section has
+    auto rl_keys = [&](auto& c) {
+      key("hidden", c.hidden);
+      key("gamma", c.gamma);
+      key("tau", c.tau);
+    };
+    key("normalize_obs", o.normalize_obs);
     if (algo == "cql") {
-      read_key(a, path, algo, "hidden", o.cql.hidden, seen);
-      read_key(a, path, algo, "critic_lr", o.cql.critic_lr, seen);
-      read_key(a, path, algo, "actor_lr", o.cql.actor_lr, seen);
-      read_key(a, path, algo, "alpha_lr", o.cql.alpha_lr, seen);
-      read_key(a, path, algo, "gamma", o.cql.gamma, seen);
-      read_key(a, path, algo, "tau", o.cql.tau, seen);
-      read_key(a, path, algo, "cql_alpha", o.cql.cql_alpha, seen);
-      read_key(a, path, algo, "n_actions", o.cql.n_actions, seen);
-      read_key(a, path, algo, "temperature", o.cql.temperature, seen);
-      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+      rl_keys(o.cql);
+      key("critic_lr", o.cql.critic_lr);
+      key("actor_lr", o.cql.actor_lr);
+      key("alpha_lr", o.cql.alpha_lr);
+      key("cql_alpha", o.cql.cql_alpha);
+      key("n_actions", o.cql.n_actions);
+      key("temperature", o.cql.temperature);
     } else if (algo == "edac") {
-      read_key(a, path, algo, "hidden", o.edac.hidden, seen);
-      read_key(a, path, algo, "lr", o.edac.lr, seen);
-      read_key(a, path, algo, "gamma", o.edac.gamma, seen);
-      read_key(a, path, algo, "tau", o.edac.tau, seen);
-      read_key(a, path, algo, "num_critics", o.edac.num_critics, seen);
-      read_key(a, path, algo, "eta", o.edac.eta, seen);
-      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+      rl_keys(o.edac);
+      key("lr", o.edac.lr);
+      key("num_critics", o.edac.num_critics);
+      key("eta", o.edac.eta);
     } else if (algo == "bc") {
-      read_key(a, path, algo, "hidden", o.bc.hidden, seen);
-      read_key(a, path, algo, "lr", o.bc.lr, seen);
-      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
+      key("hidden", o.bc.hidden);
+      key("lr", o.bc.lr);
     } else {
-      read_key(a, path, algo, "hidden", o.iql.hidden, seen);
-      read_key(a, path, algo, "lr", o.iql.lr, seen);
-      read_key(a, path, algo, "gamma", o.iql.gamma, seen);
-      read_key(a, path, algo, "tau", o.iql.tau, seen);
-      read_key(a, path, algo, "expectile", o.iql.expectile, seen);
-      read_key(a, path, algo, "beta", o.iql.beta, seen);
-      read_key(a, path, algo, "max_weight", o.iql.max_weight, seen);
-      read_key(a, path, algo, "num_critics", o.iql.num_critics, seen);
-      read_key(a, path, algo, "normalize_obs", o.normalize_obs, seen);
-      read_key(a, path, algo, "actor_lr_steps", o.iql.actor_lr_steps, seen);
+      rl_keys(o.iql);
+      key("lr", o.iql.lr);
+      key("expectile", o.iql.expectile);
+      key("beta", o.iql.beta);
+      key("max_weight", o.iql.max_weight);
+      key("num_critics", o.iql.num_critics);
+      key("actor_lr_steps", o.iql.actor_lr_steps);
       if (algo == "riql") {
-        read_key(a, path, algo, "quantile", o.iql.quantile, seen);
-        read_key(a, path, algo, "huber_sigma", o.iql.huber_sigma, seen);
-        read_key(a, path, algo, "clip_target", o.iql.clip_target, seen);
+        key("quantile", o.iql.quantile);
+        key("huber_sigma", o.iql.huber_sigma);
+        key("clip_target", o.iql.clip_target);
       }
     }
     refuse_unknown(a, path, algo, seen);
