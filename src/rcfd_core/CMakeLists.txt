@@ -46,6 +46,9 @@ add_library(rcfd_core
   src/edac.cpp
   src/cql.cpp
   src/corrupt.cpp
+  src/gcan.cpp
+  src/rcfd.cpp
+  src/runtime.cpp
   ${RCFD_MJCF_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
 target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco yaml-cpp)

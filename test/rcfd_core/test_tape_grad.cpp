@@ -78,6 +78,9 @@ TEST(TapeGrad, MatMulTransposeTrace) {
   check_grad("matmul", {rnd(3, 4, 1), rnd(4, 2, 2)}, [](TapeD& t, auto& v) { return t.matmul(v[0], v[1]); });
   check_grad("transpose", {rnd(3, 4, 3)}, [](TapeD& t, auto& v) { return t.transpose(v[0]); });
   check_grad("trace", {rnd(4, 4, 4)}, [](TapeD& t, auto& v) { return t.trace(v[0]); });
+  // three graphs of four nodes, two feature rows
+  check_grad("graph_aggregate", {rnd(2, 12, 5), rnd(4, 12, 6)},
+             [](TapeD& t, auto& v) { return t.graph_aggregate(v[0], v[1], 4); });
 }
 
 TEST(TapeGrad, Linear) {

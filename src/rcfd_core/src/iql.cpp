@@ -111,18 +111,24 @@ IqlLosses Iql::update(const Batch& b) {
         adv_weight_.resize(1, B);
         adv_weight_.array() =
             (static_cast<Real>(cfg_.beta) * adv_val.array()).exp().min(static_cast<Real>(cfg_.max_weight));
-        Var bc = tv.colwise_sum(tv.square(tv.sub(actor_.forward(tv, tv.constant(b.obs)), tv.constant(b.act))));
-        loss_pi = tv.mean(tv.mul(bc, tv.constant(adv_weight_)));
-        // value and actor share no parameters: one backward pass serves both
-        tv.backward(tv.add(loss_v, loss_pi));
-        v_opt_.step();
-        actor_opt_.step(cosine_lr(cfg_.lr, steps_, cfg_.actor_lr_steps));
+        if (!cfg_.train_actor) {
+          loss_pi = loss_v;
+          tv.backward(loss_v);
+          v_opt_.step();
+        } else {
+          Var bc = tv.colwise_sum(tv.square(tv.sub(actor_.forward(tv, tv.constant(b.obs)), tv.constant(b.act))));
+          loss_pi = tv.mean(tv.mul(bc, tv.constant(adv_weight_)));
+          // value and actor share no parameters: one backward pass serves both
+          tv.backward(tv.add(loss_v, loss_pi));
+          v_opt_.step();
+          actor_opt_.step(cosine_lr(cfg_.lr, steps_, cfg_.actor_lr_steps));
+        }
         out.mean_adv = static_cast<double>(adv_val.mean());
       });
   ++steps_;
   out.value = tv.scalar(loss_v);
   out.q = tq.scalar(loss_q);
-  out.actor = tv.scalar(loss_pi);
+  out.actor = cfg_.train_actor ? tv.scalar(loss_pi) : 0.0;
   return out;
 }
 

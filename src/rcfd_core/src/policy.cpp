@@ -1,6 +1,8 @@
 // rcfd_core: policy bundles.
 #include "rcfd_core/policy.h"
 
+#include "rcfd_core/runtime.h"
+
 #include <nlohmann/json.hpp>
 
 namespace rcfd {
@@ -8,9 +10,10 @@ namespace rcfd {
 using nlohmann::json;
 
 void save_policy_bundle(const std::string& path, const PolicyMeta& m, const ParamList& actor_params,
-                        const std::map<std::string, std::string>& extra) {
+                        const std::map<std::string, std::string>& extra, const std::function<void(Bundle&)>& add) {
   Bundle b;
   b.put(actor_params);
+  if (add) add(b);
   b.tensors["obs_mean"] = m.obs_mean;
   b.tensors["obs_std"] = m.obs_std;
   b.metadata = extra;
@@ -24,7 +27,8 @@ void save_policy_bundle(const std::string& path, const PolicyMeta& m, const Para
   b.save(path);
 }
 
-LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::string>& expected) : bundle_(Bundle::load(path)) {
+PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, const std::vector<std::string>& expected) {
+  PolicyMeta meta_;
   auto parse = [&](const std::string& key) {
     try {
       return json::parse(bundle_.meta(key));
@@ -33,9 +37,9 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
     }
   };
   meta_.kind = bundle_.meta("rcfd.policy");
-  if (meta_.kind != "deterministic_tanh" && meta_.kind != "tanh_gaussian")
+  if (meta_.kind != "deterministic_tanh" && meta_.kind != "tanh_gaussian" && meta_.kind != "rcfd")
     throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind +
-                             "', expected deterministic_tanh or tanh_gaussian");
+                             "', expected deterministic_tanh, tanh_gaussian or rcfd");
   meta_.algo = bundle_.meta("rcfd.algo");
   meta_.env = bundle_.meta("rcfd.env");
   meta_.obs_names = parse("rcfd.obs_names").get<std::vector<std::string>>();
@@ -50,13 +54,25 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
     }
     throw std::runtime_error("model bundle " + path + " does not match the robot's observation channels:" + diff);
   }
-  const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
+  const int od = static_cast<int>(meta_.obs_names.size());
   meta_.obs_mean = bundle_.tensor("obs_mean");
   meta_.obs_std = bundle_.tensor("obs_std");
   if (meta_.obs_mean.size() != od || meta_.obs_std.size() != od)
     throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " + std::to_string(meta_.obs_mean.size()) +
                              " values, expected " + std::to_string(od));
   if ((meta_.obs_std.array() <= 0).any()) throw std::runtime_error("model bundle " + path + ": obs_std must be positive");
+  return meta_;
+}
+
+LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::string>& expected) : bundle_(Bundle::load(path)) {
+  meta_ = read_policy_meta(bundle_, path, expected);
+  const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
+  if (meta_.kind == "rcfd") {
+    runtime_ = std::make_shared<RcfdRuntime>(bundle_, path, expected);
+    state_ = std::make_shared<RuntimeState>(runtime_->make_state());
+    output_ = std::make_shared<RuntimeOutput>(runtime_->make_output());
+    return;
+  }
   // deterministic_tanh: a = tanh(mlp(s)); tanh_gaussian: the mlp gives (mean, log-std), a = tanh(mean)
   const bool gaussian = meta_.kind == "tanh_gaussian";
   mlp_ = Mlp("actor", MlpConfig{od, meta_.hidden, gaussian ? 2 * ad : ad, Activation::kRelu,
@@ -73,10 +89,21 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
 }
 
 void LoadedPolicy::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const {
+  if (runtime_) {
+    runtime_->step(*state_, obs, *output_);
+    action = output_->action;
+    return;
+  }
   norm_ = ((obs - meta_.obs_mean).array() / meta_.obs_std.array()).matrix();
   mlp_.infer(norm_, out_);
   if (meta_.kind == "tanh_gaussian") action = out_.head(action.size()).array().tanh().matrix();
   else action = out_;
 }
 
+}  // namespace rcfd
+
+namespace rcfd {
+void LoadedPolicy::reset() const {
+  if (runtime_) runtime_->reset(*state_);
+}
 }  // namespace rcfd

@@ -17,7 +17,7 @@ constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
     "colwise_sum", "rowwise_sum", "slice_rows", "slice_cols", "concat_rows", "concat_cols",
     "transpose",   "gather_cols", "softmax",    "log_softmax", "logsumexp", "layer_norm",
     "l2_normalize", "smooth_l1",  "inverse",    "solve",      "matpow",     "trace",
-    "quantile",    "stop_gradient"};
+    "quantile",    "stop_gradient", "graph_aggregate"};
 static_assert(kOpNames.size() == static_cast<size_t>(Op::kCount), "op name table out of sync");
 static_assert(kOpNames.back() != nullptr, "op name table has a hole");
 
@@ -248,6 +248,21 @@ Var Tape<T>::trace(Var a) {
   Node& n = push(Op::kTrace, a.id);
   n.own_val.resize(1, 1);
   n.own_val(0, 0) = A.trace();
+  return finish(n);
+}
+
+template <typename T>
+Var Tape<T>::graph_aggregate(Var v, Var a, int nodes) {
+  const Matrix &V = value(v), &A = value(a);
+  if (nodes < 1 || V.cols() % nodes != 0)
+    shape_error("graph_aggregate features", "a multiple of " + std::to_string(nodes) + " columns", V.rows(), V.cols());
+  if (A.rows() != nodes || A.cols() != V.cols())
+    shape_error("graph_aggregate adjacency", shape_str(nodes, V.cols()), A.rows(), A.cols());
+  Node& n = push(Op::kGraphAggregate, v.id, a.id);
+  n.i0 = nodes;
+  n.own_val.resize(V.rows(), V.cols());
+  for (Eigen::Index c = 0; c < V.cols(); c += nodes)
+    n.own_val.middleCols(c, nodes).noalias() = V.middleCols(c, nodes) * A.middleCols(c, nodes).transpose();
   return finish(n);
 }
 
@@ -822,6 +837,20 @@ void Tape<T>::backward_node(Node& n) {
         n.aux.noalias() = n.pows[static_cast<size_t>(i)].transpose() * dY;
         accumulate(n.a, n.aux * n.pows[static_cast<size_t>(k - 1 - i)].transpose());
       }
+      break;
+    }
+    case Op::kGraphAggregate: {
+      const Matrix &V = *nodes_[n.a]->val, &A = *nodes_[n.b]->val;
+      const int k = n.i0;
+      // per graph: dV = dY A, dA = dY^T V
+      n.aux.resize(V.rows(), V.cols());
+      n.aux2.resize(A.rows(), A.cols());
+      for (Eigen::Index c = 0; c < V.cols(); c += k) {
+        n.aux.middleCols(c, k).noalias() = dY.middleCols(c, k) * A.middleCols(c, k);
+        n.aux2.middleCols(c, k).noalias() = dY.middleCols(c, k).transpose() * V.middleCols(c, k);
+      }
+      accumulate(n.a, n.aux);
+      accumulate(n.b, n.aux2);
       break;
     }
     case Op::kTrace: {

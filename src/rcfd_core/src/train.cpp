@@ -48,8 +48,8 @@ void refuse_unknown(const YAML::Node& sec, const std::string& path, const std::s
 }  // namespace
 
 TrainOptions load_train_options(const std::string& path, const std::string& algo) {
-  if (algo != "bc" && algo != "iql" && algo != "riql" && algo != "edac" && algo != "cql")
-    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql, riql, cql or edac");
+  if (algo != "bc" && algo != "iql" && algo != "riql" && algo != "edac" && algo != "cql" && algo != "rcfd")
+    throw std::invalid_argument("unknown algorithm '" + algo + "': expected bc, iql, riql, cql, edac or rcfd");
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
@@ -67,6 +67,7 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
     o.iql.edac_init = true;
     o.normalize_obs = true;
   }
+  if (algo == "rcfd") o.normalize_obs = true;  // the encoder sees normalised states
   if (const YAML::Node t = root["train"]) {
     std::set<std::string> seen;
     auto key = [&](const char* name, auto& field) { read_key(t, path, "train", name, field, seen); };
@@ -104,6 +105,58 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
     } else if (algo == "bc") {
       key("hidden", o.bc.hidden);
       key("lr", o.bc.lr);
+    } else if (algo == "rcfd") {
+      RcfdConfig& r = o.rcfd;
+      GcanConfig& g = r.gcan_cfg;
+      rl_keys(r.iql);
+      key("value_lr", r.iql.lr);
+      key("expectile", r.iql.expectile);
+      key("beta", r.iql.beta);
+      key("max_weight", r.iql.max_weight);
+      key("num_critics", r.iql.num_critics);
+      key("actor_lr_steps", r.iql.actor_lr_steps);
+      bool robust = false;
+      key("robust_value", robust);
+      if (robust) {  // RIQL's value learning (its defaults)
+        r.iql.num_critics = 5;
+        r.iql.huber_sigma = 1.0;
+        r.iql.quantile = 0.25;
+        r.iql.clip_target = true;
+        r.iql.edac_init = true;
+      }
+      key("lr", r.lr);
+      key("latent", r.latent);
+      key("encoder_hidden", r.encoder_hidden);
+      key("decoder_hidden", r.decoder_hidden);
+      key("actor_hidden", r.actor_hidden);
+      key("lambda_cause", r.lambda_cause);
+      key("lambda_contrastive", r.lambda_contrastive);
+      key("lambda_vae", r.lambda_vae);
+      key("kl_weight", r.kl_weight);
+      key("intervention_prob", r.intervention_prob);
+      key("intervention_noise", r.intervention_noise);
+      key("temperature", r.temperature);
+      key("disentangle", r.disentangle);
+      key("perturbation", r.perturbation);
+      key("gcan", r.gcan);
+      key("awr", r.awr);
+      key("lambda_consistency", g.lambda_consistency);
+      key("gcan_steps", g.steps);
+      key("gcan_batch", g.batch);
+      key("gcan_window", g.window);
+      key("gcan_embed", g.embed);
+      key("gcan_heads", g.heads);
+      key("gcan_key_dim", g.key_dim);
+      key("gcan_hidden", g.hidden);
+      key("gcan_lr", g.lr);
+      key("gcan_lambda_dag", g.lambda_dag);
+      key("gcan_lambda_sparse", g.lambda_sparse);
+      key("gcan_lambda_prior", g.lambda_prior);
+      key("gcan_edge_weight", g.edge_weight);
+      key("gcan_false_alarm", g.false_alarm);
+      if (r.latent < 1) config_error(path, "rcfd.latent must be positive");
+      if (g.false_alarm <= 0 || g.false_alarm >= 1) config_error(path, "rcfd.gcan_false_alarm must be in (0, 1)");
+      if (g.window < 2) config_error(path, "rcfd.gcan_window must be at least 2");
     } else {
       rl_keys(o.iql);
       key("lr", o.iql.lr);
@@ -160,6 +213,13 @@ std::unique_ptr<OfflineAlgorithm> make_algorithm(const TrainOptions& o, int od, 
     c.obs_dim = od;
     c.act_dim = ad;
     return std::make_unique<Bc>(c, o.seed);
+  }
+  if (o.algo == "rcfd") {
+    RcfdConfig c = o.rcfd;
+    c.iql.obs_dim = od;
+    c.iql.act_dim = ad;
+    if (c.iql.actor_lr_steps <= 0) c.iql.actor_lr_steps = o.steps;
+    return std::make_unique<RcfdAlgorithm>(c, o.seed);
   }
   IqlConfig c = o.iql;
   c.obs_dim = od;
@@ -218,20 +278,54 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
     throw std::invalid_argument("train: the dataset's observation channels do not match environment '" + env.name() + "'");
   const int od = data.obs_dim(), ad = data.act_dim();
   auto algo = make_algorithm(opt, od, ad);
-  VecF mean = VecF::Zero(od), sd = VecF::Ones(od);
-  if (opt.normalize_obs) obs_stats(data, mean, sd);
-  // the training data, normalised once
-  const MatF obs_n = (data.obs.colwise() - mean).array().colwise() / sd.array();
-  const MatF next_n = (data.next_obs.colwise() - mean).array().colwise() / sd.array();
-
   fs::create_directories(opt.run_dir);
+  TrainResult res;
+  // RCFD: train the GCAN diagnoser, then learn from the data it repaired
+  const bool use_gcan = opt.algo == "rcfd" && opt.rcfd.gcan;
+  Dataset repaired;
+  Gcan gcan;
+  if (use_gcan) {
+    const std::string gpath = (fs::path(opt.run_dir) / "gcan.rcfd").string();
+    if (opt.resume && fs::exists(gpath)) {
+      gcan = Gcan::load(Bundle::load(gpath));
+      if (opt.message) opt.message("GCAN: loaded " + gpath);
+    } else {
+      VecF m0, s0;
+      obs_stats(data, m0, s0);
+      if (opt.message) opt.message("GCAN: training the diagnoser for " + std::to_string(opt.rcfd.gcan_cfg.steps) + " steps");
+      gcan = train_gcan(data, m0, s0, opt.rcfd.gcan_cfg, opt.seed, &res.gcan,
+                        [&](int64_t st, double l) {
+                          if (opt.message && st % 1000 == 0) {
+                            char buf[96];
+                            std::snprintf(buf, sizeof buf, "GCAN: step %lld loss %.4f", static_cast<long long>(st), l);
+                            opt.message(buf);
+                          }
+                        },
+                        opt.stop);
+      Bundle gb;
+      gcan.save(gb);
+      gb.metadata["rcfd.algo"] = "gcan";
+      gb.save(gpath);
+    }
+    RepairReport rr;
+    repaired = repair_dataset(gcan, data, &rr, opt.truth);
+    res.repair_json = rr.json();
+    write_file_atomic((fs::path(opt.run_dir) / "repair.json").string(), res.repair_json + "\n");
+    if (opt.message) opt.message("GCAN: repair " + res.repair_json);
+  }
+  const Dataset& train_data = use_gcan ? repaired : data;
+  VecF mean = VecF::Zero(od), sd = VecF::Ones(od);
+  if (opt.normalize_obs) obs_stats(train_data, mean, sd);
+  // the training data, normalised once
+  const MatF obs_n = (train_data.obs.colwise() - mean).array().colwise() / sd.array();
+  const MatF next_n = (train_data.next_obs.colwise() - mean).array().colwise() / sd.array();
+
   const std::string ckpt = (fs::path(opt.run_dir) / "checkpoint.rcfd").string();
   const std::string csv_path = (fs::path(opt.run_dir) / "log.csv").string();
   write_file_atomic((fs::path(opt.run_dir) / "config.yaml").string(),
                     "# resolved by: " + producer + "\n" + opt.config_text + "\n# algo: " + opt.algo +
                         "\n# steps: " + std::to_string(opt.steps) + "\n# seed: " + std::to_string(opt.seed) + "\n");
   Rng rng(opt.seed * 0x9e3779b97f4a7c15ULL + 1);
-  TrainResult res;
   int64_t start = 0;
   std::vector<std::string> kept_rows;
   if (opt.resume && fs::exists(ckpt)) {
@@ -280,8 +374,8 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       const auto i = static_cast<Eigen::Index>(rng.index(n));
       b.obs.col(j) = obs_n.col(i);
       b.next_obs.col(j) = next_n.col(i);
-      b.act.col(j) = data.act.col(i);
-      b.rew(0, j) = data.rew(0, i);
+      b.act.col(j) = train_data.act.col(i);
+      b.rew(0, j) = train_data.rew(0, i);
       b.done(0, j) = data.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
     }
     pg.losses = algo->update(b);
@@ -350,7 +444,9 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   meta.hidden = opt.algo == "bc"     ? opt.bc.hidden
                 : opt.algo == "edac" ? opt.edac.hidden
                 : opt.algo == "cql"  ? opt.cql.hidden
+                : opt.algo == "rcfd" ? opt.rcfd.actor_hidden
                                      : opt.iql.hidden;
+  if (opt.algo == "rcfd") meta.kind = "rcfd";
   if (opt.algo == "edac" || opt.algo == "cql") meta.kind = "tanh_gaussian";
   meta.obs_mean = mean;
   meta.obs_std = sd;
@@ -365,7 +461,24 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   extra_meta["rcfd.final_eval_return"] = std::to_string(res.final_return);
   extra_meta["rcfd.final_eval_normalized"] = std::to_string(res.final_normalized);
   extra_meta["rcfd.config"] = opt.config_text;
-  save_policy_bundle(out_path, meta, to_save, extra_meta);
+  std::function<void(Bundle&)> add;
+  if (opt.algo == "rcfd") {
+    const RcfdConfig& r = opt.rcfd;
+    extra_meta["rcfd.rcfd"] = nlohmann::json{{"latent", r.latent},
+                                             {"encoder_hidden", r.encoder_hidden},
+                                             {"decoder_hidden", r.decoder_hidden},
+                                             {"actor_hidden", r.actor_hidden},
+                                             {"disentangle", r.disentangle},
+                                             {"perturbation", r.perturbation},
+                                             {"awr", r.awr},
+                                             {"gcan", use_gcan}}
+                                  .dump();
+    if (use_gcan) {
+      extra_meta["rcfd.repair"] = res.repair_json;
+      add = [&](Bundle& b) { gcan.save(b); };
+    }
+  }
+  save_policy_bundle(out_path, meta, to_save, extra_meta, add);
   return res;
 }
 

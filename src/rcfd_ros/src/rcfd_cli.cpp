@@ -223,10 +223,16 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
   opt.stop = &g_stop;
   // all bags are read and validated before training starts
   rcfd::Dataset data;
+  std::vector<rcfd::CorruptionEntry> truth;
   for (const auto& path : a.bags) {
     rcfd_ros::BagReport rep;
-    rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep);
+    std::vector<rcfd::CorruptionEntry> recs;
+    rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep, &recs);
     if (!rep.ok()) throw UserError(path + ": the bag has errors (see rcfd inspect " + path + ")");
+    for (auto& r : recs) {
+      r.index += static_cast<uint32_t>(data.size());
+      truth.push_back(std::move(r));
+    }
     if (data.size() == 0) {
       data = std::move(d);
       continue;
@@ -244,6 +250,9 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
                static_cast<long long>(data.size()), data.info.env.c_str(), static_cast<long long>(a.steps),
                static_cast<unsigned long long>(a.seed), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
   const bool tty = ::isatty(2);
+  // CorruptionRecords only score the offline repair (rcfd); training never reads them
+  if (!truth.empty()) opt.truth = &truth;
+  opt.message = [](const std::string& m) { std::fprintf(stderr, "[train] %s\n", m.c_str()); };
   const rcfd::TrainResult r = rcfd::train_offline(data, opt, a.out, cmdline, [&](const rcfd::TrainProgress& p) {
     std::string losses;
     char buf[64];
@@ -270,6 +279,12 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
               {"steps_per_s", r.steps_per_s}, {"final_return", r.final_return}, {"final_normalized", r.final_normalized},
               {"resumed_from", r.resumed_from}, {"transitions", data.size()}, {"seed", a.seed}};
     for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
+    if (!r.repair_json.empty()) {
+      j["repair"] = json::parse(r.repair_json);
+      j["gcan"] = {{"steps", r.gcan.steps}, {"seconds", r.gcan.seconds}, {"final_loss", r.gcan.final_loss},
+                   {"final_pred_loss", r.gcan.final_pred_loss}, {"dag", r.gcan.dag},
+                   {"calibration_samples", r.gcan.calibration_samples}, {"calibration_clean", r.gcan.calibration_clean}};
+    }
     std::cout << j.dump() << std::endl;
   }
   return 0;
@@ -307,6 +322,7 @@ int eval_cmd(const EvalArgs& a) {
                static_cast<unsigned long long>(a.seed));
   const bool tty = ::isatty(2);
   const rcfd::EvalResult r = rcfd::evaluate(env, policy, a.episodes, a.seed, [&](int done, const rcfd::EpisodeResult&) {
+    if (loaded) loaded->reset();  // RCFD keeps a window of past observations per episode
     if (!tty) return;  // progress only on a terminal; logs get the summary line
     std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
     if (done == a.episodes) std::fprintf(stderr, "\n");
@@ -658,7 +674,7 @@ int main(int argc, char** argv) {
 
   TrainArgs tr;
   auto* trc = app.add_subcommand("train", "train an offline RL algorithm from transition bags");
-  trc->add_option("--algo", tr.algo, "bc, iql, riql, cql or edac")->required();
+  trc->add_option("--algo", tr.algo, "bc, iql, riql, cql, edac or rcfd")->required();
   trc->add_option("--bag", tr.bags, "transition bag (repeatable)")->required();
   trc->add_option("--config", tr.config, "per-robot YAML, e.g. config/hopper.yaml")->required();
   trc->add_option("--steps", tr.steps, "gradient steps")->capture_default_str();

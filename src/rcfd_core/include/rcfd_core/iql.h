@@ -38,6 +38,7 @@ struct IqlConfig {
   double huber_sigma = 0.0;    // > 0: critic loss huber(d; sigma) = smooth_l1(d, beta = 1/sigma^2)
   bool clip_target = false;    // y = clamp(r + gamma (1 - d) V(s'), -100, 1000)
   bool edac_init = false;      // critic biases 0.1, last layer U(-3e-3, 3e-3)
+  bool train_actor = true;     // false: critics and value only (RCFD trains its own actor on the weights)
 };
 
 struct IqlLosses {
@@ -62,6 +63,8 @@ class Iql {
   /// optimisers, for checkpoints: critics, value, actor
   std::vector<Adam*> optimizers() { return {&q_opt_, &v_opt_, &actor_opt_}; }
   void set_steps(int64_t s) { steps_ = s; }
+  /// the advantage weights min(exp(beta adv), max_weight) of the last update (1 x B)
+  const MatF& advantage_weights() const { return adv_weight_; }
 
  private:
   IqlConfig cfg_;

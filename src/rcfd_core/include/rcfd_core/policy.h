@@ -4,6 +4,8 @@
 #include "rcfd_core/bundle.h"
 #include "rcfd_core/offline.h"
 
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -11,7 +13,7 @@ namespace rcfd {
 
 struct PolicyMeta {
   std::string algo, env;
-  std::string kind = "deterministic_tanh";  // or "tanh_gaussian" (SAC, EDAC: acts with tanh(mean))
+  std::string kind = "deterministic_tanh";  // "tanh_gaussian" (SAC, EDAC: acts with tanh(mean)), or "rcfd"
   std::vector<std::string> obs_names, act_names;
   std::vector<int> hidden;
   VecF obs_mean, obs_std;  // the policy sees (obs - mean) / std
@@ -20,15 +22,29 @@ struct PolicyMeta {
 
 /// Writes the actor, its normalisation and channel names as a bundle (atomic).
 void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const ParamList& actor_params,
-                        const std::map<std::string, std::string>& extra = {});
+                        const std::map<std::string, std::string>& extra = {},
+                        const std::function<void(Bundle&)>& add = {});
 
-/// A policy loaded from a bundle, acting deterministically; act() takes raw observations.
+/// Reads and checks the policy metadata of a bundle (kind, env, channel names, normalisation).
+PolicyMeta read_policy_meta(const Bundle& b, const std::string& path, const std::vector<std::string>& expected_obs_names);
+
+class RcfdRuntime;
+struct RuntimeState;
+struct RuntimeOutput;
+
+/// A policy loaded from a bundle, acting deterministically; act() takes raw observations. An RCFD
+/// bundle acts through its runtime (diagnosis, repair, causal features), keeping a window of past
+/// observations: call reset() at the start of each episode.
 class LoadedPolicy {
  public:
   /// Loads and validates; refuses a bundle whose observation channels differ from
   /// `expected_obs_names` (when given) with a message listing the mismatch.
   explicit LoadedPolicy(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
+  void reset() const;
+  /// the RCFD runtime's output for the last act() (null for other bundles)
+  const RuntimeOutput* rcfd_output() const { return output_.get(); }
+  const RcfdRuntime* rcfd_runtime() const { return runtime_.get(); }
   const PolicyMeta& meta() const { return meta_; }
   const Bundle& bundle() const { return bundle_; }
 
@@ -37,6 +53,9 @@ class LoadedPolicy {
   Bundle bundle_;
   Mlp mlp_;
   mutable VecF norm_, out_;
+  std::shared_ptr<RcfdRuntime> runtime_;
+  std::shared_ptr<RuntimeState> state_;
+  std::shared_ptr<RuntimeOutput> output_;
 };
 
 }  // namespace rcfd

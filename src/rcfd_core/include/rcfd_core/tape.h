@@ -84,6 +84,7 @@ enum class Op : uint8_t {
   kTrace,
   kQuantile,
   kStopGradient,
+  kGraphAggregate,
   kCount
 };
 const char* op_name(Op op);
@@ -129,6 +130,11 @@ class Tape {
   /// a^k for integer k >= 0
   Var matpow(Var a, int k);
   Var trace(Var a);
+  /// Message passing over a batch of graphs of `nodes` nodes each, one graph per block of
+  /// `nodes` consecutive columns: v is r x (B*nodes) (node features), a is nodes x (B*nodes)
+  /// with a.block(b)(i, j) the weight of edge j -> i in graph b; y.block(b) = v.block(b) a.block(b)^T,
+  /// i.e. y_i = sum_j a_ij v_j in every graph.
+  Var graph_aggregate(Var v, Var a, int nodes);
 
   // ---- elementwise (binary ops broadcast b, see top) ----
   Var add(Var a, Var b);

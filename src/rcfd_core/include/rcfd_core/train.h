@@ -7,6 +7,7 @@
 #include "rcfd_core/edac.h"
 #include "rcfd_core/offline.h"
 #include "rcfd_core/policy.h"
+#include "rcfd_core/rcfd.h"
 
 #include <atomic>
 #include <functional>
@@ -16,7 +17,7 @@
 namespace rcfd {
 
 struct TrainOptions {
-  std::string algo = "iql";  // bc, iql, riql, cql, edac
+  std::string algo = "iql";  // bc, iql, riql, cql, edac, rcfd
   int64_t steps = 100000;
   uint64_t seed = 0;
   int batch = 256;
@@ -32,6 +33,11 @@ struct TrainOptions {
   BcConfig bc;
   EdacConfig edac;
   CqlConfig cql;
+  RcfdConfig rcfd;             // rcfd (its iql part is the value learning)
+  /// rcfd: ground truth of the corruption (from the bag's CorruptionRecords), for the repair
+  /// report only; never used in training
+  const std::vector<CorruptionEntry>* truth = nullptr;
+  std::function<void(const std::string&)> message;  // stage notes (GCAN training, repair)
   std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT): checkpoint now and return
 };
@@ -55,6 +61,8 @@ struct TrainResult {
   std::vector<std::pair<int64_t, double>> eval_curve;  // (step, normalised score)
   int64_t resumed_from = 0;
   bool interrupted = false;  // stopped early; the checkpoint holds the last step (resume with --resume)
+  std::string repair_json;   // rcfd with GCAN: what the offline repair found and changed
+  GcanTrainReport gcan;
 };
 
 /// Trains and writes the policy bundle to out_path (atomic). Throws on bad options or data.

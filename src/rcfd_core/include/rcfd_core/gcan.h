@@ -1,0 +1,182 @@
+// rcfd_core: the graph convolution-attention network (GCAN) of RCFD section 4.3: finds corrupted
+// channels of a transition and repairs them from the others.
+//
+// Graph: one node per channel, obs_dim observation dimensions, then act_dim action dimensions,
+// then the reward. Each node j carries its value now and its `window - 1` previous values from the
+// same episode (normalised: observations by the dataset's mean/std, rewards by theirs, actions
+// as they are), plus a learned identity v_j.
+//
+//   sender   h_j = relu(W_s [x_j(t), x_j(t-1), ...] + b_s + v_j)
+//   receiver p_i = relu(W_r [x_i(t-1), ...] + b_r + v_i)        (never sees x_i(t))
+//   edges    A_ij = A0_ij * mean_h sigmoid(q_i^h . k_j^h / sqrt(d_k)) * mask_ij,
+//            q = W_Q v (from the identities), k = W_K h (from the data), A0 = sigmoid(theta)
+//   predict  x^_i(t) = MLP([sum_j A_ij W_V h_j ; p_i])
+//
+// mask removes self-loops, and in training drops the action and reward senders of half the
+// samples, so the same model serves offline logs (all channels known) and the runtime, where
+// only the observation of step t is known when it arrives.
+//
+// L_consistency = mean smooth_l1(x^ - x) + lambda_dag h(A0) + lambda_sparse mean(A0)
+//                 + lambda_prior (- mean log Beta(A0; alpha, beta)),
+// h(A) = tr((I + A.A/m)^m) - m. The squared error of the paper becomes quadratic-then-linear
+// (smooth L1, beta 1) because the training log itself is corrupted: a reward replaced by
+// U[-30, 30] would otherwise dominate the gradient. The prior term is the negative log density of
+// the Beta priors at A0 (the MAP form of KL(A || A0) for a point estimate); Beta(1, 1) entries
+// contribute nothing.
+//
+// Detection, per channel j: a_j = (|x^_j - x_j| - median_j) / (IQR_j + 0.01) (GDN's robust
+// normalisation, statistics from held-out data) plus edge_weight times the same normalisation of
+// the deviation of j's outgoing attention edges from their clean-data mean; flagged when above
+// threshold_j, calibrated on held-out data so that a clean observation is flagged with
+// probability `false_alarm`. Repair: flagged channels are predicted again from the unflagged
+// ones only, and x_j <- x_j + alpha_j (x^_j - x_j), alpha_j fitted by least squares on held-out
+// data with synthetic corruption.
+#pragma once
+
+#include "rcfd_core/corrupt.h"
+#include "rcfd_core/dataset.h"
+#include "rcfd_core/layers.h"
+#include "rcfd_core/optim.h"
+
+#include <atomic>
+#include <functional>
+#include <map>
+#include <string>
+
+namespace rcfd {
+
+class Bundle;
+
+struct GcanConfig {
+  int window = 3;       // values per node: now and window - 1 previous steps
+  int embed = 32;       // node embedding size
+  int heads = 2;
+  int key_dim = 8;
+  int hidden = 64;      // hidden units of the output MLP
+  double lr = 1e-3;
+  int64_t steps = 4000;
+  int batch = 128;
+  double lambda_consistency = 0.7;  // weight of L_consistency in J (Table A2)
+  double lambda_dag = 0.01;
+  double lambda_sparse = 1e-3;
+  double lambda_prior = 1e-2;
+  double prior_alpha = 4.0, prior_beta = 1.0;  // Beta prior on the edges known to exist
+  double sender_drop = 0.6;   // probability that a training sample hides observation senders
+  double edge_weight = 0.5;   // weight of the attention-deviation score
+  double false_alarm = 0.02;  // per observation, on clean held-out data
+  double holdout = 0.1;       // fraction of episodes held out for statistics and calibration
+};
+
+/// One channel's calibration.
+struct GcanChannelStats {
+  float err_median = 0, err_iqr = 1, edge_median = 0, edge_iqr = 1;
+  float threshold = 3;  // flags the channel's element on its own
+  float low = 1;        // inside a flagged element, the channel is repaired above this
+  float alpha = 1;      // repair weight
+};
+
+/// Channel groups (elements): observation channels, action channels, the reward.
+enum GcanGroup : unsigned { kGroupObs = 1u, kGroupAct = 2u, kGroupRew = 4u };
+
+/// Scratch space for one inference (sized on first use, then reused: no allocation).
+struct GcanWorkspace {
+  MatF feats, id_plus, h, p, k, v, e, a, z, zp, hid;
+  VecF pred, mlp_out, dev, scores;
+  MatF mask;
+  std::vector<uint8_t> flags;   // per channel, after diagnose()
+  std::vector<uint8_t> forced;  // per channel, set by the caller: known bad (e.g. NaN)
+};
+
+class Gcan {
+ public:
+  Gcan() = default;
+  Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<std::string>& obs_names, uint64_t seed);
+
+  int nodes() const { return n_; }
+  int obs_dim() const { return obs_dim_; }
+  int act_dim() const { return act_dim_; }
+  const GcanConfig& config() const { return cfg_; }
+  ParamList params();
+
+  /// Records L_consistency (without the lambda_consistency factor) for a batch: feats is
+  /// window x (B*nodes) (row 0 the current value, sample-major: column b*nodes + j), target
+  /// 1 x (B*nodes), mask nodes x (B*nodes) (1 keeps edge j -> i). Returns the loss; pred, if
+  /// given, receives the prediction's Var.
+  Var loss(TapeF& t, const MatF& feats, const MatF& target, const MatF& mask, Var* pred = nullptr,
+           std::map<std::string, Var>* parts = nullptr);
+
+  /// Predicts every channel of one sample (feats: window x nodes, mask: nodes x nodes) into
+  /// ws.pred, and the per-channel deviation of outgoing edges from edge_mean into ws.dev.
+  void predict(const MatF& feats, const MatF& mask, GcanWorkspace& ws) const;
+  /// Per-channel anomaly scores of the last predict() into ws.scores.
+  void score(const MatF& feats, GcanWorkspace& ws) const;
+  /// Diagnoses the "now" row of feats for the groups asked for (GcanGroup bits) and repairs the
+  /// flagged channels in place. Greedy attribution: the element that deviates most (its mean
+  /// clipped score over its threshold, or one channel over its own) is flagged and stops sending,
+  /// then the rest is scored again. Fills ws.flags and ws.scores (scores of the first pass);
+  /// returns the number of channels repaired. Allocation-free once ws is sized.
+  int diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& ws) const;
+  /// element thresholds on the mean clipped channel score: observation, action, reward
+  float group_threshold[3] = {3, 3, 3};
+
+  // ---- normalisation and calibration (stored in bundles) ----
+  VecF scale_mean, scale_std;           // per channel: x_norm = (x - mean) / std
+  MatF edge_mean;                       // nodes x nodes, clean-data mean of the attention edges
+  std::vector<GcanChannelStats> stats;  // per channel
+  MatF prior_a, prior_b;                // Beta(alpha, beta) per edge
+
+  void save(Bundle& b) const;  // tensors "gcan.*" and metadata "rcfd.gcan.*"
+  static Gcan load(const Bundle& b);
+
+ private:
+  void build(uint64_t seed);
+  GcanConfig cfg_;
+  int obs_dim_ = 0, act_dim_ = 0, n_ = 0;
+  std::vector<std::string> obs_names_;
+  ParamF id_, ws_, bs_, wr_, br_, wq_, wk_, wv_, theta_;
+  Mlp out_;
+  MatF tile_, eye_, prior_am1_, prior_bm1_;  // constants for the batch graph
+};
+
+/// Per-transition windows of a dataset: prev[i] is the index of the previous transition of the
+/// same episode (or -1).
+std::vector<int64_t> previous_index(const Dataset& d);
+
+struct GcanTrainReport {
+  int64_t steps = 0;
+  double seconds = 0, final_loss = 0, final_pred_loss = 0, dag = 0;
+  size_t calibration_samples = 0;
+  bool calibration_clean = false;  // calibrated on transitions whose two copies of the state agree
+  std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
+};
+
+/// Trains a GCAN on a dataset (normalisation from obs_mean/obs_std), then computes its held-out
+/// statistics, thresholds and repair weights.
+Gcan train_gcan(const Dataset& d, const VecF& obs_mean, const VecF& obs_std, const GcanConfig& cfg, uint64_t seed,
+                GcanTrainReport* report = nullptr, const std::function<void(int64_t, double)>& progress = {},
+                const std::atomic<bool>* stop = nullptr);
+
+/// What a diagnosis pass found and changed, per element.
+struct DetectionCounts {
+  std::string element;      // observation, next_observation, action, reward
+  size_t checked = 0, flagged = 0, channels_repaired = 0;
+  // with ground truth
+  bool has_truth = false;
+  size_t truth = 0, tp = 0, fp = 0, fn = 0;
+  double precision = 0, recall = 0, f1 = 0;
+  double rmse_before = 0, rmse_after = 0;  // over truly corrupted entries, normalised units
+  size_t channel_tp = 0, channel_fp = 0, channel_fn = 0;
+  double channel_f1 = 0;
+};
+
+struct RepairReport {
+  std::vector<DetectionCounts> elements;
+  std::string json() const;
+};
+
+/// Diagnoses and repairs a dataset in episode order (each step's window holds the repaired past),
+/// returning the repaired copy. With `truth`, fills precision/recall/F1 and repair errors.
+Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report,
+                       const std::vector<CorruptionEntry>* truth = nullptr);
+
+}  // namespace rcfd

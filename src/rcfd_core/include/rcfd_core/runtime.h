@@ -1,0 +1,81 @@
+// rcfd_core: the RCFD runtime: one call per observation that diagnoses the channels, repairs
+// the flagged ones, extracts the causal features and acts.
+//
+// The model is const and shared; each stream of observations owns a RuntimeState (the window of
+// repaired past observations and the scratch space). After make_state(), step() performs no heap
+// allocation (test_rcfd proves it by counting malloc calls).
+//
+// The GCAN sees the observation s(t) as the state that followed the last action a(t-1), with the
+// repaired s(t-1), s(t-2)... as its past (the reward is never a sender, so it is not needed). A
+// channel that is NaN or infinite is always flagged and replaced by its prediction.
+#pragma once
+
+#include "rcfd_core/gcan.h"
+#include "rcfd_core/policy.h"
+#include "rcfd_core/rcfd.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace rcfd {
+
+struct RuntimeState {
+  // normalised history, newest first: obs rows s(t-1), s(t-2), ...; act rows a(t-1), a(t-2), ...
+  MatF past_obs, past_act;
+  int filled = 0;  // steps seen since reset
+  int last_action_step = 0;  // the step whose action is past_act's newest row
+  MatF feats, mask;
+  GcanWorkspace ws;
+  std::vector<uint8_t> flags;
+  VecF norm;
+};
+
+struct RuntimeOutput {
+  VecF action;         // act_dim, in [-1, 1]
+  VecF scores;         // obs_dim anomaly scores (robust units; compare with thresholds)
+  VecF thresholds;     // obs_dim
+  std::vector<uint8_t> flags;  // obs_dim, 1 = corrupted and repaired
+  int flagged = 0;
+  VecF repaired;       // obs_dim, raw units
+  VecF causal;         // latent (or obs_dim without disentanglement): phi(s)
+};
+
+class RcfdRuntime {
+ public:
+  /// Loads an RCFD bundle; refuses one whose observation channels differ from expected (if given).
+  explicit RcfdRuntime(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
+  RcfdRuntime(const Bundle& b, const std::string& path, const std::vector<std::string>& expected_obs_names = {});
+  RuntimeState make_state() const;
+  RuntimeOutput make_output() const;
+  /// a new episode: forgets the window
+  void reset(RuntimeState& st) const {
+    st.filled = 0;
+    st.last_action_step = 0;
+    st.past_obs.setZero();
+    st.past_act.setZero();
+  }
+  /// replaces the action remembered for the next step's diagnosis (by default the one step()
+  /// returned) with the command actually sent, e.g. a safe command
+  void set_last_action(RuntimeState& st, const Eigen::Ref<const VecF>& action) const;
+  /// diagnose, repair, disentangle, act (allocation-free)
+  void step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, RuntimeOutput& out) const;
+  const PolicyMeta& meta() const { return meta_; }
+  bool has_gcan() const { return has_gcan_; }
+  bool disentangled() const { return disentangle_; }
+  const Gcan& gcan() const { return gcan_; }
+  const CausalVae& vae() const { return vae_; }
+  int latent() const { return latent_; }
+
+ private:
+  void load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected);
+  PolicyMeta meta_;
+  bool has_gcan_ = false, disentangle_ = true;
+  int latent_ = 0;
+  Gcan gcan_;
+  CausalVae vae_;
+  DeterministicTanhPolicy actor_;
+  MatF mask_full_, mask_start_;
+};
+
+}  // namespace rcfd

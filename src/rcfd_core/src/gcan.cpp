@@ -1,0 +1,768 @@
+// rcfd_core: GCAN diagnosis and repair (see gcan.h).
+#include "rcfd_core/gcan.h"
+
+#include "rcfd_core/bundle.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <set>
+#include <stdexcept>
+
+namespace rcfd {
+
+namespace {
+constexpr float kFeatClip = 10.0f;
+
+float quantile_of(std::vector<float> v, double q) {
+  if (v.empty()) return 0.0f;
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<size_t>(std::floor(pos));
+  const size_t hi = std::min(lo + 1, v.size() - 1);
+  const double w = pos - static_cast<double>(lo);
+  return static_cast<float>((1 - w) * v[lo] + w * v[hi]);
+}
+
+// inverse standard normal CDF (Acklam's rational approximation, |error| < 1.2e-9)
+double normal_quantile(double p) {
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+                             1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+                             6.680131188771972e+01, -1.328068155288572e+01};
+  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                             -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00};
+  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+                             3.754408661907416e+00};
+  const double pl = 0.02425;
+  if (p < pl) {
+    const double q = std::sqrt(-2 * std::log(p));
+    return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+           ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+  }
+  if (p > 1 - pl) return -normal_quantile(1 - p);
+  const double q = p - 0.5, r = q * q;
+  return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+}
+
+std::string joint_of(const std::string& name) { return name.substr(0, name.find('/')); }
+}  // namespace
+
+Gcan::Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<std::string>& obs_names, uint64_t seed)
+    : cfg_(cfg), obs_dim_(obs_dim), act_dim_(act_dim), n_(obs_dim + act_dim + 1), obs_names_(obs_names) {
+  if (obs_dim <= 0 || act_dim <= 0) throw std::invalid_argument("GCAN: obs_dim and act_dim must be positive");
+  if (cfg.window < 2) throw std::invalid_argument("GCAN: window must be at least 2 (now and one previous step)");
+  if (cfg.embed < 1 || cfg.heads < 1 || cfg.key_dim < 1 || cfg.hidden < 1)
+    throw std::invalid_argument("GCAN: embed, heads, key_dim and hidden must be positive");
+  if (!obs_names.empty() && static_cast<int>(obs_names.size()) != obs_dim)
+    throw std::invalid_argument("GCAN: " + std::to_string(obs_names.size()) + " observation names for " +
+                                std::to_string(obs_dim) + " dimensions");
+  build(seed);
+}
+
+void Gcan::build(uint64_t seed) {
+  const int d = cfg_.embed, w = cfg_.window, hk = cfg_.heads * cfg_.key_dim;
+  id_ = ParamF("gcan.identity", d, n_);
+  ws_ = ParamF("gcan.sender.weight", d, w);
+  bs_ = ParamF("gcan.sender.bias", d, 1);
+  wr_ = ParamF("gcan.receiver.weight", d, w - 1);
+  br_ = ParamF("gcan.receiver.bias", d, 1);
+  wq_ = ParamF("gcan.query.weight", hk, d);
+  wk_ = ParamF("gcan.key.weight", hk, d);
+  wv_ = ParamF("gcan.value.weight", d, d);
+  theta_ = ParamF("gcan.adjacency_logits", n_, n_);
+  out_ = Mlp("gcan.out", MlpConfig{2 * d, {cfg_.hidden}, 1, Activation::kRelu, Activation::kNone, false, 1});
+  Rng rng(seed);
+  auto uni = [&](ParamF& p, double fan_in) {
+    const double bound = 1.0 / std::sqrt(fan_in);
+    rng.fill_uniform(p.value, -bound, bound);
+  };
+  uni(id_, 1.0 * d);
+  uni(ws_, w);
+  uni(bs_, w);
+  uni(wr_, w - 1);
+  uni(br_, w - 1);
+  uni(wq_, d);
+  uni(wk_, d);
+  uni(wv_, d);
+  out_.init(rng);
+  // priors: position and velocity of the same joint, and neighbouring observation components
+  prior_a = MatF::Ones(n_, n_);
+  prior_b = MatF::Ones(n_, n_);
+  auto confident = [&](int i, int j) {
+    prior_a(i, j) = prior_a(j, i) = static_cast<float>(cfg_.prior_alpha);
+    prior_b(i, j) = prior_b(j, i) = static_cast<float>(cfg_.prior_beta);
+  };
+  for (int i = 0; i + 1 < obs_dim_; ++i) confident(i, i + 1);
+  for (int i = 0; i < static_cast<int>(obs_names_.size()); ++i)
+    for (int j = i + 1; j < static_cast<int>(obs_names_.size()); ++j)
+      if (joint_of(obs_names_[i]) == joint_of(obs_names_[j])) confident(i, j);
+  // A0_ij ~ Beta(alpha, beta) through two Gamma draws, stored as logits
+  for (int i = 0; i < n_; ++i)
+    for (int j = 0; j < n_; ++j) {
+      std::gamma_distribution<double> ga(prior_a(i, j), 1.0), gb(prior_b(i, j), 1.0);
+      const double x = ga(rng.engine()), y = gb(rng.engine());
+      const double a0 = std::clamp(x / (x + y), 0.05, 0.95);
+      theta_.value(i, j) = static_cast<float>(std::log(a0 / (1 - a0)));
+    }
+  prior_am1_ = prior_a.array() - 1.0f;
+  prior_bm1_ = prior_b.array() - 1.0f;
+  eye_ = MatF::Identity(n_, n_);
+  scale_mean = VecF::Zero(n_);
+  scale_std = VecF::Ones(n_);
+  edge_mean = MatF::Zero(n_, n_);
+  stats.assign(static_cast<size_t>(n_), GcanChannelStats{});
+}
+
+ParamList Gcan::params() {
+  ParamList p = {&id_, &ws_, &bs_, &wr_, &br_, &wq_, &wk_, &wv_, &theta_};
+  out_.collect(p);
+  return p;
+}
+
+Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Var* pred_out,
+               std::map<std::string, Var>* parts) {
+  const Eigen::Index C = X.cols();
+  if (X.rows() != cfg_.window || C % n_ != 0) shape_error("GCAN features", std::to_string(cfg_.window) + " x (B*" + std::to_string(n_) + ")", X.rows(), C);
+  if (target.rows() != 1 || target.cols() != C) shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
+  if (mask.rows() != n_ || mask.cols() != C) shape_error("GCAN mask", shape_str(n_, C), mask.rows(), mask.cols());
+  if (tile_.cols() != C) {
+    tile_.setZero(n_, C);
+    for (Eigen::Index c = 0; c < C; ++c) tile_(c % n_, c) = 1.0f;
+  }
+  const int dk = cfg_.key_dim;
+  Var T = t.constant(tile_);
+  Var id = t.param(id_);
+  Var idt = t.matmul(id, T);
+  Var x = t.constant(X);
+  Var h = t.relu(t.add(t.linear(t.param(ws_), x, t.param(bs_)), idt));
+  Var p = t.relu(t.add(t.linear(t.param(wr_), t.slice_rows(x, 1, cfg_.window - 1), t.param(br_)), idt));
+  Var q = t.matmul(t.param(wq_), id);
+  Var k = t.matmul(t.param(wk_), h);
+  Var e{};
+  for (int hh = 0; hh < cfg_.heads; ++hh) {
+    Var s = t.sigmoid(t.scale(t.matmul(t.transpose(t.slice_rows(q, hh * dk, dk)), t.slice_rows(k, hh * dk, dk)),
+                              static_cast<Real>(1.0 / std::sqrt(static_cast<double>(dk)))));
+    e = hh == 0 ? s : t.add(e, s);
+  }
+  if (cfg_.heads > 1) e = t.scale(e, static_cast<Real>(1.0 / cfg_.heads));
+  Var a0 = t.sigmoid(t.param(theta_));
+  Var a = t.mul(t.mul(t.matmul(a0, T), e), t.constant(mask));
+  Var z = t.graph_aggregate(t.matmul(t.param(wv_), h), a, n_);
+  Var pred = out_.forward(t, t.concat_rows({z, p}));
+  Var lp = t.mean(t.smooth_l1(t.sub(pred, t.constant(target)), Real(1)));
+  const auto m = static_cast<Real>(n_);
+  Var dag = t.add_scalar(t.trace(t.matpow(t.add(t.constant(eye_), t.scale(t.square(a0), Real(1) / m)), n_)), -m);
+  Var sparse = t.mean(a0);
+  Var prior = t.scale(t.mean(t.add(t.mul(t.constant(prior_am1_), t.log(t.add_scalar(a0, Real(1e-6)))),
+                                   t.mul(t.constant(prior_bm1_), t.log(t.add_scalar(t.scale(a0, Real(-1)), Real(1 + 1e-6)))))),
+                      Real(-1));
+  Var total = t.add(lp, t.add(t.scale(dag, static_cast<Real>(cfg_.lambda_dag)),
+                              t.add(t.scale(sparse, static_cast<Real>(cfg_.lambda_sparse)),
+                                    t.scale(prior, static_cast<Real>(cfg_.lambda_prior)))));
+  if (pred_out) *pred_out = pred;
+  if (parts) {
+    (*parts)["gcan_pred"] = lp;
+    (*parts)["gcan_dag"] = dag;
+    (*parts)["gcan_sparse"] = sparse;
+    (*parts)["gcan_prior"] = prior;
+  }
+  return total;
+}
+
+void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const {
+  const int d = cfg_.embed, dk = cfg_.key_dim, H = cfg_.heads;
+  if (feats.rows() != cfg_.window || feats.cols() != n_) shape_error("GCAN::predict features", shape_str(cfg_.window, n_), feats.rows(), feats.cols());
+  w.h.resize(d, n_);
+  w.h.noalias() = ws_.value * feats;
+  w.h.colwise() += bs_.value.col(0);
+  w.h = (w.h + id_.value).cwiseMax(0.0f);
+  w.p.resize(d, n_);
+  w.p.noalias() = wr_.value * feats.bottomRows(cfg_.window - 1);
+  w.p.colwise() += br_.value.col(0);
+  w.p = (w.p + id_.value).cwiseMax(0.0f);
+  w.id_plus.resize(H * dk, n_);
+  w.id_plus.noalias() = wq_.value * id_.value;  // queries
+  w.k.resize(H * dk, n_);
+  w.k.noalias() = wk_.value * w.h;
+  w.e.setZero(n_, n_);
+  const float inv = 1.0f / std::sqrt(static_cast<float>(dk));
+  for (int hh = 0; hh < H; ++hh) {
+    w.a.resize(n_, n_);
+    w.a.noalias() = w.id_plus.middleRows(hh * dk, dk).transpose() * w.k.middleRows(hh * dk, dk);
+    w.e.array() += 1.0f / (1.0f + (-inv * w.a.array()).exp());
+  }
+  w.e /= static_cast<float>(H);
+  w.a = (1.0f / (1.0f + (-theta_.value.array()).exp())) * w.e.array() * mask.array();
+  w.v.resize(d, n_);
+  w.v.noalias() = wv_.value * w.h;
+  w.zp.resize(2 * d, n_);
+  w.zp.topRows(d).noalias() = w.v * w.a.transpose();
+  w.zp.bottomRows(d) = w.p;
+  const Linear &l1 = const_cast<Mlp&>(out_).layer(0), &l2 = const_cast<Mlp&>(out_).layer(1);
+  w.hid.resize(cfg_.hidden, n_);
+  w.hid.noalias() = l1.weight.value * w.zp;
+  w.hid.colwise() += l1.bias.value.col(0);
+  w.hid = w.hid.cwiseMax(0.0f);
+  w.pred.resize(n_);
+  w.pred.noalias() = (l2.weight.value * w.hid).transpose();
+  w.pred.array() += l2.bias.value(0, 0);
+  // deviation of each channel's outgoing edges (column j, i != j) from the clean mean
+  w.dev.resize(n_);
+  for (int j = 0; j < n_; ++j) {
+    float s = 0;
+    for (int i = 0; i < n_; ++i)
+      if (i != j) s += std::abs(w.e(i, j) - edge_mean(i, j));
+    w.dev(j) = s / static_cast<float>(n_ - 1);
+  }
+}
+
+void Gcan::save(Bundle& b) const {
+  b.put(const_cast<Gcan*>(this)->params());
+  b.tensors["gcan.scale_mean"] = scale_mean;
+  b.tensors["gcan.scale_std"] = scale_std;
+  b.tensors["gcan.edge_mean"] = edge_mean;
+  b.tensors["gcan.prior_alpha"] = prior_a;
+  b.tensors["gcan.prior_beta"] = prior_b;
+  MatF st(7, n_);
+  for (int j = 0; j < n_; ++j) {
+    const auto& s = stats[static_cast<size_t>(j)];
+    st.col(j) << s.err_median, s.err_iqr, s.edge_median, s.edge_iqr, s.threshold, s.low, s.alpha;
+  }
+  b.tensors["gcan.channel_stats"] = st;
+  MatF gt(3, 1);
+  gt << group_threshold[0], group_threshold[1], group_threshold[2];
+  b.tensors["gcan.group_thresholds"] = gt;
+  nlohmann::json c = {{"window", cfg_.window},       {"embed", cfg_.embed},         {"heads", cfg_.heads},
+                      {"key_dim", cfg_.key_dim},     {"hidden", cfg_.hidden},       {"obs_dim", obs_dim_},
+                      {"act_dim", act_dim_},         {"edge_weight", cfg_.edge_weight},
+                      {"false_alarm", cfg_.false_alarm}, {"obs_names", obs_names_}};
+  b.metadata["rcfd.gcan.config"] = c.dump();
+}
+
+Gcan Gcan::load(const Bundle& b) {
+  const auto c = nlohmann::json::parse(b.meta("rcfd.gcan.config"));
+  GcanConfig cfg;
+  cfg.window = c.at("window");
+  cfg.embed = c.at("embed");
+  cfg.heads = c.at("heads");
+  cfg.key_dim = c.at("key_dim");
+  cfg.hidden = c.at("hidden");
+  cfg.edge_weight = c.at("edge_weight");
+  cfg.false_alarm = c.at("false_alarm");
+  Gcan g(cfg, c.at("obs_dim").get<int>(), c.at("act_dim").get<int>(), c.at("obs_names").get<std::vector<std::string>>(), 0);
+  b.get(g.params());
+  auto take = [&](const char* name, MatF& dst, Eigen::Index r, Eigen::Index cc) {
+    const MatF& m = b.tensor(name);
+    if (m.rows() != r || m.cols() != cc) shape_error(std::string("bundle tensor ") + name, shape_str(r, cc), m.rows(), m.cols());
+    dst = m;
+  };
+  MatF tmp;
+  take("gcan.scale_mean", tmp, g.n_, 1);
+  g.scale_mean = tmp.col(0);
+  take("gcan.scale_std", tmp, g.n_, 1);
+  g.scale_std = tmp.col(0);
+  take("gcan.edge_mean", g.edge_mean, g.n_, g.n_);
+  take("gcan.prior_alpha", g.prior_a, g.n_, g.n_);
+  take("gcan.prior_beta", g.prior_b, g.n_, g.n_);
+  take("gcan.channel_stats", tmp, 7, g.n_);
+  for (int j = 0; j < g.n_; ++j)
+    g.stats[static_cast<size_t>(j)] = {tmp(0, j), tmp(1, j), tmp(2, j), tmp(3, j), tmp(4, j), tmp(5, j), tmp(6, j)};
+  take("gcan.group_thresholds", tmp, 3, 1);
+  for (int k = 0; k < 3; ++k) g.group_threshold[k] = tmp(k, 0);
+  return g;
+}
+
+std::vector<int64_t> previous_index(const Dataset& d) {
+  std::vector<int64_t> prev(static_cast<size_t>(d.size()), -1);
+  for (Eigen::Index i = 1; i < d.size(); ++i) {
+    const auto u = static_cast<size_t>(i);
+    if (d.episode[u - 1] == d.episode[u] && d.step[u - 1] + 1 == d.step[u]) prev[u] = i - 1;
+  }
+  return prev;
+}
+
+namespace {
+float clip_feat(float v) { return std::clamp(v, -kFeatClip, kFeatClip); }
+
+// The graph of a transition k: "now" holds the state that follows it (now_obs column now_i) and
+// its action and reward (column k of act/rew; zeros when k < 0); past row r holds the state before
+// (obs column c_{r-1}) and the action and reward before that (column c_r), c_0 = k,
+// c_r = prev(c_{r-1}). Values are normalised and clipped.
+void fill_graph(const Gcan& g, const MatF& now_obs, Eigen::Index now_i, Eigen::Index k, const MatF& obs, const MatF& act,
+                const MatF& rew, const std::vector<int64_t>& prev, Eigen::Ref<MatF> out) {
+  const int od = g.obs_dim(), ad = g.act_dim(), n = g.nodes(), w = g.config().window;
+  auto norm = [&](int j, float raw) { return clip_feat((raw - g.scale_mean(j)) / g.scale_std(j)); };
+  auto put_ar = [&](int r, Eigen::Index c) {
+    for (int j = 0; j < ad; ++j) out(r, od + j) = c >= 0 ? norm(od + j, act(j, c)) : 0.0f;
+    out(r, n - 1) = c >= 0 ? norm(n - 1, rew(0, c)) : 0.0f;
+  };
+  for (int j = 0; j < od; ++j) out(0, j) = norm(j, now_obs(j, now_i));
+  put_ar(0, k);
+  Eigen::Index c = k;
+  for (int r = 1; r < w; ++r) {
+    for (int j = 0; j < od; ++j) out(r, j) = c >= 0 ? norm(j, obs(j, c)) : 0.0f;
+    c = c >= 0 ? prev[static_cast<size_t>(c)] : -1;
+    put_ar(r, c);
+  }
+}
+
+// edges kept at diagnosis: no self-loops, the reward never sends; without the action
+// (an episode's first state) the action senders go too
+MatF gcan_mask(const Gcan& g, bool with_action) {
+  const int n = g.nodes(), od = g.obs_dim();
+  MatF m = MatF::Ones(n, n);
+  m.diagonal().setZero();
+  m.col(n - 1).setZero();
+  if (!with_action) m.middleCols(od, n - 1 - od).setZero();
+  return m;
+}
+
+bool same_state(const MatF& a, Eigen::Index i, const MatF& b, Eigen::Index k) {
+  return (a.col(i).array() == b.col(k).array()).all();
+}
+
+// robust per-channel scaling: median and IQR / 1.349 over the training transitions
+void robust_scale(const Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& idx, VecF& mean, VecF& sd) {
+  const int n = g.nodes(), od = g.obs_dim(), ad = g.act_dim();
+  mean.resize(n);
+  sd.resize(n);
+  std::vector<float> v;
+  v.reserve(idx.size());
+  for (int j = 0; j < n; ++j) {
+    v.clear();
+    for (Eigen::Index i : idx) v.push_back(j < od ? d.obs(j, i) : j < od + ad ? d.act(j - od, i) : d.rew(0, i));
+    mean(j) = quantile_of(v, 0.5);
+    sd(j) = (quantile_of(v, 0.75) - quantile_of(v, 0.25)) / 1.349f + 1e-3f;
+  }
+}
+}  // namespace
+
+Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_std*/, const GcanConfig& cfg,
+                uint64_t seed, GcanTrainReport* report, const std::function<void(int64_t, double)>& progress,
+                const std::atomic<bool>* stop) {
+  if (d.size() < 10) throw std::invalid_argument("GCAN: the dataset has fewer than 10 transitions");
+  if (cfg.holdout <= 0 || cfg.holdout >= 1) throw std::invalid_argument("GCAN: holdout must be in (0, 1)");
+  Gcan g(cfg, d.obs_dim(), d.act_dim(), d.info.observation_names, seed);
+  const int n = g.nodes(), od = d.obs_dim(), w = cfg.window;
+  const auto prev = previous_index(d);
+  // hold out a fraction of the episodes (every k-th by rank, deterministic)
+  std::vector<uint32_t> eps(d.episode.begin(), d.episode.end());
+  std::sort(eps.begin(), eps.end());
+  eps.erase(std::unique(eps.begin(), eps.end()), eps.end());
+  std::set<uint32_t> held;
+  for (size_t r = 0; r < eps.size(); ++r)
+    if (std::floor((r + 1) * cfg.holdout) > std::floor(r * cfg.holdout)) held.insert(eps[r]);
+  std::vector<Eigen::Index> train_idx, hold_idx;
+  for (Eigen::Index i = 0; i < d.size(); ++i)
+    (held.count(d.episode[static_cast<size_t>(i)]) ? hold_idx : train_idx).push_back(i);
+  if (train_idx.empty() || hold_idx.empty()) {  // too few episodes: split transitions instead
+    train_idx.clear();
+    hold_idx.clear();
+    for (Eigen::Index i = 0; i < d.size(); ++i)
+      (i % static_cast<Eigen::Index>(std::lround(1.0 / cfg.holdout)) == 0 ? hold_idx : train_idx).push_back(i);
+  }
+  robust_scale(g, d, train_idx, g.scale_mean, g.scale_std);
+
+  // ---- training ----
+  ParamList params = g.params();
+  Adam opt(params, AdamConfig{cfg.lr});
+  TapeF t;
+  Rng rng(seed ^ 0x6a09e667f3bcc909ULL);
+  const int B = cfg.batch;
+  MatF X(w, static_cast<Eigen::Index>(B) * n), target(1, static_cast<Eigen::Index>(B) * n), mask(n, static_cast<Eigen::Index>(B) * n);
+  const auto t0 = std::chrono::steady_clock::now();
+  GcanTrainReport rep;
+  for (int64_t step = 1; step <= cfg.steps; ++step) {
+    mask.setOnes();
+    for (int b = 0; b < B; ++b) {
+      const Eigen::Index i = train_idx[rng.index(train_idx.size())];
+      auto blk = X.middleCols(static_cast<Eigen::Index>(b) * n, n);
+      fill_graph(g, d.next_obs, i, i, d.obs, d.act, d.rew, prev, blk);
+      target.middleCols(static_cast<Eigen::Index>(b) * n, n) = blk.row(0);
+      auto mb = mask.middleCols(static_cast<Eigen::Index>(b) * n, n);
+      mb.diagonal().setZero();
+      mb.col(n - 1).setZero();  // the reward never sends (the runtime does not know it)
+      // the regimes of diagnosis and repair: all senders; the observation without its own
+      // element (a flagged observation is predicted from the past and the action); a random
+      // subset of observation senders (single flagged channels); no action (an episode's start)
+      const double u = rng.uniform();
+      if (u < cfg.sender_drop * 0.6) {
+        mb.leftCols(od).setZero();
+      } else if (u < cfg.sender_drop) {
+        for (int j = 0; j < od; ++j)
+          if (rng.uniform() < 0.3) mb.col(j).setZero();
+      }
+      if (rng.uniform() < 0.1) mb.middleCols(od, n - 1 - od).setZero();
+    }
+    t.reset();
+    std::map<std::string, Var> parts;
+    Var l = g.loss(t, X, target, mask, nullptr, &parts);
+    t.backward(t.scale(l, static_cast<Real>(cfg.lambda_consistency)));
+    clip_grad_norm(params, 1.0);
+    opt.step();
+    rep.final_loss = t.scalar(l);
+    rep.final_pred_loss = t.scalar(parts["gcan_pred"]);
+    rep.dag = t.scalar(parts["gcan_dag"]);
+    if (!std::isfinite(rep.final_loss)) throw std::runtime_error("GCAN: the loss became non-finite at step " + std::to_string(step));
+    if (step % 100 == 0 || step == cfg.steps) {
+      rep.curve.emplace_back(step, rep.final_loss);
+      if (progress) progress(step, rep.final_loss);
+    }
+    rep.steps = step;
+    if (stop && stop->load()) break;
+  }
+
+  // ---- held-out statistics ----
+  MatF feats(w, n), full = gcan_mask(g, true);
+  GcanWorkspace ws;
+  // transitions whose next observation is certified clean: the next transition's observation
+  // is the same state, bit for bit (independent corruption would make them differ)
+  std::vector<int64_t> next(static_cast<size_t>(d.size()), -1);
+  for (Eigen::Index i = 0; i < d.size(); ++i)
+    if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
+  std::vector<Eigen::Index> clean;
+  for (Eigen::Index i : hold_idx) {
+    const int64_t q = next[static_cast<size_t>(i)];
+    if (q >= 0 && same_state(d.next_obs, i, d.obs, q)) clean.push_back(i);
+  }
+  rep.calibration_clean = clean.size() >= 200;
+  const std::vector<Eigen::Index>& calib = rep.calibration_clean ? clean : hold_idx;
+  rep.calibration_samples = calib.size();
+  g.edge_mean.setZero();
+  for (Eigen::Index i : calib) {
+    fill_graph(g, d.next_obs, i, i, d.obs, d.act, d.rew, prev, feats);
+    g.predict(feats, full, ws);
+    g.edge_mean += ws.e;
+  }
+  g.edge_mean /= static_cast<float>(calib.size());
+  std::vector<std::vector<float>> err(static_cast<size_t>(n)), dev(static_cast<size_t>(n));
+  std::vector<std::vector<float>> cerr(static_cast<size_t>(n)), cdev(static_cast<size_t>(n));
+  const std::set<Eigen::Index> clean_set(calib.begin(), calib.end());
+  for (Eigen::Index i : hold_idx) {
+    fill_graph(g, d.next_obs, i, i, d.obs, d.act, d.rew, prev, feats);
+    g.predict(feats, full, ws);
+    const bool c = clean_set.count(i) > 0;
+    for (int j = 0; j < n; ++j) {
+      const float e = std::abs(ws.pred(j) - feats(0, j));
+      err[static_cast<size_t>(j)].push_back(e);
+      dev[static_cast<size_t>(j)].push_back(ws.dev(j));
+      if (c) {
+        cerr[static_cast<size_t>(j)].push_back(e);
+        cdev[static_cast<size_t>(j)].push_back(ws.dev(j));
+      }
+    }
+  }
+  // thresholds: half the false-alarm budget for the element score, half for single channels
+  // (split over the element's channels)
+  const double f = cfg.false_alarm;
+  const int ad = d.act_dim();
+  const int gsize[3] = {od, ad, 1};
+  auto group_of = [&](int j) { return j < od ? 0 : j < od + ad ? 1 : 2; };
+  std::vector<std::vector<float>> sc_all(static_cast<size_t>(n)), sc_clean(static_cast<size_t>(n));
+  for (int j = 0; j < n; ++j) {
+    auto& s = g.stats[static_cast<size_t>(j)];
+    const auto& e = err[static_cast<size_t>(j)];
+    const auto& v = dev[static_cast<size_t>(j)];
+    s.err_median = quantile_of(e, 0.5);
+    s.err_iqr = quantile_of(e, 0.75) - quantile_of(e, 0.25);
+    s.edge_median = quantile_of(v, 0.5);
+    s.edge_iqr = quantile_of(v, 0.75) - quantile_of(v, 0.25);
+    auto sc = [&](float ee, float vv) {
+      return (ee - s.err_median) / (s.err_iqr + 0.01f) +
+             static_cast<float>(cfg.edge_weight) * (vv - s.edge_median) / (s.edge_iqr + 0.01f);
+    };
+    for (size_t k = 0; k < e.size(); ++k) sc_all[static_cast<size_t>(j)].push_back(sc(e[k], v[k]));
+    for (size_t k = 0; k < cerr[static_cast<size_t>(j)].size(); ++k)
+      sc_clean[static_cast<size_t>(j)].push_back(sc(cerr[static_cast<size_t>(j)][k], cdev[static_cast<size_t>(j)][k]));
+  }
+  // the observation channels are certified clean on `clean`; actions and rewards cannot be
+  // certified from the log: for them a Gaussian fence on the robust spread of all held-out scores
+  auto fence = [&](const std::vector<float>& x, double q) {
+    const float med = quantile_of(x, 0.5), iqr = quantile_of(x, 0.75) - quantile_of(x, 0.25);
+    return med + static_cast<float>(normal_quantile(q)) * iqr / 1.349f;
+  };
+  for (int grp = 0; grp < 3; ++grp) {
+    const int lo = grp == 0 ? 0 : grp == 1 ? od : od + ad, hi = lo + gsize[grp];
+    const bool certified = grp == 0 && rep.calibration_clean;
+    const double q_ch = 1 - 0.5 * f / gsize[grp];
+    std::vector<float> agg;
+    const size_t rows = (certified ? sc_clean : sc_all)[static_cast<size_t>(lo)].size();
+    for (size_t k = 0; k < rows; ++k) {
+      // the empirical quantile takes the decision's clipped mean; the fence needs the raw mean
+      // (clipping at 0 would squeeze the spread it scales with)
+      float m = 0;
+      for (int j = lo; j < hi; ++j) {
+        const float x = (certified ? sc_clean : sc_all)[static_cast<size_t>(j)][k];
+        m += certified ? std::clamp(x, 0.0f, 10.0f) : x;
+      }
+      agg.push_back(m / static_cast<float>(hi - lo));
+    }
+    g.group_threshold[grp] = certified ? quantile_of(agg, 1 - 0.5 * f) : fence(agg, 1 - 0.5 * f);
+    for (int j = lo; j < hi; ++j) {
+      auto& s = g.stats[static_cast<size_t>(j)];
+      const auto& x = (certified ? sc_clean : sc_all)[static_cast<size_t>(j)];
+      s.threshold = certified ? quantile_of(x, q_ch) : fence(x, q_ch);
+      s.low = certified ? quantile_of(x, 0.9) : fence(x, 0.9);
+    }
+  }
+  (void)group_of;
+  if (std::getenv("RCFD_GCAN_DEBUG"))
+    for (int j = 0; j < n; ++j) {
+      const auto& s = g.stats[static_cast<size_t>(j)];
+      std::fprintf(stderr, "gcan ch %2d err med %.4f iqr %.4f edge med %.4f iqr %.4f thr %.3f low %.3f\n", j, s.err_median,
+                   s.err_iqr, s.edge_median, s.edge_iqr, s.threshold, s.low);
+    }
+  if (std::getenv("RCFD_GCAN_DEBUG"))
+    std::fprintf(stderr, "gcan groups %.3f %.3f %.3f\n", g.group_threshold[0], g.group_threshold[1], g.group_threshold[2]);
+  // repair weights: synthetic corruption of held-out clean samples, least squares per channel
+  std::vector<double> num(static_cast<size_t>(n), 0.0), den(static_cast<size_t>(n), 0.0);
+  MatF m2(n, n);
+  for (Eigen::Index i : calib) {
+    fill_graph(g, d.next_obs, i, i, d.obs, d.act, d.rew, prev, feats);
+    const VecF clean_now = feats.row(0).transpose();
+    std::vector<int> hit;
+    for (int j = 0; j < n; ++j)
+      if (rng.uniform() < 0.3) hit.push_back(j);
+    if (hit.empty()) hit.push_back(static_cast<int>(rng.index(static_cast<uint64_t>(n))));
+    m2 = full;
+    for (int j : hit) {
+      feats(0, j) = clip_feat(feats(0, j) + static_cast<float>(rng.uniform(-1, 1)));
+      m2.col(j).setZero();
+    }
+    g.predict(feats, m2, ws);
+    for (int j : hit) {
+      const double r = ws.pred(j) - feats(0, j), c = clean_now(j) - feats(0, j);
+      num[static_cast<size_t>(j)] += r * c;
+      den[static_cast<size_t>(j)] += r * r;
+    }
+  }
+  for (int j = 0; j < n; ++j)
+    g.stats[static_cast<size_t>(j)].alpha =
+        den[static_cast<size_t>(j)] > 0 ? static_cast<float>(std::clamp(num[static_cast<size_t>(j)] / den[static_cast<size_t>(j)], 0.0, 1.0)) : 1.0f;
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (report) *report = rep;
+  return g;
+}
+
+void Gcan::score(const MatF& feats, GcanWorkspace& w) const {
+  const float we = static_cast<float>(cfg_.edge_weight);
+  w.scores.resize(n_);
+  for (int j = 0; j < n_; ++j) {
+    const auto& s = stats[static_cast<size_t>(j)];
+    w.scores(j) = (std::abs(w.pred(j) - feats(0, j)) - s.err_median) / (s.err_iqr + 0.01f) +
+                  we * (w.dev(j) - s.edge_median) / (s.edge_iqr + 0.01f);
+  }
+}
+
+int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w) const {
+  const int od = obs_dim_, ad = act_dim_;
+  const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
+  w.flags.assign(static_cast<size_t>(n_), 0);
+  if (w.forced.size() != static_cast<size_t>(n_)) w.forced.assign(static_cast<size_t>(n_), 0);
+  unsigned flagged_groups = 0;
+  int count = 0;
+  for (int round = 0; round < 3; ++round) {
+    predict(feats, base_mask, w);
+    if (round == 0) {
+      score(feats, w);
+    } else {
+      // the other elements are scored again against the repaired one (explaining away)
+      for (int j = 0; j < n_; ++j) {
+        const auto& s = stats[static_cast<size_t>(j)];
+        if (!w.flags[static_cast<size_t>(j)])
+          w.scores(j) = (std::abs(w.pred(j) - feats(0, j)) - s.err_median) / (s.err_iqr + 0.01f) +
+                        static_cast<float>(cfg_.edge_weight) * (w.dev(j) - s.edge_median) / (s.edge_iqr + 0.01f);
+      }
+    }
+    int best = -1;
+    float best_ratio = 1.0f;
+    for (int grp = 0; grp < 3; ++grp) {
+      if (!(groups & (1u << grp)) || (flagged_groups & (1u << grp))) continue;
+      float agg = 0, ch = 0;
+      bool forced = false;
+      for (int j = lo[grp]; j < hi[grp]; ++j) {
+        agg += std::clamp(w.scores(j), 0.0f, 10.0f);
+        ch = std::max(ch, w.scores(j) / std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f));
+        forced = forced || w.forced[static_cast<size_t>(j)];
+      }
+      agg /= static_cast<float>(hi[grp] - lo[grp]);
+      const float ratio = forced ? std::numeric_limits<float>::max() : std::max(agg / std::max(group_threshold[grp], 1e-3f), ch);
+      if (ratio > best_ratio) {
+        best_ratio = ratio;
+        best = grp;
+      }
+    }
+    if (best < 0) break;
+    if (std::getenv("RCFD_GCAN_DEBUG") && groups == 7u) {
+      static long cnt[3][3] = {};
+      static long calls = 0;
+      ++cnt[round][best];
+      if (round == 0 && ++calls % 5000 == 0)
+        std::fprintf(stderr, "dbg r0 %ld %ld %ld r1 %ld %ld %ld r2 %ld %ld %ld\n", cnt[0][0], cnt[0][1], cnt[0][2], cnt[1][0],
+                     cnt[1][1], cnt[1][2], cnt[2][0], cnt[2][1], cnt[2][2]);
+    }
+    flagged_groups |= 1u << best;
+    int argmax = lo[best];
+    w.mask = base_mask;
+    for (int j = lo[best]; j < hi[best]; ++j) {
+      if (w.scores(j) > w.scores(argmax)) argmax = j;
+      if (w.scores(j) > stats[static_cast<size_t>(j)].low || w.forced[static_cast<size_t>(j)]) w.flags[static_cast<size_t>(j)] = 1;
+      w.mask.col(j).setZero();  // the whole element is suspect: predicted without it
+    }
+    w.flags[static_cast<size_t>(argmax)] = 1;
+    predict(feats, w.mask, w);
+    for (int j = lo[best]; j < hi[best]; ++j)
+      if (w.flags[static_cast<size_t>(j)]) {
+        const float a = w.forced[static_cast<size_t>(j)] ? 1.0f : stats[static_cast<size_t>(j)].alpha;
+        feats(0, j) += a * (w.pred(j) - feats(0, j));
+        ++count;
+      }
+  }
+  return count;
+}
+
+Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, const std::vector<CorruptionEntry>* truth) {
+  if (d.obs_dim() != g.obs_dim() || d.act_dim() != g.act_dim())
+    throw std::invalid_argument("repair: the dataset's sizes (" + std::to_string(d.obs_dim()) + " obs, " +
+                                std::to_string(d.act_dim()) + " act) differ from the GCAN's (" +
+                                std::to_string(g.obs_dim()) + ", " + std::to_string(g.act_dim()) + ")");
+  Dataset out = d;
+  const int n = g.nodes(), od = g.obs_dim(), ad = g.act_dim(), w = g.config().window;
+  const auto prev = previous_index(d);
+  MatF feats(w, n), full = gcan_mask(g, true), start = gcan_mask(g, false);
+  GcanWorkspace ws;
+  const char* names[4] = {"observation", "action", "reward", "next_observation"};
+  std::vector<std::vector<uint8_t>> flagged(4, std::vector<uint8_t>(static_cast<size_t>(d.size()) * n, 0));
+  auto denorm = [&](int j, float v) { return v * g.scale_std(j) + g.scale_mean(j); };
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    const int64_t p = prev[static_cast<size_t>(i)];
+    // 1. the observation, as the state that followed the (repaired) previous transition
+    fill_graph(g, d.obs, i, p, out.obs, out.act, out.rew, prev, feats);
+    g.diagnose(feats, p >= 0 ? full : start, kGroupObs, ws);
+    for (int j = 0; j < od; ++j)
+      if (ws.flags[static_cast<size_t>(j)]) {
+        flagged[0][static_cast<size_t>(i) * n + j] = 1;
+        out.obs(j, i) = denorm(j, feats(0, j));
+      }
+    // 2. the transition itself: next observation, action and reward, after the repaired obs
+    fill_graph(g, d.next_obs, i, i, out.obs, d.act, d.rew, prev, feats);
+    g.diagnose(feats, full, kGroupObs | kGroupAct | kGroupRew, ws);
+    for (int j = 0; j < n; ++j) {
+      if (!ws.flags[static_cast<size_t>(j)]) continue;
+      const int el = j < od ? 3 : j < od + ad ? 1 : 2;
+      flagged[static_cast<size_t>(el)][static_cast<size_t>(i) * n + j] = 1;
+      const float v = denorm(j, feats(0, j));
+      if (j < od) out.next_obs(j, i) = v;
+      else if (j < od + ad) out.act(j - od, i) = v;
+      else out.rew(0, i) = v;
+    }
+  }
+  if (!report) return out;
+  report->elements.clear();
+  // ground truth by element
+  std::vector<std::vector<uint8_t>> truth_ch(4);
+  std::vector<std::vector<float>> clean_val(4);
+  bool any_truth = truth != nullptr;
+  if (any_truth)
+    for (int e = 0; e < 4; ++e) {
+      truth_ch[static_cast<size_t>(e)].assign(static_cast<size_t>(d.size()) * n, 0);
+      clean_val[static_cast<size_t>(e)].assign(static_cast<size_t>(d.size()) * n, 0.0f);
+    }
+  if (any_truth)
+    for (const auto& r : *truth) {
+      int e = -1, off = 0;
+      if (r.field == "observation") e = 0;
+      else if (r.field == "action") e = 1, off = od;
+      else if (r.field == "reward") e = 2, off = od + ad;
+      else if (r.field == "next_observation") e = 3;
+      if (e < 0 || r.index >= d.size()) continue;
+      for (size_t k = 0; k < r.dims.size(); ++k) {
+        const size_t at = static_cast<size_t>(r.index) * n + off + r.dims[k];
+        truth_ch[static_cast<size_t>(e)][at] = 1;
+        clean_val[static_cast<size_t>(e)][at] = k < r.clean.size() ? r.clean[k] : 0.0f;
+      }
+    }
+  for (int e = 0; e < 4; ++e) {
+    const int lo = e == 1 ? od : e == 2 ? od + ad : 0;
+    const int hi = e == 1 ? od + ad : e == 2 ? n : od;
+    DetectionCounts c;
+    c.element = names[e];
+    c.checked = static_cast<size_t>(d.size());
+    c.has_truth = any_truth;
+    double sb = 0, sa = 0;
+    size_t cnt = 0;
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      bool f = false, tr = false;
+      for (int j = lo; j < hi; ++j) {
+        const size_t at = static_cast<size_t>(i) * n + j;
+        const bool fj = flagged[static_cast<size_t>(e)][at] != 0;
+        f = f || fj;
+        c.channels_repaired += fj;
+        if (!any_truth) continue;
+        const bool tj = truth_ch[static_cast<size_t>(e)][at] != 0;
+        tr = tr || tj;
+        c.channel_tp += fj && tj;
+        c.channel_fp += fj && !tj;
+        c.channel_fn += !fj && tj;
+        if (tj) {
+          const float cv = clean_val[static_cast<size_t>(e)][at];
+          const int k = j - lo;
+          const float before = e == 0 ? d.obs(k, i) : e == 1 ? d.act(k, i) : e == 2 ? d.rew(0, i) : d.next_obs(k, i);
+          const float after = e == 0 ? out.obs(k, i) : e == 1 ? out.act(k, i) : e == 2 ? out.rew(0, i) : out.next_obs(k, i);
+          const double s = g.scale_std(j);
+          sb += (before - cv) * (before - cv) / (s * s);
+          sa += (after - cv) * (after - cv) / (s * s);
+          ++cnt;
+        }
+      }
+      c.flagged += f;
+      if (any_truth) {
+        c.truth += tr;
+        c.tp += f && tr;
+        c.fp += f && !tr;
+        c.fn += !f && tr;
+      }
+    }
+    if (any_truth) {
+      c.precision = c.tp + c.fp ? double(c.tp) / double(c.tp + c.fp) : 0.0;
+      c.recall = c.tp + c.fn ? double(c.tp) / double(c.tp + c.fn) : 0.0;
+      c.f1 = c.precision + c.recall > 0 ? 2 * c.precision * c.recall / (c.precision + c.recall) : 0.0;
+      const double cp = c.channel_tp + c.channel_fp ? double(c.channel_tp) / double(c.channel_tp + c.channel_fp) : 0.0;
+      const double cr = c.channel_tp + c.channel_fn ? double(c.channel_tp) / double(c.channel_tp + c.channel_fn) : 0.0;
+      c.channel_f1 = cp + cr > 0 ? 2 * cp * cr / (cp + cr) : 0.0;
+      c.rmse_before = cnt ? std::sqrt(sb / double(cnt)) : 0.0;
+      c.rmse_after = cnt ? std::sqrt(sa / double(cnt)) : 0.0;
+    }
+    report->elements.push_back(c);
+  }
+  return out;
+}
+
+std::string RepairReport::json() const {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& c : elements) {
+    nlohmann::json e = {{"element", c.element}, {"checked", c.checked}, {"flagged", c.flagged},
+                        {"channels_repaired", c.channels_repaired}};
+    if (c.has_truth) {
+      e["corrupted"] = c.truth;
+      e["precision"] = c.precision;
+      e["recall"] = c.recall;
+      e["f1"] = c.f1;
+      e["channel_f1"] = c.channel_f1;
+      e["repair_rmse_before"] = c.rmse_before;
+      e["repair_rmse_after"] = c.rmse_after;
+    }
+    j.push_back(e);
+  }
+  return j.dump();
+}
+
+}  // namespace rcfd

@@ -1,0 +1,150 @@
+// rcfd_core: the RCFD runtime (see runtime.h).
+#include "rcfd_core/runtime.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace rcfd {
+
+RcfdRuntime::RcfdRuntime(const std::string& path, const std::vector<std::string>& expected) {
+  load(Bundle::load(path), path, expected);
+}
+
+RcfdRuntime::RcfdRuntime(const Bundle& b, const std::string& path, const std::vector<std::string>& expected) {
+  load(b, path, expected);
+}
+
+void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected) {
+  meta_ = read_policy_meta(b, path, expected);
+  if (meta_.kind != "rcfd") throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind + "', expected rcfd");
+  nlohmann::json c;
+  try {
+    c = nlohmann::json::parse(b.meta("rcfd.rcfd"));
+    latent_ = c.at("latent");
+    disentangle_ = c.at("disentangle");
+    has_gcan_ = c.at("gcan");
+    const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
+    vae_ = CausalVae(od, latent_, c.at("encoder_hidden").get<std::vector<int>>(), c.at("decoder_hidden").get<std::vector<int>>());
+    actor_ = DeterministicTanhPolicy("policy", disentangle_ ? latent_ : od, ad, c.at("actor_hidden").get<std::vector<int>>());
+    ParamList p;
+    vae_.collect(p);
+    actor_.collect(p);
+    b.get(p);
+    vae_.refresh();
+    if (has_gcan_) {
+      gcan_ = Gcan::load(b);
+      if (gcan_.obs_dim() != od || gcan_.act_dim() != ad)
+        throw std::runtime_error("the GCAN's sizes differ from the policy's channels");
+      const int n = gcan_.nodes();
+      mask_full_ = MatF::Ones(n, n);
+      mask_full_.diagonal().setZero();
+      mask_full_.col(n - 1).setZero();
+      mask_start_ = mask_full_;
+      mask_start_.middleCols(od, ad).setZero();
+    }
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error("model bundle " + path + ": " + e.what());
+  } catch (const std::exception& e) {
+    throw std::runtime_error("model bundle " + path + ": bad RCFD metadata: " + e.what());
+  }
+}
+
+RuntimeState RcfdRuntime::make_state() const {
+  RuntimeState st;
+  const int od = static_cast<int>(meta_.obs_names.size());
+  if (has_gcan_) {
+    const int n = gcan_.nodes(), w = gcan_.config().window;
+    const int ad = static_cast<int>(meta_.act_names.size());
+    st.past_obs = MatF::Zero(w - 1, od);
+    st.past_act = MatF::Zero(w, ad);
+    st.feats = MatF::Zero(w, n);
+    st.mask = mask_full_;
+    st.flags.assign(static_cast<size_t>(n), 0);
+    // size every workspace buffer once
+    gcan_.predict(st.feats, mask_full_, st.ws);
+    st.ws.mask = mask_full_;
+    st.ws.forced.assign(static_cast<size_t>(n), 0);
+    st.ws.flags.assign(static_cast<size_t>(n), 0);
+    st.ws.scores = VecF::Zero(n);
+  }
+  st.norm = VecF::Zero(od);
+  return st;
+}
+
+RuntimeOutput RcfdRuntime::make_output() const {
+  const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
+  RuntimeOutput o;
+  o.action = VecF::Zero(ad);
+  o.scores = VecF::Zero(od);
+  o.thresholds = VecF::Zero(od);
+  for (int j = 0; j < od && has_gcan_; ++j) o.thresholds(j) = gcan_.stats[static_cast<size_t>(j)].threshold;
+  o.flags.assign(static_cast<size_t>(od), 0);
+  o.repaired = VecF::Zero(od);
+  o.causal = VecF::Zero(disentangle_ ? latent_ : od);
+  return o;
+}
+
+void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, RuntimeOutput& out) const {
+  const int od = static_cast<int>(meta_.obs_names.size());
+  if (obs.size() != od) shape_error("RcfdRuntime::step observation", std::to_string(od) + " values", obs.size(), 1);
+  out.repaired = obs;
+  out.flagged = 0;
+  std::fill(out.flags.begin(), out.flags.end(), 0);
+  if (has_gcan_) {
+    const Gcan& g = gcan_;
+    const int n = g.nodes(), w = g.config().window;
+    const int ad = n - 1 - od;
+    for (int j = 0; j < od; ++j)
+      st.feats(0, j) = std::isfinite(obs(j)) ? std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f) : 0.0f;
+    for (int r = 0; r < w; ++r) {
+      if (r > 0) st.feats.row(r).head(od) = st.past_obs.row(r - 1);
+      st.feats.row(r).segment(od, ad) = st.past_act.row(r);
+      st.feats(r, n - 1) = 0.0f;
+    }
+    const MatF& base = st.filled > 0 ? mask_full_ : mask_start_;
+    for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && !std::isfinite(obs(j));
+    const int count = g.diagnose(st.feats, base, kGroupObs, st.ws);
+    for (int j = 0; j < od; ++j) {
+      out.scores(j) = st.ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : st.ws.scores(j);
+      out.flags[static_cast<size_t>(j)] = st.ws.flags[static_cast<size_t>(j)];
+      if (st.ws.flags[static_cast<size_t>(j)]) out.repaired(j) = st.feats(0, j) * g.scale_std(j) + g.scale_mean(j);
+    }
+    out.flagged = count;
+    // shift the window: the repaired observation becomes the newest past row
+    for (int r = w - 2; r >= 1; --r) st.past_obs.row(r) = st.past_obs.row(r - 1);
+    st.past_obs.row(0) = st.feats.row(0).head(od);
+    ++st.filled;
+  } else {
+    for (int j = 0; j < od; ++j)
+      if (!std::isfinite(obs(j))) out.repaired(j) = meta_.obs_mean(j);
+  }
+  st.norm = ((out.repaired - meta_.obs_mean).array() / meta_.obs_std.array()).matrix();
+  if (disentangle_) {
+    vae_.causal_features(st.norm, out.causal);
+    actor_.act(out.causal, out.action);
+  } else {
+    out.causal = st.norm;
+    actor_.act(st.norm, out.action);
+  }
+  for (int k = 0; k < out.action.size(); ++k)
+    if (!std::isfinite(out.action(k))) out.action(k) = 0.0f;
+  if (has_gcan_) set_last_action(st, out.action);
+}
+
+void RcfdRuntime::set_last_action(RuntimeState& st, const Eigen::Ref<const VecF>& action) const {
+  if (!has_gcan_) return;
+  const int od = gcan_.obs_dim(), ad = gcan_.act_dim();
+  if (action.size() != ad) shape_error("RcfdRuntime::set_last_action", std::to_string(ad) + " values", action.size(), 1);
+  // called once per step after step(): a(t-1) becomes the newest row; a second call overwrites it
+  if (st.last_action_step != st.filled) {
+    for (int r = static_cast<int>(st.past_act.rows()) - 1; r >= 1; --r) st.past_act.row(r) = st.past_act.row(r - 1);
+    st.last_action_step = st.filled;
+  }
+  for (int j = 0; j < ad; ++j)
+    st.past_act(0, j) = std::clamp((action(j) - gcan_.scale_mean(od + j)) / gcan_.scale_std(od + j), -10.0f, 10.0f);
+}
+
+}  // namespace rcfd
