@@ -562,6 +562,20 @@ void Gcan::score(const MatF& feats, GcanWorkspace& w) const {
   }
 }
 
+float Gcan::group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& w) const {
+  const int od = obs_dim_, ad = act_dim_;
+  const int lo = grp == 0 ? 0 : grp == 1 ? od : od + ad, hi = grp == 0 ? od : grp == 1 ? od + ad : n_;
+  predict(feats, mask, w);
+  score(feats, w);
+  float agg = 0, ch = 0;
+  for (int j = lo; j < hi; ++j) {
+    agg += std::clamp(w.scores(j), 0.0f, 10.0f);
+    ch = std::max(ch, w.scores(j) / std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f));
+  }
+  agg /= static_cast<float>(hi - lo);
+  return std::max(agg / std::max(group_threshold[grp], 1e-3f), ch);
+}
+
 int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w) const {
   const int od = obs_dim_, ad = act_dim_;
   const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
@@ -629,7 +643,8 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
   return count;
 }
 
-Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, const std::vector<CorruptionEntry>* truth) {
+Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, const std::vector<CorruptionEntry>* truth,
+                       bool duplicates) {
   if (d.obs_dim() != g.obs_dim() || d.act_dim() != g.act_dim())
     throw std::invalid_argument("repair: the dataset's sizes (" + std::to_string(d.obs_dim()) + " obs, " +
                                 std::to_string(d.act_dim()) + " act) differ from the GCAN's (" +
@@ -642,19 +657,75 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
   const char* names[4] = {"observation", "action", "reward", "next_observation"};
   std::vector<std::vector<uint8_t>> flagged(4, std::vector<uint8_t>(static_cast<size_t>(d.size()) * n, 0));
   auto denorm = [&](int j, float v) { return v * g.scale_std(j) + g.scale_mean(j); };
-  for (Eigen::Index i = 0; i < d.size(); ++i) {
-    const int64_t p = prev[static_cast<size_t>(i)];
-    // 1. the observation, as the state that followed the (repaired) previous transition
-    fill_graph(g, d.obs, i, p, out.obs, out.act, out.rew, prev, feats);
-    g.diagnose(feats, p >= 0 ? full : start, kGroupObs, ws);
+  std::vector<int64_t> next(static_cast<size_t>(d.size()), -1);
+  for (Eigen::Index i = 0; i < d.size(); ++i)
+    if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
+  MatF other(w, n);
+  auto take_flags = [&](int el, Eigen::Index i, int lo, int hi) {
+    for (int j = lo; j < hi; ++j)
+      if (ws.flags[static_cast<size_t>(j)]) flagged[static_cast<size_t>(el)][static_cast<size_t>(i) * n + j] = 1;
+  };
+  auto write_obs = [&](MatF& dst, Eigen::Index i, const MatF& f) {
     for (int j = 0; j < od; ++j)
-      if (ws.flags[static_cast<size_t>(j)]) {
-        flagged[0][static_cast<size_t>(i) * n + j] = 1;
-        out.obs(j, i) = denorm(j, feats(0, j));
-      }
+      if (ws.flags[static_cast<size_t>(j)]) dst(j, i) = denorm(j, f(0, j));
+  };
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    const int64_t p = prev[static_cast<size_t>(i)], q = next[static_cast<size_t>(i)];
+    // 1. the observation, as the state that followed the (repaired) previous transition; with
+    // duplicates it was already decided together with the previous next observation
+    if (!(duplicates && p >= 0)) {
+      fill_graph(g, d.obs, i, p, out.obs, out.act, out.rew, prev, feats);
+      g.diagnose(feats, p >= 0 ? full : start, kGroupObs, ws);
+      take_flags(0, i, 0, od);
+      write_obs(out.obs, i, feats);
+    }
     // 2. the transition itself: next observation, action and reward, after the repaired obs
     fill_graph(g, d.next_obs, i, i, out.obs, d.act, d.rew, prev, feats);
-    g.diagnose(feats, full, kGroupObs | kGroupAct | kGroupRew, ws);
+    if (duplicates && q >= 0) {
+      // the next observation and the next transition's observation are the same state
+      if (!same_state(d.next_obs, i, d.obs, q)) {
+        other = feats;
+        for (int j = 0; j < od; ++j) other(0, j) = clip_feat((d.obs(j, q) - g.scale_mean(j)) / g.scale_std(j));
+        const float ra = g.group_ratio(feats, full, 0, ws), rb = g.group_ratio(other, full, 0, ws);
+        // the copy that fits worse is corrupted; it takes the other's value when that one fits,
+        // else both are repaired by the GCAN
+        const bool next_bad = ra >= rb;
+        MatF& bad = next_bad ? feats : other;
+        MatF& good = next_bad ? other : feats;
+        const float r_good = next_bad ? rb : ra;
+        if (r_good <= 1.0f) {
+          for (int j = 0; j < n; ++j) ws.flags[static_cast<size_t>(j)] = j < od && bad(0, j) != good(0, j);
+          for (int j = 0; j < od; ++j) bad(0, j) = good(0, j);
+        } else {
+          std::fill(ws.forced.begin(), ws.forced.end(), 0);
+          g.diagnose(bad, full, kGroupObs, ws);
+        }
+        // bad now holds the decided state; record what changed
+        if (next_bad) {
+          take_flags(3, i, 0, od);
+          for (int j = 0; j < od; ++j)
+            if (ws.flags[static_cast<size_t>(j)]) out.next_obs(j, i) = r_good <= 1.0f ? d.obs(j, q) : denorm(j, bad(0, j));
+        } else {
+          take_flags(0, q, 0, od);
+          for (int j = 0; j < od; ++j)
+            if (ws.flags[static_cast<size_t>(j)]) out.obs(j, q) = r_good <= 1.0f ? d.next_obs(j, i) : denorm(j, bad(0, j));
+        }
+        if (r_good > 1.0f) {  // both fit badly: repair the other copy too
+          g.diagnose(good, full, kGroupObs, ws);
+          if (next_bad) {
+            take_flags(0, q, 0, od);
+            write_obs(out.obs, q, good);
+          } else {
+            take_flags(3, i, 0, od);
+            write_obs(out.next_obs, i, good);
+          }
+        }
+        for (int j = 0; j < od; ++j) feats(0, j) = clip_feat((out.next_obs(j, i) - g.scale_mean(j)) / g.scale_std(j));
+      }
+      g.diagnose(feats, full, kGroupAct | kGroupRew, ws);
+    } else {
+      g.diagnose(feats, full, kGroupObs | kGroupAct | kGroupRew, ws);
+    }
     for (int j = 0; j < n; ++j) {
       if (!ws.flags[static_cast<size_t>(j)]) continue;
       const int el = j < od ? 3 : j < od + ad ? 1 : 2;

@@ -140,6 +140,7 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
       key("perturbation", r.perturbation);
       key("gcan", r.gcan);
       key("awr", r.awr);
+      key("duplicates", r.duplicates);
       key("lambda_consistency", g.lambda_consistency);
       key("gcan_steps", g.steps);
       key("gcan_batch", g.batch);
@@ -308,7 +309,7 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       gb.save(gpath);
     }
     RepairReport rr;
-    repaired = repair_dataset(gcan, data, &rr, opt.truth);
+    repaired = repair_dataset(gcan, data, &rr, opt.truth, opt.rcfd.duplicates);
     res.repair_json = rr.json();
     write_file_atomic((fs::path(opt.run_dir) / "repair.json").string(), res.repair_json + "\n");
     if (opt.message) opt.message("GCAN: repair " + res.repair_json);

@@ -116,6 +116,8 @@ class Gcan {
   /// then the rest is scored again. Fills ws.flags and ws.scores (scores of the first pass);
   /// returns the number of channels repaired. Allocation-free once ws is sized.
   int diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& ws) const;
+  /// How far one element (0 observation, 1 action, 2 reward) is over its thresholds (> 1 flags).
+  float group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& ws) const;
   /// element thresholds on the mean clipped channel score: observation, action, reward
   float group_threshold[3] = {3, 3, 3};
 
@@ -176,7 +178,13 @@ struct RepairReport {
 
 /// Diagnoses and repairs a dataset in episode order (each step's window holds the repaired past),
 /// returning the repaired copy. With `truth`, fills precision/recall/F1 and repair errors.
+///
+/// duplicates: a transition log stores every state twice, as one transition's next observation
+/// and the next transition's observation. Two copies that agree bit for bit are clean (random or
+/// adversarial noise would make them differ); when they differ the GCAN decides which one fits
+/// the dynamics worse, and that one takes the other's value (or both are repaired when neither
+/// fits). false: every copy is judged by the GCAN alone, as at runtime.
 Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report,
-                       const std::vector<CorruptionEntry>* truth = nullptr);
+                       const std::vector<CorruptionEntry>* truth = nullptr, bool duplicates = true);
 
 }  // namespace rcfd

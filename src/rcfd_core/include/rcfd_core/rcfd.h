@@ -44,6 +44,7 @@ struct RcfdConfig {
   double kl_weight = 0.1;
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
+  bool duplicates = true;  // offline repair uses the two logged copies of each state (gcan.h)
   GcanConfig gcan_cfg;  // includes lambda_consistency
 };
 
