@@ -70,7 +70,7 @@ Gcan::Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<st
 void Gcan::build(uint64_t seed) {
   const int d = cfg_.embed, w = cfg_.window, hk = cfg_.heads * cfg_.key_dim;
   id_ = ParamF("gcan.identity", d, n_);
-  ws_ = ParamF("gcan.sender.weight", d, w);
+  ws_ = ParamF("gcan.sender.weight", d, w + 1);
   bs_ = ParamF("gcan.sender.bias", d, 1);
   wr_ = ParamF("gcan.receiver.weight", d, w - 1);
   br_ = ParamF("gcan.receiver.bias", d, 1);
@@ -85,8 +85,8 @@ void Gcan::build(uint64_t seed) {
     rng.fill_uniform(p.value, -bound, bound);
   };
   uni(id_, 1.0 * d);
-  uni(ws_, w);
-  uni(bs_, w);
+  uni(ws_, w + 1);
+  uni(bs_, w + 1);
   uni(wr_, w - 1);
   uni(br_, w - 1);
   uni(wq_, d);
@@ -130,7 +130,8 @@ ParamList Gcan::params() {
 Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Var* pred_out,
                std::map<std::string, Var>* parts) {
   const Eigen::Index C = X.cols();
-  if (X.rows() != cfg_.window || C % n_ != 0) shape_error("GCAN features", std::to_string(cfg_.window) + " x (B*" + std::to_string(n_) + ")", X.rows(), C);
+  if (X.rows() != cfg_.window + 1 || C % n_ != 0)
+    shape_error("GCAN features", std::to_string(cfg_.window + 1) + " x (B*" + std::to_string(n_) + ")", X.rows(), C);
   if (target.rows() != 1 || target.cols() != C) shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
   if (mask.rows() != n_ || mask.cols() != C) shape_error("GCAN mask", shape_str(n_, C), mask.rows(), mask.cols());
   if (tile_.cols() != C) {
@@ -179,13 +180,14 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
 
 void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const {
   const int d = cfg_.embed, dk = cfg_.key_dim, H = cfg_.heads;
-  if (feats.rows() != cfg_.window || feats.cols() != n_) shape_error("GCAN::predict features", shape_str(cfg_.window, n_), feats.rows(), feats.cols());
+  if (feats.rows() != cfg_.window + 1 || feats.cols() != n_)
+    shape_error("GCAN::predict features", shape_str(cfg_.window + 1, n_), feats.rows(), feats.cols());
   w.h.resize(d, n_);
   w.h.noalias() = ws_.value * feats;
   w.h.colwise() += bs_.value.col(0);
   w.h = (w.h + id_.value).cwiseMax(0.0f);
   w.p.resize(d, n_);
-  w.p.noalias() = wr_.value * feats.bottomRows(cfg_.window - 1);
+  w.p.noalias() = wr_.value * feats.middleRows(1, cfg_.window - 1);
   w.p.colwise() += br_.value.col(0);
   w.p = (w.p + id_.value).cwiseMax(0.0f);
   w.id_plus.resize(H * dk, n_);
@@ -306,6 +308,8 @@ void fill_graph(const Gcan& g, const MatF& now_obs, Eigen::Index now_i, Eigen::I
   };
   for (int j = 0; j < od; ++j) out(0, j) = norm(j, now_obs(j, now_i));
   put_ar(0, k);
+  out.row(w).setOnes();  // every current value known...
+  if (k < 0) out.row(w).segment(od, ad).setZero();  // ...but the action before an episode's first state
   Eigen::Index c = k;
   for (int r = 1; r < w; ++r) {
     for (int j = 0; j < od; ++j) out(r, j) = c >= 0 ? norm(j, obs(j, c)) : 0.0f;
@@ -314,14 +318,12 @@ void fill_graph(const Gcan& g, const MatF& now_obs, Eigen::Index now_i, Eigen::I
   }
 }
 
-// edges kept at diagnosis: no self-loops, the reward never sends; without the action
-// (an episode's first state) the action senders go too
-MatF gcan_mask(const Gcan& g, bool with_action) {
-  const int n = g.nodes(), od = g.obs_dim();
+// edges kept: no self-loops, and the reward never sends (the runtime does not know rewards)
+MatF gcan_mask(const Gcan& g) {
+  const int n = g.nodes();
   MatF m = MatF::Ones(n, n);
   m.diagonal().setZero();
   m.col(n - 1).setZero();
-  if (!with_action) m.middleCols(od, n - 1 - od).setZero();
   return m;
 }
 
@@ -369,7 +371,28 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
     for (Eigen::Index i = 0; i < d.size(); ++i)
       (i % static_cast<Eigen::Index>(std::lround(1.0 / cfg.holdout)) == 0 ? hold_idx : train_idx).push_back(i);
   }
+  GcanTrainReport rep;
   robust_scale(g, d, train_idx, g.scale_mean, g.scale_std);
+  // train on transitions whose states are certified clean by their duplicates (each state is
+  // logged twice: as a next observation and as the following observation; independent
+  // corruption makes the copies differ), when there are enough of them: a model fitted to
+  // corrupted inputs learns to hedge and predicts worse everywhere
+  std::vector<int64_t> succ(static_cast<size_t>(d.size()), -1);
+  for (Eigen::Index i = 0; i < d.size(); ++i)
+    if (prev[static_cast<size_t>(i)] >= 0) succ[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
+  {
+    std::vector<Eigen::Index> certified;
+    for (Eigen::Index i : train_idx) {
+      const int64_t p = prev[static_cast<size_t>(i)], q = succ[static_cast<size_t>(i)];
+      const bool in_ok = p < 0 || same_state(d.obs, i, d.next_obs, p);
+      const bool out_ok = q >= 0 && same_state(d.next_obs, i, d.obs, q);
+      if (in_ok && out_ok) certified.push_back(i);
+    }
+    if (certified.size() * 5 >= train_idx.size()) {
+      rep.train_certified = certified.size();
+      train_idx = std::move(certified);
+    }
+  }
 
   // ---- training ----
   ParamList params = g.params();
@@ -377,9 +400,8 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
   TapeF t;
   Rng rng(seed ^ 0x6a09e667f3bcc909ULL);
   const int B = cfg.batch;
-  MatF X(w, static_cast<Eigen::Index>(B) * n), target(1, static_cast<Eigen::Index>(B) * n), mask(n, static_cast<Eigen::Index>(B) * n);
+  MatF X(w + 1, static_cast<Eigen::Index>(B) * n), target(1, static_cast<Eigen::Index>(B) * n), mask(n, static_cast<Eigen::Index>(B) * n);
   const auto t0 = std::chrono::steady_clock::now();
-  GcanTrainReport rep;
   for (int64_t step = 1; step <= cfg.steps; ++step) {
     mask.setOnes();
     for (int b = 0; b < B; ++b) {
@@ -390,17 +412,23 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
       auto mb = mask.middleCols(static_cast<Eigen::Index>(b) * n, n);
       mb.diagonal().setZero();
       mb.col(n - 1).setZero();  // the reward never sends (the runtime does not know it)
-      // the regimes of diagnosis and repair: all senders; the observation without its own
-      // element (a flagged observation is predicted from the past and the action); a random
-      // subset of observation senders (single flagged channels); no action (an episode's start)
+      // the regimes of diagnosis and repair, by hiding current values (their past stays): all
+      // known; the whole observation hidden (a flagged observation is predicted from the past
+      // and the action); a random subset hidden (single flagged channels); the action hidden
+      // (an episode's first state)
       const double u = rng.uniform();
-      if (u < cfg.sender_drop * 0.6) {
-        mb.leftCols(od).setZero();
+      auto hide = [&](int j) {
+        blk(0, j) = 0.0f;
+        blk(w, j) = 0.0f;
+      };
+      if (u < cfg.sender_drop * 0.5) {
+        for (int j = 0; j < od; ++j) hide(j);
       } else if (u < cfg.sender_drop) {
         for (int j = 0; j < od; ++j)
-          if (rng.uniform() < 0.3) mb.col(j).setZero();
+          if (rng.uniform() < 0.3) hide(j);
       }
-      if (rng.uniform() < 0.1) mb.middleCols(od, n - 1 - od).setZero();
+      if (rng.uniform() < 0.1)
+        for (int j = od; j < n - 1; ++j) hide(j);
     }
     t.reset();
     std::map<std::string, Var> parts;
@@ -421,17 +449,18 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
   }
 
   // ---- held-out statistics ----
-  MatF feats(w, n), full = gcan_mask(g, true);
+  MatF feats(w + 1, n), full = gcan_mask(g);
   GcanWorkspace ws;
   // transitions whose next observation is certified clean: the next transition's observation
   // is the same state, bit for bit (independent corruption would make them differ)
   std::vector<int64_t> next(static_cast<size_t>(d.size()), -1);
   for (Eigen::Index i = 0; i < d.size(); ++i)
     if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
+  // (and whose observation is too: the whole context is clean)
   std::vector<Eigen::Index> clean;
   for (Eigen::Index i : hold_idx) {
-    const int64_t q = next[static_cast<size_t>(i)];
-    if (q >= 0 && same_state(d.next_obs, i, d.obs, q)) clean.push_back(i);
+    const int64_t q = next[static_cast<size_t>(i)], p = prev[static_cast<size_t>(i)];
+    if (q >= 0 && same_state(d.next_obs, i, d.obs, q) && (p < 0 || same_state(d.obs, i, d.next_obs, p))) clean.push_back(i);
   }
   rep.calibration_clean = clean.size() >= 200;
   const std::vector<Eigen::Index>& calib = rep.calibration_clean ? clean : hold_idx;
@@ -469,8 +498,9 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
   std::vector<std::vector<float>> sc_all(static_cast<size_t>(n)), sc_clean(static_cast<size_t>(n));
   for (int j = 0; j < n; ++j) {
     auto& s = g.stats[static_cast<size_t>(j)];
-    const auto& e = err[static_cast<size_t>(j)];
-    const auto& v = dev[static_cast<size_t>(j)];
+    // GDN's normalisation statistics come from normal data: the certified transitions if any
+    const auto& e = rep.calibration_clean ? cerr[static_cast<size_t>(j)] : err[static_cast<size_t>(j)];
+    const auto& v = rep.calibration_clean ? cdev[static_cast<size_t>(j)] : dev[static_cast<size_t>(j)];
     s.err_median = quantile_of(e, 0.5);
     s.err_iqr = quantile_of(e, 0.75) - quantile_of(e, 0.25);
     s.edge_median = quantile_of(v, 0.5);
@@ -479,7 +509,8 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
       return (ee - s.err_median) / (s.err_iqr + 0.01f) +
              static_cast<float>(cfg.edge_weight) * (vv - s.edge_median) / (s.edge_iqr + 0.01f);
     };
-    for (size_t k = 0; k < e.size(); ++k) sc_all[static_cast<size_t>(j)].push_back(sc(e[k], v[k]));
+    for (size_t k = 0; k < err[static_cast<size_t>(j)].size(); ++k)
+      sc_all[static_cast<size_t>(j)].push_back(sc(err[static_cast<size_t>(j)][k], dev[static_cast<size_t>(j)][k]));
     for (size_t k = 0; k < cerr[static_cast<size_t>(j)].size(); ++k)
       sc_clean[static_cast<size_t>(j)].push_back(sc(cerr[static_cast<size_t>(j)][k], cdev[static_cast<size_t>(j)][k]));
   }
@@ -524,7 +555,6 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
     std::fprintf(stderr, "gcan groups %.3f %.3f %.3f\n", g.group_threshold[0], g.group_threshold[1], g.group_threshold[2]);
   // repair weights: synthetic corruption of held-out clean samples, least squares per channel
   std::vector<double> num(static_cast<size_t>(n), 0.0), den(static_cast<size_t>(n), 0.0);
-  MatF m2(n, n);
   for (Eigen::Index i : calib) {
     fill_graph(g, d.next_obs, i, i, d.obs, d.act, d.rew, prev, feats);
     const VecF clean_now = feats.row(0).transpose();
@@ -532,14 +562,16 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
     for (int j = 0; j < n; ++j)
       if (rng.uniform() < 0.3) hit.push_back(j);
     if (hit.empty()) hit.push_back(static_cast<int>(rng.index(static_cast<uint64_t>(n))));
-    m2 = full;
+    std::vector<float> corrupted(static_cast<size_t>(n));
     for (int j : hit) {
-      feats(0, j) = clip_feat(feats(0, j) + static_cast<float>(rng.uniform(-1, 1)));
-      m2.col(j).setZero();
+      corrupted[static_cast<size_t>(j)] = clip_feat(feats(0, j) + static_cast<float>(rng.uniform(-1, 1)));
+      feats(0, j) = 0.0f;  // flagged: predicted with its current value hidden
+      feats(w, j) = 0.0f;
     }
-    g.predict(feats, m2, ws);
+    g.predict(feats, full, ws);
     for (int j : hit) {
-      const double r = ws.pred(j) - feats(0, j), c = clean_now(j) - feats(0, j);
+      const double x = corrupted[static_cast<size_t>(j)];
+      const double r = ws.pred(j) - x, c = clean_now(j) - x;
       num[static_cast<size_t>(j)] += r * c;
       den[static_cast<size_t>(j)] += r * r;
     }
@@ -581,6 +613,7 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
   const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
   w.flags.assign(static_cast<size_t>(n_), 0);
   if (w.forced.size() != static_cast<size_t>(n_)) w.forced.assign(static_cast<size_t>(n_), 0);
+  w.known.resize(n_);
   unsigned flagged_groups = 0;
   int count = 0;
   for (int round = 0; round < 3; ++round) {
@@ -615,30 +648,35 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
       }
     }
     if (best < 0) break;
-    if (std::getenv("RCFD_GCAN_DEBUG") && groups == 7u) {
-      static long cnt[3][3] = {};
-      static long calls = 0;
-      ++cnt[round][best];
-      if (round == 0 && ++calls % 5000 == 0)
-        std::fprintf(stderr, "dbg r0 %ld %ld %ld r1 %ld %ld %ld r2 %ld %ld %ld\n", cnt[0][0], cnt[0][1], cnt[0][2], cnt[1][0],
-                     cnt[1][1], cnt[1][2], cnt[2][0], cnt[2][1], cnt[2][2]);
-    }
     flagged_groups |= 1u << best;
     int argmax = lo[best];
-    w.mask = base_mask;
     for (int j = lo[best]; j < hi[best]; ++j) {
       if (w.scores(j) > w.scores(argmax)) argmax = j;
       if (w.scores(j) > stats[static_cast<size_t>(j)].low || w.forced[static_cast<size_t>(j)]) w.flags[static_cast<size_t>(j)] = 1;
-      w.mask.col(j).setZero();  // the whole element is suspect: predicted without it
     }
     w.flags[static_cast<size_t>(argmax)] = 1;
-    predict(feats, w.mask, w);
-    for (int j = lo[best]; j < hi[best]; ++j)
+    // the whole element is suspect: predicted with its current values hidden (their past stays)
+    const int wr = cfg_.window;
+    w.cur.resize(n_);
+    for (int j = lo[best]; j < hi[best]; ++j) {
+      w.cur(j) = feats(0, j);
+      w.known(j) = feats(wr, j);
+      feats(0, j) = 0.0f;
+      feats(wr, j) = 0.0f;
+    }
+    predict(feats, base_mask, w);
+    for (int j = lo[best]; j < hi[best]; ++j) {
+      feats(0, j) = w.cur(j);
+      feats(wr, j) = 1.0f;
       if (w.flags[static_cast<size_t>(j)]) {
-        const float a = w.forced[static_cast<size_t>(j)] ? 1.0f : stats[static_cast<size_t>(j)].alpha;
+        const bool replace = w.forced[static_cast<size_t>(j)] || w.known(j) == 0.0f;
+        const float a = replace ? 1.0f : stats[static_cast<size_t>(j)].alpha;
         feats(0, j) += a * (w.pred(j) - feats(0, j));
         ++count;
+      } else if (w.known(j) == 0.0f) {
+        feats(wr, j) = 0.0f;
       }
+    }
   }
   return count;
 }
@@ -652,7 +690,7 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
   Dataset out = d;
   const int n = g.nodes(), od = g.obs_dim(), ad = g.act_dim(), w = g.config().window;
   const auto prev = previous_index(d);
-  MatF feats(w, n), full = gcan_mask(g, true), start = gcan_mask(g, false);
+  MatF feats(w + 1, n), full = gcan_mask(g);
   GcanWorkspace ws;
   const char* names[4] = {"observation", "action", "reward", "next_observation"};
   std::vector<std::vector<uint8_t>> flagged(4, std::vector<uint8_t>(static_cast<size_t>(d.size()) * n, 0));
@@ -660,7 +698,7 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
   std::vector<int64_t> next(static_cast<size_t>(d.size()), -1);
   for (Eigen::Index i = 0; i < d.size(); ++i)
     if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
-  MatF other(w, n);
+  MatF other(w + 1, n);
   auto take_flags = [&](int el, Eigen::Index i, int lo, int hi) {
     for (int j = lo; j < hi; ++j)
       if (ws.flags[static_cast<size_t>(j)]) flagged[static_cast<size_t>(el)][static_cast<size_t>(i) * n + j] = 1;
@@ -673,14 +711,18 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
     const int64_t p = prev[static_cast<size_t>(i)], q = next[static_cast<size_t>(i)];
     // 1. the observation, as the state that followed the (repaired) previous transition; with
     // duplicates it was already decided together with the previous next observation
+    // Context (the past and the previous action): with duplicates the repaired copy, whose states
+    // were decided by their duplicates; without, the logged values, exactly as in calibration (a
+    // context of repaired values lets one false alarm breed the next)
+    const Dataset& ctx = duplicates ? out : d;
     if (!(duplicates && p >= 0)) {
-      fill_graph(g, d.obs, i, p, out.obs, out.act, out.rew, prev, feats);
-      g.diagnose(feats, p >= 0 ? full : start, kGroupObs, ws);
+      fill_graph(g, d.obs, i, p, ctx.obs, ctx.act, ctx.rew, prev, feats);
+      g.diagnose(feats, full, kGroupObs, ws);
       take_flags(0, i, 0, od);
       write_obs(out.obs, i, feats);
     }
     // 2. the transition itself: next observation, action and reward, after the repaired obs
-    fill_graph(g, d.next_obs, i, i, out.obs, d.act, d.rew, prev, feats);
+    fill_graph(g, d.next_obs, i, i, ctx.obs, d.act, d.rew, prev, feats);
     if (duplicates && q >= 0) {
       // the next observation and the next transition's observation are the same state
       if (!same_state(d.next_obs, i, d.obs, q)) {

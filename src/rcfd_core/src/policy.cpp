@@ -13,7 +13,6 @@ void save_policy_bundle(const std::string& path, const PolicyMeta& m, const Para
                         const std::map<std::string, std::string>& extra, const std::function<void(Bundle&)>& add) {
   Bundle b;
   b.put(actor_params);
-  if (add) add(b);
   b.tensors["obs_mean"] = m.obs_mean;
   b.tensors["obs_std"] = m.obs_std;
   b.metadata = extra;
@@ -24,6 +23,7 @@ void save_policy_bundle(const std::string& path, const PolicyMeta& m, const Para
   b.metadata["rcfd.act_names"] = json(m.act_names).dump();
   b.metadata["rcfd.hidden"] = json(m.hidden).dump();
   b.metadata["rcfd.producer"] = m.producer;
+  if (add) add(b);
   b.save(path);
 }
 

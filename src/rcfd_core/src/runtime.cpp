@@ -9,6 +9,25 @@
 
 namespace rcfd {
 
+void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
+                      std::map<std::string, std::string> extra) {
+  const RcfdConfig& r = algo.config();
+  meta.kind = "rcfd";
+  meta.hidden = r.actor_hidden;
+  extra["rcfd.rcfd"] = nlohmann::json{{"latent", r.latent},
+                                      {"encoder_hidden", r.encoder_hidden},
+                                      {"decoder_hidden", r.decoder_hidden},
+                                      {"actor_hidden", r.actor_hidden},
+                                      {"disentangle", r.disentangle},
+                                      {"perturbation", r.perturbation},
+                                      {"awr", r.awr},
+                                      {"gcan", gcan != nullptr}}
+                           .dump();
+  std::function<void(Bundle&)> add;
+  if (gcan) add = [&](Bundle& b) { gcan->save(b); };
+  save_policy_bundle(path, meta, algo.actor_params(), extra, add);
+}
+
 RcfdRuntime::RcfdRuntime(const std::string& path, const std::vector<std::string>& expected) {
   load(Bundle::load(path), path, expected);
 }
@@ -42,8 +61,7 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
       mask_full_ = MatF::Ones(n, n);
       mask_full_.diagonal().setZero();
       mask_full_.col(n - 1).setZero();
-      mask_start_ = mask_full_;
-      mask_start_.middleCols(od, ad).setZero();
+
     }
   } catch (const std::runtime_error& e) {
     throw std::runtime_error("model bundle " + path + ": " + e.what());
@@ -60,7 +78,7 @@ RuntimeState RcfdRuntime::make_state() const {
     const int ad = static_cast<int>(meta_.act_names.size());
     st.past_obs = MatF::Zero(w - 1, od);
     st.past_act = MatF::Zero(w, ad);
-    st.feats = MatF::Zero(w, n);
+    st.feats = MatF::Zero(w + 1, n);
     st.mask = mask_full_;
     st.flags.assign(static_cast<size_t>(n), 0);
     // size every workspace buffer once
@@ -104,9 +122,12 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
       st.feats.row(r).segment(od, ad) = st.past_act.row(r);
       st.feats(r, n - 1) = 0.0f;
     }
-    const MatF& base = st.filled > 0 ? mask_full_ : mask_start_;
+    // known current values: the observation's finite channels and, after the first step, the
+    // last action
+    for (int j = 0; j < n; ++j)
+      st.feats(w, j) = j < od ? (std::isfinite(obs(j)) ? 1.0f : 0.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
     for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && !std::isfinite(obs(j));
-    const int count = g.diagnose(st.feats, base, kGroupObs, st.ws);
+    const int count = g.diagnose(st.feats, mask_full_, kGroupObs, st.ws);
     for (int j = 0; j < od; ++j) {
       out.scores(j) = st.ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : st.ws.scores(j);
       out.flags[static_cast<size_t>(j)] = st.ws.flags[static_cast<size_t>(j)];
@@ -115,7 +136,12 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     out.flagged = count;
     // shift the window: the repaired observation becomes the newest past row
     for (int r = w - 2; r >= 1; --r) st.past_obs.row(r) = st.past_obs.row(r - 1);
-    st.past_obs.row(0) = st.feats.row(0).head(od);
+    // the window keeps the observation as received (a missing channel: its repair), the regime
+    // the thresholds were calibrated in; feeding repairs back would let one false alarm breed
+    // the next
+    for (int j = 0; j < od; ++j)
+      st.past_obs(0, j) = std::isfinite(obs(j)) ? std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f)
+                                                : st.feats(0, j);
     ++st.filled;
   } else {
     for (int j = 0; j < od; ++j)

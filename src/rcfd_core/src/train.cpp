@@ -2,6 +2,7 @@
 #include "rcfd_core/train.h"
 
 #include "rcfd_core/eval.h"
+#include "rcfd_core/runtime.h"
 
 #include <nlohmann/json.hpp>
 #include <yaml-cpp/yaml.h>
@@ -462,24 +463,12 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   extra_meta["rcfd.final_eval_return"] = std::to_string(res.final_return);
   extra_meta["rcfd.final_eval_normalized"] = std::to_string(res.final_normalized);
   extra_meta["rcfd.config"] = opt.config_text;
-  std::function<void(Bundle&)> add;
   if (opt.algo == "rcfd") {
-    const RcfdConfig& r = opt.rcfd;
-    extra_meta["rcfd.rcfd"] = nlohmann::json{{"latent", r.latent},
-                                             {"encoder_hidden", r.encoder_hidden},
-                                             {"decoder_hidden", r.decoder_hidden},
-                                             {"actor_hidden", r.actor_hidden},
-                                             {"disentangle", r.disentangle},
-                                             {"perturbation", r.perturbation},
-                                             {"awr", r.awr},
-                                             {"gcan", use_gcan}}
-                                  .dump();
-    if (use_gcan) {
-      extra_meta["rcfd.repair"] = res.repair_json;
-      add = [&](Bundle& b) { gcan.save(b); };
-    }
+    if (use_gcan) extra_meta["rcfd.repair"] = res.repair_json;
+    save_rcfd_bundle(out_path, meta, static_cast<RcfdAlgorithm&>(*algo), use_gcan ? &gcan : nullptr, extra_meta);
+    return res;
   }
-  save_policy_bundle(out_path, meta, to_save, extra_meta, add);
+  save_policy_bundle(out_path, meta, to_save, extra_meta);
   return res;
 }
 

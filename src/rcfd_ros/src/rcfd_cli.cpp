@@ -283,7 +283,8 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
       j["repair"] = json::parse(r.repair_json);
       j["gcan"] = {{"steps", r.gcan.steps}, {"seconds", r.gcan.seconds}, {"final_loss", r.gcan.final_loss},
                    {"final_pred_loss", r.gcan.final_pred_loss}, {"dag", r.gcan.dag},
-                   {"calibration_samples", r.gcan.calibration_samples}, {"calibration_clean", r.gcan.calibration_clean}};
+                   {"calibration_samples", r.gcan.calibration_samples}, {"calibration_clean", r.gcan.calibration_clean},
+                   {"train_certified", r.gcan.train_certified}};
     }
     std::cout << j.dump() << std::endl;
   }

@@ -6,15 +6,17 @@
 // same episode (normalised: observations by the dataset's mean/std, rewards by theirs, actions
 // as they are), plus a learned identity v_j.
 //
-//   sender   h_j = relu(W_s [x_j(t), x_j(t-1), ...] + b_s + v_j)
+//   sender   h_j = relu(W_s [k_j x_j(t), x_j(t-1), ..., k_j] + b_s + v_j), k_j = 1 if x_j(t) is
+//            known, 0 when hidden (flagged, or not yet observed)
 //   receiver p_i = relu(W_r [x_i(t-1), ...] + b_r + v_i)        (never sees x_i(t))
 //   edges    A_ij = A0_ij * mean_h sigmoid(q_i^h . k_j^h / sqrt(d_k)) * mask_ij,
 //            q = W_Q v (from the identities), k = W_K h (from the data), A0 = sigmoid(theta)
 //   predict  x^_i(t) = MLP([sum_j A_ij W_V h_j ; p_i])
 //
-// mask removes self-loops, and in training drops the action and reward senders of half the
-// samples, so the same model serves offline logs (all channels known) and the runtime, where
-// only the observation of step t is known when it arrives.
+// The mask removes self-loops and the reward's edges (the runtime never knows rewards). Training
+// hides current values in the regimes of diagnosis and repair (the whole observation, random
+// channels, the action at an episode's start), so a flagged channel is predicted from the
+// others' current values and everyone's past.
 //
 // L_consistency = mean smooth_l1(x^ - x) + lambda_dag h(A0) + lambda_sparse mean(A0)
 //                 + lambda_prior (- mean log Beta(A0; alpha, beta)),
@@ -81,7 +83,7 @@ enum GcanGroup : unsigned { kGroupObs = 1u, kGroupAct = 2u, kGroupRew = 4u };
 /// Scratch space for one inference (sized on first use, then reused: no allocation).
 struct GcanWorkspace {
   MatF feats, id_plus, h, p, k, v, e, a, z, zp, hid;
-  VecF pred, mlp_out, dev, scores;
+  VecF pred, mlp_out, dev, scores, cur, known;
   MatF mask;
   std::vector<uint8_t> flags;   // per channel, after diagnose()
   std::vector<uint8_t> forced;  // per channel, set by the caller: known bad (e.g. NaN)
@@ -99,13 +101,15 @@ class Gcan {
   ParamList params();
 
   /// Records L_consistency (without the lambda_consistency factor) for a batch: feats is
-  /// window x (B*nodes) (row 0 the current value, sample-major: column b*nodes + j), target
+  /// (window + 1) x (B*nodes), sample-major (column b*nodes + j): row 0 the current value (0
+  /// when hidden), rows 1..window-1 the previous values, row `window` 1 when the current value
+  /// is known, 0 when hidden; target
   /// 1 x (B*nodes), mask nodes x (B*nodes) (1 keeps edge j -> i). Returns the loss; pred, if
   /// given, receives the prediction's Var.
   Var loss(TapeF& t, const MatF& feats, const MatF& target, const MatF& mask, Var* pred = nullptr,
            std::map<std::string, Var>* parts = nullptr);
 
-  /// Predicts every channel of one sample (feats: window x nodes, mask: nodes x nodes) into
+  /// Predicts every channel of one sample (feats: (window + 1) x nodes, mask: nodes x nodes) into
   /// ws.pred, and the per-channel deviation of outgoing edges from edge_mean into ws.dev.
   void predict(const MatF& feats, const MatF& mask, GcanWorkspace& ws) const;
   /// Per-channel anomaly scores of the last predict() into ws.scores.
@@ -148,6 +152,7 @@ struct GcanTrainReport {
   int64_t steps = 0;
   double seconds = 0, final_loss = 0, final_pred_loss = 0, dag = 0;
   size_t calibration_samples = 0;
+  size_t train_certified = 0;  // > 0: trained on this many transitions certified clean by duplicates
   bool calibration_clean = false;  // calibrated on transitions whose two copies of the state agree
   std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
 };
@@ -176,14 +181,16 @@ struct RepairReport {
   std::string json() const;
 };
 
-/// Diagnoses and repairs a dataset in episode order (each step's window holds the repaired past),
-/// returning the repaired copy. With `truth`, fills precision/recall/F1 and repair errors.
+/// Diagnoses and repairs a dataset in episode order, returning the repaired copy. With `truth`, fills precision/recall/F1 and repair errors.
 ///
 /// duplicates: a transition log stores every state twice, as one transition's next observation
 /// and the next transition's observation. Two copies that agree bit for bit are clean (random or
 /// adversarial noise would make them differ); when they differ the GCAN decides which one fits
 /// the dynamics worse, and that one takes the other's value (or both are repaired when neither
-/// fits). false: every copy is judged by the GCAN alone, as at runtime.
+/// fits); the context of each step (its past) then holds the decided states. false: every copy
+/// is judged by the GCAN alone, as at runtime, in a context of logged values (the calibration's
+/// regime: GCAN repairs are not accurate enough to feed back without one false alarm breeding
+/// the next).
 Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report,
                        const std::vector<CorruptionEntry>* truth = nullptr, bool duplicates = true);
 

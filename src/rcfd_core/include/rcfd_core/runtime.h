@@ -21,7 +21,8 @@
 namespace rcfd {
 
 struct RuntimeState {
-  // normalised history, newest first: obs rows s(t-1), s(t-2), ...; act rows a(t-1), a(t-2), ...
+  // normalised history, newest first: obs rows s(t-1), s(t-2), ... as received (NaN channels
+  // repaired); act rows a(t-1), a(t-2), ...
   MatF past_obs, past_act;
   int filled = 0;  // steps seen since reset
   int last_action_step = 0;  // the step whose action is past_act's newest row
@@ -40,6 +41,11 @@ struct RuntimeOutput {
   VecF repaired;       // obs_dim, raw units
   VecF causal;         // latent (or obs_dim without disentanglement): phi(s)
 };
+
+/// Writes an RCFD model bundle (atomic): encoder, SCM, decoder and policy, the GCAN with its
+/// calibration when given, channel names and normalisation from meta (its kind becomes "rcfd").
+void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
+                      std::map<std::string, std::string> extra = {});
 
 class RcfdRuntime {
  public:
@@ -75,7 +81,7 @@ class RcfdRuntime {
   Gcan gcan_;
   CausalVae vae_;
   DeterministicTanhPolicy actor_;
-  MatF mask_full_, mask_start_;
+  MatF mask_full_;
 };
 
 }  // namespace rcfd

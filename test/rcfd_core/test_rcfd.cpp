@@ -1,0 +1,259 @@
+// RCFD: the SCM layer and DAG penalty, the GCAN on a linear system with a known answer (detection
+// and repair of random corruption, with and without the duplicate-state check), bundle round trip
+// of the diagnoser, RCFD learning a bandit, and the runtime (NaN channels, wrong robot).
+#include "bandit.h"
+#include "linear_system.h"
+
+#include <rcfd_core/corrupt.h>
+#include <rcfd_core/gcan.h>
+#include <rcfd_core/rcfd.h>
+#include <rcfd_core/runtime.h>
+#include <rcfd_core/bundle.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+using namespace rcfd;
+namespace fs = std::filesystem;
+
+namespace {
+fs::path tmp(const std::string& name) {
+  fs::path p = fs::temp_directory_path() / ("rcfd_rcfd_test_" + std::to_string(::getpid())) / name;
+  fs::create_directories(p.parent_path());
+  return p;
+}
+
+GcanConfig small_gcan() {
+  GcanConfig g;
+  g.embed = 32;
+  g.hidden = 64;
+  g.steps = 12000;
+  g.batch = 64;
+  g.lr = 2e-3;
+  return g;
+}
+
+struct Corrupted {
+  Dataset clean, data;
+  std::vector<CorruptionEntry> truth;
+};
+
+const Corrupted& corrupted_obs() {
+  static const Corrupted c = [] {
+    Corrupted r;
+    r.clean = rcfd_test::linear_system_log(60, 100, 1);
+    CorruptionOptions o;
+    o.elements = {CorruptElement::kObs};
+    o.rate = 0.3;
+    o.scale = 1.0;
+    o.seed = 3;
+    auto res = corrupt_dataset(r.clean, o);
+    r.data = std::move(res.data);
+    r.truth = std::move(res.records);
+    return r;
+  }();
+  return c;
+}
+
+const Gcan& trained_gcan() {
+  static const Gcan g = [] {
+    VecF m, s;
+    return train_gcan(corrupted_obs().data, m, s, small_gcan(), 5);
+  }();
+  return g;
+}
+
+const DetectionCounts& element(const RepairReport& r, const std::string& name) {
+  for (const auto& e : r.elements)
+    if (e.element == name) return e;
+  throw std::runtime_error("no element " + name);
+}
+}  // namespace
+
+TEST(CausalVae, ScmLayerSolvesTheLinearSem) {
+  CausalVae vae(3, 4, {8}, {8});
+  Rng rng(1);
+  vae.init(rng);
+  rng.fill_uniform(vae.adjacency().value, -0.4, 0.4);
+  MatF eps(4, 5);
+  rng.fill_normal(eps);
+  TapeF t;
+  Var c = vae.scm(t, t.constant(eps));
+  const MatF A = vae.adjacency().value;
+  const MatF expect = (MatF::Identity(4, 4) - A.transpose()).inverse() * eps;
+  EXPECT_LT((t.value(c) - expect).cwiseAbs().maxCoeff(), 1e-5);
+  // c = A^T c + eps holds
+  EXPECT_LT((t.value(c) - (A.transpose() * t.value(c) + eps)).cwiseAbs().maxCoeff(), 1e-5);
+}
+
+TEST(CausalVae, DagPenaltyIsZeroExactlyForAcyclicGraphs) {
+  CausalVae vae(3, 3, {8}, {8});
+  Rng rng(2);
+  vae.init(rng);
+  TapeF t;
+  vae.adjacency().value << 0, 0.7f, -0.3f, 0, 0, 0.9f, 0, 0, 0;  // upper triangular: a DAG
+  EXPECT_NEAR(t.scalar(vae.dag_penalty(t)), 0.0, 1e-5);
+  t.reset();
+  vae.adjacency().value(2, 0) = 0.5f;  // closes the cycle 0 -> 2 -> 0
+  EXPECT_GT(t.scalar(vae.dag_penalty(t)), 0.01);
+}
+
+TEST(Gcan, LearnsTheLinearSystemAndFindsCorruptedObservations) {
+  const auto& c = corrupted_obs();
+  const Gcan& g = trained_gcan();
+  RepairReport model_only;
+  repair_dataset(g, c.data, &model_only, &c.truth, /*duplicates=*/false);
+  const auto& o = element(model_only, "observation");
+  std::printf("model only: %s\n", model_only.json().c_str());
+  EXPECT_GT(o.truth, 1000u);
+  // the GCAN alone judges each observation in a context of logged (possibly corrupted) values:
+  // it finds nearly every corrupted one, and flags some clean ones that follow a corrupted one
+  EXPECT_GT(o.recall, 0.95);
+  EXPECT_GT(o.precision, 0.45);
+  EXPECT_LT(o.rmse_after, 0.9 * o.rmse_before) << "repair must move corrupted values towards the clean ones";
+  EXPECT_LT(element(model_only, "action").flagged, c.data.size() * 3 / 10);
+  // with the duplicate-state check almost every corrupted observation is found and restored
+  // exactly from its clean copy
+  RepairReport dup;
+  const Dataset fixed = repair_dataset(g, c.data, &dup, &c.truth, /*duplicates=*/true);
+  std::printf("duplicates: %s\n", dup.json().c_str());
+  const auto& od = element(dup, "observation");
+  EXPECT_GT(od.f1, 0.97) << "precision " << od.precision << " recall " << od.recall;
+  size_t exact = 0, total = 0;
+  for (const auto& r : c.truth) {
+    if (r.field != "observation") continue;
+    ++total;
+    exact += (fixed.obs.col(r.index) - c.clean.obs.col(r.index)).cwiseAbs().maxCoeff() == 0.0f;
+  }
+  EXPECT_GT(exact, total * 9 / 10);
+  EXPECT_LT(od.rmse_after, 0.9 * od.rmse_before);
+  EXPECT_LT(element(dup, "action").flagged, c.data.size() / 20);
+}
+
+TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
+  const Dataset clean = rcfd_test::linear_system_log(40, 100, 9);
+  VecF m, s;
+  GcanConfig cfg = small_gcan();
+  cfg.false_alarm = 0.02;
+  const Gcan g = train_gcan(clean, m, s, cfg, 4);
+  RepairReport r;
+  repair_dataset(g, clean, &r, nullptr, /*duplicates=*/false);
+  const double rate = double(element(r, "observation").flagged) / double(clean.size());
+  std::printf("clean: %s\n", r.json().c_str());
+  EXPECT_LT(rate, 0.08) << "false-alarm rate on clean data";
+}
+
+TEST(Gcan, BundleRoundTripPredictsIdentically) {
+  const Gcan& g = trained_gcan();
+  Bundle b;
+  g.save(b);
+  const auto path = tmp("gcan.rcfd");
+  b.metadata["rcfd.algo"] = "gcan";
+  b.save(path.string());
+  const Gcan h = Gcan::load(Bundle::load(path.string()));
+  MatF feats = MatF::Random(g.config().window + 1, g.nodes()), mask = MatF::Ones(g.nodes(), g.nodes());
+  GcanWorkspace w1, w2;
+  g.predict(feats, mask, w1);
+  h.predict(feats, mask, w2);
+  EXPECT_EQ((w1.pred - w2.pred).cwiseAbs().maxCoeff(), 0.0f);
+  for (int j = 0; j < g.nodes(); ++j) {
+    EXPECT_EQ(g.stats[j].threshold, h.stats[j].threshold);
+    EXPECT_EQ(g.stats[j].alpha, h.stats[j].alpha);
+  }
+  EXPECT_EQ(g.group_threshold[0], h.group_threshold[0]);
+}
+
+TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
+  RcfdConfig cfg;
+  cfg.iql.obs_dim = 1;
+  cfg.iql.act_dim = 1;
+  cfg.iql.hidden = {64, 64};
+  cfg.iql.actor_lr_steps = 3000;
+  cfg.latent = 2;
+  cfg.encoder_hidden = {32};
+  cfg.decoder_hidden = {32};
+  cfg.actor_hidden = {64, 64};
+  RcfdAlgorithm algo(cfg, 3);
+  Rng rng(11);
+  std::map<std::string, double> l;
+  for (int i = 0; i < 3000; ++i) l = algo.update(rcfd_test::bandit_batch(rng, 256));
+  const double err = rcfd_test::bandit_error([&](const VecF& s, VecF& a) { algo.act(s, a); }, -0.9f, 0.9f, 21);
+  EXPECT_LT(err, 0.1) << "mean |pi(s) - 0.5 s| over a grid";
+  for (const char* k : {"recon", "kl", "cause", "contrastive", "dag", "actor"}) {
+    ASSERT_TRUE(l.count(k)) << k;
+    EXPECT_TRUE(std::isfinite(l[k])) << k;
+  }
+  EXPECT_LT(l["cause"], 0.2) << "counterfactual states keep their causal features";
+}
+
+TEST(Rcfd, AblationsTrainWithoutTheirParts) {
+  RcfdConfig cfg;
+  cfg.iql.obs_dim = 1;
+  cfg.iql.act_dim = 1;
+  cfg.iql.hidden = {16};
+  cfg.encoder_hidden = {16};
+  cfg.decoder_hidden = {16};
+  cfg.actor_hidden = {16};
+  Rng rng(1);
+  cfg.perturbation = false;
+  RcfdAlgorithm a(cfg, 1);
+  auto l = a.update(rcfd_test::bandit_batch(rng, 64));
+  EXPECT_FALSE(l.count("cause"));
+  EXPECT_TRUE(l.count("recon"));
+  cfg.disentangle = false;
+  RcfdAlgorithm b(cfg, 1);
+  l = b.update(rcfd_test::bandit_batch(rng, 64));
+  EXPECT_FALSE(l.count("recon"));
+  EXPECT_TRUE(l.count("actor"));
+}
+
+TEST(Runtime, RepairsNanChannelsAndRefusesAnotherRobot) {
+  const auto& c = corrupted_obs();
+  RcfdConfig cfg;
+  cfg.iql.obs_dim = 4;
+  cfg.iql.act_dim = 2;
+  cfg.iql.hidden = {16};
+  cfg.encoder_hidden = {16};
+  cfg.decoder_hidden = {16};
+  cfg.actor_hidden = {16};
+  RcfdAlgorithm algo(cfg, 2);
+  PolicyMeta meta;
+  meta.algo = "rcfd";
+  meta.env = "linear";
+  meta.obs_names = c.clean.info.observation_names;
+  meta.act_names = c.clean.info.action_names;
+  meta.obs_mean = VecF::Zero(4);
+  meta.obs_std = VecF::Ones(4);
+  const auto path = tmp("rt.rcfd");
+  save_rcfd_bundle(path.string(), meta, algo, &trained_gcan());
+  RcfdRuntime rt(path.string(), meta.obs_names);
+  EXPECT_TRUE(rt.has_gcan());
+  auto st = rt.make_state();
+  auto out = rt.make_output();
+  // follow a clean episode: few flags; then a NaN channel is flagged and filled in
+  int flagged = 0;
+  for (int t = 0; t < 50; ++t) {
+    rt.step(st, c.clean.obs.col(t), out);
+    rt.set_last_action(st, c.clean.act.col(t));
+    flagged += out.flagged > 0;
+    ASSERT_TRUE(out.action.allFinite());
+  }
+  EXPECT_LT(flagged, 10);
+  VecF obs = c.clean.obs.col(50);
+  obs(1) = std::numeric_limits<float>::quiet_NaN();
+  rt.step(st, obs, out);
+  EXPECT_TRUE(out.flags[1]);
+  EXPECT_TRUE(out.repaired.allFinite());
+  EXPECT_TRUE(out.action.allFinite());
+  EXPECT_LT(std::abs(out.repaired(1) - c.clean.obs(1, 50)), 0.3f) << "the NaN channel is predicted from the others";
+  // a loaded policy acts through the same runtime
+  LoadedPolicy lp(path.string());
+  VecF a(2);
+  lp.act(c.clean.obs.col(0), a);
+  EXPECT_TRUE(a.allFinite());
+  ASSERT_NE(lp.rcfd_output(), nullptr);
+  std::vector<std::string> other = meta.obs_names;
+  other[2] = "knee/position";
+  EXPECT_THROW(RcfdRuntime(path.string(), other), std::runtime_error);
+}
