@@ -11,7 +11,7 @@ pkgs=(
   libgtest-dev googletest
 )
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1
-if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib); fi
+if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib python3-sklearn); fi
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")

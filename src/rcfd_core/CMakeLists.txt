@@ -48,6 +48,7 @@ add_library(rcfd_core
   src/corrupt.cpp
   src/gcan.cpp
   src/rcfd.cpp
+  src/analysis.cpp
   src/runtime.cpp
   ${RCFD_MJCF_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})

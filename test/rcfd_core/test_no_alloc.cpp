@@ -2,7 +2,14 @@
 // every malloc/calloc/realloc/aligned allocation in the process is counted while they run.
 #include <rcfd_core/iql.h>
 
+#include "linear_system.h"
+
+#include <rcfd_core/runtime.h>
+
 #include <gtest/gtest.h>
+
+#include <filesystem>
+#include <limits>
 
 #include <atomic>
 #include <cstdlib>
@@ -140,3 +147,47 @@ TEST(NoAlloc, SingleSampleInference) {
   EXPECT_EQ(g_allocs.load(), 0);
   EXPECT_TRUE(act.allFinite());
 }
+
+TEST(NoAlloc, RcfdRuntimeStep) {
+  // a small trained diagnoser and an untrained RCFD policy: the work per call is what counts
+  Dataset d = rcfd_test::linear_system_log(20, 60, 4);
+  GcanConfig gc;
+  gc.steps = 200;
+  gc.batch = 32;
+  VecF m, s;
+  const Gcan g = train_gcan(d, m, s, gc, 1);
+  RcfdConfig cfg;
+  cfg.iql.obs_dim = 4;
+  cfg.iql.act_dim = 2;
+  RcfdAlgorithm algo(cfg, 2);
+  PolicyMeta meta;
+  meta.algo = "rcfd";
+  meta.env = "linear";
+  meta.obs_names = d.info.observation_names;
+  meta.act_names = d.info.action_names;
+  meta.obs_mean = VecF::Zero(4);
+  meta.obs_std = VecF::Ones(4);
+  const std::string path = (std::filesystem::temp_directory_path() / ("rcfd_noalloc_" + std::to_string(::getpid()) + ".rcfd")).string();
+  save_rcfd_bundle(path, meta, algo, &g);
+  const RcfdRuntime rt(path);
+  std::filesystem::remove(path);
+  auto st = rt.make_state();
+  auto out = rt.make_output();
+  VecF obs(4);
+  for (int t = 0; t < 5; ++t) rt.step(st, d.obs.col(t), out);  // warm-up
+  g_allocs = 0;
+  g_counting = true;
+  int flagged = 0;
+  for (int t = 5; t < 60; ++t) {
+    obs = d.obs.col(t);
+    if (t % 7 == 0) obs(1) += 3.0f;                                     // a corrupted channel
+    if (t % 11 == 0) obs(2) = std::numeric_limits<float>::quiet_NaN();  // a missing one
+    rt.step(st, obs, out);
+    flagged += out.flagged > 0;
+    if (t == 30) rt.reset(st);
+  }
+  g_counting = false;
+  EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 55 runtime steps";
+  EXPECT_GT(flagged, 5) << "the repair path must have run";
+}
+

@@ -1,6 +1,8 @@
 // rcfd_core: engine benchmarks.
 #include "rcfd_core/bench.h"
 
+#include "rcfd_core/runtime.h"
+
 #include <mujoco/mujoco.h>
 
 #include <Eigen/Core>
@@ -185,6 +187,53 @@ EnvBenchResult bench_env(const std::string& name, int steps, int sac_updates, ui
     for (int i = 0; i < sac_updates; ++i) sac.update(b);
     r.sac_updates_per_s = sac_updates / seconds_since(t0);
   }
+  return r;
+}
+
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const std::vector<uint8_t>& reset_at, int passes) {
+  using clk = std::chrono::steady_clock;
+  RuntimeBenchResult r;
+  if (obs.cols() == 0 || passes < 1) return r;
+  auto st = rt.make_state();
+  auto out = rt.make_output();
+  VecF o(obs.rows()), c(out.causal.size()), a(out.action.size()), norm(obs.rows());
+  std::vector<double> t_rt, t_pol;
+  t_rt.reserve(static_cast<size_t>(obs.cols()) * passes);
+  t_pol.reserve(static_cast<size_t>(obs.cols()) * passes);
+  size_t flagged = 0;
+  const auto& m = rt.meta();
+  for (int pass = 0; pass <= passes; ++pass) {
+    rt.reset(st);
+    for (Eigen::Index i = 0; i < obs.cols(); ++i) {
+      if (static_cast<size_t>(i) < reset_at.size() && reset_at[static_cast<size_t>(i)]) rt.reset(st);
+      o = obs.col(i);
+      const auto t0 = clk::now();
+      rt.step(st, o, out);
+      const auto t1 = clk::now();
+      norm = ((o - m.obs_mean).array() / m.obs_std.array()).matrix();
+      if (rt.disentangled()) rt.vae().causal_features(norm, c);
+      rt.act_on_features(rt.disentangled() ? c : norm, a);
+      const auto t2 = clk::now();
+      if (pass == 0) continue;  // warm-up
+      t_rt.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      t_pol.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+      flagged += out.flagged > 0;
+    }
+  }
+  auto pct = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1))];
+  };
+  r.calls = t_rt.size();
+  r.p50_us = pct(t_rt, 0.5);
+  r.p99_us = pct(t_rt, 0.99);
+  r.max_us = pct(t_rt, 1.0);
+  double sum = 0;
+  for (double x : t_rt) sum += x;
+  r.mean_us = sum / static_cast<double>(t_rt.size());
+  r.policy_p50_us = pct(t_pol, 0.5);
+  r.policy_p99_us = pct(t_pol, 0.99);
+  r.flagged_fraction = static_cast<double>(flagged) / static_cast<double>(r.calls);
   return r;
 }
 

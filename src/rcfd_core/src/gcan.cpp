@@ -214,7 +214,7 @@ void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const 
   w.hid.colwise() += l1.bias.value.col(0);
   w.hid = w.hid.cwiseMax(0.0f);
   w.pred.resize(n_);
-  w.pred.noalias() = (l2.weight.value * w.hid).transpose();
+  w.pred.transpose().noalias() = l2.weight.value * w.hid;  // (1 x hidden)(hidden x n), no temporary
   w.pred.array() += l2.bias.value(0, 0);
   // deviation of each channel's outgoing edges (column j, i != j) from the clean mean
   w.dev.resize(n_);

@@ -8,6 +8,9 @@
 #include <rcfd_core/edac.h>
 #include <rcfd_core/eval.h>
 #include <rcfd_core/train.h>
+#include <rcfd_core/runtime.h>
+#include <rcfd_core/gcan.h>
+#include <rcfd_core/analysis.h>
 #include <rcfd_ros/bag_io.h>
 
 #include <algorithm>
@@ -191,6 +194,137 @@ int bench_env_cmd(const BenchEnvArgs& a) {
     j["bag"][c] = {{"mb", mb}, {"write_per_s", a.bag_transitions / w}, {"read_per_s", a.bag_transitions / rd}};
   }
   fs::remove_all(dir);
+  if (a.json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+// ---- rcfd bench runtime ----
+struct BenchRuntimeArgs {
+  std::string model, bag;
+  int passes = 5, max_obs = 5000;
+  bool json = false;
+};
+
+int bench_runtime_cmd(const BenchRuntimeArgs& a) {
+  if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
+  if (a.passes < 1) throw UserError("--passes must be positive");
+  const rcfd::RcfdRuntime rt(a.model);
+  const std::string bag = a.bag.empty() ? "bags/" + rt.meta().env + "-medium-replay.bag" : a.bag;
+  if (!fs::exists(bag)) throw UserError("--bag " + bag + ": no such file");
+  rcfd_ros::BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_transition_bag(bag, &rep);
+  if (!rep.ok()) throw UserError(bag + ": the bag has errors (see rcfd inspect " + bag + ")");
+  if (d.info.observation_names != rt.meta().obs_names)
+    throw UserError(bag + ": observation channels differ from the model's (" + rt.meta().env + ")");
+  const Eigen::Index n = std::min<Eigen::Index>(d.size(), a.max_obs);
+  const auto prev = rcfd::previous_index(d);
+  std::vector<uint8_t> starts(static_cast<size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) starts[static_cast<size_t>(i)] = prev[static_cast<size_t>(i)] < 0;
+  std::fprintf(stderr, "[bench] RCFD runtime on %lld observations of %s, %d passes\n", static_cast<long long>(n), bag.c_str(), a.passes);
+  const auto r = rcfd::bench_runtime(rt, d.obs.leftCols(n), starts, a.passes);
+  std::printf("runtime step (diagnose, repair, disentangle, act): p50 %.2f us, p99 %.2f us, mean %.2f us, max %.1f us over %zu calls\n",
+              r.p50_us, r.p99_us, r.mean_us, r.max_us, r.calls);
+  std::printf("baseline (encoder + policy only):                  p50 %.2f us, p99 %.2f us\n", r.policy_p50_us, r.policy_p99_us);
+  std::printf("calls that flagged a channel: %.2f %%\n", 100.0 * r.flagged_fraction);
+  if (a.json) {
+    json j = {{"model", a.model}, {"bag", bag}, {"calls", r.calls}, {"runtime_p50_us", r.p50_us},
+              {"runtime_p99_us", r.p99_us}, {"runtime_mean_us", r.mean_us}, {"runtime_max_us", r.max_us},
+              {"policy_p50_us", r.policy_p50_us}, {"policy_p99_us", r.policy_p99_us},
+              {"flagged_fraction", r.flagged_fraction}};
+    std::cout << j.dump() << std::endl;
+  }
+  return 0;
+}
+
+// ---- rcfd analyze ----
+struct AnalyzeArgs {
+  std::string model, bag, tsne_out, plot;
+  int samples = 100, bootstrap = 500, tsne_points = 500;
+  uint64_t seed = 0;
+  bool json = false;
+};
+
+int analyze_cmd(const AnalyzeArgs& a) {
+  if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
+  if (!fs::exists(a.bag)) throw UserError("--bag " + a.bag + ": no such file");
+  if (a.samples < 10) throw UserError("--samples must be at least 10");
+  const rcfd::RcfdRuntime rt(a.model);
+  if (!rt.disentangled()) throw UserError(a.model + ": trained without disentanglement (disentangle: false): no c and n to analyse");
+  rcfd_ros::BagReport rep;
+  std::vector<rcfd::CorruptionEntry> records;
+  const rcfd::Dataset d = rcfd_ros::read_transition_bag(a.bag, &rep, &records);
+  if (!rep.ok()) throw UserError(a.bag + ": the bag has errors (see rcfd inspect " + a.bag + ")");
+  if (d.info.observation_names != rt.meta().obs_names)
+    throw UserError(a.bag + ": observation channels differ from the model's (" + rt.meta().env + ")");
+  json j = {{"model", a.model}, {"bag", a.bag}, {"transitions", d.size()}, {"corruption_records", records.size()}};
+  // features of randomly chosen states (normalised as the policy sees them)
+  const int m = rt.latent(), od = d.obs_dim();
+  auto features = [&](int count, uint64_t seed, rcfd::MatD& c, rcfd::MatD& n) {
+    rcfd::Rng rng(seed);
+    c.resize(m, count);
+    n.resize(m, count);
+    rcfd::VecF s(od), cf(m), nf(m);
+    for (int k = 0; k < count; ++k) {
+      const auto i = static_cast<Eigen::Index>(rng.index(static_cast<uint64_t>(d.size())));
+      s = ((d.obs.col(i) - rt.meta().obs_mean).array() / rt.meta().obs_std.array()).matrix();
+      rt.vae().features(s, cf, nf);
+      c.col(k) = cf.cast<double>();
+      n.col(k) = nf.cast<double>();
+    }
+  };
+  rcfd::MatD c, n;
+  features(a.samples, a.seed, c, n);
+  const rcfd::MiResult mi = rcfd::kde_mutual_information(c, n, a.bootstrap, a.seed + 1);
+  std::printf("mutual information I(c; n): %.3f nats, 95%% CI [%.3f, %.3f], bootstrap sd %.3f (%d state pairs, %d resamples; "
+              "bandwidths joint %.3f, c %.3f, n %.3f)\n",
+              mi.mi, mi.ci_low, mi.ci_high, mi.boot_sd, mi.samples, mi.bootstrap, mi.h_joint, mi.h_c, mi.h_n);
+  j["mutual_information"] = {{"nats", mi.mi}, {"ci95", {mi.ci_low, mi.ci_high}}, {"bootstrap_sd", mi.boot_sd},
+                             {"samples", mi.samples}, {"bootstrap", mi.bootstrap},
+                             {"bandwidth", {{"joint", mi.h_joint}, {"c", mi.h_c}, {"n", mi.h_n}}}};
+  if (rt.has_gcan()) {
+    for (bool dup : {false, true}) {
+      rcfd::RepairReport rr;
+      rcfd::repair_dataset(rt.gcan(), d, &rr, records.empty() ? nullptr : &records, dup);
+      const char* key = dup ? "detection_with_duplicates" : "detection_gcan_only";
+      j[key] = json::parse(rr.json());
+      std::printf("%s:\n", dup ? "diagnosis with the duplicate-state check" : "diagnosis by the GCAN alone");
+      for (const auto& e : rr.elements) {
+        if (e.has_truth && e.truth > 0)
+          std::printf("  %-17s flagged %6zu of %zu, corrupted %6zu: precision %.3f recall %.3f F1 %.3f, repair RMSE %.3f -> %.3f\n",
+                      e.element.c_str(), e.flagged, e.checked, e.truth, e.precision, e.recall, e.f1, e.rmse_before, e.rmse_after);
+        else
+          std::printf("  %-17s flagged %6zu of %zu%s\n", e.element.c_str(), e.flagged, e.checked,
+                      e.has_truth ? " (none corrupted)" : "");
+      }
+    }
+  }
+  if (!a.tsne_out.empty()) {
+    rcfd::MatD tc, tn;
+    features(a.tsne_points, a.seed + 2, tc, tn);
+    std::string csv = "kind,index";
+    for (int k = 0; k < m; ++k) csv += ",f" + std::to_string(k);
+    csv += "\n";
+    char buf[32];
+    for (int which = 0; which < 2; ++which)
+      for (Eigen::Index i = 0; i < tc.cols(); ++i) {
+        csv += std::string(which == 0 ? "causal" : "non_causal") + "," + std::to_string(i);
+        for (int k = 0; k < m; ++k) {
+          std::snprintf(buf, sizeof buf, ",%.6g", which == 0 ? tc(k, i) : tn(k, i));
+          csv += buf;
+        }
+        csv += "\n";
+      }
+    rcfd::write_file_atomic(a.tsne_out, csv);
+    std::printf("wrote %s (%lld causal and %lld non-causal feature vectors)\n", a.tsne_out.c_str(),
+                static_cast<long long>(tc.cols()), static_cast<long long>(tc.cols()));
+    j["tsne_export"] = a.tsne_out;
+    if (!a.plot.empty()) {
+      const std::string cmd = "/usr/bin/python3 scripts/plot_tsne.py '" + a.tsne_out + "' '" + a.plot + "'";
+      const int rc = std::system(cmd.c_str());
+      if (rc != 0) throw UserError("t-SNE plot failed (" + cmd + "); needs python3-sklearn and python3-matplotlib");
+      j["tsne_plot"] = a.plot;
+    }
+  }
   if (a.json) std::cout << j.dump() << std::endl;
   return 0;
 }
@@ -687,6 +821,26 @@ int main(int argc, char** argv) {
   trc->add_flag("--resume", tr.resume, "continue from the run folder's checkpoint");
   trc->add_flag("--json", tr.json, "print a one-line JSON summary last");
 
+  AnalyzeArgs an;
+  auto* anc = app.add_subcommand("analyze", "disentanglement and diagnosis metrics of an RCFD model on a transition bag");
+  anc->add_option("--model", an.model, "RCFD model bundle")->required();
+  anc->add_option("--bag", an.bag, "transition bag (with CorruptionRecords for detection metrics)")->required();
+  anc->add_option("--samples", an.samples, "state pairs for the mutual information")->capture_default_str();
+  anc->add_option("--bootstrap", an.bootstrap, "bootstrap resamples of the mutual information")->capture_default_str();
+  anc->add_option("--seed", an.seed, "seed of the state sample and the bootstrap")->capture_default_str();
+  anc->add_option("--tsne-out", an.tsne_out, "write c and n of --tsne-points states as CSV");
+  anc->add_option("--tsne-points", an.tsne_points, "states in the t-SNE export")->capture_default_str();
+  anc->add_option("--plot", an.plot, "t-SNE plot (PNG) of the export, via scripts/plot_tsne.py");
+  anc->add_flag("--json", an.json, "print a one-line JSON summary last");
+
+  BenchRuntimeArgs br;
+  auto* bench_rt = bench->add_subcommand("runtime", "RCFD runtime step (diagnose, repair, disentangle, act) vs the policy alone");
+  bench_rt->add_option("--model", br.model, "RCFD model bundle (rcfd train --algo rcfd)")->required();
+  bench_rt->add_option("--bag", br.bag, "transition bag whose observations are replayed (default bags/<env>-medium-replay.bag)");
+  bench_rt->add_option("--passes", br.passes, "timed passes over the observations")->capture_default_str();
+  bench_rt->add_option("--max-obs", br.max_obs, "observations taken from the bag")->capture_default_str();
+  bench_rt->add_flag("--json", br.json, "print a one-line JSON summary last");
+
   BenchEnvArgs bv;
   auto* bench_env = bench->add_subcommand("env", "environment steps vs a bare mj_step loop, SAC updates, bag throughput");
   bench_env->add_option("--env", bv.env, "hopper, walker2d, halfcheetah or all")->capture_default_str();
@@ -734,6 +888,11 @@ int main(int argc, char** argv) {
   }
   try {
     if (bench_eng->parsed()) return bench_engine(be);
+    if (bench_rt->parsed()) return bench_runtime_cmd(br);
+    if (anc->parsed()) {
+      if (!an.plot.empty() && an.tsne_out.empty()) throw UserError("--plot needs --tsne-out");
+      return analyze_cmd(an);
+    }
     if (bench_env->parsed()) return bench_env_cmd(bv);
     if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
     if (evc->parsed()) return eval_cmd(ev);

@@ -46,4 +46,19 @@ struct EnvBenchResult {
 /// steps: control steps timed per loop; sac_updates: SAC updates timed (0 skips)
 EnvBenchResult bench_env(const std::string& env, int steps, int sac_updates, uint64_t seed = 0);
 
+class RcfdRuntime;
+
+struct RuntimeBenchResult {
+  size_t calls = 0;
+  double p50_us = 0, p99_us = 0, mean_us = 0, max_us = 0;  // RcfdRuntime::step, per call
+  double policy_p50_us = 0, policy_p99_us = 0;            // baseline: encoder + policy only
+  double flagged_fraction = 0;                            // calls that flagged a channel
+};
+
+/// Times every call of the runtime over `obs` (one observation per column, in order; `reset_at`
+/// lists the columns that start an episode), `passes` times over, after one warm-up pass. The
+/// baseline, timed the same way in the same run, is the causal-feature encoder and the policy
+/// alone (what a runtime without diagnosis would do).
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const std::vector<uint8_t>& reset_at, int passes);
+
 }  // namespace rcfd

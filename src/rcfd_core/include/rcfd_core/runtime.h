@@ -72,6 +72,8 @@ class RcfdRuntime {
   const Gcan& gcan() const { return gcan_; }
   const CausalVae& vae() const { return vae_; }
   int latent() const { return latent_; }
+  /// the policy alone, on causal features (or normalised observations without disentanglement)
+  void act_on_features(const Eigen::Ref<const VecF>& f, Eigen::Ref<VecF> action) const { actor_.act(f, action); }
 
  private:
   void load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected);
