@@ -73,6 +73,17 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_serve sim_node policy_node rcfd_test_policy ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_serve)
 
+  # the same loop with an RCFD bundle: the runtime's diagnosis, repair and actions through ROS
+  set(RCFD_TEST_RCFD ${CMAKE_CURRENT_BINARY_DIR}/test_hopper_rcfd.rcfd)
+  add_custom_command(OUTPUT ${RCFD_TEST_RCFD} COMMAND make_test_policy ${RCFD_TEST_RCFD} hopper rcfd DEPENDS make_test_policy)
+  add_custom_target(rcfd_test_rcfd ALL DEPENDS ${RCFD_TEST_RCFD})
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/serve_rcfd.test.in ${CMAKE_CURRENT_BINARY_DIR}/serve_rcfd.test @ONLY)
+  add_rostest_gtest(test_serve_rcfd ${CMAKE_CURRENT_BINARY_DIR}/serve_rcfd.test ${RCFD_TEST_DIR}/test_serve_rcfd.cpp)
+  target_include_directories(test_serve_rcfd PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_serve_rcfd ${catkin_LIBRARIES})
+  add_dependencies(test_serve_rcfd sim_node policy_node rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_serve_rcfd)
+
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
   rcfd_apply_flags(test_ros_bag_io)

@@ -1,16 +1,66 @@
-// Test fixture: writes a randomly initialised deterministic tanh policy bundle for a robot.
-//   make_test_policy OUT.rcfd ROBOT
+// Test fixture: writes a randomly initialised deterministic tanh policy bundle for a robot, or
+// with "rcfd" an RCFD bundle (untrained policy, GCAN trained briefly on random-policy episodes).
+//   make_test_policy OUT.rcfd ROBOT [rcfd]
+#include <rcfd_core/eval.h>
 #include <rcfd_core/env.h>
 #include <rcfd_core/policy.h>
+#include <rcfd_core/runtime.h>
+#include <rcfd_core/train.h>
 
 #include <cstdio>
+#include <string>
+
+namespace {
+int make_rcfd(const char* out, rcfd::MujocoEnv& env) {
+  rcfd::Dataset d;
+  d.info.env = env.name();
+  d.info.observation_names = env.obs_names();
+  d.info.action_names = env.act_names();
+  auto pi = rcfd::random_policy(env.act_dim(), 3);
+  rcfd::VecD o = env.reset(1), o2(env.obs_dim()), a;
+  uint32_t ep = 0, st = 0;
+  for (int i = 0; i < 3000; ++i) {
+    pi(o, a);
+    const auto s = env.step(a, o2);
+    d.push(o.cast<float>(), a.cast<float>(), static_cast<float>(s.reward), o2.cast<float>(), s.terminated, s.truncated, ep, st++);
+    o = o2;
+    if (s.terminated || s.truncated) {
+      o = env.reset(100 + ep++);
+      st = 0;
+    }
+  }
+  d.shrink();
+  rcfd::VecF mean, sd;
+  rcfd::obs_stats(d, mean, sd);
+  rcfd::GcanConfig gc;
+  gc.steps = 400;
+  gc.batch = 64;
+  const rcfd::Gcan g = rcfd::train_gcan(d, mean, sd, gc, 1);
+  rcfd::RcfdConfig cfg;
+  cfg.iql.obs_dim = env.obs_dim();
+  cfg.iql.act_dim = env.act_dim();
+  cfg.iql.hidden = {32, 32};
+  rcfd::RcfdAlgorithm algo(cfg, 5);
+  rcfd::PolicyMeta m;
+  m.algo = "rcfd";
+  m.env = env.name();
+  m.obs_names = env.obs_names();
+  m.act_names = env.act_names();
+  m.obs_mean = mean;
+  m.obs_std = sd;
+  m.producer = "make_test_policy rcfd";
+  rcfd::save_rcfd_bundle(out, m, algo, &g);
+  return 0;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 3) {
-    std::fprintf(stderr, "usage: make_test_policy OUT.rcfd ROBOT\n");
+  if (argc != 3 && !(argc == 4 && std::string(argv[3]) == "rcfd")) {
+    std::fprintf(stderr, "usage: make_test_policy OUT.rcfd ROBOT [rcfd]\n");
     return 2;
   }
   rcfd::MujocoEnv env(argv[2]);
+  if (argc == 4) return make_rcfd(argv[1], env);
   rcfd::Rng rng(11);
   rcfd::DeterministicTanhPolicy pi("actor", env.obs_dim(), env.act_dim(), {64, 64});
   pi.init(rng);

@@ -16,8 +16,10 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
     throw std::invalid_argument("~model is required: the model bundle (.rcfd) to serve");
   pnh.param("input_timeout", p.input_timeout, p.input_timeout);
   pnh.param("max_stamp_age", p.max_stamp_age, p.max_stamp_age);
+  pnh.param("max_repaired", p.max_repaired, p.max_repaired);
   if (!(p.input_timeout > 0)) throw std::invalid_argument("~input_timeout must be > 0");
   if (!(p.max_stamp_age > 0)) throw std::invalid_argument("~max_stamp_age must be > 0");
+  if (p.max_repaired < 0) throw std::invalid_argument("~max_repaired must be >= 0");
   return p;
 }
 
@@ -31,6 +33,8 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
     channels_.emplace_back(n.substr(0, slash), n.substr(slash + 1) == "position");
   }
   clip_velocity_ = rcfd::MujocoEnv::clips_velocity(m.env);
+  rcfd_ = m.kind == "rcfd";
+  channel_repairs_.assign(m.obs_names.size(), 0);
   obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
   act_.resize(static_cast<Eigen::Index>(m.act_names.size()));
   cmd_pub_ = nh_.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
@@ -55,7 +59,8 @@ std::string PolicyNode::observation_from(const sensor_msgs::JointState& js) {
       return std::string(is_pos ? "position" : "velocity") + " has " + std::to_string(field.size()) + " values for " +
              std::to_string(js.name.size()) + " names";
     double v = field[j];
-    if (!std::isfinite(v)) return "joint '" + joint + "' " + (is_pos ? "position" : "velocity") + " is not finite";
+    // an RCFD model repairs a missing (non-finite) channel from the others; other models cannot
+    if (!std::isfinite(v) && !rcfd_) return "joint '" + joint + "' " + (is_pos ? "position" : "velocity") + " is not finite";
     if (!is_pos && clip_velocity_) v = std::clamp(v, -10.0, 10.0);
     obs_(static_cast<Eigen::Index>(c)) = static_cast<float>(v);
   }
@@ -91,6 +96,19 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
     return;
   }
   policy_->act(obs_, act_);
+  const rcfd::RuntimeOutput* ro = policy_->rcfd_output();
+  if (ro) {
+    for (size_t c = 0; c < ro->flags.size(); ++c) channel_repairs_[c] += ro->flags[c];
+    if (ro->flagged > p_.max_repaired) {
+      ++fallbacks_;
+      ROS_WARN_THROTTLE(1.0, "policy_node: %d channels flagged as corrupted (more than ~max_repaired = %d): safe command",
+                        ro->flagged, p_.max_repaired);
+      publish_safe("too many corrupted channels");
+      policy_->set_last_action(act_.setZero());
+      publish_diagnosis(*msg, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count(), true);
+      return;
+    }
+  }
   std_msgs::Float64MultiArray cmd;
   cmd.data.resize(static_cast<size_t>(act_.size()));
   bool finite = true;
@@ -103,6 +121,8 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
     publish_safe("the policy produced a non-finite action");
     return;
   }
+  for (Eigen::Index i = 0; i < act_.size(); ++i) act_(i) = static_cast<float>(cmd.data[static_cast<size_t>(i)]);
+  policy_->set_last_action(act_);  // the diagnoser's next step expects the command actually sent
   const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   cmd_pub_.publish(cmd);
   ++acted_;
@@ -110,22 +130,29 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   timed_out_ = false;
   last_compute_us_ = us;
   max_compute_us_ = std::max(max_compute_us_, us);
-  if (diag_pub_.getNumSubscribers() > 0) {
-    rcfd_msgs::Diagnosis d;
-    d.header = msg->header;
-    d.channels.resize(channels_.size());
-    for (size_t c = 0; c < channels_.size(); ++c) {
-      d.channels[c].name = policy_->meta().obs_names[c];
-      d.channels[c].observed = obs_(static_cast<Eigen::Index>(c));
-      d.channels[c].repaired = obs_(static_cast<Eigen::Index>(c));
-      d.channels[c].anomaly_score = 0;
-      d.channels[c].corrupted = false;
-    }
-    d.num_repaired = 0;
-    d.fallback = false;
-    d.compute_time_us = static_cast<float>(us);
-    diag_pub_.publish(d);
+  publish_diagnosis(*msg, us, false);
+}
+
+void PolicyNode::publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback) {
+  if (diag_pub_.getNumSubscribers() == 0) return;
+  const rcfd::RuntimeOutput* ro = policy_->rcfd_output();
+  rcfd_msgs::Diagnosis d;
+  d.header = msg.header;
+  d.channels.resize(channels_.size());
+  for (size_t c = 0; c < channels_.size(); ++c) {
+    const auto k = static_cast<Eigen::Index>(c);
+    auto& ch = d.channels[c];
+    ch.name = policy_->meta().obs_names[c];
+    ch.observed = obs_(k);
+    ch.repaired = ro ? ro->repaired(k) : obs_(k);
+    ch.anomaly_score = ro ? (std::isfinite(ro->scores(k)) ? ro->scores(k) : 1e30f) : 0.0f;
+    ch.corrupted = ro ? ro->flags[c] != 0 : false;
   }
+  if (ro) d.causal_features.assign(ro->causal.data(), ro->causal.data() + ro->causal.size());
+  d.num_repaired = ro ? static_cast<uint32_t>(ro->flagged) : 0;
+  d.fallback = fallback;
+  d.compute_time_us = static_cast<float>(us);
+  diag_pub_.publish(d);
 }
 
 void PolicyNode::publish_safe(const std::string& why) {
@@ -159,6 +186,11 @@ void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("rejected inputs", rejected_);
   stat.add("stale or out-of-order inputs", stale_);
   stat.add("safe commands", safe_);
+  if (rcfd_) {
+    stat.add("fallbacks (too many corrupted channels)", fallbacks_);
+    for (size_t c = 0; c < channel_repairs_.size(); ++c)
+      stat.add("repairs " + policy_->meta().obs_names[c], channel_repairs_[c]);
+  }
   stat.add("compute time (us)", last_compute_us_);
   stat.add("max compute time (us)", max_compute_us_);
   stat.add("last problem", last_problem_);

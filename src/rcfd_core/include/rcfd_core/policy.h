@@ -42,6 +42,8 @@ class LoadedPolicy {
   explicit LoadedPolicy(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
   void reset() const;
+  /// RCFD: the command actually sent after act() (e.g. a clipped or safe one); no-op otherwise
+  void set_last_action(const Eigen::Ref<const VecF>& action) const;
   /// the RCFD runtime's output for the last act() (null for other bundles)
   const RuntimeOutput* rcfd_output() const { return output_.get(); }
   const RcfdRuntime* rcfd_runtime() const { return runtime_.get(); }

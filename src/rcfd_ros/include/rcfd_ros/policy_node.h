@@ -6,11 +6,14 @@
 // rcfd/command (std_msgs/Float64MultiArray) and rcfd/diagnosis. A watchdog, armed by the first
 // valid JointState, publishes the safe command (zeros) with an ERROR diagnostic when no valid
 // JointState arrived for ~input_timeout; an invalid one gets the safe command at once.
-// Never publishes NaN. (Channel diagnosis and repair come with RCFD bundles; for baseline bundles
-// every channel is passed through and reported.)
+// Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime: per-channel
+// anomaly scores and flags, repair of flagged (and missing) channels, the causal features; more
+// than ~max_repaired flagged channels at once gives the safe command. Baseline bundles pass every
+// channel through and report it as healthy.
 #pragma once
 
 #include <rcfd_core/policy.h>
+#include <rcfd_core/runtime.h>
 #include <rcfd_msgs/Diagnosis.h>
 
 #include <diagnostic_updater/diagnostic_updater.h>
@@ -27,6 +30,7 @@ struct PolicyParams {
   std::string model;             // model bundle (.rcfd), required
   double input_timeout = 0.5;    // s without a valid JointState before the safe command
   double max_stamp_age = 1.0;    // s: older messages are stale and dropped
+  int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
   static PolicyParams load(ros::NodeHandle& pnh);
 };
 
@@ -37,6 +41,7 @@ class PolicyNode {
  private:
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
   void publish_safe(const std::string& why);
+  void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);
   void on_watchdog(const ros::WallTimerEvent&);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
   /// fills obs_ from the message; returns an empty string or the reason it is invalid
@@ -47,6 +52,8 @@ class PolicyNode {
   std::unique_ptr<rcfd::LoadedPolicy> policy_;
   std::vector<std::pair<std::string, bool>> channels_;  // (joint, is_position) per observation entry
   bool clip_velocity_ = false;
+  bool rcfd_ = false;                       // an RCFD bundle: diagnosis and repair
+  std::vector<uint64_t> channel_repairs_;  // per observation channel
   ros::Subscriber js_sub_;
   ros::Publisher cmd_pub_, diag_pub_;
   ros::WallTimer watchdog_;
@@ -56,7 +63,7 @@ class PolicyNode {
   ros::Time last_stamp_;
   ros::WallTime last_valid_, started_;
   bool timed_out_ = false;
-  uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0;
+  uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0, fallbacks_ = 0;
   double last_compute_us_ = 0, max_compute_us_ = 0;
   std::string last_problem_;
 };

@@ -1,0 +1,148 @@
+// rostest: policy_node serving an RCFD bundle in closed loop with sim_node. The commands equal
+// what the RCFD runtime gives in-process for the same observations (the ROS path changes
+// nothing); every diagnosis carries per-channel scores, flags, repaired values and the causal
+// features; a JointState with a missing (NaN) channel is repaired, not refused.
+#include <rcfd_core/runtime.h>
+#include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/Transition.h>
+#include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64MultiArray.h>
+#include <std_srvs/SetBool.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <mutex>
+
+namespace {
+std::string g_model;
+int g_max_repaired = 3;
+
+struct Probe {
+  std::mutex mu;
+  std::vector<rcfd_msgs::Transition> transitions;
+  std::vector<std_msgs::Float64MultiArray> commands;
+  std::vector<rcfd_msgs::Diagnosis> diagnoses;
+  ros::NodeHandle nh;
+  ros::Subscriber tr, cmd, dg;
+  ros::Publisher js;
+  Probe() {
+    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
+    cmd = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); commands.push_back(*m); });
+    dg = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); diagnoses.push_back(*m); });
+    js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
+  }
+  bool wait(const std::function<bool()>& done, double seconds = 20.0) {
+    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
+    while (ros::WallTime::now() < end) {
+      {
+        std::lock_guard<std::mutex> l(mu);
+        if (done()) return true;
+      }
+      ros::WallDuration(0.005).sleep();
+    }
+    return false;
+  }
+};
+
+bool pause_sim(bool on) {
+  std_srvs::SetBool s;
+  s.request.data = on;
+  return ros::service::call("/sim/pause", s) && s.response.success;
+}
+}  // namespace
+
+TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 300; })) << "the sim/policy loop did not run";
+  const rcfd::RcfdRuntime rt(g_model);
+  auto st = rt.make_state();
+  auto out = rt.make_output();
+  std::lock_guard<std::mutex> l(p.mu);
+  rcfd::VecF sent(3);
+  size_t compared = 0;
+  for (size_t i = 0; i < 300; ++i) {
+    const auto& t = p.transitions[i];
+    rt.step(st, Eigen::Map<const rcfd::VecF>(t.observation.data(), 11), out);
+    const bool fallback = out.flagged > g_max_repaired;
+    for (int k = 0; k < 3; ++k) sent(k) = fallback ? 0.0f : std::clamp(out.action(k), -1.0f, 1.0f);
+    rt.set_last_action(st, sent);
+    // the window (two past observations and actions) is the node's own after three steps
+    if (i < 3) continue;
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_TRUE(std::isfinite(t.action[k]));
+      EXPECT_NEAR(t.action[k], sent(k), 1e-5) << "transition " << i;
+    }
+    ++compared;
+    if (t.terminal || t.timeout) {
+      // the node also answered the episode's last state (sim_node discards that answer and resets)
+      rt.step(st, Eigen::Map<const rcfd::VecF>(t.next_observation.data(), 11), out);
+      const bool fb = out.flagged > g_max_repaired;
+      for (int k = 0; k < 3; ++k) sent(k) = fb ? 0.0f : std::clamp(out.action(k), -1.0f, 1.0f);
+      rt.set_last_action(st, sent);
+    }
+  }
+  EXPECT_EQ(compared, 297u);
+}
+
+TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
+  Probe p;
+  ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 20; }));
+  const rcfd::RcfdRuntime rt(g_model);
+  std::lock_guard<std::mutex> l(p.mu);
+  const auto& d = p.diagnoses.back();
+  ASSERT_EQ(d.channels.size(), 11u);
+  EXPECT_EQ(d.causal_features.size(), static_cast<size_t>(rt.latent()));
+  uint32_t flagged = 0;
+  for (const auto& c : d.channels) {
+    EXPECT_TRUE(std::isfinite(c.anomaly_score));
+    EXPECT_TRUE(std::isfinite(c.repaired));
+    flagged += c.corrupted;
+    if (!c.corrupted) EXPECT_EQ(c.observed, c.repaired);
+  }
+  EXPECT_EQ(flagged, d.num_repaired);
+}
+
+TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
+  Probe p;
+  ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
+  ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
+  ASSERT_TRUE(pause_sim(true));
+  ros::WallDuration(0.3).sleep();
+  sensor_msgs::JointState js;
+  js.header.stamp = ros::Time::now() + ros::Duration(0.5);
+  js.name = {"rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"};
+  js.position = {0, 1.25, 0, 0, 0, 0};
+  js.velocity = {0, 0, std::nan(""), 0, 0, 0};
+  js.effort = {0, 0, 0, 0, 0, 0};
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    p.diagnoses.clear();
+  }
+  p.js.publish(js);
+  ASSERT_TRUE(p.wait([&] { return !p.diagnoses.empty(); }, 5.0)) << "no diagnosis for the JointState with a NaN";
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    const auto& d = p.diagnoses.back();
+    // observation layout: 5 positions (rootz, rooty, thigh, leg, foot), then 6 velocities; the
+    // NaN is rooty's velocity, channel 7
+    ASSERT_EQ(d.channels.size(), 11u);
+    EXPECT_TRUE(d.channels[7].corrupted);
+    EXPECT_TRUE(std::isfinite(d.channels[7].repaired));
+    EXPECT_GE(d.num_repaired, 1u);
+  }
+  ASSERT_TRUE(pause_sim(false));
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_serve_rcfd");
+  ros::NodeHandle pnh("~");
+  pnh.getParam("model", g_model);
+  pnh.getParam("max_repaired", g_max_repaired);
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  return RUN_ALL_TESTS();
+}
