@@ -190,7 +190,8 @@ EnvBenchResult bench_env(const std::string& name, int steps, int sac_updates, ui
   return r;
 }
 
-RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const std::vector<uint8_t>& reset_at, int passes) {
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act, const std::vector<uint8_t>& reset_at,
+                                 int passes) {
   using clk = std::chrono::steady_clock;
   RuntimeBenchResult r;
   if (obs.cols() == 0 || passes < 1) return r;
@@ -214,6 +215,7 @@ RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const s
       if (rt.disentangled()) rt.vae().causal_features(norm, c);
       rt.act_on_features(rt.disentangled() ? c : norm, a);
       const auto t2 = clk::now();
+      rt.set_last_action(st, act.col(i));
       if (pass == 0) continue;  // warm-up
       t_rt.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
       t_pol.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());

@@ -221,7 +221,7 @@ int bench_runtime_cmd(const BenchRuntimeArgs& a) {
   std::vector<uint8_t> starts(static_cast<size_t>(n));
   for (Eigen::Index i = 0; i < n; ++i) starts[static_cast<size_t>(i)] = prev[static_cast<size_t>(i)] < 0;
   std::fprintf(stderr, "[bench] RCFD runtime on %lld observations of %s, %d passes\n", static_cast<long long>(n), bag.c_str(), a.passes);
-  const auto r = rcfd::bench_runtime(rt, d.obs.leftCols(n), starts, a.passes);
+  const auto r = rcfd::bench_runtime(rt, d.obs.leftCols(n), d.act.leftCols(n), starts, a.passes);
   std::printf("runtime step (diagnose, repair, disentangle, act): p50 %.2f us, p99 %.2f us, mean %.2f us, max %.1f us over %zu calls\n",
               r.p50_us, r.p99_us, r.mean_us, r.max_us, r.calls);
   std::printf("baseline (encoder + policy only):                  p50 %.2f us, p99 %.2f us\n", r.policy_p50_us, r.policy_p99_us);

@@ -56,9 +56,12 @@ struct RuntimeBenchResult {
 };
 
 /// Times every call of the runtime over `obs` (one observation per column, in order; `reset_at`
-/// lists the columns that start an episode), `passes` times over, after one warm-up pass. The
+/// lists the columns that start an episode), `passes` times over, after one warm-up pass. After
+/// each call the logged action of that step (a column of `act`) becomes the runtime's last
+/// action, as the command actually applied (untimed). The
 /// baseline, timed the same way in the same run, is the causal-feature encoder and the policy
 /// alone (what a runtime without diagnosis would do).
-RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const std::vector<uint8_t>& reset_at, int passes);
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act, const std::vector<uint8_t>& reset_at,
+                                 int passes);
 
 }  // namespace rcfd
