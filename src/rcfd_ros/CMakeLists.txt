@@ -11,7 +11,7 @@ set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
 
 # nodes: a thin class per node, a few-line main
-add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp)
+add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp src/fault_injector.cpp)
 target_include_directories(rcfd_nodes PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(rcfd_nodes ${catkin_LIBRARIES})
 add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS})
@@ -22,7 +22,10 @@ rcfd_apply_flags(sim_node)
 add_executable(policy_node src/policy_node_main.cpp)
 target_link_libraries(policy_node rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(policy_node)
-install(TARGETS rcfd_nodes sim_node policy_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+add_executable(fault_injector_node src/fault_injector_main.cpp)
+target_link_libraries(fault_injector_node rcfd_nodes ${catkin_LIBRARIES})
+rcfd_apply_flags(fault_injector_node)
+install(TARGETS rcfd_nodes sim_node policy_node fault_injector_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
@@ -83,6 +86,13 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_serve_rcfd ${catkin_LIBRARIES})
   add_dependencies(test_serve_rcfd sim_node policy_node rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_serve_rcfd)
+
+  # fault_injector_node through a real roscore: every fault kind, schedules, ground truth
+  add_rostest_gtest(test_fault_injector ${RCFD_WORKSPACE_DIR}/test/rcfd_ros/fault_injector.test ${RCFD_TEST_DIR}/test_fault_injector.cpp)
+  target_include_directories(test_fault_injector PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_fault_injector rcfd_nodes ${catkin_LIBRARIES})
+  add_dependencies(test_fault_injector fault_injector_node ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_fault_injector)
 
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)

@@ -1,0 +1,83 @@
+// rcfd_ros: fault_injector_node, between sim_node and policy_node: corrupts joint_states live,
+// seeded and reproducible, and publishes the ground truth on rcfd/faults.
+//
+// Subscribes `joint_states_in` (remap it to the sim's joint_states), publishes `joint_states`
+// and rcfd_msgs/Fault on `rcfd/faults` for every message (empty channels and kind "none" while no
+// fault is active). Parameters (private, read once, invalid values are fatal):
+//   ~kind        none | random | noise | bias | stuck | dropout | spike | delay
+//   ~channels    observation channels ("<joint>/position", "<joint>/velocity"), or ["all"]
+//   ~magnitude   random: epsilon of U[-eps, eps] (the paper's random corruption); noise: Gaussian
+//                std; bias: offset; spike: size; all in units of the channel's std (from ~model's
+//                normalisation, else 1); delay: messages of delay (an integer)
+//   ~rate        random and spike: probability that an active message is corrupted [1]
+//   ~start, ~duration, ~period   schedule in seconds of message time since the first message:
+//                active when t >= start and ((t - start) mod period) < duration (period 0: one
+//                window; duration 0: forever) [0, 0, 0]
+//   ~seed        [0]
+//   ~model       optional bundle whose obs_std scales the magnitude
+// Faults act on the values as received: a random/noise/bias/spike fault adds to them, stuck holds
+// the value at the fault's onset, dropout writes NaN, delay replays the value of `magnitude`
+// messages before.
+#pragma once
+
+#include <rcfd_core/tensor.h>
+#include <rcfd_msgs/Fault.h>
+
+#include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
+
+#include <deque>
+#include <string>
+#include <vector>
+
+namespace rcfd_ros {
+
+struct FaultParams {
+  std::string kind = "none";
+  std::vector<std::string> channels = {"all"};
+  double magnitude = 1.0, rate = 1.0, start = 0.0, duration = 0.0, period = 0.0;
+  int seed = 0;
+  std::string model;
+  static FaultParams load(ros::NodeHandle& pnh);
+};
+
+/// The fault logic, free of ROS transport (unit-testable): apply() corrupts one message in place
+/// and returns the ground truth for it.
+class FaultInjector {
+ public:
+  explicit FaultInjector(const FaultParams& p);
+  rcfd_msgs::Fault apply(sensor_msgs::JointState& js);
+
+ private:
+  struct Target {
+    std::string joint, name;
+    bool position;
+    double std = 1.0;
+  };
+  bool active(double t) const;
+  FaultParams p_;
+  rcfd::Rng rng_;
+  std::vector<Target> targets_;  // resolved on the first message when channels = all
+  bool resolved_ = false;
+  bool have_t0_ = false, was_active_ = false;
+  double t0_ = 0;
+  std::vector<double> held_;
+  std::deque<sensor_msgs::JointState> history_;
+  std::vector<std::string> std_names_;
+  std::vector<float> std_values_;
+  void resolve(const sensor_msgs::JointState& js);
+};
+
+class FaultInjectorNode {
+ public:
+  FaultInjectorNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+
+ private:
+  void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
+  ros::NodeHandle nh_, pnh_;
+  FaultInjector inj_;
+  ros::Subscriber sub_;
+  ros::Publisher js_pub_, fault_pub_;
+};
+
+}  // namespace rcfd_ros

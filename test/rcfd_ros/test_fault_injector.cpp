@@ -1,0 +1,135 @@
+// rostest: fault_injector_node. The fault logic for every kind (exact values, schedules,
+// reproducibility by seed, ground truth), then the node through a real roscore.
+#include "rcfd_ros/fault_injector.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <mutex>
+
+using rcfd_ros::FaultInjector;
+using rcfd_ros::FaultParams;
+
+namespace {
+sensor_msgs::JointState state(double t, double x) {
+  sensor_msgs::JointState js;
+  js.header.stamp = ros::Time(100.0 + t);
+  js.name = {"rootz", "thigh_joint"};
+  js.position = {1.0 + x, -0.5 + x};
+  js.velocity = {0.1 + x, 0.2 + x};
+  js.effort = {0, 0};
+  return js;
+}
+
+FaultParams params(const std::string& kind, double magnitude = 1.0) {
+  FaultParams p;
+  p.kind = kind;
+  p.channels = {"thigh_joint/velocity"};
+  p.magnitude = magnitude;
+  return p;
+}
+}  // namespace
+
+TEST(FaultLogic, BiasStuckDropoutActOnTheNamedChannelOnly) {
+  FaultInjector bias(params("bias", 2.0)), stuck(params("stuck")), drop(params("dropout"));
+  for (int k = 0; k < 5; ++k) {
+    auto a = state(0.01 * k, 0.1 * k), b = a, c = a;
+    const auto fa = bias.apply(a), fb = stuck.apply(b), fc = drop.apply(c);
+    EXPECT_DOUBLE_EQ(a.velocity[1], 0.2 + 0.1 * k + 2.0);
+    EXPECT_DOUBLE_EQ(b.velocity[1], 0.2);  // held at the onset
+    EXPECT_TRUE(std::isnan(c.velocity[1]));
+    for (const auto* m : {&a, &b, &c}) {
+      EXPECT_DOUBLE_EQ(m->position[1], -0.5 + 0.1 * k);
+      EXPECT_DOUBLE_EQ(m->velocity[0], 0.1 + 0.1 * k);
+    }
+    for (const auto* f : {&fa, &fb, &fc}) ASSERT_EQ(f->channels, std::vector<std::string>{"thigh_joint/velocity"});
+    EXPECT_EQ(fa.kind, "bias");
+    EXPECT_EQ(fc.kind, "dropout");
+  }
+}
+
+TEST(FaultLogic, RandomIsTheUniformCorruptionAtTheGivenRateAndReproducible) {
+  FaultParams p = params("random", 0.5);
+  p.channels = {"all"};
+  p.rate = 0.3;
+  FaultInjector a(p), b(p);
+  int hits = 0;
+  const int n = 4000;
+  for (int k = 0; k < n; ++k) {
+    auto x = state(0.01 * k, 0), y = x;
+    const auto fx = a.apply(x), fy = b.apply(y);
+    ASSERT_EQ(x.velocity, y.velocity) << "same seed, same stream";
+    if (!fx.channels.empty()) {
+      ++hits;
+      EXPECT_EQ(fx.channels.size(), 4u);  // every channel of a hit message, as the paper's attack
+      EXPECT_LE(std::abs(x.position[0] - 1.0), 0.5);
+    } else {
+      EXPECT_EQ(x.position[0], 1.0);
+      EXPECT_EQ(fx.kind, "none");
+    }
+  }
+  EXPECT_NEAR(hits / double(n), 0.3, 0.03);
+}
+
+TEST(FaultLogic, ScheduleAndDelay) {
+  FaultParams p = params("bias", 1.0);
+  p.start = 1.0;
+  p.duration = 0.5;
+  p.period = 2.0;
+  FaultInjector inj(p);
+  for (int k = 0; k < 60; ++k) {
+    const double t = 0.1 * k;
+    auto js = state(t, 0);
+    const auto f = inj.apply(js);
+    const double s = t - 1.0;
+    const bool on = t >= 1.0 - 1e-9 && std::fmod(s + 1e-9, 2.0) < 0.5;
+    EXPECT_EQ(!f.channels.empty(), on) << "t = " << t;
+  }
+  FaultInjector delay(params("delay", 2.0));
+  for (int k = 0; k < 6; ++k) {
+    auto js = state(0.01 * k, k);
+    delay.apply(js);
+    if (k >= 2) EXPECT_DOUBLE_EQ(js.velocity[1], 0.2 + (k - 2)) << "the value of two messages before";
+  }
+}
+
+TEST(FaultNode, CorruptsLiveAndPublishesTheGroundTruth) {
+  ros::NodeHandle nh;
+  std::mutex mu;
+  std::vector<sensor_msgs::JointState> out;
+  std::vector<rcfd_msgs::Fault> faults;
+  auto s1 = nh.subscribe<sensor_msgs::JointState>("joint_states", 100, [&](const auto& m) { std::lock_guard<std::mutex> l(mu); out.push_back(*m); });
+  auto s2 = nh.subscribe<rcfd_msgs::Fault>("rcfd/faults", 100, [&](const auto& m) { std::lock_guard<std::mutex> l(mu); faults.push_back(*m); });
+  auto pub = nh.advertise<sensor_msgs::JointState>("joint_states_in", 100);
+  for (int k = 0; k < 50 && (pub.getNumSubscribers() == 0 || s1.getNumPublishers() == 0 || s2.getNumPublishers() == 0); ++k)
+    ros::WallDuration(0.1).sleep();
+  ASSERT_GT(pub.getNumSubscribers(), 0u);
+  for (int k = 0; k < 20; ++k) {  // message time 0 .. 1.9 s: the bias is on for [0.5, 1.5)
+    pub.publish(state(0.1 * k, 0));
+    ros::WallDuration(0.02).sleep();
+  }
+  for (int k = 0; k < 100; ++k) {
+    {
+      std::lock_guard<std::mutex> l(mu);
+      if (out.size() >= 20 && faults.size() >= 20) break;
+    }
+    ros::WallDuration(0.05).sleep();
+  }
+  std::lock_guard<std::mutex> l(mu);
+  ASSERT_EQ(out.size(), 20u);
+  ASSERT_EQ(faults.size(), 20u);
+  for (int k = 0; k < 20; ++k) {
+    const bool on = k >= 5 && k < 15;
+    EXPECT_DOUBLE_EQ(out[k].velocity[1], on ? 2.2 : 0.2) << "message " << k;
+    EXPECT_EQ(faults[k].channels.empty(), !on) << "message " << k;
+    EXPECT_EQ(faults[k].header.stamp, out[k].header.stamp);
+  }
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_fault_injector");
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  return RUN_ALL_TESTS();
+}
