@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # RCFD ablations (the paper's Figure 3): without disentanglement, without perturbation, without
 # GCAN, next to full RCFD, on one corrupted log.
-#   bash bench/ablation.sh [ROBOT] [ELEMENT] [SEEDS] [STEPS] [JOBS]
-#   defaults: hopper obs "0" 20000 2
+#   bash bench/ablation.sh [ROBOT] [ELEMENT] [SEEDS] [STEPS] [JOBS] [VARIANTS]
+#   defaults: hopper obs "0" 20000 2 "full no_disentangle no_perturbation no_gcan"
+# ("full" is the same run as bench/corruption.sh's rcfd run for that element and seed)
 # Needs the corrupted bag of bench/corruption.sh (runs/corruption/<robot>-random-<element>.bag;
 # made here if missing). Results: runs/ablation/results.jsonl and runs/ablation/summary.md.
 set -euo pipefail
@@ -12,6 +13,7 @@ EL=${2:-obs}
 SEEDS=${3:-0}
 STEPS=${4:-20000}
 JOBS=${5:-2}
+VARIANTS=${6:-"full no_disentangle no_perturbation no_gcan"}
 RCFD=${RCFD:-devel/lib/rcfd_ros/rcfd}
 OUT=runs/ablation
 mkdir -p "$OUT" runs/corruption
@@ -33,7 +35,7 @@ run() {  # variant seed
     tail -n 1 | sed "s/^{/{\"robot\":\"$ROBOT\",\"element\":\"$EL\",\"variant\":\"$1\",/" >> "$OUT/results.jsonl"
 }
 export -f run
-for v in full no_disentangle no_perturbation no_gcan; do for s in $SEEDS; do echo "$v $s"; done; done |
+for v in $VARIANTS; do for s in $SEEDS; do echo "$v $s"; done; done |
   xargs -P "$JOBS" -L 1 bash -c 'run "$0" "$1"'
 /usr/bin/python3 - "$OUT/results.jsonl" <<'PY' | tee "$OUT/summary.md"
 import json, statistics, sys
