@@ -516,9 +516,13 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
   }
   // the observation channels are certified clean on `clean`; actions and rewards cannot be
   // certified from the log: for them a Gaussian fence on the robust spread of all held-out scores
+  // The fence reads the spread from the lower half only, which corruption (always in the upper
+  // tail) barely moves: scores are shifted absolute errors, |N(0, s)| + c, whose median and first
+  // quartile sit at 0.674 s and 0.319 s, so s = (Q50 - Q25) / 0.355 and the q-quantile of the
+  // clean scores is Q50 + s (z_((1+q)/2) - 0.674).
   auto fence = [&](const std::vector<float>& x, double q) {
-    const float med = quantile_of(x, 0.5), iqr = quantile_of(x, 0.75) - quantile_of(x, 0.25);
-    return med + static_cast<float>(normal_quantile(q)) * iqr / 1.349f;
+    const float med = quantile_of(x, 0.5), s = (med - quantile_of(x, 0.25)) / 0.355f;
+    return med + s * static_cast<float>(normal_quantile(0.5 * (1 + q)) - 0.674);
   };
   for (int grp = 0; grp < 3; ++grp) {
     const int lo = grp == 0 ? 0 : grp == 1 ? od : od + ad, hi = lo + gsize[grp];
@@ -528,7 +532,7 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
     const size_t rows = (certified ? sc_clean : sc_all)[static_cast<size_t>(lo)].size();
     for (size_t k = 0; k < rows; ++k) {
       // the empirical quantile takes the decision's clipped mean; the fence needs the raw mean
-      // (clipping at 0 would squeeze the spread it scales with)
+      // (clipping at 0 would squeeze the spread it reads)
       float m = 0;
       for (int j = lo; j < hi; ++j) {
         const float x = (certified ? sc_clean : sc_all)[static_cast<size_t>(j)][k];

@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""The RCFD results table (README) from bench/corruption.sh's results.jsonl: one row per robot and
+corrupted element, one column per algorithm, final normalised score (mean over seeds; the latest
+run of each robot/element/algorithm/seed counts), plus the mean row as in the paper's Table 1.
+
+usage: rcfd_table.py runs/corruption/results.jsonl [mode]"""
+import json
+import statistics
+import sys
+from collections import defaultdict
+
+
+def main():
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    mode = sys.argv[2] if len(sys.argv) > 2 else "random"
+    latest = {}
+    for line in open(sys.argv[1]):
+        if not line.strip():
+            continue
+        r = json.loads(line)
+        if r.get("mode") != mode:
+            continue
+        latest[(r["robot"], r["element"], r["algo"], r.get("seed", 0))] = r["final_normalized"]
+    cells = defaultdict(list)
+    for (robot, el, algo, _), v in latest.items():
+        cells[(robot, el, algo)].append(v)
+    algos = [a for a in ("iql", "riql", "rcfd") if any(k[2] == a for k in cells)]
+    rows = sorted({(k[0], k[1]) for k in cells}, key=lambda x: (x[0], ["obs", "act", "rew", "dyn"].index(x[1])))
+    print("| robot | element | " + " | ".join(a.upper() for a in algos) + " |")
+    print("|---|---|" + "---|" * len(algos))
+    col = defaultdict(list)
+    for robot, el in rows:
+        out = []
+        vals = {a: cells.get((robot, el, a)) for a in algos}
+        complete = all(vals.values())
+        best = max((statistics.mean(v) for v in vals.values() if v), default=None)
+        for a in algos:
+            v = vals[a]
+            if not v:
+                out.append("–")
+                continue
+            m = statistics.mean(v)
+            s = f"{m:.1f}" + (f" ± {statistics.pstdev(v):.1f}" if len(v) > 1 else "")
+            out.append(f"**{s}**" if m == best else s)
+            if complete:
+                col[a].append(m)
+        print(f"| {robot} | {el} | " + " | ".join(out) + " |")
+    if col:
+        n = len(next(iter(col.values())))
+        print(f"| mean ({n} rows) | | " + " | ".join(f"{statistics.mean(col[a]):.1f}" for a in algos) + " |")
+
+
+if __name__ == "__main__":
+    main()
