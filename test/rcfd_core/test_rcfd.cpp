@@ -277,3 +277,23 @@ TEST(Analysis, KdeMutualInformationOfKnownGaussians) {
   EXPECT_LT(std::abs(ind.mi), 0.08);
   EXPECT_LT(ind.mi, dep.mi - 0.3);
 }
+
+TEST(Gcan, FindsReplacedRewards) {
+  // rewards replaced by U[-30, 30] (the paper's random reward corruption) at rate 0.3: rewards
+  // cannot be certified from the log, so their threshold comes from the robust fence
+  const Dataset clean = rcfd_test::linear_system_log(60, 100, 2);
+  CorruptionOptions o;
+  o.elements = {CorruptElement::kRew};
+  o.rate = 0.3;
+  o.seed = 5;
+  const auto res = corrupt_dataset(clean, o);
+  VecF m, s;
+  const Gcan g = train_gcan(res.data, m, s, small_gcan(), 6);
+  RepairReport r;
+  repair_dataset(g, res.data, &r, &res.records, /*duplicates=*/true);
+  const auto& e = element(r, "reward");
+  std::printf("rewards: %s\n", r.json().c_str());
+  EXPECT_GT(e.precision, 0.9);
+  EXPECT_GT(e.recall, 0.6);
+  EXPECT_LT(e.rmse_after, e.rmse_before);
+}

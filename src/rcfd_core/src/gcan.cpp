@@ -502,7 +502,10 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
     const auto& e = rep.calibration_clean ? cerr[static_cast<size_t>(j)] : err[static_cast<size_t>(j)];
     const auto& v = rep.calibration_clean ? cdev[static_cast<size_t>(j)] : dev[static_cast<size_t>(j)];
     s.err_median = quantile_of(e, 0.5);
-    s.err_iqr = quantile_of(e, 0.75) - quantile_of(e, 0.25);
+    // an uncertifiable channel (action, reward) may hold corrupted values in its upper tail: its
+    // spread comes from the lower half (for half-normal errors IQR = 0.831 s, Q50 - Q25 = 0.355 s)
+    s.err_iqr = j < od && rep.calibration_clean ? quantile_of(e, 0.75) - quantile_of(e, 0.25)
+                                               : 2.34f * (s.err_median - quantile_of(e, 0.25));
     s.edge_median = quantile_of(v, 0.5);
     s.edge_iqr = quantile_of(v, 0.75) - quantile_of(v, 0.25);
     auto sc = [&](float ee, float vv) {
