@@ -106,6 +106,9 @@ namespace rcfd {
 void LoadedPolicy::reset() const {
   if (runtime_) runtime_->reset(*state_);
 }
+void LoadedPolicy::set_repair(bool on) {
+  if (runtime_) runtime_->set_repair(on);
+}
 void LoadedPolicy::set_last_action(const Eigen::Ref<const VecF>& action) const {
   if (runtime_) runtime_->set_last_action(*state_, action);
 }

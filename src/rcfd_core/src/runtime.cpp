@@ -131,7 +131,8 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     for (int j = 0; j < od; ++j) {
       out.scores(j) = st.ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : st.ws.scores(j);
       out.flags[static_cast<size_t>(j)] = st.ws.flags[static_cast<size_t>(j)];
-      if (st.ws.flags[static_cast<size_t>(j)]) out.repaired(j) = st.feats(0, j) * g.scale_std(j) + g.scale_mean(j);
+      if (st.ws.flags[static_cast<size_t>(j)] && (repair_ || !std::isfinite(obs(j))))
+        out.repaired(j) = st.feats(0, j) * g.scale_std(j) + g.scale_mean(j);
     }
     out.flagged = count;
     // shift the window: the repaired observation becomes the newest past row

@@ -432,6 +432,8 @@ struct EvalArgs {
   int episodes = 10;
   uint64_t seed = 0;
   bool json = false;
+  double obs_noise = 0, obs_noise_scale = 1.0;  // live random observation corruption
+  bool no_repair = false;
 };
 
 int eval_cmd(const EvalArgs& a) {
@@ -440,14 +442,34 @@ int eval_cmd(const EvalArgs& a) {
   rcfd::MujocoEnv env(a.env);
   rcfd::PolicyFn policy;
   std::unique_ptr<rcfd::LoadedPolicy> loaded;
+  if (a.obs_noise < 0 || a.obs_noise > 1) throw UserError("--obs-noise must be in [0, 1]");
+  if (a.obs_noise > 0 && a.model.empty()) throw UserError("--obs-noise needs --model");
+  rcfd::Rng noise_rng(a.seed + 7919);
+  size_t det_tp = 0, det_fp = 0, det_fn = 0, det_steps = 0;
   std::string what = a.policy;
   if (!a.model.empty()) {
     if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
     loaded = std::make_unique<rcfd::LoadedPolicy>(a.model, env.obs_names());
     what = a.model + " (" + loaded->meta().algo + ")";
+    if (a.no_repair) loaded->set_repair(false);
     policy = [&, of = rcfd::VecF(env.obs_dim()), af = rcfd::VecF(env.act_dim())](const rcfd::VecD& x, rcfd::VecD& y) mutable {
       of = x.cast<float>();
+      // live corruption: with probability obs_noise, every channel + U[-eps, eps] std (the
+      // paper's random observation attack, std from the model's normalisation)
+      bool hit = false;
+      if (a.obs_noise > 0 && noise_rng.uniform() < a.obs_noise) {
+        hit = true;
+        for (Eigen::Index j = 0; j < of.size(); ++j)
+          of(j) += static_cast<float>(noise_rng.uniform(-a.obs_noise_scale, a.obs_noise_scale)) * loaded->meta().obs_std(j);
+      }
       loaded->act(of, af);
+      if (const rcfd::RuntimeOutput* ro = loaded->rcfd_output()) {
+        const bool flagged = ro->flagged > 0;
+        det_tp += hit && flagged;
+        det_fp += !hit && flagged;
+        det_fn += hit && !flagged;
+      }
+      ++det_steps;
       y = af.cast<double>();
     };
   } else {
@@ -466,13 +488,21 @@ int eval_cmd(const EvalArgs& a) {
               env.name().c_str(), r.mean_return, r.std_return, a.episodes, r.mean_length, r.mean_normalized,
               r.std_normalized);
   if (r.warnings > 0) std::printf("MuJoCo warnings: %s\n", env.warning_summary().c_str());
+  const bool scored = loaded && loaded->rcfd_output() && a.obs_noise > 0;
+  const double prec = det_tp + det_fp ? double(det_tp) / double(det_tp + det_fp) : 0.0;
+  const double rec = det_tp + det_fn ? double(det_tp) / double(det_tp + det_fn) : 0.0;
+  if (scored)
+    std::printf("live observation corruption (rate %.2f, scale %.2f, %s): detection precision %.3f recall %.3f over %zu steps\n",
+                a.obs_noise, a.obs_noise_scale, a.no_repair ? "repair off" : "repair on", prec, rec, det_steps);
   if (a.json) {
     json j = {{"env", env.name()},           {"policy", what},
               {"episodes", a.episodes},      {"seed", a.seed},
               {"mean_return", r.mean_return}, {"std_return", r.std_return},
               {"mean_normalized_score", r.mean_normalized}, {"std_normalized_score", r.std_normalized},
               {"mean_length", r.mean_length}, {"mujoco_warnings", r.warnings},
-              {"ref_random", env.reference_scores().random}, {"ref_expert", env.reference_scores().expert}};
+              {"ref_random", env.reference_scores().random}, {"ref_expert", env.reference_scores().expert},
+              {"obs_noise", a.obs_noise}, {"obs_noise_scale", a.obs_noise_scale}, {"repair", !a.no_repair}};
+    if (scored) j["detection"] = {{"precision", prec}, {"recall", rec}, {"steps", det_steps}};
     std::cout << j.dump() << std::endl;
   }
   return 0;
@@ -865,6 +895,9 @@ int main(int argc, char** argv) {
   evc->add_option("--model", ev.model, "model bundle (.rcfd) to run instead");
   evc->add_option("--episodes", ev.episodes, "number of episodes")->capture_default_str();
   evc->add_option("--seed", ev.seed, "seed of the reset noise and of the random policy")->capture_default_str();
+  evc->add_option("--obs-noise", ev.obs_noise, "live random observation corruption: probability per step")->capture_default_str();
+  evc->add_option("--obs-noise-scale", ev.obs_noise_scale, "epsilon of that corruption, in units of the model's obs std")->capture_default_str();
+  evc->add_flag("--no-repair", ev.no_repair, "RCFD models: diagnose but act on the received observation");
   evc->add_flag("--json", ev.json, "print a one-line JSON summary last");
 
   CollectArgs co;

@@ -47,6 +47,8 @@ class LoadedPolicy {
   /// the RCFD runtime's output for the last act() (null for other bundles)
   const RuntimeOutput* rcfd_output() const { return output_.get(); }
   const RcfdRuntime* rcfd_runtime() const { return runtime_.get(); }
+  /// RCFD: act on repaired (true, default) or received observations (diagnosis either way)
+  void set_repair(bool on);
   const PolicyMeta& meta() const { return meta_; }
   const Bundle& bundle() const { return bundle_; }
 

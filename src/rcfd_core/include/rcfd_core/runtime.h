@@ -67,6 +67,10 @@ class RcfdRuntime {
   /// diagnose, repair, disentangle, act (allocation-free)
   void step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, RuntimeOutput& out) const;
   const PolicyMeta& meta() const { return meta_; }
+  /// false: diagnose and report, but act on the observation as received (missing channels are
+  /// still filled in); for measuring what repair is worth
+  void set_repair(bool on) { repair_ = on; }
+  bool repair() const { return repair_; }
   bool has_gcan() const { return has_gcan_; }
   bool disentangled() const { return disentangle_; }
   const Gcan& gcan() const { return gcan_; }
@@ -78,7 +82,7 @@ class RcfdRuntime {
  private:
   void load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected);
   PolicyMeta meta_;
-  bool has_gcan_ = false, disentangle_ = true;
+  bool has_gcan_ = false, disentangle_ = true, repair_ = true;
   int latent_ = 0;
   Gcan gcan_;
   CausalVae vae_;
