@@ -1,19 +1,61 @@
 #!/usr/bin/env bash
-# `make demo`: the main job on the shipped data, end to end, in a few minutes on 2 cores:
-# validate the shipped hopper log, train IQL on it, evaluate the saved model in MuJoCo.
-# (It grows into the RCFD pipeline as the corruption, RCFD and node issues land.)
+# `make demo`: the main job on the shipped data, end to end, in about ten minutes on 2 cores:
+# corrupt the shipped hopper log (random observation corruption, rate 0.3, scale 1), train IQL
+# and RCFD on it, show what RCFD's diagnoser found in the log, then run both policies in MuJoCo
+# with live observation corruption, RCFD with and without repair. Summary: runs/demo/summary.md.
+# (The ROS pipeline with the fault injector: README, section RCFD.)
 set -euo pipefail
 RCFD="$1"
 cd "$(dirname "$0")/.."
 ROBOT=${ROBOT:-hopper}
-STEPS=${STEPS:-20000}
+STEPS=${STEPS:-10000}
 BAG=bags/$ROBOT-medium-replay.bag
-mkdir -p runs/demo
+OUT=runs/demo
+mkdir -p "$OUT"
 echo "== 1. the shipped log =="
 "$RCFD" inspect "$BAG" | head -n 6
-echo "== 2. IQL, $STEPS steps =="
-"$RCFD" train --algo iql --bag "$BAG" --config "config/$ROBOT.yaml" --steps "$STEPS" --seed 0 \
-  --eval-every $((STEPS / 4)) --eval-episodes 10 --out runs/demo/iql_$ROBOT.rcfd --run-dir runs/demo/iql_$ROBOT
-echo "== 3. the saved model in MuJoCo =="
-"$RCFD" eval --env "$ROBOT" --model runs/demo/iql_$ROBOT.rcfd --episodes 10 --seed 42
-echo "run folder: runs/demo/iql_$ROBOT (log.csv, config.yaml, checkpoint.rcfd)"
+echo "== 2. random observation corruption (rate 0.3, scale 1.0) =="
+[ -f "$OUT/$ROBOT-obs.bag" ] || "$RCFD" corrupt --in "$BAG" --out "$OUT/$ROBOT-obs.bag" --element obs --mode random \
+  --rate 0.3 --scale 1.0 --seed 0
+echo "== 3. IQL and RCFD, $STEPS steps each =="
+for algo in iql rcfd; do
+  "$RCFD" train --algo $algo --bag "$OUT/$ROBOT-obs.bag" --config "config/$ROBOT.yaml" --steps "$STEPS" --seed 0 \
+    --eval-every "$STEPS" --eval-episodes 10 --out "$OUT/${algo}_$ROBOT.rcfd" --run-dir "$OUT/${algo}_$ROBOT" --json \
+    2> "$OUT/${algo}_$ROBOT.err" | tail -n 1 > "$OUT/${algo}_train.json"
+  grep -v '^\[train\] step' "$OUT/${algo}_$ROBOT.err" | cut -c1-200 || true
+  tail -n 1 "$OUT/${algo}_$ROBOT.err" | tr '\r' '\n' | tail -n 1 | cut -c1-160
+done
+echo "== 4. what RCFD's diagnoser found in the log =="
+PLOT=""
+if /usr/bin/python3 -c "import sklearn, matplotlib" 2>/dev/null; then PLOT="--plot $OUT/tsne.png"; fi
+"$RCFD" analyze --model "$OUT/rcfd_$ROBOT.rcfd" --bag "$OUT/$ROBOT-obs.bag" --bootstrap 500 \
+  --tsne-out "$OUT/features.csv" $PLOT --json | tee "$OUT/analyze.txt" | grep -v '^{' || true
+tail -n 1 "$OUT/analyze.txt" > "$OUT/analyze.json"
+echo "== 5. in MuJoCo with live observation corruption (rate 0.3): IQL, RCFD, RCFD without repair =="
+"$RCFD" eval --env "$ROBOT" --model "$OUT/iql_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --json | tail -n 1 > "$OUT/eval_iql.json"
+"$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --json | tail -n 1 > "$OUT/eval_rcfd.json"
+"$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --no-repair --json | tail -n 1 > "$OUT/eval_rcfd_norepair.json"
+"$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --json | tail -n 1 > "$OUT/eval_rcfd_clean.json"
+/usr/bin/python3 - "$OUT" "$ROBOT" "$STEPS" <<'PY' | tee "$OUT/summary.md"
+import json, sys
+out, robot, steps = sys.argv[1:4]
+j = lambda n: json.load(open(f"{out}/{n}.json"))
+a = j("analyze")
+rows = [("IQL", j("eval_iql")), ("RCFD", j("eval_rcfd")), ("RCFD, repair off", j("eval_rcfd_norepair"))]
+print(f"# make demo: {robot}, random observation corruption (rate 0.3, scale 1.0), {steps} training steps, seed 0\n")
+print("| policy | live corruption | return | normalised score | detection precision / recall |")
+print("|---|---|---|---|---|")
+for name, e in rows:
+    d = e.get("detection")
+    det = f"{d['precision']:.3f} / {d['recall']:.3f}" if d else "–"
+    print(f"| {name} | rate {e['obs_noise']} | {e['mean_return']:.1f} ± {e['std_return']:.1f} | {e['mean_normalized_score']:.1f} ± {e['std_normalized_score']:.1f} | {det} |")
+c = j("eval_rcfd_clean")
+print(f"| RCFD | none | {c['mean_return']:.1f} ± {c['std_return']:.1f} | {c['mean_normalized_score']:.1f} ± {c['std_normalized_score']:.1f} | – |")
+for key, name in (("detection_with_duplicates", "offline repair of the log (duplicate check)"), ("detection_gcan_only", "GCAN alone")):
+    o = next(e for e in a[key] if e["element"] == "observation")
+    print(f"\n{name}: observations precision {o['precision']:.3f}, recall {o['recall']:.3f}, F1 {o['f1']:.3f}, "
+          f"repair RMSE {o['repair_rmse_before']:.3f} -> {o['repair_rmse_after']:.3f} (std units)")
+mi = a["mutual_information"]
+print(f"\nI(c; n) = {mi['nats']:.3f} nats, 95% CI [{mi['ci95'][0]:.3f}, {mi['ci95'][1]:.3f}]")
+PY
+echo "run folders: $OUT/iql_$ROBOT, $OUT/rcfd_$ROBOT; summary $OUT/summary.md"
