@@ -1,11 +1,11 @@
 cmake_minimum_required(VERSION 3.16)
 project(rcfd_ros CXX)
 
-find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater)
+find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 
-catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater)
+catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
 
 set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
@@ -22,10 +22,15 @@ rcfd_apply_flags(sim_node)
 add_executable(policy_node src/policy_node_main.cpp)
 target_link_libraries(policy_node rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(policy_node)
+# policy_node as a nodelet (zero-copy in a manager); the plain node is the same class
+add_library(rcfd_policy_nodelet src/policy_nodelet.cpp)
+target_link_libraries(rcfd_policy_nodelet rcfd_nodes ${catkin_LIBRARIES})
+rcfd_apply_flags(rcfd_policy_nodelet)
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 add_executable(fault_injector_node src/fault_injector_main.cpp)
 target_link_libraries(fault_injector_node rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(fault_injector_node)
-install(TARGETS rcfd_nodes sim_node policy_node fault_injector_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+install(TARGETS rcfd_nodes rcfd_policy_nodelet sim_node policy_node fault_injector_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
@@ -93,6 +98,10 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_fault_injector rcfd_nodes ${catkin_LIBRARIES})
   add_dependencies(test_fault_injector fault_injector_node ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_fault_injector)
+
+  # the same closed-loop checks with policy_node loaded as a nodelet
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/serve_nodelet.test.in ${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test @ONLY)
+  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test DEPENDENCIES test_serve rcfd_policy_nodelet)
 
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)

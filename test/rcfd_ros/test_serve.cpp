@@ -57,7 +57,12 @@ TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
   rcfd::LoadedPolicy policy(g_model);
   std::lock_guard<std::mutex> l(p.mu);
   rcfd::VecF a(3);
-  for (size_t i = 0; i < 50; ++i) {
+  // at start-up the first command can be published before sim_node's subscription is connected:
+  // the sim then re-sends the same state, policy_node refuses the repeated stamp, and its watchdog
+  // answers with the safe command (zeros); those leading steps are not the policy's own
+  size_t first = 0;
+  while (first < 10 && p.transitions[first].action == std::vector<float>{0.0f, 0.0f, 0.0f}) ++first;
+  for (size_t i = first; i < first + 50; ++i) {
     const auto& t = p.transitions[i];
     policy.act(Eigen::Map<const rcfd::VecF>(t.observation.data(), 11), a);
     for (int k = 0; k < 3; ++k) {
