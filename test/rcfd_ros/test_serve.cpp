@@ -8,6 +8,8 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -17,42 +19,10 @@
 namespace {
 std::string g_model;
 
-struct Probe {
-  std::mutex mu;
-  std::vector<rcfd_msgs::Transition> transitions;
-  std::vector<std_msgs::Float64MultiArray> commands;
-  std::vector<rcfd_msgs::Diagnosis> diagnoses;
-  ros::NodeHandle nh;
-  ros::Subscriber tr, cmd, dg;
-  ros::Publisher js;
-  Probe() {
-    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
-    cmd = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); commands.push_back(*m); });
-    dg = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 100, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); diagnoses.push_back(*m); });
-    js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
-  }
-  bool wait(const std::function<bool()>& done, double seconds = 15.0) {
-    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
-    while (ros::WallTime::now() < end) {
-      {
-        std::lock_guard<std::mutex> l(mu);
-        if (done()) return true;
-      }
-      ros::WallDuration(0.005).sleep();
-    }
-    return false;
-  }
-};
-
-bool pause_sim(bool on) {
-  std_srvs::SetBool s;
-  s.request.data = on;
-  return ros::service::call("/sim/pause", s) && s.response.success;
-}
 }  // namespace
 
 TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
-  Probe p;
+  rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 200; })) << "the sim/policy loop did not run";
   rcfd::LoadedPolicy policy(g_model);
   std::lock_guard<std::mutex> l(p.mu);
@@ -73,7 +43,7 @@ TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
 }
 
 TEST(Serve, PublishesADiagnosisPerState) {
-  Probe p;
+  rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 5; }));
   std::lock_guard<std::mutex> l(p.mu);
   const auto& d = p.diagnoses.back();
@@ -83,10 +53,10 @@ TEST(Serve, PublishesADiagnosisPerState) {
 }
 
 TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
-  Probe p;
+  rcfd_test::ServeProbe p;
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
-  ASSERT_TRUE(pause_sim(true));
+  ASSERT_TRUE(rcfd_test::pause_sim(true));
   // no more joint states: within input_timeout (0.5 s) the safe command appears
   {
     std::lock_guard<std::mutex> l(p.mu);
@@ -113,7 +83,7 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   EXPECT_TRUE(p.wait(saw_safe, 3.0));
   for (const auto& c : p.commands)
     for (double x : c.data) EXPECT_TRUE(std::isfinite(x));
-  ASSERT_TRUE(pause_sim(false));
+  ASSERT_TRUE(rcfd_test::pause_sim(false));
   const size_t before = p.transitions.size();
   EXPECT_TRUE(p.wait([&] { return p.transitions.size() > before + 20; })) << "the loop did not resume";
 }

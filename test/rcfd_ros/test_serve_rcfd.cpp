@@ -10,6 +10,8 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -20,42 +22,10 @@ namespace {
 std::string g_model;
 int g_max_repaired = 3;
 
-struct Probe {
-  std::mutex mu;
-  std::vector<rcfd_msgs::Transition> transitions;
-  std::vector<std_msgs::Float64MultiArray> commands;
-  std::vector<rcfd_msgs::Diagnosis> diagnoses;
-  ros::NodeHandle nh;
-  ros::Subscriber tr, cmd, dg;
-  ros::Publisher js;
-  Probe() {
-    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
-    cmd = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); commands.push_back(*m); });
-    dg = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); diagnoses.push_back(*m); });
-    js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
-  }
-  bool wait(const std::function<bool()>& done, double seconds = 20.0) {
-    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
-    while (ros::WallTime::now() < end) {
-      {
-        std::lock_guard<std::mutex> l(mu);
-        if (done()) return true;
-      }
-      ros::WallDuration(0.005).sleep();
-    }
-    return false;
-  }
-};
-
-bool pause_sim(bool on) {
-  std_srvs::SetBool s;
-  s.request.data = on;
-  return ros::service::call("/sim/pause", s) && s.response.success;
-}
 }  // namespace
 
 TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
-  Probe p;
+  rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 300; })) << "the sim/policy loop did not run";
   const rcfd::RcfdRuntime rt(g_model);
   auto st = rt.make_state();
@@ -88,7 +58,7 @@ TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
 }
 
 TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
-  Probe p;
+  rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 20; }));
   const rcfd::RcfdRuntime rt(g_model);
   std::lock_guard<std::mutex> l(p.mu);
@@ -106,10 +76,10 @@ TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
 }
 
 TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
-  Probe p;
+  rcfd_test::ServeProbe p;
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
-  ASSERT_TRUE(pause_sim(true));
+  ASSERT_TRUE(rcfd_test::pause_sim(true));
   ros::WallDuration(0.3).sleep();
   sensor_msgs::JointState js;
   js.header.stamp = ros::Time::now() + ros::Duration(0.5);
@@ -133,7 +103,7 @@ TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
     EXPECT_TRUE(std::isfinite(d.channels[7].repaired));
     EXPECT_GE(d.num_repaired, 1u);
   }
-  ASSERT_TRUE(pause_sim(false));
+  ASSERT_TRUE(rcfd_test::pause_sim(false));
 }
 
 int main(int argc, char** argv) {

@@ -8,6 +8,8 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -32,17 +34,7 @@ struct Probe {
     clk = nh.subscribe<rosgraph_msgs::Clock>("/clock", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); clocks.push_back(m->clock); });
     cmd = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   }
-  bool wait(const std::function<bool()>& done, double seconds = 10.0) {
-    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
-    while (ros::WallTime::now() < end) {
-      {
-        std::lock_guard<std::mutex> l(mu);
-        if (done()) return true;
-      }
-      ros::WallDuration(0.005).sleep();
-    }
-    return false;
-  }
+  bool wait(const std::function<bool()>& done, double seconds = 10.0) { return rcfd_test::wait_for(mu, done, seconds); }
   void send(std::vector<double> a) {
     std_msgs::Float64MultiArray m;
     m.data = std::move(a);
