@@ -99,7 +99,14 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_fault_injector fault_injector_node ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_fault_injector)
 
-  # the same closed-loop checks with policy_node loaded as a nodelet
+  # the same closed-loop checks with policy_node loaded as a nodelet; under the sanitizers the
+  # (uninstrumented) nodelet host must preload the ASan runtime before our plugin
+  set(RCFD_NODELET_ENV "")
+  if(RCFD_SANITIZE)
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE RCFD_LIBASAN
+                    OUTPUT_STRIP_TRAILING_WHITESPACE)
+    set(RCFD_NODELET_ENV "<env name=\"LD_PRELOAD\" value=\"${RCFD_LIBASAN}\"/>")
+  endif()
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/serve_nodelet.test.in ${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test @ONLY)
   add_rostest(${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test DEPENDENCIES test_serve rcfd_policy_nodelet)
 

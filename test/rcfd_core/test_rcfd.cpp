@@ -232,15 +232,19 @@ TEST(Runtime, RepairsNanChannelsAndRefusesAnotherRobot) {
   EXPECT_TRUE(rt.has_gcan());
   auto st = rt.make_state();
   auto out = rt.make_output();
-  // follow a clean episode: few flags; then a NaN channel is flagged and filled in
-  int flagged = 0;
-  for (int t = 0; t < 50; ++t) {
+  // follow ten clean episodes (the window reset at each start): few flags; the thresholds are
+  // calibrated for 2 % on held-out transitions of the (corrupted) log, so allow some slack
+  int flagged = 0, steps = 0;
+  for (Eigen::Index t = 0; t < 1000; ++t) {
+    if (c.clean.step[static_cast<size_t>(t)] == 0) rt.reset(st);
     rt.step(st, c.clean.obs.col(t), out);
     rt.set_last_action(st, c.clean.act.col(t));
     flagged += out.flagged > 0;
+    ++steps;
     ASSERT_TRUE(out.action.allFinite());
   }
-  EXPECT_LT(flagged, 10);
+  std::printf("runtime flagged %d of %d clean observations\n", flagged, steps);
+  EXPECT_LT(flagged, steps * 15 / 100);
   VecF obs = c.clean.obs.col(50);
   obs(1) = std::numeric_limits<float>::quiet_NaN();
   rt.step(st, obs, out);
