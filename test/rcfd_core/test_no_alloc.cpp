@@ -154,8 +154,7 @@ TEST(NoAlloc, RcfdRuntimeStep) {
   GcanConfig gc;
   gc.steps = 200;
   gc.batch = 32;
-  VecF m, s;
-  const Gcan g = train_gcan(d, m, s, gc, 1);
+  const Gcan g = train_gcan(d, gc, 1);
   RcfdConfig cfg;
   cfg.iql.obs_dim = 4;
   cfg.iql.act_dim = 2;

@@ -59,8 +59,7 @@ const Corrupted& corrupted_obs() {
 
 const Gcan& trained_gcan() {
   static const Gcan g = [] {
-    VecF m, s;
-    return train_gcan(corrupted_obs().data, m, s, small_gcan(), 5);
+    return train_gcan(corrupted_obs().data, small_gcan(), 5);
   }();
   return g;
 }
@@ -134,10 +133,9 @@ TEST(Gcan, LearnsTheLinearSystemAndFindsCorruptedObservations) {
 
 TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
   const Dataset clean = rcfd_test::linear_system_log(40, 100, 9);
-  VecF m, s;
   GcanConfig cfg = small_gcan();
   cfg.false_alarm = 0.02;
-  const Gcan g = train_gcan(clean, m, s, cfg, 4);
+  const Gcan g = train_gcan(clean, cfg, 4);
   RepairReport r;
   repair_dataset(g, clean, &r, nullptr, /*duplicates=*/false);
   const double rate = double(element(r, "observation").flagged) / double(clean.size());
@@ -291,8 +289,7 @@ TEST(Gcan, FindsReplacedRewards) {
   o.rate = 0.3;
   o.seed = 5;
   const auto res = corrupt_dataset(clean, o);
-  VecF m, s;
-  const Gcan g = train_gcan(res.data, m, s, small_gcan(), 6);
+  const Gcan g = train_gcan(res.data, small_gcan(), 6);
   RepairReport r;
   repair_dataset(g, res.data, &r, &res.records, /*duplicates=*/true);
   const auto& e = element(r, "reward");

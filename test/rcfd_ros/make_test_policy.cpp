@@ -35,7 +35,7 @@ int make_rcfd(const char* out, rcfd::MujocoEnv& env) {
   rcfd::GcanConfig gc;
   gc.steps = 400;
   gc.batch = 64;
-  const rcfd::Gcan g = rcfd::train_gcan(d, mean, sd, gc, 1);
+  const rcfd::Gcan g = rcfd::train_gcan(d, gc, 1);
   rcfd::RcfdConfig cfg;
   cfg.iql.obs_dim = env.obs_dim();
   cfg.iql.act_dim = env.act_dim();

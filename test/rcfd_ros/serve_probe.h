@@ -9,6 +9,7 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include <cmath>
 #include <functional>
 #include <mutex>
 #include <vector>
@@ -44,6 +45,17 @@ struct ServeProbe {
   }
   bool wait(const std::function<bool()>& done, double seconds = 20.0) { return wait_for(mu, done, seconds); }
 };
+
+/// A Hopper JointState, stamped half a second ahead, whose rooty velocity is NaN.
+inline sensor_msgs::JointState hopper_state_with_nan_velocity() {
+  sensor_msgs::JointState js;
+  js.header.stamp = ros::Time::now() + ros::Duration(0.5);
+  js.name = {"rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"};
+  js.position = {0, 1.25, 0, 0, 0, 0};
+  js.velocity = {0, 0, std::nan(""), 0, 0, 0};
+  js.effort = {0, 0, 0, 0, 0, 0};
+  return js;
+}
 
 inline bool pause_sim(bool on) {
   std_srvs::SetBool s;

@@ -69,12 +69,7 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   };
   EXPECT_TRUE(p.wait(saw_safe, 3.0)) << "no safe command after the input stopped";
   // a JointState with NaN, then one missing a joint: safe command, node alive
-  sensor_msgs::JointState js;
-  js.header.stamp = ros::Time::now() + ros::Duration(0.5);
-  js.name = {"rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"};
-  js.position = {0, 1.25, 0, 0, 0, 0};
-  js.velocity = {0, 0, std::nan(""), 0, 0, 0};
-  js.effort = {0, 0, 0, 0, 0, 0};
+  const sensor_msgs::JointState js = rcfd_test::hopper_state_with_nan_velocity();
   {
     std::lock_guard<std::mutex> l(p.mu);
     p.commands.clear();

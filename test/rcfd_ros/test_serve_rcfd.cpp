@@ -81,12 +81,7 @@ TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
   ASSERT_TRUE(rcfd_test::pause_sim(true));
   ros::WallDuration(0.3).sleep();
-  sensor_msgs::JointState js;
-  js.header.stamp = ros::Time::now() + ros::Duration(0.5);
-  js.name = {"rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"};
-  js.position = {0, 1.25, 0, 0, 0, 0};
-  js.velocity = {0, 0, std::nan(""), 0, 0, 0};
-  js.effort = {0, 0, 0, 0, 0, 0};
+  const sensor_msgs::JointState js = rcfd_test::hopper_state_with_nan_velocity();
   {
     std::lock_guard<std::mutex> l(p.mu);
     p.diagnoses.clear();

@@ -127,6 +127,13 @@ ParamList Gcan::params() {
   return p;
 }
 
+MatF Gcan::edge_mask() const {
+  MatF m = MatF::Ones(n_, n_);
+  m.diagonal().setZero();
+  m.col(n_ - 1).setZero();
+  return m;
+}
+
 Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Var* pred_out,
                std::map<std::string, Var>* parts) {
   const Eigen::Index C = X.cols();
@@ -318,14 +325,6 @@ void fill_graph(const Gcan& g, const MatF& now_obs, Eigen::Index now_i, Eigen::I
   }
 }
 
-// edges kept: no self-loops, and the reward never sends (the runtime does not know rewards)
-MatF gcan_mask(const Gcan& g) {
-  const int n = g.nodes();
-  MatF m = MatF::Ones(n, n);
-  m.diagonal().setZero();
-  m.col(n - 1).setZero();
-  return m;
-}
 
 bool same_state(const MatF& a, Eigen::Index i, const MatF& b, Eigen::Index k) {
   return (a.col(i).array() == b.col(k).array()).all();
@@ -347,9 +346,8 @@ void robust_scale(const Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
 }
 }  // namespace
 
-Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_std*/, const GcanConfig& cfg,
-                uint64_t seed, GcanTrainReport* report, const std::function<void(int64_t, double)>& progress,
-                const std::atomic<bool>* stop) {
+Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrainReport* report,
+                const std::function<void(int64_t, double)>& progress, const std::atomic<bool>* stop) {
   if (d.size() < 10) throw std::invalid_argument("GCAN: the dataset has fewer than 10 transitions");
   if (cfg.holdout <= 0 || cfg.holdout >= 1) throw std::invalid_argument("GCAN: holdout must be in (0, 1)");
   Gcan g(cfg, d.obs_dim(), d.act_dim(), d.info.observation_names, seed);
@@ -449,7 +447,7 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
   }
 
   // ---- held-out statistics ----
-  MatF feats(w + 1, n), full = gcan_mask(g);
+  MatF feats(w + 1, n), full = g.edge_mask();
   GcanWorkspace ws;
   // transitions whose next observation is certified clean: the next transition's observation
   // is the same state, bit for bit (independent corruption would make them differ)
@@ -494,7 +492,6 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
   const double f = cfg.false_alarm;
   const int ad = d.act_dim();
   const int gsize[3] = {od, ad, 1};
-  auto group_of = [&](int j) { return j < od ? 0 : j < od + ad ? 1 : 2; };
   std::vector<std::vector<float>> sc_all(static_cast<size_t>(n)), sc_clean(static_cast<size_t>(n));
   for (int j = 0; j < n; ++j) {
     auto& s = g.stats[static_cast<size_t>(j)];
@@ -508,10 +505,7 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
                                                : 2.34f * (s.err_median - quantile_of(e, 0.25));
     s.edge_median = quantile_of(v, 0.5);
     s.edge_iqr = quantile_of(v, 0.75) - quantile_of(v, 0.25);
-    auto sc = [&](float ee, float vv) {
-      return (ee - s.err_median) / (s.err_iqr + 0.01f) +
-             static_cast<float>(cfg.edge_weight) * (vv - s.edge_median) / (s.edge_iqr + 0.01f);
-    };
+    auto sc = [&](float ee, float vv) { return g.channel_score(j, ee, vv); };
     for (size_t k = 0; k < err[static_cast<size_t>(j)].size(); ++k)
       sc_all[static_cast<size_t>(j)].push_back(sc(err[static_cast<size_t>(j)][k], dev[static_cast<size_t>(j)][k]));
     for (size_t k = 0; k < cerr[static_cast<size_t>(j)].size(); ++k)
@@ -551,7 +545,6 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
       s.low = certified ? quantile_of(x, 0.9) : fence(x, 0.9);
     }
   }
-  (void)group_of;
   if (std::getenv("RCFD_GCAN_DEBUG"))
     for (int j = 0; j < n; ++j) {
       const auto& s = g.stats[static_cast<size_t>(j)];
@@ -592,13 +585,8 @@ Gcan train_gcan(const Dataset& d, const VecF& /*obs_mean*/, const VecF& /*obs_st
 }
 
 void Gcan::score(const MatF& feats, GcanWorkspace& w) const {
-  const float we = static_cast<float>(cfg_.edge_weight);
   w.scores.resize(n_);
-  for (int j = 0; j < n_; ++j) {
-    const auto& s = stats[static_cast<size_t>(j)];
-    w.scores(j) = (std::abs(w.pred(j) - feats(0, j)) - s.err_median) / (s.err_iqr + 0.01f) +
-                  we * (w.dev(j) - s.edge_median) / (s.edge_iqr + 0.01f);
-  }
+  for (int j = 0; j < n_; ++j) w.scores(j) = channel_score(j, std::abs(w.pred(j) - feats(0, j)), w.dev(j));
 }
 
 float Gcan::group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& w) const {
@@ -629,12 +617,8 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
       score(feats, w);
     } else {
       // the other elements are scored again against the repaired one (explaining away)
-      for (int j = 0; j < n_; ++j) {
-        const auto& s = stats[static_cast<size_t>(j)];
-        if (!w.flags[static_cast<size_t>(j)])
-          w.scores(j) = (std::abs(w.pred(j) - feats(0, j)) - s.err_median) / (s.err_iqr + 0.01f) +
-                        static_cast<float>(cfg_.edge_weight) * (w.dev(j) - s.edge_median) / (s.edge_iqr + 0.01f);
-      }
+      for (int j = 0; j < n_; ++j)
+        if (!w.flags[static_cast<size_t>(j)]) w.scores(j) = channel_score(j, std::abs(w.pred(j) - feats(0, j)), w.dev(j));
     }
     int best = -1;
     float best_ratio = 1.0f;
@@ -697,7 +681,7 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
   Dataset out = d;
   const int n = g.nodes(), od = g.obs_dim(), ad = g.act_dim(), w = g.config().window;
   const auto prev = previous_index(d);
-  MatF feats(w + 1, n), full = gcan_mask(g);
+  MatF feats(w + 1, n), full = g.edge_mask();
   GcanWorkspace ws;
   const char* names[4] = {"observation", "action", "reward", "next_observation"};
   std::vector<std::vector<uint8_t>> flagged(4, std::vector<uint8_t>(static_cast<size_t>(d.size()) * n, 0));

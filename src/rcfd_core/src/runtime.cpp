@@ -57,10 +57,7 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
       gcan_ = Gcan::load(b);
       if (gcan_.obs_dim() != od || gcan_.act_dim() != ad)
         throw std::runtime_error("the GCAN's sizes differ from the policy's channels");
-      const int n = gcan_.nodes();
-      mask_full_ = MatF::Ones(n, n);
-      mask_full_.diagonal().setZero();
-      mask_full_.col(n - 1).setZero();
+      mask_full_ = gcan_.edge_mask();
 
     }
   } catch (const std::runtime_error& e) {

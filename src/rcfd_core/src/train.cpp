@@ -35,6 +35,15 @@ void read_key(const YAML::Node& sec, const std::string& path, const std::string&
   }
 }
 
+// RIQL defaults (RIQL_config.py): N = 5, sigma = 1, alpha = 0.25, EDAC-style critic init
+void use_riql_value_learning(IqlConfig& c) {
+  c.num_critics = 5;
+  c.huber_sigma = 1.0;
+  c.quantile = 0.25;
+  c.clip_target = true;
+  c.edac_init = true;
+}
+
 void refuse_unknown(const YAML::Node& sec, const std::string& path, const std::string& section,
                     const std::set<std::string>& seen) {
   for (auto it = sec.begin(); it != sec.end(); ++it) {
@@ -60,12 +69,7 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
   TrainOptions o;
   o.algo = algo;
   if (algo == "riql") {
-    // RIQL defaults (RIQL_config.py): N = 5, sigma = 1, alpha = 0.25, normalised observations
-    o.iql.num_critics = 5;
-    o.iql.huber_sigma = 1.0;
-    o.iql.quantile = 0.25;
-    o.iql.clip_target = true;
-    o.iql.edac_init = true;
+    use_riql_value_learning(o.iql);
     o.normalize_obs = true;
   }
   if (algo == "rcfd") o.normalize_obs = true;  // the encoder sees normalised states
@@ -118,13 +122,7 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
       key("actor_lr_steps", r.iql.actor_lr_steps);
       bool robust = false;
       key("robust_value", robust);
-      if (robust) {  // RIQL's value learning (its defaults)
-        r.iql.num_critics = 5;
-        r.iql.huber_sigma = 1.0;
-        r.iql.quantile = 0.25;
-        r.iql.clip_target = true;
-        r.iql.edac_init = true;
-      }
+      if (robust) use_riql_value_learning(r.iql);
       key("lr", r.lr);
       key("latent", r.latent);
       key("encoder_hidden", r.encoder_hidden);
@@ -292,10 +290,8 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       gcan = Gcan::load(Bundle::load(gpath));
       if (opt.message) opt.message("GCAN: loaded " + gpath);
     } else {
-      VecF m0, s0;
-      obs_stats(data, m0, s0);
       if (opt.message) opt.message("GCAN: training the diagnoser for " + std::to_string(opt.rcfd.gcan_cfg.steps) + " steps");
-      gcan = train_gcan(data, m0, s0, opt.rcfd.gcan_cfg, opt.seed, &res.gcan,
+      gcan = train_gcan(data, opt.rcfd.gcan_cfg, opt.seed, &res.gcan,
                         [&](int64_t st, double l) {
                           if (opt.message && st % 1000 == 0) {
                             char buf[96];

@@ -82,8 +82,8 @@ enum GcanGroup : unsigned { kGroupObs = 1u, kGroupAct = 2u, kGroupRew = 4u };
 
 /// Scratch space for one inference (sized on first use, then reused: no allocation).
 struct GcanWorkspace {
-  MatF feats, id_plus, h, p, k, v, e, a, z, zp, hid;
-  VecF pred, mlp_out, dev, scores, cur, known;
+  MatF id_plus, h, p, k, v, e, a, zp, hid;
+  VecF pred, dev, scores, cur, known;
   MatF mask;
   std::vector<uint8_t> flags;   // per channel, after diagnose()
   std::vector<uint8_t> forced;  // per channel, set by the caller: known bad (e.g. NaN)
@@ -112,6 +112,15 @@ class Gcan {
   /// Predicts every channel of one sample (feats: (window + 1) x nodes, mask: nodes x nodes) into
   /// ws.pred, and the per-channel deviation of outgoing edges from edge_mean into ws.dev.
   void predict(const MatF& feats, const MatF& mask, GcanWorkspace& ws) const;
+  /// GDN's robust score of channel j for a prediction error and an edge deviation.
+  float channel_score(int j, float err, float dev) const {
+    const auto& s = stats[static_cast<size_t>(j)];
+    return (err - s.err_median) / (s.err_iqr + 0.01f) +
+           static_cast<float>(cfg_.edge_weight) * (dev - s.edge_median) / (s.edge_iqr + 0.01f);
+  }
+  /// Edges kept at diagnosis: no self-loops, and the reward never sends (the runtime does not
+  /// know rewards).
+  MatF edge_mask() const;
   /// Per-channel anomaly scores of the last predict() into ws.scores.
   void score(const MatF& feats, GcanWorkspace& ws) const;
   /// Diagnoses the "now" row of feats for the groups asked for (GcanGroup bits) and repairs the
@@ -157,9 +166,9 @@ struct GcanTrainReport {
   std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
 };
 
-/// Trains a GCAN on a dataset (normalisation from obs_mean/obs_std), then computes its held-out
-/// statistics, thresholds and repair weights.
-Gcan train_gcan(const Dataset& d, const VecF& obs_mean, const VecF& obs_std, const GcanConfig& cfg, uint64_t seed,
+/// Trains a GCAN on a dataset (its own robust per-channel normalisation), then computes its
+/// held-out statistics, thresholds and repair weights.
+Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed,
                 GcanTrainReport* report = nullptr, const std::function<void(int64_t, double)>& progress = {},
                 const std::atomic<bool>* stop = nullptr);
 
