@@ -8,7 +8,8 @@ add_message_files(FILES
   ChannelDiagnosis.msg
   Diagnosis.msg
   EpisodeStats.msg
-  Fault.msg)
+  Fault.msg
+  StepReward.msg)
 add_service_files(FILES Reset.srv)
 generate_messages(DEPENDENCIES std_msgs)
 catkin_package(CATKIN_DEPENDS message_runtime std_msgs)

@@ -34,7 +34,7 @@ install(TARGETS rcfd_nodes rcfd_policy_nodelet sim_node policy_node fault_inject
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
-add_library(rcfd_ros_io src/bag_io.cpp)
+add_library(rcfd_ros_io src/bag_io.cpp src/transition_assembler.cpp)
 target_include_directories(rcfd_ros_io PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(rcfd_ros_io ${catkin_LIBRARIES})
 add_dependencies(rcfd_ros_io ${catkin_EXPORTED_TARGETS})
@@ -47,7 +47,13 @@ target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd)
 
-install(TARGETS rcfd rcfd_ros_io RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+add_executable(transition_recorder src/transition_recorder.cpp src/transition_recorder_main.cpp)
+target_include_directories(transition_recorder PRIVATE include ${catkin_INCLUDE_DIRS})
+target_link_libraries(transition_recorder rcfd_ros_io ${catkin_LIBRARIES})
+add_dependencies(transition_recorder ${catkin_EXPORTED_TARGETS})
+rcfd_apply_flags(transition_recorder)
+
+install(TARGETS rcfd rcfd_ros_io transition_recorder RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${RCFD_WORKSPACE_DIR}/test/rcfd_ros)
@@ -109,6 +115,15 @@ if(CATKIN_ENABLE_TESTING)
   endif()
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/serve_nodelet.test.in ${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test @ONLY)
   add_rostest(${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test DEPENDENCIES test_serve rcfd_policy_nodelet)
+
+  # transition_recorder live and on `rosbag play` of a raw log, in both sim modes
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/recorder.test.in ${CMAKE_CURRENT_BINARY_DIR}/recorder.test @ONLY)
+  add_rostest_gtest(test_recorder ${CMAKE_CURRENT_BINARY_DIR}/recorder.test ${RCFD_TEST_DIR}/test_recorder.cpp)
+  target_include_directories(test_recorder PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_recorder rcfd_ros_io ${catkin_LIBRARIES})
+  add_dependencies(test_recorder sim_node policy_node transition_recorder rcfd_test_policy ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_recorder)
+  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/recorder.test ARGS mode:=realtime DEPENDENCIES test_recorder)
 
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)

@@ -2,7 +2,9 @@
 #include <rcfd_msgs/DatasetInfo.h>
 #include <rcfd_msgs/Transition.h>
 #include <rcfd_ros/bag_io.h>
+#include <rcfd_ros/transition_assembler.h>
 #include <rosbag/bag.h>
+#include <rosbag/view.h>
 
 #include <gtest/gtest.h>
 
@@ -184,61 +186,96 @@ TEST(BagIo, ReportsNanTimeAndEpisodeProblems) {
   fs::remove_all(dir);
 }
 
-// ---- raw robot logs: JointState + command + reward (+ EpisodeStats), aligned by time ----
+// ---- raw robot logs: JointState + StepReward, aligned by stamps (never by record time) ----
 #include <rcfd_core/eval.h>
-#include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_msgs/StepReward.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64.h>
-#include <std_msgs/Float64MultiArray.h>
 
 namespace {
-sensor_msgs::JointState joint_state(const rcfd::MujocoEnv& env, bool reversed) {
+sensor_msgs::JointState joint_state(const rcfd::MujocoEnv& env, const rcfd::VecD& applied, bool reversed, ros::Time stamp) {
   sensor_msgs::JointState js;
+  js.header.stamp = stamp;
   const auto q = env.qpos(), v = env.qvel();
   for (size_t j = 0; j < env.joint_names().size(); ++j) {
     const size_t k = reversed ? env.joint_names().size() - 1 - j : j;
-    js.name.push_back(env.joint_names()[k]);
+    const std::string& name = env.joint_names()[k];
+    js.name.push_back(name);
     js.position.push_back(q(static_cast<Eigen::Index>(k)));
     js.velocity.push_back(v(static_cast<Eigen::Index>(k)));
-    js.effort.push_back(0.0);
+    double effort = 0;  // gear * applied action on the actuated joints, as sim_node publishes
+    for (int a = 0; a < env.act_dim(); ++a)
+      if (env.act_names()[static_cast<size_t>(a)] == name) effort = env.gear(a) * std::clamp(applied(a), -1.0, 1.0);
+    js.effort.push_back(effort);
   }
   return js;
 }
 
-// a real MuJoCo rollout logged the way a robot would log it, plus the transitions it should give
-rcfd::Dataset write_robot_log(const std::string& path, int steps, size_t action_size = 3) {
+struct RobotLogOptions {
+  int steps = 120;
+  long lose_state = -1;  // index of a step whose s' JointState is not in the log
+  bool float64_rewards = false;
+};
+
+// A real MuJoCo rollout logged the way a robot's raw log arrives: per topic in order, but across
+// topics the record times interleave (a reward may be recorded before the state its step
+// produced), states are republished with their stamp while the robot waits, joint order varies.
+// Returns the transitions it should give (a lost state removes its step and the next one).
+rcfd::Dataset write_robot_log(const std::string& path, const RobotLogOptions& o = {}) {
   rcfd::MujocoEnv env("hopper");
   rosbag::Bag bag(path, rosbag::bagmode::Write);
   auto policy = rcfd::random_policy(3, 1);
   rcfd::Dataset truth;
-  rcfd::VecD obs = env.reset(5), next(11), a;
-  double T = 10.0;
-  uint32_t ep = 0, st = 0;
-  bag.write("joint_states", ros::Time(T), joint_state(env, false));
-  for (int k = 0; k < steps; ++k) {
+  truth.reset(11, 3, 16);
+  rcfd::VecD obs = env.reset(5), next(11), a = rcfd::VecD::Zero(3);
+  double T = 10.0, S = 1.0;  // record time, stamp
+  uint32_t ep = 0, st = 0, out_ep = 0, out_st = 0;
+  bag.write("joint_states", ros::Time(T), joint_state(env, a, false, ros::Time(S)));
+  long skip_next = -1;
+  for (int k = 0; k < o.steps; ++k) {
     policy(obs, a);
-    std_msgs::Float64MultiArray cmd;
-    cmd.data.assign(a.data(), a.data() + a.size());
-    cmd.data.resize(action_size, 0.0);
-    bag.write("rcfd/command", ros::Time(T + 0.001), cmd);
+    a *= 1.5;  // some actions outside [-1, 1]: the log holds what was applied (clipped)
     const rcfd::StepResult r = env.step(a, next);
-    std_msgs::Float64 rew;
-    rew.data = r.reward;
-    bag.write("rcfd/reward", ros::Time(T + 0.002), rew);
-    bag.write("joint_states", ros::Time(T + 0.003), joint_state(env, k % 3 == 1));  // order changes: by name
-    truth.push(obs.cast<float>(), a.cast<float>(), static_cast<float>(r.reward), next.cast<float>(), r.terminated,
-               r.truncated, ep, st++);
+    S += env.dt();
+    rcfd_msgs::StepReward rew;
+    rew.header.stamp = ros::Time(S);
+    rew.episode = ep;
+    rew.step = st;
+    rew.reward = r.reward;
+    rew.terminal = r.terminated;
+    rew.timeout = r.truncated;
+    const double reward_at = k % 2 ? T + 0.002 : T + 0.004;  // before or after the state
+    if (o.float64_rewards) {
+      std_msgs::Float64 f;
+      f.data = r.reward;
+      bag.write("rcfd/reward", ros::Time(reward_at), f);
+    } else {
+      bag.write("rcfd/reward", ros::Time(reward_at), rew);
+    }
+    const auto js = joint_state(env, a, k % 3 == 1, ros::Time(S));  // joint order changes: mapped by name
+    if (k != o.lose_state) bag.write("joint_states", ros::Time(T + 0.003), js);
+    if (k % 7 == 3) bag.write("joint_states", ros::Time(T + 0.006), js);  // republished, same stamp
+    if (k == o.lose_state) {
+      skip_next = k + 1;
+      if (out_st > 0) ++out_ep;
+      out_st = 0;
+    } else if (k == skip_next) {
+      // the step after a lost state has no proven predecessor
+    } else {
+      truth.push(obs.cast<float>(), a.cwiseMax(-1.0).cwiseMin(1.0).cast<float>(), static_cast<float>(r.reward),
+                 next.cast<float>(), r.terminated, r.truncated, out_ep, out_st++);
+    }
     T += env.dt();
     obs = next;
+    ++st;
     if (r.terminated || r.truncated) {
-      rcfd_msgs::EpisodeStats es;
-      es.terminated = r.terminated;
-      es.truncated = r.truncated;
-      bag.write("rcfd/episode", ros::Time(T + 0.004), es);
+      S += env.dt();
       obs = env.reset(100 + ep);
-      bag.write("joint_states", ros::Time(T + 0.005), joint_state(env, false));
+      bag.write("joint_states", ros::Time(T + 0.005), joint_state(env, a, false, ros::Time(S)));
       ++ep;
       st = 0;
+      if (truth.size() && out_st > 0) ++out_ep;
+      out_st = 0;
       T += 0.01;
     }
   }
@@ -246,47 +283,97 @@ rcfd::Dataset write_robot_log(const std::string& path, int steps, size_t action_
   truth.shrink();
   return truth;
 }
-}  // namespace
 
-TEST(RawLog, AlignsJointStatesCommandsAndRewardsIntoTransitions) {
-  const fs::path dir = tmp_dir();
-  const std::string p = (dir / "robot.bag").string();
-  const rcfd::Dataset truth = write_robot_log(p, 120);
-  BagReport rep;
-  const rcfd::Dataset d = rcfd_ros::read_raw_log_bag(p, "hopper", {}, &rep);
+void expect_same(const rcfd::Dataset& d, const rcfd::Dataset& truth) {
   ASSERT_EQ(d.size(), truth.size());
-  EXPECT_TRUE(d.obs.isApprox(truth.obs, 1e-6f));
-  EXPECT_TRUE(d.next_obs.isApprox(truth.next_obs, 1e-6f));
-  EXPECT_EQ(d.act, truth.act);
+  EXPECT_EQ(d.obs, truth.obs);
+  EXPECT_EQ(d.next_obs, truth.next_obs);
+  EXPECT_TRUE(d.act.isApprox(truth.act, 1e-6f));
   EXPECT_EQ(d.rew, truth.rew);
   EXPECT_EQ(d.terminal, truth.terminal);
+  EXPECT_EQ(d.timeout, truth.timeout);
   EXPECT_EQ(d.episode, truth.episode);
+  EXPECT_EQ(d.step, truth.step);
+}
+}  // namespace
+
+TEST(RawLog, AlignsJointStatesAndRewardsByStampIntoTransitions) {
+  const fs::path dir = tmp_dir();
+  const std::string p = (dir / "robot.bag").string();
+  const rcfd::Dataset truth = write_robot_log(p);
+  BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_raw_log_bag(p, "hopper", {}, &rep);
+  expect_same(d, truth);
   EXPECT_GE(d.num_episodes(), 2u) << "the random hopper falls within 120 steps";
   bool drift_reported = false;
-  for (const auto& f : rep.findings) drift_reported |= f.message.find("joint names or order changed") != std::string::npos;
+  for (const auto& f : rep.findings) {
+    drift_reported |= f.message.find("joint names or order changed") != std::string::npos;
+    EXPECT_EQ(f.message.find("skipped"), std::string::npos) << f.message;
+  }
   EXPECT_TRUE(drift_reported);
   EXPECT_TRUE(rep.ok());
   fs::remove_all(dir);
 }
 
-TEST(RawLog, RefusesMissingJointsTopicsAndWrongActionSizes) {
+TEST(RawLog, ALostStateSkipsTheTwoStepsItBelongsToAndSplitsTheEpisode) {
   const fs::path dir = tmp_dir();
-  const std::string wrong = (dir / "wrong_action.bag").string();
-  write_robot_log(wrong, 5, 4);
+  const std::string p = (dir / "lossy.bag").string();
+  RobotLogOptions o;
+  o.lose_state = 5;
+  const rcfd::Dataset truth = write_robot_log(p, o);
+  BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_raw_log_bag(p, "hopper", {}, &rep);
+  expect_same(d, truth);
+  bool reported = false;
+  for (const auto& f : rep.findings) reported |= f.message.find("2 steps could not be aligned") != std::string::npos;
+  EXPECT_TRUE(reported);
+  // the importer's output is a valid transition bag (episodes renumbered, steps contiguous)
+  const std::string out = (dir / "out.bag").string();
+  rcfd_ros::write_transition_bag(out, d, 0.008);
+  BagReport rep2;
+  const rcfd::Dataset back = rcfd_ros::read_transition_bag(out, &rep2);
+  for (const auto& f : rep2.findings) EXPECT_EQ(f.message.find("step"), std::string::npos) << f.message;
+  expect_same(back, truth);
+  fs::remove_all(dir);
+}
+
+TEST(RawLog, TheAssemblerIsIndependentOfArrivalOrderAcrossTopics) {
+  // the same log fed with every reward first, then every state: the same transitions
+  const fs::path dir = tmp_dir();
+  const std::string p = (dir / "robot.bag").string();
+  const rcfd::Dataset truth = write_robot_log(p);
+  rosbag::Bag bag(p, rosbag::bagmode::Read);
+  rcfd_ros::TransitionAssembler as("hopper");
+  for (const auto& mi : rosbag::View(bag, rosbag::TopicQuery("rcfd/reward"))) as.add_reward(*mi.instantiate<rcfd_msgs::StepReward>());
+  for (const auto& mi : rosbag::View(bag, rosbag::TopicQuery("joint_states"))) as.add_state(*mi.instantiate<sensor_msgs::JointState>());
+  as.finish();
+  expect_same(as.take(), truth);
+  EXPECT_GT(as.stats().duplicate_states, 10u);
+  fs::remove_all(dir);
+}
+
+TEST(RawLog, RefusesMissingJointsTopicsAndUnstampedRewards) {
+  const fs::path dir = tmp_dir();
+  const std::string f64 = (dir / "float64_rewards.bag").string();
+  RobotLogOptions o;
+  o.steps = 5;
+  o.float64_rewards = true;
+  write_robot_log(f64, o);
   try {
-    rcfd_ros::read_raw_log_bag(wrong, "hopper");
+    rcfd_ros::read_raw_log_bag(f64, "hopper");
     FAIL();
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("topic rcfd/command, message 0: 4 action values, expected 3"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("topic rcfd/reward, message 0: expected rcfd_msgs/StepReward"), std::string::npos) << e.what();
   }
   // the walker needs joints the hopper log does not have
   const std::string ok = (dir / "hopper.bag").string();
-  write_robot_log(ok, 5);
+  o.float64_rewards = false;
+  write_robot_log(ok, o);
   try {
     rcfd_ros::read_raw_log_bag(ok, "walker2d");
     FAIL();
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("joint 'thigh_left_joint' missing"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("topic joint_states, message 0: joint 'thigh_left_joint' missing"), std::string::npos) << e.what();
   }
   rcfd_ros::RawLogTopics t;
   t.reward = "reward_typo";

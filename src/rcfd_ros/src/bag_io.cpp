@@ -1,14 +1,11 @@
 // rcfd_ros: transition bag I/O.
 #include "rcfd_ros/bag_io.h"
+#include "rcfd_ros/transition_assembler.h"
 
 #include <rcfd_core/env.h>
 #include <rcfd_msgs/CorruptionRecord.h>
 #include <rcfd_msgs/DatasetInfo.h>
-#include <rcfd_msgs/EpisodeStats.h>
 #include <sensor_msgs/JointState.h>
-#include <std_msgs/Float32.h>
-#include <std_msgs/Float64.h>
-#include <std_msgs/Float64MultiArray.h>
 #include <rcfd_msgs/Transition.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
@@ -199,153 +196,61 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
   return d;
 }
 
-namespace {
-struct Stamped {
-  ros::Time t;
-  size_t index;  // message index within its topic
-};
-}  // namespace
-
 rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_name, const RawLogTopics& topics,
                                BagReport* report) {
   BagReport local;
   BagReport& rep = report ? *report : local;
   rep = BagReport{};
-  rcfd::MujocoEnv env(env_name);
+  TransitionAssembler as(env_name);
   rosbag::Bag bag;
   try {
     bag.open(path, rosbag::bagmode::Read);
   } catch (const std::exception& e) {
     fail(path, std::string("cannot open: ") + e.what());
   }
-  const int od = env.obs_dim(), ad = env.act_dim();
-  // observation channel -> (joint name, position or velocity)
-  std::vector<std::pair<std::string, bool>> channels;
-  for (const auto& n : env.obs_names()) {
-    const auto slash = n.rfind('/');
-    channels.emplace_back(n.substr(0, slash), n.substr(slash + 1) == "position");
-  }
-  const bool clip_vel = env.name() != "halfcheetah";
-
-  std::vector<Stamped> js_t, act_t, rew_t, ep_t;
-  std::vector<Eigen::VectorXf> js;
-  std::vector<Eigen::VectorXf> acts;
-  std::vector<float> rews;
-  std::vector<std::pair<bool, bool>> ep_flags;  // terminated, truncated
   std::vector<std::string> first_names;
-  size_t drift = 0;
-  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{topics.joint_states, topics.action, topics.reward, topics.episode}));
-  std::map<std::string, size_t> count;
+  size_t drift = 0, n_js = 0, n_rew = 0;
+  ros::Time first, last;
+  rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{topics.joint_states, topics.reward}));
   for (const rosbag::MessageInstance& mi : view) {
     const std::string& topic = mi.getTopic();
-    const size_t idx = count[topic]++;
+    const size_t idx = topic == topics.joint_states ? n_js++ : n_rew++;
     const std::string where = "topic " + topic + ", message " + std::to_string(idx);
     ++rep.messages;
+    if (rep.messages == 1) first = mi.getTime();
+    last = mi.getTime();
     if (topic == topics.joint_states) {
       auto m = mi.instantiate<sensor_msgs::JointState>();
       if (!m) fail(path, where + ": expected sensor_msgs/JointState, got " + mi.getDataType());
       if (first_names.empty()) first_names = m->name;
       else if (m->name != first_names && drift++ < 5)
         rep.findings.push_back({"warning", where + ": joint names or order changed (mapped by name)"});
-      Eigen::VectorXf o(od);
-      for (int c = 0; c < od; ++c) {
-        const auto& [joint, is_pos] = channels[static_cast<size_t>(c)];
-        const auto it = std::find(m->name.begin(), m->name.end(), joint);
-        if (it == m->name.end()) fail(path, where + ": joint '" + joint + "' missing (needed for " + env.obs_names()[static_cast<size_t>(c)] + ")");
-        const auto j = static_cast<size_t>(it - m->name.begin());
-        const auto& field = is_pos ? m->position : m->velocity;
-        if (field.size() != m->name.size())
-          fail(path, where + ": " + (is_pos ? "position" : "velocity") + " has " + std::to_string(field.size()) + " values for " + std::to_string(m->name.size()) + " names");
-        double v = field[j];
-        if (!is_pos && clip_vel) v = std::clamp(v, -10.0, 10.0);
-        o(c) = static_cast<float>(v);
-      }
-      js.push_back(o);
-      js_t.push_back({mi.getTime(), idx});
-    } else if (topic == topics.action) {
-      auto m = mi.instantiate<std_msgs::Float64MultiArray>();
-      if (!m) fail(path, where + ": expected std_msgs/Float64MultiArray, got " + mi.getDataType());
-      if (static_cast<int>(m->data.size()) != ad)
-        fail(path, where + ": " + std::to_string(m->data.size()) + " action values, expected " + std::to_string(ad) + " for " + env.name());
-      Eigen::VectorXf a(ad);
-      for (int i = 0; i < ad; ++i) a(i) = static_cast<float>(m->data[static_cast<size_t>(i)]);
-      acts.push_back(a);
-      act_t.push_back({mi.getTime(), idx});
-    } else if (topic == topics.reward) {
-      if (auto r64 = mi.instantiate<std_msgs::Float64>()) rews.push_back(static_cast<float>(r64->data));
-      else if (auto r32 = mi.instantiate<std_msgs::Float32>()) rews.push_back(r32->data);
-      else fail(path, where + ": expected std_msgs/Float64 or Float32, got " + mi.getDataType());
-      rew_t.push_back({mi.getTime(), idx});
-    } else if (topic == topics.episode) {
-      auto m = mi.instantiate<rcfd_msgs::EpisodeStats>();
-      if (!m) fail(path, where + ": expected rcfd_msgs/EpisodeStats, got " + mi.getDataType());
-      ep_flags.emplace_back(m->terminated, m->truncated);
-      ep_t.push_back({mi.getTime(), idx});
-    }
-  }
-  for (const auto& [name, v] : std::vector<std::pair<std::string, size_t>>{{topics.joint_states, js.size()}, {topics.action, acts.size()}, {topics.reward, rews.size()}})
-    if (v == 0) fail(path, "missing topic " + name);
-  if (ep_t.empty()) rep.findings.push_back({"warning", "no " + topics.episode + " messages: the log is read as one episode"});
-
-  rcfd::Dataset d;
-  d.info.env = env.name();
-  d.info.observation_names = env.obs_names();
-  d.info.action_names = env.act_names();
-  d.info.action_low.assign(static_cast<size_t>(ad), -1.0f);
-  d.info.action_high.assign(static_cast<size_t>(ad), 1.0f);
-  d.info.producer = "raw log " + path;
-  d.reset(od, ad, static_cast<Eigen::Index>(acts.size()));
-  auto last_at_or_before = [](const std::vector<Stamped>& v, ros::Time t) -> long {
-    auto it = std::upper_bound(v.begin(), v.end(), t, [](ros::Time x, const Stamped& s) { return x < s.t; });
-    return it == v.begin() ? -1 : static_cast<long>(it - v.begin()) - 1;
-  };
-  auto first_after = [](const std::vector<Stamped>& v, ros::Time t) -> long {
-    auto it = std::upper_bound(v.begin(), v.end(), t, [](ros::Time x, const Stamped& s) { return x < s.t; });
-    return it == v.end() ? -1 : static_cast<long>(it - v.begin());
-  };
-  uint32_t ep = 0, st = 0;
-  size_t skipped = 0, nan_count = 0;
-  size_t next_ep = 0;
-  for (size_t k = 0; k < acts.size(); ++k) {
-    const ros::Time t = act_t[k].t;
-    const ros::Time t_next = k + 1 < acts.size() ? act_t[k + 1].t : ros::TIME_MAX;
-    const long s_i = last_at_or_before(js_t, t), s2_i = first_after(js_t, t), r_i = first_after(rew_t, t);
-    const bool ok = s_i >= 0 && s2_i >= 0 && js_t[static_cast<size_t>(s2_i)].t <= t_next && r_i >= 0 &&
-                    rew_t[static_cast<size_t>(r_i)].t <= t_next;
-    // an episode end between this command and the next closes the episode after this step
-    bool term = false, tout = false;
-    while (next_ep < ep_t.size() && ep_t[next_ep].t <= t) ++next_ep;  // stale markers
-    const bool ends = next_ep < ep_t.size() && ep_t[next_ep].t <= t_next;
-    if (ends) {
-      term = ep_flags[next_ep].first;
-      tout = !term;
-    }
-    if (!ok) {
-      if (skipped++ < 5)
-        rep.findings.push_back({"warning", "topic " + topics.action + ", message " + std::to_string(act_t[k].index) +
-                                               ": no state before, state after or reward after it; skipped"});
+      Eigen::VectorXf o, a;
+      const std::string problem = as.mapper().map(*m, o, a);
+      // a missing joint is a log for another robot (or a wrong remap): nothing can be aligned
+      if (problem.find("missing") != std::string::npos) fail(path, where + ": " + problem + " (needed by " + env_name + ")");
+      as.add_state(*m);
     } else {
-      const auto& o = js[static_cast<size_t>(s_i)];
-      const auto& o2 = js[static_cast<size_t>(s2_i)];
-      const float r = rews[static_cast<size_t>(r_i)];
-      if (!o.allFinite() || !o2.allFinite() || !acts[k].allFinite() || !std::isfinite(r)) {
-        if (nan_count++ < 5)
-          rep.findings.push_back({"error", "topic " + topics.action + ", message " + std::to_string(act_t[k].index) + ": NaN or Inf in the aligned transition"});
-      }
-      d.push(o, acts[k].cwiseMax(-1.0f).cwiseMin(1.0f), r, o2, term, tout, ep, st);
-      ++st;
-    }
-    if (ends) {
-      ++next_ep;
-      ++ep;
-      st = 0;
+      auto m = mi.instantiate<rcfd_msgs::StepReward>();
+      if (!m) fail(path, where + ": expected rcfd_msgs/StepReward (stamped like the JointState its step produced), got " + mi.getDataType());
+      as.add_reward(*m);
     }
   }
-  d.shrink();
-  if (skipped) rep.findings.push_back({"warning", std::to_string(skipped) + " commands could not be aligned"});
-  if (nan_count) rep.findings.push_back({"error", std::to_string(nan_count) + " aligned transitions hold NaN or Inf"});
+  if (n_js == 0) fail(path, "missing topic " + topics.joint_states + " (sensor_msgs/JointState)");
+  if (n_rew == 0) fail(path, "missing topic " + topics.reward + " (rcfd_msgs/StepReward)");
+  as.finish();
+  const AssemblerStats& s = as.stats();
+  if (s.skipped_steps)
+    rep.findings.push_back({"warning", std::to_string(s.skipped_steps) + " steps could not be aligned and were skipped (last: " + s.last_problem + ")"});
+  if (s.invalid_states)
+    rep.findings.push_back({"warning", std::to_string(s.invalid_states) + " JointState messages were invalid"});
+  if (s.out_of_order_states || s.out_of_order_rewards)
+    rep.findings.push_back({"warning", std::to_string(s.out_of_order_states + s.out_of_order_rewards) + " messages had stamps that go backwards (ignored)"});
   if (drift) rep.findings.push_back({"warning", std::to_string(drift) + " JointState messages changed joint names or order"});
-  if (!act_t.empty()) rep.duration_s = (act_t.back().t - act_t.front().t).toSec();
+  if (s.transitions == 0) rep.findings.push_back({"error", "no transition could be assembled"});
+  rep.duration_s = (last - first).toSec();
+  rcfd::Dataset d = as.take();
+  d.info.producer = "raw log " + path + " (" + std::to_string(s.transitions) + " transitions, " + std::to_string(s.skipped_steps) + " steps skipped, " + std::to_string(s.duplicate_states) + " republished states)";
   return d;
 }
 

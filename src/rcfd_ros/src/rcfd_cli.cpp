@@ -692,6 +692,29 @@ int subsample_cmd(const std::string& in, const std::string& out, int64_t max_tra
   return 0;
 }
 
+// ---- rcfd import ----
+int import_cmd(const std::string& in, const std::string& out, const std::string& robot, const rcfd_ros::RawLogTopics& topics,
+               const std::string& compression, bool as_json, const std::string& cmdline) {
+  if (compression != "none" && compression != "lz4" && compression != "bz2")
+    throw UserError("--compression must be none, lz4 or bz2, got '" + compression + "'");
+  rcfd_ros::BagReport rep;
+  rcfd::Dataset d = rcfd_ros::read_raw_log_bag(in, robot, topics, &rep);
+  for (const auto& f : rep.findings) std::fprintf(stderr, "%s: %s: %s\n", in.c_str(), f.severity.c_str(), f.message.c_str());
+  if (!rep.ok()) throw UserError(in + ": no usable transitions (see the errors above)");
+  d.info.producer += " | " + cmdline;
+  rcfd::MujocoEnv env(robot);
+  rcfd_ros::write_transition_bag(out, d, env.dt(), compression);
+  const auto rets = d.episode_returns();
+  std::printf("%lld transitions in %zu episodes (%zu complete) -> %s\n", static_cast<long long>(d.size()), d.num_episodes(),
+              rets.size(), out.c_str());
+  if (as_json)
+    std::cout << json({{"in", in}, {"out", out}, {"env", d.info.env}, {"transitions", d.size()}, {"episodes", d.num_episodes()},
+                       {"complete_episodes", rets.size()}, {"findings", rep.findings.size()}})
+                     .dump()
+              << std::endl;
+  return 0;
+}
+
 // ---- rcfd inspect ----
 int inspect_bag(const std::string& path, const std::string& raw_env, bool as_json) {
   rcfd_ros::BagReport rep;
@@ -886,7 +909,19 @@ int main(int argc, char** argv) {
   insp->add_flag("--json", inspect_json, "print a one-line JSON summary last");
   std::string inspect_env;
   insp->add_option("--raw-env", inspect_env,
-                   "read a raw robot log (joint_states, rcfd/command, rcfd/reward, rcfd/episode) for this robot");
+                   "read a raw robot log (joint_states, rcfd/reward as rcfd_msgs/StepReward) for this robot");
+
+  std::string im_in, im_out, im_robot, im_comp = "bz2";
+  bool im_json = false;
+  rcfd_ros::RawLogTopics im_topics;
+  auto* imp = app.add_subcommand("import", "turn a raw robot log (JointState + StepReward, aligned by stamps) into a transition bag");
+  imp->add_option("raw", im_in, "raw log bag (e.g. rosbag record joint_states rcfd/reward)")->required();
+  imp->add_option("out", im_out, "transition bag to write")->required();
+  imp->add_option("--robot", im_robot, "hopper, walker2d or halfcheetah")->required();
+  imp->add_option("--joint-states", im_topics.joint_states, "JointState topic in the log")->capture_default_str();
+  imp->add_option("--reward", im_topics.reward, "StepReward topic in the log")->capture_default_str();
+  imp->add_option("--compression", im_comp, "bag compression: none, lz4, bz2")->capture_default_str();
+  imp->add_flag("--json", im_json, "print a one-line JSON summary last");
 
   EvalArgs ev;
   auto* evc = app.add_subcommand("eval", "run a policy in the MuJoCo environment: returns and D4RL-normalised score");
@@ -928,6 +963,7 @@ int main(int argc, char** argv) {
     }
     if (bench_env->parsed()) return bench_env_cmd(bv);
     if (insp->parsed()) return inspect(inspect_path, inspect_env, inspect_json);
+    if (imp->parsed()) return import_cmd(im_in, im_out, im_robot, im_topics, im_comp, im_json, command_line(argc, argv));
     if (evc->parsed()) return eval_cmd(ev);
     if (trc->parsed()) return train_cmd(tr, command_line(argc, argv));
     if (cor->parsed()) return corrupt_cmd(ca, command_line(argc, argv));

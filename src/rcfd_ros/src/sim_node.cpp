@@ -5,7 +5,7 @@
 #include <rcfd_msgs/Transition.h>
 #include <rosgraph_msgs/Clock.h>
 #include <sensor_msgs/JointState.h>
-#include <std_msgs/Float64.h>
+#include <rcfd_msgs/StepReward.h>
 
 #include <algorithm>
 #include <cmath>
@@ -38,7 +38,7 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
   tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 100);
   ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
-  rew_pub_ = nh_.advertise<std_msgs::Float64>("rcfd/reward", 100);
+  rew_pub_ = nh_.advertise<rcfd_msgs::StepReward>("rcfd/reward", 100);
   if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 10);
   cmd_sub_ = nh_.subscribe("rcfd/command", 10, &SimNode::on_command, this, ros::TransportHints().tcpNoDelay());
   reset_srv_ = pnh_.advertiseService("reset", &SimNode::on_reset, this);
@@ -68,7 +68,7 @@ void SimNode::start() {
     // lockstep: resend the state when nobody answered (a policy that joined late)
     timer_ = nh_.createWallTimer(ros::WallDuration(p_.republish_period), [this](const ros::WallTimerEvent&) {
       std::lock_guard<std::mutex> lock(mu_);
-      if (!paused_ && (ros::WallTime::now() - last_publish_).toSec() >= p_.republish_period) publish_state();
+      if (!paused_ && (ros::WallTime::now() - last_publish_).toSec() >= p_.republish_period) publish_state(false);
       diag_.update();
     });
   }
@@ -84,14 +84,16 @@ void SimNode::new_episode(uint64_t seed) {
   publish_state();
 }
 
-void SimNode::publish_state() {
+void SimNode::publish_state(bool fresh) {
+  // a republished state keeps its stamp: stamps identify states (recorders drop the repeats)
+  if (fresh || stamp_.isZero()) stamp_ = p_.use_sim_time ? sim_time_ : ros::Time::now();
   if (p_.use_sim_time) {
     rosgraph_msgs::Clock c;
     c.clock = sim_time_;
     clock_pub_.publish(c);
   }
   sensor_msgs::JointState js;
-  js.header.stamp = p_.use_sim_time ? sim_time_ : ros::Time::now();
+  js.header.stamp = stamp_;
   js.name = env_->joint_names();
   const rcfd::VecD q = env_->qpos(), v = env_->qvel();
   js.position.assign(q.data(), q.data() + q.size());
@@ -135,8 +137,9 @@ void SimNode::step_once(const rcfd::VecD& action) {
   const rcfd::StepResult r = env_->step(action, next_);
   ++steps_total_;
   sim_time_ += ros::Duration(env_->dt());
+  stamp_ = p_.use_sim_time ? sim_time_ : ros::Time::now();  // s' and everything about this step
   rcfd_msgs::Transition t;
-  t.header.stamp = p_.use_sim_time ? sim_time_ : ros::Time::now();
+  t.header.stamp = stamp_;
   t.episode = episode_;
   t.step = step_;
   t.observation.assign(obs_.data(), obs_.data() + obs_.size());
@@ -147,14 +150,19 @@ void SimNode::step_once(const rcfd::VecD& action) {
   t.terminal = r.terminated;
   t.timeout = r.truncated;
   tr_pub_.publish(t);
-  std_msgs::Float64 rew;
-  rew.data = r.reward;
+  rcfd_msgs::StepReward rew;
+  rew.header.stamp = stamp_;
+  rew.episode = episode_;
+  rew.step = step_;
+  rew.reward = r.reward;
+  rew.terminal = r.terminated;
+  rew.timeout = r.truncated;
   rew_pub_.publish(rew);
   episode_return_ += r.reward;
   ++step_;
   obs_ = next_;
   if (r.terminated || r.truncated) {
-    publish_state();  // the final state, before the reset
+    publish_state(false);  // the final state, before the reset
     rcfd_msgs::EpisodeStats es;
     es.header.stamp = t.header.stamp;
     es.episode = episode_;
@@ -173,7 +181,7 @@ void SimNode::step_once(const rcfd::VecD& action) {
       new_episode(p_.seed + episode_);
     }
   } else {
-    publish_state();
+    publish_state(false);
   }
 }
 
@@ -192,7 +200,7 @@ bool SimNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Respo
   paused_ = req.data;
   res.success = true;
   res.message = paused_ ? "paused" : "running";
-  if (!paused_) publish_state();
+  if (!paused_) publish_state(false);
   return true;
 }
 

@@ -48,21 +48,17 @@ struct BagReport {
 rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report = nullptr,
                                   std::vector<rcfd::CorruptionEntry>* records = nullptr);
 
-/// Where a raw robot log keeps its streams (all remappable).
+/// Where a raw robot log keeps its streams (remappable).
 struct RawLogTopics {
   std::string joint_states = "joint_states";  // sensor_msgs/JointState, mapped by joint name
-  std::string action = "rcfd/command";        // std_msgs/Float64MultiArray, one value per actuator
-  std::string reward = "rcfd/reward";         // std_msgs/Float64 or std_msgs/Float32
-  std::string episode = "rcfd/episode";       // rcfd_msgs/EpisodeStats at each episode end (optional)
+  std::string reward = "rcfd/reward";         // rcfd_msgs/StepReward, stamped like the state it led to
 };
 
-/// Reads a raw log of joint states, commands and rewards and aligns it by record time into
-/// transitions for environment `env` (its observation channels "<joint>/position|velocity" are
-/// taken from the JointState fields by name): for the k-th command at time t_k, s is the last
-/// JointState at or before t_k, s' the first after it, r the first reward after t_k and before
-/// the next command. An EpisodeStats message closes the episode (terminated/truncated flags).
-/// Commands that cannot be aligned are skipped and reported; a missing topic, a missing joint
-/// or a wrong action size throws, naming the topic and message index.
+/// Reads a raw log of joint states and step rewards into transitions for environment `env`,
+/// aligned by header stamps with TransitionAssembler (see transition_assembler.h: the action is the
+/// effort of s'; record times are ignored). Steps that cannot be proved complete are skipped and
+/// reported; a missing topic, a wrong message type or a joint the env needs throws, naming the
+/// topic and message index.
 rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env, const RawLogTopics& topics = {},
                                BagReport* report = nullptr);
 

@@ -1,7 +1,7 @@
 // rcfd_ros: sim_node, the MuJoCo robot behind ROS topics (a thin wrapper of rcfd::MujocoEnv).
 //
 // Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
-// rcfd/transitions, rcfd/reward (std_msgs/Float64), rcfd/episode and, with /use_sim_time, /clock
+// rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with /use_sim_time, /clock
 // (one tick per control step; never backwards, across resets too). At an episode end the terminal
 // state is published first; in lockstep mode the answer to it is discarded and the reset state
 // follows, so every command acts on the state it was computed from. Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
@@ -47,7 +47,8 @@ class SimNode {
   bool on_reset(rcfd_msgs::Reset::Request& req, rcfd_msgs::Reset::Response& res);
   bool on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res);
   void step_once(const rcfd::VecD& action);
-  void publish_state();
+  /// fresh: a new state (new stamp); false: the same state again (same stamp)
+  void publish_state(bool fresh = true);
   void new_episode(uint64_t seed);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
 
@@ -62,6 +63,7 @@ class SimNode {
   std::mutex mu_;
   rcfd::VecD obs_, next_, action_;
   ros::Time sim_time_;
+  ros::Time stamp_;  // of the JointState last published
   uint32_t episode_ = 0, step_ = 0;
   uint64_t episode_seed_ = 0;
   double episode_return_ = 0;

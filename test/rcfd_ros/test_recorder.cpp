@@ -1,0 +1,140 @@
+// rostest: transition_recorder. Live: sim_node + policy_node run; the recorder's bag must hold
+// exactly the transitions sim_node itself reports on rcfd/transitions (same states, applied
+// actions, rewards, ends), although it only sees joint_states and rcfd/reward. Replay: the raw
+// topics as this test received them (cross-topic order as it came) are written to a bag, `rosbag
+// play` replays them to a second recorder, whose bag must hold the same transitions.
+#include <rcfd_msgs/StepReward.h>
+#include <rcfd_msgs/Transition.h>
+#include <rcfd_ros/bag_io.h>
+#include <ros/ros.h>
+#include <rosbag/bag.h>
+#include <sensor_msgs/JointState.h>
+#include <std_srvs/Trigger.h>
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <mutex>
+#include <vector>
+
+namespace {
+
+struct Recording {
+  std::mutex mu;
+  std::vector<rcfd_msgs::Transition> truth;
+  rosbag::Bag raw;
+  bool open = false;
+};
+
+bool save(const std::string& service) {
+  std_srvs::Trigger t;
+  if (!ros::service::waitForService(service, ros::Duration(10))) return false;
+  if (!ros::service::call(service, t)) return false;
+  ROS_INFO("%s: %s", service.c_str(), t.response.message.c_str());
+  return t.response.success;
+}
+
+// the recorder's transitions must be a contiguous run of the truth (the recorder may start
+// earlier or later than this test): find the first truth transition in it and compare from there
+size_t compare(const rcfd::Dataset& d, const std::vector<rcfd_msgs::Transition>& truth, const char* what) {
+  EXPECT_GT(d.size(), 0) << what;
+  if (d.size() == 0) return 0;
+  Eigen::Index start = -1;
+  for (Eigen::Index i = 0; i < d.size() && start < 0; ++i) {
+    bool same = true;
+    for (size_t k = 0; k < 11; ++k) same = same && d.obs(static_cast<Eigen::Index>(k), i) == truth[0].observation[k];
+    same = same && d.rew(0, i) == truth[0].reward;
+    if (same) start = i;
+  }
+  EXPECT_GE(start, 0) << what << ": the first transition this test saw is not in the recorder's bag (" << d.size()
+                      << " transitions there, " << d.num_episodes() << " episodes)";
+  if (start < 0) return 0;
+  size_t n = 0;
+  uint32_t ep0 = d.episode[static_cast<size_t>(start)];
+  for (size_t j = 0; j < truth.size() && start + static_cast<Eigen::Index>(j) < d.size(); ++j, ++n) {
+    const Eigen::Index i = start + static_cast<Eigen::Index>(j);
+    const auto& t = truth[j];
+    for (size_t k = 0; k < 11; ++k) {
+      EXPECT_EQ(d.obs(static_cast<Eigen::Index>(k), i), t.observation[k]) << what << " transition " << j;
+      EXPECT_EQ(d.next_obs(static_cast<Eigen::Index>(k), i), t.next_observation[k]) << what << " transition " << j;
+    }
+    for (size_t k = 0; k < 3; ++k) EXPECT_NEAR(d.act(static_cast<Eigen::Index>(k), i), t.action[k], 1e-6) << what << " transition " << j;
+    EXPECT_EQ(d.rew(0, i), t.reward) << what << " transition " << j;
+    EXPECT_EQ(static_cast<bool>(d.terminal[static_cast<size_t>(i)]), static_cast<bool>(t.terminal)) << what << " transition " << j;
+    EXPECT_EQ(static_cast<bool>(d.timeout[static_cast<size_t>(i)]), static_cast<bool>(t.timeout)) << what << " transition " << j;
+    // episodes: the recorder renumbers from 0, the boundaries are the sim's
+    EXPECT_EQ(d.episode[static_cast<size_t>(i)] - ep0, t.episode - truth[0].episode) << what << " transition " << j;
+    const uint32_t step = t.episode == truth[0].episode ? d.step[static_cast<size_t>(start)] + t.step - truth[0].step : t.step;
+    EXPECT_EQ(d.step[static_cast<size_t>(i)], step) << what << " transition " << j;
+    if (::testing::Test::HasFailure()) break;
+  }
+  return n;
+}
+
+}  // namespace
+
+TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
+  ros::NodeHandle nh, pnh("~");
+  std::string raw_path, live_path, replay_path;
+  ASSERT_TRUE(pnh.getParam("raw_log", raw_path));
+  ASSERT_TRUE(pnh.getParam("live_output", live_path));
+  ASSERT_TRUE(pnh.getParam("replay_output", replay_path));
+  Recording rec;
+  rec.raw.open(raw_path, rosbag::bagmode::Write);
+  rec.open = true;
+  auto wall = [] { return ros::Time(ros::WallTime::now().toSec()); };
+  // the raw log: what a `rosbag record joint_states rcfd/reward` would hold, in arrival order
+  auto js_sub = nh.subscribe<sensor_msgs::JointState>("joint_states", 1000, [&](const sensor_msgs::JointState::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(rec.mu);
+    if (rec.open) rec.raw.write("joint_states", wall(), *m);
+  });
+  auto rew_sub = nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&](const rcfd_msgs::StepReward::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(rec.mu);
+    if (rec.open) rec.raw.write("rcfd/reward", wall(), *m);
+  });
+  // let every connection come up, then take the sim's own report as the truth
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  ros::WallDuration(1.0).sleep();
+  auto tr_sub = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [&](const rcfd_msgs::Transition::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(rec.mu);
+    if (rec.open) rec.truth.push_back(*m);
+  });
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(60);
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> l(rec.mu);
+      if (rec.truth.size() >= 400) {
+        rec.open = false;
+        rec.raw.close();
+        break;
+      }
+    }
+    ASSERT_LT(ros::WallTime::now(), deadline) << "the sim/policy loop produced too few transitions";
+    ros::WallDuration(0.01).sleep();
+  }
+  // the truth: the first 300 (states up to the last one must have reached the recorder)
+  std::vector<rcfd_msgs::Transition> truth(rec.truth.begin(), rec.truth.begin() + 300);
+  size_t ends = 0;
+  for (const auto& t : truth) ends += t.terminal || t.timeout;
+  EXPECT_GE(ends, 2u) << "the test policy should end a few episodes";
+
+  ASSERT_TRUE(save("/recorder/save"));
+  const rcfd::Dataset live = rcfd_ros::read_transition_bag(live_path);
+  EXPECT_EQ(compare(live, truth, "live"), 300u);
+
+  // replay the raw log to the second recorder (a delay so that its subscriptions connect)
+  const std::string cmd = "rosbag play -q -d 2 " + raw_path +
+                          " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  ros::WallDuration(0.5).sleep();
+  ASSERT_TRUE(save("/replay_recorder/save"));
+  const rcfd::Dataset replayed = rcfd_ros::read_transition_bag(replay_path);
+  EXPECT_EQ(compare(replayed, truth, "replay"), 300u);
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_recorder");
+  return RUN_ALL_TESTS();
+}
