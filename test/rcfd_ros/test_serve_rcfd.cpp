@@ -52,6 +52,7 @@ TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
       const bool fb = out.flagged > g_max_repaired;
       for (int k = 0; k < 3; ++k) sent(k) = fb ? 0.0f : std::clamp(out.action(k), -1.0f, 1.0f);
       rt.set_last_action(st, sent);
+      rt.reset(st);  // the node resets its window at the next episode's first state (rcfd/episode)
     }
   }
   EXPECT_EQ(compared, 297u);

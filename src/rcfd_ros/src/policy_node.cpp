@@ -40,6 +40,7 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
   cmd_pub_ = nh_.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   diag_pub_ = nh_.advertise<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10);
   js_sub_ = nh_.subscribe("joint_states", 10, &PolicyNode::on_joint_state, this, ros::TransportHints().tcpNoDelay());
+  ep_sub_ = nh_.subscribe("rcfd/episode", 10, &PolicyNode::on_episode, this);
   diag_.setHardwareID("policy/" + m.algo);
   diag_.add("policy", this, &PolicyNode::diagnose);
   started_ = last_valid_ = ros::WallTime::now();
@@ -67,6 +68,12 @@ std::string PolicyNode::observation_from(const sensor_msgs::JointState& js) {
   return "";
 }
 
+void PolicyNode::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mu_);
+  episode_end_ = msg->header.stamp;  // stamp of the episode's last state
+  reset_pending_ = true;
+}
+
 void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
   ++received_;
@@ -85,6 +92,12 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       return;
     }
     last_stamp_ = msg->header.stamp;
+    if (reset_pending_ && msg->header.stamp > episode_end_) {
+      // the first state after an episode end: the diagnoser's window must not mix episodes
+      policy_->reset();
+      reset_pending_ = false;
+      ++episode_resets_;
+    }
   }
   const auto t0 = std::chrono::steady_clock::now();
   const std::string problem = observation_from(*msg);
@@ -186,6 +199,7 @@ void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("rejected inputs", rejected_);
   stat.add("stale or out-of-order inputs", stale_);
   stat.add("safe commands", safe_);
+  stat.add("episode resets", episode_resets_);
   if (rcfd_) {
     stat.add("fallbacks (too many corrupted channels)", fallbacks_);
     for (size_t c = 0; c < channel_repairs_.size(); ++c)

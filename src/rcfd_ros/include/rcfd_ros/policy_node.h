@@ -9,12 +9,15 @@
 // Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime: per-channel
 // anomaly scores and flags, repair of flagged (and missing) channels, the causal features; more
 // than ~max_repaired flagged channels at once gives the safe command. Baseline bundles pass every
-// channel through and report it as healthy.
+// channel through and report it as healthy. An rcfd/episode message (rcfd_msgs/EpisodeStats,
+// stamped like the episode's last state) resets the runtime's window at the first JointState
+// stamped after it, so the diagnoser never compares states across a reset.
 #pragma once
 
 #include <rcfd_core/policy.h>
 #include <rcfd_core/runtime.h>
 #include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/EpisodeStats.h>
 
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
@@ -40,6 +43,7 @@ class PolicyNode {
 
  private:
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
+  void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg);
   void publish_safe(const std::string& why);
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);
   void on_watchdog(const ros::WallTimerEvent&);
@@ -54,13 +58,15 @@ class PolicyNode {
   bool clip_velocity_ = false;
   bool rcfd_ = false;                       // an RCFD bundle: diagnosis and repair
   std::vector<uint64_t> channel_repairs_;  // per observation channel
-  ros::Subscriber js_sub_;
+  ros::Subscriber js_sub_, ep_sub_;
   ros::Publisher cmd_pub_, diag_pub_;
   ros::WallTimer watchdog_;
   diagnostic_updater::Updater diag_;
   std::mutex mu_;
   rcfd::VecF obs_, act_;
-  ros::Time last_stamp_;
+  ros::Time last_stamp_, episode_end_;
+  bool reset_pending_ = false;
+  uint64_t episode_resets_ = 0;
   ros::WallTime last_valid_, started_;
   bool timed_out_ = false;
   uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0, fallbacks_ = 0;
