@@ -1,7 +1,7 @@
 <launch>
   <!-- The MuJoCo robot on ROS topics: joint_states, rcfd/transitions, rcfd/episode, /clock. -->
   <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah"/>
-  <arg name="seed" default="0" doc="reset-noise seed of the first episode (episode k uses seed + k)"/>
+  <arg name="seed" default="0" doc="seed of the episode reset seeds, drawn as rcfd eval --seed draws them (the same episodes)"/>
   <arg name="mode" default="lockstep" doc="lockstep: step on each command (deterministic); realtime: step at the control rate"/>
   <arg name="real_time_factor" default="1.0" doc="realtime mode: simulated seconds per wall second"/>
   <arg name="use_sim_time" default="true" doc="true: sim_node publishes /clock and all stamps are simulated time"/>

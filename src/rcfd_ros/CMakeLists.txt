@@ -84,7 +84,9 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest_gtest(test_serve ${CMAKE_CURRENT_BINARY_DIR}/serve.test ${RCFD_TEST_DIR}/test_serve.cpp)
   target_include_directories(test_serve PRIVATE ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_serve ${catkin_LIBRARIES})
-  add_dependencies(test_serve sim_node policy_node rcfd_test_policy ${catkin_EXPORTED_TARGETS})
+  target_compile_definitions(test_serve PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>")
+  target_link_libraries(test_serve nlohmann_json::nlohmann_json)
+  add_dependencies(test_serve rcfd sim_node policy_node rcfd_test_policy ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_serve)
 
   # the same loop with an RCFD bundle: the runtime's diagnosis, repair and actions through ROS
@@ -95,7 +97,9 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest_gtest(test_serve_rcfd ${CMAKE_CURRENT_BINARY_DIR}/serve_rcfd.test ${RCFD_TEST_DIR}/test_serve_rcfd.cpp)
   target_include_directories(test_serve_rcfd PRIVATE ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_serve_rcfd ${catkin_LIBRARIES})
-  add_dependencies(test_serve_rcfd sim_node policy_node rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
+  target_compile_definitions(test_serve_rcfd PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>")
+  target_link_libraries(test_serve_rcfd nlohmann_json::nlohmann_json)
+  add_dependencies(test_serve_rcfd rcfd sim_node policy_node rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_serve_rcfd)
 
   # fault_injector_node through a real roscore: every fault kind, schedules, ground truth

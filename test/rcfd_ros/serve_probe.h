@@ -3,14 +3,20 @@
 #pragma once
 
 #include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Transition.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
 #include <cmath>
+#include <cstdio>
 #include <functional>
+#include <string>
 #include <mutex>
 #include <vector>
 
@@ -34,13 +40,15 @@ struct ServeProbe {
   std::vector<rcfd_msgs::Transition> transitions;
   std::vector<std_msgs::Float64MultiArray> commands;
   std::vector<rcfd_msgs::Diagnosis> diagnoses;
+  std::vector<rcfd_msgs::EpisodeStats> episodes;
   ros::NodeHandle nh;
-  ros::Subscriber tr, cmd, dg;
+  ros::Subscriber tr, cmd, dg, ep;
   ros::Publisher js;
   ServeProbe() {
     tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
     cmd = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); commands.push_back(*m); });
     dg = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); diagnoses.push_back(*m); });
+    ep = nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 100, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); episodes.push_back(*m); });
     js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
   }
   bool wait(const std::function<bool()>& done, double seconds = 20.0) { return wait_for(mu, done, seconds); }
@@ -55,6 +63,45 @@ inline sensor_msgs::JointState hopper_state_with_nan_velocity() {
   js.velocity = {0, 0, std::nan(""), 0, 0, 0};
   js.effort = {0, 0, 0, 0, 0, 0};
   return js;
+}
+
+/// The episode returns through ROS equal `rcfd eval` in-process for the same model and seed:
+/// takes three consecutive episodes after the first (the first may start with a safe command
+/// while the connections come up) and runs the real `rcfd eval` binary for as many episodes.
+inline void expect_returns_equal_rcfd_eval(ServeProbe& p, const std::string& rcfd_bin, const std::string& model,
+                                           int seed, int max_repaired) {
+  size_t first = 0;
+  ASSERT_TRUE(p.wait([&] {
+    for (size_t i = 0; i + 2 < p.episodes.size(); ++i)
+      if (p.episodes[i].episode >= 1 && p.episodes[i + 1].episode == p.episodes[i].episode + 1 &&
+          p.episodes[i + 2].episode == p.episodes[i].episode + 2) {
+        first = i;
+        return true;
+      }
+    return false;
+  })) << "no three consecutive episodes on rcfd/episode";
+  std::vector<rcfd_msgs::EpisodeStats> eps;
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    eps.assign(p.episodes.begin() + static_cast<long>(first), p.episodes.begin() + static_cast<long>(first) + 3);
+  }
+  const unsigned k = eps[0].episode;
+  const std::string cmd = rcfd_bin + " eval --env hopper --model " + model + " --episodes " + std::to_string(k + 3) +
+                          " --seed " + std::to_string(seed) + " --max-repaired " + std::to_string(max_repaired) +
+                          " --json 2>/dev/null";
+  FILE* f = popen(cmd.c_str(), "r");
+  ASSERT_NE(f, nullptr) << cmd;
+  std::string out, last;
+  char buf[4096];
+  while (fgets(buf, sizeof buf, f)) out += buf;
+  ASSERT_EQ(pclose(f), 0) << cmd << "\n" << out;
+  for (size_t a = 0, b; (b = out.find('\n', a)) != std::string::npos; a = b + 1)
+    if (out[a] == '{') last = out.substr(a, b - a);
+  const auto j = nlohmann::json::parse(last);
+  for (unsigned e = 0; e < 3; ++e) {
+    EXPECT_DOUBLE_EQ(eps[e].return_value, j["returns"][k + e].get<double>()) << "episode " << k + e;
+    EXPECT_EQ(eps[e].length, j["lengths"][k + e].get<unsigned>()) << "episode " << k + e;
+  }
 }
 
 inline bool pause_sim(bool on) {

@@ -21,6 +21,11 @@ std::string g_model;
 
 }  // namespace
 
+TEST(Serve, ReturnsThroughRosEqualRcfdEval) {
+  rcfd_test::ServeProbe p;
+  rcfd_test::expect_returns_equal_rcfd_eval(p, RCFD_BIN, g_model, 1, -1);
+}
+
 TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
   rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 200; })) << "the sim/policy loop did not run";

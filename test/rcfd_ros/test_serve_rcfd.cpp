@@ -24,6 +24,11 @@ int g_max_repaired = 3;
 
 }  // namespace
 
+TEST(ServeRcfd, ReturnsThroughRosEqualRcfdEval) {
+  rcfd_test::ServeProbe p;
+  rcfd_test::expect_returns_equal_rcfd_eval(p, RCFD_BIN, g_model, 2, g_max_repaired);
+}
+
 TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
   rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 300; })) << "the sim/policy loop did not run";

@@ -434,6 +434,7 @@ struct EvalArgs {
   bool json = false;
   double obs_noise = 0, obs_noise_scale = 1.0;  // live random observation corruption
   bool no_repair = false;
+  int max_repaired = -1;  // RCFD: more flagged channels -> the safe command (policy_node's ~max_repaired); -1 = never
 };
 
 int eval_cmd(const EvalArgs& a) {
@@ -463,7 +464,13 @@ int eval_cmd(const EvalArgs& a) {
           of(j) += static_cast<float>(noise_rng.uniform(-a.obs_noise_scale, a.obs_noise_scale)) * loaded->meta().obs_std(j);
       }
       loaded->act(of, af);
-      if (const rcfd::RuntimeOutput* ro = loaded->rcfd_output()) {
+      // what policy_node sends: the clipped action, or the safe command past ~max_repaired; the
+      // diagnoser's next step expects the command actually sent
+      const rcfd::RuntimeOutput* out = loaded->rcfd_output();
+      if (out && a.max_repaired >= 0 && out->flagged > a.max_repaired) af.setZero();
+      af = af.cwiseMax(-1.0f).cwiseMin(1.0f);
+      loaded->set_last_action(af);
+      if (const rcfd::RuntimeOutput* ro = out) {
         const bool flagged = ro->flagged > 0;
         det_tp += hit && flagged;
         det_fp += !hit && flagged;
@@ -503,6 +510,13 @@ int eval_cmd(const EvalArgs& a) {
               {"ref_random", env.reference_scores().random}, {"ref_expert", env.reference_scores().expert},
               {"obs_noise", a.obs_noise}, {"obs_noise_scale", a.obs_noise_scale}, {"repair", !a.no_repair}};
     if (scored) j["detection"] = {{"precision", prec}, {"recall", rec}, {"steps", det_steps}};
+    json rets = json::array(), lens = json::array();
+    for (const auto& e : r.episodes) {
+      rets.push_back(e.ret);
+      lens.push_back(e.length);
+    }
+    j["returns"] = rets;
+    j["lengths"] = lens;
     std::cout << j.dump() << std::endl;
   }
   return 0;
@@ -933,6 +947,9 @@ int main(int argc, char** argv) {
   evc->add_option("--obs-noise", ev.obs_noise, "live random observation corruption: probability per step")->capture_default_str();
   evc->add_option("--obs-noise-scale", ev.obs_noise_scale, "epsilon of that corruption, in units of the model's obs std")->capture_default_str();
   evc->add_flag("--no-repair", ev.no_repair, "RCFD models: diagnose but act on the received observation");
+  evc->add_option("--max-repaired", ev.max_repaired,
+                  "RCFD models: more flagged channels at once gives the safe command, as policy_node's ~max_repaired (-1: never)")
+      ->capture_default_str();
   evc->add_flag("--json", ev.json, "print a one-line JSON summary last");
 
   CollectArgs co;

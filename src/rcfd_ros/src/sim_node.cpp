@@ -50,7 +50,8 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   // simulated time starts at 1 s (ROS time zero means "unset")
   sim_time_ = ros::Time(1.0);
   started_ = ros::WallTime::now();
-  new_episode(p_.seed);
+  seeds_.seed(p_.seed);
+  new_episode(seeds_.next());
   ROS_INFO("sim_node: %s, %s mode, seed %llu, dt %.3f s, use_sim_time %s", env_->name().c_str(), p_.mode.c_str(),
            static_cast<unsigned long long>(p_.seed), env_->dt(), p_.use_sim_time ? "true" : "false");
 }
@@ -125,7 +126,7 @@ void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {
     // the answer to the terminal state: start the next episode instead of stepping
     pending_reset_ = false;
     ++episode_;
-    new_episode(p_.seed + episode_);
+    new_episode(seeds_.next());
     return;
   }
   for (int i = 0; i < ad; ++i) action_(i) = msg->data[static_cast<size_t>(i)];
@@ -178,7 +179,7 @@ void SimNode::step_once(const rcfd::VecD& action) {
       pending_reset_ = true;  // reset when the answer to the terminal state arrives
     } else {
       ++episode_;
-      new_episode(p_.seed + episode_);
+      new_episode(seeds_.next());
     }
   } else {
     publish_state(false);

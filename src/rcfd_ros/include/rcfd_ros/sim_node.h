@@ -64,6 +64,7 @@ class SimNode {
   rcfd::VecD obs_, next_, action_;
   ros::Time sim_time_;
   ros::Time stamp_;  // of the JointState last published
+  rcfd::Rng seeds_;  // episode reset seeds: the sequence rcfd::evaluate draws (`rcfd eval --seed`)
   uint32_t episode_ = 0, step_ = 0;
   uint64_t episode_seed_ = 0;
   double episode_return_ = 0;
