@@ -7,6 +7,7 @@
   <arg name="input_timeout" default="0.5" doc="s without a valid JointState before policy_node sends the safe command"/>
   <arg name="use_sim_time" default="true" doc="sim_node drives /clock"/>
   <arg name="max_repaired" default="3" doc="RCFD models: more channels flagged at once gives the safe command"/>
+  <arg name="repair" default="true" doc="RCFD models: false = diagnose only and act on the received values"/>
   <arg name="fault" default="none" doc="fault_injector_node between sim and policy: none (no injector), random, noise, bias, stuck, dropout, spike, delay"/>
   <arg name="fault_channels" default="[all]" doc="observation channels the fault hits, e.g. [thigh_joint/velocity], or [all]"/>
   <arg name="fault_magnitude" default="1.0" doc="in units of the channel's std (from the model); delay: messages"/>
@@ -46,5 +47,6 @@
     <param name="model" value="$(arg model)"/>
     <param name="input_timeout" value="$(arg input_timeout)"/>
     <param name="max_repaired" value="$(arg max_repaired)"/>
+    <param name="repair" value="$(arg repair)"/>
   </node>
 </launch>

@@ -2,8 +2,10 @@
 # `make demo`: the main job on the shipped data, end to end, in about ten minutes on 2 cores:
 # corrupt the shipped hopper log (random observation corruption, rate 0.3, scale 1), train IQL
 # and RCFD on it, show what RCFD's diagnoser found in the log, then run both policies in MuJoCo
-# with live observation corruption, RCFD with and without repair. Summary: runs/demo/summary.md.
-# (The ROS pipeline with the fault injector: README, section RCFD.)
+# with live observation corruption, RCFD with and without repair, first in-process (`rcfd eval`),
+# then through ROS (launch/demo.launch: sim_node -> fault_injector_node -> policy_node, scored by
+# episode_monitor against the injector's ground truth). Summary: runs/demo/summary.md, plot
+# runs/demo/returns.png.
 set -euo pipefail
 RCFD="$1"
 cd "$(dirname "$0")/.."
@@ -36,6 +38,18 @@ echo "== 5. in MuJoCo with live observation corruption (rate 0.3): IQL, RCFD, RC
 "$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --json | tail -n 1 > "$OUT/eval_rcfd.json"
 "$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --no-repair --json | tail -n 1 > "$OUT/eval_rcfd_norepair.json"
 "$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --json | tail -n 1 > "$OUT/eval_rcfd_clean.json"
+echo "== 6. through ROS: sim_node -> fault_injector_node (random, rate 0.3) -> policy_node, repair on and off =="
+# shellcheck disable=SC1091
+source "$(dirname "$(dirname "$(dirname "$RCFD")")")/setup.bash"
+PORT=$((11400 + $$ % 500))
+export ROS_MASTER_URI=http://localhost:$PORT
+for repair in true false; do
+  rm -f "$OUT/ros_repair_$repair.json"
+  timeout 300 roslaunch -p "$PORT" launch/demo.launch model:="$PWD/$OUT/rcfd_$ROBOT.rcfd" robot:="$ROBOT" episodes:=10 \
+    seed:=42 repair:=$repair output:="$PWD/$OUT/ros_repair_$repair.json" > "$OUT/ros_repair_$repair.log" 2>&1 || true
+  grep '^\[monitor\]' "$OUT/ros_repair_$repair.log" || true
+  [ -s "$OUT/ros_repair_$repair.json" ] || { echo "demo.launch (repair $repair) wrote no summary; log: $OUT/ros_repair_$repair.log" >&2; exit 1; }
+done
 /usr/bin/python3 - "$OUT" "$ROBOT" "$STEPS" <<'PY' | tee "$OUT/summary.md"
 import json, sys
 out, robot, steps = sys.argv[1:4]
@@ -55,6 +69,33 @@ for key, name in (("detection_with_duplicates", "offline repair of the log (dupl
     o = next(e for e in a[key] if e["element"] == "observation")
     print(f"\n{name}: observations precision {o['precision']:.3f}, recall {o['recall']:.3f}, F1 {o['f1']:.3f}, "
           f"repair RMSE {o['repair_rmse_before']:.3f} -> {o['repair_rmse_after']:.3f} (std units)")
+print("\nThrough ROS (launch/demo.launch, 10 episodes, seed 42; detection against rcfd/faults):\n")
+print("| policy_node | return | normalised score | detection per channel P / R / F1 | per message P / R |")
+print("|---|---|---|---|---|")
+ros = {}
+for repair in ("true", "false"):
+    r = ros[repair] = j(f"ros_repair_{repair}")
+    c, m = r["detection"]["channel"], r["detection"]["message"]
+    print(f"| RCFD, repair {'on' if repair == 'true' else 'off'} | {r['mean_return']:.1f} ± {r['std_return']:.1f} | "
+          f"{r['mean_normalized_score']:.1f} ± {r['std_normalized_score']:.1f} | {c['precision']:.3f} / {c['recall']:.3f} / {c['f1']:.3f} | "
+          f"{m['precision']:.3f} / {m['recall']:.3f} |")
+try:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for repair, style in (("true", "o-"), ("false", "s--")):
+        e = ros[repair]["episodes"]
+        ax.plot([x["episode"] for x in e], [x["normalized_score"] for x in e], style, label=f"repair {'on' if repair == 'true' else 'off'}")
+    ax.set_xlabel("episode (seed 42 sequence)")
+    ax.set_ylabel("D4RL normalised score")
+    ax.set_title(f"{robot}: RCFD through ROS under live random faults (rate 0.3)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(f"{out}/returns.png", dpi=120)
+    print(f"\nplot: {out}/returns.png")
+except ImportError:
+    print("\n(no matplotlib: no plot)")
 mi = a["mutual_information"]
 print(f"\nI(c; n) = {mi['nats']:.3f} nats, 95% CI [{mi['ci95'][0]:.3f}, {mi['ci95'][1]:.3f}]")
 PY

@@ -11,9 +11,9 @@ set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
 
 # nodes: a thin class per node, a few-line main
-add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp src/fault_injector.cpp)
+add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp src/fault_injector.cpp src/episode_monitor.cpp)
 target_include_directories(rcfd_nodes PUBLIC include ${catkin_INCLUDE_DIRS})
-target_link_libraries(rcfd_nodes ${catkin_LIBRARIES})
+target_link_libraries(rcfd_nodes ${catkin_LIBRARIES} nlohmann_json::nlohmann_json)
 add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd_nodes)
 add_executable(sim_node src/sim_node_main.cpp)
@@ -30,7 +30,10 @@ install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION
 add_executable(fault_injector_node src/fault_injector_main.cpp)
 target_link_libraries(fault_injector_node rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(fault_injector_node)
-install(TARGETS rcfd_nodes rcfd_policy_nodelet sim_node policy_node fault_injector_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+add_executable(episode_monitor src/episode_monitor_main.cpp)
+target_link_libraries(episode_monitor rcfd_nodes ${catkin_LIBRARIES})
+rcfd_apply_flags(episode_monitor)
+install(TARGETS rcfd_nodes rcfd_policy_nodelet sim_node policy_node fault_injector_node episode_monitor RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
@@ -128,6 +131,19 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_recorder sim_node policy_node transition_recorder rcfd_test_policy ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_recorder)
   add_rostest(${CMAKE_CURRENT_BINARY_DIR}/recorder.test ARGS mode:=realtime DEPENDENCIES test_recorder)
+
+  # live faults with the shipped pretrained bundle: detection bound, repair on beats repair off
+  set(RCFD_PRETRAINED ${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd)
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/live_faults.test.in ${CMAKE_CURRENT_BINARY_DIR}/live_faults.test @ONLY)
+  add_rostest_gtest(test_live_faults ${CMAKE_CURRENT_BINARY_DIR}/live_faults.test ${RCFD_TEST_DIR}/test_live_faults.cpp)
+  target_include_directories(test_live_faults PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_live_faults ${catkin_LIBRARIES} nlohmann_json::nlohmann_json)
+  add_dependencies(test_live_faults sim_node policy_node fault_injector_node episode_monitor ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_live_faults)
+
+  # realtime mode: rostest's hztest on rcfd/command and joint_states at Hopper's 125 Hz
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/realtime_hz.test.in ${CMAKE_CURRENT_BINARY_DIR}/realtime_hz.test @ONLY)
+  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/realtime_hz.test DEPENDENCIES sim_node policy_node rcfd_test_rcfd)
 
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)

@@ -17,6 +17,7 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
   pnh.param("input_timeout", p.input_timeout, p.input_timeout);
   pnh.param("max_stamp_age", p.max_stamp_age, p.max_stamp_age);
   pnh.param("max_repaired", p.max_repaired, p.max_repaired);
+  pnh.param("repair", p.repair, p.repair);
   if (!(p.input_timeout > 0)) throw std::invalid_argument("~input_timeout must be > 0");
   if (!(p.max_stamp_age > 0)) throw std::invalid_argument("~max_stamp_age must be > 0");
   if (p.max_repaired < 0) throw std::invalid_argument("~max_repaired must be >= 0");
@@ -34,6 +35,7 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
   }
   clip_velocity_ = rcfd::MujocoEnv::clips_velocity(m.env);
   rcfd_ = m.kind == "rcfd";
+  if (rcfd_ && !p_.repair) policy_->set_repair(false);
   channel_repairs_.assign(m.obs_names.size(), 0);
   obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
   act_.resize(static_cast<Eigen::Index>(m.act_names.size()));
@@ -45,8 +47,9 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
   diag_.add("policy", this, &PolicyNode::diagnose);
   started_ = last_valid_ = ros::WallTime::now();
   watchdog_ = nh_.createWallTimer(ros::WallDuration(std::min(0.1, p_.input_timeout / 2)), &PolicyNode::on_watchdog, this);
-  ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions", p_.model.c_str(),
-           m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size());
+  ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions%s", p_.model.c_str(),
+           m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size(),
+           rcfd_ && !p_.repair ? ", repair off (diagnosis only)" : "");
 }
 
 std::string PolicyNode::observation_from(const sensor_msgs::JointState& js) {

@@ -18,6 +18,7 @@
 #include <atomic>
 #include <cmath>
 #include <csignal>
+#include <cstring>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -833,6 +834,13 @@ int inspect(const std::string& path, const std::string& raw_env, bool as_json) {
 
 int main(int argc, char** argv) {
   std::signal(SIGINT, on_signal);
+  // started by roslaunch (train.launch): drop the __name:= / __log:= remapping arguments it appends
+  {
+    int kept = 1;
+    for (int i = 1; i < argc; ++i)
+      if (!(argv[i][0] == '_' && argv[i][1] == '_' && std::strstr(argv[i], ":="))) argv[kept++] = argv[i];
+    argc = kept;
+  }
   std::signal(SIGTERM, on_signal);
   CLI::App app{"rcfd: robust offline policy learning and serving (RCFD, Electronics 2025, 14, 4064)", "rcfd"};
   app.require_subcommand(1);

@@ -34,6 +34,7 @@ struct PolicyParams {
   double input_timeout = 0.5;    // s without a valid JointState before the safe command
   double max_stamp_age = 1.0;    // s: older messages are stale and dropped
   int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
+  bool repair = true;            // RCFD: false = diagnose only, act on the received values
   static PolicyParams load(ros::NodeHandle& pnh);
 };
 

@@ -1,0 +1,65 @@
+// rcfd_ros: episode_monitor, the scoreboard of a serving run.
+//
+// Subscribes rcfd/episode (returns), rcfd/diagnosis (what policy_node flagged) and rcfd/faults
+// (what fault_injector_node did), matched by the stamp of the JointState both describe. Prints one
+// line per episode; after ~episodes episodes (0: never) writes ~output (JSON, atomically) and shuts
+// down, so a launch file with `required="true"` on it ends there. Detection is scored per
+// observation channel (a channel a fault hit vs a channel the diagnosis flagged) and per message
+// (any channel hit vs any flagged), like `rcfd eval --obs-noise`.
+#pragma once
+
+#include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_msgs/Fault.h>
+#include <ros/ros.h>
+
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace rcfd_ros {
+
+struct Confusion {
+  uint64_t tp = 0, fp = 0, fn = 0, tn = 0;
+  double precision() const { return tp + fp ? double(tp) / double(tp + fp) : 0.0; }
+  double recall() const { return tp + fn ? double(tp) / double(tp + fn) : 0.0; }
+  double f1() const {
+    const double p = precision(), r = recall();
+    return p + r > 0 ? 2 * p * r / (p + r) : 0.0;
+  }
+};
+
+struct MonitorScores {
+  std::vector<rcfd_msgs::EpisodeStats> episodes;
+  Confusion channel, message;
+  uint64_t scored_states = 0, fallbacks = 0, repaired = 0;
+};
+
+/// Scores diagnoses against faults (both keyed by JointState stamp; the first message per stamp).
+MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
+                    const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
+                    const std::map<ros::Time, rcfd_msgs::Fault>& faults);
+
+class EpisodeMonitor {
+ public:
+  EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// the scores so far, and the JSON written to ~output
+  std::string summary_json();
+
+ private:
+  void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& m);
+  void finish();
+
+  ros::NodeHandle nh_, pnh_;
+  int episodes_ = 0;
+  std::string output_, label_;
+  ros::Subscriber ep_sub_, dg_sub_, ft_sub_;
+  std::mutex mu_;
+  std::vector<rcfd_msgs::EpisodeStats> eps_;
+  std::map<ros::Time, rcfd_msgs::Diagnosis> diag_;
+  std::map<ros::Time, rcfd_msgs::Fault> faults_;
+  bool done_ = false;
+};
+
+}  // namespace rcfd_ros

@@ -1,0 +1,133 @@
+// rcfd_ros: episode_monitor.
+#include "rcfd_ros/episode_monitor.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace rcfd_ros {
+
+MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
+                    const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
+                    const std::map<ros::Time, rcfd_msgs::Fault>& faults) {
+  MonitorScores s;
+  s.episodes = episodes;
+  for (const auto& [t, d] : diagnoses) {
+    s.fallbacks += d.fallback;
+    s.repaired += d.num_repaired;
+    const auto it = faults.find(t);
+    if (it == faults.end()) continue;  // no ground truth for this state
+    ++s.scored_states;
+    const auto& hit = it->second.channels;
+    bool any_hit = false, any_flag = false;
+    for (const auto& c : d.channels) {
+      const bool truth = std::find(hit.begin(), hit.end(), c.name) != hit.end();
+      any_hit |= truth;
+      any_flag |= c.corrupted;
+      s.channel.tp += truth && c.corrupted;
+      s.channel.fp += !truth && c.corrupted;
+      s.channel.fn += truth && !c.corrupted;
+      s.channel.tn += !truth && !c.corrupted;
+    }
+    s.message.tp += any_hit && any_flag;
+    s.message.fp += !any_hit && any_flag;
+    s.message.fn += any_hit && !any_flag;
+    s.message.tn += !any_hit && !any_flag;
+  }
+  return s;
+}
+
+EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+  pnh_.param("episodes", episodes_, 0);
+  pnh_.param("output", output_, std::string());
+  pnh_.param("label", label_, std::string());
+  if (episodes_ < 0) throw std::invalid_argument("~episodes must be >= 0, got " + std::to_string(episodes_));
+  ep_sub_ = nh_.subscribe("rcfd/episode", 100, &EpisodeMonitor::on_episode, this);
+  dg_sub_ = nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu_);
+    diag_.emplace(m->header.stamp, *m);  // the first diagnosis of a stamp is the one acted on
+  });
+  ft_sub_ = nh_.subscribe<rcfd_msgs::Fault>("rcfd/faults", 1000, [this](const rcfd_msgs::Fault::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu_);
+    faults_.emplace(m->header.stamp, *m);
+  });
+  ROS_INFO("episode_monitor: %s%s", episodes_ ? (std::to_string(episodes_) + " episodes").c_str() : "until shutdown",
+           output_.empty() ? "" : (", summary -> " + output_).c_str());
+}
+
+void EpisodeMonitor::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& m) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (done_) return;
+    if (!eps_.empty() && m->episode <= eps_.back().episode) return;  // the latched repeat
+    eps_.push_back(*m);
+    std::printf("[monitor]%s episode %u: return %.1f, %u steps, normalised %.1f%s\n",
+                label_.empty() ? "" : (" " + label_).c_str(), m->episode, m->return_value, m->length,
+                m->normalized_score, m->terminated ? " (fell)" : "");
+    std::fflush(stdout);
+    if (episodes_ == 0 || static_cast<int>(eps_.size()) < episodes_) return;
+    done_ = true;
+  }
+  finish();
+}
+
+std::string EpisodeMonitor::summary_json() {
+  std::lock_guard<std::mutex> l(mu_);
+  const MonitorScores s = score(eps_, diag_, faults_);
+  using nlohmann::json;
+  json eps = json::array();
+  double mr = 0, mn = 0, vr = 0, vn = 0;
+  for (const auto& e : s.episodes) {
+    eps.push_back({{"episode", e.episode}, {"return", e.return_value}, {"length", e.length},
+                   {"normalized_score", e.normalized_score}, {"terminated", static_cast<bool>(e.terminated)}});
+    mr += e.return_value;
+    mn += e.normalized_score;
+  }
+  const double n = std::max<size_t>(1, s.episodes.size());
+  mr /= n;
+  mn /= n;
+  for (const auto& e : s.episodes) {
+    vr += (e.return_value - mr) * (e.return_value - mr);
+    vn += (e.normalized_score - mn) * (e.normalized_score - mn);
+  }
+  auto conf = [](const Confusion& c) {
+    return json{{"tp", c.tp}, {"fp", c.fp}, {"fn", c.fn}, {"tn", c.tn}, {"precision", c.precision()},
+                {"recall", c.recall()}, {"f1", c.f1()}};
+  };
+  json j = {{"label", label_}, {"episodes", eps}, {"mean_return", mr}, {"std_return", std::sqrt(vr / n)},
+            {"mean_normalized_score", mn}, {"std_normalized_score", std::sqrt(vn / n)},
+            {"scored_states", s.scored_states}, {"fallbacks", s.fallbacks}, {"repaired_channels", s.repaired},
+            {"detection", {{"channel", conf(s.channel)}, {"message", conf(s.message)}}}};
+  return j.dump();
+}
+
+void EpisodeMonitor::finish() {
+  const std::string j = summary_json();
+  const auto parsed = nlohmann::json::parse(j);
+  std::printf("[monitor]%s %zu episodes: return %.1f +- %.1f, normalised %.1f +- %.1f; detection per channel P %.3f R %.3f "
+              "F1 %.3f, per message P %.3f R %.3f over %llu states; %llu safe-command fallbacks\n",
+              label_.empty() ? "" : (" " + label_).c_str(), parsed["episodes"].size(), parsed["mean_return"].get<double>(),
+              parsed["std_return"].get<double>(), parsed["mean_normalized_score"].get<double>(),
+              parsed["std_normalized_score"].get<double>(), parsed["detection"]["channel"]["precision"].get<double>(),
+              parsed["detection"]["channel"]["recall"].get<double>(), parsed["detection"]["channel"]["f1"].get<double>(),
+              parsed["detection"]["message"]["precision"].get<double>(), parsed["detection"]["message"]["recall"].get<double>(),
+              static_cast<unsigned long long>(parsed["scored_states"].get<uint64_t>()),
+              static_cast<unsigned long long>(parsed["fallbacks"].get<uint64_t>()));
+  std::fflush(stdout);
+  if (!output_.empty()) {
+    const std::string tmp = output_ + ".tmp";
+    {
+      std::ofstream f(tmp);
+      if (!f) throw std::runtime_error("~output " + output_ + ": cannot write " + tmp);
+      f << j << "\n";
+    }
+    std::filesystem::rename(tmp, output_);
+  }
+  ros::shutdown();
+}
+
+}  // namespace rcfd_ros

@@ -1,0 +1,54 @@
+// rostest: live faults. Two identical chains sim_node -> fault_injector_node -> policy_node run
+// side by side (namespaces on/ and off/), the same seeds and the same faults, with repair on and
+// off; each chain's episode_monitor scores detection against rcfd/faults and writes its summary.
+// Detection F1 must clear the stated bound and the return with repair must beat the return
+// without.
+#include <nlohmann/json.hpp>
+#include <ros/ros.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace {
+nlohmann::json wait_for_json(const std::string& path, double seconds) {
+  const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
+  while (ros::WallTime::now() < end) {
+    if (std::filesystem::exists(path)) {
+      std::ifstream f(path);
+      return nlohmann::json::parse(f);
+    }
+    ros::WallDuration(0.1).sleep();
+  }
+  return nullptr;
+}
+}  // namespace
+
+TEST(LiveFaults, DetectionAboveTheBoundAndRepairBeatsNoRepair) {
+  ros::NodeHandle pnh("~");
+  std::string on_path, off_path;
+  double min_f1 = 0;
+  ASSERT_TRUE(pnh.getParam("on_output", on_path));
+  ASSERT_TRUE(pnh.getParam("off_output", off_path));
+  ASSERT_TRUE(pnh.getParam("min_f1", min_f1));
+  const auto on = wait_for_json(on_path, 150), off = wait_for_json(off_path, 150);
+  ASSERT_FALSE(on.is_null()) << on_path << " was not written";
+  ASSERT_FALSE(off.is_null()) << off_path << " was not written";
+  const auto& c = on["detection"]["channel"];
+  ROS_INFO("repair on: return %.1f, channel P %.3f R %.3f F1 %.3f; repair off: return %.1f",
+           on["mean_return"].get<double>(), c["precision"].get<double>(), c["recall"].get<double>(),
+           c["f1"].get<double>(), off["mean_return"].get<double>());
+  ASSERT_GT(on["scored_states"].get<uint64_t>(), 500u) << "too few diagnoses matched to faults";
+  EXPECT_GT(c["tp"].get<uint64_t>() + c["fn"].get<uint64_t>(), 0u) << "the injector corrupted nothing";
+  EXPECT_GT(c["f1"].get<double>(), min_f1);
+  EXPECT_GT(on["mean_return"].get<double>(), off["mean_return"].get<double>());
+  // the same episodes ran in both chains
+  ASSERT_EQ(on["episodes"].size(), off["episodes"].size());
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_live_faults");
+  return RUN_ALL_TESTS();
+}
