@@ -11,5 +11,5 @@
   <arg name="seed" default="0" doc="seed of the run"/>
   <arg name="run_dir" default="" doc="run folder (progress CSV, checkpoints); empty: runs/NAME of out"/>
   <node pkg="rcfd_ros" type="rcfd" name="train" output="screen" required="true"
-        args="train --algo $(arg algo) --bag $(arg bag) --config $(arg config) --steps $(arg steps) --seed $(arg seed) --out $(arg out) $(eval '--run-dir ' + run_dir if run_dir else '')"/>
+        args="$(eval 'train --algo ' + algo + ' --bag ' + bag + ' --config ' + config + ' --steps ' + str(steps) + ' --seed ' + str(seed) + ' --out ' + out + ((' --run-dir ' + run_dir) if run_dir else ''))"/>
 </launch>
