@@ -40,7 +40,9 @@ echo "== 5. in MuJoCo with live observation corruption (rate 0.3): IQL, RCFD, RC
 "$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --json | tail -n 1 > "$OUT/eval_rcfd_clean.json"
 echo "== 6. through ROS: sim_node -> fault_injector_node (random, rate 0.3) -> policy_node, repair on and off =="
 # shellcheck disable=SC1091
+set +u  # ROS's setup scripts read unset variables
 source "$(dirname "$(dirname "$(dirname "$RCFD")")")/setup.bash"
+set -u
 PORT=$((11400 + $$ % 500))
 export ROS_MASTER_URI=http://localhost:$PORT
 for repair in true false; do

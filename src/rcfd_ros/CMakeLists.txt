@@ -33,6 +33,12 @@ rcfd_apply_flags(fault_injector_node)
 add_executable(episode_monitor src/episode_monitor_main.cpp)
 target_link_libraries(episode_monitor rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(episode_monitor)
+# the ROS-side benchmarks (bench/ros.sh)
+add_executable(ros_bench src/ros_bench.cpp)
+target_include_directories(ros_bench PRIVATE include ${catkin_INCLUDE_DIRS})
+target_link_libraries(ros_bench ${catkin_LIBRARIES})
+add_dependencies(ros_bench ${catkin_EXPORTED_TARGETS})
+rcfd_apply_flags(ros_bench)
 install(TARGETS rcfd_nodes rcfd_policy_nodelet sim_node policy_node fault_injector_node episode_monitor RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 

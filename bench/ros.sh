@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# The node suite's speed through ROS on Hopper (issue 7), on loopback with a private roscore:
+#   1. baseline: a bare roscpp JointState -> Float64MultiArray ping-pong (ros_bench echo)
+#   2. policy_node serving MODEL: callback-to-publish round trip p50/p99 and its compute time
+#   3. policy_node under sustained HZ JointState input for SECONDS: dropped messages
+#   4. sim_node + policy_node in lockstep: environment steps per second through ROS, and the
+#      ratio to the ping-pong of step 1
+# Usage: bench/ros.sh [MODEL] [SECONDS] [HZ]; results: runs/bench/ros.jsonl (one JSON line each).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PATH=/usr/bin:/bin:$PATH
+MODEL=${1:-$PWD/bags/hopper-rcfd.rcfd}
+SECONDS_FLOOD=${2:-60}
+HZ=${3:-1000}
+# shellcheck disable=SC1091
+source devel/setup.bash
+PORT=$((12400 + $$ % 500))
+export ROS_MASTER_URI=http://localhost:$PORT
+mkdir -p runs/bench
+OUT=runs/bench/ros.jsonl
+: > "$OUT"
+roscore -p "$PORT" > /tmp/rcfd_ros_bench_core.log 2>&1 &
+CORE=$!
+trap 'kill $(jobs -p) 2>/dev/null || true; wait 2>/dev/null || true' EXIT
+until rosparam list > /dev/null 2>&1; do sleep 0.2; done
+rosparam set /use_sim_time false
+B=devel/lib/rcfd_ros
+run() {  # label, then the command; appends {"label":..., ...}
+  local label=$1; shift
+  local line
+  line=$("$@" 2>/dev/null | tail -n 1)
+  echo "{\"label\":\"$label\",${line#\{}" | tee -a "$OUT"
+}
+echo "== 1. bare roscpp ping-pong =="
+$B/ros_bench echo & E=$!
+run pingpong $B/ros_bench rtt 5000
+kill $E; wait $E 2>/dev/null || true
+echo "== 2. policy_node round trip ($MODEL) =="
+$B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy.log 2>&1 & P=$!
+run policy_rtt $B/ros_bench rtt 5000
+echo "== 3. policy_node at $HZ Hz for $SECONDS_FLOOD s =="
+run policy_flood $B/ros_bench flood "$HZ" "$SECONDS_FLOOD"
+kill $P; wait $P 2>/dev/null || true
+echo "== 4. lockstep sim_node + policy_node =="
+rosparam set /use_sim_time true
+$B/sim_node _robot:=hopper _mode:=lockstep > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
+$B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy2.log 2>&1 & P=$!
+run lockstep $B/ros_bench lockstep 10
+kill $P $S; wait $P $S 2>/dev/null || true
+/usr/bin/python3 - "$OUT" <<'PY'
+import json, sys
+r = {j["label"]: j for j in map(json.loads, open(sys.argv[1]))}
+pp, rt, fl, ls = r["pingpong"], r["policy_rtt"], r["policy_flood"], r["lockstep"]
+print(f"ping-pong: {pp['per_second']:.0f} round trips/s, p50 {pp['p50_us']:.0f} us, p99 {pp['p99_us']:.0f} us")
+print(f"policy_node round trip: p50 {rt['p50_us']:.0f} us, p99 {rt['p99_us']:.0f} us (compute p50 {rt['compute_p50_us']:.1f} us, p99 {rt['compute_p99_us']:.1f} us)")
+print(f"policy_node at {fl['hz']:.0f} Hz for {fl['seconds']:.0f} s: {fl['sent']} sent, {fl['answered']} answered, {fl['dropped']} dropped")
+print(f"lockstep through ROS: {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
+PY

@@ -1,0 +1,178 @@
+// ros_bench: the ROS-side speed benchmarks of the node suite (run by bench/ros.sh with a roscore).
+//   ros_bench echo                       bare roscpp JointState -> Float64MultiArray answerer (the baseline)
+//   ros_bench rtt N                      N ping-pongs against whatever answers joint_states on
+//                                        rcfd/command: round-trip p50/p99 (and compute time from
+//                                        rcfd/diagnosis when policy_node answers)
+//   ros_bench flood HZ SECONDS           JointState at HZ for SECONDS; counts rcfd/diagnosis
+//                                        answers: dropped = sent - answered
+//   ros_bench lockstep SECONDS           counts rcfd/transitions of a running lockstep sim/policy loop
+// Each prints one JSON line last.
+#include <rcfd_core/env.h>
+#include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/Transition.h>
+#include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64MultiArray.h>
+
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <cstdio>
+#include <mutex>
+#include <numeric>
+#include <thread>
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <vector>
+
+namespace {
+
+std::vector<sensor_msgs::JointState> hopper_states(int n) {
+  rcfd::MujocoEnv env("hopper");
+  rcfd::VecD o = env.reset(0), o2(env.obs_dim()), a = rcfd::VecD::Zero(env.act_dim());
+  std::vector<sensor_msgs::JointState> out;
+  for (int i = 0; i < n; ++i) {
+    sensor_msgs::JointState js;
+    js.name = env.joint_names();
+    const auto q = env.qpos(), v = env.qvel();
+    js.position.assign(q.data(), q.data() + q.size());
+    js.velocity.assign(v.data(), v.data() + v.size());
+    js.effort.assign(js.name.size(), 0.0);
+    out.push_back(js);
+    for (int k = 0; k < a.size(); ++k) a(k) = 0.3 * std::sin(0.1 * i + k);
+    if (env.step(a, o2).terminated) env.reset(static_cast<uint64_t>(i));
+  }
+  return out;
+}
+
+double pct(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(p * static_cast<double>(v.size() - 1))];
+}
+
+int echo() {
+  ros::NodeHandle nh;
+  ros::Publisher pub = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
+  std_msgs::Float64MultiArray cmd;
+  cmd.data.assign(3, 0.0);
+  ros::Subscriber sub = nh.subscribe<sensor_msgs::JointState>("joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr& m) {
+    for (size_t i = 0; i < 3 && i < m->position.size(); ++i) cmd.data[i] = m->position[i];
+    pub.publish(cmd);
+  }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::spin();
+  return 0;
+}
+
+int rtt(int n) {
+  ros::NodeHandle nh;
+  std::mutex mu;
+  std::condition_variable cv;
+  uint64_t answers = 0;
+  std::vector<double> compute;
+  ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
+  ros::Subscriber sub = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 10, [&](const std_msgs::Float64MultiArray::ConstPtr&) {
+    std::lock_guard<std::mutex> l(mu);
+    ++answers;
+    cv.notify_all();
+  }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [&](const rcfd_msgs::Diagnosis::ConstPtr& d) {
+    std::lock_guard<std::mutex> l(mu);
+    compute.push_back(d->compute_time_us);
+  });
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  while (pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
+  ros::WallDuration(0.5).sleep();
+  const auto states = hopper_states(1000);
+  std::vector<double> us;
+  int lost = 0;
+  for (int i = 0; i < n + 200; ++i) {
+    auto js = states[static_cast<size_t>(i) % states.size()];
+    js.header.stamp = ros::Time::now();
+    std::unique_lock<std::mutex> l(mu);
+    const uint64_t before = answers;
+    const auto t0 = std::chrono::steady_clock::now();
+    pub.publish(js);
+    if (!cv.wait_for(l, std::chrono::milliseconds(200), [&] { return answers > before; })) {
+      ++lost;
+      continue;
+    }
+    const double dt = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    if (i >= 200) us.push_back(dt);  // 200 warm-up round trips
+  }
+  std::lock_guard<std::mutex> l(mu);
+  std::printf("{\"mode\":\"rtt\",\"round_trips\":%zu,\"lost\":%d,\"p50_us\":%.1f,\"p99_us\":%.1f,\"mean_us\":%.1f,"
+              "\"per_second\":%.0f,\"compute_p50_us\":%.1f,\"compute_p99_us\":%.1f}\n",
+              us.size(), lost, pct(us, 0.5), pct(us, 0.99),
+              us.empty() ? 0.0 : std::accumulate(us.begin(), us.end(), 0.0) / static_cast<double>(us.size()),
+              us.empty() ? 0.0 : 1e6 * static_cast<double>(us.size()) / std::accumulate(us.begin(), us.end(), 0.0),
+              pct(compute, 0.5), pct(compute, 0.99));
+  return 0;
+}
+
+int flood(double hz, double seconds) {
+  ros::NodeHandle nh;
+  std::atomic<uint64_t> answered{0};
+  ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 100);
+  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++answered; });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+  while (pub.getNumSubscribers() == 0 || dsub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
+  ros::WallDuration(0.5).sleep();
+  const uint64_t base = answered;
+  const auto states = hopper_states(1000);
+  const auto period = std::chrono::nanoseconds(static_cast<int64_t>(1e9 / hz));
+  const auto start = std::chrono::steady_clock::now();
+  uint64_t sent = 0;
+  std::vector<double> late;
+  while (std::chrono::steady_clock::now() - start < std::chrono::duration<double>(seconds)) {
+    const auto due = start + period * static_cast<int64_t>(sent);
+    std::this_thread::sleep_until(due);
+    late.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - due).count());
+    auto js = states[sent % states.size()];
+    js.header.stamp = ros::Time::now();
+    pub.publish(js);
+    ++sent;
+  }
+  ros::WallDuration(1.0).sleep();  // the last answers
+  const uint64_t got = answered - base;
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - 1.0;
+  std::printf("{\"mode\":\"flood\",\"hz\":%.0f,\"seconds\":%.1f,\"sent\":%llu,\"answered\":%llu,\"dropped\":%lld,"
+              "\"achieved_hz\":%.1f,\"send_late_p99_us\":%.1f}\n",
+              hz, seconds, static_cast<unsigned long long>(sent), static_cast<unsigned long long>(got),
+              static_cast<long long>(sent) - static_cast<long long>(got), static_cast<double>(sent) / wall, pct(late, 0.99));
+  return 0;
+}
+
+int lockstep(double seconds) {
+  ros::NodeHandle nh;
+  std::atomic<uint64_t> n{0};
+  ros::Subscriber sub = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 10000, [&](const rcfd_msgs::Transition::ConstPtr&) { ++n; });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+  while (sub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
+  ros::WallDuration(1.0).sleep();
+  const uint64_t a = n;
+  const auto t0 = std::chrono::steady_clock::now();
+  ros::WallDuration(seconds).sleep();
+  const uint64_t b = n;
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("{\"mode\":\"lockstep\",\"seconds\":%.1f,\"steps\":%llu,\"steps_per_second\":%.0f}\n", wall,
+              static_cast<unsigned long long>(b - a), static_cast<double>(b - a) / wall);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "ros_bench", ros::init_options::AnonymousName);
+  const std::string mode = argc > 1 ? argv[1] : "";
+  if (mode == "echo") return echo();
+  if (mode == "rtt" && argc == 3) return rtt(std::stoi(argv[2]));
+  if (mode == "flood" && argc == 4) return flood(std::stod(argv[2]), std::stod(argv[3]));
+  if (mode == "lockstep" && argc == 3) return lockstep(std::stod(argv[2]));
+  std::fprintf(stderr, "usage: ros_bench echo | rtt N | flood HZ SECONDS | lockstep SECONDS\n");
+  return 2;
+}
