@@ -124,7 +124,7 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   EXPECT_EQ(compare(live, truth, "live"), 300u);
 
   // replay the raw log to the second recorder (a delay so that its subscriptions connect)
-  const std::string cmd = "rosbag play -q -d 2 " + raw_path +
+  const std::string cmd = "rosbag play -q -d 2 -r 0.5 --queue=100000 " + raw_path +
                           " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   ros::WallDuration(0.5).sleep();

@@ -82,6 +82,14 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   ++received_;
   // out-of-order or stale stamps are dropped (a zero stamp is accepted: some drivers leave it unset)
   if (!msg->header.stamp.isZero()) {
+    if (!last_stamp_.isZero() && msg->header.stamp == last_stamp_ && have_last_cmd_) {
+      // the same state again: sim_node republishes a state nobody answered (in lockstep a command
+      // sent before its subscription connected is lost); answer it with the same command, without
+      // stepping the diagnoser's window a second time
+      ++repeats_;
+      cmd_pub_.publish(last_cmd_);
+      return;
+    }
     if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_) {
       ++stale_;
       ROS_WARN_THROTTLE(1.0, "policy_node: dropped an out-of-order JointState (stamp %.3f after %.3f)",
@@ -141,6 +149,8 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   policy_->set_last_action(act_);  // the diagnoser's next step expects the command actually sent
   const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   cmd_pub_.publish(cmd);
+  last_cmd_ = cmd;
+  have_last_cmd_ = true;
   ++acted_;
   last_valid_ = ros::WallTime::now();
   timed_out_ = false;
@@ -175,6 +185,8 @@ void PolicyNode::publish_safe(const std::string& why) {
   std_msgs::Float64MultiArray cmd;
   cmd.data.assign(static_cast<size_t>(act_.size()), 0.0);
   cmd_pub_.publish(cmd);
+  last_cmd_ = cmd;
+  have_last_cmd_ = true;
   ++safe_;
   last_problem_ = why;
 }
@@ -203,6 +215,7 @@ void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("stale or out-of-order inputs", stale_);
   stat.add("safe commands", safe_);
   stat.add("episode resets", episode_resets_);
+  stat.add("repeated states answered again", repeats_);
   if (rcfd_) {
     stat.add("fallbacks (too many corrupted channels)", fallbacks_);
     for (size_t c = 0; c < channel_repairs_.size(); ++c)

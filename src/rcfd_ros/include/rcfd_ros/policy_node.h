@@ -11,7 +11,9 @@
 // than ~max_repaired flagged channels at once gives the safe command. Baseline bundles pass every
 // channel through and report it as healthy. An rcfd/episode message (rcfd_msgs/EpisodeStats,
 // stamped like the episode's last state) resets the runtime's window at the first JointState
-// stamped after it, so the diagnoser never compares states across a reset.
+// stamped after it, so the diagnoser never compares states across a reset. A JointState with the
+// stamp of the last one answered (sim_node's republish of a state whose answer was lost) gets the
+// same command again.
 #pragma once
 
 #include <rcfd_core/policy.h>
@@ -22,6 +24,7 @@
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
+#include <std_msgs/Float64MultiArray.h>
 
 #include <memory>
 #include <mutex>
@@ -67,7 +70,9 @@ class PolicyNode {
   rcfd::VecF obs_, act_;
   ros::Time last_stamp_, episode_end_;
   bool reset_pending_ = false;
-  uint64_t episode_resets_ = 0;
+  uint64_t episode_resets_ = 0, repeats_ = 0;
+  std_msgs::Float64MultiArray last_cmd_;  // answer to the state with stamp last_stamp_
+  bool have_last_cmd_ = false;
   ros::WallTime last_valid_, started_;
   bool timed_out_ = false;
   uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0, fallbacks_ = 0;
