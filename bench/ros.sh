@@ -12,8 +12,10 @@ export PATH=/usr/bin:/bin:$PATH
 MODEL=${1:-$PWD/bags/hopper-rcfd.rcfd}
 SECONDS_FLOOD=${2:-60}
 HZ=${3:-1000}
+set +u  # ROS's setup scripts read unset variables
 # shellcheck disable=SC1091
 source devel/setup.bash
+set -u
 PORT=$((12400 + $$ % 500))
 export ROS_MASTER_URI=http://localhost:$PORT
 mkdir -p runs/bench
@@ -41,18 +43,22 @@ run policy_rtt $B/ros_bench rtt 5000
 echo "== 3. policy_node at $HZ Hz for $SECONDS_FLOOD s =="
 run policy_flood $B/ros_bench flood "$HZ" "$SECONDS_FLOOD"
 kill $P; wait $P 2>/dev/null || true
-echo "== 4. lockstep sim_node + policy_node =="
-rosparam set /use_sim_time true
-$B/sim_node _robot:=hopper _mode:=lockstep > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
-$B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy2.log 2>&1 & P=$!
-run lockstep $B/ros_bench lockstep 10
-kill $P $S; wait $P $S 2>/dev/null || true
+for sim_time in true false; do
+  echo "== 4. lockstep sim_node + policy_node (/use_sim_time $sim_time) =="
+  rosparam set /use_sim_time $sim_time
+  $B/sim_node _robot:=hopper _mode:=lockstep > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
+  $B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy2.log 2>&1 & P=$!
+  run "lockstep_sim_time_$sim_time" $B/ros_bench lockstep 10
+  kill $P $S; wait $P $S 2>/dev/null || true
+done
 /usr/bin/python3 - "$OUT" <<'PY'
 import json, sys
 r = {j["label"]: j for j in map(json.loads, open(sys.argv[1]))}
-pp, rt, fl, ls = r["pingpong"], r["policy_rtt"], r["policy_flood"], r["lockstep"]
+pp, rt, fl = r["pingpong"], r["policy_rtt"], r["policy_flood"]
 print(f"ping-pong: {pp['per_second']:.0f} round trips/s, p50 {pp['p50_us']:.0f} us, p99 {pp['p99_us']:.0f} us")
 print(f"policy_node round trip: p50 {rt['p50_us']:.0f} us, p99 {rt['p99_us']:.0f} us (compute p50 {rt['compute_p50_us']:.1f} us, p99 {rt['compute_p99_us']:.1f} us)")
-print(f"policy_node at {fl['hz']:.0f} Hz for {fl['seconds']:.0f} s: {fl['sent']} sent, {fl['answered']} answered, {fl['dropped']} dropped")
-print(f"lockstep through ROS: {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
+print(f"policy_node at {fl['hz']:.0f} Hz for {fl['seconds']:.0f} s: {fl['sent']} sent, {fl['diagnosed']} processed ({fl['dropped']} dropped), {fl['answered']} commands back")
+for st in ("true", "false"):
+    ls = r[f"lockstep_sim_time_{st}"]
+    print(f"lockstep through ROS (/use_sim_time {st}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
 PY

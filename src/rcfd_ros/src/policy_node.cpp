@@ -18,6 +18,8 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
   pnh.param("max_stamp_age", p.max_stamp_age, p.max_stamp_age);
   pnh.param("max_repaired", p.max_repaired, p.max_repaired);
   pnh.param("repair", p.repair, p.repair);
+  pnh.param("queue_size", p.queue_size, p.queue_size);
+  if (p.queue_size < 1) throw std::invalid_argument("~queue_size must be >= 1");
   if (!(p.input_timeout > 0)) throw std::invalid_argument("~input_timeout must be > 0");
   if (!(p.max_stamp_age > 0)) throw std::invalid_argument("~max_stamp_age must be > 0");
   if (p.max_repaired < 0) throw std::invalid_argument("~max_repaired must be >= 0");
@@ -39,9 +41,11 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
   channel_repairs_.assign(m.obs_names.size(), 0);
   obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
   act_.resize(static_cast<Eigen::Index>(m.act_names.size()));
-  cmd_pub_ = nh_.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
-  diag_pub_ = nh_.advertise<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10);
-  js_sub_ = nh_.subscribe("joint_states", 10, &PolicyNode::on_joint_state, this, ros::TransportHints().tcpNoDelay());
+  cmd_pub_ = nh_.advertise<std_msgs::Float64MultiArray>("rcfd/command", static_cast<uint32_t>(p_.queue_size));
+  diag_pub_ = nh_.advertise<rcfd_msgs::Diagnosis>("rcfd/diagnosis", static_cast<uint32_t>(p_.queue_size));
+  // a deep input queue: a scheduling hiccup must not drop states (stale ones are refused by stamp age)
+  js_sub_ = nh_.subscribe("joint_states", static_cast<uint32_t>(p_.queue_size), &PolicyNode::on_joint_state, this,
+                          ros::TransportHints().tcpNoDelay());
   ep_sub_ = nh_.subscribe("rcfd/episode", 10, &PolicyNode::on_episode, this);
   diag_.setHardwareID("policy/" + m.algo);
   diag_.add("policy", this, &PolicyNode::diagnose);

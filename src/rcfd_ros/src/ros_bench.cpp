@@ -3,13 +3,15 @@
 //   ros_bench rtt N                      N ping-pongs against whatever answers joint_states on
 //                                        rcfd/command: round-trip p50/p99 (and compute time from
 //                                        rcfd/diagnosis when policy_node answers)
-//   ros_bench flood HZ SECONDS           JointState at HZ for SECONDS; counts rcfd/diagnosis
-//                                        answers: dropped = sent - answered
-//   ros_bench lockstep SECONDS           counts rcfd/transitions of a running lockstep sim/policy loop
+//   ros_bench flood HZ SECONDS           JointState at HZ for SECONDS; counts rcfd/diagnosis (one
+//                                        per processed state: dropped = sent - diagnosed) and rcfd/command
+//   ros_bench lockstep SECONDS           steps/s of a running lockstep sim/policy loop (from rcfd/episode)
 // Each prints one JSON line last.
 #include <rcfd_core/env.h>
 #include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Transition.h>
+#include <ros/callback_queue.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
@@ -66,62 +68,60 @@ int echo() {
 }
 
 int rtt(int n) {
+  // one thread: publish, then serve the callback queue until the answer is in (no thread handoff
+  // on this side, so the round trip is the answerer's and the transport's)
   ros::NodeHandle nh;
-  std::mutex mu;
-  std::condition_variable cv;
   uint64_t answers = 0;
   std::vector<double> compute;
   ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
   ros::Subscriber sub = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 10, [&](const std_msgs::Float64MultiArray::ConstPtr&) {
-    std::lock_guard<std::mutex> l(mu);
     ++answers;
-    cv.notify_all();
   }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
   ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [&](const rcfd_msgs::Diagnosis::ConstPtr& d) {
-    std::lock_guard<std::mutex> l(mu);
     compute.push_back(d->compute_time_us);
-  });
-  ros::AsyncSpinner spinner(2);
-  spinner.start();
-  while (pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
-  ros::WallDuration(0.5).sleep();
+  }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::CallbackQueue* q = ros::getGlobalCallbackQueue();
+  while (pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) q->callAvailable(ros::WallDuration(0.01));
+  for (const auto t_end = ros::WallTime::now() + ros::WallDuration(0.5); ros::WallTime::now() < t_end;) q->callAvailable(ros::WallDuration(0.01));
   const auto states = hopper_states(1000);
   std::vector<double> us;
   int lost = 0;
   for (int i = 0; i < n + 200; ++i) {
     auto js = states[static_cast<size_t>(i) % states.size()];
     js.header.stamp = ros::Time::now();
-    std::unique_lock<std::mutex> l(mu);
     const uint64_t before = answers;
     const auto t0 = std::chrono::steady_clock::now();
     pub.publish(js);
-    if (!cv.wait_for(l, std::chrono::milliseconds(200), [&] { return answers > before; })) {
+    while (answers == before && std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(200))
+      q->callAvailable(ros::WallDuration(0.0002));
+    if (answers == before) {
       ++lost;
       continue;
     }
     const double dt = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     if (i >= 200) us.push_back(dt);  // 200 warm-up round trips
   }
-  std::lock_guard<std::mutex> l(mu);
+  for (const auto t_end = ros::WallTime::now() + ros::WallDuration(0.2); ros::WallTime::now() < t_end;) q->callAvailable(ros::WallDuration(0.01));
+  const double sum = std::accumulate(us.begin(), us.end(), 0.0);
   std::printf("{\"mode\":\"rtt\",\"round_trips\":%zu,\"lost\":%d,\"p50_us\":%.1f,\"p99_us\":%.1f,\"mean_us\":%.1f,"
               "\"per_second\":%.0f,\"compute_p50_us\":%.1f,\"compute_p99_us\":%.1f}\n",
-              us.size(), lost, pct(us, 0.5), pct(us, 0.99),
-              us.empty() ? 0.0 : std::accumulate(us.begin(), us.end(), 0.0) / static_cast<double>(us.size()),
-              us.empty() ? 0.0 : 1e6 * static_cast<double>(us.size()) / std::accumulate(us.begin(), us.end(), 0.0),
-              pct(compute, 0.5), pct(compute, 0.99));
+              us.size(), lost, pct(us, 0.5), pct(us, 0.99), us.empty() ? 0.0 : sum / static_cast<double>(us.size()),
+              us.empty() ? 0.0 : 1e6 * static_cast<double>(us.size()) / sum, pct(compute, 0.5), pct(compute, 0.99));
   return 0;
 }
 
 int flood(double hz, double seconds) {
   ros::NodeHandle nh;
-  std::atomic<uint64_t> answered{0};
-  ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 100);
-  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++answered; });
+  std::atomic<uint64_t> answered{0}, diagnosed{0};
+  ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 1000);
+  ros::Subscriber csub = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 10000, [&](const std_msgs::Float64MultiArray::ConstPtr&) { ++answered; },
+                                                                 ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10000, [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++diagnosed; });
   ros::AsyncSpinner spinner(1);
   spinner.start();
-  while (pub.getNumSubscribers() == 0 || dsub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
+  while (pub.getNumSubscribers() == 0 || csub.getNumPublishers() == 0 || dsub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
   ros::WallDuration(0.5).sleep();
-  const uint64_t base = answered;
+  const uint64_t base = answered, dbase = diagnosed;
   const auto states = hopper_states(1000);
   const auto period = std::chrono::nanoseconds(static_cast<int64_t>(1e9 / hz));
   const auto start = std::chrono::steady_clock::now();
@@ -136,31 +136,39 @@ int flood(double hz, double seconds) {
     pub.publish(js);
     ++sent;
   }
-  ros::WallDuration(1.0).sleep();  // the last answers
-  const uint64_t got = answered - base;
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - 1.0;
-  std::printf("{\"mode\":\"flood\",\"hz\":%.0f,\"seconds\":%.1f,\"sent\":%llu,\"answered\":%llu,\"dropped\":%lld,"
+  ros::WallDuration(0.3).sleep();  // the last answers (before policy_node's 0.5 s watchdog adds safe commands)
+  const uint64_t got = answered - base, dgot = diagnosed - dbase;
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - 0.3;
+  std::printf("{\"mode\":\"flood\",\"hz\":%.0f,\"seconds\":%.1f,\"sent\":%llu,\"answered\":%llu,\"diagnosed\":%llu,\"dropped\":%lld,"
               "\"achieved_hz\":%.1f,\"send_late_p99_us\":%.1f}\n",
-              hz, seconds, static_cast<unsigned long long>(sent), static_cast<unsigned long long>(got),
-              static_cast<long long>(sent) - static_cast<long long>(got), static_cast<double>(sent) / wall, pct(late, 0.99));
+              hz, seconds, static_cast<unsigned long long>(sent), static_cast<unsigned long long>(got), static_cast<unsigned long long>(dgot),
+              static_cast<long long>(sent) - static_cast<long long>(dgot), static_cast<double>(sent) / wall, pct(late, 0.99));
   return 0;
 }
 
 int lockstep(double seconds) {
+  // counts steps from rcfd/episode lengths (a transitions subscriber would cost the loop itself)
   ros::NodeHandle nh;
-  std::atomic<uint64_t> n{0};
-  ros::Subscriber sub = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 10000, [&](const rcfd_msgs::Transition::ConstPtr&) { ++n; });
+  std::mutex mu;
+  std::vector<std::pair<std::chrono::steady_clock::time_point, uint32_t>> ends;
+  ros::Subscriber sub = nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 10000, [&](const rcfd_msgs::EpisodeStats::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu);
+    ends.emplace_back(std::chrono::steady_clock::now(), m->length);
+  });
   ros::AsyncSpinner spinner(1);
   spinner.start();
   while (sub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
-  ros::WallDuration(1.0).sleep();
-  const uint64_t a = n;
-  const auto t0 = std::chrono::steady_clock::now();
-  ros::WallDuration(seconds).sleep();
-  const uint64_t b = n;
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("{\"mode\":\"lockstep\",\"seconds\":%.1f,\"steps\":%llu,\"steps_per_second\":%.0f}\n", wall,
-              static_cast<unsigned long long>(b - a), static_cast<double>(b - a) / wall);
+  ros::WallDuration(1.0 + seconds).sleep();
+  std::lock_guard<std::mutex> l(mu);
+  // steps between the first and the last episode end after the warm-up second
+  size_t a = 0;
+  while (a < ends.size() && ends[a].first - ends.front().first < std::chrono::seconds(1)) ++a;
+  uint64_t steps = 0;
+  for (size_t i = a + 1; i < ends.size(); ++i) steps += ends[i].second;
+  const double wall = ends.size() > a + 1 ? std::chrono::duration<double>(ends.back().first - ends[a].first).count() : 0.0;
+  std::printf("{\"mode\":\"lockstep\",\"seconds\":%.1f,\"steps\":%llu,\"episodes\":%zu,\"steps_per_second\":%.0f}\n", wall,
+              static_cast<unsigned long long>(steps), ends.size() > a ? ends.size() - a - 1 : 0,
+              wall > 0 ? static_cast<double>(steps) / wall : 0.0);
   return 0;
 }
 

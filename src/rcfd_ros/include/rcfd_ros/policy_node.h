@@ -38,6 +38,7 @@ struct PolicyParams {
   double max_stamp_age = 1.0;    // s: older messages are stale and dropped
   int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
   bool repair = true;            // RCFD: false = diagnose only, act on the received values
+  int queue_size = 1000;         // joint_states subscription, rcfd/command and rcfd/diagnosis publishers
   static PolicyParams load(ros::NodeHandle& pnh);
 };
 
