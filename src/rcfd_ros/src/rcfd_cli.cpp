@@ -616,8 +616,7 @@ int corrupt_cmd(const CorruptArgs& a, const std::string& cmdline) {
   if (needs_attacker) {
     if (attacker_path.empty()) attacker_path = fs::path(a.in).replace_extension(".edac.rcfd").string();
     if (!fs::exists(attacker_path)) {
-      if (!a.attacker.empty()) throw UserError("--attacker " + a.attacker + ": no such file");
-      // train an EDAC attacker on the clean log and cache it next to the input
+      // train an EDAC attacker on the clean log and cache it (at --attacker, else next to the input)
       const std::string cfg = a.config.empty() ? "config/" + clean.info.env + ".yaml" : a.config;
       if (!fs::exists(cfg)) throw UserError("no attacker: pass --attacker, or --config for training one (" + cfg + " not found)");
       rcfd::TrainOptions to = rcfd::load_train_options(cfg, "edac");
@@ -876,7 +875,7 @@ int main(int argc, char** argv) {
   cor->add_option("--rate", ca.rate, "probability that a transition is corrupted, per element")->capture_default_str();
   cor->add_option("--scale", ca.scale, "epsilon, in units of the per-dimension std")->capture_default_str();
   cor->add_option("--seed", ca.seed, "seed of the selection and the noise")->capture_default_str();
-  cor->add_option("--attacker", ca.attacker, "EDAC bundle (rcfd train --algo edac); default <in>.edac.rcfd, trained if missing");
+  cor->add_option("--attacker", ca.attacker, "EDAC attacker bundle (rcfd train --algo edac); default <in>.edac.rcfd; trained on the clean input and cached there if missing");
   cor->add_option("--attacker-steps", ca.attacker_steps, "gradient steps when training the attacker")->capture_default_str();
   cor->add_option("--config", ca.config, "config for training the attacker (default config/<env>.yaml)");
   cor->add_option("--pgd-iterations", ca.pgd_iterations, "attack iterations")->capture_default_str();
