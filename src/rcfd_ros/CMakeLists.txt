@@ -147,6 +147,14 @@ if(CATKIN_ENABLE_TESTING)
   add_dependencies(test_live_faults sim_node policy_node fault_injector_node episode_monitor ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_live_faults)
 
+  # offline inspection: rosbag play --clock of a JointState log through policy_node
+  configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/replay_diagnosis.test.in ${CMAKE_CURRENT_BINARY_DIR}/replay_diagnosis.test @ONLY)
+  add_rostest_gtest(test_replay_diagnosis ${CMAKE_CURRENT_BINARY_DIR}/replay_diagnosis.test ${RCFD_TEST_DIR}/test_replay_diagnosis.cpp)
+  target_include_directories(test_replay_diagnosis PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_replay_diagnosis ${catkin_LIBRARIES})
+  add_dependencies(test_replay_diagnosis policy_node rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
+  rcfd_apply_flags(test_replay_diagnosis)
+
   # realtime mode: rostest's hztest on rcfd/command and joint_states at Hopper's 125 Hz
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/realtime_hz.test.in ${CMAKE_CURRENT_BINARY_DIR}/realtime_hz.test @ONLY)
   add_rostest(${CMAKE_CURRENT_BINARY_DIR}/realtime_hz.test DEPENDENCIES sim_node policy_node rcfd_test_rcfd)

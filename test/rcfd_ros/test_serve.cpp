@@ -1,6 +1,7 @@
 // rostest: sim_node and policy_node in closed loop; the policy's actions, its diagnosis topic,
 // the input watchdog and the handling of bad JointStates.
 #include <rcfd_core/policy.h>
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/Transition.h>
 #include <ros/ros.h>
@@ -59,6 +60,13 @@ TEST(Serve, PublishesADiagnosisPerState) {
 
 TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   rcfd_test::ServeProbe p;
+  // policy_node's diagnostics (diagnostic_updater names its status "<node>: policy")
+  std::vector<diagnostic_msgs::DiagnosticStatus> statuses;
+  ros::Subscriber ds = p.nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const auto& m) {
+    std::lock_guard<std::mutex> l(p.mu);
+    for (const auto& st : m->status)
+      if (st.name.find("policy") != std::string::npos) statuses.push_back(st);
+  });
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
   ASSERT_TRUE(rcfd_test::pause_sim(true));
@@ -73,16 +81,44 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
     return false;
   };
   EXPECT_TRUE(p.wait(saw_safe, 3.0)) << "no safe command after the input stopped";
-  // a JointState with NaN, then one missing a joint: safe command, node alive
-  const sensor_msgs::JointState js = rcfd_test::hopper_state_with_nan_velocity();
-  {
+  // bad inputs, each stamped after the last valid one: NaN, short arrays, a renamed joint; then a
+  // valid state and one stamped before it. Each: the safe command (or nothing), never NaN, and an
+  // ERROR on /diagnostics naming the problem.
+  sensor_msgs::JointState nan = rcfd_test::hopper_state_with_nan_velocity();
+  sensor_msgs::JointState shortened = nan, renamed = nan, valid = nan, old = nan;
+  shortened.velocity = {0, 0, 0};
+  renamed.name[3] = "thigh";
+  valid.velocity[2] = 0.0;
+  shortened.header.stamp = nan.header.stamp + ros::Duration(0.01);
+  renamed.header.stamp = nan.header.stamp + ros::Duration(0.02);
+  valid.header.stamp = nan.header.stamp + ros::Duration(0.03);
+  old.header.stamp = nan.header.stamp + ros::Duration(0.025);
+  old.velocity[2] = 0.0;
+  const std::vector<std::pair<const sensor_msgs::JointState*, std::string>> bad = {
+      {&nan, "not finite"}, {&shortened, "values for"}, {&renamed, "missing"}, {&valid, ""}, {&old, "out-of-order"}};
+  for (const auto& [msg, expected] : bad) {
+    {
+      std::lock_guard<std::mutex> l(p.mu);
+      p.commands.clear();
+      statuses.clear();
+    }
+    p.js.publish(*msg);
+    if (expected.empty()) {  // the valid one is answered by the policy
+      EXPECT_TRUE(p.wait([&] { return !p.commands.empty(); }, 3.0)) << "no answer to a valid state";
+      continue;
+    }
+    EXPECT_TRUE(p.wait([&] {
+      for (const auto& st : statuses)
+        if (st.level == diagnostic_msgs::DiagnosticStatus::ERROR && st.message.find(expected) != std::string::npos) return true;
+      return false;
+    }, 3.0)) << "no ERROR diagnostic containing '" << expected << "'";
+    if (expected != "out-of-order") EXPECT_TRUE(p.wait(saw_safe, 3.0)) << expected;
     std::lock_guard<std::mutex> l(p.mu);
-    p.commands.clear();
+    for (const auto& c : p.commands)
+      for (double x : c.data) EXPECT_TRUE(std::isfinite(x)) << expected;
   }
-  p.js.publish(js);
-  EXPECT_TRUE(p.wait(saw_safe, 3.0));
-  for (const auto& c : p.commands)
-    for (double x : c.data) EXPECT_TRUE(std::isfinite(x));
+  // the node is alive and the loop resumes (its states are stamped before the test's last valid
+  // one, so the watchdog's safe commands step the sim until it catches up)
   ASSERT_TRUE(rcfd_test::pause_sim(false));
   const size_t before = p.transitions.size();
   EXPECT_TRUE(p.wait([&] { return p.transitions.size() > before + 20; })) << "the loop did not resume";

@@ -19,6 +19,7 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
   pnh.param("max_repaired", p.max_repaired, p.max_repaired);
   pnh.param("repair", p.repair, p.repair);
   pnh.param("queue_size", p.queue_size, p.queue_size);
+  pnh.param("last_action_from_effort", p.last_action_from_effort, p.last_action_from_effort);
   if (p.queue_size < 1) throw std::invalid_argument("~queue_size must be >= 1");
   if (!(p.input_timeout > 0)) throw std::invalid_argument("~input_timeout must be > 0");
   if (!(p.max_stamp_age > 0)) throw std::invalid_argument("~max_stamp_age must be > 0");
@@ -36,6 +37,10 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
     channels_.emplace_back(n.substr(0, slash), n.substr(slash + 1) == "position");
   }
   clip_velocity_ = rcfd::MujocoEnv::clips_velocity(m.env);
+  {
+    const rcfd::MujocoEnv env(m.env);
+    for (int a = 0; a < env.act_dim(); ++a) gear_.push_back(env.gear(a));
+  }
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
   channel_repairs_.assign(m.obs_names.size(), 0);
@@ -98,14 +103,41 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       ++stale_;
       ROS_WARN_THROTTLE(1.0, "policy_node: dropped an out-of-order JointState (stamp %.3f after %.3f)",
                         msg->header.stamp.toSec(), last_stamp_.toSec());
+      flag_bad_input("out-of-order", "out-of-order stamp " + std::to_string(msg->header.stamp.toSec()) + " s after " +
+                                         std::to_string(last_stamp_.toSec()) + " s");
       return;
     }
     const double age = (ros::Time::now() - msg->header.stamp).toSec();
     if (age > p_.max_stamp_age) {
       ++stale_;
       ROS_WARN_THROTTLE(1.0, "policy_node: dropped a stale JointState (%.3f s old)", age);
+      flag_bad_input("stale", "stale stamp (" + std::to_string(age) + " s old)");
       return;
     }
+    last_age_ = age;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string problem = observation_from(*msg);
+  if (!problem.empty()) {
+    ++rejected_;
+    ROS_WARN_THROTTLE(1.0, "policy_node: invalid JointState: %s; publishing the safe command", problem.c_str());
+    publish_safe(problem);
+    flag_bad_input(problem, problem);
+    return;  // an invalid message does not move last_stamp_ (a bad stamp must not block the valid ones)
+  }
+  bad_input_ = false;
+  if (p_.last_action_from_effort && rcfd_ && msg->effort.size() == msg->name.size()) {
+    // the action that produced this state, as the robot reports it (a replayed log: the node's own
+    // commands did not drive it)
+    const auto& an = policy_->meta().act_names;
+    for (size_t k = 0; k < an.size(); ++k) {
+      const auto it = std::find(msg->name.begin(), msg->name.end(), an[k]);
+      const double e = it == msg->name.end() ? 0.0 : msg->effort[static_cast<size_t>(it - msg->name.begin())];
+      act_(static_cast<Eigen::Index>(k)) = std::isfinite(e) ? static_cast<float>(std::clamp(e / gear_[k], -1.0, 1.0)) : 0.0f;
+    }
+    policy_->set_last_action(act_);
+  }
+  if (!msg->header.stamp.isZero()) {
     last_stamp_ = msg->header.stamp;
     if (reset_pending_ && msg->header.stamp > episode_end_) {
       // the first state after an episode end: the diagnoser's window must not mix episodes
@@ -113,15 +145,6 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       reset_pending_ = false;
       ++episode_resets_;
     }
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::string problem = observation_from(*msg);
-  if (!problem.empty()) {
-    ++rejected_;
-    last_problem_ = problem;
-    ROS_WARN_THROTTLE(1.0, "policy_node: invalid JointState: %s; publishing the safe command", problem.c_str());
-    publish_safe(problem);
-    return;
   }
   policy_->act(obs_, act_);
   const rcfd::RuntimeOutput* ro = policy_->rcfd_output();
@@ -132,6 +155,8 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       ROS_WARN_THROTTLE(1.0, "policy_node: %d channels flagged as corrupted (more than ~max_repaired = %d): safe command",
                         ro->flagged, p_.max_repaired);
       publish_safe("too many corrupted channels");
+      last_cmd_.data.assign(static_cast<size_t>(act_.size()), 0.0);  // the answer to this state
+      have_last_cmd_ = true;
       policy_->set_last_action(act_.setZero());
       publish_diagnosis(*msg, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count(), true);
       return;
@@ -147,6 +172,8 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   if (!finite) {  // never put NaN on the wire
     ++rejected_;
     publish_safe("the policy produced a non-finite action");
+    last_cmd_.data.assign(static_cast<size_t>(act_.size()), 0.0);
+    have_last_cmd_ = true;
     return;
   }
   for (Eigen::Index i = 0; i < act_.size(); ++i) act_(i) = static_cast<float>(cmd.data[static_cast<size_t>(i)]);
@@ -185,12 +212,22 @@ void PolicyNode::publish_diagnosis(const sensor_msgs::JointState& msg, double us
   diag_pub_.publish(d);
 }
 
+void PolicyNode::flag_bad_input(const std::string& kind, const std::string& why) {
+  last_problem_ = why;
+  bad_input_ = true;
+  // an ERROR on /diagnostics now, not at the next period (simulated time may be paused)
+  const ros::WallTime now = ros::WallTime::now();
+  if (kind != last_forced_problem_ || (now - last_forced_diag_).toSec() > 0.2) {  // a stream of one kind: 5 Hz
+    last_forced_diag_ = now;
+    last_forced_problem_ = kind;
+    diag_.force_update();
+  }
+}
+
 void PolicyNode::publish_safe(const std::string& why) {
   std_msgs::Float64MultiArray cmd;
   cmd.data.assign(static_cast<size_t>(act_.size()), 0.0);
   cmd_pub_.publish(cmd);
-  last_cmd_ = cmd;
-  have_last_cmd_ = true;
   ++safe_;
   last_problem_ = why;
 }
@@ -209,11 +246,13 @@ void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
 void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   const double wall = (ros::WallTime::now() - started_).toSec();
   if (acted_ == 0) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "waiting for valid joint_states");
+  else if (bad_input_) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "bad joint_states: " + last_problem_);
   else if (timed_out_) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "no valid joint_states: safe command");
   else if (rejected_ > 0 || stale_ > 0) stat.summary(diagnostic_msgs::DiagnosticStatus::WARN, "rejected or stale inputs");
   else stat.summary(diagnostic_msgs::DiagnosticStatus::OK, "acting");
   stat.add("model", p_.model);
   stat.add("input rate (Hz)", wall > 0 ? received_ / wall : 0.0);
+  stat.add("stamp age (s)", last_age_);
   stat.add("actions", acted_);
   stat.add("rejected inputs", rejected_);
   stat.add("stale or out-of-order inputs", stale_);

@@ -38,6 +38,7 @@ struct PolicyParams {
   double max_stamp_age = 1.0;    // s: older messages are stale and dropped
   int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
   bool repair = true;            // RCFD: false = diagnose only, act on the received values
+  bool last_action_from_effort = false;  // RCFD: the diagnoser's last action from JointState effort / gear
   int queue_size = 1000;         // joint_states subscription, rcfd/command and rcfd/diagnosis publishers
   static PolicyParams load(ros::NodeHandle& pnh);
 };
@@ -50,6 +51,8 @@ class PolicyNode {
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
   void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg);
   void publish_safe(const std::string& why);
+  /// an invalid, out-of-order or stale message: ERROR diagnostics until the next valid one
+  void flag_bad_input(const std::string& kind, const std::string& why);
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);
   void on_watchdog(const ros::WallTimerEvent&);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
@@ -61,6 +64,7 @@ class PolicyNode {
   std::unique_ptr<rcfd::LoadedPolicy> policy_;
   std::vector<std::pair<std::string, bool>> channels_;  // (joint, is_position) per observation entry
   bool clip_velocity_ = false;
+  std::vector<double> gear_;  // per action, for ~last_action_from_effort
   bool rcfd_ = false;                       // an RCFD bundle: diagnosis and repair
   std::vector<uint64_t> channel_repairs_;  // per observation channel
   ros::Subscriber js_sub_, ep_sub_;
@@ -74,6 +78,10 @@ class PolicyNode {
   uint64_t episode_resets_ = 0, repeats_ = 0;
   std_msgs::Float64MultiArray last_cmd_;  // answer to the state with stamp last_stamp_
   bool have_last_cmd_ = false;
+  bool bad_input_ = false;
+  double last_age_ = 0;
+  ros::WallTime last_forced_diag_;
+  std::string last_forced_problem_;
   ros::WallTime last_valid_, started_;
   bool timed_out_ = false;
   uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0, fallbacks_ = 0;
