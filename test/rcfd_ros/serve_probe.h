@@ -35,6 +35,15 @@ inline bool wait_for(std::mutex& mu, const std::function<bool()>& done, double s
   return false;
 }
 
+/// Subscribes `topic` and appends every message to `into` under `mu`.
+template <typename M>
+ros::Subscriber record(ros::NodeHandle& nh, const std::string& topic, uint32_t queue, std::mutex& mu, std::vector<M>& into) {
+  return nh.subscribe<M>(topic, queue, [&mu, &into](const typename M::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu);
+    into.push_back(*m);
+  });
+}
+
 struct ServeProbe {
   std::mutex mu;
   std::vector<rcfd_msgs::Transition> transitions;
@@ -45,10 +54,10 @@ struct ServeProbe {
   ros::Subscriber tr, cmd, dg, ep;
   ros::Publisher js;
   ServeProbe() {
-    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
-    cmd = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); commands.push_back(*m); });
-    dg = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 5000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); diagnoses.push_back(*m); });
-    ep = nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 100, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); episodes.push_back(*m); });
+    tr = record(nh, "rcfd/transitions", 5000, mu, transitions);
+    cmd = record(nh, "rcfd/command", 5000, mu, commands);
+    dg = record(nh, "rcfd/diagnosis", 5000, mu, diagnoses);
+    ep = record(nh, "rcfd/episode", 100, mu, episodes);
     js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
   }
   bool wait(const std::function<bool()>& done, double seconds = 20.0) { return wait_for(mu, done, seconds); }

@@ -28,9 +28,9 @@ struct Probe {
   ros::Subscriber js, tr, ep, clk;
   ros::Publisher cmd;
   Probe() {
-    js = nh.subscribe<sensor_msgs::JointState>("joint_states", 100, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); states.push_back(*m); });
-    tr = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); transitions.push_back(*m); });
-    ep = nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); episodes.push_back(*m); });
+    js = rcfd_test::record(nh, "joint_states", 100, mu, states);
+    tr = rcfd_test::record(nh, "rcfd/transitions", 1000, mu, transitions);
+    ep = rcfd_test::record(nh, "rcfd/episode", 10, mu, episodes);
     clk = nh.subscribe<rosgraph_msgs::Clock>("/clock", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); clocks.push_back(m->clock); });
     cmd = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   }

@@ -225,11 +225,9 @@ rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_n
       if (first_names.empty()) first_names = m->name;
       else if (m->name != first_names && drift++ < 5)
         rep.findings.push_back({"warning", where + ": joint names or order changed (mapped by name)"});
-      Eigen::VectorXf o, a;
-      const std::string problem = as.mapper().map(*m, o, a);
+      const std::string problem = as.add_state(*m);
       // a missing joint is a log for another robot (or a wrong remap): nothing can be aligned
       if (problem.find("missing") != std::string::npos) fail(path, where + ": " + problem + " (needed by " + env_name + ")");
-      as.add_state(*m);
     } else {
       auto m = mi.instantiate<rcfd_msgs::StepReward>();
       if (!m) fail(path, where + ": expected rcfd_msgs/StepReward (stamped like the JointState its step produced), got " + mi.getDataType());

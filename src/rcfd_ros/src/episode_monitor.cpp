@@ -75,7 +75,9 @@ void EpisodeMonitor::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& m) {
   finish();
 }
 
-std::string EpisodeMonitor::summary_json() {
+std::string EpisodeMonitor::summary_json() { return summary().dump(); }
+
+nlohmann::json EpisodeMonitor::summary() {
   std::lock_guard<std::mutex> l(mu_);
   const MonitorScores s = score(eps_, diag_, faults_);
   using nlohmann::json;
@@ -102,12 +104,12 @@ std::string EpisodeMonitor::summary_json() {
             {"mean_normalized_score", mn}, {"std_normalized_score", std::sqrt(vn / n)},
             {"scored_states", s.scored_states}, {"fallbacks", s.fallbacks}, {"repaired_channels", s.repaired},
             {"detection", {{"channel", conf(s.channel)}, {"message", conf(s.message)}}}};
-  return j.dump();
+  return j;
 }
 
 void EpisodeMonitor::finish() {
-  const std::string j = summary_json();
-  const auto parsed = nlohmann::json::parse(j);
+  const nlohmann::json parsed = summary();
+  const std::string j = parsed.dump();
   std::printf("[monitor]%s %zu episodes: return %.1f +- %.1f, normalised %.1f +- %.1f; detection per channel P %.3f R %.3f "
               "F1 %.3f, per message P %.3f R %.3f over %llu states; %llu safe-command fallbacks\n",
               label_.empty() ? "" : (" " + label_).c_str(), parsed["episodes"].size(), parsed["mean_return"].get<double>(),

@@ -154,9 +154,7 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       ++fallbacks_;
       ROS_WARN_THROTTLE(1.0, "policy_node: %d channels flagged as corrupted (more than ~max_repaired = %d): safe command",
                         ro->flagged, p_.max_repaired);
-      publish_safe("too many corrupted channels");
-      last_cmd_.data.assign(static_cast<size_t>(act_.size()), 0.0);  // the answer to this state
-      have_last_cmd_ = true;
+      publish_safe("too many corrupted channels", true);
       policy_->set_last_action(act_.setZero());
       publish_diagnosis(*msg, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count(), true);
       return;
@@ -171,9 +169,7 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   }
   if (!finite) {  // never put NaN on the wire
     ++rejected_;
-    publish_safe("the policy produced a non-finite action");
-    last_cmd_.data.assign(static_cast<size_t>(act_.size()), 0.0);
-    have_last_cmd_ = true;
+    publish_safe("the policy produced a non-finite action", true);
     return;
   }
   for (Eigen::Index i = 0; i < act_.size(); ++i) act_(i) = static_cast<float>(cmd.data[static_cast<size_t>(i)]);
@@ -224,10 +220,14 @@ void PolicyNode::flag_bad_input(const std::string& kind, const std::string& why)
   }
 }
 
-void PolicyNode::publish_safe(const std::string& why) {
+void PolicyNode::publish_safe(const std::string& why, bool answers_state) {
   std_msgs::Float64MultiArray cmd;
   cmd.data.assign(static_cast<size_t>(act_.size()), 0.0);
   cmd_pub_.publish(cmd);
+  if (answers_state) {  // the answer to the accepted state (a republish of it gets it again)
+    last_cmd_ = cmd;
+    have_last_cmd_ = true;
+  }
   ++safe_;
   last_problem_ = why;
 }

@@ -62,13 +62,13 @@ TransitionAssembler::TransitionAssembler(const std::string& env, size_t max_pend
   d_.reset(map_.obs_dim(), map_.act_dim(), 1024);
 }
 
-void TransitionAssembler::add_state(const sensor_msgs::JointState& js) {
+std::string TransitionAssembler::add_state(const sensor_msgs::JointState& js) {
   ++st_.states;
   const ros::Time t = js.header.stamp;
   if (st_.states > 1 && t <= last_state_t_) {
     if (t == last_state_t_) ++st_.duplicate_states;  // republished while waiting for a command
     else ++st_.out_of_order_states;
-    return;
+    return "";
   }
   last_state_t_ = t;
   State s;
@@ -85,6 +85,7 @@ void TransitionAssembler::add_state(const sensor_msgs::JointState& js) {
     states_.pop_front();
     ++st_.dropped_states;
   }
+  return problem;
 }
 
 void TransitionAssembler::add_reward(const rcfd_msgs::StepReward& r) {
@@ -146,15 +147,14 @@ void TransitionAssembler::emit_ready(bool final) {
     if (ok) {
       const State& s = states_[static_cast<size_t>(k - 1)];
       const State& s2 = states_[static_cast<size_t>(k)];
-      const bool continues = any_emitted_ && last_emitted_ && follows && !last_ended_;
+      const bool continues = last_emitted_ && follows && !last_ended_;
       if (!continues) {
-        if (any_emitted_) ++out_ep_;
+        if (st_.transitions > 0) ++out_ep_;
         out_step_ = 0;
       } else {
         ++out_step_;
       }
       d_.push(s.obs, s2.act, static_cast<float>(r.reward), s2.obs, r.terminal, r.timeout, out_ep_, out_step_);
-      any_emitted_ = true;
       ++st_.transitions;
     } else {
       skip(why);

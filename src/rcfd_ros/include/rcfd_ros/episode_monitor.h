@@ -11,6 +11,7 @@
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Fault.h>
+#include <nlohmann/json.hpp>
 #include <ros/ros.h>
 
 #include <map>
@@ -48,6 +49,7 @@ class EpisodeMonitor {
   std::string summary_json();
 
  private:
+  nlohmann::json summary();
   void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& m);
   void finish();
 

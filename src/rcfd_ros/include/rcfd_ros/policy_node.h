@@ -50,7 +50,8 @@ class PolicyNode {
  private:
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
   void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg);
-  void publish_safe(const std::string& why);
+  /// answers_state: the safe command is this accepted state's answer (not a rejection or timeout)
+  void publish_safe(const std::string& why, bool answers_state = false);
   /// an invalid, out-of-order or stale message: ERROR diagnostics until the next valid one
   void flag_bad_input(const std::string& kind, const std::string& why);
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);

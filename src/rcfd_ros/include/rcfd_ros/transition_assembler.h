@@ -55,7 +55,8 @@ struct AssemblerStats {
 class TransitionAssembler {
  public:
   explicit TransitionAssembler(const std::string& env, size_t max_pending = 100000);
-  void add_state(const sensor_msgs::JointState& js);
+  /// returns "" or what is wrong with the message (JointStateMapper::map; repeats return "")
+  std::string add_state(const sensor_msgs::JointState& js);
   void add_reward(const rcfd_msgs::StepReward& r);
   /// the end of the streams: rewards still waiting for their state are skipped
   void finish();
@@ -85,7 +86,6 @@ class TransitionAssembler {
   uint32_t last_ep_ = 0, last_step_ = 0;
   ros::Time last_t_, last_state_t_, last_reward_t_;
   uint32_t out_ep_ = 0, out_step_ = 0;
-  bool any_emitted_ = false;
 };
 
 }  // namespace rcfd_ros
