@@ -48,7 +48,8 @@ for sim_time in true false; do
   rosparam set /use_sim_time $sim_time
   $B/sim_node _robot:=hopper _mode:=lockstep > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
   $B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy2.log 2>&1 & P=$!
-  run "lockstep_sim_time_$sim_time" $B/ros_bench lockstep 10
+  # the counter's own /clock subscription is remapped away: it would be a third receiver per step
+  run "lockstep_sim_time_$sim_time" $B/ros_bench lockstep 10 /clock:=/ros_bench_unused_clock
   kill $P $S; wait $P $S 2>/dev/null || true
 done
 /usr/bin/python3 - "$OUT" <<'PY'

@@ -27,7 +27,8 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
   return p;
 }
 
-PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* input_queue)
+    : nh_(nh), pnh_(pnh) {
   p_ = PolicyParams::load(pnh_);
   policy_ = std::make_unique<rcfd::LoadedPolicy>(p_.model);
   const auto& m = policy_->meta();
@@ -49,9 +50,16 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(
   cmd_pub_ = nh_.advertise<std_msgs::Float64MultiArray>("rcfd/command", static_cast<uint32_t>(p_.queue_size));
   diag_pub_ = nh_.advertise<rcfd_msgs::Diagnosis>("rcfd/diagnosis", static_cast<uint32_t>(p_.queue_size));
   // a deep input queue: a scheduling hiccup must not drop states (stale ones are refused by stamp age)
-  js_sub_ = nh_.subscribe("joint_states", static_cast<uint32_t>(p_.queue_size), &PolicyNode::on_joint_state, this,
-                          ros::TransportHints().tcpNoDelay());
-  ep_sub_ = nh_.subscribe("rcfd/episode", 10, &PolicyNode::on_episode, this);
+  ros::SubscribeOptions js = ros::SubscribeOptions::create<sensor_msgs::JointState>(
+      "joint_states", static_cast<uint32_t>(p_.queue_size),
+      [this](const sensor_msgs::JointState::ConstPtr& m) { on_joint_state(m); }, ros::VoidConstPtr(), input_queue);
+  js.transport_hints = ros::TransportHints().tcpNoDelay();
+  js_sub_ = nh_.subscribe(js);
+  // the episode boundary in the same queue as the states: a reset is seen before the next state
+  ros::SubscribeOptions ep = ros::SubscribeOptions::create<rcfd_msgs::EpisodeStats>(
+      "rcfd/episode", 10, [this](const rcfd_msgs::EpisodeStats::ConstPtr& m) { on_episode(m); }, ros::VoidConstPtr(),
+      input_queue);
+  ep_sub_ = nh_.subscribe(ep);
   diag_.setHardwareID("policy/" + m.algo);
   diag_.add("policy", this, &PolicyNode::diagnose);
   started_ = last_valid_ = ros::WallTime::now();

@@ -40,7 +40,13 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
   rew_pub_ = nh_.advertise<rcfd_msgs::StepReward>("rcfd/reward", 100);
   if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 10);
-  cmd_sub_ = nh_.subscribe("rcfd/command", 10, &SimNode::on_command, this, ros::TransportHints().tcpNoDelay());
+  {
+    ros::SubscribeOptions so = ros::SubscribeOptions::create<std_msgs::Float64MultiArray>(
+        "rcfd/command", 10, [this](const std_msgs::Float64MultiArray::ConstPtr& m) { on_command(m); }, ros::VoidConstPtr(),
+        p_.mode == "lockstep" ? &inline_queue_ : nullptr);
+    so.transport_hints = ros::TransportHints().tcpNoDelay();
+    cmd_sub_ = nh_.subscribe(so);
+  }
   reset_srv_ = pnh_.advertiseService("reset", &SimNode::on_reset, this);
   pause_srv_ = pnh_.advertiseService("pause", &SimNode::on_pause, this);
   diag_.setHardwareID("mujoco/" + env_->name());
@@ -88,11 +94,6 @@ void SimNode::new_episode(uint64_t seed) {
 void SimNode::publish_state(bool fresh) {
   // a republished state keeps its stamp: stamps identify states (recorders drop the repeats)
   if (fresh || stamp_.isZero()) stamp_ = p_.use_sim_time ? sim_time_ : ros::Time::now();
-  if (p_.use_sim_time) {
-    rosgraph_msgs::Clock c;
-    c.clock = sim_time_;
-    clock_pub_.publish(c);
-  }
   sensor_msgs::JointState js;
   js.header.stamp = stamp_;
   js.name = env_->joint_names();
@@ -107,6 +108,11 @@ void SimNode::publish_state(bool fresh) {
       js.effort[static_cast<size_t>(it - js.name.begin())] = env_->gear(a) * std::clamp(action_(a), -1.0, 1.0);
   }
   js_pub_.publish(js);
+  if (p_.use_sim_time) {
+    rosgraph_msgs::Clock c;
+    c.clock = sim_time_;
+    clock_pub_.publish(c);
+  }
   last_publish_ = ros::WallTime::now();
 }
 
@@ -138,9 +144,11 @@ void SimNode::step_once(const rcfd::VecD& action) {
   const rcfd::StepResult r = env_->step(action, next_);
   ++steps_total_;
   sim_time_ += ros::Duration(env_->dt());
-  stamp_ = p_.use_sim_time ? sim_time_ : ros::Time::now();  // s' and everything about this step
+  const bool done = r.terminated || r.truncated;
+  // s' first: in lockstep the policy's answer is the loop's critical path, the records are not
+  publish_state();
   rcfd_msgs::Transition t;
-  t.header.stamp = stamp_;
+  t.header.stamp = stamp_;  // s' and everything about this step
   t.episode = episode_;
   t.step = step_;
   t.observation.assign(obs_.data(), obs_.data() + obs_.size());
@@ -162,27 +170,23 @@ void SimNode::step_once(const rcfd::VecD& action) {
   episode_return_ += r.reward;
   ++step_;
   obs_ = next_;
-  if (r.terminated || r.truncated) {
-    publish_state(false);  // the final state, before the reset
-    rcfd_msgs::EpisodeStats es;
-    es.header.stamp = t.header.stamp;
-    es.episode = episode_;
-    es.return_value = episode_return_;
-    es.length = step_;
-    es.normalized_score = env_->normalized_score(episode_return_);
-    es.terminated = r.terminated;
-    es.truncated = r.truncated;
-    ep_pub_.publish(es);
-    ROS_INFO("sim_node: episode %u: return %.1f, %u steps, normalised %.1f", episode_, episode_return_, step_,
-             es.normalized_score);
-    if (p_.mode == "lockstep") {
-      pending_reset_ = true;  // reset when the answer to the terminal state arrives
-    } else {
-      ++episode_;
-      new_episode(seeds_.next());
-    }
+  if (!done) return;
+  rcfd_msgs::EpisodeStats es;
+  es.header.stamp = stamp_;
+  es.episode = episode_;
+  es.return_value = episode_return_;
+  es.length = step_;
+  es.normalized_score = env_->normalized_score(episode_return_);
+  es.terminated = r.terminated;
+  es.truncated = r.truncated;
+  ep_pub_.publish(es);
+  ROS_INFO("sim_node: episode %u: return %.1f, %u steps, normalised %.1f", episode_, episode_return_, step_,
+           es.normalized_score);
+  if (p_.mode == "lockstep") {
+    pending_reset_ = true;  // reset when the answer to the terminal state arrives
   } else {
-    publish_state(false);
+    ++episode_;
+    new_episode(seeds_.next());
   }
 }
 

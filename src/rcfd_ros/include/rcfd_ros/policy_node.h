@@ -45,7 +45,10 @@ struct PolicyParams {
 
 class PolicyNode {
  public:
-  PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// input_queue: where the joint_states and rcfd/episode callbacks run (nullptr: nh's queue). The
+  /// plain node passes an InlineCallbackQueue (callbacks in roscpp's network thread, in arrival
+  /// order across both topics); the nodelet keeps its manager's queue.
+  PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* input_queue = nullptr);
 
  private:
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);

@@ -14,6 +14,8 @@
 #include <rcfd_core/env.h>
 #include <rcfd_msgs/Reset.h>
 
+#include "rcfd_ros/inline_callback_queue.h"
+
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <std_msgs/Float64MultiArray.h>
@@ -56,6 +58,7 @@ class SimNode {
   SimParams p_;
   std::unique_ptr<rcfd::MujocoEnv> env_;
   ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_, rew_pub_;
+  InlineCallbackQueue inline_queue_;  // lockstep commands run in roscpp's network thread; before cmd_sub_
   ros::Subscriber cmd_sub_;
   ros::ServiceServer reset_srv_, pause_srv_;
   ros::WallTimer timer_;
