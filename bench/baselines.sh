@@ -4,8 +4,8 @@
 #   defaults: 20000 "0 1 2" "bc iql riql" "hopper walker2d halfcheetah"
 # Each run: rcfd train --algo A --bag bags/<robot>-medium-replay.bag --config config/<robot>.yaml
 #   --steps STEPS --seed S --eval-every STEPS/4 --eval-episodes 10; one Eigen thread per run.
-# Results: runs/bench/<algo>_<robot>_s<seed>/ (log.csv, config), runs/bench/results.jsonl, and a
-# table printed at the end (also runs/bench/summary.md).
+# Results: $OUT/<algo>_<robot>_s<seed>/ (log.csv, config), $OUT/results.jsonl, and a table printed
+# at the end (also $OUT/summary.md); OUT defaults to runs/bench.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STEPS=${1:-20000}
@@ -13,7 +13,7 @@ SEEDS=${2:-"0 1 2"}
 ALGOS=${3:-"bc iql riql"}
 ROBOTS=${4:-"hopper walker2d halfcheetah"}
 RCFD=${RCFD:-devel/lib/rcfd_ros/rcfd}
-OUT=runs/bench
+OUT=${OUT:-runs/bench}
 mkdir -p "$OUT"
 export OMP_NUM_THREADS=1 OMP_WAIT_POLICY=passive
 for robot in $ROBOTS; do
