@@ -69,7 +69,8 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_ros_cli ${RCFD_TEST_DIR}/test_cli.cpp)
   target_include_directories(test_ros_cli PRIVATE ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_ros_cli ${catkin_LIBRARIES} gtest_main)
-  target_compile_definitions(test_ros_cli PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>" RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config")
+  target_compile_definitions(test_ros_cli PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>" RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config"
+                             RCFD_SHIPPED_BUNDLE="${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd")
   add_dependencies(test_ros_cli rcfd)
   rcfd_apply_flags(test_ros_cli)
 

@@ -179,7 +179,7 @@ TEST(NoAlloc, RcfdRuntimeStep) {
   int flagged = 0;
   for (int t = 5; t < 60; ++t) {
     obs = d.obs.col(t);
-    if (t % 7 == 0) obs(1) += 3.0f;                                     // a corrupted channel
+    if (t % 7 <= 1) obs(1) += 3.0f;  // a corrupted channel, two states in a row (the second is diagnosed twice)
     if (t % 11 == 0) obs(2) = std::numeric_limits<float>::quiet_NaN();  // a missing one
     rt.step(st, obs, out);
     flagged += out.flagged > 0;

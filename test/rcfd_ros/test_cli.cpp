@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 namespace fs = std::filesystem;
 
@@ -136,4 +137,25 @@ TEST(Cli, CollectInspectSubsampleEval) {
   EXPECT_NE(r.rc, 0);
   EXPECT_NE(r.out.find("unknown environment 'ant'"), std::string::npos) << r.out;
   fs::remove_all(dir);
+}
+
+TEST(Cli, ShippedBundleDetectsLiveCorruptionWithFewFalseAlarms) {
+  // the shipped RCFD bundle against the paper's random observation corruption (rate 0.3) in the
+  // in-process sim: every corrupted state is caught, and a clean state after a corrupted one is
+  // judged against the repaired past too (per-message precision was 0.58 without that, 0.76 with)
+  const Result r = run(std::string("eval --env hopper --model ") + RCFD_SHIPPED_BUNDLE +
+                       " --episodes 20 --seed 8 --obs-noise 0.3 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  std::string line, json_line;
+  std::istringstream lines(r.out);
+  while (std::getline(lines, line))
+    if (!line.empty() && line[0] == '{') json_line = line;
+  ASSERT_FALSE(json_line.empty()) << r.out;
+  const auto j = nlohmann::json::parse(json_line);
+  const auto& d = j.at("detection");
+  std::printf("shipped bundle, live random corruption 0.3: precision %.3f recall %.3f over %d states\n",
+              d.at("precision").get<double>(), d.at("recall").get<double>(), d.at("steps").get<int>());
+  EXPECT_GT(d.at("recall").get<double>(), 0.99);
+  EXPECT_GT(d.at("precision").get<double>(), 0.7);
+  EXPECT_GT(d.at("steps").get<int>(), 1000);
 }

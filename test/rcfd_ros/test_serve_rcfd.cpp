@@ -76,7 +76,9 @@ TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
     EXPECT_TRUE(std::isfinite(c.anomaly_score));
     EXPECT_TRUE(std::isfinite(c.repaired));
     flagged += c.corrupted;
-    if (!c.corrupted) EXPECT_EQ(c.observed, c.repaired);
+    if (!c.corrupted) {
+      EXPECT_EQ(c.observed, c.repaired);
+    }
   }
   EXPECT_EQ(flagged, d.num_repaired);
 }

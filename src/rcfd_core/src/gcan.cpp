@@ -121,7 +121,14 @@ void Gcan::build(uint64_t seed) {
   stats.assign(static_cast<size_t>(n_), GcanChannelStats{});
 }
 
+void Gcan::freeze() {
+  queries_ = wq_.value * id_.value;
+  prior_edges_ = (1.0f / (1.0f + (-theta_.value.array()).exp())).matrix();
+  frozen_ = true;
+}
+
 ParamList Gcan::params() {
+  frozen_ = false;
   ParamList p = {&id_, &ws_, &bs_, &wr_, &br_, &wq_, &wk_, &wv_, &theta_};
   out_.collect(p);
   return p;
@@ -197,19 +204,25 @@ void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const 
   w.p.noalias() = wr_.value * feats.middleRows(1, cfg_.window - 1);
   w.p.colwise() += br_.value.col(0);
   w.p = (w.p + id_.value).cwiseMax(0.0f);
-  w.id_plus.resize(H * dk, n_);
-  w.id_plus.noalias() = wq_.value * id_.value;  // queries
+  if (!frozen_) {
+    w.id_plus.resize(H * dk, n_);
+    w.id_plus.noalias() = wq_.value * id_.value;  // queries
+  }
+  const MatF& queries = frozen_ ? queries_ : w.id_plus;
   w.k.resize(H * dk, n_);
   w.k.noalias() = wk_.value * w.h;
   w.e.setZero(n_, n_);
   const float inv = 1.0f / std::sqrt(static_cast<float>(dk));
   for (int hh = 0; hh < H; ++hh) {
     w.a.resize(n_, n_);
-    w.a.noalias() = w.id_plus.middleRows(hh * dk, dk).transpose() * w.k.middleRows(hh * dk, dk);
+    w.a.noalias() = queries.middleRows(hh * dk, dk).transpose() * w.k.middleRows(hh * dk, dk);
     w.e.array() += 1.0f / (1.0f + (-inv * w.a.array()).exp());
   }
   w.e /= static_cast<float>(H);
-  w.a = (1.0f / (1.0f + (-theta_.value.array()).exp())) * w.e.array() * mask.array();
+  if (frozen_)
+    w.a = prior_edges_.array() * w.e.array() * mask.array();
+  else
+    w.a = (1.0f / (1.0f + (-theta_.value.array()).exp())) * w.e.array() * mask.array();
   w.v.resize(d, n_);
   w.v.noalias() = wv_.value * w.h;
   w.zp.resize(2 * d, n_);
@@ -603,7 +616,7 @@ float Gcan::group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorksp
   return std::max(agg / std::max(group_threshold[grp], 1e-3f), ch);
 }
 
-int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w) const {
+int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w, bool scored) const {
   const int od = obs_dim_, ad = act_dim_;
   const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
   w.flags.assign(static_cast<size_t>(n_), 0);
@@ -612,9 +625,10 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
   unsigned flagged_groups = 0;
   int count = 0;
   for (int round = 0; round < 3; ++round) {
-    predict(feats, base_mask, w);
+    if (round > 0 && (groups & 7u & ~flagged_groups) == 0) break;  // nothing left to decide (the runtime: one group)
+    if (round > 0 || !scored) predict(feats, base_mask, w);
     if (round == 0) {
-      score(feats, w);
+      if (!scored) score(feats, w);
     } else {
       // the other elements are scored again against the repaired one (explaining away)
       for (int j = 0; j < n_; ++j)

@@ -55,6 +55,7 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
     vae_.refresh();
     if (has_gcan_) {
       gcan_ = Gcan::load(b);
+      gcan_.freeze();
       if (gcan_.obs_dim() != od || gcan_.act_dim() != ad)
         throw std::runtime_error("the GCAN's sizes differ from the policy's channels");
       mask_full_ = gcan_.edge_mask();
@@ -74,6 +75,7 @@ RuntimeState RcfdRuntime::make_state() const {
     const int n = gcan_.nodes(), w = gcan_.config().window;
     const int ad = static_cast<int>(meta_.act_names.size());
     st.past_obs = MatF::Zero(w - 1, od);
+    st.past_rep = MatF::Zero(w - 1, od);
     st.past_act = MatF::Zero(w, ad);
     st.feats = MatF::Zero(w + 1, n);
     st.mask = mask_full_;
@@ -84,6 +86,16 @@ RuntimeState RcfdRuntime::make_state() const {
     st.ws.forced.assign(static_cast<size_t>(n), 0);
     st.ws.flags.assign(static_cast<size_t>(n), 0);
     st.ws.scores = VecF::Zero(n);
+    st.feats_alt = st.feats;
+    gcan_.predict(st.feats_alt, mask_full_, st.ws_alt);
+    st.ws_alt.mask = mask_full_;
+    st.ws_alt.forced.assign(static_cast<size_t>(n), 0);
+    st.ws_alt.flags.assign(static_cast<size_t>(n), 0);
+    st.ws_alt.scores = VecF::Zero(n);
+    for (GcanWorkspace* ws : {&st.ws, &st.ws_alt}) {  // diagnose()'s buffers
+      ws->cur = VecF::Zero(n);
+      ws->known = VecF::Zero(n);
+    }
   }
   st.norm = VecF::Zero(od);
   return st;
@@ -124,22 +136,56 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     for (int j = 0; j < n; ++j)
       st.feats(w, j) = j < od ? (std::isfinite(obs(j)) ? 1.0f : 0.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
     for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && !std::isfinite(obs(j));
-    const int count = g.diagnose(st.feats, mask_full_, kGroupObs, st.ws);
+    // A corrupted observation also spoils the next ones' context: predicted from a corrupted past,
+    // a clean state looks inconsistent. When this state would be flagged and the window holds
+    // repairs, it is scored again against the repaired past, and the past under which it fits
+    // better (the lower sum of its channels' scores over their thresholds) is the one it is
+    // diagnosed and repaired in; a tie keeps the past as received. A clean state after a true corruption is then
+    // cleared by the repaired past, one after a false alarm by the received past, and a corrupted
+    // state stays flagged under both. (A missing channel is repaired in the received past.)
+    bool alt = false, forced = false;
+    for (int j = 0; j < od; ++j) forced = forced || st.ws.forced[static_cast<size_t>(j)];
+    const float ratio = g.group_ratio(st.feats, mask_full_, 0, st.ws);
+    if (ratio > 1.0f && st.past_repaired > 0 && !forced) {
+      st.feats_alt = st.feats;  // same size: no allocation
+      for (int r = 1; r < w; ++r) st.feats_alt.row(r).head(od) = st.past_rep.row(r - 1);
+      std::fill(st.ws_alt.forced.begin(), st.ws_alt.forced.end(), 0);
+      g.group_ratio(st.feats_alt, mask_full_, 0, st.ws_alt);
+      // how badly the state fits each past: its channels' scores in threshold units, summed
+      auto misfit = [&](const GcanWorkspace& ws) {
+        float sum = 0;
+        for (int j = 0; j < od; ++j)
+          sum += std::clamp(ws.scores(j) / std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f), 0.0f, 10.0f);
+        return sum;
+      };
+      alt = misfit(st.ws_alt) < misfit(st.ws);
+    }
+    const int count = alt ? g.diagnose(st.feats_alt, mask_full_, kGroupObs, st.ws_alt, /*scored=*/true)
+                          : g.diagnose(st.feats, mask_full_, kGroupObs, st.ws, /*scored=*/true);
+    const MatF& feats = alt ? st.feats_alt : st.feats;
+    const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
     for (int j = 0; j < od; ++j) {
-      out.scores(j) = st.ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : st.ws.scores(j);
-      out.flags[static_cast<size_t>(j)] = st.ws.flags[static_cast<size_t>(j)];
-      if (st.ws.flags[static_cast<size_t>(j)] && (repair_ || !std::isfinite(obs(j))))
-        out.repaired(j) = st.feats(0, j) * g.scale_std(j) + g.scale_mean(j);
+      out.scores(j) = ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : ws.scores(j);
+      out.flags[static_cast<size_t>(j)] = ws.flags[static_cast<size_t>(j)];
+      if (ws.flags[static_cast<size_t>(j)] && (repair_ || !std::isfinite(obs(j))))
+        out.repaired(j) = feats(0, j) * g.scale_std(j) + g.scale_mean(j);
     }
     out.flagged = count;
-    // shift the window: the repaired observation becomes the newest past row
-    for (int r = w - 2; r >= 1; --r) st.past_obs.row(r) = st.past_obs.row(r - 1);
+    // shift the window: newest past row first
+    for (int r = w - 2; r >= 1; --r) {
+      st.past_obs.row(r) = st.past_obs.row(r - 1);
+      st.past_rep.row(r) = st.past_rep.row(r - 1);
+    }
     // the window keeps the observation as received (a missing channel: its repair), the regime
     // the thresholds were calibrated in; feeding repairs back would let one false alarm breed
-    // the next
-    for (int j = 0; j < od; ++j)
+    // the next. The repaired copy is only the alternative past above.
+    for (int j = 0; j < od; ++j) {
       st.past_obs(0, j) = std::isfinite(obs(j)) ? std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f)
-                                                : st.feats(0, j);
+                                                : feats(0, j);
+      st.past_rep(0, j) = ws.flags[static_cast<size_t>(j)] ? feats(0, j) : st.past_obs(0, j);
+    }
+    // rows of the window that hold a repair: this one (if flagged) and the older ones still inside
+    st.past_repaired = count > 0 ? w - 1 : std::max(0, st.past_repaired - 1);
     ++st.filled;
   } else {
     for (int j = 0; j < od; ++j)

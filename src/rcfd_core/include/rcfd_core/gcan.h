@@ -98,7 +98,11 @@ class Gcan {
   int obs_dim() const { return obs_dim_; }
   int act_dim() const { return act_dim_; }
   const GcanConfig& config() const { return cfg_; }
+  /// the parameters, for training; also thaws a frozen GCAN (see freeze)
   ParamList params();
+  /// caches predict's input-independent parts (the attention queries of the node identities and
+  /// the prior edges sigmoid(theta)) for a GCAN that no longer trains, e.g. the runtime's
+  void freeze();
 
   /// Records L_consistency (without the lambda_consistency factor) for a batch: feats is
   /// (window + 1) x (B*nodes), sample-major (column b*nodes + j): row 0 the current value (0
@@ -127,9 +131,11 @@ class Gcan {
   /// flagged channels in place. Greedy attribution: the element that deviates most (its mean
   /// clipped score over its threshold, or one channel over its own) is flagged and stops sending,
   /// then the rest is scored again. Fills ws.flags and ws.scores (scores of the first pass);
-  /// returns the number of channels repaired. Allocation-free once ws is sized.
-  int diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& ws) const;
-  /// How far one element (0 observation, 1 action, 2 reward) is over its thresholds (> 1 flags).
+  /// returns the number of channels repaired. Allocation-free once ws is sized. scored: ws already
+  /// holds the first pass for these feats and base_mask (group_ratio ran on them), which is reused.
+  int diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& ws, bool scored = false) const;
+  /// How far one element (0 observation, 1 action, 2 reward) is over its thresholds (> 1 flags);
+  /// leaves the first pass (prediction and scores) in ws.
   float group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& ws) const;
   /// element thresholds on the mean clipped channel score: observation, action, reward
   float group_threshold[3] = {3, 3, 3};
@@ -149,6 +155,8 @@ class Gcan {
   int obs_dim_ = 0, act_dim_ = 0, n_ = 0;
   std::vector<std::string> obs_names_;
   ParamF id_, ws_, bs_, wr_, br_, wq_, wk_, wv_, theta_;
+  bool frozen_ = false;
+  MatF queries_, prior_edges_;  // when frozen
   Mlp out_;
   MatF tile_, eye_, prior_am1_, prior_bm1_;  // constants for the batch graph
 };

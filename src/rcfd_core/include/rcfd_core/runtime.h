@@ -24,10 +24,16 @@ struct RuntimeState {
   // normalised history, newest first: obs rows s(t-1), s(t-2), ... as received (NaN channels
   // repaired); act rows a(t-1), a(t-2), ...
   MatF past_obs, past_act;
+  // the same observation rows as repaired (equal to past_obs where nothing was flagged), and how
+  // many past rows still hold a repair
+  MatF past_rep;
+  int past_repaired = 0;
   int filled = 0;  // steps seen since reset
   int last_action_step = 0;  // the step whose action is past_act's newest row
   MatF feats, mask;
   GcanWorkspace ws;
+  MatF feats_alt;      // the diagnosis against the repaired past (see RcfdRuntime::step)
+  GcanWorkspace ws_alt;
   std::vector<uint8_t> flags;
   VecF norm;
 };
@@ -59,6 +65,8 @@ class RcfdRuntime {
     st.filled = 0;
     st.last_action_step = 0;
     st.past_obs.setZero();
+    st.past_rep.setZero();
+    st.past_repaired = 0;
     st.past_act.setZero();
   }
   /// replaces the action remembered for the next step's diagnosis (by default the one step()
