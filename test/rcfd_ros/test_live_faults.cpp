@@ -32,6 +32,10 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBeatsNoRepair) {
   ASSERT_TRUE(pnh.getParam("on_output", on_path));
   ASSERT_TRUE(pnh.getParam("off_output", off_path));
   ASSERT_TRUE(pnh.getParam("min_f1", min_f1));
+  // a summary left by an earlier run must not stand in for this one's (the monitors write theirs
+  // after their last episode, seconds after this node starts)
+  std::filesystem::remove(on_path);
+  std::filesystem::remove(off_path);
   const auto on = wait_for_json(on_path, 150), off = wait_for_json(off_path, 150);
   ASSERT_FALSE(on.is_null()) << on_path << " was not written";
   ASSERT_FALSE(off.is_null()) << off_path << " was not written";
