@@ -107,10 +107,12 @@ TEST(Gcan, LearnsTheLinearSystemAndFindsCorruptedObservations) {
   const auto& o = element(model_only, "observation");
   std::printf("model only: %s\n", model_only.json().c_str());
   EXPECT_GT(o.truth, 1000u);
-  // the GCAN alone judges each observation in a context of logged (possibly corrupted) values:
-  // it finds nearly every corrupted one, and flags some clean ones that follow a corrupted one
+  // the GCAN alone judges each observation in a context of logged (possibly corrupted) values,
+  // and a flagged one again against the repaired past: it finds nearly every corrupted one and
+  // flags few clean ones that follow a corrupted one (precision 0.83 here; 0.57 without the
+  // second opinion)
   EXPECT_GT(o.recall, 0.95);
-  EXPECT_GT(o.precision, 0.45);
+  EXPECT_GT(o.precision, 0.75);
   EXPECT_LT(o.rmse_after, 0.9 * o.rmse_before) << "repair must move corrupted values towards the clean ones";
   EXPECT_LT(element(model_only, "action").flagged, c.data.size() * 3 / 10);
   // with the duplicate-state check almost every corrupted observation is found and restored

@@ -603,10 +603,14 @@ void Gcan::score(const MatF& feats, GcanWorkspace& w) const {
 }
 
 float Gcan::group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& w) const {
-  const int od = obs_dim_, ad = act_dim_;
-  const int lo = grp == 0 ? 0 : grp == 1 ? od : od + ad, hi = grp == 0 ? od : grp == 1 ? od + ad : n_;
   predict(feats, mask, w);
   score(feats, w);
+  return ratio_of(grp, w);
+}
+
+float Gcan::ratio_of(int grp, const GcanWorkspace& w) const {
+  const int od = obs_dim_, ad = act_dim_;
+  const int lo = grp == 0 ? 0 : grp == 1 ? od : od + ad, hi = grp == 0 ? od : grp == 1 ? od + ad : n_;
   float agg = 0, ch = 0;
   for (int j = lo; j < hi; ++j) {
     agg += std::clamp(w.scores(j), 0.0f, 10.0f);
@@ -614,6 +618,39 @@ float Gcan::group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorksp
   }
   agg /= static_cast<float>(hi - lo);
   return std::max(agg / std::max(group_threshold[grp], 1e-3f), ch);
+}
+
+int Gcan::diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsigned groups, GcanWorkspace& ws,
+                                  GcanWorkspace& ws_alt, bool* used_alt) const {
+  const int od = obs_dim_, ad = act_dim_;
+  const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
+  predict(feats, mask, ws);
+  score(feats, ws);
+  bool use_alt = false;
+  if (alt) {
+    bool flag = false, forced = false;
+    for (int grp = 0; grp < 3; ++grp)
+      if (groups & (1u << grp)) flag = flag || ratio_of(grp, ws) > 1.0f;
+    for (uint8_t f : ws.forced) forced = forced || f;
+    const int w = cfg_.window;
+    if (flag && !forced && alt->middleRows(1, w - 1) != feats.middleRows(1, w - 1)) {
+      if (ws_alt.forced.size() != static_cast<size_t>(n_)) ws_alt.forced.assign(static_cast<size_t>(n_), 0);
+      std::fill(ws_alt.forced.begin(), ws_alt.forced.end(), 0);
+      predict(*alt, mask, ws_alt);
+      score(*alt, ws_alt);
+      auto misfit = [&](const GcanWorkspace& x) {
+        float sum = 0;
+        for (int grp = 0; grp < 3; ++grp)
+          if (groups & (1u << grp))
+            for (int j = lo[grp]; j < hi[grp]; ++j)
+              sum += std::clamp(x.scores(j) / std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f), 0.0f, 10.0f);
+        return sum;
+      };
+      use_alt = misfit(ws_alt) < misfit(ws);
+    }
+  }
+  if (used_alt) *used_alt = use_alt;
+  return use_alt ? diagnose(*alt, mask, groups, ws_alt, /*scored=*/true) : diagnose(feats, mask, groups, ws, /*scored=*/true);
 }
 
 int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w, bool scored) const {
@@ -703,7 +740,8 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
   std::vector<int64_t> next(static_cast<size_t>(d.size()), -1);
   for (Eigen::Index i = 0; i < d.size(); ++i)
     if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
-  MatF other(w + 1, n);
+  MatF other(w + 1, n), alt(w + 1, n);
+  GcanWorkspace ws_alt;
   auto take_flags = [&](int el, Eigen::Index i, int lo, int hi) {
     for (int j = lo; j < hi; ++j)
       if (ws.flags[static_cast<size_t>(j)]) flagged[static_cast<size_t>(el)][static_cast<size_t>(i) * n + j] = 1;
@@ -718,11 +756,27 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
     // duplicates it was already decided together with the previous next observation
     // Context (the past and the previous action): with duplicates the repaired copy, whose states
     // were decided by their duplicates; without, the logged values, exactly as in calibration (a
-    // context of repaired values lets one false alarm breed the next)
+    // context of repaired values lets one false alarm breed the next); without duplicates, a
+    // flagged state also gets a second opinion against the repaired past (diagnose_in_better_past)
     const Dataset& ctx = duplicates ? out : d;
+    // diagnoses feats, or without duplicates the better of feats and the same rows with the
+    // repaired observations as the past; leaves the result in feats and ws
+    auto decide = [&](const MatF& now_obs, Eigen::Index k, const MatF& act, const MatF& rew, unsigned groups) {
+      if (duplicates) {
+        g.diagnose(feats, full, groups, ws);
+        return;
+      }
+      fill_graph(g, now_obs, i, k, out.obs, act, rew, prev, alt);
+      bool used_alt = false;
+      g.diagnose_in_better_past(feats, &alt, full, groups, ws, ws_alt, &used_alt);
+      if (used_alt) {
+        feats.swap(alt);
+        std::swap(ws, ws_alt);
+      }
+    };
     if (!(duplicates && p >= 0)) {
       fill_graph(g, d.obs, i, p, ctx.obs, ctx.act, ctx.rew, prev, feats);
-      g.diagnose(feats, full, kGroupObs, ws);
+      decide(d.obs, p, ctx.act, ctx.rew, kGroupObs);
       take_flags(0, i, 0, od);
       write_obs(out.obs, i, feats);
     }
@@ -771,7 +825,7 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
       }
       g.diagnose(feats, full, kGroupAct | kGroupRew, ws);
     } else {
-      g.diagnose(feats, full, kGroupObs | kGroupAct | kGroupRew, ws);
+      decide(d.next_obs, i, d.act, d.rew, kGroupObs | kGroupAct | kGroupRew);
     }
     for (int j = 0; j < n; ++j) {
       if (!ws.flags[static_cast<size_t>(j)]) continue;

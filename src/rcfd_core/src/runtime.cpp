@@ -136,32 +136,15 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     for (int j = 0; j < n; ++j)
       st.feats(w, j) = j < od ? (std::isfinite(obs(j)) ? 1.0f : 0.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
     for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && !std::isfinite(obs(j));
-    // A corrupted observation also spoils the next ones' context: predicted from a corrupted past,
-    // a clean state looks inconsistent. When this state would be flagged and the window holds
-    // repairs, it is scored again against the repaired past, and the past under which it fits
-    // better (the lower sum of its channels' scores over their thresholds) is the one it is
-    // diagnosed and repaired in; a tie keeps the past as received. A clean state after a true corruption is then
-    // cleared by the repaired past, one after a false alarm by the received past, and a corrupted
-    // state stays flagged under both. (A missing channel is repaired in the received past.)
-    bool alt = false, forced = false;
-    for (int j = 0; j < od; ++j) forced = forced || st.ws.forced[static_cast<size_t>(j)];
-    const float ratio = g.group_ratio(st.feats, mask_full_, 0, st.ws);
-    if (ratio > 1.0f && st.past_repaired > 0 && !forced) {
+    // a flagged state after a repaired one gets a second opinion against the repaired past
+    // (Gcan::diagnose_in_better_past; a missing channel is repaired in the received past)
+    if (st.past_repaired > 0) {
       st.feats_alt = st.feats;  // same size: no allocation
       for (int r = 1; r < w; ++r) st.feats_alt.row(r).head(od) = st.past_rep.row(r - 1);
-      std::fill(st.ws_alt.forced.begin(), st.ws_alt.forced.end(), 0);
-      g.group_ratio(st.feats_alt, mask_full_, 0, st.ws_alt);
-      // how badly the state fits each past: its channels' scores in threshold units, summed
-      auto misfit = [&](const GcanWorkspace& ws) {
-        float sum = 0;
-        for (int j = 0; j < od; ++j)
-          sum += std::clamp(ws.scores(j) / std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f), 0.0f, 10.0f);
-        return sum;
-      };
-      alt = misfit(st.ws_alt) < misfit(st.ws);
     }
-    const int count = alt ? g.diagnose(st.feats_alt, mask_full_, kGroupObs, st.ws_alt, /*scored=*/true)
-                          : g.diagnose(st.feats, mask_full_, kGroupObs, st.ws, /*scored=*/true);
+    bool alt = false;
+    const int count = g.diagnose_in_better_past(st.feats, st.past_repaired > 0 ? &st.feats_alt : nullptr, mask_full_,
+                                                kGroupObs, st.ws, st.ws_alt, &alt);
     const MatF& feats = alt ? st.feats_alt : st.feats;
     const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
     for (int j = 0; j < od; ++j) {

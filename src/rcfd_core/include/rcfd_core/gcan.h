@@ -137,6 +137,19 @@ class Gcan {
   /// How far one element (0 observation, 1 action, 2 reward) is over its thresholds (> 1 flags);
   /// leaves the first pass (prediction and scores) in ws.
   float group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& ws) const;
+  /// The same from the first pass already in ws.
+  float ratio_of(int grp, const GcanWorkspace& ws) const;
+  /// diagnose() with a second opinion. A corrupted state also spoils the context of the states
+  /// after it: predicted from a corrupted past, a clean state looks inconsistent. When the state
+  /// in feats would be flagged (and no channel is forced) and alt holds the same rows with another
+  /// past (the repaired one) that differs, it is scored in both, and diagnosed and repaired in the
+  /// past it fits better: the lower sum over the asked elements' channels of score / threshold,
+  /// each clipped to [0, 10]; a tie keeps feats. A clean state after a true corruption is then
+  /// cleared by the repaired past, one after a false alarm by the received past, and a corrupted
+  /// state stays flagged under both. The result lies in (alt, ws_alt) when *used_alt, else in
+  /// (feats, ws). Allocation-free once both workspaces are sized.
+  int diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsigned groups, GcanWorkspace& ws,
+                              GcanWorkspace& ws_alt, bool* used_alt) const;
   /// element thresholds on the mean clipped channel score: observation, action, reward
   float group_threshold[3] = {3, 3, 3};
 
