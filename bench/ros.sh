@@ -5,6 +5,7 @@
 #   3. policy_node under sustained HZ JointState input for SECONDS: dropped messages
 #   4. sim_node + policy_node in lockstep: environment steps per second through ROS, and the
 #      ratio to the ping-pong of step 1
+#   5. the same loop with both as nodelets in one manager (intra-process, no TCP between them)
 # Usage: bench/ros.sh [MODEL] [SECONDS] [HZ]; results: runs/bench/ros.jsonl (one JSON line each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -52,6 +53,16 @@ for sim_time in true false; do
   run "lockstep_sim_time_$sim_time" $B/ros_bench lockstep 10 /clock:=/ros_bench_unused_clock
   kill $P $S; wait $P $S 2>/dev/null || true
 done
+echo "== 5. lockstep with sim_node and policy_node as nodelets in one manager (/use_sim_time true) =="
+rosparam set /use_sim_time true
+rosrun nodelet nodelet manager __name:=rcfd_bench_manager > /tmp/rcfd_ros_bench_manager.log 2>&1 & M=$!
+rosrun nodelet nodelet load rcfd_ros/SimNodelet rcfd_bench_manager __name:=sim_node _robot:=hopper _mode:=lockstep \
+  > /tmp/rcfd_ros_bench_sim3.log 2>&1 & L1=$!
+rosrun nodelet nodelet load rcfd_ros/PolicyNodelet rcfd_bench_manager __name:=policy_node _model:="$MODEL" _max_repaired:=11 \
+  > /tmp/rcfd_ros_bench_policy3.log 2>&1 & L2=$!
+run lockstep_nodelets $B/ros_bench lockstep 10 /clock:=/ros_bench_unused_clock
+kill $L1 $L2; wait $L1 $L2 2>/dev/null || true
+kill $M; wait $M 2>/dev/null || true
 /usr/bin/python3 - "$OUT" <<'PY'
 import json, sys
 r = {j["label"]: j for j in map(json.loads, open(sys.argv[1]))}
@@ -62,4 +73,6 @@ print(f"policy_node at {fl['hz']:.0f} Hz for {fl['seconds']:.0f} s: {fl['sent']}
 for st in ("true", "false"):
     ls = r[f"lockstep_sim_time_{st}"]
     print(f"lockstep through ROS (/use_sim_time {st}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
+ln = r["lockstep_nodelets"]
+print(f"lockstep in one nodelet manager (/use_sim_time true): {ln['steps_per_second']:.0f} steps/s")
 PY

@@ -22,10 +22,10 @@ rcfd_apply_flags(sim_node)
 add_executable(policy_node src/policy_node_main.cpp)
 target_link_libraries(policy_node rcfd_nodes ${catkin_LIBRARIES})
 rcfd_apply_flags(policy_node)
-# policy_node as a nodelet (zero-copy in a manager); the plain node is the same class
-add_library(rcfd_policy_nodelet src/policy_nodelet.cpp)
-target_link_libraries(rcfd_policy_nodelet rcfd_nodes ${catkin_LIBRARIES})
-rcfd_apply_flags(rcfd_policy_nodelet)
+# sim_node and policy_node as nodelets (one manager, no TCP); the plain nodes are the same classes
+add_library(rcfd_nodelets src/nodelets.cpp)
+target_link_libraries(rcfd_nodelets rcfd_nodes ${catkin_LIBRARIES})
+rcfd_apply_flags(rcfd_nodelets)
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 add_executable(fault_injector_node src/fault_injector_main.cpp)
 target_link_libraries(fault_injector_node rcfd_nodes ${catkin_LIBRARIES})
@@ -39,7 +39,7 @@ target_include_directories(ros_bench PRIVATE include ${catkin_INCLUDE_DIRS})
 target_link_libraries(ros_bench ${catkin_LIBRARIES})
 add_dependencies(ros_bench ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(ros_bench)
-install(TARGETS rcfd_nodes rcfd_policy_nodelet sim_node policy_node fault_injector_node episode_monitor RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+install(TARGETS rcfd_nodes rcfd_nodelets sim_node policy_node fault_injector_node episode_monitor RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
@@ -128,7 +128,7 @@ if(CATKIN_ENABLE_TESTING)
     set(RCFD_NODELET_ENV "<env name=\"LD_PRELOAD\" value=\"${RCFD_LIBASAN}\"/>")
   endif()
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/serve_nodelet.test.in ${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test @ONLY)
-  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test DEPENDENCIES test_serve rcfd_policy_nodelet)
+  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/serve_nodelet.test DEPENDENCIES test_serve rcfd_nodelets)
 
   # transition_recorder live and on `rosbag play` of a raw log, in both sim modes
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/recorder.test.in ${CMAKE_CURRENT_BINARY_DIR}/recorder.test @ONLY)

@@ -104,7 +104,7 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       // sent before its subscription connected is lost); answer it with the same command, without
       // stepping the diagnoser's window a second time
       ++repeats_;
-      cmd_pub_.publish(last_cmd_);
+      publish_command(last_cmd_);
       return;
     }
     if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_) {
@@ -183,7 +183,7 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   for (Eigen::Index i = 0; i < act_.size(); ++i) act_(i) = static_cast<float>(cmd.data[static_cast<size_t>(i)]);
   policy_->set_last_action(act_);  // the diagnoser's next step expects the command actually sent
   const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
-  cmd_pub_.publish(cmd);
+  publish_command(cmd);
   last_cmd_ = cmd;
   have_last_cmd_ = true;
   ++acted_;
@@ -228,10 +228,16 @@ void PolicyNode::flag_bad_input(const std::string& kind, const std::string& why)
   }
 }
 
+void PolicyNode::publish_command(const std_msgs::Float64MultiArray& cmd) {
+  // as a shared message: a subscriber in the same process (a nodelet manager) gets it without
+  // serialisation, in this thread
+  cmd_pub_.publish(boost::make_shared<std_msgs::Float64MultiArray>(cmd));
+}
+
 void PolicyNode::publish_safe(const std::string& why, bool answers_state) {
   std_msgs::Float64MultiArray cmd;
   cmd.data.assign(static_cast<size_t>(act_.size()), 0.0);
-  cmd_pub_.publish(cmd);
+  publish_command(cmd);
   if (answers_state) {  // the answer to the accepted state (a republish of it gets it again)
     last_cmd_ = cmd;
     have_last_cmd_ = true;

@@ -32,7 +32,8 @@ SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
   return p;
 }
 
-SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* command_queue)
+    : nh_(nh), pnh_(pnh) {
   p_ = SimParams::load(pnh_, nh_);
   env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
   js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
@@ -43,7 +44,7 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   {
     ros::SubscribeOptions so = ros::SubscribeOptions::create<std_msgs::Float64MultiArray>(
         "rcfd/command", 10, [this](const std_msgs::Float64MultiArray::ConstPtr& m) { on_command(m); }, ros::VoidConstPtr(),
-        p_.mode == "lockstep" ? &inline_queue_ : nullptr);
+        p_.mode == "lockstep" ? command_queue : nullptr);
     so.transport_hints = ros::TransportHints().tcpNoDelay();
     cmd_sub_ = nh_.subscribe(so);
   }
@@ -107,7 +108,9 @@ void SimNode::publish_state(bool fresh) {
     if (it != js.name.end())
       js.effort[static_cast<size_t>(it - js.name.begin())] = env_->gear(a) * std::clamp(action_(a), -1.0, 1.0);
   }
-  js_pub_.publish(js);
+  // as a shared message: a subscriber in the same process (a nodelet manager) gets it without
+  // serialisation, in this thread
+  js_pub_.publish(boost::make_shared<sensor_msgs::JointState>(std::move(js)));
   if (p_.use_sim_time) {
     rosgraph_msgs::Clock c;
     c.clock = sim_time_;

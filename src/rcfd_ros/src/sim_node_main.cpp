@@ -1,10 +1,13 @@
 // sim_node: MuJoCo robot on ROS topics (see rcfd_ros/sim_node.h).
+#include "rcfd_ros/inline_callback_queue.h"
 #include "rcfd_ros/sim_node.h"
 
 int main(int argc, char** argv) {
   ros::init(argc, argv, "sim_node");
   try {
-    rcfd_ros::SimNode node(ros::NodeHandle(), ros::NodeHandle("~"));
+    // lockstep commands in roscpp's network thread: two thread handoffs fewer per step (inline_callback_queue.h)
+    rcfd_ros::InlineCallbackQueue command_queue;
+    rcfd_ros::SimNode node(ros::NodeHandle(), ros::NodeHandle("~"), &command_queue);
     node.start();
     ros::spin();
   } catch (const std::exception& e) {

@@ -5,7 +5,10 @@
 // With this queue a subscription's callback runs in the network thread itself and its publications
 // go out from there: two thread handoffs fewer per message, which is most of a lockstep step on a
 // small machine (bench/ros.sh). The callback then blocks that node's other network traffic while it
-// runs, so it is for short callbacks only (a MuJoCo step, a policy step).
+// runs, so it is for short callbacks only (a MuJoCo step, a policy step). It is for subscriptions
+// fed over TCP only: roscpp delivers an intra-process message from its publish queue while it
+// holds its topic manager's lock, so an inline callback that waits for a lock held by a thread
+// that is publishing deadlocks (the nodelets keep their manager's queue for that reason).
 //
 // A callback delivered while another inline callback runs in the same thread (an intra-process
 // publication answered in the same process) goes to the fallback queue instead, so a publish/answer

@@ -55,6 +55,7 @@ class PolicyNode {
   void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg);
   /// answers_state: the safe command is this accepted state's answer (not a rejection or timeout)
   void publish_safe(const std::string& why, bool answers_state = false);
+  void publish_command(const std_msgs::Float64MultiArray& cmd);
   /// an invalid, out-of-order or stale message: ERROR diagnostics until the next valid one
   void flag_bad_input(const std::string& kind, const std::string& why);
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);

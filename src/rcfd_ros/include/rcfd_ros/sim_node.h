@@ -14,8 +14,6 @@
 #include <rcfd_core/env.h>
 #include <rcfd_msgs/Reset.h>
 
-#include "rcfd_ros/inline_callback_queue.h"
-
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <std_msgs/Float64MultiArray.h>
@@ -40,7 +38,10 @@ struct SimParams {
 
 class SimNode {
  public:
-  SimNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// command_queue: where the rcfd/command callback runs (nullptr: nh's queue). The plain node
+  /// passes an InlineCallbackQueue for lockstep (the step runs in roscpp's network thread); the
+  /// nodelet keeps its manager's queue.
+  SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* command_queue = nullptr);
   /// realtime mode steps from a timer; lockstep steps in the command callback
   void start();
 
@@ -58,7 +59,6 @@ class SimNode {
   SimParams p_;
   std::unique_ptr<rcfd::MujocoEnv> env_;
   ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_, rew_pub_;
-  InlineCallbackQueue inline_queue_;  // lockstep commands run in roscpp's network thread; before cmd_sub_
   ros::Subscriber cmd_sub_;
   ros::ServiceServer reset_srv_, pause_srv_;
   ros::WallTimer timer_;

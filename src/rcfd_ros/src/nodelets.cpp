@@ -1,0 +1,45 @@
+// rcfd_ros: sim_node and policy_node as nodelets, so the closed loop can run in one nodelet
+// manager without TCP (intra-process publications). Same parameters and topics as the plain nodes
+// (rcfd_ros/sim_node.h, rcfd_ros/policy_node.h); the plain nodes are thin wrappers of the same
+// classes.
+#include "rcfd_ros/policy_node.h"
+#include "rcfd_ros/sim_node.h"
+
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+
+#include <memory>
+
+namespace rcfd_ros {
+
+class PolicyNodelet : public nodelet::Nodelet {
+ private:
+  void onInit() override {
+    try {
+      node_ = std::make_unique<PolicyNode>(getNodeHandle(), getPrivateNodeHandle());
+    } catch (const std::exception& e) {
+      NODELET_FATAL("policy nodelet: %s", e.what());
+      throw;
+    }
+  }
+  std::unique_ptr<PolicyNode> node_;
+};
+
+class SimNodelet : public nodelet::Nodelet {
+ private:
+  void onInit() override {
+    try {
+      node_ = std::make_unique<SimNode>(getNodeHandle(), getPrivateNodeHandle());
+      node_->start();
+    } catch (const std::exception& e) {
+      NODELET_FATAL("sim nodelet: %s", e.what());
+      throw;
+    }
+  }
+  std::unique_ptr<SimNode> node_;
+};
+
+}  // namespace rcfd_ros
+
+PLUGINLIB_EXPORT_CLASS(rcfd_ros::PolicyNodelet, nodelet::Nodelet)
+PLUGINLIB_EXPORT_CLASS(rcfd_ros::SimNodelet, nodelet::Nodelet)
