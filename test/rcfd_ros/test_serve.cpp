@@ -60,12 +60,13 @@ TEST(Serve, PublishesADiagnosisPerState) {
 
 TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   rcfd_test::ServeProbe p;
-  // policy_node's diagnostics (diagnostic_updater names its status "<node>: policy")
+  // policy_node's diagnostics: diagnostic_updater names its status "<node>: policy", after the
+  // node (named policy in both launch files), not after a nodelet manager hosting it
   std::vector<diagnostic_msgs::DiagnosticStatus> statuses;
   ros::Subscriber ds = p.nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const auto& m) {
     std::lock_guard<std::mutex> l(p.mu);
     for (const auto& st : m->status)
-      if (st.name.find("policy") != std::string::npos) statuses.push_back(st);
+      if (st.name == "policy: policy") statuses.push_back(st);
   });
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));

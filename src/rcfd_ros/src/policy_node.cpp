@@ -28,7 +28,7 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
 }
 
 PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* input_queue)
-    : nh_(nh), pnh_(pnh) {
+    : nh_(nh), pnh_(pnh), diag_(nh, pnh, pnh.getNamespace()) {  // named after this node, also in a manager
   p_ = PolicyParams::load(pnh_);
   policy_ = std::make_unique<rcfd::LoadedPolicy>(p_.model);
   const auto& m = policy_->meta();

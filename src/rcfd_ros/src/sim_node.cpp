@@ -33,7 +33,7 @@ SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
 }
 
 SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* command_queue)
-    : nh_(nh), pnh_(pnh) {
+    : nh_(nh), pnh_(pnh), diag_(nh, pnh, pnh.getNamespace()) {  // named after this node, also in a manager
   p_ = SimParams::load(pnh_, nh_);
   env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
   js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
