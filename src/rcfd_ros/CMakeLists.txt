@@ -147,6 +147,11 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_live_faults ${catkin_LIBRARIES} nlohmann_json::nlohmann_json)
   add_dependencies(test_live_faults sim_node policy_node fault_injector_node episode_monitor ${catkin_EXPORTED_TARGETS})
   rcfd_apply_flags(test_live_faults)
+  # a stuck sensor (thigh velocity frozen at the fault's onset, for the whole run): caught by the
+  # runtime's stuck-channel check (per message recall 0.99; 0.01 before it). The per-channel F1
+  # bound is lower: the whole observation is flagged with it (channel precision 0.46)
+  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/live_faults.test ARGS fault:=stuck fault_channel:=thigh_joint/velocity tag:=stuck min_f1:=0.5
+              DEPENDENCIES test_live_faults)
 
   # offline inspection: rosbag play --clock of a JointState log through policy_node
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/replay_diagnosis.test.in ${CMAKE_CURRENT_BINARY_DIR}/replay_diagnosis.test @ONLY)

@@ -252,6 +252,42 @@ TEST(Runtime, RepairsNanChannelsAndRefusesAnotherRobot) {
   EXPECT_TRUE(out.repaired.allFinite());
   EXPECT_TRUE(out.action.allFinite());
   EXPECT_LT(std::abs(out.repaired(1) - c.clean.obs(1, 50)), 0.3f) << "the NaN channel is predicted from the others";
+  // a stuck channel (the same value, bit for bit, while the others move) is missing from the
+  // third identical message on (stuck_after 3), and predicted from the others
+  rt.reset(st);
+  int stuck_flags = 0, stuck_steps = 0;
+  float worst = 0, err_repaired = 0, err_stuck = 0;
+  for (Eigen::Index t = 100; t < 130; ++t) {
+    if (c.clean.step[static_cast<size_t>(t)] == 0) rt.reset(st);
+    VecF o = c.clean.obs.col(t);
+    o(1) = c.clean.obs(1, 100);
+    rt.step(st, o, out);
+    rt.set_last_action(st, c.clean.act.col(t));
+    if (t >= 102 && c.clean.step[static_cast<size_t>(t)] >= 2) {
+      ++stuck_steps;
+      stuck_flags += out.flags[1];
+      worst = std::max(worst, std::abs(out.repaired(1) - c.clean.obs(1, t)));
+      err_repaired += std::abs(out.repaired(1) - c.clean.obs(1, t));
+      err_stuck += std::abs(o(1) - c.clean.obs(1, t));
+      EXPECT_TRUE(std::isinf(out.scores(1)));
+    }
+  }
+  EXPECT_EQ(stuck_flags, stuck_steps);
+  EXPECT_GT(stuck_steps, 20);
+  std::printf("stuck channel: flagged %d of %d, mean error %.3f repaired vs %.3f stuck (worst %.3f)\n", stuck_flags,
+              stuck_steps, err_repaired / stuck_steps, err_stuck / stuck_steps, worst);
+  EXPECT_LT(err_repaired, 0.5f * err_stuck) << "the repair must track the moving channel";
+  // with the check off, the same values are not declared missing
+  rt.set_stuck_after(0);
+  rt.reset(st);
+  for (Eigen::Index t = 100; t < 110; ++t) {
+    VecF o = c.clean.obs.col(t);
+    o(1) = c.clean.obs(1, 100);
+    rt.step(st, o, out);
+    rt.set_last_action(st, c.clean.act.col(t));
+    EXPECT_FALSE(std::isinf(out.scores(1)));
+  }
+  rt.set_stuck_after(3);
   // a loaded policy acts through the same runtime
   LoadedPolicy lp(path.string());
   VecF a(2);

@@ -109,6 +109,9 @@ void LoadedPolicy::reset() const {
 void LoadedPolicy::set_repair(bool on) {
   if (runtime_) runtime_->set_repair(on);
 }
+void LoadedPolicy::set_stuck_after(int n) {
+  if (runtime_) runtime_->set_stuck_after(n);
+}
 void LoadedPolicy::set_last_action(const Eigen::Ref<const VecF>& action) const {
   if (runtime_) runtime_->set_last_action(*state_, action);
 }

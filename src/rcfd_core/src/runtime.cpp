@@ -1,6 +1,8 @@
 // rcfd_core: the RCFD runtime (see runtime.h).
 #include "rcfd_core/runtime.h"
 
+#include "rcfd_core/env.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -59,6 +61,16 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
       if (gcan_.obs_dim() != od || gcan_.act_dim() != ad)
         throw std::runtime_error("the GCAN's sizes differ from the policy's channels");
       mask_full_ = gcan_.edge_mask();
+      // a velocity the observation clips (hopper, walker2d: |qvel| <= 10) repeats at the bound
+      // legitimately: that is saturation, not a stuck sensor
+      saturation_ = VecF::Constant(od, std::numeric_limits<float>::infinity());
+      for (int j = 0; j < od; ++j) {
+        const std::string& name = meta_.obs_names[static_cast<size_t>(j)];
+        const std::string suffix = "/velocity";
+        if (MujocoEnv::clips_velocity(meta_.env) && name.size() > suffix.size() &&
+            name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
+          saturation_(j) = 10.0f;
+      }
 
     }
   } catch (const std::runtime_error& e) {
@@ -98,6 +110,8 @@ RuntimeState RcfdRuntime::make_state() const {
     }
   }
   st.norm = VecF::Zero(od);
+  st.last_obs = VecF::Constant(od, std::numeric_limits<float>::quiet_NaN());
+  st.repeats.assign(static_cast<size_t>(od), 0);
   return st;
 }
 
@@ -124,8 +138,22 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     const Gcan& g = gcan_;
     const int n = g.nodes(), w = g.config().window;
     const int ad = n - 1 - od;
+    // missing channels: NaN/Inf, or stuck (the same value over stuck_after_ messages while another
+    // channel moves, away from the channel's saturation): hidden from the diagnosis and predicted
+    // from the others
+    bool moving = false;
+    for (int j = 0; j < od; ++j) {
+      const bool same = std::isfinite(obs(j)) && obs(j) == st.last_obs(j);
+      st.repeats[static_cast<size_t>(j)] = same ? st.repeats[static_cast<size_t>(j)] + 1 : 0;
+      moving = moving || (std::isfinite(obs(j)) && !same);
+      st.last_obs(j) = obs(j);
+    }
+    auto missing = [&](int j) {
+      return !std::isfinite(obs(j)) || (stuck_after_ > 1 && moving && st.repeats[static_cast<size_t>(j)] >= stuck_after_ - 1 &&
+                                        std::abs(obs(j)) < saturation_(j));
+    };
     for (int j = 0; j < od; ++j)
-      st.feats(0, j) = std::isfinite(obs(j)) ? std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f) : 0.0f;
+      st.feats(0, j) = missing(j) ? 0.0f : std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f);
     for (int r = 0; r < w; ++r) {
       if (r > 0) st.feats.row(r).head(od) = st.past_obs.row(r - 1);
       st.feats.row(r).segment(od, ad) = st.past_act.row(r);
@@ -134,8 +162,8 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     // known current values: the observation's finite channels and, after the first step, the
     // last action
     for (int j = 0; j < n; ++j)
-      st.feats(w, j) = j < od ? (std::isfinite(obs(j)) ? 1.0f : 0.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
-    for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && !std::isfinite(obs(j));
+      st.feats(w, j) = j < od ? (missing(j) ? 0.0f : 1.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
+    for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && missing(j);
     // a flagged state after a repaired one gets a second opinion against the repaired past
     // (Gcan::diagnose_in_better_past; a missing channel is repaired in the received past)
     if (st.past_repaired > 0) {
@@ -163,8 +191,7 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     // the thresholds were calibrated in; feeding repairs back would let one false alarm breed
     // the next. The repaired copy is only the alternative past above.
     for (int j = 0; j < od; ++j) {
-      st.past_obs(0, j) = std::isfinite(obs(j)) ? std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f)
-                                                : feats(0, j);
+      st.past_obs(0, j) = missing(j) ? feats(0, j) : std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f);
       st.past_rep(0, j) = ws.flags[static_cast<size_t>(j)] ? feats(0, j) : st.past_obs(0, j);
     }
     // rows of the window that hold a repair: this one (if flagged) and the older ones still inside

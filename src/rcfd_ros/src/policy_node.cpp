@@ -18,12 +18,14 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
   pnh.param("max_stamp_age", p.max_stamp_age, p.max_stamp_age);
   pnh.param("max_repaired", p.max_repaired, p.max_repaired);
   pnh.param("repair", p.repair, p.repair);
+  pnh.param("stuck_after", p.stuck_after, p.stuck_after);
   pnh.param("queue_size", p.queue_size, p.queue_size);
   pnh.param("last_action_from_effort", p.last_action_from_effort, p.last_action_from_effort);
   if (p.queue_size < 1) throw std::invalid_argument("~queue_size must be >= 1");
   if (!(p.input_timeout > 0)) throw std::invalid_argument("~input_timeout must be > 0");
   if (!(p.max_stamp_age > 0)) throw std::invalid_argument("~max_stamp_age must be > 0");
   if (p.max_repaired < 0) throw std::invalid_argument("~max_repaired must be >= 0");
+  if (p.stuck_after < 0) throw std::invalid_argument("~stuck_after must be >= 0 (0: no stuck-channel check)");
   return p;
 }
 
@@ -44,6 +46,7 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   }
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
+  if (rcfd_) policy_->set_stuck_after(p_.stuck_after);
   channel_repairs_.assign(m.obs_names.size(), 0);
   obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
   act_.resize(static_cast<Eigen::Index>(m.act_names.size()));

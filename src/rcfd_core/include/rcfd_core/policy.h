@@ -49,6 +49,8 @@ class LoadedPolicy {
   const RcfdRuntime* rcfd_runtime() const { return runtime_.get(); }
   /// RCFD: act on repaired (true, default) or received observations (diagnosis either way)
   void set_repair(bool on);
+  /// RCFD: see RcfdRuntime::set_stuck_after
+  void set_stuck_after(int n);
   const PolicyMeta& meta() const { return meta_; }
   const Bundle& bundle() const { return bundle_; }
 

@@ -15,6 +15,7 @@
 #include "rcfd_core/rcfd.h"
 
 #include <memory>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,10 @@ struct RuntimeState {
   GcanWorkspace ws;
   MatF feats_alt;      // the diagnosis against the repaired past (see RcfdRuntime::step)
   GcanWorkspace ws_alt;
+  // the last observation as received and, per channel, how many messages in a row repeated it
+  // bit for bit (stuck-channel check)
+  VecF last_obs;
+  std::vector<int> repeats;
   std::vector<uint8_t> flags;
   VecF norm;
 };
@@ -68,6 +73,8 @@ class RcfdRuntime {
     st.past_rep.setZero();
     st.past_repaired = 0;
     st.past_act.setZero();
+    st.last_obs.setConstant(std::numeric_limits<float>::quiet_NaN());
+    std::fill(st.repeats.begin(), st.repeats.end(), 0);
   }
   /// replaces the action remembered for the next step's diagnosis (by default the one step()
   /// returned) with the command actually sent, e.g. a safe command
@@ -79,6 +86,12 @@ class RcfdRuntime {
   /// still filled in); for measuring what repair is worth
   void set_repair(bool on) { repair_ = on; }
   bool repair() const { return repair_; }
+  /// a channel whose value repeats bit for bit over n messages in a row while another channel
+  /// changes is taken as stuck and treated like a missing one (predicted from the others); 0 or 1
+  /// turns the check off (a sensor that quantises, e.g. an encoder at low speed, may repeat values);
+  /// a velocity repeating at the observation's clipping bound (hopper, walker2d: 10) is saturated
+  void set_stuck_after(int n) { stuck_after_ = n; }
+  int stuck_after() const { return stuck_after_; }
   bool has_gcan() const { return has_gcan_; }
   bool disentangled() const { return disentangle_; }
   const Gcan& gcan() const { return gcan_; }
@@ -91,6 +104,8 @@ class RcfdRuntime {
   void load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected);
   PolicyMeta meta_;
   bool has_gcan_ = false, disentangle_ = true, repair_ = true;
+  int stuck_after_ = 3;
+  VecF saturation_;  // per observation channel: |value| at which repeats are saturation, not stuck
   int latent_ = 0;
   Gcan gcan_;
   CausalVae vae_;

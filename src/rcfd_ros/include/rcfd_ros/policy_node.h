@@ -7,7 +7,8 @@
 // valid JointState, publishes the safe command (zeros) with an ERROR diagnostic when no valid
 // JointState arrived for ~input_timeout; an invalid one gets the safe command at once.
 // Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime: per-channel
-// anomaly scores and flags, repair of flagged (and missing) channels, the causal features; more
+// anomaly scores and flags, repair of flagged and missing channels (NaN, or stuck: the same value
+// over ~stuck_after messages while the robot moves), the causal features; more
 // than ~max_repaired flagged channels at once gives the safe command. Baseline bundles pass every
 // channel through and report it as healthy. An rcfd/episode message (rcfd_msgs/EpisodeStats,
 // stamped like the episode's last state) resets the runtime's window at the first JointState
@@ -38,6 +39,7 @@ struct PolicyParams {
   double max_stamp_age = 1.0;    // s: older messages are stale and dropped
   int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
   bool repair = true;            // RCFD: false = diagnose only, act on the received values
+  int stuck_after = 3;           // RCFD: a value repeated bit for bit over this many messages is stuck (0: off)
   bool last_action_from_effort = false;  // RCFD: the diagnoser's last action from JointState effort / gear
   int queue_size = 1000;         // joint_states subscription, rcfd/command and rcfd/diagnosis publishers
   static PolicyParams load(ros::NodeHandle& pnh);
