@@ -16,6 +16,10 @@
   <arg name="fault_magnitude" default="1.0" doc="in units of the channel's std (from the model)"/>
   <arg name="fault_rate" default="0.3" doc="random and spike: probability per message"/>
   <arg name="fault_seed" default="0" doc="seed of the injector"/>
+  <arg name="fault_start" default="0" doc="s of message time before the fault starts"/>
+  <arg name="fault_duration" default="0" doc="s the fault lasts (0 = forever)"/>
+  <arg name="stuck_after" default="3" doc="a channel repeating its value bit for bit over this many messages is stuck (0: off)"/>
+  <arg name="latch_offsets" default="false" doc="latch persistent offsets (biased sensors; see README)"/>
   <arg name="max_repaired" default="11" doc="more channels flagged at once gives the safe command (11 = never for Hopper: the random attack hits every channel, as rcfd eval --obs-noise does)"/>
   <arg name="output" default="" doc="JSON summary file written at the end (empty: none)"/>
   <arg name="label" default="$(eval 'repair on' if repair else 'repair off')" doc="label of the monitor's lines"/>
@@ -31,6 +35,10 @@
     <arg name="fault_magnitude" value="$(arg fault_magnitude)"/>
     <arg name="fault_rate" value="$(arg fault_rate)"/>
     <arg name="fault_seed" value="$(arg fault_seed)"/>
+    <arg name="fault_start" value="$(arg fault_start)"/>
+    <arg name="fault_duration" value="$(arg fault_duration)"/>
+    <arg name="stuck_after" value="$(arg stuck_after)"/>
+    <arg name="latch_offsets" value="$(arg latch_offsets)"/>
   </include>
   <node pkg="rcfd_ros" type="episode_monitor" name="monitor" output="screen" required="true">
     <param name="episodes" value="$(arg episodes)"/>

@@ -112,6 +112,9 @@ void LoadedPolicy::set_repair(bool on) {
 void LoadedPolicy::set_stuck_after(int n) {
   if (runtime_) runtime_->set_stuck_after(n);
 }
+void LoadedPolicy::set_latch_offsets(bool on) {
+  if (runtime_) runtime_->set_latch_offsets(on);
+}
 void LoadedPolicy::set_last_action(const Eigen::Ref<const VecF>& action) const {
   if (runtime_) runtime_->set_last_action(*state_, action);
 }

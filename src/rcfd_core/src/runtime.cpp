@@ -112,6 +112,8 @@ RuntimeState RcfdRuntime::make_state() const {
   st.norm = VecF::Zero(od);
   st.last_obs = VecF::Constant(od, std::numeric_limits<float>::quiet_NaN());
   st.repeats.assign(static_cast<size_t>(od), 0);
+  st.bias = VecF::Zero(od);
+  st.onset = VecF::Zero(od);
   return st;
 }
 
@@ -152,8 +154,11 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
       return !std::isfinite(obs(j)) || (stuck_after_ > 1 && moving && st.repeats[static_cast<size_t>(j)] >= stuck_after_ - 1 &&
                                         std::abs(obs(j)) < saturation_(j));
     };
-    for (int j = 0; j < od; ++j)
-      st.feats(0, j) = missing(j) ? 0.0f : std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f);
+    // the value as received, normalised, less a latched offset
+    auto corrected = [&](int j) {
+      return std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j) - st.bias(j), -10.0f, 10.0f);
+    };
+    for (int j = 0; j < od; ++j) st.feats(0, j) = missing(j) ? 0.0f : corrected(j);
     for (int r = 0; r < w; ++r) {
       if (r > 0) st.feats.row(r).head(od) = st.past_obs.row(r - 1);
       st.feats.row(r).segment(od, ad) = st.past_act.row(r);
@@ -175,13 +180,43 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
                                                 kGroupObs, st.ws, st.ws_alt, &alt);
     const MatF& feats = alt ? st.feats_alt : st.feats;
     const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
+    // Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that holds it too: only
+    // its onset is inconsistent. A strong flag on one or two channels (score over 3x threshold)
+    // marks a candidate onset with the offset seen (value - prediction); when the next state then
+    // fits the received past without any flag, the offset persisted and is latched: subtracted
+    // from the channel from now on, its past included. A latched channel that is flagged while its
+    // value as received fits the prediction again is unlatched (the fault ended).
+    const float kOnset = 3.0f;  // "strong": a channel score over 3x its threshold
+    int latched = 0, strong = 0;
     for (int j = 0; j < od; ++j) {
-      out.scores(j) = ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : ws.scores(j);
-      out.flags[static_cast<size_t>(j)] = ws.flags[static_cast<size_t>(j)];
-      if (ws.flags[static_cast<size_t>(j)] && (repair_ || !std::isfinite(obs(j))))
-        out.repaired(j) = feats(0, j) * g.scale_std(j) + g.scale_mean(j);
+      const float raw = missing(j) ? 0.0f : corrected(j) + st.bias(j);
+      if (st.bias(j) != 0.0f && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
+          std::abs(raw - ws.pred(j)) < 0.5f * std::abs(st.bias(j)))
+        st.bias(j) = 0.0f;  // ended (this state's flag stands: it was judged with the offset removed)
+      if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j)) {
+        st.bias(j) = st.onset(j);
+        st.past_obs(0, j) -= st.bias(j);  // the onset state, the newest in the window (this one follows)
+      }
+      latched += st.bias(j) != 0.0f;
+      strong += ws.flags[static_cast<size_t>(j)] &&
+                ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
     }
-    out.flagged = count;
+    for (int j = 0; j < od; ++j) {
+      const bool onset = latch_offsets_ && strong >= 1 && strong <= 2 && latched == 0 && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
+                         ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
+      st.onset(j) = onset ? corrected(j) - ws.pred(j) : 0.0f;
+    }
+    int flagged = 0;
+    for (int j = 0; j < od; ++j) {
+      const bool offset = st.bias(j) != 0.0f;
+      const bool flag = ws.flags[static_cast<size_t>(j)] || offset;
+      out.scores(j) = ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : ws.scores(j);
+      out.flags[static_cast<size_t>(j)] = flag;
+      flagged += flag;
+      if (flag && (repair_ || !std::isfinite(obs(j))))
+        out.repaired(j) = (ws.flags[static_cast<size_t>(j)] ? feats(0, j) : corrected(j)) * g.scale_std(j) + g.scale_mean(j);
+    }
+    out.flagged = flagged;
     // shift the window: newest past row first
     for (int r = w - 2; r >= 1; --r) {
       st.past_obs.row(r) = st.past_obs.row(r - 1);
@@ -191,7 +226,7 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     // the thresholds were calibrated in; feeding repairs back would let one false alarm breed
     // the next. The repaired copy is only the alternative past above.
     for (int j = 0; j < od; ++j) {
-      st.past_obs(0, j) = missing(j) ? feats(0, j) : std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j), -10.0f, 10.0f);
+      st.past_obs(0, j) = missing(j) ? feats(0, j) : corrected(j);
       st.past_rep(0, j) = ws.flags[static_cast<size_t>(j)] ? feats(0, j) : st.past_obs(0, j);
     }
     // rows of the window that hold a repair: this one (if flagged) and the older ones still inside

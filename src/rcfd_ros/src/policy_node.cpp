@@ -19,6 +19,7 @@ PolicyParams PolicyParams::load(ros::NodeHandle& pnh) {
   pnh.param("max_repaired", p.max_repaired, p.max_repaired);
   pnh.param("repair", p.repair, p.repair);
   pnh.param("stuck_after", p.stuck_after, p.stuck_after);
+  pnh.param("latch_offsets", p.latch_offsets, p.latch_offsets);
   pnh.param("queue_size", p.queue_size, p.queue_size);
   pnh.param("last_action_from_effort", p.last_action_from_effort, p.last_action_from_effort);
   if (p.queue_size < 1) throw std::invalid_argument("~queue_size must be >= 1");
@@ -47,6 +48,7 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
   if (rcfd_) policy_->set_stuck_after(p_.stuck_after);
+  if (rcfd_) policy_->set_latch_offsets(p_.latch_offsets);
   channel_repairs_.assign(m.obs_names.size(), 0);
   obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
   act_.resize(static_cast<Eigen::Index>(m.act_names.size()));

@@ -51,6 +51,8 @@ class LoadedPolicy {
   void set_repair(bool on);
   /// RCFD: see RcfdRuntime::set_stuck_after
   void set_stuck_after(int n);
+  /// RCFD: see RcfdRuntime::set_latch_offsets
+  void set_latch_offsets(bool on);
   const PolicyMeta& meta() const { return meta_; }
   const Bundle& bundle() const { return bundle_; }
 

@@ -39,6 +39,10 @@ struct RuntimeState {
   // bit for bit (stuck-channel check)
   VecF last_obs;
   std::vector<int> repeats;
+  // persistent offsets (normalised units; 0: none): an offset latched on a channel is subtracted
+  // from its values until they fit without it again; it survives episode resets (a sensor's bias
+  // is not the episode's). onset: the offset a strong, localised flag saw in the last state
+  VecF bias, onset;
   std::vector<uint8_t> flags;
   VecF norm;
 };
@@ -75,6 +79,7 @@ class RcfdRuntime {
     st.past_act.setZero();
     st.last_obs.setConstant(std::numeric_limits<float>::quiet_NaN());
     std::fill(st.repeats.begin(), st.repeats.end(), 0);
+    st.onset.setZero();
   }
   /// replaces the action remembered for the next step's diagnosis (by default the one step()
   /// returned) with the command actually sent, e.g. a safe command
@@ -92,6 +97,15 @@ class RcfdRuntime {
   /// a velocity repeating at the observation's clipping bound (hopper, walker2d: 10) is saturated
   void set_stuck_after(int n) { stuck_after_ = n; }
   int stuck_after() const { return stuck_after_; }
+  /// Persistent offsets (off by default). A bias fits a window that holds the same bias; only its
+  /// onset is inconsistent. On: a strong flag (score over 3x threshold) on one or two channels
+  /// whose next state fits the received past is taken as the onset of an offset, which is then
+  /// subtracted (and the channel reported as repaired) until the values fit without it again; it
+  /// survives episode resets. The risk: a strong false alarm followed by a fitting state latches
+  /// an offset that nothing later contradicts (with the linear test system's small GCAN 42 % of
+  /// clean states ended up flagged), so it is for deployments that expect biased sensors.
+  void set_latch_offsets(bool on) { latch_offsets_ = on; }
+  bool latch_offsets() const { return latch_offsets_; }
   bool has_gcan() const { return has_gcan_; }
   bool disentangled() const { return disentangle_; }
   const Gcan& gcan() const { return gcan_; }
@@ -105,6 +119,7 @@ class RcfdRuntime {
   PolicyMeta meta_;
   bool has_gcan_ = false, disentangle_ = true, repair_ = true;
   int stuck_after_ = 3;
+  bool latch_offsets_ = false;
   VecF saturation_;  // per observation channel: |value| at which repeats are saturation, not stuck
   int latent_ = 0;
   Gcan gcan_;

@@ -40,6 +40,7 @@ struct PolicyParams {
   int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
   bool repair = true;            // RCFD: false = diagnose only, act on the received values
   int stuck_after = 3;           // RCFD: a value repeated bit for bit over this many messages is stuck (0: off)
+  bool latch_offsets = false;    // RCFD: latch persistent offsets (biased sensors), see RcfdRuntime
   bool last_action_from_effort = false;  // RCFD: the diagnoser's last action from JointState effort / gear
   int queue_size = 1000;         // joint_states subscription, rcfd/command and rcfd/diagnosis publishers
   static PolicyParams load(ros::NodeHandle& pnh);
