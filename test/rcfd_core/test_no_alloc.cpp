@@ -168,7 +168,8 @@ TEST(NoAlloc, RcfdRuntimeStep) {
   meta.obs_std = VecF::Ones(4);
   const std::string path = (std::filesystem::temp_directory_path() / ("rcfd_noalloc_" + std::to_string(::getpid()) + ".rcfd")).string();
   save_rcfd_bundle(path, meta, algo, &g);
-  const RcfdRuntime rt(path);
+  RcfdRuntime rt(path);
+  rt.set_latch_offsets(true);  // every runtime path, the opt-in ones too
   std::filesystem::remove(path);
   auto st = rt.make_state();
   auto out = rt.make_output();
