@@ -180,12 +180,12 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
                                                 kGroupObs, st.ws, st.ws_alt, &alt);
     const MatF& feats = alt ? st.feats_alt : st.feats;
     const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
-    // Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that holds it too: only
-    // its onset is inconsistent. A strong flag on one or two channels (score over 3x threshold)
-    // marks a candidate onset with the offset seen (value - prediction); when the next state then
-    // fits the received past without any flag, the offset persisted and is latched: subtracted
-    // from the channel from now on, its past included. A latched channel that is flagged while its
-    // value as received fits the prediction again is unlatched (the fault ended).
+    // Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that
+    // holds it too: only its onset is inconsistent. A strong flag on one or two channels (score
+    // over 3x threshold) marks a candidate onset with the offset seen (value - prediction); when
+    // the next state then fits the received past without any flag, the offset persisted and is
+    // latched: subtracted from the channel from now on, its past included. A latched channel that
+    // is flagged while its value as received fits the prediction again is unlatched (it ended).
     const float kOnset = 3.0f;  // "strong": a channel score over 3x its threshold
     int latched = 0, strong = 0;
     for (int j = 0; j < od; ++j) {
@@ -201,8 +201,9 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
       strong += ws.flags[static_cast<size_t>(j)] &&
                 ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
     }
+    const bool localised = latch_offsets_ && strong >= 1 && strong <= 2 && latched == 0;
     for (int j = 0; j < od; ++j) {
-      const bool onset = latch_offsets_ && strong >= 1 && strong <= 2 && latched == 0 && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
+      const bool onset = localised && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
                          ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
       st.onset(j) = onset ? corrected(j) - ws.pred(j) : 0.0f;
     }

@@ -4,7 +4,9 @@
 // rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with /use_sim_time, /clock
 // (one tick per control step; never backwards, across resets too). At an episode end the terminal
 // state is published first; in lockstep mode the answer to it is discarded and the reset state
-// follows, so every command acts on the state it was computed from. Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
+// follows, so every command acts on the state it was computed from. Per step the JointState of s'
+// goes out first (the policy's answer is the lockstep loop's critical path), then /clock, then the
+// transition and reward records; consumers align topics by header stamp, never by arrival order. Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
 // actuator, ros_control JointGroupEffortController layout). Services ~reset (rcfd_msgs/Reset) and
 // ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the command, step: as
 // fast as the policy answers, deterministic) and realtime (step at the control rate times the
