@@ -31,24 +31,27 @@ TEST(ServeRcfd, ReturnsThroughRosEqualRcfdEval) {
 
 TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 300; })) << "the sim/policy loop did not run";
+  ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 400; })) << "the sim/policy loop did not run";
   const rcfd::RcfdRuntime rt(g_model);
   auto st = rt.make_state();
   auto out = rt.make_output();
   std::lock_guard<std::mutex> l(p.mu);
   rcfd::VecF sent(3);
   size_t compared = 0;
-  for (size_t i = 0; i < 300; ++i) {
+  // from the first episode start in the recording on, the node's window and this one start empty
+  // together (the node resets at each episode's first state), so every command must match
+  size_t first = 0;
+  while (first < p.transitions.size() && p.transitions[first].step != 0) ++first;
+  ASSERT_LT(first, 200u) << "no episode started in the first 200 recorded transitions";
+  for (size_t i = first; i < first + 200; ++i) {
     const auto& t = p.transitions[i];
     rt.step(st, Eigen::Map<const rcfd::VecF>(t.observation.data(), 11), out);
     const bool fallback = out.flagged > g_max_repaired;
     for (int k = 0; k < 3; ++k) sent(k) = fallback ? 0.0f : std::clamp(out.action(k), -1.0f, 1.0f);
     rt.set_last_action(st, sent);
-    // the window (two past observations and actions) is the node's own after three steps
-    if (i < 3) continue;
     for (int k = 0; k < 3; ++k) {
       ASSERT_TRUE(std::isfinite(t.action[k]));
-      EXPECT_NEAR(t.action[k], sent(k), 1e-5) << "transition " << i;
+      EXPECT_NEAR(t.action[k], sent(k), 1e-5) << "transition " << i << " (step " << t.step << ")";
     }
     ++compared;
     if (t.terminal || t.timeout) {
@@ -60,7 +63,7 @@ TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
       rt.reset(st);  // the node resets its window at the next episode's first state (rcfd/episode)
     }
   }
-  EXPECT_EQ(compared, 297u);
+  EXPECT_EQ(compared, 200u);
 }
 
 TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
