@@ -8,7 +8,8 @@
 // JointState arrived for ~input_timeout; an invalid one gets the safe command at once.
 // Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime: per-channel
 // anomaly scores and flags, repair of flagged and missing channels (NaN, or stuck: the same value
-// over ~stuck_after messages while the robot moves), the causal features; more
+// over ~stuck_after messages while the robot moves; with ~latch_offsets also persistent offsets,
+// see RcfdRuntime::set_latch_offsets), the causal features; more
 // than ~max_repaired flagged channels at once gives the safe command. Baseline bundles pass every
 // channel through and report it as healthy. An rcfd/episode message (rcfd_msgs/EpisodeStats,
 // stamped like the episode's last state) resets the runtime's window at the first JointState
