@@ -47,8 +47,10 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   }
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
-  if (rcfd_) policy_->set_stuck_after(p_.stuck_after);
-  if (rcfd_) policy_->set_latch_offsets(p_.latch_offsets);
+  if (rcfd_) {
+    policy_->set_stuck_after(p_.stuck_after);
+    policy_->set_latch_offsets(p_.latch_offsets);
+  }
   channel_repairs_.assign(m.obs_names.size(), 0);
   obs_.resize(static_cast<Eigen::Index>(m.obs_names.size()));
   act_.resize(static_cast<Eigen::Index>(m.act_names.size()));
