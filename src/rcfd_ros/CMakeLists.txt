@@ -150,12 +150,14 @@ if(CATKIN_ENABLE_TESTING)
   # a stuck sensor (thigh velocity frozen at the fault's onset, for the whole run): caught by the
   # runtime's stuck-channel check (per message recall 0.99; 0.01 before it). The per-channel F1
   # bound is lower: the whole observation is flagged with it (channel precision 0.46)
-  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/live_faults.test ARGS fault:=stuck fault_channel:=thigh_joint/velocity tag:=stuck min_f1:=0.5
+  add_rostest(${CMAKE_CURRENT_BINARY_DIR}/live_faults.test ARGS fault:=stuck fault_channel:=thigh_joint/velocity tag:=stuck min_f1:=0.5 return_gain:=true
               DEPENDENCIES test_live_faults)
-  # a biased sensor (thigh velocity +3 std from the first message on) with ~latch_offsets: the
-  # offset is latched at its onset (per message recall 1.0; 0.02 without the latch)
+  # a biased sensor (thigh velocity +3 std from 0.5 s of message time on, mid-way through the
+  # first episode, then for good) with ~latch_offsets: the offset is latched at its onset. An
+  # episode's first state is not judged (no past), so a bias present from the first message on
+  # shows no onset and is not caught
   add_rostest(${CMAKE_CURRENT_BINARY_DIR}/live_faults.test ARGS fault:=bias fault_channel:=thigh_joint/velocity fault_magnitude:=3
-              latch_offsets:=true tag:=bias min_f1:=0.5 DEPENDENCIES test_live_faults)
+              fault_start:=0.5 latch_offsets:=true tag:=bias min_f1:=0.5 return_gain:=true DEPENDENCIES test_live_faults)
 
   # offline inspection: rosbag play --clock of a JointState log through policy_node
   configure_file(${RCFD_WORKSPACE_DIR}/test/rcfd_ros/replay_diagnosis.test.in ${CMAKE_CURRENT_BINARY_DIR}/replay_diagnosis.test @ONLY)

@@ -234,17 +234,33 @@ TEST(Runtime, RepairsNanChannelsAndRefusesAnotherRobot) {
   auto out = rt.make_output();
   // follow ten clean episodes (the window reset at each start): few flags; the thresholds are
   // calibrated for 2 % on held-out transitions of the (corrupted) log, so allow some slack
-  int flagged = 0, steps = 0;
+  int flagged = 0, steps = 0, first_flagged = 0, episodes = 0;
   for (Eigen::Index t = 0; t < 1000; ++t) {
-    if (c.clean.step[static_cast<size_t>(t)] == 0) rt.reset(st);
+    const bool first = c.clean.step[static_cast<size_t>(t)] == 0;
+    if (first) rt.reset(st);
     rt.step(st, c.clean.obs.col(t), out);
     rt.set_last_action(st, c.clean.act.col(t));
     flagged += out.flagged > 0;
     ++steps;
+    episodes += first;
+    first_flagged += first && out.flagged > 0;
     ASSERT_TRUE(out.action.allFinite());
   }
-  std::printf("runtime flagged %d of %d clean observations\n", flagged, steps);
+  std::printf("runtime flagged %d of %d clean observations (%d of %d first states)\n", flagged, steps, first_flagged, episodes);
   EXPECT_LT(flagged, steps * 15 / 100);
+  // an episode's first state has no past to be judged against: it is taken as received...
+  EXPECT_EQ(episodes, 10);
+  EXPECT_EQ(first_flagged, 0);
+  // ...except a missing channel, which is still predicted from the others (and only it)
+  rt.reset(st);
+  VecF first_obs = c.clean.obs.col(0);
+  first_obs(2) = std::numeric_limits<float>::quiet_NaN();
+  rt.step(st, first_obs, out);
+  EXPECT_EQ(out.flagged, 1);
+  EXPECT_TRUE(out.flags[2]);
+  EXPECT_TRUE(out.repaired.allFinite());
+  for (int j : {0, 1, 3}) EXPECT_EQ(out.repaired(j), c.clean.obs(j, 0)) << j;
+  rt.set_last_action(st, c.clean.act.col(0));
   VecF obs = c.clean.obs.col(50);
   obs(1) = std::numeric_limits<float>::quiet_NaN();
   rt.step(st, obs, out);

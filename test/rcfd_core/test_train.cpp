@@ -1,10 +1,12 @@
 // Offline training: reloaded bundles act and score exactly as before saving, a resumed run is
 // bit-identical to an uninterrupted one, config errors name file and key, BC learns a bandit.
 #include <rcfd_core/eval.h>
+#include <rcfd_core/runtime.h>
 #include <rcfd_core/train.h>
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -88,6 +90,59 @@ TEST(Train, ReloadedBundleScoresExactlyAsBeforeSaving) {
         o.eval_episodes, o.eval_seed);
     EXPECT_EQ(er.mean_return, r.final_return) << algo;
   }
+}
+
+TEST(Train, RcfdIsScoredAsServedAndItsBundleScoresTheSame) {
+  // the training's evaluation of RCFD goes through the bundle's runtime (diagnosis, repair,
+  // causal features), as `rcfd eval --model` and policy_node serve it: the saved bundle, loaded
+  // and run the way `rcfd eval` runs it, gives the same return; with repair off it gives the
+  // unrepaired score the run reports beside it
+  const Dataset d = random_hopper_data(600);
+  const fs::path out = tmp("rcfd.rcfd");
+  TrainOptions o = small("rcfd", tmp("run_reload_rcfd"));
+  o.rcfd.iql.hidden = {32, 32};
+  o.rcfd.iql.actor_lr_steps = 1000;
+  o.rcfd.encoder_hidden = o.rcfd.decoder_hidden = o.rcfd.actor_hidden = {32};
+  o.rcfd.latent = 4;
+  o.rcfd.gcan_cfg.steps = 200;
+  o.rcfd.gcan_cfg.embed = 8;
+  o.rcfd.gcan_cfg.hidden = 16;
+  o.rcfd.gcan_cfg.holdout = 0.2;
+  const TrainResult r = train_offline(d, o, out.string(), "test");
+  ASSERT_EQ(r.eval_curve.size(), 2u);
+  ASSERT_FALSE(std::isnan(r.final_unrepaired_normalized));
+  MujocoEnv env("hopper");
+  LoadedPolicy p(out.string(), env.obs_names());
+  ASSERT_NE(p.rcfd_runtime(), nullptr);
+  ASSERT_TRUE(p.rcfd_runtime()->has_gcan());
+  VecF of(11), af(3);
+  size_t flagged = 0;
+  auto run = [&] {
+    p.reset();
+    return evaluate(
+        env,
+        [&](const VecD& x, VecD& y) {
+          of = x.cast<float>();
+          p.act(of, af);
+          flagged += p.rcfd_output()->flagged > 0;
+          af = af.cwiseMax(-1.0f).cwiseMin(1.0f);
+          p.set_last_action(af);
+          y = af.cast<double>();
+        },
+        o.eval_episodes, o.eval_seed, [&](int, const EpisodeResult&) { p.reset(); });
+  };
+  EXPECT_EQ(run().mean_return, r.final_return);
+  EXPECT_GT(flagged, 0u);  // the tiny GCAN flags some clean states, so repair changes what the policy sees
+  EXPECT_NE(r.final_normalized, r.final_unrepaired_normalized);  // so the two evaluations differ
+  p.set_repair(false);
+  EXPECT_EQ(run().mean_normalized, r.final_unrepaired_normalized);
+  EXPECT_EQ(Bundle::load(out.string()).meta("rcfd.final_eval_unrepaired_normalized"),
+            std::to_string(r.final_unrepaired_normalized));
+  // the log has the unrepaired score as its own column
+  std::ifstream in(tmp("run_reload_rcfd") / "log.csv");
+  std::string header;
+  std::getline(in, header);
+  EXPECT_NE(header.find(",eval_return,eval_normalized,eval_unrepaired_normalized"), std::string::npos) << header;
 }
 
 TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -141,10 +142,13 @@ TEST(Cli, CollectInspectSubsampleEval) {
 
 TEST(Cli, ShippedBundleDetectsLiveCorruptionWithFewFalseAlarms) {
   // the shipped RCFD bundle against the paper's random observation corruption (rate 0.3) in the
-  // in-process sim: every corrupted state is caught, and a clean state after a corrupted one is
-  // judged against the repaired past too (per-message precision was 0.58 without that, 0.76 with)
+  // in-process sim: nearly every corrupted state is caught (an episode's first state is not
+  // judged: it has no past), and a clean state after a corrupted one is judged against the
+  // repaired past too and with raised thresholds (per-message precision was 0.58 without either,
+  // 0.77 with the first, 0.92 with both)
+  const fs::path trace = fs::temp_directory_path() / ("rcfd_cli_trace_" + std::to_string(::getpid()) + ".csv");
   const Result r = run(std::string("eval --env hopper --model ") + RCFD_SHIPPED_BUNDLE +
-                       " --episodes 20 --seed 8 --obs-noise 0.3 --json");
+                       " --episodes 20 --seed 8 --obs-noise 0.3 --json --trace " + trace.string());
   ASSERT_EQ(r.rc, 0) << r.out;
   std::string line, json_line;
   std::istringstream lines(r.out);
@@ -153,9 +157,38 @@ TEST(Cli, ShippedBundleDetectsLiveCorruptionWithFewFalseAlarms) {
   ASSERT_FALSE(json_line.empty()) << r.out;
   const auto j = nlohmann::json::parse(json_line);
   const auto& d = j.at("detection");
-  std::printf("shipped bundle, live random corruption 0.3: precision %.3f recall %.3f over %d states\n",
-              d.at("precision").get<double>(), d.at("recall").get<double>(), d.at("steps").get<int>());
-  EXPECT_GT(d.at("recall").get<double>(), 0.99);
-  EXPECT_GT(d.at("precision").get<double>(), 0.7);
+  const auto& rt = j.at("runtime");
+  std::printf("shipped bundle, live random corruption 0.3: precision %.3f recall %.3f over %d states; false-alarm rate %.3f\n",
+              d.at("precision").get<double>(), d.at("recall").get<double>(), d.at("steps").get<int>(),
+              rt.at("false_alarm_rate").get<double>());
+  EXPECT_GT(d.at("recall").get<double>(), 0.97);
+  EXPECT_GT(d.at("precision").get<double>(), 0.85);
+  EXPECT_LT(rt.at("false_alarm_rate").get<double>(), 0.08);
+  EXPECT_EQ(rt.at("steps").get<int>(), d.at("steps").get<int>());
   EXPECT_GT(d.at("steps").get<int>(), 1000);
+  // --trace: one row per step, the columns named after the channels; its corrupted and flagged
+  // columns give the same counts as the summary
+  std::ifstream in(trace);
+  std::string header;
+  ASSERT_TRUE(std::getline(in, header)) << trace;
+  EXPECT_EQ(header.rfind("episode,step,corrupted,flagged,action:thigh_joint,", 0), 0u) << header;
+  EXPECT_NE(header.find(",true:foot_joint/velocity,received:foot_joint/velocity,used:foot_joint/velocity,"
+                        "score:foot_joint/velocity,threshold:foot_joint/velocity"),
+            std::string::npos);
+  int rows = 0, flagged = 0, false_alarms = 0;
+  while (std::getline(in, line)) {
+    std::istringstream f(line);
+    std::string ep, st, corrupted, nflag;
+    std::getline(f, ep, ',');
+    std::getline(f, st, ',');
+    std::getline(f, corrupted, ',');
+    std::getline(f, nflag, ',');
+    ++rows;
+    flagged += std::stoi(nflag) > 0;
+    false_alarms += corrupted == "0" && std::stoi(nflag) > 0;
+  }
+  EXPECT_EQ(rows, d.at("steps").get<int>());
+  EXPECT_EQ(flagged, rt.at("flagged_steps").get<int>());
+  EXPECT_EQ(false_alarms, rt.at("false_alarms").get<int>());
+  fs::remove(trace);
 }

@@ -1,5 +1,6 @@
 // rostest: fault_injector_node. The fault logic for every kind (exact values, schedules,
 // reproducibility by seed, ground truth), then the node through a real roscore.
+#include "rcfd_ros/episode_monitor.h"
 #include "rcfd_ros/fault_injector.h"
 
 #include <gtest/gtest.h>
@@ -91,6 +92,56 @@ TEST(FaultLogic, ScheduleAndDelay) {
     delay.apply(js);
     if (k >= 2) EXPECT_DOUBLE_EQ(js.velocity[1], 0.2 + (k - 2)) << "the value of two messages before";
   }
+}
+
+TEST(Monitor, ScoresDetectionAndTheErrorOfWhatWasUsedAgainstTheTruth) {
+  // two states: the first has thigh_joint/velocity hit (+1.0), flagged and repaired to within
+  // 0.1, plus a false repair of rootz/position by 0.2; the second is clean and untouched
+  std::map<ros::Time, rcfd_msgs::Diagnosis> diag;
+  std::map<ros::Time, rcfd_msgs::Fault> faults;
+  std::map<ros::Time, sensor_msgs::JointState> truth;
+  for (int k = 0; k < 2; ++k) {
+    const sensor_msgs::JointState js = state(k, 0.0);
+    truth[js.header.stamp] = js;
+    rcfd_msgs::Fault f;
+    f.header.stamp = js.header.stamp;
+    if (k == 0) f.channels = {"thigh_joint/velocity"};
+    faults[js.header.stamp] = f;
+    rcfd_msgs::Diagnosis d;
+    d.header.stamp = js.header.stamp;
+    auto ch = [&](const std::string& name, double observed, double repaired, bool flag) {
+      rcfd_msgs::ChannelDiagnosis c;
+      c.name = name;
+      c.observed = static_cast<float>(observed);
+      c.repaired = static_cast<float>(repaired);
+      c.corrupted = flag;
+      d.channels.push_back(c);
+    };
+    if (k == 0) {
+      ch("rootz/position", 1.0, 1.2, true);  // true values: rootz/position 1.0, thigh_joint/velocity 0.2
+      ch("thigh_joint/velocity", 1.2, 0.3, true);
+    } else {
+      ch("rootz/position", 1.0, 1.0, false);
+      ch("thigh_joint/velocity", 0.2, 0.2, false);
+    }
+    diag[js.header.stamp] = d;
+  }
+  const rcfd_ros::MonitorScores s = rcfd_ros::score({}, diag, faults, truth);
+  EXPECT_EQ(s.scored_states, 2u);
+  EXPECT_EQ(s.channel.tp, 1u);
+  EXPECT_EQ(s.channel.fp, 1u);
+  EXPECT_EQ(s.channel.tn, 2u);
+  EXPECT_EQ(s.message.tp, 1u);
+  EXPECT_EQ(s.message.tn, 1u);
+  EXPECT_EQ(s.faulted.n, 1u);
+  EXPECT_NEAR(s.faulted.rms_received(), 1.0, 1e-6);
+  EXPECT_NEAR(s.faulted.rms_used(), 0.1, 1e-6);
+  EXPECT_EQ(s.all.n, 4u);
+  EXPECT_NEAR(s.all.rms_received(), std::sqrt(1.0 / 4), 1e-6);
+  EXPECT_NEAR(s.all.rms_used(), std::sqrt((0.01 + 0.04) / 4), 1e-6);
+  // without the truth nothing is scored against it
+  const rcfd_ros::MonitorScores n = rcfd_ros::score({}, diag, faults);
+  EXPECT_EQ(n.all.n, 0u);
 }
 
 TEST(FaultNode, CorruptsLiveAndPublishesTheGroundTruth) {

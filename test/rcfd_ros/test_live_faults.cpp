@@ -1,8 +1,12 @@
 // rostest: live faults. Two identical chains sim_node -> fault_injector_node -> policy_node run
 // side by side (namespaces on/ and off/), the same seeds and the same faults, with repair on and
-// off; each chain's episode_monitor scores detection against rcfd/faults and writes its summary.
-// Detection F1 must clear the stated bound and the return with repair must beat the return
-// without.
+// off; each chain's episode_monitor scores detection against rcfd/faults and what the policy acted
+// on against the clean states (joint_states_raw), and writes its summary. Detection F1 must clear
+// the stated bound, and with repair the values the policy acts on must be closer to the truth than
+// the values received, on the faulted channels and over all channels (false repairs included).
+// With ~return_gain (faults that hurt this policy, e.g. a stuck or biased channel), the return
+// with repair must also beat the return without. Under random noise it need not: the shipped
+// policy loses nothing to it (`rcfd eval --obs-noise 0.3 --no-repair` scores as high as clean).
 #include <nlohmann/json.hpp>
 #include <ros/ros.h>
 
@@ -25,13 +29,15 @@ nlohmann::json wait_for_json(const std::string& path, double seconds) {
 }
 }  // namespace
 
-TEST(LiveFaults, DetectionAboveTheBoundAndRepairBeatsNoRepair) {
+TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) {
   ros::NodeHandle pnh("~");
   std::string on_path, off_path;
   double min_f1 = 0;
+  bool return_gain = false;
   ASSERT_TRUE(pnh.getParam("on_output", on_path));
   ASSERT_TRUE(pnh.getParam("off_output", off_path));
   ASSERT_TRUE(pnh.getParam("min_f1", min_f1));
+  ASSERT_TRUE(pnh.getParam("return_gain", return_gain));
   // a summary left by an earlier run must not stand in for this one's (the monitors write theirs
   // after their last episode, seconds after this node starts)
   std::filesystem::remove(on_path);
@@ -46,7 +52,18 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBeatsNoRepair) {
   ASSERT_GT(on["scored_states"].get<uint64_t>(), 500u) << "too few diagnoses matched to faults";
   EXPECT_GT(c["tp"].get<uint64_t>() + c["fn"].get<uint64_t>(), 0u) << "the injector corrupted nothing";
   EXPECT_GT(c["f1"].get<double>(), min_f1);
-  EXPECT_GT(on["mean_return"].get<double>(), off["mean_return"].get<double>());
+  ASSERT_TRUE(on.contains("error")) << "the monitor did not score against the truth";
+  const auto& fe = on["error"]["faulted_channels"];
+  const auto& ae = on["error"]["all_channels"];
+  ROS_INFO("error against the truth (RMS): faulted channels received %.3f used %.3f; all channels received %.3f used %.3f",
+           fe["rms_received"].get<double>(), fe["rms_used"].get<double>(), ae["rms_received"].get<double>(),
+           ae["rms_used"].get<double>());
+  ASSERT_GT(fe["values"].get<uint64_t>(), 100u);
+  EXPECT_LT(fe["rms_used"].get<double>(), fe["rms_received"].get<double>());
+  EXPECT_LT(ae["rms_used"].get<double>(), ae["rms_received"].get<double>());
+  // repair off: the policy acts on what it received
+  EXPECT_EQ(off["error"]["all_channels"]["rms_used"].get<double>(), off["error"]["all_channels"]["rms_received"].get<double>());
+  if (return_gain) EXPECT_GT(on["mean_return"].get<double>(), off["mean_return"].get<double>());
   // the same episodes ran in both chains
   ASSERT_EQ(on["episodes"].size(), off["episodes"].size());
 }

@@ -608,20 +608,20 @@ float Gcan::group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorksp
   return ratio_of(grp, w);
 }
 
-float Gcan::ratio_of(int grp, const GcanWorkspace& w) const {
+float Gcan::ratio_of(int grp, const GcanWorkspace& w, float threshold_factor) const {
   const int od = obs_dim_, ad = act_dim_;
   const int lo = grp == 0 ? 0 : grp == 1 ? od : od + ad, hi = grp == 0 ? od : grp == 1 ? od + ad : n_;
   float agg = 0, ch = 0;
   for (int j = lo; j < hi; ++j) {
     agg += std::clamp(w.scores(j), 0.0f, 10.0f);
-    ch = std::max(ch, w.scores(j) / std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f));
+    ch = std::max(ch, w.scores(j) / (threshold_factor * std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f)));
   }
   agg /= static_cast<float>(hi - lo);
-  return std::max(agg / std::max(group_threshold[grp], 1e-3f), ch);
+  return std::max(agg / (threshold_factor * std::max(group_threshold[grp], 1e-3f)), ch);
 }
 
 int Gcan::diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsigned groups, GcanWorkspace& ws,
-                                  GcanWorkspace& ws_alt, bool* used_alt) const {
+                                  GcanWorkspace& ws_alt, bool* used_alt, float threshold_factor) const {
   const int od = obs_dim_, ad = act_dim_;
   const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
   predict(feats, mask, ws);
@@ -630,7 +630,7 @@ int Gcan::diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsi
   if (alt) {
     bool flag = false, forced = false;
     for (int grp = 0; grp < 3; ++grp)
-      if (groups & (1u << grp)) flag = flag || ratio_of(grp, ws) > 1.0f;
+      if (groups & (1u << grp)) flag = flag || ratio_of(grp, ws, threshold_factor) > 1.0f;
     for (uint8_t f : ws.forced) forced = forced || f;
     const int w = cfg_.window;
     if (flag && !forced && alt->middleRows(1, w - 1) != feats.middleRows(1, w - 1)) {
@@ -650,10 +650,12 @@ int Gcan::diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsi
     }
   }
   if (used_alt) *used_alt = use_alt;
-  return use_alt ? diagnose(*alt, mask, groups, ws_alt, /*scored=*/true) : diagnose(feats, mask, groups, ws, /*scored=*/true);
+  return use_alt ? diagnose(*alt, mask, groups, ws_alt, /*scored=*/true, threshold_factor)
+                 : diagnose(feats, mask, groups, ws, /*scored=*/true, threshold_factor);
 }
 
-int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w, bool scored) const {
+int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& w, bool scored,
+                   float threshold_factor) const {
   const int od = obs_dim_, ad = act_dim_;
   const int lo[3] = {0, od, od + ad}, hi[3] = {od, od + ad, n_};
   w.flags.assign(static_cast<size_t>(n_), 0);
@@ -679,11 +681,12 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
       bool forced = false;
       for (int j = lo[grp]; j < hi[grp]; ++j) {
         agg += std::clamp(w.scores(j), 0.0f, 10.0f);
-        ch = std::max(ch, w.scores(j) / std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f));
+        ch = std::max(ch, w.scores(j) / (threshold_factor * std::max(stats[static_cast<size_t>(j)].threshold, 1e-3f)));
         forced = forced || w.forced[static_cast<size_t>(j)];
       }
       agg /= static_cast<float>(hi[grp] - lo[grp]);
-      const float ratio = forced ? std::numeric_limits<float>::max() : std::max(agg / std::max(group_threshold[grp], 1e-3f), ch);
+      const float ratio = forced ? std::numeric_limits<float>::max()
+                                 : std::max(agg / (threshold_factor * std::max(group_threshold[grp], 1e-3f)), ch);
       if (ratio > best_ratio) {
         best_ratio = ratio;
         best = grp;
@@ -767,14 +770,22 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
         return;
       }
       fill_graph(g, now_obs, i, k, out.obs, act, rew, prev, alt);
+      // a past that holds a repair asks for more evidence (kAfterRepairThresholdFactor)
+      bool past_repaired = false;
+      for (int64_t c = k, r = 1; c >= 0 && r < w && !past_repaired; c = prev[static_cast<size_t>(c)], ++r)
+        past_repaired = out.obs.col(static_cast<Eigen::Index>(c)) != d.obs.col(static_cast<Eigen::Index>(c));
       bool used_alt = false;
-      g.diagnose_in_better_past(feats, &alt, full, groups, ws, ws_alt, &used_alt);
+      g.diagnose_in_better_past(feats, &alt, full, groups, ws, ws_alt, &used_alt,
+                                past_repaired ? kAfterRepairThresholdFactor : 1.0f);
       if (used_alt) {
         feats.swap(alt);
         std::swap(ws, ws_alt);
       }
     };
-    if (!(duplicates && p >= 0)) {
+    // An episode's first observation has no past to be judged against (the GCAN never learned
+    // that regime and flagged most first states): it is taken as logged, as the runtime takes an
+    // episode's first state.
+    if (p >= 0 && !duplicates) {
       fill_graph(g, d.obs, i, p, ctx.obs, ctx.act, ctx.rew, prev, feats);
       decide(d.obs, p, ctx.act, ctx.rew, kGroupObs);
       take_flags(0, i, 0, od);

@@ -9,8 +9,8 @@ namespace rcfd {
 
 using nlohmann::json;
 
-void save_policy_bundle(const std::string& path, const PolicyMeta& m, const ParamList& actor_params,
-                        const std::map<std::string, std::string>& extra, const std::function<void(Bundle&)>& add) {
+Bundle make_policy_bundle(const PolicyMeta& m, const ParamList& actor_params, const std::map<std::string, std::string>& extra,
+                          const std::function<void(Bundle&)>& add) {
   Bundle b;
   b.put(actor_params);
   b.tensors["obs_mean"] = m.obs_mean;
@@ -24,7 +24,12 @@ void save_policy_bundle(const std::string& path, const PolicyMeta& m, const Para
   b.metadata["rcfd.hidden"] = json(m.hidden).dump();
   b.metadata["rcfd.producer"] = m.producer;
   if (add) add(b);
-  b.save(path);
+  return b;
+}
+
+void save_policy_bundle(const std::string& path, const PolicyMeta& m, const ParamList& actor_params,
+                        const std::map<std::string, std::string>& extra, const std::function<void(Bundle&)>& add) {
+  make_policy_bundle(m, actor_params, extra, add).save(path);
 }
 
 PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, const std::vector<std::string>& expected) {
@@ -64,7 +69,11 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
   return meta_;
 }
 
-LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::string>& expected) : bundle_(Bundle::load(path)) {
+LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::string>& expected)
+    : LoadedPolicy(Bundle::load(path), path, expected) {}
+
+LoadedPolicy::LoadedPolicy(Bundle bundle, const std::string& path, const std::vector<std::string>& expected)
+    : bundle_(std::move(bundle)) {
   meta_ = read_policy_meta(bundle_, path, expected);
   const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
   if (meta_.kind == "rcfd") {

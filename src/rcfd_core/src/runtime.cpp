@@ -11,8 +11,7 @@
 
 namespace rcfd {
 
-void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
-                      std::map<std::string, std::string> extra) {
+Bundle make_rcfd_bundle(PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan, std::map<std::string, std::string> extra) {
   const RcfdConfig& r = algo.config();
   meta.kind = "rcfd";
   meta.hidden = r.actor_hidden;
@@ -27,7 +26,12 @@ void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& a
                            .dump();
   std::function<void(Bundle&)> add;
   if (gcan) add = [&](Bundle& b) { gcan->save(b); };
-  save_policy_bundle(path, meta, algo.actor_params(), extra, add);
+  return make_policy_bundle(meta, algo.actor_params(), extra, add);
+}
+
+void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
+                      std::map<std::string, std::string> extra) {
+  make_rcfd_bundle(std::move(meta), algo, gcan, std::move(extra)).save(path);
 }
 
 RcfdRuntime::RcfdRuntime(const std::string& path, const std::vector<std::string>& expected) {
@@ -175,9 +179,31 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
       st.feats_alt = st.feats;  // same size: no allocation
       for (int r = 1; r < w; ++r) st.feats_alt.row(r).head(od) = st.past_rep.row(r - 1);
     }
+    // An episode's first state has no past to be judged against: the GCAN learned every channel
+    // from the others' past and the last action, never from a blank window, and it flagged the
+    // first state of nearly every episode (hopper, walker2d: 20 of 20). So only its missing
+    // channels are decided (predicted from the others); the rest is taken as received.
+    const bool first = st.filled == 0;
+    bool any_missing = false;
+    for (int j = 0; j < od; ++j) any_missing = any_missing || missing(j);
     bool alt = false;
-    const int count = g.diagnose_in_better_past(st.feats, st.past_repaired > 0 ? &st.feats_alt : nullptr, mask_full_,
-                                                kGroupObs, st.ws, st.ws_alt, &alt);
+    int count = 0;
+    if (!first || any_missing)
+      count = g.diagnose_in_better_past(st.feats, st.past_repaired > 0 ? &st.feats_alt : nullptr, mask_full_, kGroupObs,
+                                        st.ws, st.ws_alt, &alt, st.past_repaired > 0 ? after_repair_factor_ : 1.0f);
+    else
+      st.ws.scores.setZero();
+    if (first) {  // (no alternative past yet: the result is in st.feats, st.ws)
+      count = 0;
+      for (int j = 0; j < n; ++j) {
+        uint8_t& f = st.ws.flags[static_cast<size_t>(j)];
+        if (!any_missing || (f && !st.ws.forced[static_cast<size_t>(j)])) {
+          if (f && j < od) st.feats(0, j) = corrected(j);
+          f = 0;
+        }
+        count += f;
+      }
+    }
     const MatF& feats = alt ? st.feats_alt : st.feats;
     const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
     // Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that

@@ -339,21 +339,67 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
     }
   }
   std::vector<std::string> loss_names;
-  auto evaluate_now = [&](int64_t step) {
+  PolicyMeta meta;
+  meta.algo = opt.algo;
+  meta.env = env.name();
+  meta.obs_names = data.info.observation_names;
+  meta.act_names = data.info.action_names;
+  meta.hidden = opt.algo == "bc"     ? opt.bc.hidden
+                : opt.algo == "edac" ? opt.edac.hidden
+                : opt.algo == "cql"  ? opt.cql.hidden
+                : opt.algo == "rcfd" ? opt.rcfd.actor_hidden
+                                     : opt.iql.hidden;
+  if (opt.algo == "rcfd") meta.kind = "rcfd";
+  if (opt.algo == "edac" || opt.algo == "cql") meta.kind = "tanh_gaussian";
+  meta.obs_mean = mean;
+  meta.obs_std = sd;
+  meta.producer = producer;
+  // RCFD is scored as it is served (`rcfd eval --model`, policy_node): through its bundle's
+  // runtime, which diagnoses and repairs every observation before the policy sees its causal
+  // features, with the command sent fed back and the window reset per episode. With a GCAN the
+  // policy is also scored on the observations as received (repair off), the part of the score
+  // that the runtime repair adds or costs.
+  auto evaluate_served = [&](LoadedPolicy& p) {
     VecF of(od), af(ad);
-    const EvalResult er = evaluate(
+    p.reset();
+    return evaluate(
         env,
         [&](const VecD& x, VecD& y) {
           of = x.cast<float>();
-          algo->act(((of - mean).array() / sd.array()).matrix(), af);
+          p.act(of, af);
+          af = af.cwiseMax(-1.0f).cwiseMin(1.0f);
+          p.set_last_action(af);
           y = af.cast<double>();
         },
-        opt.eval_episodes, opt.eval_seed);
+        opt.eval_episodes, opt.eval_seed, [&](int, const EpisodeResult&) { p.reset(); });
+  };
+  auto evaluate_now = [&](int64_t step) {
+    EvalResult er;
+    if (opt.algo == "rcfd") {
+      LoadedPolicy served(make_rcfd_bundle(meta, static_cast<RcfdAlgorithm&>(*algo), use_gcan ? &gcan : nullptr),
+                          "the model in training", data.info.observation_names);
+      er = evaluate_served(served);
+      if (use_gcan) {
+        served.set_repair(false);
+        res.final_unrepaired_normalized = evaluate_served(served).mean_normalized;
+      }
+    } else {
+      VecF of(od), af(ad);
+      er = evaluate(
+          env,
+          [&](const VecD& x, VecD& y) {
+            of = x.cast<float>();
+            algo->act(((of - mean).array() / sd.array()).matrix(), af);
+            y = af.cast<double>();
+          },
+          opt.eval_episodes, opt.eval_seed);
+    }
     res.eval_curve.emplace_back(step, er.mean_normalized);
     res.final_return = er.mean_return;
     res.final_normalized = er.mean_normalized;
     return er;
   };
+  const bool log_unrepaired = use_gcan;
   std::string csv;
   auto csv_flush = [&] { write_file_atomic(csv_path, csv); };
   Batch b;
@@ -384,7 +430,9 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       for (const auto& kv : pg.losses) loss_names.push_back(kv.first);
       csv = "step,time_s,steps_per_s";
       for (const auto& k : loss_names) csv += "," + k;
-      csv += ",eval_return,eval_normalized\n";
+      csv += ",eval_return,eval_normalized";
+      if (log_unrepaired) csv += ",eval_unrepaired_normalized";
+      csv += "\n";
       for (const auto& r : kept_rows) csv += r + "\n";
     }
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -408,8 +456,12 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       if (pg.evaluated) {
         std::snprintf(buf, sizeof buf, ",%.3f,%.3f", pg.last_eval_return, pg.last_eval_normalized);
         csv += buf;
+        if (log_unrepaired) {
+          std::snprintf(buf, sizeof buf, ",%.3f", res.final_unrepaired_normalized);
+          csv += buf;
+        }
       } else {
-        csv += ",,";
+        csv += log_unrepaired ? ",,," : ",,";
       }
       csv += "\n";
     }
@@ -434,21 +486,6 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res.steps_per_s = (opt.steps - start) / std::max(res.seconds, 1e-9);
   if (start >= opt.steps) evaluate_now(opt.steps);
-  PolicyMeta meta;
-  meta.algo = opt.algo;
-  meta.env = env.name();
-  meta.obs_names = data.info.observation_names;
-  meta.act_names = data.info.action_names;
-  meta.hidden = opt.algo == "bc"     ? opt.bc.hidden
-                : opt.algo == "edac" ? opt.edac.hidden
-                : opt.algo == "cql"  ? opt.cql.hidden
-                : opt.algo == "rcfd" ? opt.rcfd.actor_hidden
-                                     : opt.iql.hidden;
-  if (opt.algo == "rcfd") meta.kind = "rcfd";
-  if (opt.algo == "edac" || opt.algo == "cql") meta.kind = "tanh_gaussian";
-  meta.obs_mean = mean;
-  meta.obs_std = sd;
-  meta.producer = producer;
   ParamList to_save = algo->actor_params();
   std::map<std::string, std::string> extra_meta;
   if (opt.algo == "edac") {  // the critics too: an EDAC bundle can serve as the adversarial attacker
@@ -458,6 +495,7 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   extra_meta["rcfd.train_steps"] = std::to_string(opt.steps);
   extra_meta["rcfd.final_eval_return"] = std::to_string(res.final_return);
   extra_meta["rcfd.final_eval_normalized"] = std::to_string(res.final_normalized);
+  if (log_unrepaired) extra_meta["rcfd.final_eval_unrepaired_normalized"] = std::to_string(res.final_unrepaired_normalized);
   extra_meta["rcfd.config"] = opt.config_text;
   if (opt.algo == "rcfd") {
     if (use_gcan) extra_meta["rcfd.repair"] = res.repair_json;

@@ -13,7 +13,8 @@ namespace rcfd_ros {
 
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
-                    const std::map<ros::Time, rcfd_msgs::Fault>& faults) {
+                    const std::map<ros::Time, rcfd_msgs::Fault>& faults,
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth) {
   MonitorScores s;
   s.episodes = episodes;
   for (const auto& [t, d] : diagnoses) {
@@ -33,6 +34,36 @@ MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
       s.channel.fn += truth && !c.corrupted;
       s.channel.tn += !truth && !c.corrupted;
     }
+    const auto tr = truth.find(t);
+    if (tr != truth.end()) {
+      // the true value of a "<joint>/position" or "<joint>/velocity" channel
+      const sensor_msgs::JointState& js = tr->second;
+      auto true_value = [&](const std::string& ch, double& v) {
+        const auto slash = ch.rfind('/');
+        if (slash == std::string::npos) return false;
+        const std::string joint = ch.substr(0, slash), field = ch.substr(slash + 1);
+        const auto& vals = field == "position" ? js.position : field == "velocity" ? js.velocity : js.effort;
+        for (size_t i = 0; i < js.name.size() && i < vals.size(); ++i)
+          if (js.name[i] == joint && (field == "position" || field == "velocity")) {
+            v = vals[i];
+            return true;
+          }
+        return false;
+      };
+      for (const auto& c : d.channels) {
+        double v = 0;
+        if (!true_value(c.name, v) || !std::isfinite(c.observed) || !std::isfinite(c.repaired)) continue;
+        const double er = (c.observed - v) * (c.observed - v), eu = (c.repaired - v) * (c.repaired - v);
+        s.all.received += er;
+        s.all.used += eu;
+        ++s.all.n;
+        if (std::find(hit.begin(), hit.end(), c.name) != hit.end()) {
+          s.faulted.received += er;
+          s.faulted.used += eu;
+          ++s.faulted.n;
+        }
+      }
+    }
     s.message.tp += any_hit && any_flag;
     s.message.fp += !any_hit && any_flag;
     s.message.fn += any_hit && !any_flag;
@@ -45,6 +76,7 @@ EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh
   pnh_.param("episodes", episodes_, 0);
   pnh_.param("output", output_, std::string());
   pnh_.param("label", label_, std::string());
+  pnh_.param("truth_topic", truth_topic_, std::string());
   if (episodes_ < 0) throw std::invalid_argument("~episodes must be >= 0, got " + std::to_string(episodes_));
   ep_sub_ = nh_.subscribe("rcfd/episode", 100, &EpisodeMonitor::on_episode, this);
   dg_sub_ = nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
@@ -55,6 +87,11 @@ EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh
     std::lock_guard<std::mutex> l(mu_);
     faults_.emplace(m->header.stamp, *m);
   });
+  if (!truth_topic_.empty())
+    truth_sub_ = nh_.subscribe<sensor_msgs::JointState>(truth_topic_, 1000, [this](const sensor_msgs::JointState::ConstPtr& m) {
+      std::lock_guard<std::mutex> l(mu_);
+      truth_.emplace(m->header.stamp, *m);
+    });
   ROS_INFO("episode_monitor: %s%s", episodes_ ? (std::to_string(episodes_) + " episodes").c_str() : "until shutdown",
            output_.empty() ? "" : (", summary -> " + output_).c_str());
 }
@@ -79,7 +116,7 @@ std::string EpisodeMonitor::summary_json() { return summary().dump(); }
 
 nlohmann::json EpisodeMonitor::summary() {
   std::lock_guard<std::mutex> l(mu_);
-  const MonitorScores s = score(eps_, diag_, faults_);
+  const MonitorScores s = score(eps_, diag_, faults_, truth_);
   using nlohmann::json;
   json eps = json::array();
   double mr = 0, mn = 0, vr = 0, vn = 0;
@@ -104,6 +141,12 @@ nlohmann::json EpisodeMonitor::summary() {
             {"mean_normalized_score", mn}, {"std_normalized_score", std::sqrt(vn / n)},
             {"scored_states", s.scored_states}, {"fallbacks", s.fallbacks}, {"repaired_channels", s.repaired},
             {"detection", {{"channel", conf(s.channel)}, {"message", conf(s.message)}}}};
+  if (!truth_topic_.empty()) {
+    auto err = [](const ErrorSums& e) {
+      return json{{"values", e.n}, {"rms_received", e.rms_received()}, {"rms_used", e.rms_used()}};
+    };
+    j["error"] = {{"faulted_channels", err(s.faulted)}, {"all_channels", err(s.all)}};
+  }
   return j;
 }
 
@@ -119,6 +162,14 @@ void EpisodeMonitor::finish() {
               parsed["detection"]["message"]["precision"].get<double>(), parsed["detection"]["message"]["recall"].get<double>(),
               static_cast<unsigned long long>(parsed["scored_states"].get<uint64_t>()),
               static_cast<unsigned long long>(parsed["fallbacks"].get<uint64_t>()));
+  if (parsed.contains("error"))
+    std::printf("[monitor]%s error against the truth (RMS, raw units): faulted channels received %.3f, used %.3f; all "
+                "channels received %.3f, used %.3f\n",
+                label_.empty() ? "" : (" " + label_).c_str(),
+                parsed["error"]["faulted_channels"]["rms_received"].get<double>(),
+                parsed["error"]["faulted_channels"]["rms_used"].get<double>(),
+                parsed["error"]["all_channels"]["rms_received"].get<double>(),
+                parsed["error"]["all_channels"]["rms_used"].get<double>());
   std::fflush(stdout);
   if (!output_.empty()) {
     const std::string tmp = output_ + ".tmp";

@@ -408,12 +408,15 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
   }
   std::printf("trained %s for %lld steps in %.0f s (%.0f steps/s); final evaluation return %.1f, normalised %.1f\n",
               a.algo.c_str(), static_cast<long long>(r.steps), r.seconds, r.steps_per_s, r.final_return, r.final_normalized);
+  if (!std::isnan(r.final_unrepaired_normalized))
+    std::printf("  (RCFD as served, with the runtime's repair; with repair off: normalised %.1f)\n", r.final_unrepaired_normalized);
   std::printf("wrote %s; run folder %s\n", a.out.c_str(), opt.run_dir.c_str());
   if (a.json) {
     json j = {{"algo", a.algo}, {"out", a.out}, {"run_dir", opt.run_dir}, {"steps", r.steps}, {"seconds", r.seconds},
               {"steps_per_s", r.steps_per_s}, {"final_return", r.final_return}, {"final_normalized", r.final_normalized},
               {"resumed_from", r.resumed_from}, {"transitions", data.size()}, {"seed", a.seed}};
     for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
+    if (!std::isnan(r.final_unrepaired_normalized)) j["final_unrepaired_normalized"] = r.final_unrepaired_normalized;
     if (!r.repair_json.empty()) {
       j["repair"] = json::parse(r.repair_json);
       j["gcan"] = {{"steps", r.gcan.steps}, {"seconds", r.gcan.seconds}, {"final_loss", r.gcan.final_loss},
@@ -436,6 +439,7 @@ struct EvalArgs {
   double obs_noise = 0, obs_noise_scale = 1.0;  // live random observation corruption
   bool no_repair = false;
   int max_repaired = -1;  // RCFD: more flagged channels -> the safe command (policy_node's ~max_repaired); -1 = never
+  std::string trace;      // RCFD: per-step CSV of the runtime's diagnosis
 };
 
 int eval_cmd(const EvalArgs& a) {
@@ -446,14 +450,27 @@ int eval_cmd(const EvalArgs& a) {
   std::unique_ptr<rcfd::LoadedPolicy> loaded;
   if (a.obs_noise < 0 || a.obs_noise > 1) throw UserError("--obs-noise must be in [0, 1]");
   if (a.obs_noise > 0 && a.model.empty()) throw UserError("--obs-noise needs --model");
+  // --trace: one row per step (episode, step, corrupted, flagged count, action, then per channel
+  // the true value, the value received, the value acted on, its score and threshold)
+  std::string trace;
+  int trace_episode = 0, trace_step = 0;
   rcfd::Rng noise_rng(a.seed + 7919);
   size_t det_tp = 0, det_fp = 0, det_fn = 0, det_steps = 0;
+  size_t det_flagged = 0, det_clean = 0, det_false = 0;  // RCFD: steps flagged; uncorrupted steps, of them flagged
   std::string what = a.policy;
   if (!a.model.empty()) {
     if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
     loaded = std::make_unique<rcfd::LoadedPolicy>(a.model, env.obs_names());
     what = a.model + " (" + loaded->meta().algo + ")";
     if (a.no_repair) loaded->set_repair(false);
+    if (!a.trace.empty()) {
+      if (!loaded->rcfd_output()) throw UserError("--trace " + a.trace + ": needs an RCFD model, " + a.model + " is " + loaded->meta().kind);
+      trace = "episode,step,corrupted,flagged";
+      for (const auto& n : loaded->meta().act_names) trace += ",action:" + n;
+      for (const auto& n : loaded->meta().obs_names)
+        trace += ",true:" + n + ",received:" + n + ",used:" + n + ",score:" + n + ",threshold:" + n;
+      trace += "\n";
+    }
     policy = [&, of = rcfd::VecF(env.obs_dim()), af = rcfd::VecF(env.act_dim())](const rcfd::VecD& x, rcfd::VecD& y) mutable {
       of = x.cast<float>();
       // live corruption: with probability obs_noise, every channel + U[-eps, eps] std (the
@@ -476,6 +493,24 @@ int eval_cmd(const EvalArgs& a) {
         det_tp += hit && flagged;
         det_fp += !hit && flagged;
         det_fn += hit && !flagged;
+        det_flagged += flagged;
+        det_clean += !hit;
+        det_false += !hit && flagged;
+        if (!a.trace.empty()) {
+          char buf[64];
+          trace += std::to_string(trace_episode) + "," + std::to_string(trace_step++) + "," + (hit ? "1" : "0") + "," +
+                   std::to_string(ro->flagged);
+          for (Eigen::Index j = 0; j < af.size(); ++j) {
+            std::snprintf(buf, sizeof buf, ",%.6g", af(j));
+            trace += buf;
+          }
+          for (Eigen::Index j = 0; j < of.size(); ++j) {
+            std::snprintf(buf, sizeof buf, ",%.6g,%.6g,%.6g,%.4g,%.4g", x(j), of(j), a.no_repair ? of(j) : ro->repaired(j),
+                          ro->scores(j), ro->thresholds(j));
+            trace += buf;
+          }
+          trace += "\n";
+        }
       }
       ++det_steps;
       y = af.cast<double>();
@@ -488,6 +523,8 @@ int eval_cmd(const EvalArgs& a) {
   const bool tty = ::isatty(2);
   const rcfd::EvalResult r = rcfd::evaluate(env, policy, a.episodes, a.seed, [&](int done, const rcfd::EpisodeResult&) {
     if (loaded) loaded->reset();  // RCFD keeps a window of past observations per episode
+    ++trace_episode;
+    trace_step = 0;
     if (!tty) return;  // progress only on a terminal; logs get the summary line
     std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
     if (done == a.episodes) std::fprintf(stderr, "\n");
@@ -499,6 +536,16 @@ int eval_cmd(const EvalArgs& a) {
   const bool scored = loaded && loaded->rcfd_output() && a.obs_noise > 0;
   const double prec = det_tp + det_fp ? double(det_tp) / double(det_tp + det_fp) : 0.0;
   const double rec = det_tp + det_fn ? double(det_tp) / double(det_tp + det_fn) : 0.0;
+  const bool rcfd_model = loaded && loaded->rcfd_output();
+  if (!a.trace.empty()) {
+    rcfd::write_file_atomic(a.trace, trace);
+    std::printf("wrote the runtime's per-step diagnosis to %s\n", a.trace.c_str());
+  }
+  // how often the runtime flags an observation nobody corrupted: the false alarms that repair acts on
+  const double false_alarm = det_clean ? double(det_false) / double(det_clean) : 0.0;
+  if (rcfd_model)
+    std::printf("RCFD runtime: %zu of %zu states flagged; %zu of %zu uncorrupted states flagged (false-alarm rate %.3f)\n",
+                det_flagged, det_steps, det_false, det_clean, false_alarm);
   if (scored)
     std::printf("live observation corruption (rate %.2f, scale %.2f, %s): detection precision %.3f recall %.3f over %zu steps\n",
                 a.obs_noise, a.obs_noise_scale, a.no_repair ? "repair off" : "repair on", prec, rec, det_steps);
@@ -511,6 +558,9 @@ int eval_cmd(const EvalArgs& a) {
               {"ref_random", env.reference_scores().random}, {"ref_expert", env.reference_scores().expert},
               {"obs_noise", a.obs_noise}, {"obs_noise_scale", a.obs_noise_scale}, {"repair", !a.no_repair}};
     if (scored) j["detection"] = {{"precision", prec}, {"recall", rec}, {"steps", det_steps}};
+    if (rcfd_model)
+      j["runtime"] = {{"flagged_steps", det_flagged}, {"steps", det_steps}, {"uncorrupted_steps", det_clean},
+                      {"false_alarms", det_false}, {"false_alarm_rate", false_alarm}};
     json rets = json::array(), lens = json::array();
     for (const auto& e : r.episodes) {
       rets.push_back(e.ret);
@@ -953,6 +1003,7 @@ int main(int argc, char** argv) {
   evc->add_option("--seed", ev.seed, "seed of the reset noise and of the random policy")->capture_default_str();
   evc->add_option("--obs-noise", ev.obs_noise, "live random observation corruption: probability per step")->capture_default_str();
   evc->add_option("--obs-noise-scale", ev.obs_noise_scale, "epsilon of that corruption, in units of the model's obs std")->capture_default_str();
+  evc->add_option("--trace", ev.trace, "RCFD models: write the runtime's per-step diagnosis (values received and used, scores, thresholds) to this CSV");
   evc->add_flag("--no-repair", ev.no_repair, "RCFD models: diagnose but act on the received observation");
   evc->add_option("--max-repaired", ev.max_repaired,
                   "RCFD models: more flagged channels at once gives the safe command, as policy_node's ~max_repaired (-1: never)")

@@ -69,6 +69,14 @@ struct GcanConfig {
   double holdout = 0.1;       // fraction of episodes held out for statistics and calibration
 };
 
+/// The thresholds were calibrated on states whose past is clean. A past that holds a repair (or
+/// the corruption it repaired) predicts the state after it less well: with the shipped Hopper
+/// bundle under the paper's random attack, 39 % of the clean states right after a corrupted one
+/// were flagged against 0.6 % elsewhere. Such a state is judged with its element and channel
+/// thresholds scaled by this factor (the runtime's default, RcfdRuntime::set_after_repair_factor,
+/// and the GCAN-alone offline repair); chosen on `rcfd eval --obs-noise` runs (README).
+constexpr float kAfterRepairThresholdFactor = 2.0f;
+
 /// One channel's calibration.
 struct GcanChannelStats {
   float err_median = 0, err_iqr = 1, edge_median = 0, edge_iqr = 1;
@@ -133,12 +141,15 @@ class Gcan {
   /// then the rest is scored again. Fills ws.flags and ws.scores (scores of the first pass);
   /// returns the number of channels repaired. Allocation-free once ws is sized. scored: ws already
   /// holds the first pass for these feats and base_mask (group_ratio ran on them), which is reused.
-  int diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& ws, bool scored = false) const;
+  /// threshold_factor scales the element and channel thresholds of the decision (> 1: asks for
+  /// more evidence, e.g. while the past holds a repair, kAfterRepairThresholdFactor).
+  int diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWorkspace& ws, bool scored = false,
+               float threshold_factor = 1.0f) const;
   /// How far one element (0 observation, 1 action, 2 reward) is over its thresholds (> 1 flags);
   /// leaves the first pass (prediction and scores) in ws.
   float group_ratio(const MatF& feats, const MatF& mask, int grp, GcanWorkspace& ws) const;
   /// The same from the first pass already in ws.
-  float ratio_of(int grp, const GcanWorkspace& ws) const;
+  float ratio_of(int grp, const GcanWorkspace& ws, float threshold_factor = 1.0f) const;
   /// diagnose() with a second opinion. A corrupted state also spoils the context of the states
   /// after it: predicted from a corrupted past, a clean state looks inconsistent. When the state
   /// in feats would be flagged (and no channel is forced) and alt holds the same rows with another
@@ -149,7 +160,7 @@ class Gcan {
   /// state stays flagged under both. The result lies in (alt, ws_alt) when *used_alt, else in
   /// (feats, ws). Allocation-free once both workspaces are sized.
   int diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsigned groups, GcanWorkspace& ws,
-                              GcanWorkspace& ws_alt, bool* used_alt) const;
+                              GcanWorkspace& ws_alt, bool* used_alt, float threshold_factor = 1.0f) const;
   /// element thresholds on the mean clipped channel score: observation, action, reward
   float group_threshold[3] = {3, 3, 3};
 

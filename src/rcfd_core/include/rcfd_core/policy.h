@@ -20,7 +20,12 @@ struct PolicyMeta {
   std::string producer;
 };
 
-/// Writes the actor, its normalisation and channel names as a bundle (atomic).
+/// The bundle of an actor with its normalisation and channel names (and extra metadata/tensors).
+Bundle make_policy_bundle(const PolicyMeta& meta, const ParamList& actor_params,
+                          const std::map<std::string, std::string>& extra = {},
+                          const std::function<void(Bundle&)>& add = {});
+
+/// Writes make_policy_bundle(...) to path (atomic).
 void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const ParamList& actor_params,
                         const std::map<std::string, std::string>& extra = {},
                         const std::function<void(Bundle&)>& add = {});
@@ -40,6 +45,8 @@ class LoadedPolicy {
   /// Loads and validates; refuses a bundle whose observation channels differ from
   /// `expected_obs_names` (when given) with a message listing the mismatch.
   explicit LoadedPolicy(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
+  /// The same from a bundle in memory; `name` stands for the path in error messages.
+  LoadedPolicy(Bundle bundle, const std::string& name, const std::vector<std::string>& expected_obs_names = {});
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
   void reset() const;
   /// RCFD: the command actually sent after act() (e.g. a clipped or safe one); no-op otherwise

@@ -14,6 +14,7 @@
 #include "rcfd_core/policy.h"
 #include "rcfd_core/rcfd.h"
 
+#include <algorithm>
 #include <memory>
 #include <limits>
 #include <string>
@@ -57,8 +58,11 @@ struct RuntimeOutput {
   VecF causal;         // latent (or obs_dim without disentanglement): phi(s)
 };
 
-/// Writes an RCFD model bundle (atomic): encoder, SCM, decoder and policy, the GCAN with its
-/// calibration when given, channel names and normalisation from meta (its kind becomes "rcfd").
+/// An RCFD model bundle: encoder, SCM, decoder and policy, the GCAN with its calibration when
+/// given, channel names and normalisation from meta (its kind becomes "rcfd").
+Bundle make_rcfd_bundle(PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan, std::map<std::string, std::string> extra = {});
+
+/// Writes make_rcfd_bundle(...) to path (atomic).
 void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
                       std::map<std::string, std::string> extra = {});
 
@@ -105,6 +109,10 @@ class RcfdRuntime {
   /// an offset that nothing later contradicts (with the linear test system's small GCAN 42 % of
   /// clean states ended up flagged), so it is for deployments that expect biased sensors.
   void set_latch_offsets(bool on) { latch_offsets_ = on; }
+  /// the factor on the thresholds while the window holds a repair (kAfterRepairThresholdFactor;
+  /// 1 judges those states like any other)
+  void set_after_repair_factor(float f) { after_repair_factor_ = std::max(f, 1e-3f); }
+  float after_repair_factor() const { return after_repair_factor_; }
   bool latch_offsets() const { return latch_offsets_; }
   bool has_gcan() const { return has_gcan_; }
   bool disentangled() const { return disentangle_; }
@@ -120,6 +128,7 @@ class RcfdRuntime {
   bool has_gcan_ = false, disentangle_ = true, repair_ = true;
   int stuck_after_ = 3;
   bool latch_offsets_ = false;
+  float after_repair_factor_ = kAfterRepairThresholdFactor;
   VecF saturation_;  // per observation channel: |value| at which repeats are saturation, not stuck
   int latent_ = 0;
   Gcan gcan_;

@@ -11,6 +11,7 @@
 
 #include <atomic>
 #include <functional>
+#include <limits>
 #include <map>
 #include <string>
 
@@ -57,7 +58,8 @@ struct TrainProgress {
 struct TrainResult {
   int64_t steps = 0;
   double seconds = 0, steps_per_s = 0;
-  double final_return = 0, final_normalized = 0;
+  double final_return = 0, final_normalized = 0;  // RCFD: as served, through the runtime's repair
+  double final_unrepaired_normalized = std::numeric_limits<double>::quiet_NaN();  // RCFD with GCAN: repair off
   std::vector<std::pair<int64_t, double>> eval_curve;  // (step, normalised score)
   int64_t resumed_from = 0;
   bool interrupted = false;  // stopped early; the checkpoint holds the last step (resume with --resume)

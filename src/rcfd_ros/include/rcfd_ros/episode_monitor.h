@@ -5,15 +5,20 @@
 // line per episode; after ~episodes episodes (0: never) writes ~output (JSON, atomically) and shuts
 // down, so a launch file with `required="true"` on it ends there. Detection is scored per
 // observation channel (a channel a fault hit vs a channel the diagnosis flagged) and per message
-// (any channel hit vs any flagged), like `rcfd eval --obs-noise`.
+// (any channel hit vs any flagged), like `rcfd eval --obs-noise`. With ~truth_topic (the clean
+// JointStates before the injector, e.g. joint_states_raw) it also scores what the policy acted on:
+// the RMS error against the truth of the values received and of the values used (repaired), over
+// the channels a fault hit and over all channels.
 #pragma once
 
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Fault.h>
+#include <sensor_msgs/JointState.h>
 #include <nlohmann/json.hpp>
 #include <ros/ros.h>
 
+#include <cmath>
 #include <map>
 #include <mutex>
 #include <string>
@@ -31,16 +36,26 @@ struct Confusion {
   }
 };
 
+/// Sums of squared errors against the truth (raw units) and their counts.
+struct ErrorSums {
+  double received = 0, used = 0;
+  uint64_t n = 0;
+  double rms_received() const { return n ? std::sqrt(received / double(n)) : 0.0; }
+  double rms_used() const { return n ? std::sqrt(used / double(n)) : 0.0; }
+};
+
 struct MonitorScores {
   std::vector<rcfd_msgs::EpisodeStats> episodes;
   Confusion channel, message;
   uint64_t scored_states = 0, fallbacks = 0, repaired = 0;
+  ErrorSums faulted, all;  // with truth: the channels a fault hit; every channel of every state
 };
 
 /// Scores diagnoses against faults (both keyed by JointState stamp; the first message per stamp).
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
-                    const std::map<ros::Time, rcfd_msgs::Fault>& faults);
+                    const std::map<ros::Time, rcfd_msgs::Fault>& faults,
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {});
 
 class EpisodeMonitor {
  public:
@@ -56,11 +71,13 @@ class EpisodeMonitor {
   ros::NodeHandle nh_, pnh_;
   int episodes_ = 0;
   std::string output_, label_;
-  ros::Subscriber ep_sub_, dg_sub_, ft_sub_;
+  ros::Subscriber ep_sub_, dg_sub_, ft_sub_, truth_sub_;
   std::mutex mu_;
   std::vector<rcfd_msgs::EpisodeStats> eps_;
   std::map<ros::Time, rcfd_msgs::Diagnosis> diag_;
   std::map<ros::Time, rcfd_msgs::Fault> faults_;
+  std::map<ros::Time, sensor_msgs::JointState> truth_;
+  std::string truth_topic_;
   bool done_ = false;
 };
 
