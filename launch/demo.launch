@@ -44,5 +44,7 @@
     <param name="episodes" value="$(arg episodes)"/>
     <param name="output" value="$(arg output)"/>
     <param name="label" value="$(arg label)"/>
+    <!-- the clean states before the injector: the monitor scores what the policy acted on against them -->
+    <param name="truth_topic" value="$(eval 'joint_states_raw' if fault != 'none' else 'joint_states')"/>
   </node>
 </launch>
