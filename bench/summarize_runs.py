@@ -2,7 +2,9 @@
 """Summarises `rcfd train` run folders (each with its log.csv) as a Markdown table: the final
 D4RL-normalised evaluation, mean +- std over seeds, the evaluation curve per seed, wall time and
 steps/s per run. Folders are named <algo>_<robot>_s<seed> (bench/baselines.sh); unfinished runs
-(no evaluation at the last step) are listed and left out.
+(the log stops before the step count in the folder's config.yaml, or without an evaluation at its
+last step) are listed and left out. The log is flushed at checkpoints, so a running job's log can
+end on an evaluation step.
     python3 bench/summarize_runs.py runs/bench5k"""
 import csv
 import glob
@@ -25,7 +27,14 @@ def main(root):
             continue
         rows = list(csv.DictReader(open(log)))
         evals = [r for r in rows if r.get("eval_normalized")]
-        if not rows or not evals or evals[-1]["step"] != rows[-1]["step"]:
+        planned = None
+        cfg = os.path.join(d, "config.yaml")
+        if os.path.exists(cfg):
+            for line in open(cfg):
+                if line.startswith("# steps: "):
+                    planned = int(line.split(":")[1])
+        if (not rows or not evals or evals[-1]["step"] != rows[-1]["step"] or
+                (planned is not None and int(rows[-1]["step"]) < planned)):
             print(f"unfinished: {d}", file=sys.stderr)
             continue
         algo, robot, seed = m.group(1), m.group(2), int(m.group(3))
