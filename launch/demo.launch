@@ -46,5 +46,6 @@
     <param name="label" value="$(arg label)"/>
     <!-- the clean states before the injector: the monitor scores what the policy acted on against them -->
     <param name="truth_topic" value="$(eval 'joint_states_raw' if fault != 'none' else 'joint_states')"/>
+    <param name="robot" value="$(arg robot)"/>
   </node>
 </launch>

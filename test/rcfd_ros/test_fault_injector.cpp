@@ -126,6 +126,20 @@ TEST(Monitor, ScoresDetectionAndTheErrorOfWhatWasUsedAgainstTheTruth) {
     }
     diag[js.header.stamp] = d;
   }
+  // a third state without a fault record (no injector): its errors count, its detection does not
+  {
+    const sensor_msgs::JointState js = state(2, 0.0);
+    truth[js.header.stamp] = js;
+    rcfd_msgs::Diagnosis d;
+    d.header.stamp = js.header.stamp;
+    rcfd_msgs::ChannelDiagnosis c;
+    c.name = "rootz/position";
+    c.observed = 1.0f;
+    c.repaired = 1.3f;  // a false repair by 0.3
+    c.corrupted = true;
+    d.channels.push_back(c);
+    diag[js.header.stamp] = d;
+  }
   const rcfd_ros::MonitorScores s = rcfd_ros::score({}, diag, faults, truth);
   EXPECT_EQ(s.scored_states, 2u);
   EXPECT_EQ(s.channel.tp, 1u);
@@ -136,9 +150,9 @@ TEST(Monitor, ScoresDetectionAndTheErrorOfWhatWasUsedAgainstTheTruth) {
   EXPECT_EQ(s.faulted.n, 1u);
   EXPECT_NEAR(s.faulted.rms_received(), 1.0, 1e-6);
   EXPECT_NEAR(s.faulted.rms_used(), 0.1, 1e-6);
-  EXPECT_EQ(s.all.n, 4u);
-  EXPECT_NEAR(s.all.rms_received(), std::sqrt(1.0 / 4), 1e-6);
-  EXPECT_NEAR(s.all.rms_used(), std::sqrt((0.01 + 0.04) / 4), 1e-6);
+  EXPECT_EQ(s.all.n, 5u);
+  EXPECT_NEAR(s.all.rms_received(), std::sqrt(1.0 / 5), 1e-6);
+  EXPECT_NEAR(s.all.rms_used(), std::sqrt((0.01 + 0.04 + 0.09) / 5), 1e-6);
   // without the truth nothing is scored against it
   const rcfd_ros::MonitorScores n = rcfd_ros::score({}, diag, faults);
   EXPECT_EQ(n.all.n, 0u);

@@ -2,6 +2,7 @@
 #include "rcfd_ros/episode_monitor.h"
 
 #include <nlohmann/json.hpp>
+#include <rcfd_core/env.h>
 
 #include <algorithm>
 #include <cmath>
@@ -14,26 +15,16 @@ namespace rcfd_ros {
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
-                    const std::map<ros::Time, sensor_msgs::JointState>& truth) {
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth, bool clip_velocity) {
   MonitorScores s;
   s.episodes = episodes;
   for (const auto& [t, d] : diagnoses) {
     s.fallbacks += d.fallback;
     s.repaired += d.num_repaired;
     const auto it = faults.find(t);
-    if (it == faults.end()) continue;  // no ground truth for this state
-    ++s.scored_states;
-    const auto& hit = it->second.channels;
-    bool any_hit = false, any_flag = false;
-    for (const auto& c : d.channels) {
-      const bool truth = std::find(hit.begin(), hit.end(), c.name) != hit.end();
-      any_hit |= truth;
-      any_flag |= c.corrupted;
-      s.channel.tp += truth && c.corrupted;
-      s.channel.fp += !truth && c.corrupted;
-      s.channel.fn += truth && !c.corrupted;
-      s.channel.tn += !truth && !c.corrupted;
-    }
+    static const std::vector<std::string> kNoFault;
+    const auto& hit = it != faults.end() ? it->second.channels : kNoFault;
+    // errors need only the clean state (a run without an injector scores its false repairs)
     const auto tr = truth.find(t);
     if (tr != truth.end()) {
       // the true value of a "<joint>/position" or "<joint>/velocity" channel
@@ -42,16 +33,19 @@ MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
         const auto slash = ch.rfind('/');
         if (slash == std::string::npos) return false;
         const std::string joint = ch.substr(0, slash), field = ch.substr(slash + 1);
-        const auto& vals = field == "position" ? js.position : field == "velocity" ? js.velocity : js.effort;
+        if (field != "position" && field != "velocity") return false;
+        const auto& vals = field == "position" ? js.position : js.velocity;
         for (size_t i = 0; i < js.name.size() && i < vals.size(); ++i)
-          if (js.name[i] == joint && (field == "position" || field == "velocity")) {
-            v = vals[i];
+          if (js.name[i] == joint) {
+            // in observation units, as policy_node converts a JointState (hopper, walker2d:
+            // velocities clipped to +-10)
+            v = field == "velocity" && clip_velocity ? std::clamp(vals[i], -10.0, 10.0) : vals[i];
             return true;
           }
         return false;
       };
       for (const auto& c : d.channels) {
-        double v = 0;
+        double v = 0;  // a NaN received value (a dropout) has no error to score
         if (!true_value(c.name, v) || !std::isfinite(c.observed) || !std::isfinite(c.repaired)) continue;
         const double er = (c.observed - v) * (c.observed - v), eu = (c.repaired - v) * (c.repaired - v);
         s.all.received += er;
@@ -63,6 +57,18 @@ MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
           ++s.faulted.n;
         }
       }
+    }
+    if (it == faults.end()) continue;  // no fault record: detection is not scored for this state
+    ++s.scored_states;
+    bool any_hit = false, any_flag = false;
+    for (const auto& c : d.channels) {
+      const bool truth = std::find(hit.begin(), hit.end(), c.name) != hit.end();
+      any_hit |= truth;
+      any_flag |= c.corrupted;
+      s.channel.tp += truth && c.corrupted;
+      s.channel.fp += !truth && c.corrupted;
+      s.channel.fn += truth && !c.corrupted;
+      s.channel.tn += !truth && !c.corrupted;
     }
     s.message.tp += any_hit && any_flag;
     s.message.fp += !any_hit && any_flag;
@@ -77,6 +83,9 @@ EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh
   pnh_.param("output", output_, std::string());
   pnh_.param("label", label_, std::string());
   pnh_.param("truth_topic", truth_topic_, std::string());
+  pnh_.param("robot", robot_, std::string());
+  if (!truth_topic_.empty() && robot_.empty())
+    throw std::invalid_argument("~truth_topic needs ~robot (hopper, walker2d or halfcheetah: the observation's velocity clip)");
   if (episodes_ < 0) throw std::invalid_argument("~episodes must be >= 0, got " + std::to_string(episodes_));
   ep_sub_ = nh_.subscribe("rcfd/episode", 100, &EpisodeMonitor::on_episode, this);
   dg_sub_ = nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
@@ -116,7 +125,7 @@ std::string EpisodeMonitor::summary_json() { return summary().dump(); }
 
 nlohmann::json EpisodeMonitor::summary() {
   std::lock_guard<std::mutex> l(mu_);
-  const MonitorScores s = score(eps_, diag_, faults_, truth_);
+  const MonitorScores s = score(eps_, diag_, faults_, truth_, rcfd::MujocoEnv::clips_velocity(robot_));
   using nlohmann::json;
   json eps = json::array();
   double mr = 0, mn = 0, vr = 0, vn = 0;

@@ -8,7 +8,8 @@
 // (any channel hit vs any flagged), like `rcfd eval --obs-noise`. With ~truth_topic (the clean
 // JointStates before the injector, e.g. joint_states_raw) it also scores what the policy acted on:
 // the RMS error against the truth of the values received and of the values used (repaired), over
-// the channels a fault hit and over all channels.
+// the channels a fault hit and over all channels, in observation units (~robot gives the
+// velocity clip).
 #pragma once
 
 #include <rcfd_msgs/Diagnosis.h>
@@ -55,7 +56,7 @@ struct MonitorScores {
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
-                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {});
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {}, bool clip_velocity = true);
 
 class EpisodeMonitor {
  public:
@@ -77,7 +78,7 @@ class EpisodeMonitor {
   std::map<ros::Time, rcfd_msgs::Diagnosis> diag_;
   std::map<ros::Time, rcfd_msgs::Fault> faults_;
   std::map<ros::Time, sensor_msgs::JointState> truth_;
-  std::string truth_topic_;
+  std::string truth_topic_, robot_;
   bool done_ = false;
 };
 
