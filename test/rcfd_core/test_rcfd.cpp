@@ -304,6 +304,42 @@ TEST(Runtime, RepairsNanChannelsAndRefusesAnotherRobot) {
     EXPECT_FALSE(std::isinf(out.scores(1)));
   }
   rt.set_stuck_after(3);
+  // the corrupted log replayed: a clean state right after a corrupted one is judged against a
+  // past that holds a repair, with thresholds x kAfterRepairThresholdFactor; with factor 1 (the
+  // thresholds calibrated on clean pasts) more of those clean states are flagged
+  auto replay = [&](float factor, int& after_false, int& after_clean, int& caught, int& corrupted) {
+    rt.set_after_repair_factor(factor);
+    after_false = after_clean = caught = corrupted = 0;
+    bool prev_bad = false;
+    for (Eigen::Index t = 0; t < 2000; ++t) {
+      if (c.data.step[static_cast<size_t>(t)] == 0) {
+        rt.reset(st);
+        prev_bad = false;
+      }
+      const bool bad = (c.data.obs.col(t).array() != c.clean.obs.col(t).array()).any();
+      rt.step(st, c.data.obs.col(t), out);
+      rt.set_last_action(st, c.data.act.col(t));
+      if (bad && c.data.step[static_cast<size_t>(t)] > 0) {
+        ++corrupted;
+        caught += out.flagged > 0;
+      }
+      if (!bad && prev_bad) {
+        ++after_clean;
+        after_false += out.flagged > 0;
+      }
+      prev_bad = bad;
+    }
+  };
+  int fa1, ac1, caught1, cor1, fa2, ac2, caught2, cor2;
+  replay(1.0f, fa1, ac1, caught1, cor1);
+  replay(kAfterRepairThresholdFactor, fa2, ac2, caught2, cor2);
+  rt.set_after_repair_factor(kAfterRepairThresholdFactor);
+  std::printf("after a corrupted state: %d of %d clean states flagged with factor 1, %d with factor %.1f; "
+              "corrupted caught %d / %d of %d\n", fa1, ac1, fa2, kAfterRepairThresholdFactor, caught1, caught2, cor1);
+  ASSERT_GT(ac1, 50);
+  ASSERT_GT(fa1, 0);
+  EXPECT_LT(fa2, fa1);
+  EXPECT_GT(caught2, cor2 * 8 / 10) << "the raised thresholds must still catch most corrupted states";
   // a loaded policy acts through the same runtime
   LoadedPolicy lp(path.string());
   VecF a(2);
