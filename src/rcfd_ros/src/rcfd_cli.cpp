@@ -505,8 +505,10 @@ int eval_cmd(const EvalArgs& a) {
             trace += buf;
           }
           for (Eigen::Index j = 0; j < of.size(); ++j) {
-            std::snprintf(buf, sizeof buf, ",%.6g,%.6g,%.6g,%.4g,%.4g", x(j), of(j), a.no_repair ? of(j) : ro->repaired(j),
-                          ro->scores(j), ro->thresholds(j));
+            // the runtime's output is what the policy acted on (with repair off: the value received,
+            // a missing one still filled in)
+            std::snprintf(buf, sizeof buf, ",%.6g,%.6g,%.6g,%.4g,%.4g", x(j), of(j), ro->repaired(j), ro->scores(j),
+                          ro->thresholds(j));
             trace += buf;
           }
           trace += "\n";
@@ -533,10 +535,10 @@ int eval_cmd(const EvalArgs& a) {
               env.name().c_str(), r.mean_return, r.std_return, a.episodes, r.mean_length, r.mean_normalized,
               r.std_normalized);
   if (r.warnings > 0) std::printf("MuJoCo warnings: %s\n", env.warning_summary().c_str());
-  const bool scored = loaded && loaded->rcfd_output() && a.obs_noise > 0;
+  const bool rcfd_model = loaded && loaded->rcfd_output();
+  const bool scored = rcfd_model && a.obs_noise > 0;
   const double prec = det_tp + det_fp ? double(det_tp) / double(det_tp + det_fp) : 0.0;
   const double rec = det_tp + det_fn ? double(det_tp) / double(det_tp + det_fn) : 0.0;
-  const bool rcfd_model = loaded && loaded->rcfd_output();
   if (!a.trace.empty()) {
     rcfd::write_file_atomic(a.trace, trace);
     std::printf("wrote the runtime's per-step diagnosis to %s\n", a.trace.c_str());
@@ -1003,7 +1005,7 @@ int main(int argc, char** argv) {
   evc->add_option("--seed", ev.seed, "seed of the reset noise and of the random policy")->capture_default_str();
   evc->add_option("--obs-noise", ev.obs_noise, "live random observation corruption: probability per step")->capture_default_str();
   evc->add_option("--obs-noise-scale", ev.obs_noise_scale, "epsilon of that corruption, in units of the model's obs std")->capture_default_str();
-  evc->add_option("--trace", ev.trace, "RCFD models: write the runtime's per-step diagnosis (values received and used, scores, thresholds) to this CSV");
+  evc->add_option("--trace", ev.trace, "RCFD models: write the runtime's per-step diagnosis (per channel the true, received and used value, score, threshold) to this CSV");
   evc->add_flag("--no-repair", ev.no_repair, "RCFD models: diagnose but act on the received observation");
   evc->add_option("--max-repaired", ev.max_repaired,
                   "RCFD models: more flagged channels at once gives the safe command, as policy_node's ~max_repaired (-1: never)")
