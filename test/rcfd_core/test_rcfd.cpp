@@ -1,6 +1,7 @@
 // RCFD: the SCM layer and DAG penalty, the GCAN on a linear system with a known answer (detection
 // and repair of random corruption, with and without the duplicate-state check), bundle round trip
-// of the diagnoser, RCFD learning a bandit, and the runtime (NaN channels, wrong robot).
+// of the diagnoser, RCFD learning a bandit, and the runtime (NaN channels, first states, stuck
+// channels, raised thresholds after a repair, wrong robot).
 #include "bandit.h"
 #include "linear_system.h"
 

@@ -1,5 +1,6 @@
 // rostest: fault_injector_node. The fault logic for every kind (exact values, schedules,
-// reproducibility by seed, ground truth), then the node through a real roscore.
+// reproducibility by seed, ground truth), episode_monitor's scoring against that ground truth and
+// the clean states (known answers), then the node through a real roscore.
 #include "rcfd_ros/episode_monitor.h"
 #include "rcfd_ros/fault_injector.h"
 
