@@ -188,17 +188,19 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     for (int j = 0; j < od; ++j) any_missing = any_missing || missing(j);
     bool alt = false;
     int count = 0;
-    if (!first || any_missing)
+    if (!first || any_missing) {
       count = g.diagnose_in_better_past(st.feats, st.past_repaired > 0 ? &st.feats_alt : nullptr, mask_full_, kGroupObs,
                                         st.ws, st.ws_alt, &alt, st.past_repaired > 0 ? after_repair_factor_ : 1.0f);
-    else
+    } else {
+      std::fill(st.ws.flags.begin(), st.ws.flags.end(), 0);
       st.ws.scores.setZero();
-    if (first) {  // (no alternative past yet: the result is in st.feats, st.ws)
+    }
+    if (first && any_missing) {  // keep the missing channels' repairs only (no alternative past yet: st.feats, st.ws)
       count = 0;
       for (int j = 0; j < n; ++j) {
         uint8_t& f = st.ws.flags[static_cast<size_t>(j)];
-        if (!any_missing || (f && !st.ws.forced[static_cast<size_t>(j)])) {
-          if (f && j < od) st.feats(0, j) = corrected(j);
+        if (f && !st.ws.forced[static_cast<size_t>(j)]) {
+          if (j < od) st.feats(0, j) = corrected(j);
           f = 0;
         }
         count += f;
@@ -212,7 +214,11 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
     // the next state then fits the received past without any flag, the offset persisted and is
     // latched: subtracted from the channel from now on, its past included. A latched channel that
     // is flagged while its value as received fits the prediction again is unlatched (it ended).
-    const float kOnset = 3.0f;  // "strong": a channel score over 3x its threshold
+    const float kOnset = 3.0f;  // "strong": a flagged channel's score over 3x its threshold
+    auto strong_flag = [&](int j) {
+      return ws.flags[static_cast<size_t>(j)] &&
+             ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
+    };
     int latched = 0, strong = 0;
     for (int j = 0; j < od; ++j) {
       const float raw = missing(j) ? 0.0f : corrected(j) + st.bias(j);
@@ -224,13 +230,11 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
         st.past_obs(0, j) -= st.bias(j);  // the onset state, the newest in the window (this one follows)
       }
       latched += st.bias(j) != 0.0f;
-      strong += ws.flags[static_cast<size_t>(j)] &&
-                ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
+      strong += strong_flag(j);
     }
     const bool localised = latch_offsets_ && strong >= 1 && strong <= 2 && latched == 0;
     for (int j = 0; j < od; ++j) {
-      const bool onset = localised && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
-                         ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
+      const bool onset = localised && strong_flag(j) && !missing(j);
       st.onset(j) = onset ? corrected(j) - ws.pred(j) : 0.0f;
     }
     int flagged = 0;
