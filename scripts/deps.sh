@@ -6,7 +6,7 @@ pkgs=(
   catkin ros-core-dev libroscpp-dev librosbag-dev libstd-msgs-dev libsensor-msgs-dev
   librostest-dev python3-rostest python3-rosunit python3-roslaunch python3-rosbag rosbash
   ros-message-generation ros-message-runtime python3-catkin-pkg
-  libdiagnostic-updater-dev libdiagnostic-msgs-dev libstd-srvs-dev libros-rosgraph-msgs-dev
+  libdiagnostic-updater-dev libdiagnostic-msgs-dev python3-diagnostic-msgs libstd-srvs-dev libros-rosgraph-msgs-dev
   libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest

@@ -1,5 +1,5 @@
 // rostest: sim_node and policy_node in closed loop; the policy's actions, its diagnosis topic,
-// the input watchdog and the handling of bad JointStates.
+// the input watchdog and the handling of bad JointStates; rostopic reads every topic.
 #include <rcfd_core/policy.h>
 #include <diagnostic_msgs/DiagnosticArray.h>
 #include <rcfd_msgs/Diagnosis.h>
@@ -14,11 +14,25 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <mutex>
 
 namespace {
 std::string g_model;
+
+// What a user types: rostopic (Python) must decode every topic the nodes publish, the standard
+// /diagnostics (python3-diagnostic-msgs) and our own messages (rcfd_msgs' generated Python).
+std::string run_command(const std::string& cmd) {
+  std::string out;
+  FILE* f = popen((cmd + " 2>&1").c_str(), "r");
+  if (!f) return "popen failed: " + cmd;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+  const int rc = pclose(f);
+  return rc == 0 ? out : "exit status " + std::to_string(rc) + ": " + out;
+}
 
 }  // namespace
 
@@ -56,6 +70,20 @@ TEST(Serve, PublishesADiagnosisPerState) {
   ASSERT_EQ(d.channels.size(), 11u);
   EXPECT_EQ(d.channels[0].name, "rootz/position");
   EXPECT_GT(d.compute_time_us, 0.0f);
+}
+
+TEST(Serve, RostopicEchoesEveryTopic) {
+  rcfd_test::ServeProbe p;
+  ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 5; }));
+  const std::string diag = run_command(
+      "timeout 30 rostopic echo -n 1 --filter \"any(s.name == 'policy: policy' for s in m.status)\" /diagnostics");
+  EXPECT_NE(diag.find("name: \"policy: policy\""), std::string::npos) << diag;
+  EXPECT_NE(diag.find("hardware_id"), std::string::npos) << diag;
+  const std::string d = run_command("timeout 30 rostopic echo -n 1 /rcfd/diagnosis");
+  EXPECT_NE(d.find("compute_time_us"), std::string::npos) << d;
+  EXPECT_NE(d.find("rootz/position"), std::string::npos) << d;
+  const std::string t = run_command("timeout 30 rostopic echo -n 1 /rcfd/transitions");
+  EXPECT_NE(t.find("next_observation"), std::string::npos) << t;
 }
 
 TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
@@ -113,7 +141,9 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
         if (st.level == diagnostic_msgs::DiagnosticStatus::ERROR && st.message.find(expected) != std::string::npos) return true;
       return false;
     }, 3.0)) << "no ERROR diagnostic containing '" << expected << "'";
-    if (expected != "out-of-order") EXPECT_TRUE(p.wait(saw_safe, 3.0)) << expected;
+    if (expected != "out-of-order") {
+      EXPECT_TRUE(p.wait(saw_safe, 3.0)) << expected;
+    }
     std::lock_guard<std::mutex> l(p.mu);
     for (const auto& c : p.commands)
       for (double x : c.data) EXPECT_TRUE(std::isfinite(x)) << expected;
