@@ -93,6 +93,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   gcan: true               # ablation switch: false = no diagnosis and repair [true]
   awr: true                # false = plain BC instead of advantage-weighted BC [true]
   duplicates: true         # offline repair compares the two logged copies of each state [true]
+  action_check: true       # offline repair may judge actions by inverse dynamics of (s, s') [true]
   gcan_steps: 4000         # GCAN training steps (before the policy) [4000]
   gcan_batch: 128          # [128]
   gcan_window: 3           # values per node: now and 2 previous steps [3]

@@ -1,7 +1,7 @@
 // RCFD: the SCM layer and DAG penalty, the GCAN on a linear system with a known answer (detection
 // and repair of random corruption, with and without the duplicate-state check), bundle round trip
 // of the diagnoser, RCFD learning a bandit, and the runtime (NaN channels, first states, stuck
-// channels, raised thresholds after a repair, wrong robot).
+// channels, raised thresholds after a repair, wrong robot); the inverse-dynamics action check.
 #include "bandit.h"
 #include "linear_system.h"
 
@@ -63,6 +63,17 @@ const Gcan& trained_gcan() {
     return train_gcan(corrupted_obs().data, small_gcan(), 5);
   }();
   return g;
+}
+
+/// the linear system's log (60 episodes of 100 steps) with one element randomly corrupted at the
+/// paper's rate 0.3 and scale 1
+CorruptionResult corrupted_linear_log(uint64_t log_seed, CorruptElement e, uint64_t seed) {
+  CorruptionOptions o;
+  o.elements = {e};
+  o.rate = 0.3;
+  o.scale = 1.0;
+  o.seed = seed;
+  return corrupt_dataset(rcfd_test::linear_system_log(60, 100, log_seed), o);
 }
 
 const DetectionCounts& element(const RepairReport& r, const std::string& name) {
@@ -374,12 +385,7 @@ TEST(Analysis, KdeMutualInformationOfKnownGaussians) {
 TEST(Gcan, FindsReplacedRewards) {
   // rewards replaced by U[-30, 30] (the paper's random reward corruption) at rate 0.3: rewards
   // cannot be certified from the log, so their threshold comes from the robust fence
-  const Dataset clean = rcfd_test::linear_system_log(60, 100, 2);
-  CorruptionOptions o;
-  o.elements = {CorruptElement::kRew};
-  o.rate = 0.3;
-  o.seed = 5;
-  const auto res = corrupt_dataset(clean, o);
+  const auto res = corrupted_linear_log(2, CorruptElement::kRew, 5);
   const Gcan g = train_gcan(res.data, small_gcan(), 6);
   RepairReport r;
   repair_dataset(g, res.data, &r, &res.records, /*duplicates=*/true);
@@ -388,4 +394,62 @@ TEST(Gcan, FindsReplacedRewards) {
   EXPECT_GT(e.precision, 0.9);
   EXPECT_GT(e.recall, 0.6);
   EXPECT_LT(e.rmse_after, e.rmse_before);
+}
+
+TEST(Gcan, InverseDynamicsCheckFindsCorruptedActions) {
+  // the linear system's action is fixed by its state change (v' = 0.9 v + 0.5 a + noise 0.005):
+  // least squares on (s, s' - s) recovers it almost exactly, so the check must find nearly every
+  // corrupted action (a + U[-1, 1] std), restore it closely, be chosen over the GCAN on held-out
+  // data, and survive a bundle round trip
+  const auto res = corrupted_linear_log(4, CorruptElement::kAct, 7);
+  GcanConfig cfg = small_gcan();
+  cfg.steps = 3000;
+  GcanTrainReport rep;
+  const Gcan g = train_gcan(res.data, cfg, 8, &rep);
+  const ActionCheck& ac = g.action_check;
+  ASSERT_FALSE(ac.empty());
+  std::printf("action check: R2 %.4f recall %.3f false alarms %.3f; GCAN %.3f %.3f\n", rep.action_check_r2, ac.check_recall,
+              ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm);
+  EXPECT_GT(rep.action_check_r2, 0.6) << "held-out R^2 against the logged (30 % corrupted) actions";
+  EXPECT_TRUE(ac.used);
+  RepairReport with, without;
+  const Dataset fixed = repair_dataset(g, res.data, &with, &res.records, /*duplicates=*/true);
+  repair_dataset(g, res.data, &without, &res.records, /*duplicates=*/true, /*action_check=*/false);
+  const auto& a = element(with, "action");
+  const auto& b = element(without, "action");
+  std::printf("with the check: %s\nGCAN only: %s\n", with.json().c_str(), without.json().c_str());
+  EXPECT_GT(a.recall, 0.85);  // 0.890: the noisier fit to 30 % corrupted targets misses the smallest
+  EXPECT_GT(a.precision, 0.9);
+  EXPECT_GT(a.f1, b.f1 + 0.1) << "the check must beat the GCAN's action diagnosis here";
+  EXPECT_LT(a.rmse_after, 0.3 * a.rmse_before);
+  // uncorrupted actions are mostly kept exactly
+  size_t kept = 0, clean_n = 0;
+  std::vector<uint8_t> hit(static_cast<size_t>(res.data.size()), 0);
+  for (const auto& r : res.records)
+    if (r.field == "action") hit[r.index] = 1;
+  for (Eigen::Index i = 0; i < fixed.size(); ++i) {
+    if (hit[static_cast<size_t>(i)]) continue;
+    ++clean_n;
+    kept += fixed.act.col(i) == res.data.act.col(i);
+  }
+  EXPECT_GT(kept, clean_n * 95 / 100);
+  // round trip: the same check, the same repair
+  Bundle bundle;
+  g.save(bundle);
+  const auto path = tmp("gcan_action_check.rcfd");
+  bundle.metadata["rcfd.algo"] = "gcan";
+  bundle.save(path.string());
+  const Gcan h = Gcan::load(Bundle::load(path.string()));
+  EXPECT_EQ(h.action_check.used, ac.used);
+  EXPECT_EQ((h.action_check.weights - ac.weights).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ((h.action_check.threshold - ac.threshold).cwiseAbs().maxCoeff(), 0.0f);
+  const Dataset again = repair_dataset(h, res.data, nullptr, nullptr, /*duplicates=*/true);
+  EXPECT_TRUE(again.act == fixed.act);
+  // a bundle written before the check existed loads without one, and the GCAN judges the actions
+  bundle.tensors.erase("gcan.action_check.weights");
+  const Gcan old = Gcan::load(bundle);
+  EXPECT_TRUE(old.action_check.empty());
+  RepairReport old_r;
+  repair_dataset(old, res.data, &old_r, &res.records, /*duplicates=*/true);
+  EXPECT_EQ(element(old_r, "action").flagged, b.flagged);
 }

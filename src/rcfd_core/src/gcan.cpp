@@ -3,6 +3,7 @@
 
 #include "rcfd_core/bundle.h"
 
+#include <Eigen/Cholesky>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -267,6 +268,23 @@ void Gcan::save(Bundle& b) const {
                       {"act_dim", act_dim_},         {"edge_weight", cfg_.edge_weight},
                       {"false_alarm", cfg_.false_alarm}, {"obs_names", obs_names_}};
   b.metadata["rcfd.gcan.config"] = c.dump();
+  if (!action_check.empty()) {
+    const ActionCheck& ac = action_check;
+    b.tensors["gcan.action_check.s_mean"] = ac.s_mean;
+    b.tensors["gcan.action_check.s_std"] = ac.s_std;
+    b.tensors["gcan.action_check.d_std"] = ac.d_std;
+    b.tensors["gcan.action_check.weights"] = ac.weights;
+    MatF per(5, act_dim_);
+    per.row(0) = ac.a_lo.transpose();
+    per.row(1) = ac.a_hi.transpose();
+    per.row(2) = ac.median.transpose();
+    per.row(3) = ac.threshold.transpose();
+    per.row(4) = ac.low.transpose();
+    b.tensors["gcan.action_check.channels"] = per;
+    b.metadata["rcfd.gcan.action_check"] =
+        nlohmann::json{{"used", ac.used}, {"check_recall", ac.check_recall}, {"check_false_alarm", ac.check_false_alarm},
+                       {"gcan_recall", ac.gcan_recall}, {"gcan_false_alarm", ac.gcan_false_alarm}}.dump();
+  }
 }
 
 Gcan Gcan::load(const Bundle& b) {
@@ -299,6 +317,29 @@ Gcan Gcan::load(const Bundle& b) {
     g.stats[static_cast<size_t>(j)] = {tmp(0, j), tmp(1, j), tmp(2, j), tmp(3, j), tmp(4, j), tmp(5, j), tmp(6, j)};
   take("gcan.group_thresholds", tmp, 3, 1);
   for (int k = 0; k < 3; ++k) g.group_threshold[k] = tmp(k, 0);
+  if (b.tensors.count("gcan.action_check.weights")) {
+    ActionCheck& ac = g.action_check;
+    const int od = g.obs_dim_, ad = g.act_dim_;
+    take("gcan.action_check.s_mean", tmp, od, 1);
+    ac.s_mean = tmp.col(0);
+    take("gcan.action_check.s_std", tmp, od, 1);
+    ac.s_std = tmp.col(0);
+    take("gcan.action_check.d_std", tmp, od, 1);
+    ac.d_std = tmp.col(0);
+    take("gcan.action_check.weights", ac.weights, ActionCheck::feature_count(od), ad);
+    take("gcan.action_check.channels", tmp, 5, ad);
+    ac.a_lo = tmp.row(0).transpose();
+    ac.a_hi = tmp.row(1).transpose();
+    ac.median = tmp.row(2).transpose();
+    ac.threshold = tmp.row(3).transpose();
+    ac.low = tmp.row(4).transpose();
+    const auto j = nlohmann::json::parse(b.meta("rcfd.gcan.action_check"));
+    ac.used = j.at("used");
+    ac.check_recall = j.at("check_recall");
+    ac.check_false_alarm = j.at("check_false_alarm");
+    ac.gcan_recall = j.at("gcan_recall");
+    ac.gcan_false_alarm = j.at("gcan_false_alarm");
+  }
   return g;
 }
 
@@ -357,6 +398,164 @@ void robust_scale(const Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
     sd(j) = (quantile_of(v, 0.75) - quantile_of(v, 0.25)) / 1.349f + 1e-3f;
   }
 }
+}  // namespace
+
+void ActionCheck::predict(const float* s, const float* s_next, VecF& f, VecF& a_hat) const {
+  const int od = obs_dim(), m = 2 * od;
+  f.resize(feature_count(od));
+  f(0) = 1.0f;
+  for (int j = 0; j < od; ++j) {
+    f(1 + j) = (s[j] - s_mean(j)) / s_std(j);
+    f(1 + od + j) = (s_next[j] - s[j]) / d_std(j);
+  }
+  int k = 1 + m;
+  for (int i = 0; i < m; ++i)
+    for (int j = i; j < m; ++j) f(k++) = f(1 + i) * f(1 + j);
+  a_hat.noalias() = weights.transpose() * f;
+}
+
+bool ActionCheck::check(const float* s, const float* s_next, const float* a, VecF& f, VecF& a_hat,
+                        std::vector<uint8_t>& repair) const {
+  predict(s, s_next, f, a_hat);
+  const int ad = static_cast<int>(a_hat.size());
+  repair.assign(static_cast<size_t>(ad), 0);
+  bool any = false;
+  for (int j = 0; j < ad; ++j) any = any || std::abs(a_hat(j) - a[j]) > threshold(j);
+  if (any)
+    for (int j = 0; j < ad; ++j) repair[static_cast<size_t>(j)] = std::abs(a_hat(j) - a[j]) > low(j);
+  return any;
+}
+
+namespace {
+
+// Fits g.action_check on the training transitions and calibrates it on the held-out ones (see
+// ActionCheck), then compares it with the GCAN's action diagnosis under synthetic corruption.
+void fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
+                      const std::vector<Eigen::Index>& hold_idx, const std::vector<int64_t>& prev, uint64_t seed,
+                      GcanTrainReport& rep) {
+  ActionCheck& ac = g.action_check;
+  const int od = d.obs_dim(), ad = d.act_dim(), nf = ActionCheck::feature_count(od);
+  if (fit_idx.size() < static_cast<size_t>(2 * nf) || hold_idx.size() < 100) {
+    ac = ActionCheck{};  // too little data for the fit: the GCAN alone judges actions
+    return;
+  }
+  // normalisation of the state and of its change over one step
+  ac.s_mean = VecF::Zero(od);
+  VecF s2 = VecF::Zero(od), dm = VecF::Zero(od), d2 = VecF::Zero(od);
+  for (Eigen::Index i : fit_idx) {
+    const VecF x = d.obs.col(i), dx = d.next_obs.col(i) - d.obs.col(i);
+    ac.s_mean += x;
+    s2 += x.cwiseProduct(x);
+    dm += dx;
+    d2 += dx.cwiseProduct(dx);
+  }
+  const float cnt = static_cast<float>(fit_idx.size());
+  ac.s_mean /= cnt;
+  ac.s_std = (s2 / cnt - ac.s_mean.cwiseProduct(ac.s_mean)).cwiseMax(0.0f).cwiseSqrt().cwiseMax(1e-6f);
+  dm /= cnt;
+  ac.d_std = (d2 / cnt - dm.cwiseProduct(dm)).cwiseMax(0.0f).cwiseSqrt().cwiseMax(1e-6f);
+  ac.a_lo = d.act.rowwise().minCoeff();
+  ac.a_hi = d.act.rowwise().maxCoeff();
+  // ridge least squares through the normal equations, accumulated in blocks
+  VecF f, a_hat;
+  auto fit = [&](const std::vector<Eigen::Index>& idx) {
+    MatD gram = MatD::Zero(nf, nf), rhs = MatD::Zero(nf, ad);
+    constexpr Eigen::Index kBlock = 2048;
+    MatD fb(nf, kBlock), ab(ad, kBlock);
+    for (size_t start = 0; start < idx.size(); start += kBlock) {
+      const Eigen::Index len = static_cast<Eigen::Index>(std::min<size_t>(kBlock, idx.size() - start));
+      for (Eigen::Index c = 0; c < len; ++c) {
+        const Eigen::Index i = idx[start + static_cast<size_t>(c)];
+        ac.predict(d.obs.col(i).data(), d.next_obs.col(i).data(), f, a_hat);
+        fb.col(c) = f.cast<double>();
+        ab.col(c) = d.act.col(i).cast<double>();
+      }
+      gram.selfadjointView<Eigen::Lower>().rankUpdate(fb.leftCols(len));
+      rhs.noalias() += fb.leftCols(len) * ab.leftCols(len).transpose();
+    }
+    gram.triangularView<Eigen::StrictlyUpper>() = gram.transpose();
+    gram.diagonal().array() += 1e-4 * gram.diagonal().mean();
+    ac.weights = gram.ldlt().solve(rhs).cast<float>();
+  };
+  // calibration on the held-out residuals (their actions may be corrupted: the fence reads the
+  // spread from the lower half)
+  VecF amean = VecF::Zero(ad);
+  for (Eigen::Index i : hold_idx) amean += d.act.col(i);
+  amean /= static_cast<float>(hold_idx.size());
+  const double f_alarm = g.config().false_alarm;
+  auto calibrate = [&] {
+    std::vector<std::vector<float>> res(static_cast<size_t>(ad));
+    std::vector<double> sse(static_cast<size_t>(ad), 0.0), sst(static_cast<size_t>(ad), 0.0);
+    for (Eigen::Index i : hold_idx) {
+      ac.predict(d.obs.col(i).data(), d.next_obs.col(i).data(), f, a_hat);
+      for (int j = 0; j < ad; ++j) {
+        const float r = a_hat(j) - d.act(j, i);
+        res[static_cast<size_t>(j)].push_back(std::abs(r));
+        sse[static_cast<size_t>(j)] += double(r) * r;
+        sst[static_cast<size_t>(j)] += double(d.act(j, i) - amean(j)) * (d.act(j, i) - amean(j));
+      }
+    }
+    ac.median = VecF::Zero(ad);
+    ac.threshold = VecF::Zero(ad);
+    ac.low = VecF::Zero(ad);
+    rep.action_check_r2 = 0;
+    for (int j = 0; j < ad; ++j) {
+      auto& x = res[static_cast<size_t>(j)];
+      const float med = quantile_of(x, 0.5);
+      ac.median(j) = med;
+      // contacts give the residuals a heavier tail than a half-normal's (on the HalfCheetah log a
+      // Gaussian fence flagged 25 % of the clean held-out actions): a Laplace fence, |r| ~ Exp(b),
+      // Q50 - Q25 = b ln(3/2), q-quantile -b ln(1 - q)
+      const float b = (med - quantile_of(x, 0.25)) / static_cast<float>(std::log(1.5));
+      ac.threshold(j) = -b * static_cast<float>(std::log(0.5 * f_alarm / ad));
+      ac.low(j) = -b * static_cast<float>(std::log(0.05));
+      rep.action_check_r2 += (sst[static_cast<size_t>(j)] > 0 ? 1 - sse[static_cast<size_t>(j)] / sst[static_cast<size_t>(j)] : 0) / ad;
+    }
+  };
+  // (a second fit without the transitions the first one flags found more corrupted actions, F1
+  // 0.851 -> 0.881 on the HalfCheetah action log, but its tighter bulk left the contact tail further
+  // out: clean actions flagged 4,450 -> 6,052 on the observation log, 3,864 -> 7,286 on Hopper's)
+  fit(fit_idx);
+  calibrate();
+  // the two detectors on the held-out transitions, as logged and with synthetic corruption
+  VecF astd = VecF::Zero(ad);
+  for (Eigen::Index i : hold_idx) astd += (d.act.col(i) - amean).cwiseAbs2();
+  astd = (astd / static_cast<float>(hold_idx.size())).cwiseSqrt();
+  Rng rng(seed ^ 0x510e527fade682d1ULL);
+  const int n = g.nodes(), w = g.config().window;
+  MatF feats(w + 1, n), full = g.edge_mask(), act = d.act;
+  GcanWorkspace ws;
+  std::vector<uint8_t> rep_flags;
+  size_t cf = 0, cr = 0, gf = 0, gr = 0;
+  for (Eigen::Index i : hold_idx) {
+    for (int pass = 0; pass < 2; ++pass) {
+      if (pass == 1)
+        for (int j = 0; j < ad; ++j) act(j, i) = d.act(j, i) + static_cast<float>(rng.uniform(-1, 1)) * astd(j);
+      const bool c = ac.check(d.obs.col(i).data(), d.next_obs.col(i).data(), act.col(i).data(), f, a_hat, rep_flags);
+      fill_graph(g, d.next_obs, i, i, d.obs, act, d.rew, prev, feats);
+      std::fill(ws.forced.begin(), ws.forced.end(), 0);
+      g.diagnose(feats, full, kGroupAct, ws);
+      bool gflag = false;
+      for (int j = od; j < od + ad; ++j) gflag = gflag || ws.flags[static_cast<size_t>(j)];
+      (pass == 0 ? cf : cr) += c;
+      (pass == 0 ? gf : gr) += gflag;
+    }
+    act.col(i) = d.act.col(i);
+  }
+  const double h = static_cast<double>(hold_idx.size());
+  ac.check_false_alarm = cf / h;
+  ac.check_recall = cr / h;
+  ac.gcan_false_alarm = gf / h;
+  ac.gcan_recall = gr / h;
+  ac.used = ac.check_recall - ac.check_false_alarm > ac.gcan_recall - ac.gcan_false_alarm;
+  if (std::getenv("RCFD_GCAN_DEBUG")) {
+    std::fprintf(stderr, "action check: R2 %.3f, held-out recall %.3f false alarms %.3f; GCAN recall %.3f false alarms %.3f; used %d\n",
+                 rep.action_check_r2, ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm, ac.used);
+    for (int j = 0; j < ad; ++j)
+      std::fprintf(stderr, "  action %d median %.4f threshold %.4f low %.4f\n", j, ac.median(j), ac.threshold(j), ac.low(j));
+  }
+}
+
 }  // namespace
 
 Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrainReport* report,
@@ -592,6 +791,9 @@ Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrai
   for (int j = 0; j < n; ++j)
     g.stats[static_cast<size_t>(j)].alpha =
         den[static_cast<size_t>(j)] > 0 ? static_cast<float>(std::clamp(num[static_cast<size_t>(j)] / den[static_cast<size_t>(j)], 0.0, 1.0)) : 1.0f;
+  // calibrated where the held-out states are certified clean (a corrupted state would make its
+  // clean action look inconsistent)
+  fit_action_check(g, d, train_idx, calib, prev, seed, rep);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (report) *report = rep;
   return g;
@@ -727,7 +929,7 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
 }
 
 Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, const std::vector<CorruptionEntry>* truth,
-                       bool duplicates) {
+                       bool duplicates, bool action_check) {
   if (d.obs_dim() != g.obs_dim() || d.act_dim() != g.act_dim())
     throw std::invalid_argument("repair: the dataset's sizes (" + std::to_string(d.obs_dim()) + " obs, " +
                                 std::to_string(d.act_dim()) + " act) differ from the GCAN's (" +
@@ -745,6 +947,26 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
     if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
   MatF other(w + 1, n), alt(w + 1, n);
   GcanWorkspace ws_alt;
+  // the inverse-dynamics check judges the actions instead of the GCAN (ActionCheck)
+  // with duplicates only, and only where both states of the transition are known clean (their two
+  // copies agree, or the corrupted copy took the clean one's value): a state the GCAN predicted is
+  // not exact enough for inverse dynamics, and makes its clean action look inconsistent
+  const bool check_acts = duplicates && action_check && !g.action_check.empty() && g.action_check.used;
+  std::vector<uint8_t> next_exact(static_cast<size_t>(d.size()), 0);
+  VecF ac_f, ac_hat;
+  std::vector<uint8_t> ac_repair;
+  // judges transition i's action from its (decided) state and next state, repairs it in out and
+  // writes the result into the now row of f
+  auto check_action = [&](Eigen::Index i, const float* next, MatF& f) {
+    const ActionCheck& ac = g.action_check;
+    if (!ac.check(out.obs.col(i).data(), next, d.act.col(i).data(), ac_f, ac_hat, ac_repair)) return;
+    for (int j = 0; j < ad; ++j) {
+      if (!ac_repair[static_cast<size_t>(j)]) continue;
+      flagged[1][static_cast<size_t>(i) * n + od + j] = 1;
+      out.act(j, i) = std::clamp(ac_hat(j), ac.a_lo(j), ac.a_hi(j));
+      f(0, od + j) = clip_feat((out.act(j, i) - g.scale_mean(od + j)) / g.scale_std(od + j));
+    }
+  };
   auto take_flags = [&](int el, Eigen::Index i, int lo, int hi) {
     for (int j = lo; j < hi; ++j)
       if (ws.flags[static_cast<size_t>(j)]) flagged[static_cast<size_t>(el)][static_cast<size_t>(i) * n + j] = 1;
@@ -795,6 +1017,7 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
     fill_graph(g, d.next_obs, i, i, ctx.obs, d.act, d.rew, prev, feats);
     if (duplicates && q >= 0) {
       // the next observation and the next transition's observation are the same state
+      next_exact[static_cast<size_t>(i)] = 1;
       if (!same_state(d.next_obs, i, d.obs, q)) {
         other = feats;
         for (int j = 0; j < od; ++j) other(0, j) = clip_feat((d.obs(j, q) - g.scale_mean(j)) / g.scale_std(j));
@@ -805,6 +1028,7 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
         MatF& bad = next_bad ? feats : other;
         MatF& good = next_bad ? other : feats;
         const float r_good = next_bad ? rb : ra;
+        next_exact[static_cast<size_t>(i)] = r_good <= 1.0f;
         if (r_good <= 1.0f) {
           for (int j = 0; j < n; ++j) ws.flags[static_cast<size_t>(j)] = j < od && bad(0, j) != good(0, j);
           for (int j = 0; j < od; ++j) bad(0, j) = good(0, j);
@@ -834,7 +1058,9 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
         }
         for (int j = 0; j < od; ++j) feats(0, j) = clip_feat((out.next_obs(j, i) - g.scale_mean(j)) / g.scale_std(j));
       }
-      g.diagnose(feats, full, kGroupAct | kGroupRew, ws);
+      const bool checked = check_acts && p >= 0 && next_exact[static_cast<size_t>(p)] && next_exact[static_cast<size_t>(i)];
+      if (checked) check_action(i, out.next_obs.col(i).data(), feats);
+      g.diagnose(feats, full, (checked ? 0u : static_cast<unsigned>(kGroupAct)) | kGroupRew, ws);
     } else {
       decide(d.next_obs, i, d.act, d.rew, kGroupObs | kGroupAct | kGroupRew);
     }

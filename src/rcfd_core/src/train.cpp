@@ -140,6 +140,7 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
       key("gcan", r.gcan);
       key("awr", r.awr);
       key("duplicates", r.duplicates);
+      key("action_check", r.action_check);
       key("lambda_consistency", g.lambda_consistency);
       key("gcan_steps", g.steps);
       key("gcan_batch", g.batch);
@@ -306,7 +307,17 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
       gb.save(gpath);
     }
     RepairReport rr;
-    repaired = repair_dataset(gcan, data, &rr, opt.truth, opt.rcfd.duplicates);
+    if (opt.message && !gcan.action_check.empty()) {
+      const ActionCheck& ac = gcan.action_check;
+      char buf[256];
+      std::snprintf(buf, sizeof buf,
+                    "GCAN: inverse-dynamics action check, held-out synthetic corruption: recall %.3f, false alarms %.3f "
+                    "(GCAN %.3f, %.3f): %s",
+                    ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
+                    !opt.rcfd.action_check ? "off (action_check: false)" : ac.used ? "judges the actions" : "the GCAN judges the actions");
+      opt.message(buf);
+    }
+    repaired = repair_dataset(gcan, data, &rr, opt.truth, opt.rcfd.duplicates, opt.rcfd.action_check);
     res.repair_json = rr.json();
     write_file_atomic((fs::path(opt.run_dir) / "repair.json").string(), res.repair_json + "\n");
     if (opt.message) opt.message("GCAN: repair " + res.repair_json);

@@ -283,12 +283,26 @@ int analyze_cmd(const AnalyzeArgs& a) {
                              {"samples", mi.samples}, {"bootstrap", mi.bootstrap},
                              {"bandwidth", {{"joint", mi.h_joint}, {"c", mi.h_c}, {"n", mi.h_n}}}};
   if (rt.has_gcan()) {
-    for (bool dup : {false, true}) {
+    const rcfd::ActionCheck& ac = rt.gcan().action_check;
+    if (!ac.empty()) {
+      std::printf("inverse-dynamics action check (held-out synthetic corruption): recall %.3f, false alarms %.3f; GCAN %.3f, "
+                  "%.3f: %s\n",
+                  ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
+                  ac.used ? "the check judges the actions in training's repair" : "the GCAN judges the actions");
+      j["action_check"] = {{"used", ac.used}, {"check_recall", ac.check_recall}, {"check_false_alarm", ac.check_false_alarm},
+                           {"gcan_recall", ac.gcan_recall}, {"gcan_false_alarm", ac.gcan_false_alarm}};
+    }
+    // GCAN alone (the runtime's regime); with the duplicate-state check; and with both checks, as
+    // training repairs (where the action check was chosen)
+    for (int pass = 0; pass < (ac.used ? 3 : 2); ++pass) {
+      const bool dup = pass > 0, check = pass == 2;
       rcfd::RepairReport rr;
-      rcfd::repair_dataset(rt.gcan(), d, &rr, records.empty() ? nullptr : &records, dup);
-      const char* key = dup ? "detection_with_duplicates" : "detection_gcan_only";
+      rcfd::repair_dataset(rt.gcan(), d, &rr, records.empty() ? nullptr : &records, dup, check);
+      const char* key = check ? "detection_with_duplicates_and_action_check" : dup ? "detection_with_duplicates" : "detection_gcan_only";
       j[key] = json::parse(rr.json());
-      std::printf("%s:\n", dup ? "diagnosis with the duplicate-state check" : "diagnosis by the GCAN alone");
+      std::printf("%s:\n", check ? "diagnosis with the duplicate-state and action checks (training's repair)"
+                            : dup ? "diagnosis with the duplicate-state check"
+                                  : "diagnosis by the GCAN alone");
       for (const auto& e : rr.elements) {
         if (e.has_truth && e.truth > 0)
           std::printf("  %-17s flagged %6zu of %zu, corrupted %6zu: precision %.3f recall %.3f F1 %.3f, repair RMSE %.3f -> %.3f\n",
@@ -422,7 +436,7 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
       j["gcan"] = {{"steps", r.gcan.steps}, {"seconds", r.gcan.seconds}, {"final_loss", r.gcan.final_loss},
                    {"final_pred_loss", r.gcan.final_pred_loss}, {"dag", r.gcan.dag},
                    {"calibration_samples", r.gcan.calibration_samples}, {"calibration_clean", r.gcan.calibration_clean},
-                   {"train_certified", r.gcan.train_certified}};
+                   {"train_certified", r.gcan.train_certified}, {"action_check_r2", r.gcan.action_check_r2}};
     }
     std::cout << j.dump() << std::endl;
   }

@@ -85,6 +85,35 @@ struct GcanChannelStats {
   float alpha = 1;      // repair weight
 };
 
+/// Inverse-dynamics check of logged actions (offline repair only; the runtime knows its own
+/// commands). The GCAN predicts an action from per-channel embeddings summed over the graph, which
+/// cannot form the products of state variables that inverse dynamics needs: on the HalfCheetah
+/// log its action detection reached F1 0.30 where least squares on quadratic features of
+/// (s, s' - s) reaches about 0.85 (README). a_k is predicted by least squares (ridge) on
+/// [1, z, upper triangle of z z^T], z = ((s_k - mean) / std, (s_{k+1} - s_k) / std_delta), fitted on
+/// the training transitions; a channel is flagged when |a^ - a| exceeds a fence on the held-out
+/// residuals of certified states (as the GCAN's, the spread comes from the lower half, which
+/// corruption barely moves; with a Laplace tail, heavier than a half-normal's), and a
+/// flagged transition's channels above `low` take a^. Whether it replaces the GCAN's action
+/// diagnosis is decided on held-out transitions with synthetic random corruption (U[-1, 1] action
+/// std per dimension): the detector with the larger recall minus false-alarm rate is used.
+struct ActionCheck {
+  VecF s_mean, s_std, d_std;     // per observation channel
+  MatF weights;                  // features x act_dim
+  VecF a_lo, a_hi;               // per action channel: the log's range (repairs are clipped to it)
+  VecF median, threshold, low;   // per action channel, on |a^ - a|
+  double check_recall = 0, check_false_alarm = 0, gcan_recall = 0, gcan_false_alarm = 0;  // held-out
+  bool used = false;             // replaces the GCAN's action diagnosis offline
+  bool empty() const { return weights.size() == 0; }
+  int obs_dim() const { return static_cast<int>(s_mean.size()); }
+  static int feature_count(int obs_dim) { return 1 + 2 * obs_dim + obs_dim * (2 * obs_dim + 1); }
+  /// features of one transition into f (sized feature_count), then the prediction into a_hat
+  void predict(const float* s, const float* s_next, VecF& f, VecF& a_hat) const;
+  /// Flags (0/1 per action channel) of a transition with logged action a; returns whether any
+  /// channel is over its threshold; a_hat and the per-channel repair flags are left for the caller.
+  bool check(const float* s, const float* s_next, const float* a, VecF& f, VecF& a_hat, std::vector<uint8_t>& repair) const;
+};
+
 /// Channel groups (elements): observation channels, action channels, the reward.
 enum GcanGroup : unsigned { kGroupObs = 1u, kGroupAct = 2u, kGroupRew = 4u };
 
@@ -169,6 +198,7 @@ class Gcan {
   MatF edge_mean;                       // nodes x nodes, clean-data mean of the attention edges
   std::vector<GcanChannelStats> stats;  // per channel
   MatF prior_a, prior_b;                // Beta(alpha, beta) per edge
+  ActionCheck action_check;             // empty in bundles written before it existed
 
   void save(Bundle& b) const;  // tensors "gcan.*" and metadata "rcfd.gcan.*"
   static Gcan load(const Bundle& b);
@@ -195,6 +225,7 @@ struct GcanTrainReport {
   size_t calibration_samples = 0;
   size_t train_certified = 0;  // > 0: trained on this many transitions certified clean by duplicates
   bool calibration_clean = false;  // calibrated on transitions whose two copies of the state agree
+  double action_check_r2 = 0;      // held-out R^2 of the inverse-dynamics prediction, mean over channels
   std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
 };
 
@@ -232,7 +263,13 @@ struct RepairReport {
 /// is judged by the GCAN alone, as at runtime, in a context of logged values (the calibration's
 /// regime: GCAN repairs are not accurate enough to feed back without one false alarm breeding
 /// the next).
+///
+/// action_check (with duplicates): where g.action_check was chosen over the GCAN's action
+/// diagnosis at training (ActionCheck::used), it judges the actions of the transitions whose two
+/// states are known exactly (copies that agree, or a corrupted copy replaced by the clean one);
+/// the GCAN judges the others. false: the GCAN judges every action.
 Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report,
-                       const std::vector<CorruptionEntry>* truth = nullptr, bool duplicates = true);
+                       const std::vector<CorruptionEntry>* truth = nullptr, bool duplicates = true,
+                       bool action_check = true);
 
 }  // namespace rcfd

@@ -45,6 +45,7 @@ struct RcfdConfig {
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
   bool duplicates = true;  // offline repair uses the two logged copies of each state (gcan.h)
+  bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
   GcanConfig gcan_cfg;  // includes lambda_consistency
 };
 
