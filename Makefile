@@ -28,8 +28,13 @@ all: build
 deps:
 	@bash scripts/deps.sh
 
+# catkin snapshots the environment at configure time; on a fresh clone that is before rcfd_msgs'
+# Python messages exist, so the tests' environment (rostopic, rostest) would lack them: configure
+# once more when the snapshot misses the devel space's Python path
 build: deps
 	$(CATKIN) -j$(JOBS)
+	@grep -q "PYTHONPATH='$(CURDIR)/$(DEVEL_DIR)/lib/python3/dist-packages" $(BUILD_DIR)/catkin_generated/setup_cached.sh || \
+	  $(CATKIN) -j$(JOBS) --force-cmake > $(BUILD_DIR)/reconfigure.log 2>&1 || { tail -n 40 $(BUILD_DIR)/reconfigure.log; exit 1; }
 
 # builds, runs every gtest and rostest, prints `N passed, N failed` last and fails on any failure.
 # Tests run two at a time: one Eigen thread each by default (tests that exercise two threads ask
