@@ -428,14 +428,14 @@ bool ActionCheck::check(const float* s, const float* s_next, const float* a, Vec
 
 namespace {
 
-// Fits g.action_check on the training transitions and calibrates it on the held-out ones (see
+// Fits g.action_check on the training transitions and calibrates it on the held-out ones, calib_idx (see
 // ActionCheck), then compares it with the GCAN's action diagnosis under synthetic corruption.
 void fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
-                      const std::vector<Eigen::Index>& hold_idx, const std::vector<int64_t>& prev, uint64_t seed,
+                      const std::vector<Eigen::Index>& calib_idx, const std::vector<int64_t>& prev, uint64_t seed,
                       GcanTrainReport& rep) {
   ActionCheck& ac = g.action_check;
   const int od = d.obs_dim(), ad = d.act_dim(), nf = ActionCheck::feature_count(od);
-  if (fit_idx.size() < static_cast<size_t>(2 * nf) || hold_idx.size() < 100) {
+  if (fit_idx.size() < static_cast<size_t>(2 * nf) || calib_idx.size() < 100) {
     ac = ActionCheck{};  // too little data for the fit: the GCAN alone judges actions
     return;
   }
@@ -480,13 +480,13 @@ void fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>
   // calibration on the held-out residuals (their actions may be corrupted: the fence reads the
   // spread from the lower half)
   VecF amean = VecF::Zero(ad);
-  for (Eigen::Index i : hold_idx) amean += d.act.col(i);
-  amean /= static_cast<float>(hold_idx.size());
+  for (Eigen::Index i : calib_idx) amean += d.act.col(i);
+  amean /= static_cast<float>(calib_idx.size());
   const double f_alarm = g.config().false_alarm;
   auto calibrate = [&] {
     std::vector<std::vector<float>> res(static_cast<size_t>(ad));
     std::vector<double> sse(static_cast<size_t>(ad), 0.0), sst(static_cast<size_t>(ad), 0.0);
-    for (Eigen::Index i : hold_idx) {
+    for (Eigen::Index i : calib_idx) {
       ac.predict(d.obs.col(i).data(), d.next_obs.col(i).data(), f, a_hat);
       for (int j = 0; j < ad; ++j) {
         const float r = a_hat(j) - d.act(j, i);
@@ -519,15 +519,15 @@ void fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>
   calibrate();
   // the two detectors on the held-out transitions, as logged and with synthetic corruption
   VecF astd = VecF::Zero(ad);
-  for (Eigen::Index i : hold_idx) astd += (d.act.col(i) - amean).cwiseAbs2();
-  astd = (astd / static_cast<float>(hold_idx.size())).cwiseSqrt();
+  for (Eigen::Index i : calib_idx) astd += (d.act.col(i) - amean).cwiseAbs2();
+  astd = (astd / static_cast<float>(calib_idx.size())).cwiseSqrt();
   Rng rng(seed ^ 0x510e527fade682d1ULL);
   const int n = g.nodes(), w = g.config().window;
   MatF feats(w + 1, n), full = g.edge_mask(), act = d.act;
   GcanWorkspace ws;
   std::vector<uint8_t> rep_flags;
   size_t cf = 0, cr = 0, gf = 0, gr = 0;
-  for (Eigen::Index i : hold_idx) {
+  for (Eigen::Index i : calib_idx) {
     for (int pass = 0; pass < 2; ++pass) {
       if (pass == 1)
         for (int j = 0; j < ad; ++j) act(j, i) = d.act(j, i) + static_cast<float>(rng.uniform(-1, 1)) * astd(j);
@@ -542,7 +542,7 @@ void fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>
     }
     act.col(i) = d.act.col(i);
   }
-  const double h = static_cast<double>(hold_idx.size());
+  const double h = static_cast<double>(calib_idx.size());
   ac.check_false_alarm = cf / h;
   ac.check_recall = cr / h;
   ac.gcan_false_alarm = gf / h;
@@ -947,8 +947,8 @@ Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report, co
     if (prev[static_cast<size_t>(i)] >= 0) next[static_cast<size_t>(prev[static_cast<size_t>(i)])] = i;
   MatF other(w + 1, n), alt(w + 1, n);
   GcanWorkspace ws_alt;
-  // the inverse-dynamics check judges the actions instead of the GCAN (ActionCheck)
-  // with duplicates only, and only where both states of the transition are known clean (their two
+  // the inverse-dynamics check (ActionCheck) judges the actions instead of the GCAN: with
+  // duplicates only, and only where both states of the transition are known exactly (their two
   // copies agree, or the corrupted copy took the clean one's value): a state the GCAN predicted is
   // not exact enough for inverse dynamics, and makes its clean action look inconsistent
   const bool check_acts = duplicates && action_check && !g.action_check.empty() && g.action_check.used;
