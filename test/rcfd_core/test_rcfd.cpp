@@ -76,6 +76,17 @@ CorruptionResult corrupted_linear_log(uint64_t log_seed, CorruptElement e, uint6
   return corrupt_dataset(rcfd_test::linear_system_log(60, 100, log_seed), o);
 }
 
+/// g through a bundle file (tmp(file)) and back; the saved bundle into *saved when asked
+Gcan round_trip(const Gcan& g, const std::string& file, Bundle* saved = nullptr) {
+  Bundle b;
+  g.save(b);
+  const auto path = tmp(file);
+  b.metadata["rcfd.algo"] = "gcan";
+  b.save(path.string());
+  if (saved) *saved = b;
+  return Gcan::load(Bundle::load(path.string()));
+}
+
 const DetectionCounts& element(const RepairReport& r, const std::string& name) {
   for (const auto& e : r.elements)
     if (e.element == name) return e;
@@ -159,12 +170,7 @@ TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
 
 TEST(Gcan, BundleRoundTripPredictsIdentically) {
   const Gcan& g = trained_gcan();
-  Bundle b;
-  g.save(b);
-  const auto path = tmp("gcan.rcfd");
-  b.metadata["rcfd.algo"] = "gcan";
-  b.save(path.string());
-  const Gcan h = Gcan::load(Bundle::load(path.string()));
+  const Gcan h = round_trip(g, "gcan.rcfd");
   MatF feats = MatF::Random(g.config().window + 1, g.nodes()), mask = MatF::Ones(g.nodes(), g.nodes());
   GcanWorkspace w1, w2;
   g.predict(feats, mask, w1);
@@ -435,11 +441,7 @@ TEST(Gcan, InverseDynamicsCheckFindsCorruptedActions) {
   EXPECT_GT(kept, clean_n * 95 / 100);
   // round trip: the same check, the same repair
   Bundle bundle;
-  g.save(bundle);
-  const auto path = tmp("gcan_action_check.rcfd");
-  bundle.metadata["rcfd.algo"] = "gcan";
-  bundle.save(path.string());
-  const Gcan h = Gcan::load(Bundle::load(path.string()));
+  const Gcan h = round_trip(g, "gcan_action_check.rcfd", &bundle);
   EXPECT_EQ(h.action_check.used, ac.used);
   EXPECT_EQ((h.action_check.weights - ac.weights).cwiseAbs().maxCoeff(), 0.0f);
   EXPECT_EQ((h.action_check.threshold - ac.threshold).cwiseAbs().maxCoeff(), 0.0f);

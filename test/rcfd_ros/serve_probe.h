@@ -44,6 +44,21 @@ ros::Subscriber record(ros::NodeHandle& nh, const std::string& topic, uint32_t q
   });
 }
 
+/// Runs a shell command; its exit status (pclose's, -1 when it could not start) and stdout.
+struct CommandResult {
+  int status;
+  std::string out;
+};
+inline CommandResult run_command(const std::string& cmd) {
+  FILE* f = popen(cmd.c_str(), "r");
+  if (!f) return {-1, ""};
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+  return {pclose(f), out};
+}
+
 struct ServeProbe {
   std::mutex mu;
   std::vector<rcfd_msgs::Transition> transitions;
@@ -98,12 +113,10 @@ inline void expect_returns_equal_rcfd_eval(ServeProbe& p, const std::string& rcf
   const std::string cmd = rcfd_bin + " eval --env hopper --model " + model + " --episodes " + std::to_string(k + 3) +
                           " --seed " + std::to_string(seed) + " --max-repaired " + std::to_string(max_repaired) +
                           " --json 2>/dev/null";
-  FILE* f = popen(cmd.c_str(), "r");
-  ASSERT_NE(f, nullptr) << cmd;
-  std::string out, last;
-  char buf[4096];
-  while (fgets(buf, sizeof buf, f)) out += buf;
-  ASSERT_EQ(pclose(f), 0) << cmd << "\n" << out;
+  const CommandResult r = run_command(cmd);
+  ASSERT_EQ(r.status, 0) << cmd << "\n" << r.out;
+  const std::string& out = r.out;
+  std::string last;
   for (size_t a = 0, b; (b = out.find('\n', a)) != std::string::npos; a = b + 1)
     if (out[a] == '{') last = out.substr(a, b - a);
   const auto j = nlohmann::json::parse(last);

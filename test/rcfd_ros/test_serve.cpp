@@ -14,7 +14,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdio>
 #include <functional>
 #include <mutex>
 
@@ -23,17 +22,10 @@ std::string g_model;
 
 // What a user types: rostopic (Python) must decode every topic the nodes publish, the standard
 // /diagnostics (python3-diagnostic-msgs) and our own messages (rcfd_msgs' generated Python).
-std::string run_command(const std::string& cmd) {
-  std::string out;
-  FILE* f = popen((cmd + " 2>&1").c_str(), "r");
-  if (!f) return "popen failed: " + cmd;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
-  const int rc = pclose(f);
-  return rc == 0 ? out : "exit status " + std::to_string(rc) + ": " + out;
+std::string echo(const std::string& args) {
+  const auto r = rcfd_test::run_command("timeout 30 rostopic echo -n 1 " + args + " 2>&1");
+  return r.status == 0 ? r.out : "exit status " + std::to_string(r.status) + ": " + r.out;
 }
-
 }  // namespace
 
 TEST(Serve, ReturnsThroughRosEqualRcfdEval) {
@@ -75,14 +67,13 @@ TEST(Serve, PublishesADiagnosisPerState) {
 TEST(Serve, RostopicEchoesEveryTopic) {
   rcfd_test::ServeProbe p;
   ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 5; }));
-  const std::string diag = run_command(
-      "timeout 30 rostopic echo -n 1 --filter \"any(s.name == 'policy: policy' for s in m.status)\" /diagnostics");
+  const std::string diag = echo("--filter \"any(s.name == 'policy: policy' for s in m.status)\" /diagnostics");
   EXPECT_NE(diag.find("name: \"policy: policy\""), std::string::npos) << diag;
   EXPECT_NE(diag.find("hardware_id"), std::string::npos) << diag;
-  const std::string d = run_command("timeout 30 rostopic echo -n 1 /rcfd/diagnosis");
+  const std::string d = echo("/rcfd/diagnosis");
   EXPECT_NE(d.find("compute_time_us"), std::string::npos) << d;
   EXPECT_NE(d.find("rootz/position"), std::string::npos) << d;
-  const std::string t = run_command("timeout 30 rostopic echo -n 1 /rcfd/transitions");
+  const std::string t = echo("/rcfd/transitions");
   EXPECT_NE(t.find("next_observation"), std::string::npos) << t;
 }
 
