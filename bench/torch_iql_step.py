@@ -80,6 +80,7 @@ def main():
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--infer-reps", type=int, default=20000)
     ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--no-bf16", action="store_true", help="skip the step under CPU autocast to bfloat16")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     torch.manual_seed(0)
@@ -88,17 +89,26 @@ def main():
     act = torch.rand(B, a.act) * 2 - 1
     r = torch.randn(B, 1)
     d = (torch.rand(B, 1) < 0.01).float()
-    by_threads = {}
-    for th in [int(x) for x in a.threads.split(",")]:
+    def time_steps(th, bf16):
         torch.set_num_threads(th)
         agent = Iql(a.obs, a.act, a.hidden)
+        # autocast runs the products in bfloat16 (oneDNN, AMX where the CPU has it), as rcfd's
+        # --matmul bf16; its weight cache must be off, or casts made under no_grad lose their grad
+        ctx = lambda: torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16, cache_enabled=False)
         for _ in range(a.warmup):
-            agent.update(s, act, r, s2, d)
+            with ctx():
+                agent.update(s, act, r, s2, d)
         t0 = time.perf_counter()
         for _ in range(a.steps):
-            agent.update(s, act, r, s2, d)
-        by_threads[th] = (time.perf_counter() - t0) * 1e3 / a.steps
-    best_th = min(by_threads, key=by_threads.get)
+            with ctx():
+                agent.update(s, act, r, s2, d)
+        return (time.perf_counter() - t0) * 1e3 / a.steps
+
+    threads = [int(x) for x in a.threads.split(",")]
+    by_threads = {th: time_steps(th, False) for th in threads}
+    bf16_by_threads = {} if a.no_bf16 else {th: time_steps(th, True) for th in threads}
+    settings = [(ms, th, "fp32") for th, ms in by_threads.items()] + [(ms, th, "bf16") for th, ms in bf16_by_threads.items()]
+    best_ms, best_th, best_prec = min(settings)
     torch.set_num_threads(1)
     pi = mlp([a.obs, a.hidden, a.hidden, a.act], nn.Tanh())
     x = torch.randn(1, a.obs)
@@ -110,11 +120,14 @@ def main():
             pi(x)
         infer_us = (time.perf_counter() - t0) * 1e6 / a.infer_reps
     for th, ms in sorted(by_threads.items()):
-        print(f"torch IQL step, {th} thread(s): {ms:.2f} ms")
+        print(f"torch IQL step, fp32, {th} thread(s): {ms:.2f} ms")
+    for th, ms in sorted(bf16_by_threads.items()):
+        print(f"torch IQL step, autocast bf16, {th} thread(s): {ms:.2f} ms")
     print(f"torch policy inference (1 thread, no_grad): {infer_us:.1f} us")
     if a.json:
-        print(json.dumps({"torch_iql_step_ms": by_threads[best_th], "torch_best_threads": best_th,
+        print(json.dumps({"torch_iql_step_ms": best_ms, "torch_best_threads": best_th, "torch_best_precision": best_prec,
                           "torch_iql_step_ms_by_threads": {str(k): v for k, v in by_threads.items()},
+                          "torch_iql_step_ms_bf16_by_threads": {str(k): v for k, v in bf16_by_threads.items()},
                           "torch_policy_infer_us": infer_us, "torch_version": torch.__version__}))
 
 

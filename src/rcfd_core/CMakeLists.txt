@@ -29,6 +29,7 @@ add_custom_command(OUTPUT ${RCFD_MJCF_HEADER}
 
 add_library(rcfd_core
   src/tape.cpp
+  src/gemm.cpp
   src/layers.cpp
   src/optim.cpp
   src/bundle.cpp
@@ -61,7 +62,7 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
-  foreach(t tape_grad layers optim bundle iql env sac train edac cql corrupt rcfd)
+  foreach(t tape_grad gemm layers optim bundle iql env sac train edac cql corrupt rcfd)
     catkin_add_gtest(test_core_${t} ${RCFD_TEST_DIR}/test_${t}.cpp)
     target_link_libraries(test_core_${t} rcfd_core gtest_main)
     rcfd_apply_flags(test_core_${t})

@@ -1,8 +1,10 @@
 // Proves that a steady-state training step and single-sample inference do no heap allocation:
 // every malloc/calloc/realloc/aligned allocation in the process is counted while they run.
+#include <rcfd_core/gemm.h>
 #include <rcfd_core/iql.h>
 
 #include "linear_system.h"
+#include "random_batch.h"
 
 #include <rcfd_core/runtime.h>
 
@@ -81,23 +83,7 @@ static const int kHooks = 1;
 
 using namespace rcfd;
 
-namespace {
-Batch make_batch(int obs, int act, int B, uint64_t seed) {
-  Rng rng(seed);
-  Batch b;
-  b.obs.resize(obs, B);
-  b.act.resize(act, B);
-  b.next_obs.resize(obs, B);
-  b.rew.resize(1, B);
-  b.done = MatF::Zero(1, B);
-  rng.fill_normal(b.obs);
-  rng.fill_uniform(b.act, -1, 1);
-  rng.fill_normal(b.next_obs);
-  rng.fill_normal(b.rew);
-  b.done(0, 3) = 1;
-  return b;
-}
-}  // namespace
+using rcfd_test::make_batch;
 
 TEST(NoAlloc, CounterWorks) {
   ASSERT_TRUE(kHooks);
@@ -130,6 +116,26 @@ TEST_P(NoAllocThreads, SteadyStateIqlStep) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Threads, NoAllocThreads, ::testing::Values(1, 2));
+
+// the same with the products on the AMX tile unit (packing buffers grow in the warm-up only)
+TEST_P(NoAllocThreads, SteadyStateIqlStepBf16) {
+  if (!amx_bf16_available()) GTEST_SKIP() << "no AMX-BF16 on this CPU or kernel";
+  set_matmul_precision(MatmulPrecision::kBf16);
+  Eigen::setNbThreads(GetParam());
+  IqlConfig cfg;
+  cfg.obs_dim = 11;
+  cfg.act_dim = 3;
+  cfg.hidden = {256, 256};
+  Iql iql(cfg, 7);
+  const Batch b1 = make_batch(11, 3, 256, 1), b2 = make_batch(11, 3, 256, 2);
+  for (int i = 0; i < 3; ++i) iql.update(i % 2 ? b1 : b2);
+  g_allocs = 0;
+  g_counting = true;
+  for (int i = 0; i < 5; ++i) iql.update(i % 2 ? b1 : b2);
+  g_counting = false;
+  set_matmul_precision(MatmulPrecision::kFloat32);
+  EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 5 steady-state bf16 IQL steps with " << GetParam() << " thread(s)";
+}
 
 TEST(NoAlloc, SingleSampleInference) {
   Rng rng(3);

@@ -71,20 +71,30 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
   EngineBenchResult r;
   r.iql_step_gflop = iql_step_flop(cfg, opt.batch) / 1e9;
   const int saved_threads = Eigen::nbThreads();
+  const MatmulPrecision saved_precision = matmul_precision();
+  std::vector<MatmulPrecision> precisions = {MatmulPrecision::kFloat32};
+  if (opt.bf16 && amx_bf16_available()) precisions.push_back(MatmulPrecision::kBf16);
   double best = 1e300;
-  for (int th : opt.threads) {
-    Eigen::setNbThreads(th);
-    Iql iql(cfg, opt.seed);
-    for (int i = 0; i < opt.warmup_steps; ++i) iql.update(b);
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < opt.steps; ++i) iql.update(b);
-    const double ms = seconds_since(t0) * 1e3 / opt.steps;
-    r.iql_step_ms_by_threads[th] = ms;
-    if (ms < best) {
-      best = ms;
-      r.best_threads = th;
+  r.iql_step_ms_fp32 = 1e300;
+  for (MatmulPrecision p : precisions) {
+    set_matmul_precision(p);
+    for (int th : opt.threads) {
+      Eigen::setNbThreads(th);
+      Iql iql(cfg, opt.seed);
+      for (int i = 0; i < opt.warmup_steps; ++i) iql.update(b);
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int i = 0; i < opt.steps; ++i) iql.update(b);
+      const double ms = seconds_since(t0) * 1e3 / opt.steps;
+      (p == MatmulPrecision::kBf16 ? r.iql_step_ms_bf16_by_threads : r.iql_step_ms_by_threads)[th] = ms;
+      if (p == MatmulPrecision::kFloat32) r.iql_step_ms_fp32 = std::min(r.iql_step_ms_fp32, ms);
+      if (ms < best) {
+        best = ms;
+        r.best_threads = th;
+        r.best_precision = p;
+      }
     }
   }
+  set_matmul_precision(saved_precision);
   Eigen::setNbThreads(saved_threads);
   r.iql_step_ms = best;
   r.iql_step_gflops = r.iql_step_gflop / (best * 1e-3);

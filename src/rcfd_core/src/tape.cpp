@@ -2,11 +2,38 @@
 // order) are written close to the math; derived ops at the end use only primitives.
 #include "rcfd_core/tape.h"
 
+#include "rcfd_core/gemm.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <type_traits>
 
 namespace rcfd {
+
+namespace {
+
+// dst (+= where accumulate) op(a) op(b) in bf16 on the AMX tile unit, when this is a float tape,
+// bf16 products were asked for and are available, and the product is large enough (gemm.h).
+// Returns false to leave the product to Eigen (which also reports any shape mismatch).
+template <typename T, typename MA, typename MB, typename MD>
+bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate) {
+  if constexpr (!std::is_same_v<T, float>) {
+    return false;
+  } else {
+    if (effective_matmul_precision() != MatmulPrecision::kBf16) return false;
+    const Eigen::Index m = ta ? a.cols() : a.rows(), k = ta ? a.rows() : a.cols();
+    const Eigen::Index kb = tb ? b.cols() : b.rows(), n = tb ? b.rows() : b.cols();
+    if (k != kb || dst.rows() != m || dst.cols() != n) return false;
+    if (m < kBf16MinDim || n < kBf16MinDim || k < kBf16MinDim) return false;
+    gemm_bf16_amx(ta, tb, static_cast<int>(m), static_cast<int>(n), static_cast<int>(k), a.data(),
+                  static_cast<int>(a.outerStride()), b.data(), static_cast<int>(b.outerStride()), dst.data(),
+                  static_cast<int>(dst.outerStride()), accumulate);
+    return true;
+  }
+}
+
+}  // namespace
 
 namespace {
 constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
@@ -156,7 +183,7 @@ Var Tape<T>::matmul(Var a, Var b) {
   Node& n = push(Op::kMatMul, a.id, b.id);
   // c = a b
   n.own_val.resize(A.rows(), B.cols());
-  n.own_val.noalias() = A * B;
+  if (!bf16_product<T>(false, A, false, B, n.own_val, false)) n.own_val.noalias() = A * B;
   return finish(n);
 }
 
@@ -180,10 +207,14 @@ Var Tape<T>::linear(Var w, Var x, Var b, int members) {
   Y.resize(W.rows(), X.cols());
   // y_k = W_k x_k + b_k
   if (shared) {
-    Y.noalias() = W * X;
+    if (!bf16_product<T>(false, W, false, X, Y, false)) Y.noalias() = W * X;
   } else {
-    for (int k = 0; k < members; ++k)
-      Y.middleRows(k * out, out).noalias() = W.middleRows(k * out, out) * X.middleRows(k * in, in);
+    for (int k = 0; k < members; ++k) {
+      const auto Wk = W.middleRows(k * out, out);
+      const auto Xk = X.middleRows(k * in, in);
+      if (!bf16_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false))
+        Y.middleRows(k * out, out).noalias() = Wk * Xk;
+    }
   }
   Y.colwise() += Bv.col(0);
   return finish(n);
@@ -603,8 +634,9 @@ void Tape<T>::backward_node(Node& n) {
     case Op::kMatMul: {
       const Matrix &A = *nodes_[n.a]->val, &B = *nodes_[n.b]->val;
       // da = dc b^T, db = a^T dc
-      accumulate(n.a, dY * B.transpose());
-      accumulate(n.b, A.transpose() * dY);
+      Node &na = *nodes_[n.a], &nb = *nodes_[n.b];
+      if (!(na.requires_grad && bf16_product<T>(false, dY, true, B, *na.grad, true))) accumulate(n.a, dY * B.transpose());
+      if (!(nb.requires_grad && bf16_product<T>(true, A, false, dY, *nb.grad, true))) accumulate(n.b, A.transpose() * dY);
       break;
     }
     case Op::kLinear: {
@@ -613,19 +645,22 @@ void Tape<T>::backward_node(Node& n) {
       const Eigen::Index out = W.rows() / members, in = W.cols();
       if (X.rows() == in) {
         // dW = dy x^T, dx = W^T dy
-        accumulate(n.a, dY * X.transpose());
-        accumulate(n.b, W.transpose() * dY);
+        Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
+        if (!(nw.requires_grad && bf16_product<T>(false, dY, true, X, *nw.grad, true))) accumulate(n.a, dY * X.transpose());
+        if (!(nx.requires_grad && bf16_product<T>(true, W, false, dY, *nx.grad, true))) accumulate(n.b, W.transpose() * dY);
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
         for (int k = 0; k < members; ++k) {
           const auto dYk = dY.middleRows(k * out, out);
           if (nw.requires_grad) {
             auto g = nw.grad->middleRows(k * out, out);
-            g.noalias() += dYk * X.middleRows(k * in, in).transpose();
+            const auto Xk = X.middleRows(k * in, in);
+            if (!bf16_product<T>(false, dYk, true, Xk, g, true)) g.noalias() += dYk * Xk.transpose();
           }
           if (nx.requires_grad) {
             auto g = nx.grad->middleRows(k * in, in);
-            g.noalias() += W.middleRows(k * out, out).transpose() * dYk;
+            const auto Wk = W.middleRows(k * out, out);
+            if (!bf16_product<T>(true, Wk, false, dYk, g, true)) g.noalias() += Wk.transpose() * dYk;
           }
         }
         if (nw.requires_grad && (nw.grad->rows() != W.rows() || nw.grad->cols() != W.cols()))

@@ -7,6 +7,7 @@
 #include <rcfd_core/corrupt.h>
 #include <rcfd_core/edac.h>
 #include <rcfd_core/eval.h>
+#include <rcfd_core/gemm.h>
 #include <rcfd_core/train.h>
 #include <rcfd_core/runtime.h>
 #include <rcfd_core/gcan.h>
@@ -82,6 +83,7 @@ struct BenchEngineArgs {
   bool torch = true;
   std::string torch_script = std::string(RCFD_WORKSPACE_DIR) + "/bench/torch_iql_step.py";
   std::string python = "/usr/bin/python3";
+  bool bf16 = true;
   bool json = false;
 };
 
@@ -91,19 +93,30 @@ int bench_engine(const BenchEngineArgs& a) {
     throw UserError("--torch-script " + a.torch_script + ": no such file (or pass --no-torch)");
   rcfd::EngineBenchOptions opt;
   opt.steps = a.steps;
+  opt.bf16 = a.bf16;
   std::cerr << "[bench engine] IQL update step, Hopper sizes (obs 11, act 3, hidden 256x256, batch 256), "
-            << opt.steps << " steps per thread setting...\n";
+            << opt.steps << " steps per thread setting, fp32"
+            << (a.bf16 && rcfd::amx_bf16_available() ? " and bf16 (AMX)" : "") << " products...\n";
+  if (a.bf16 && !rcfd::amx_bf16_available())
+    std::printf("bf16 products: not timed (this CPU or kernel offers no AMX-BF16)\n");
   const rcfd::EngineBenchResult r = rcfd::bench_engine(opt);
   json j;
   for (const auto& [th, ms] : r.iql_step_ms_by_threads) {
-    std::printf("rcfd  IQL step, %d thread(s): %.3f ms\n", th, ms);
+    std::printf("rcfd  IQL step, fp32 products, %d thread(s): %.3f ms\n", th, ms);
     j["iql_step_ms_by_threads"][std::to_string(th)] = ms;
   }
-  std::printf("rcfd  IQL step best (%d threads): %.3f ms, %.3f GFLOP per step, %.1f GFLOP/s achieved\n",
+  for (const auto& [th, ms] : r.iql_step_ms_bf16_by_threads) {
+    std::printf("rcfd  IQL step, bf16 products, %d thread(s): %.3f ms\n", th, ms);
+    j["iql_step_ms_bf16_by_threads"][std::to_string(th)] = ms;
+  }
+  const char* prec = rcfd::matmul_precision_name(r.best_precision);
+  std::printf("rcfd  IQL step best (%s, %d threads): %.3f ms, %.3f GFLOP per step, %.1f GFLOP/s achieved\n", prec,
               r.best_threads, r.iql_step_ms, r.iql_step_gflop, r.iql_step_gflops);
   std::printf("rcfd  policy inference 11-256-256-3, single sample: %.3f us\n", r.policy_infer_us);
   j["iql_step_ms"] = r.iql_step_ms;
   j["iql_best_threads"] = r.best_threads;
+  j["iql_best_precision"] = prec;
+  j["iql_step_ms_fp32"] = r.iql_step_ms_fp32;
   j["iql_step_gflop"] = r.iql_step_gflop;
   j["iql_step_gflops"] = r.iql_step_gflops;
   j["policy_infer_us"] = r.policy_infer_us;
@@ -127,11 +140,16 @@ int bench_engine(const BenchEngineArgs& a) {
       std::fputs(out.substr(0, out.size() - last_line(out).size() - 1).c_str(), stdout);
       std::fputs("\n", stdout);
       for (auto it = tj.begin(); it != tj.end(); ++it) j[it.key()] = it.value();
+      // both sides at their best setting (threads, and precision where each offers bf16)
       const double ratio = tj["torch_iql_step_ms"].get<double>() / r.iql_step_ms;
+      const double ratio32 = tj["torch_iql_step_ms"].get<double>() / r.iql_step_ms_fp32;
       const double iratio = tj["torch_policy_infer_us"].get<double>() / r.policy_infer_us;
       j["iql_speedup_vs_torch"] = ratio;
+      j["iql_speedup_vs_torch_fp32_products"] = ratio32;
       j["infer_speedup_vs_torch"] = iratio;
-      std::printf("speed-up over PyTorch's best thread setting: IQL step %.2fx, policy inference %.1fx\n", ratio, iratio);
+      std::printf("speed-up over PyTorch's best setting: IQL step %.2fx (rcfd %s; %.2fx with fp32 products), policy "
+                  "inference %.1fx\n",
+                  ratio, prec, ratio32, iratio);
     }
   }
   if (a.json) std::cout << j.dump() << std::endl;
@@ -347,6 +365,7 @@ int analyze_cmd(const AnalyzeArgs& a) {
 // ---- rcfd train ----
 struct TrainArgs {
   std::string algo, config, out, run_dir;
+  std::string matmul = "fp32";
   std::vector<std::string> bags;
   int64_t steps = 100000, eval_every = -1;
   int eval_episodes = -1;
@@ -362,6 +381,15 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
     if (!fs::exists(b)) throw UserError("--bag " + b + ": no such file");
   const fs::path out_dir = fs::absolute(a.out).parent_path();
   if (!fs::is_directory(out_dir)) throw UserError("--out " + a.out + ": directory " + out_dir.string() + " does not exist");
+  rcfd::MatmulPrecision matmul;
+  try {
+    matmul = rcfd::parse_matmul_precision(a.matmul);
+  } catch (const std::invalid_argument& e) {
+    throw UserError(std::string("--matmul: ") + e.what());
+  }
+  if (matmul == rcfd::MatmulPrecision::kBf16 && !rcfd::amx_bf16_available())
+    throw UserError("--matmul bf16: this CPU or kernel offers no AMX-BF16 tile unit (use --matmul fp32)");
+  rcfd::set_matmul_precision(matmul);
   rcfd::TrainOptions opt = rcfd::load_train_options(a.config, a.algo);
   opt.steps = a.steps;
   opt.seed = a.seed;
@@ -395,9 +423,9 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
     }
     data.shrink();
   }
-  std::fprintf(stderr, "[train] %s on %lld transitions (%s), %lld steps, seed %llu, run folder %s%s\n", a.algo.c_str(),
-               static_cast<long long>(data.size()), data.info.env.c_str(), static_cast<long long>(a.steps),
-               static_cast<unsigned long long>(a.seed), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
+  std::fprintf(stderr, "[train] %s on %lld transitions (%s), %lld steps, seed %llu, %s products, run folder %s%s\n",
+               a.algo.c_str(), static_cast<long long>(data.size()), data.info.env.c_str(), static_cast<long long>(a.steps),
+               static_cast<unsigned long long>(a.seed), a.matmul.c_str(), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
   const bool tty = ::isatty(2);
   // CorruptionRecords only score the offline repair (rcfd); training never reads them
   if (!truth.empty()) opt.truth = &truth;
@@ -428,7 +456,7 @@ int train_cmd(const TrainArgs& a, const std::string& cmdline) {
   if (a.json) {
     json j = {{"algo", a.algo}, {"out", a.out}, {"run_dir", opt.run_dir}, {"steps", r.steps}, {"seconds", r.seconds},
               {"steps_per_s", r.steps_per_s}, {"final_return", r.final_return}, {"final_normalized", r.final_normalized},
-              {"resumed_from", r.resumed_from}, {"transitions", data.size()}, {"seed", a.seed}};
+              {"resumed_from", r.resumed_from}, {"transitions", data.size()}, {"seed", a.seed}, {"matmul", a.matmul}};
     for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
     if (!std::isnan(r.final_unrepaired_normalized)) j["final_unrepaired_normalized"] = r.final_unrepaired_normalized;
     if (!r.repair_json.empty()) {
@@ -918,6 +946,7 @@ int main(int argc, char** argv) {
   bench_eng->add_flag("!--no-torch", be.torch, "skip the PyTorch reference");
   bench_eng->add_option("--torch-script", be.torch_script, "PyTorch reference script")->capture_default_str();
   bench_eng->add_option("--python", be.python, "Python interpreter with torch")->capture_default_str();
+  bench_eng->add_flag("!--no-bf16", be.bf16, "time float32 products only (by default bf16 products on AMX too)");
   bench_eng->add_flag("--json", be.json, "print a one-line JSON summary last");
 
   std::string ss_in, ss_out, ss_comp = "lz4";
@@ -959,6 +988,10 @@ int main(int argc, char** argv) {
   trc->add_option("--eval-every", tr.eval_every, "steps between evaluations (default from the config)");
   trc->add_option("--eval-episodes", tr.eval_episodes, "episodes per evaluation (default from the config)");
   trc->add_flag("--resume", tr.resume, "continue from the run folder's checkpoint");
+  trc->add_option("--matmul", tr.matmul,
+                  "precision of the large matrix products: fp32, or bf16 on the AMX tile unit (float32 sums; "
+                  "a resumed run must use the same)")
+      ->capture_default_str();
   trc->add_flag("--json", tr.json, "print a one-line JSON summary last");
 
   AnalyzeArgs an;

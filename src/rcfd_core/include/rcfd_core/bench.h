@@ -1,6 +1,7 @@
 // rcfd_core: engine benchmarks (run by `rcfd bench engine`). Timings, never tests.
 #pragma once
 
+#include "rcfd_core/gemm.h"
 #include "rcfd_core/iql.h"
 
 #include <map>
@@ -17,13 +18,17 @@ struct EngineBenchOptions {
   int steps = 200;
   int infer_reps = 200000;
   std::vector<int> threads = {1, 2};
+  bool bf16 = true;  // also time the step with bf16 products (where amx_bf16_available())
   uint64_t seed = 0;
 };
 
 struct EngineBenchResult {
-  std::map<int, double> iql_step_ms_by_threads;
+  std::map<int, double> iql_step_ms_by_threads;       // float32 products
+  std::map<int, double> iql_step_ms_bf16_by_threads;  // bf16 products (empty where not timed)
   int best_threads = 1;
-  double iql_step_ms = 0;       // at best_threads
+  MatmulPrecision best_precision = MatmulPrecision::kFloat32;
+  double iql_step_ms = 0;       // at best_threads and best_precision
+  double iql_step_ms_fp32 = 0;  // best float32 setting
   double iql_step_gflop = 0;    // floating-point work of one step (matrix products), GFLOP
   double iql_step_gflops = 0;   // achieved GFLOP/s at best_threads
   double policy_infer_us = 0;   // one observation through the 11-256-256-3 actor

@@ -1,0 +1,43 @@
+// rcfd_core: the precision of the engine's large matrix products.
+//
+// float32 (the default) runs every product through Eigen. bf16 runs the large float products of
+// the tape (linear layers and matmul, forward and backward, every dimension >= kBf16MinDim) on the
+// CPU's AMX tile unit: operands are rounded to bfloat16 (round to nearest even), products are
+// accumulated in float32 and the result is float32, the same arithmetic as PyTorch's CPU autocast
+// to bfloat16. Everything else (activations, losses, optimiser, parameters) stays float32, and
+// double tapes (gradient tests) never use it. Where the CPU lacks AMX-BF16 or the kernel refuses
+// tile data, bf16 falls back to float32 (amx_bf16_available() says which).
+#pragma once
+
+#include <string>
+
+namespace rcfd {
+
+enum class MatmulPrecision { kFloat32, kBf16 };
+
+/// Process-wide; set it before training starts (not while a tape is recording on another thread).
+void set_matmul_precision(MatmulPrecision p);
+MatmulPrecision matmul_precision();
+/// The precision products actually run at: kBf16 only where it was requested and AMX is usable.
+MatmulPrecision effective_matmul_precision();
+/// "fp32" / "bf16"; parse throws std::invalid_argument naming the accepted values.
+const char* matmul_precision_name(MatmulPrecision p);
+MatmulPrecision parse_matmul_precision(const std::string& s);
+
+/// CPUID reports AMX-TILE and AMX-BF16 and the kernel granted this process tile data
+/// (arch_prctl ARCH_REQ_XCOMP_PERM). Checked once.
+bool amx_bf16_available();
+
+/// Products smaller than this in any dimension stay on Eigen (padding to AMX tiles would waste
+/// more than the tile unit gains).
+constexpr int kBf16MinDim = 32;
+
+/// C (m x n, column-major, leading dimension ldc) = op(A) op(B), or += when accumulate; op(A) is
+/// m x k, op(B) is k x n; A and B are column-major with leading dimensions lda, ldb and are read
+/// transposed where ta / tb. Operands are rounded to bfloat16, sums are float32. Requires
+/// amx_bf16_available(). Deterministic: the same inputs give bit-identical outputs. Uses
+/// thread-local packing buffers that grow once and are then reused (no steady-state allocation).
+void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb,
+                   float* C, int ldc, bool accumulate);
+
+}  // namespace rcfd
