@@ -43,6 +43,11 @@ void check_grad(const std::string& name, const std::vector<MatD>& xs, const Buil
   TapeD t;
   MatD R;
   std::vector<Var> vars;
+  // a first pass on other inputs leaves stale gradients in the reused buffers: the checked pass
+  // must not depend on them (gradients of intermediate records are not zeroed before backward)
+  std::vector<MatD> other = xs;
+  for (auto& x : other) x = x * 0.7 + MatD::Constant(x.rows(), x.cols(), 0.05);
+  eval(other, f, &R, t, &vars);
   eval(xs, f, &R, t, &vars);
   std::vector<MatD> analytic;
   for (Var v : vars) analytic.push_back(t.grad(v));
@@ -92,6 +97,35 @@ TEST(TapeGrad, Linear) {
   // ensemble of 3 members, stacked input
   check_grad("linear ensemble stacked", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
              [](TapeD& t, auto& v) { return t.linear(v[0], v[1], v[2], 3); });
+}
+
+// gradients of intermediate records start unzeroed ("fresh") and take their first contribution
+// by assignment: check the records that write part of an intermediate's gradient (ensemble
+// blocks, slices) and one that feeds an op twice
+TEST(TapeGrad, IntermediateGradientsStartFresh) {
+  check_grad("linear ensemble stacked of tanh", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
+             [](TapeD& t, auto& v) { return t.linear(v[0], t.tanh(v[1]), v[2], 3); });
+  check_grad("slices of one tanh", {rnd(5, 4, 3)}, [](TapeD& t, auto& v) {
+    const Var h = t.tanh(v[0]);
+    return t.add(t.slice_rows(h, 1, 3), t.slice_cols(t.slice_rows(h, 0, 3), 0, 4));
+  });
+  check_grad("one tanh used twice", {rnd(3, 3, 4)}, [](TapeD& t, auto& v) {
+    const Var h = t.tanh(v[0]);
+    return t.matmul(h, h);
+  });
+}
+
+// a record that requires a gradient but does not reach the loss reads zero after backward
+TEST(TapeGrad, UnreachedRecordsReadZero) {
+  TapeD t;
+  const Var x = t.variable(rnd(3, 2, 1));
+  const Var unused = t.exp(x);
+  const Var loss = t.sum(t.square(x));
+  t.backward(loss);
+  ASSERT_EQ(t.grad(unused).rows(), 3);
+  ASSERT_EQ(t.grad(unused).cols(), 2);
+  EXPECT_EQ(t.grad(unused).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_NEAR(t.grad(x)(0, 0), 2 * t.value(x)(0, 0), 1e-12);
 }
 
 TEST(TapeGrad, BinaryBroadcast) {

@@ -2,9 +2,10 @@
 //
 // The column-major product C = op(A) op(B) is computed as its row-major transpose
 // C^T = op(B)^T op(A)^T: rows p of C^T are columns of C, so C's own memory takes the tile stores.
-// The left factor L = op(B)^T (n x k) is packed row-major in bf16, the right factor
-// R = op(A)^T (k x m) in the tile unit's pair-interleaved ("VNNI") layout, both zero-padded to
-// multiples of 32. One 32 x 32 block of C^T lives in four accumulator tiles for the whole k loop.
+// The left factor L = op(B)^T (n x k) is packed in bf16 rows, the right factor R = op(A)^T (k x m)
+// in the tile unit's pair-interleaved ("VNNI") layout, both zero-padded to multiples of 32 and
+// stored tile by tile (each 1 KB tile contiguous). One 32 x 32 block of C^T lives in four
+// accumulator tiles for the whole k loop.
 //
 // The AMX and AVX-512 code is enabled per function (target attributes), so a portable build
 // (RCFD_NATIVE=OFF) still runs on CPUs without them: gemm_bf16_amx is only called after
@@ -75,68 +76,13 @@ RCFD_AMX void configure_tiles() {
   _tile_loadconfig(&cfg);
 }
 
-// L (rows x kp, row-major bf16) from the logical rows x k matrix whose (p, j) element is src[p*sp + j*sk]
-RCFD_AMX void pack_left(int rows, int rows_p, int k, int kp, const float* src, long sp, long sk, uint16_t* out) {
-  const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i gather_idx = _mm512_mullo_epi32(iota, _mm512_set1_epi32(static_cast<int>(sk)));
-  for (int p = 0; p < rows_p; ++p) {
-    uint16_t* row = out + static_cast<long>(p) * kp;
-    if (p >= rows) {
-      std::memset(row, 0, sizeof(uint16_t) * static_cast<size_t>(kp));
-      continue;
-    }
-    const float* s = src + p * sp;
-    for (int j = 0; j < kp; j += 16) {
-      const __mmask16 m = head_mask(k - j);
-      const __m512 v = sk == 1 ? _mm512_maskz_loadu_ps(m, s + j)
-                               : _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, gather_idx, s + j * sk, 4);
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(row + j), (__m256i)_mm512_cvtneps_pbh(v));
-    }
-  }
-}
-
-// R in pair-interleaved layout: word (j, q) of out (kp/2 x cols_p, 32-bit words) holds elements
-// (2j, q) and (2j+1, q) of the logical k x cols matrix whose (i, q) element is src[i*sk + q*sq]
-RCFD_AMX void pack_right(int k, int kp, int cols, int cols_p, const float* src, long sk, long sq, uint16_t* out) {
-  const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i col_idx = _mm512_mullo_epi32(iota, _mm512_set1_epi32(static_cast<int>(sq)));
-  const __m256i pair_idx = _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(static_cast<int>(sq)));
-  // [a0 .. a15 b0 .. b15] -> [a0 b0 a1 b1 ...]
-  const __m512i interleave = _mm512_setr_epi32(0x00100000, 0x00110001, 0x00120002, 0x00130003, 0x00140004, 0x00150005,
-                                               0x00160006, 0x00170007, 0x00180008, 0x00190009, 0x001A000A, 0x001B000B,
-                                               0x001C000C, 0x001D000D, 0x001E000E, 0x001F000F);
-  for (int j = 0; j < kp / 2; ++j) {
-    const int i = 2 * j;
-    uint16_t* row = out + static_cast<long>(j) * cols_p * 2;
-    if (i >= k) {
-      std::memset(row, 0, sizeof(uint16_t) * 2 * static_cast<size_t>(cols_p));
-      continue;
-    }
-    const bool second = i + 1 < k;
-    for (int q = 0; q < cols_p; q += 16) {
-      const __mmask16 m = head_mask(cols - q);
-      __m512i packed;
-      if (sk == 1 && second) {
-        // the pair is adjacent in memory: gather 64-bit pairs, already in interleaved order
-        const float* s = src + i + q * sq;
-        const __m512d lo = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), static_cast<__mmask8>(m & 0xFF), pair_idx, s, 4);
-        const __m512d hi = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), static_cast<__mmask8>(m >> 8), pair_idx, s + 8 * sq, 4);
-        packed = (__m512i)_mm512_cvtne2ps_pbh(_mm512_castpd_ps(hi), _mm512_castpd_ps(lo));
-      } else {
-        __m512 a, b = _mm512_setzero_ps();
-        if (sq == 1) {
-          a = _mm512_maskz_loadu_ps(m, src + i * sk + q);
-          if (second) b = _mm512_maskz_loadu_ps(m, src + (i + 1) * sk + q);
-        } else {
-          a = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, col_idx, src + i * sk + q * sq, 4);
-          if (second) b = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, col_idx, src + (i + 1) * sk + q * sq, 4);
-        }
-        packed = _mm512_permutexvar_epi16(interleave, (__m512i)_mm512_cvtne2ps_pbh(b, a));
-      }
-      _mm512_storeu_si512(row + 2 * q, packed);
-    }
-  }
-}
+// Both factors are stored tile by tile, each tile 1 KB and contiguous (16 rows of 64 bytes), so
+// every tile load reads one sequential block; with KB = kp / 32 tiles along k:
+//   L: tile (p / 16, j / 32) at ((p / 16) KB + j / 32) * 512, row p % 16, element j % 32;
+//   R: tile (q / 16, j / 32) at ((q / 16) KB + j / 32) * 512, row (j / 2) % 16 holding the words
+//      (pairs of k) of columns q..q+15.
+inline long left_tile(int p, int j, int kb) { return (static_cast<long>(p / 16) * kb + j / 32) * 512; }
+inline long right_tile(int q, int j, int kb) { return (static_cast<long>(q / 16) * kb + j / 32) * 512; }
 
 // the 16 x 16 matrix of 32-bit words in r (row i in r[i]) transposed in place
 RCFD_AMX inline void transpose16(__m512i r[16]) {
@@ -170,9 +116,23 @@ RCFD_AMX inline __m512i interleave_halves(__m512i v) {
   return _mm512_permutexvar_epi16(idx, v);
 }
 
-// pack_left where the rows are contiguous (sp == 1) and the k axis is strided: 16 rows x 32 k
-// at a time, as pair words, through one word transpose
+// L from the logical rows x k matrix with element (p, j) at src[p sp + j], k contiguous
+RCFD_AMX void pack_left(int rows, int rows_p, int k, int kp, const float* src, long sp, uint16_t* out) {
+  const int kb = kp / 32;
+  for (int p = 0; p < rows_p; ++p) {
+    const float* s = src + p * sp;
+    for (int j = 0; j < kp; j += 16) {
+      const __m512 v = p < rows ? _mm512_maskz_loadu_ps(head_mask(k - j), s + j) : _mm512_setzero_ps();
+      uint16_t* dst = out + left_tile(p, j, kb) + (p % 16) * 32 + j % 32;
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), (__m256i)_mm512_cvtneps_pbh(v));
+    }
+  }
+}
+
+// L from the logical rows x k matrix with element (p, j) at src[p + j sk], rows contiguous:
+// 16 rows x 32 k at a time, as pair words, through one word transpose
 RCFD_AMX void pack_left_strided(int rows, int rows_p, int k, int kp, const float* src, long sk, uint16_t* out) {
+  const int kb = kp / 32;
   __m512i w[16];
   for (int p = 0; p < rows_p; p += 16) {
     const __mmask16 pm = head_mask(rows - p);
@@ -184,14 +144,30 @@ RCFD_AMX void pack_left_strided(int rows, int rows_p, int k, int kp, const float
         w[t] = interleave_halves((__m512i)_mm512_cvtne2ps_pbh(b, a));  // word r: pair t of row p + r
       }
       transpose16(w);  // word t of w[r]: pair t of row p + r
-      for (int r = 0; r < 16; ++r) _mm512_storeu_si512(out + static_cast<long>(p + r) * kp + j, w[r]);
+      uint16_t* dst = out + left_tile(p, j, kb);
+      for (int r = 0; r < 16; ++r) _mm512_storeu_si512(dst + r * 32, w[r]);
     }
   }
 }
 
-// pack_right where the k axis is contiguous (sk == 1): for each column the pairs are adjacent,
-// 16 columns x 32 k at a time through one word transpose
+// R from the logical k x cols matrix with element (i, q) at src[i sk + q], columns contiguous
+RCFD_AMX void pack_right(int k, int kp, int cols, int cols_p, const float* src, long sk, uint16_t* out) {
+  const int kb = kp / 32;
+  for (int j = 0; j < kp / 2; ++j) {
+    const int i = 2 * j;
+    for (int q = 0; q < cols_p; q += 16) {
+      const __mmask16 m = head_mask(cols - q);
+      const __m512 a = i < k ? _mm512_maskz_loadu_ps(m, src + i * sk + q) : _mm512_setzero_ps();
+      const __m512 b = i + 1 < k ? _mm512_maskz_loadu_ps(m, src + (i + 1) * sk + q) : _mm512_setzero_ps();
+      _mm512_storeu_si512(out + right_tile(q, i, kb) + (j % 16) * 32, interleave_halves((__m512i)_mm512_cvtne2ps_pbh(b, a)));
+    }
+  }
+}
+
+// R from the logical k x cols matrix with element (i, q) at src[i + q sq], k contiguous: the pairs
+// are adjacent, 16 columns x 32 k at a time through one word transpose
 RCFD_AMX void pack_right_strided(int k, int kp, int cols, int cols_p, const float* src, long sq, uint16_t* out) {
+  const int kb = kp / 32;
   __m512i w[16];
   for (int q = 0; q < cols_p; q += 16) {
     for (int i = 0; i < kp; i += 32) {
@@ -205,7 +181,8 @@ RCFD_AMX void pack_right_strided(int k, int kp, int cols, int cols_p, const floa
         }
       }
       transpose16(w);  // word c of w[t]: pair i/2 + t of column q + c
-      for (int t = 0; t < 16; ++t) _mm512_storeu_si512(out + static_cast<long>(i / 2 + t) * cols_p * 2 + 2 * q, w[t]);
+      uint16_t* dst = out + right_tile(q, i, kb);
+      for (int t = 0; t < 16; ++t) _mm512_storeu_si512(dst + t * 32, w[t]);
     }
   }
 }
@@ -213,8 +190,7 @@ RCFD_AMX void pack_right_strided(int k, int kp, int cols, int cols_p, const floa
 // out (rows x cols, row-major, ld) (+)= L R for the packed factors
 RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols, int kp, float* out, long ld,
                        bool accumulate, float* block) {
-  const int rows_p = round32(rows), cols_p = round32(cols);
-  const long lstride = static_cast<long>(kp) * 2, rstride = static_cast<long>(cols_p) * 4;
+  const int rows_p = round32(rows), cols_p = round32(cols), kb = kp / 32;
   for (int p = 0; p < rows_p; p += 32) {
     for (int q = 0; q < cols_p; q += 32) {
       const bool full = p + 32 <= rows && q + 32 <= cols;
@@ -236,14 +212,15 @@ RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols,
         _tile_zero(2);
         _tile_zero(3);
       }
-      const uint16_t* l0 = L + static_cast<long>(p) * kp;
-      const uint16_t* l1 = l0 + 16L * kp;
-      for (int j = 0; j < kp; j += 32) {
-        const uint16_t* r = R + static_cast<long>(j / 2) * cols_p * 2 + 2 * q;
-        _tile_loadd(4, l0 + j, lstride);
-        _tile_loadd(5, l1 + j, lstride);
-        _tile_loadd(6, r, rstride);
-        _tile_loadd(7, r + 32, rstride);
+      const uint16_t* l0 = L + left_tile(p, 0, kb);
+      const uint16_t* l1 = L + left_tile(p + 16, 0, kb);
+      const uint16_t* r0 = R + right_tile(q, 0, kb);
+      const uint16_t* r1 = R + right_tile(q + 16, 0, kb);
+      for (int t = 0; t < kb; ++t) {
+        _tile_loadd(4, l0 + t * 512, 64);
+        _tile_loadd(5, l1 + t * 512, 64);
+        _tile_loadd(6, r0 + t * 512, 64);
+        _tile_loadd(7, r1 + t * 512, 64);
         _tile_dpbf16ps(0, 4, 6);
         _tile_dpbf16ps(1, 4, 7);
         _tile_dpbf16ps(2, 5, 6);
@@ -280,6 +257,12 @@ MatmulPrecision parse_matmul_precision(const std::string& s) {
   throw std::invalid_argument("matmul precision: expected fp32 or bf16, got '" + s + "'");
 }
 
+bool bf16_worthwhile(long m, long n, long k) {
+  if (m < 8 || n < 8 || k < 8) return false;
+  auto r32 = [](long x) { return (x + 31) / 32 * 32; };
+  return static_cast<double>(r32(m)) * r32(n) * r32(k) <= 4.0 * static_cast<double>(m) * n * k;
+}
+
 bool amx_bf16_available() {
   static const bool ok = detect_amx_bf16();
   return ok;
@@ -303,12 +286,12 @@ void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int ld
   if (tb)
     pack_left_strided(n, rows_p, k, kp, B, ldb, s.left.data());
   else
-    pack_left(n, rows_p, k, kp, B, ldb, 1, s.left.data());
+    pack_left(n, rows_p, k, kp, B, ldb, s.left.data());
   // R(i, q) = op(A)(q, i): A(q, i) = A[q + i lda], or with ta A(i, q) = A[i + q lda]
   if (ta)
     pack_right_strided(k, kp, m, cols_p, A, lda, s.right.data());
   else
-    pack_right(k, kp, m, cols_p, A, lda, 1, s.right.data());
+    pack_right(k, kp, m, cols_p, A, lda, s.right.data());
   multiply(s.left.data(), s.right.data(), n, m, kp, C, ldc, accumulate, s.block);
 }
 

@@ -13,11 +13,11 @@ namespace rcfd {
 
 namespace {
 
-// dst (+= where accumulate) op(a) op(b) in bf16 on the AMX tile unit, when this is a float tape,
-// bf16 products were asked for and are available, and the product is large enough (gemm.h).
-// Returns false to leave the product to Eigen (which also reports any shape mismatch).
+// bf16 on the AMX tile unit applies to dst = op(a) op(b) when this is a float tape, bf16 products
+// were asked for and are available, and the product is large enough (gemm.h); otherwise Eigen
+// computes it (and reports any shape mismatch)
 template <typename T, typename MA, typename MB, typename MD>
-bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate) {
+bool bf16_fits(bool ta, const MA& a, bool tb, const MB& b, const MD& dst) {
   if constexpr (!std::is_same_v<T, float>) {
     return false;
   } else {
@@ -25,12 +25,23 @@ bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool acc
     const Eigen::Index m = ta ? a.cols() : a.rows(), k = ta ? a.rows() : a.cols();
     const Eigen::Index kb = tb ? b.cols() : b.rows(), n = tb ? b.rows() : b.cols();
     if (k != kb || dst.rows() != m || dst.cols() != n) return false;
-    if (m < kBf16MinDim || n < kBf16MinDim || k < kBf16MinDim) return false;
-    gemm_bf16_amx(ta, tb, static_cast<int>(m), static_cast<int>(n), static_cast<int>(k), a.data(),
-                  static_cast<int>(a.outerStride()), b.data(), static_cast<int>(b.outerStride()), dst.data(),
-                  static_cast<int>(dst.outerStride()), accumulate);
-    return true;
+    return bf16_worthwhile(m, n, k);
   }
+}
+
+template <typename MA, typename MB, typename MD>
+void bf16_run(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate) {
+  gemm_bf16_amx(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()),
+                static_cast<int>(ta ? a.rows() : a.cols()), a.data(), static_cast<int>(a.outerStride()), b.data(),
+                static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate);
+}
+
+// dst = op(a) op(b), or += when accumulate, in bf16 where it fits; false: left to Eigen
+template <typename T, typename MA, typename MB, typename MD>
+bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate) {
+  if (!bf16_fits<T>(ta, a, tb, b, dst)) return false;
+  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, dst, accumulate);
+  return true;
 }
 
 }  // namespace
@@ -120,7 +131,32 @@ void Tape<T>::accumulate(int id, const E& e) {
   if (g.rows() != e.rows() || g.cols() != e.cols())
     shape_error(std::string("backward of ") + op_name(n.op) + " (gradient)",
                 shape_str(g.rows(), g.cols()), e.rows(), e.cols());
-  g.noalias() += e;
+  if (n.grad_fresh) {
+    g.noalias() = e;
+    n.grad_fresh = false;
+  } else {
+    g.noalias() += e;
+  }
+}
+
+template <typename T>
+typename Tape<T>::Matrix& Tape<T>::partial_grad(Node& n) {
+  if (n.grad_fresh) {
+    n.grad->setZero();
+    n.grad_fresh = false;
+  }
+  return *n.grad;
+}
+
+template <typename T>
+template <typename MA, typename MB>
+bool Tape<T>::accumulate_bf16(int id, bool ta, const MA& a, bool tb, const MB& b) {
+  Node& n = *nodes_[static_cast<size_t>(id)];
+  if (!n.requires_grad) return true;
+  if (!bf16_fits<T>(ta, a, tb, b, *n.grad)) return false;
+  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, *n.grad, !n.grad_fresh);
+  n.grad_fresh = false;
+  return true;
 }
 
 // ... and its broadcast-reducing form: e has the full r x c shape, reduced to b's shape
@@ -613,16 +649,33 @@ void Tape<T>::backward(Var loss) {
   if (L.rows() != 1 || L.cols() != 1) shape_error("backward", "a 1x1 loss", L.rows(), L.cols());
   if (!node(loss).requires_grad)
     throw std::invalid_argument("backward: the loss does not depend on any parameter or variable");
-  // zero every gradient the pass can reach (parameters included)
+  // leaves (parameters, whose gradient other records may share) start at zero; the gradients of
+  // the other records start fresh: sized, not zeroed, their first contribution written
   for (int i = 0; i <= loss.id; ++i) {
     Node& n = *nodes_[static_cast<size_t>(i)];
-    if (n.requires_grad) n.grad->setZero(n.val->rows(), n.val->cols());
+    if (!n.requires_grad) continue;
+    if (n.op == Op::kLeaf) {
+      n.grad->setZero(n.val->rows(), n.val->cols());
+      n.grad_fresh = false;
+    } else {
+      n.grad->resize(n.val->rows(), n.val->cols());
+      n.grad_fresh = true;
+    }
   }
-  (*node(loss).grad)(0, 0) = T(1);
-  // one reverse loop: the recording order is topological
+  Node& top = node(loss);
+  (*top.grad)(0, 0) = T(1);
+  top.grad_fresh = false;
+  // one reverse loop: the recording order is topological, so a record's gradient is complete
+  // when it is reached; one still fresh received nothing, is zero and passes nothing on
   for (int i = loss.id; i >= 0; --i) {
     Node& n = *nodes_[static_cast<size_t>(i)];
-    if (n.requires_grad && n.op != Op::kLeaf) backward_node(n);
+    if (!n.requires_grad || n.op == Op::kLeaf) continue;
+    if (n.grad_fresh) {
+      n.grad->setZero();  // grad() of it reads zero
+      n.grad_fresh = false;
+      continue;
+    }
+    backward_node(n);
   }
 }
 
@@ -634,9 +687,8 @@ void Tape<T>::backward_node(Node& n) {
     case Op::kMatMul: {
       const Matrix &A = *nodes_[n.a]->val, &B = *nodes_[n.b]->val;
       // da = dc b^T, db = a^T dc
-      Node &na = *nodes_[n.a], &nb = *nodes_[n.b];
-      if (!(na.requires_grad && bf16_product<T>(false, dY, true, B, *na.grad, true))) accumulate(n.a, dY * B.transpose());
-      if (!(nb.requires_grad && bf16_product<T>(true, A, false, dY, *nb.grad, true))) accumulate(n.b, A.transpose() * dY);
+      if (!accumulate_bf16(n.a, false, dY, true, B)) accumulate(n.a, dY * B.transpose());
+      if (!accumulate_bf16(n.b, true, A, false, dY)) accumulate(n.b, A.transpose() * dY);
       break;
     }
     case Op::kLinear: {
@@ -645,22 +697,29 @@ void Tape<T>::backward_node(Node& n) {
       const Eigen::Index out = W.rows() / members, in = W.cols();
       if (X.rows() == in) {
         // dW = dy x^T, dx = W^T dy
-        Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
-        if (!(nw.requires_grad && bf16_product<T>(false, dY, true, X, *nw.grad, true))) accumulate(n.a, dY * X.transpose());
-        if (!(nx.requires_grad && bf16_product<T>(true, W, false, dY, *nx.grad, true))) accumulate(n.b, W.transpose() * dY);
+        if (!accumulate_bf16(n.a, false, dY, true, X)) accumulate(n.a, dY * X.transpose());
+        if (!accumulate_bf16(n.b, true, W, false, dY)) accumulate(n.b, W.transpose() * dY);
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
+        // the members' blocks tile the input gradient exactly: a fresh one is written, not added to
+        const bool x_fresh = nx.grad_fresh;
+        nx.grad_fresh = false;
         for (int k = 0; k < members; ++k) {
           const auto dYk = dY.middleRows(k * out, out);
           if (nw.requires_grad) {
-            auto g = nw.grad->middleRows(k * out, out);
+            auto g = partial_grad(nw).middleRows(k * out, out);
             const auto Xk = X.middleRows(k * in, in);
             if (!bf16_product<T>(false, dYk, true, Xk, g, true)) g.noalias() += dYk * Xk.transpose();
           }
           if (nx.requires_grad) {
             auto g = nx.grad->middleRows(k * in, in);
             const auto Wk = W.middleRows(k * out, out);
-            if (!bf16_product<T>(true, Wk, false, dYk, g, true)) g.noalias() += Wk.transpose() * dYk;
+            if (!bf16_product<T>(true, Wk, false, dYk, g, !x_fresh)) {
+              if (x_fresh)
+                g.noalias() = Wk.transpose() * dYk;
+              else
+                g.noalias() += Wk.transpose() * dYk;
+            }
           }
         }
         if (nw.requires_grad && (nw.grad->rows() != W.rows() || nw.grad->cols() != W.cols()))
@@ -763,7 +822,7 @@ void Tape<T>::backward_node(Node& n) {
       Node& na = *nodes_[n.a];
       if (na.requires_grad) {
         if (n.i0 + dY.rows() > na.grad->rows()) shape_error("backward of slice_rows", "rows in range", dY.rows(), dY.cols());
-        na.grad->middleRows(n.i0, dY.rows()) += dY;
+        partial_grad(na).middleRows(n.i0, dY.rows()) += dY;
       }
       break;
     }
@@ -771,7 +830,7 @@ void Tape<T>::backward_node(Node& n) {
       Node& na = *nodes_[n.a];
       if (na.requires_grad) {
         if (n.i0 + dY.cols() > na.grad->cols()) shape_error("backward of slice_cols", "columns in range", dY.rows(), dY.cols());
-        na.grad->middleCols(n.i0, dY.cols()) += dY;
+        partial_grad(na).middleCols(n.i0, dY.cols()) += dY;
       }
       break;
     }

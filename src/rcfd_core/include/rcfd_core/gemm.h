@@ -1,7 +1,7 @@
 // rcfd_core: the precision of the engine's large matrix products.
 //
 // float32 (the default) runs every product through Eigen. bf16 runs the large float products of
-// the tape (linear layers and matmul, forward and backward, every dimension >= kBf16MinDim) on the
+// the tape (linear layers and matmul, forward and backward; see bf16_worthwhile) on the
 // CPU's AMX tile unit: operands are rounded to bfloat16 (round to nearest even), products are
 // accumulated in float32 and the result is float32, the same arithmetic as PyTorch's CPU autocast
 // to bfloat16. Everything else (activations, losses, optimiser, parameters) stays float32, and
@@ -28,9 +28,11 @@ MatmulPrecision parse_matmul_precision(const std::string& s);
 /// (arch_prctl ARCH_REQ_XCOMP_PERM). Checked once.
 bool amx_bf16_available();
 
-/// Products smaller than this in any dimension stay on Eigen (padding to AMX tiles would waste
-/// more than the tile unit gains).
-constexpr int kBf16MinDim = 32;
+/// Whether an m x n x k product goes to the tile unit in bf16 mode: every dimension at least 8 and
+/// the padding to whole tiles (multiples of 32) at most 4x the work, so an input layer of 11-17
+/// features qualifies (the tile unit is ~20x Eigen's float32 rate here) and a 1- or 3-output head
+/// stays on Eigen.
+bool bf16_worthwhile(long m, long n, long k);
 
 /// C (m x n, column-major, leading dimension ldc) = op(A) op(B), or += when accumulate; op(A) is
 /// m x k, op(B) is k x n; A and B are column-major with leading dimensions lda, ldb and are read

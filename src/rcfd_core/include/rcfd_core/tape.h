@@ -203,7 +203,8 @@ class Tape {
   T scalar(Var v) const;
 
   /// Reverse pass from a 1 x 1 value: zeroes every gradient this tape reaches (parameter
-  /// gradients included), seeds d loss = 1 and runs the records in reverse once.
+  /// gradients included), seeds d loss = 1 and runs the records in reverse once. Records that
+  /// receive no gradient are skipped (their gradient is zero).
   void backward(Var loss);
 
  private:
@@ -214,6 +215,9 @@ class Tape {
     T s0 = 0, s1 = 0;
     int bcast = 0;  // broadcast mode of b for binary ops
     bool requires_grad = false;
+    // during backward(): the gradient buffer holds no value yet and stands for zero, so the first
+    // contribution is written instead of added (saves zeroing every intermediate gradient)
+    bool grad_fresh = false;
     Matrix own_val, own_grad, aux, aux2;
     Matrix* val = &own_val;
     Matrix* grad = &own_grad;
@@ -233,6 +237,11 @@ class Tape {
   void backward_node(Node& n);
   template <typename E>
   void accumulate(int id, const E& e);
+  // the gradient of n for a write to part of it (zeroed first where it is still fresh)
+  Matrix& partial_grad(Node& n);
+  // grad(id) (+)= op(a) op(b) in bf16 on AMX where gemm.h's conditions hold; false: not done
+  template <typename MA, typename MB>
+  bool accumulate_bf16(int id, bool ta, const MA& a, bool tb, const MB& b);
   template <typename E>
   void accumulate_reduced(int id, int bcast, const E& e);
 
