@@ -7,6 +7,7 @@ installs OpenBLAS so torch does not run on the reference BLAS). Prints a human s
 --json a last line {"torch_iql_step_ms": ..., "torch_policy_infer_us": ..., ...}."""
 import argparse
 import json
+import statistics
 import time
 
 import torch
@@ -78,6 +79,7 @@ def main():
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--warmup", type=int, default=10)
+    ap.add_argument("--blocks", type=int, default=5, help="step time = median over this many blocks of steps")
     ap.add_argument("--infer-reps", type=int, default=20000)
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--no-bf16", action="store_true", help="skip the step under CPU autocast to bfloat16")
@@ -98,11 +100,17 @@ def main():
         for _ in range(a.warmup):
             with ctx():
                 agent.update(s, act, r, s2, d)
-        t0 = time.perf_counter()
-        for _ in range(a.steps):
-            with ctx():
-                agent.update(s, act, r, s2, d)
-        return (time.perf_counter() - t0) * 1e3 / a.steps
+        # the median over blocks of steps, as rcfd bench engine times its own step
+        block_ms = []
+        blocks = max(1, min(a.blocks, a.steps))
+        for k in range(blocks):
+            n = a.steps // blocks + (1 if k < a.steps % blocks else 0)
+            t0 = time.perf_counter()
+            for _ in range(n):
+                with ctx():
+                    agent.update(s, act, r, s2, d)
+            block_ms.append((time.perf_counter() - t0) * 1e3 / n)
+        return statistics.median(block_ms)
 
     threads = [int(x) for x in a.threads.split(",")]
     by_threads = {th: time_steps(th, False) for th in threads}

@@ -70,7 +70,7 @@ if(CATKIN_ENABLE_TESTING)
   target_include_directories(test_ros_cli PRIVATE ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_ros_cli ${catkin_LIBRARIES} gtest_main)
   target_compile_definitions(test_ros_cli PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>" RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config"
-                             RCFD_SHIPPED_BUNDLE="${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd")
+                             RCFD_SHIPPED_BUNDLE="${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd" RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}")
   add_dependencies(test_ros_cli rcfd)
   rcfd_apply_flags(test_ros_cli)
 

@@ -97,6 +97,11 @@ TEST(TapeGrad, Linear) {
   // ensemble of 3 members, stacked input
   check_grad("linear ensemble stacked", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
              [](TapeD& t, auto& v) { return t.linear(v[0], v[1], v[2], 3); });
+  // fused with the rectifier (inputs away from the kink at 0 of the pre-activation)
+  check_grad("linear_relu", {rnd(5, 3, 1), rnd(3, 4, 2), rnd(5, 1, 3)},
+             [](TapeD& t, auto& v) { return t.linear_relu(v[0], v[1], v[2]); });
+  check_grad("linear_relu ensemble stacked", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
+             [](TapeD& t, auto& v) { return t.linear_relu(v[0], t.tanh(v[1]), v[2], 3); });
 }
 
 // gradients of intermediate records start unzeroed ("fresh") and take their first contribution

@@ -71,6 +71,36 @@ TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   r = run("bench engine --steps 0 --no-torch");
   EXPECT_NE(r.rc, 0);
   EXPECT_NE(r.out.find("--steps must be positive"), std::string::npos) << r.out;
+  const std::string bag = std::string(RCFD_WORKSPACE_DIR) + "/bags/hopper-medium-replay.bag";
+  const std::string cfg = std::string(RCFD_WORKSPACE_DIR) + "/config/hopper.yaml";
+  r = run("train --algo iql --bag " + bag + " --config " + cfg + " --out /tmp/never.rcfd --matmul fp16");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("--matmul: matmul precision: expected fp32 or bf16, got 'fp16'"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists("/tmp/never.rcfd"));
+}
+
+// a short IQL run with bf16 products on the tile unit: it trains, says so, and repeats exactly
+TEST(Cli, TrainWithBf16Products) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_bf16_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string bag = std::string(RCFD_WORKSPACE_DIR) + "/bags/hopper-medium-replay.bag";
+  const std::string cfg = std::string(RCFD_WORKSPACE_DIR) + "/config/hopper.yaml";
+  auto train = [&](const std::string& name) {
+    return run("train --algo iql --bag " + bag + " --config " + cfg + " --steps 300 --eval-every 300 --eval-episodes 1 " +
+               "--seed 4 --matmul bf16 --out " + (dir / (name + ".rcfd")).string() + " --run-dir " + (dir / name).string() +
+               " --json");
+  };
+  const Result a = train("a");
+  if (a.rc != 0 && a.out.find("offers no AMX-BF16") != std::string::npos) GTEST_SKIP() << "no AMX-BF16 here";
+  ASSERT_EQ(a.rc, 0) << a.out;
+  EXPECT_NE(a.out.find("bf16 products"), std::string::npos) << a.out;
+  const auto ja = nlohmann::json::parse(last_line(a.out));
+  EXPECT_EQ(ja["matmul"], "bf16");
+  EXPECT_TRUE(std::isfinite(ja["final_return"].get<double>()));
+  const Result b = train("b");
+  ASSERT_EQ(b.rc, 0) << b.out;
+  EXPECT_EQ(nlohmann::json::parse(last_line(b.out))["final_return"], ja["final_return"]);
+  fs::remove_all(dir);
 }
 
 TEST(Cli, CollectInspectSubsampleEval) {

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
+#include <vector>
 
 #include "rcfd_core/eval.h"
 #include "rcfd_core/sac.h"
@@ -82,9 +83,17 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
       Eigen::setNbThreads(th);
       Iql iql(cfg, opt.seed);
       for (int i = 0; i < opt.warmup_steps; ++i) iql.update(b);
-      const auto t0 = std::chrono::steady_clock::now();
-      for (int i = 0; i < opt.steps; ++i) iql.update(b);
-      const double ms = seconds_since(t0) * 1e3 / opt.steps;
+      // the median over blocks of steps: one slow stretch of this shared VM does not decide
+      const int blocks = std::max(1, std::min(opt.blocks, opt.steps));
+      std::vector<double> block_ms;
+      for (int k = 0; k < blocks; ++k) {
+        const int n = opt.steps / blocks + (k < opt.steps % blocks ? 1 : 0);
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int i = 0; i < n; ++i) iql.update(b);
+        block_ms.push_back(seconds_since(t0) * 1e3 / n);
+      }
+      std::sort(block_ms.begin(), block_ms.end());
+      const double ms = blocks % 2 ? block_ms[blocks / 2] : 0.5 * (block_ms[blocks / 2 - 1] + block_ms[blocks / 2]);
       (p == MatmulPrecision::kBf16 ? r.iql_step_ms_bf16_by_threads : r.iql_step_ms_by_threads)[th] = ms;
       if (p == MatmulPrecision::kFloat32) r.iql_step_ms_fp32 = std::min(r.iql_step_ms_fp32, ms);
       if (ms < best) {

@@ -79,6 +79,11 @@ Var Linear::forward(TapeF& t, Var x, bool frozen) {
   return t.linear(t.param(weight), x, t.param(bias), members_);
 }
 
+Var Linear::forward_relu(TapeF& t, Var x, bool frozen) {
+  if (frozen) return t.linear_relu(t.constant(weight.value), x, t.constant(bias.value), members_);
+  return t.linear_relu(t.param(weight), x, t.param(bias), members_);
+}
+
 void Linear::collect(ParamList& out) {
   out.push_back(&weight);
   out.push_back(&bias);
@@ -139,8 +144,13 @@ void Mlp::init(Rng& rng, const LinearInit& last, bool constant_hidden_bias, doub
 Var Mlp::forward(TapeF& t, Var x, bool frozen, std::vector<Var>* pre_activations) {
   Var h = x;
   for (size_t i = 0; i < layers_.size(); ++i) {
-    h = layers_[i].forward(t, h, frozen);
     const bool last = i + 1 == layers_.size();
+    const Activation act = last ? cfg_.output_activation : cfg_.activation;
+    if (act == Activation::kRelu && !(!last && (cfg_.layer_norm || pre_activations))) {
+      h = layers_[i].forward_relu(t, h, frozen);  // the same values as linear then relu, one record
+      continue;
+    }
+    h = layers_[i].forward(t, h, frozen);
     if (!last && cfg_.layer_norm) h = norms_[i].forward(t, h, frozen);
     if (!last && pre_activations) pre_activations->push_back(h);
     h = apply_activation(t, h, last ? cfg_.output_activation : cfg_.activation);

@@ -55,7 +55,7 @@ constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
     "colwise_sum", "rowwise_sum", "slice_rows", "slice_cols", "concat_rows", "concat_cols",
     "transpose",   "gather_cols", "softmax",    "log_softmax", "logsumexp", "layer_norm",
     "l2_normalize", "smooth_l1",  "inverse",    "solve",      "matpow",     "trace",
-    "quantile",    "stop_gradient", "graph_aggregate"};
+    "quantile",    "stop_gradient", "graph_aggregate", "linear_relu"};
 static_assert(kOpNames.size() == static_cast<size_t>(Op::kCount), "op name table out of sync");
 static_assert(kOpNames.back() != nullptr, "op name table has a hole");
 
@@ -225,6 +225,16 @@ Var Tape<T>::matmul(Var a, Var b) {
 
 template <typename T>
 Var Tape<T>::linear(Var w, Var x, Var b, int members) {
+  return affine(Op::kLinear, w, x, b, members);
+}
+
+template <typename T>
+Var Tape<T>::linear_relu(Var w, Var x, Var b, int members) {
+  return affine(Op::kLinearRelu, w, x, b, members);
+}
+
+template <typename T>
+Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
   const Matrix &W = value(w), &X = value(x), &Bv = value(b);
   if (members < 1 || W.rows() % members != 0)
     throw std::invalid_argument("linear: weight rows (" + std::to_string(W.rows()) +
@@ -235,7 +245,7 @@ Var Tape<T>::linear(Var w, Var x, Var b, int members) {
     shape_error("linear input", std::to_string(in) + " or " + std::to_string(members * in) + " rows",
                 X.rows(), X.cols());
   if (Bv.rows() != W.rows() || Bv.cols() != 1) shape_error("linear bias", shape_str(W.rows(), 1), Bv.rows(), Bv.cols());
-  Node& n = push(Op::kLinear, w.id, x.id);
+  Node& n = push(op, w.id, x.id);
   n.i0 = members;
   n.i1 = b.id;
   n.requires_grad = n.requires_grad || node(b).requires_grad;
@@ -252,7 +262,10 @@ Var Tape<T>::linear(Var w, Var x, Var b, int members) {
         Y.middleRows(k * out, out).noalias() = Wk * Xk;
     }
   }
-  Y.colwise() += Bv.col(0);
+  if (op == Op::kLinearRelu)
+    Y = (Y.colwise() + Bv.col(0)).cwiseMax(T(0));
+  else
+    Y.colwise() += Bv.col(0);
   return finish(n);
 }
 
@@ -691,21 +704,27 @@ void Tape<T>::backward_node(Node& n) {
       if (!accumulate_bf16(n.b, true, A, false, dY)) accumulate(n.b, A.transpose() * dY);
       break;
     }
+    case Op::kLinearRelu:
+      // through the rectifier first: dz = dy where y > 0
+      n.aux.resize(Y.rows(), Y.cols());
+      n.aux = (Y.array() > T(0)).select(dY.array(), T(0)).matrix();
+      [[fallthrough]];
     case Op::kLinear: {
+      const Matrix& dZ = n.op == Op::kLinearRelu ? n.aux : dY;
       const Matrix &W = *nodes_[n.a]->val, &X = *nodes_[n.b]->val;
       const int members = n.i0;
       const Eigen::Index out = W.rows() / members, in = W.cols();
       if (X.rows() == in) {
         // dW = dy x^T, dx = W^T dy
-        if (!accumulate_bf16(n.a, false, dY, true, X)) accumulate(n.a, dY * X.transpose());
-        if (!accumulate_bf16(n.b, true, W, false, dY)) accumulate(n.b, W.transpose() * dY);
+        if (!accumulate_bf16(n.a, false, dZ, true, X)) accumulate(n.a, dZ * X.transpose());
+        if (!accumulate_bf16(n.b, true, W, false, dZ)) accumulate(n.b, W.transpose() * dZ);
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
         // the members' blocks tile the input gradient exactly: a fresh one is written, not added to
         const bool x_fresh = nx.grad_fresh;
         nx.grad_fresh = false;
         for (int k = 0; k < members; ++k) {
-          const auto dYk = dY.middleRows(k * out, out);
+          const auto dYk = dZ.middleRows(k * out, out);
           if (nw.requires_grad) {
             auto g = partial_grad(nw).middleRows(k * out, out);
             const auto Xk = X.middleRows(k * in, in);
@@ -728,7 +747,7 @@ void Tape<T>::backward_node(Node& n) {
           shape_error("backward of linear (ensemble input)", shape_str(X.rows(), X.cols()), nx.grad->rows(), nx.grad->cols());
       }
       // db = sum over columns of dy
-      accumulate(n.i1, dY.rowwise().sum());
+      accumulate(n.i1, dZ.rowwise().sum());
       break;
     }
     case Op::kAdd:

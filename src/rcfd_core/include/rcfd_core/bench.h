@@ -16,6 +16,7 @@ struct EngineBenchOptions {
   int batch = 256;
   int warmup_steps = 20;
   int steps = 200;
+  int blocks = 5;  // the step time is the median over this many blocks of steps / blocks steps
   int infer_reps = 200000;
   std::vector<int> threads = {1, 2};
   bool bf16 = true;  // also time the step with bf16 products (where amx_bf16_available())

@@ -46,6 +46,8 @@ class Linear {
   /// x: in x B (shared by all members) or (members*in) x B; returns (members*out) x B.
   /// frozen: use the weights as constants (no gradient), e.g. for target networks.
   Var forward(TapeF& t, Var x, bool frozen = false);
+  /// relu(forward(t, x, frozen)) as one tape record (Tape::linear_relu)
+  Var forward_relu(TapeF& t, Var x, bool frozen = false);
   void collect(ParamList& out);
   int in() const { return in_; }
   int out() const { return out_; }

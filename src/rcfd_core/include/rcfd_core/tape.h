@@ -85,6 +85,7 @@ enum class Op : uint8_t {
   kQuantile,
   kStopGradient,
   kGraphAggregate,
+  kLinearRelu,  // relu(linear(...)) as one record, see Tape::linear_relu
   kCount
 };
 const char* op_name(Op op);
@@ -123,6 +124,9 @@ class Tape {
   /// W is (N*out) x in, b is (N*out) x 1, and x is either shared (in x B) or stacked per member
   /// ((N*in) x B); y is (N*out) x B, member k in rows [k*out, (k+1)*out).
   Var linear(Var w, Var x, Var b, int members = 1);
+  /// relu(linear(w, x, b, members)) as one record: the bias and the rectifier in one pass over
+  /// the output, and one buffer fewer (the values are those of the two ops in sequence).
+  Var linear_relu(Var w, Var x, Var b, int members = 1);
   Var transpose(Var a);
   Var inverse(Var a);
   /// x = a^-1 b
@@ -232,6 +236,7 @@ class Tape {
   Node& push(Op op, int a = -1, int b = -1);
   Var finish(Node& n);
   Var unary(Op op, Var a, T s0 = 0, T s1 = 0);
+  Var affine(Op op, Var w, Var x, Var b, int members);
   Var binary(Op op, Var a, Var b);
   int broadcast_mode(const char* where, const Matrix& a, const Matrix& b) const;
   void backward_node(Node& n);
