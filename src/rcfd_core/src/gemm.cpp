@@ -268,15 +268,32 @@ bool amx_bf16_available() {
   return ok;
 }
 
+namespace {
+constexpr size_t kReservedPacking = 512 * 512;
+
+Scratch& thread_scratch() {
+  Scratch& s = t_scratch;
+  if (!s.configured) {
+    configure_tiles();
+    s.left.reserve(kReservedPacking);
+    s.right.reserve(kReservedPacking);
+    s.configured = true;
+  }
+  return s;
+}
+}  // namespace
+
+void prepare_gemm_threads(int threads) {
+  if (!amx_bf16_available()) return;
+#pragma omp parallel num_threads(threads)
+  thread_scratch();
+}
+
 void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
                    int ldc, bool accumulate) {
   if (!amx_bf16_available()) throw std::logic_error("gemm_bf16_amx: this CPU or kernel offers no AMX-BF16");
   if (m <= 0 || n <= 0) return;
-  Scratch& s = t_scratch;
-  if (!s.configured) {
-    configure_tiles();
-    s.configured = true;
-  }
+  Scratch& s = thread_scratch();
   // C^T (n x m, row-major, ld ldc) = L R with L = op(B)^T (n x k) and R = op(A)^T (k x m)
   const int kp = round32(k), rows_p = round32(n), cols_p = round32(m);
   const size_t lsize = static_cast<size_t>(rows_p) * kp, rsize = static_cast<size_t>(kp) * cols_p;

@@ -1,6 +1,8 @@
 // rcfd_core: IQL update step.
 #include "rcfd_core/iql.h"
 
+#include "rcfd_core/gemm.h"
+
 namespace rcfd {
 
 namespace {
@@ -71,6 +73,12 @@ IqlLosses Iql::update(const Batch& b) {
   tq.reset();
   tv.reset();
   const bool parallel = Eigen::nbThreads() > 1;
+  // bf16 products keep per-thread packing buffers: set them up on both threads once, so that no
+  // step allocates whichever thread runs which half
+  if (parallel && !gemm_threads_ready_ && effective_matmul_precision() == MatmulPrecision::kBf16) {
+    prepare_gemm_threads(2);
+    gemm_threads_ready_ = true;
+  }
   Var v_pred, loss_q, loss_v, loss_pi;
 
   // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') before this step's update, and V(s)

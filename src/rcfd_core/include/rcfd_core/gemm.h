@@ -42,4 +42,9 @@ bool bf16_worthwhile(long m, long n, long k);
 void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb,
                    float* C, int ldc, bool accumulate);
 
+/// Sets up the tile unit and the packing buffers (sized for products up to 512 x 512 x 512) on
+/// each of `threads` OpenMP threads, so that later products on them allocate nothing whichever
+/// thread a parallel section lands on. No-op without AMX-BF16.
+void prepare_gemm_threads(int threads);
+
 }  // namespace rcfd

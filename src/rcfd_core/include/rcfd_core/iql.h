@@ -76,6 +76,7 @@ class Iql {
   TapeF tape_q_, tape_va_;  // critics | value + actor: recorded on two threads
   MatF sa_, q_min_, next_v_, y_, v_weight_, adv_weight_;  // per-step buffers, reused
   int64_t steps_ = 0;
+  bool gemm_threads_ready_ = false;  // prepare_gemm_threads done (bf16 products, two threads)
 };
 
 }  // namespace rcfd
