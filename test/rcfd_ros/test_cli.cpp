@@ -100,6 +100,14 @@ TEST(Cli, TrainWithBf16Products) {
   const Result b = train("b");
   ASSERT_EQ(b.rc, 0) << b.out;
   EXPECT_EQ(nlohmann::json::parse(last_line(b.out))["final_return"], ja["final_return"]);
+  // resuming a bf16 run with float32 products would not be exact: refused, naming the checkpoint
+  const Result c = run("train --algo iql --bag " + bag + " --config " + cfg + " --steps 600 --eval-every 300 " +
+                       "--eval-episodes 1 --seed 4 --matmul fp32 --resume --out " + (dir / "a.rcfd").string() +
+                       " --run-dir " + (dir / "a").string());
+  EXPECT_NE(c.rc, 0) << c.out;
+  EXPECT_NE(c.out.find("was trained with bf16 products, this run uses fp32 (resume with --matmul bf16)"), std::string::npos)
+      << c.out;
+  EXPECT_NE(c.out.find((dir / "a" / "checkpoint.rcfd").string()), std::string::npos) << c.out;
   fs::remove_all(dir);
 }
 

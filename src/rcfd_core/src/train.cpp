@@ -1,6 +1,8 @@
 // rcfd_core: offline training loop.
 #include "rcfd_core/train.h"
 
+#include "rcfd_core/gemm.h"
+
 #include "rcfd_core/eval.h"
 #include "rcfd_core/runtime.h"
 
@@ -247,6 +249,7 @@ void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, const Rng&
   b.metadata["rcfd.checkpoint_step"] = std::to_string(step);
   b.metadata["rcfd.algo"] = algo.name();
   b.metadata["rcfd.rng"] = rng_state(rng);
+  b.metadata["rcfd.matmul"] = matmul_precision_name(effective_matmul_precision());
   b.save(path);
 }
 
@@ -254,6 +257,12 @@ int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rn
   const Bundle b = Bundle::load(path);
   if (b.meta("rcfd.algo") != algo.name())
     throw std::runtime_error("checkpoint " + path + " is for algorithm '" + b.meta("rcfd.algo") + "', not '" + algo.name() + "'");
+  // an exact resume needs the same arithmetic (checkpoints from before bf16 products are fp32)
+  const std::string saved = b.has_meta("rcfd.matmul") ? b.meta("rcfd.matmul") : "fp32";
+  const std::string now = matmul_precision_name(effective_matmul_precision());
+  if (saved != now)
+    throw std::runtime_error("checkpoint " + path + " was trained with " + saved + " products, this run uses " + now +
+                             " (resume with --matmul " + saved + ")");
   b.get(algo.state_params());
   const auto opts = algo.optimizers();
   for (size_t k = 0; k < opts.size(); ++k) {
