@@ -990,7 +990,7 @@ int main(int argc, char** argv) {
   trc->add_flag("--resume", tr.resume, "continue from the run folder's checkpoint");
   trc->add_option("--matmul", tr.matmul,
                   "precision of the large matrix products: fp32, or bf16 on the AMX tile unit (float32 sums; "
-                  "a resumed run must use the same)")
+                  "checkpoints record it and --resume must use the same)")
       ->capture_default_str();
   trc->add_flag("--json", tr.json, "print a one-line JSON summary last");
 
