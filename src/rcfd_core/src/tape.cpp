@@ -44,9 +44,6 @@ bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool acc
   return true;
 }
 
-}  // namespace
-
-namespace {
 constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
     "leaf",        "matmul",      "linear",     "add",        "sub",        "mul",
     "div",         "scale",       "add_scalar", "relu",       "leaky_relu", "elu",
