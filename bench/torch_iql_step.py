@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """PyTorch reference for `rcfd bench engine`: the same IQL update step (CORL's IQL with a
-deterministic actor) and the same single-sample policy inference, timed on the CPU.
+deterministic actor) and the same single-sample policy inference, timed on the CPU, the step in
+float32 and under CPU autocast to bfloat16 (the counterpart of `rcfd train --matmul bf16`).
 
 Uses Debian's python3-torch (install with `RCFD_BENCH_DEPS=1 bash scripts/deps.sh`, which also
 installs OpenBLAS so torch does not run on the reference BLAS). Prints a human summary, and with
