@@ -99,29 +99,10 @@ TEST(NoAlloc, CounterWorks) {
 
 class NoAllocThreads : public ::testing::TestWithParam<int> {};
 
-TEST_P(NoAllocThreads, SteadyStateIqlStep) {
-  Eigen::setNbThreads(GetParam());
-  IqlConfig cfg;
-  cfg.obs_dim = 11;
-  cfg.act_dim = 3;
-  cfg.hidden = {256, 256};
-  Iql iql(cfg, 7);
-  const Batch b1 = make_batch(11, 3, 256, 1), b2 = make_batch(11, 3, 256, 2);
-  for (int i = 0; i < 3; ++i) iql.update(i % 2 ? b1 : b2);  // warm-up: buffers and thread pool
-  g_allocs = 0;
-  g_counting = true;
-  for (int i = 0; i < 5; ++i) iql.update(i % 2 ? b1 : b2);
-  g_counting = false;
-  EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 5 steady-state IQL steps with " << GetParam() << " thread(s)";
-}
-
-INSTANTIATE_TEST_SUITE_P(Threads, NoAllocThreads, ::testing::Values(1, 2));
-
-// the same with the products on the AMX tile unit (packing buffers grow in the warm-up only)
-TEST_P(NoAllocThreads, SteadyStateIqlStepBf16) {
-  if (!amx_bf16_available()) GTEST_SKIP() << "no AMX-BF16 on this CPU or kernel";
-  set_matmul_precision(MatmulPrecision::kBf16);
-  Eigen::setNbThreads(GetParam());
+// heap allocations counted in 5 steady-state IQL steps (Hopper sizes) after a 3-step warm-up that
+// sizes the buffers and starts the thread pool
+static long steady_state_iql_allocs(int threads) {
+  Eigen::setNbThreads(threads);
   IqlConfig cfg;
   cfg.obs_dim = 11;
   cfg.act_dim = 3;
@@ -133,8 +114,23 @@ TEST_P(NoAllocThreads, SteadyStateIqlStepBf16) {
   g_counting = true;
   for (int i = 0; i < 5; ++i) iql.update(i % 2 ? b1 : b2);
   g_counting = false;
+  return g_allocs.load();
+}
+
+TEST_P(NoAllocThreads, SteadyStateIqlStep) {
+  EXPECT_EQ(steady_state_iql_allocs(GetParam()), 0)
+      << "heap allocations in 5 steady-state IQL steps with " << GetParam() << " thread(s)";
+}
+
+INSTANTIATE_TEST_SUITE_P(Threads, NoAllocThreads, ::testing::Values(1, 2));
+
+// the same with the products on the AMX tile unit (packing buffers grow in the warm-up only)
+TEST_P(NoAllocThreads, SteadyStateIqlStepBf16) {
+  if (!amx_bf16_available()) GTEST_SKIP() << "no AMX-BF16 on this CPU or kernel";
+  set_matmul_precision(MatmulPrecision::kBf16);
+  const long allocs = steady_state_iql_allocs(GetParam());
   set_matmul_precision(MatmulPrecision::kFloat32);
-  EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 5 steady-state bf16 IQL steps with " << GetParam() << " thread(s)";
+  EXPECT_EQ(allocs, 0) << "heap allocations in 5 steady-state bf16 IQL steps with " << GetParam() << " thread(s)";
 }
 
 TEST(NoAlloc, SingleSampleInference) {
