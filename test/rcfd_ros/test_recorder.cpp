@@ -123,11 +123,12 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   const rcfd::Dataset live = rcfd_ros::read_transition_bag(live_path);
   EXPECT_EQ(compare(live, truth, "live"), 300u);
 
-  // replay the raw log to the second recorder (a delay so that its subscriptions connect)
-  const std::string cmd = "rosbag play -q -d 2 -r 0.5 --queue=100000 " + raw_path +
+  // replay the raw log to the second recorder (a delay so that its subscriptions connect; a
+  // fresh clone's make test once saw 103 of 300 with 2 s here and 0.5 s after the play)
+  const std::string cmd = "rosbag play -q -d 4 -r 0.5 --queue=100000 " + raw_path +
                           " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  ros::WallDuration(0.5).sleep();
+  ros::WallDuration(2.0).sleep();  // the replay recorder drains its queue (slow under load)
   ASSERT_TRUE(save("/replay_recorder/save"));
   const rcfd::Dataset replayed = rcfd_ros::read_transition_bag(replay_path);
   EXPECT_EQ(compare(replayed, truth, "replay"), 300u);
