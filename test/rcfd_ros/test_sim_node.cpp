@@ -35,6 +35,14 @@ struct Probe {
     cmd = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   }
   bool wait(const std::function<bool()>& done, double seconds = 10.0) { return rcfd_test::wait_for(mu, done, seconds); }
+  /// True once sim_node hears our commands and we hear its transitions, episodes and clock: a
+  /// command sent before that would step the simulator without this probe seeing the step.
+  bool connected() {
+    return wait([&] {
+      return cmd.getNumSubscribers() > 0 && tr.getNumPublishers() > 0 && ep.getNumPublishers() > 0 &&
+             clk.getNumPublishers() > 0 && !states.empty();
+    });
+  }
   void send(std::vector<double> a) {
     std_msgs::Float64MultiArray m;
     m.data = std::move(a);
@@ -50,7 +58,7 @@ struct Probe {
 TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
   Probe p;
   ASSERT_TRUE(p.wait([&] { return !p.states.empty(); })) << "no joint_states from sim_node";
-  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  ASSERT_TRUE(p.connected());
   {
     std::lock_guard<std::mutex> l(p.mu);
     const auto& js = p.states.back();
@@ -76,7 +84,7 @@ TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
 
 TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {
   Probe p;
-  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  ASSERT_TRUE(p.connected());
   const size_t before = p.n_transitions();
   p.send({0.1, 0.2});                  // wrong size
   p.send({0.1, std::nan(""), 0.0});   // NaN
@@ -88,15 +96,19 @@ TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {
 
 TEST(SimNode, EpisodesEndAndTimeNeverGoesBack) {
   Probe p;
-  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
-  // no torque: the hopper falls within a few hundred steps
-  for (int k = 0; k < 1000 && p.wait([&] { return true; }); ++k) {
+  ASSERT_TRUE(p.connected());
+  // no torque: the hopper falls within a few hundred steps. Stop at the terminal transition: in
+  // lockstep the answer to a terminal state starts the next episode and publishes no transition
+  // (the episode message may still be on its way then: it has its own connection).
+  bool fell = false;
+  for (int k = 0; k < 1000 && !fell; ++k) {
     const size_t before = p.n_transitions();
     p.send({0.0, 0.0, 0.0});
-    ASSERT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; }));
+    ASSERT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; })) << "no transition for command " << k;
     std::lock_guard<std::mutex> l(p.mu);
-    if (!p.episodes.empty() && p.transitions.back().terminal) break;
+    fell = p.transitions.back().terminal;
   }
+  ASSERT_TRUE(fell) << "the hopper did not fall in 1000 steps without torque";
   ASSERT_TRUE(p.wait([&] { return !p.episodes.empty(); })) << "no rcfd/episode after the hopper fell";
   std::lock_guard<std::mutex> l(p.mu);
   EXPECT_TRUE(p.episodes.back().terminated);
@@ -115,7 +127,7 @@ TEST(SimNode, ResetAndPauseServices) {
   pause.request.data = true;
   ASSERT_TRUE(ros::service::call("/sim/pause", pause));
   Probe p;
-  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0; }));
+  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0 && p.tr.getNumPublishers() > 0; }));
   const size_t before = p.n_transitions();
   p.send({0.0, 0.0, 0.0});
   ros::WallDuration(0.4).sleep();
