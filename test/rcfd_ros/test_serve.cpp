@@ -89,6 +89,8 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   });
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
+  // policy_node must hear this test's joint_states before the bad ones are sent
+  ASSERT_TRUE(p.wait([&] { return p.js.getNumSubscribers() > 0 && ds.getNumPublishers() > 0; }));
   ASSERT_TRUE(rcfd_test::pause_sim(true));
   // no more joint states: within input_timeout (0.5 s) the safe command appears
   {

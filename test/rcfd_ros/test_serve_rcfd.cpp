@@ -90,6 +90,7 @@ TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
   rcfd_test::ServeProbe p;
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
+  ASSERT_TRUE(p.wait([&] { return p.js.getNumSubscribers() > 0; })) << "policy_node does not hear this test's joint_states";
   ASSERT_TRUE(rcfd_test::pause_sim(true));
   ros::WallDuration(0.3).sleep();
   const sensor_msgs::JointState js = rcfd_test::hopper_state_with_nan_velocity();
