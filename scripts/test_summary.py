@@ -21,6 +21,12 @@ def main(root: str) -> int:
             if case.find("failure") is not None or case.find("error") is not None:
                 failed += 1
                 print(f"FAILED: {name} ({f.name})")
+                # the assertion's own words (file:line and message), so a CI log says why
+                for node in list(case.iter("failure")) + list(case.iter("error")):
+                    text = (node.get("message") or "") + "\n" + (node.text or "")
+                    lines = list(dict.fromkeys(ln.rstrip() for ln in text.splitlines() if ln.strip()))  # message and text repeat
+                    for ln in lines[:12]:
+                        print(f"    {ln[:300]}")
             elif case.find("skipped") is not None or case.get("status") == "notrun":
                 skipped += 1
             else:
