@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <mutex>
 #include <vector>
 
@@ -24,6 +25,8 @@ struct Recording {
   std::vector<rcfd_msgs::Transition> truth;
   rosbag::Bag raw;
   bool open = false;
+  uint64_t raw_states = 0, raw_rewards = 0;  // messages in the raw log
+  uint64_t replay_states = 0, replay_rewards = 0;  // what the replay recorder reports receiving
 };
 
 bool save(const std::string& service) {
@@ -86,11 +89,26 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   // the raw log: what a `rosbag record joint_states rcfd/reward` would hold, in arrival order
   auto js_sub = nh.subscribe<sensor_msgs::JointState>("joint_states", 1000, [&](const sensor_msgs::JointState::ConstPtr& m) {
     std::lock_guard<std::mutex> l(rec.mu);
-    if (rec.open) rec.raw.write("joint_states", wall(), *m);
+    if (!rec.open) return;
+    rec.raw.write("joint_states", wall(), *m);
+    ++rec.raw_states;
   });
   auto rew_sub = nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&](const rcfd_msgs::StepReward::ConstPtr& m) {
     std::lock_guard<std::mutex> l(rec.mu);
-    if (rec.open) rec.raw.write("rcfd/reward", wall(), *m);
+    if (!rec.open) return;
+    rec.raw.write("rcfd/reward", wall(), *m);
+    ++rec.raw_rewards;
+  });
+  // the replay recorder's own counts of what it received (diagnostics, once a second)
+  auto diag_sub = nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
+    for (const auto& st : m->status) {
+      if (st.name != "replay_recorder: recorder") continue;
+      std::lock_guard<std::mutex> l(rec.mu);
+      for (const auto& kv : st.values) {
+        if (kv.key == "states") rec.replay_states = std::stoull(kv.value);
+        if (kv.key == "rewards") rec.replay_rewards = std::stoull(kv.value);
+      }
+    }
   });
   // let every connection come up, then take the sim's own report as the truth
   ros::AsyncSpinner spinner(2);
@@ -123,12 +141,24 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   const rcfd::Dataset live = rcfd_ros::read_transition_bag(live_path);
   EXPECT_EQ(compare(live, truth, "live"), 300u);
 
-  // replay the raw log to the second recorder (a delay so that its subscriptions connect; a
-  // fresh clone's make test once saw 103 of 300 with 2 s here and 0.5 s after the play)
+  // replay the raw log to the second recorder (a delay so that its subscriptions connect)
   const std::string cmd = "rosbag play -q -d 4 -r 0.5 --queue=100000 " + raw_path +
                           " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  ros::WallDuration(2.0).sleep();  // the replay recorder drains its queue (slow under load)
+  // the replay recorder has every replayed message before it saves (under load it lags the play)
+  const bool drained = [&] {
+    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(30);
+    for (; ros::WallTime::now() < end; ros::WallDuration(0.05).sleep()) {
+      std::lock_guard<std::mutex> l(rec.mu);
+      if (rec.replay_states >= rec.raw_states && rec.replay_rewards >= rec.raw_rewards) return true;
+    }
+    return false;
+  }();
+  {
+    std::lock_guard<std::mutex> l(rec.mu);
+    EXPECT_TRUE(drained) << "the replay recorder received " << rec.replay_states << " of " << rec.raw_states
+                         << " joint_states and " << rec.replay_rewards << " of " << rec.raw_rewards << " rewards";
+  }
   ASSERT_TRUE(save("/replay_recorder/save"));
   const rcfd::Dataset replayed = rcfd_ros::read_transition_bag(replay_path);
   EXPECT_EQ(compare(replayed, truth, "replay"), 300u);
