@@ -64,7 +64,15 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   spinner.start();
   const std::string cmd = "rosbag play -q --clock -d 2 " + log;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  ros::WallDuration(1.0).sleep();
+  // policy_node may still be working through its queue when the play ends (slow under load)
+  for (int k = 0; k < 300; ++k) {
+    {
+      std::lock_guard<std::mutex> l(mu);
+      if (diags.size() >= stamps.size()) break;
+    }
+    ros::WallDuration(0.1).sleep();
+  }
+  ros::WallDuration(0.3).sleep();  // and nothing more arrives
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(diags.size(), stamps.size()) << "one diagnosis per logged state";
   size_t flagged_hit = 0, flagged_clean = 0;
