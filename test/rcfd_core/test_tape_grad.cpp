@@ -133,6 +133,37 @@ TEST(TapeGrad, UnreachedRecordsReadZero) {
   EXPECT_NEAR(t.grad(x)(0, 0), 2 * t.value(x)(0, 0), 1e-12);
 }
 
+// parameter gradients start fresh too (not zeroed first): backward leaves exactly this loss's
+// gradient in them, whatever they held, also for a parameter recorded by two leaves (which share
+// its buffer: the second contribution adds to the first) and zero for one the loss does not reach
+TEST(TapeGrad, ParameterGradientsAreOverwritten) {
+  Param<double> p("p", 3, 2), unused("unused", 2, 2), ens("ens", 4, 3);
+  p.value = rnd(3, 2, 11);
+  ens.value = rnd(4, 3, 12);
+  const MatD x = rnd(6, 5, 13);  // stacked: member k's input in rows [3k, 3k + 3)
+  for (int pass = 0; pass < 2; ++pass) {
+    p.grad.setConstant(7.0);
+    unused.grad.setConstant(-3.0);
+    ens.grad.setConstant(5.0);
+    TapeD t;
+    const Var a = t.param(p), b = t.param(p);
+    t.param(unused);
+    // sum(tanh(p) .* p) + sum(an ensemble of 2 linear maps with weight ens, stacked inputs): the
+    // weight gradient is written member block by member block
+    const Var y = t.linear(t.param(ens), t.constant(x), t.constant(MatD::Zero(4, 1)), 2);
+    const Var loss = t.add(t.sum(t.mul(t.tanh(a), b)), t.sum(y));
+    t.backward(loss);
+    const MatD th = p.value.array().tanh().matrix();
+    const MatD expect = ((1.0 - th.array().square()) * p.value.array() + th.array()).matrix();
+    EXPECT_LT((p.grad - expect).cwiseAbs().maxCoeff(), 1e-12) << "pass " << pass;
+    EXPECT_EQ(unused.grad, MatD::Zero(2, 2)) << "pass " << pass;
+    // d sum(W_k x_k) / dW_k = 1 x_k^T
+    MatD expect_ens(4, 3);
+    for (int k = 0; k < 2; ++k) expect_ens.middleRows(2 * k, 2) = MatD::Ones(2, 5) * x.middleRows(3 * k, 3).transpose();
+    EXPECT_LT((ens.grad - expect_ens).cwiseAbs().maxCoeff(), 1e-12) << "pass " << pass;
+  }
+}
+
 TEST(TapeGrad, BinaryBroadcast) {
   for (auto [r, c] : kBcastShapes) {
     const std::string s = " b " + std::to_string(r) + "x" + std::to_string(c);

@@ -89,6 +89,7 @@ typename Tape<T>::Node& Tape<T>::push(Op op, int a, int b) {
   n.bcast = kSame;
   n.val = &n.own_val;
   n.grad = &n.own_grad;
+  n.fresh = &n.grad_fresh;
   n.inputs.clear();
   n.index.clear();
   n.requires_grad = (a >= 0 && nodes_[static_cast<size_t>(a)]->requires_grad) ||
@@ -128,9 +129,9 @@ void Tape<T>::accumulate(int id, const E& e) {
   if (g.rows() != e.rows() || g.cols() != e.cols())
     shape_error(std::string("backward of ") + op_name(n.op) + " (gradient)",
                 shape_str(g.rows(), g.cols()), e.rows(), e.cols());
-  if (n.grad_fresh) {
+  if (*n.fresh) {
     g.noalias() = e;
-    n.grad_fresh = false;
+    *n.fresh = false;
   } else {
     g.noalias() += e;
   }
@@ -138,9 +139,9 @@ void Tape<T>::accumulate(int id, const E& e) {
 
 template <typename T>
 typename Tape<T>::Matrix& Tape<T>::partial_grad(Node& n) {
-  if (n.grad_fresh) {
+  if (*n.fresh) {
     n.grad->setZero();
-    n.grad_fresh = false;
+    *n.fresh = false;
   }
   return *n.grad;
 }
@@ -151,8 +152,8 @@ bool Tape<T>::accumulate_bf16(int id, bool ta, const MA& a, bool tb, const MB& b
   Node& n = *nodes_[static_cast<size_t>(id)];
   if (!n.requires_grad) return true;
   if (!bf16_fits<T>(ta, a, tb, b, *n.grad)) return false;
-  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, *n.grad, !n.grad_fresh);
-  n.grad_fresh = false;
+  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, *n.grad, !*n.fresh);
+  *n.fresh = false;
   return true;
 }
 
@@ -659,33 +660,45 @@ void Tape<T>::backward(Var loss) {
   if (L.rows() != 1 || L.cols() != 1) shape_error("backward", "a 1x1 loss", L.rows(), L.cols());
   if (!node(loss).requires_grad)
     throw std::invalid_argument("backward: the loss does not depend on any parameter or variable");
-  // leaves (parameters, whose gradient other records may share) start at zero; the gradients of
-  // the other records start fresh: sized, not zeroed, their first contribution written
+  // every gradient starts fresh: sized, not zeroed, its first contribution written. Leaves of
+  // the same parameter share its gradient buffer, and so its flag.
+  grad_leaves_.clear();
   for (int i = 0; i <= loss.id; ++i) {
     Node& n = *nodes_[static_cast<size_t>(i)];
     if (!n.requires_grad) continue;
-    if (n.op == Op::kLeaf) {
-      n.grad->setZero(n.val->rows(), n.val->cols());
-      n.grad_fresh = false;
-    } else {
-      n.grad->resize(n.val->rows(), n.val->cols());
-      n.grad_fresh = true;
-    }
+    n.grad->resize(n.val->rows(), n.val->cols());
+    n.grad_fresh = true;
+    n.fresh = &n.grad_fresh;
+    if (n.op != Op::kLeaf) continue;
+    for (int j : grad_leaves_)
+      if (nodes_[static_cast<size_t>(j)]->grad == n.grad) {
+        n.fresh = nodes_[static_cast<size_t>(j)]->fresh;
+        break;
+      }
+    grad_leaves_.push_back(i);
   }
   Node& top = node(loss);
   (*top.grad)(0, 0) = T(1);
-  top.grad_fresh = false;
+  *top.fresh = false;
   // one reverse loop: the recording order is topological, so a record's gradient is complete
   // when it is reached; one still fresh received nothing, is zero and passes nothing on
   for (int i = loss.id; i >= 0; --i) {
     Node& n = *nodes_[static_cast<size_t>(i)];
     if (!n.requires_grad || n.op == Op::kLeaf) continue;
-    if (n.grad_fresh) {
+    if (*n.fresh) {
       n.grad->setZero();  // grad() of it reads zero
-      n.grad_fresh = false;
+      *n.fresh = false;
       continue;
     }
     backward_node(n);
+  }
+  // parameters (and variables) the loss does not reach: a zero gradient
+  for (int i : grad_leaves_) {
+    Node& n = *nodes_[static_cast<size_t>(i)];
+    if (*n.fresh) {
+      n.grad->setZero();
+      *n.fresh = false;
+    }
   }
 }
 
@@ -718,14 +731,20 @@ void Tape<T>::backward_node(Node& n) {
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
         // the members' blocks tile the input gradient exactly: a fresh one is written, not added to
-        const bool x_fresh = nx.grad_fresh;
-        nx.grad_fresh = false;
+        const bool x_fresh = nx.requires_grad && *nx.fresh, w_fresh = nw.requires_grad && *nw.fresh;  // (and the weight's)
+        if (nx.requires_grad) *nx.fresh = false;
+        if (nw.requires_grad) *nw.fresh = false;
         for (int k = 0; k < members; ++k) {
           const auto dYk = dZ.middleRows(k * out, out);
           if (nw.requires_grad) {
-            auto g = partial_grad(nw).middleRows(k * out, out);
+            auto g = nw.grad->middleRows(k * out, out);
             const auto Xk = X.middleRows(k * in, in);
-            if (!bf16_product<T>(false, dYk, true, Xk, g, true)) g.noalias() += dYk * Xk.transpose();
+            if (!bf16_product<T>(false, dYk, true, Xk, g, !w_fresh)) {
+              if (w_fresh)
+                g.noalias() = dYk * Xk.transpose();
+              else
+                g.noalias() += dYk * Xk.transpose();
+            }
           }
           if (nx.requires_grad) {
             auto g = nx.grad->middleRows(k * in, in);

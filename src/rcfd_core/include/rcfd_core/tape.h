@@ -206,8 +206,9 @@ class Tape {
   Op op_of(Var v) const { return node(v).op; }
   T scalar(Var v) const;
 
-  /// Reverse pass from a 1 x 1 value: zeroes every gradient this tape reaches (parameter
-  /// gradients included), seeds d loss = 1 and runs the records in reverse once. Records that
+  /// Reverse pass from a 1 x 1 value: overwrites every gradient this tape reaches (parameter
+  /// gradients included: they hold this loss's gradient afterwards, zero where it does not
+  /// depend on them), seeds d loss = 1 and runs the records in reverse once. Records that
   /// receive no gradient are skipped (their gradient is zero).
   void backward(Var loss);
 
@@ -220,8 +221,11 @@ class Tape {
     int bcast = 0;  // broadcast mode of b for binary ops
     bool requires_grad = false;
     // during backward(): the gradient buffer holds no value yet and stands for zero, so the first
-    // contribution is written instead of added (saves zeroing every intermediate gradient)
+    // contribution is written instead of added (saves zeroing every gradient). `fresh` points to
+    // the flag of the buffer: this node's own, or for a parameter used by several leaves, the
+    // first such leaf's (they share the buffer).
     bool grad_fresh = false;
+    bool* fresh = &grad_fresh;
     Matrix own_val, own_grad, aux, aux2;
     Matrix* val = &own_val;
     Matrix* grad = &own_grad;
@@ -251,6 +255,7 @@ class Tape {
   void accumulate_reduced(int id, int bcast, const E& e);
 
   std::vector<std::unique_ptr<Node>> nodes_;
+  std::vector<int> grad_leaves_;  // backward(): the leaves it reached that need a gradient
   int size_ = 0;
 };
 
