@@ -98,6 +98,34 @@ INSTANTIATE_TEST_SUITE_P(
                       std::make_tuple(false, false, 33, 47, 65, true), std::make_tuple(false, true, 50, 31, 77, false),
                       std::make_tuple(true, false, 45, 70, 33, true), std::make_tuple(true, true, 17, 40, 15, true)));
 
+// the epilogue (bias per row of C, rectifier) gives exactly the product followed by a separate
+// pass, on full and partial blocks, with and without accumulation, and writes nothing outside C
+TEST(Gemm, BiasAndRectifierEpilogueEqualsASeparatePass) {
+  REQUIRE_AMX();
+  for (auto [m, n, k, acc] : {std::tuple{256, 256, 256, false}, std::tuple{45, 70, 33, true}, std::tuple{33, 17, 14, false}}) {
+    const MatF A = random_mat(m, k, 6), B = random_mat(k, n, 7), bias = random_mat(m, 1, 8);
+    MatF Cbig = random_mat(m + 3, n, 9);
+    for (bool relu : {false, true}) {
+      MatF plain = Cbig, fused = Cbig;
+      gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+      plain.topRows(m).colwise() += bias.col(0);
+      if (relu) plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
+      gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, bias.data(), relu);
+      EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0)
+          << m << "x" << n << "x" << k << (relu ? " relu" : "") << (acc ? " accumulate" : "");
+      if (relu) {
+        EXPECT_GT((fused.topRows(m).array() == 0.0f).count(), 0);  // the rectifier did something
+      }
+    }
+    // the rectifier alone
+    MatF plain = Cbig, fused = Cbig;
+    gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+    plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
+    gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, nullptr, true);
+    EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0) << "relu without bias";
+  }
+}
+
 TEST(Gemm, IsDeterministic) {
   REQUIRE_AMX();
   const MatF A = random_mat(256, 256, 4), B = random_mat(256, 256, 5);

@@ -17,6 +17,7 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <cstring>
@@ -187,9 +188,26 @@ RCFD_AMX void pack_right_strided(int k, int kp, int cols, int cols_p, const floa
   }
 }
 
-// out (rows x cols, row-major, ld) (+)= L R for the packed factors
+// then, while the 32 x 32 block is in cache: out(r, c) += bias[c] (bias may be null), and
+// out = max(out, 0) with relu
+RCFD_AMX inline void epilogue(float* dst, long dld, int valid_rows, int valid_cols, const float* bias, bool relu) {
+  const __m512 zero = _mm512_setzero_ps();
+  for (int h = 0; h < 32; h += 16) {
+    const __mmask16 cm = head_mask(valid_cols - h);
+    if (!cm) break;
+    const __m512 b = bias ? _mm512_maskz_loadu_ps(cm, bias + h) : zero;
+    for (int r = 0; r < valid_rows; ++r) {
+      float* d = dst + r * dld + h;
+      __m512 v = _mm512_add_ps(_mm512_loadu_ps(d), b);
+      if (relu) v = _mm512_max_ps(v, zero);
+      _mm512_mask_storeu_ps(d, cm, v);
+    }
+  }
+}
+
+// out (rows x cols, row-major, ld) (+)= L R for the packed factors, then the epilogue
 RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols, int kp, float* out, long ld,
-                       bool accumulate, float* block) {
+                       bool accumulate, float* block, const float* bias, bool relu) {
   const int rows_p = round32(rows), cols_p = round32(cols), kb = kp / 32;
   for (int p = 0; p < rows_p; p += 32) {
     for (int q = 0; q < cols_p; q += 32) {
@@ -230,6 +248,7 @@ RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols,
       _tile_stored(1, dst + 16, dld * 4);
       _tile_stored(2, dst + 16 * dld, dld * 4);
       _tile_stored(3, dst + 16 * dld + 16, dld * 4);
+      if (bias || relu) epilogue(dst, dld, std::min(32, rows - p), std::min(32, cols - q), bias ? bias + q : nullptr, relu);
       if (!full) {
         for (int r = 0; r < 32 && p + r < rows; ++r)
           for (int c = 0; c < 32 && q + c < cols; ++c) out[(p + r) * ld + q + c] = block[r * 32 + c];
@@ -290,7 +309,7 @@ void prepare_gemm_threads(int threads) {
 }
 
 void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
-                   int ldc, bool accumulate) {
+                   int ldc, bool accumulate, const float* row_bias, bool relu) {
   if (!amx_bf16_available()) throw std::logic_error("gemm_bf16_amx: this CPU or kernel offers no AMX-BF16");
   if (m <= 0 || n <= 0) return;
   Scratch& s = thread_scratch();
@@ -309,7 +328,7 @@ void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int ld
     pack_right_strided(k, kp, m, cols_p, A, lda, s.right.data());
   else
     pack_right(k, kp, m, cols_p, A, lda, s.right.data());
-  multiply(s.left.data(), s.right.data(), n, m, kp, C, ldc, accumulate, s.block);
+  multiply(s.left.data(), s.right.data(), n, m, kp, C, ldc, accumulate, s.block, row_bias, relu);
 }
 
 }  // namespace rcfd

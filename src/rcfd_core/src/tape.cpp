@@ -30,17 +30,21 @@ bool bf16_fits(bool ta, const MA& a, bool tb, const MB& b, const MD& dst) {
 }
 
 template <typename MA, typename MB, typename MD>
-void bf16_run(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate) {
+void bf16_run(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const float* bias = nullptr,
+              bool relu = false) {
   gemm_bf16_amx(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()),
                 static_cast<int>(ta ? a.rows() : a.cols()), a.data(), static_cast<int>(a.outerStride()), b.data(),
-                static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate);
+                static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate, bias,
+                relu);
 }
 
-// dst = op(a) op(b), or += when accumulate, in bf16 where it fits; false: left to Eigen
+// dst = op(a) op(b), or += when accumulate, in bf16 where it fits, then + bias per row of dst
+// and the rectifier when asked; false: left to Eigen (and nothing done)
 template <typename T, typename MA, typename MB, typename MD>
-bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate) {
+bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const T* bias = nullptr,
+                  bool relu = false) {
   if (!bf16_fits<T>(ta, a, tb, b, dst)) return false;
-  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, dst, accumulate);
+  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, dst, accumulate, bias, relu);
   return true;
 }
 
@@ -249,21 +253,30 @@ Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
   n.requires_grad = n.requires_grad || node(b).requires_grad;
   Matrix& Y = n.own_val;
   Y.resize(W.rows(), X.cols());
-  // y_k = W_k x_k + b_k
+  // y_k = W_k x_k + b_k (the tile unit adds the bias and rectifies as it writes; Eigen: a pass)
+  const bool relu = op == Op::kLinearRelu;
+  bool done = true;
   if (shared) {
-    if (!bf16_product<T>(false, W, false, X, Y, false)) Y.noalias() = W * X;
+    if (!bf16_product<T>(false, W, false, X, Y, false, Bv.data(), relu)) {
+      Y.noalias() = W * X;
+      done = false;
+    }
   } else {
     for (int k = 0; k < members; ++k) {
       const auto Wk = W.middleRows(k * out, out);
       const auto Xk = X.middleRows(k * in, in);
-      if (!bf16_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false))
+      if (!bf16_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false, Bv.data() + k * out, relu)) {
         Y.middleRows(k * out, out).noalias() = Wk * Xk;
+        done = false;  // (every member has the same sizes: all or none on the tile unit)
+      }
     }
   }
-  if (op == Op::kLinearRelu)
-    Y = (Y.colwise() + Bv.col(0)).cwiseMax(T(0));
-  else
-    Y.colwise() += Bv.col(0);
+  if (!done) {
+    if (relu)
+      Y = (Y.colwise() + Bv.col(0)).cwiseMax(T(0));
+    else
+      Y.colwise() += Bv.col(0);
+  }
   return finish(n);
 }
 

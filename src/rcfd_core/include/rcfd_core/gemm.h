@@ -39,8 +39,11 @@ bool bf16_worthwhile(long m, long n, long k);
 /// transposed where ta / tb. Operands are rounded to bfloat16, sums are float32. Requires
 /// amx_bf16_available(). Deterministic: the same inputs give bit-identical outputs. Uses
 /// thread-local packing buffers that grow once and are then reused (no steady-state allocation).
+/// Then, with row_bias (m values), C(i, j) += row_bias[i], and with relu C = max(C, 0): a linear
+/// layer's bias and rectifier applied to each block of C while it is in cache, the same float
+/// operations as a separate pass.
 void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb,
-                   float* C, int ldc, bool accumulate);
+                   float* C, int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
 
 /// Sets up the tile unit and the packing buffers (sized for products up to 512 x 512 x 512) on
 /// each of `threads` OpenMP threads, so that later products on them allocate nothing whichever
