@@ -50,7 +50,9 @@ TEST(Corrupt, RandomProtocol) {
   ASSERT_EQ(r.summary.size(), 4u);
   for (const auto& s : r.summary) {
     EXPECT_NEAR(static_cast<double>(s.corrupted), 0.3 * n, 4 * sigma) << s.element;  // binomial, 4 sigma
-    if (s.element != "rew") EXPECT_NEAR(s.mean_abs_delta_std, 0.25, 0.01) << s.element;  // E|U[-eps,eps]| = eps/2
+    if (s.element != "rew") {
+      EXPECT_NEAR(s.mean_abs_delta_std, 0.25, 0.01) << s.element;  // E|U[-eps,eps]| = eps/2
+    }
   }
   const VecF sd_obs = pop_std(clean.obs), sd_act = pop_std(clean.act), sd_next = pop_std(clean.next_obs);
   // every record matches the data, and every change has a record

@@ -72,6 +72,39 @@ TEST(Adam, RegressionRecoversKnownCoefficients) {
   EXPECT_NEAR(l.bias.value(0, 0), 0.5f, 1e-3f);
 }
 
+// the two-thread form (begin_step, then every part, in any order) is the same update, bit for bit
+TEST(Adam, UpdateInPartsEqualsOneStep) {
+  for (const AdamConfig cfg : {AdamConfig{1e-3}, AdamConfig{1e-3, 0.9, 0.999, 1e-8, 0.01, false},
+                               AdamConfig{1e-3, 0.9, 0.999, 1e-8, 0.01, true}}) {
+    Rng rng(3);
+    ParamF a("a", 37, 5), b("b", 1, 1), a2 = a, b2 = b, ta("ta", 37, 5), tb("tb", 1, 1), ta2, tb2;
+    rng.fill_uniform(a.value, -1, 1);
+    rng.fill_uniform(ta.value, -1, 1);
+    a2 = a;
+    b2 = b;
+    ta2 = ta;
+    tb2 = tb;
+    Adam whole({&a, &b}, cfg), parts({&a2, &b2}, cfg);
+    for (int t = 0; t < 5; ++t) {
+      rng.fill_normal(a.grad);
+      rng.fill_normal(b.grad);
+      a2.grad = a.grad;
+      b2.grad = b.grad;
+      whole.step(t % 2 ? 1e-3 : 2e-3);
+      parts.begin_step(t % 2 ? 1e-3 : 2e-3);
+      for (int k : {2, 0, 1}) parts.update(k, 3);
+      polyak_update({&ta, &tb}, {&a, &b}, 0.05);
+      for (int k : {1, 0, 2}) polyak_update({&ta2, &tb2}, {&a2, &b2}, 0.05, k, 3);
+    }
+    EXPECT_EQ(a.value, a2.value);
+    EXPECT_EQ(b.value, b2.value);
+    EXPECT_EQ(ta.value, ta2.value);
+    EXPECT_EQ(tb.value, tb2.value);
+    EXPECT_EQ(parts.steps(), 5);
+    EXPECT_NE(a.value, ta.value);
+  }
+}
+
 TEST(ClipGradNorm, ScalesToMaxNorm) {
   ParamF a("a", 1, 1), b("b", 1, 1);
   a.grad(0, 0) = 3;

@@ -93,7 +93,8 @@ IqlLosses Iql::update(const Batch& b) {
   y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * next_v_.array();
   if (cfg_.clip_target) y_ = y_.cwiseMax(Real(-100)).cwiseMin(Real(1000));
 
-  // phase 2: critics | value and actor, each half with its own backward pass and optimiser steps
+  // phase 2: critics | value and actor, each half with its own backward pass (the value and
+  // actor half also with its optimiser steps)
   IqlLosses out;
   run_pair(
       parallel,
@@ -104,8 +105,6 @@ IqlLosses Iql::update(const Batch& b) {
                      ? tq.mean(tq.smooth_l1(td, static_cast<Real>(1.0 / (cfg_.huber_sigma * cfg_.huber_sigma))))
                      : tq.mean(tq.square(td));
         tq.backward(loss_q);
-        q_opt_.step();
-        polyak_update(q_target_params_, q_params_, cfg_.tau);
       },
       [&] {
         // L_V = mean(|tau - 1[adv < 0]| adv^2), adv = min Q_target - V(s)
@@ -132,6 +131,19 @@ IqlLosses Iql::update(const Batch& b) {
           actor_opt_.step(cosine_lr(cfg_.lr, steps_, cfg_.actor_lr_steps));
         }
         out.mean_adv = static_cast<double>(adv_val.mean());
+      });
+  // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread
+  // (the critic half above does two networks' passes, the other half one and a half)
+  q_opt_.begin_step();
+  run_pair(
+      parallel,
+      [&] {
+        q_opt_.update(0, 2);
+        polyak_update(q_target_params_, q_params_, cfg_.tau, 0, 2);
+      },
+      [&] {
+        q_opt_.update(1, 2);
+        polyak_update(q_target_params_, q_params_, cfg_.tau, 1, 2);
       });
   ++steps_;
   out.value = tv.scalar(loss_v);

@@ -17,21 +17,43 @@ Adam::Adam(ParamList params, const AdamConfig& cfg) : params_(std::move(params))
 }
 
 void Adam::step(double lr) {
+  begin_step(lr);
+  update(0, 1);
+}
+
+void Adam::begin_step(double lr) {
   if (lr < 0) lr = cfg_.lr;
   ++t_;
   const double bc1 = 1.0 - std::pow(cfg_.beta1, static_cast<double>(t_));
   const double bc2 = 1.0 - std::pow(cfg_.beta2, static_cast<double>(t_));
-  const auto b1 = static_cast<Real>(cfg_.beta1), b2 = static_cast<Real>(cfg_.beta2);
   // step size and denominator as torch.optim.Adam: p -= lr/bc1 * m / (sqrt(v)/sqrt(bc2) + eps)
-  const auto step_size = static_cast<Real>(lr / bc1);
-  const auto inv_sqrt_bc2 = static_cast<Real>(1.0 / std::sqrt(bc2));
+  step_size_ = static_cast<Real>(lr / bc1);
+  inv_sqrt_bc2_ = static_cast<Real>(1.0 / std::sqrt(bc2));
+  decay_ = Real(1) - static_cast<Real>(lr) * static_cast<Real>(cfg_.weight_decay);  // AdamW: p -= lr wd p
+}
+
+namespace {
+// part `part` of `parts` of a parameter's elements as a flat array. The shares start at multiples
+// of 16 elements (64 bytes: the alignment of Eigen's buffers and a whole AVX-512 packet), so each
+// element goes through the same vector or scalar arithmetic as in one pass over the whole matrix:
+// the result is bit-identical whatever the split.
+Eigen::Index share_bound(Eigen::Index n, int k, int parts) { return k >= parts ? n : (n * k / parts) & ~Eigen::Index(15); }
+Eigen::Map<Eigen::Array<Real, Eigen::Dynamic, 1>> share(MatF& m, int part, int parts) {
+  const Eigen::Index lo = share_bound(m.size(), part, parts), hi = share_bound(m.size(), part + 1, parts);
+  return {m.data() + lo, hi - lo};
+}
+}  // namespace
+
+void Adam::update(int part, int parts) {
+  const auto b1 = static_cast<Real>(cfg_.beta1), b2 = static_cast<Real>(cfg_.beta2);
+  const Real step_size = step_size_, inv_sqrt_bc2 = inv_sqrt_bc2_;
   const auto eps = static_cast<Real>(cfg_.eps), wd = static_cast<Real>(cfg_.weight_decay);
   for (size_t i = 0; i < params_.size(); ++i) {
-    auto p = params_[i]->value.array();
-    auto g = params_[i]->grad.array();
-    auto m = m_[i].array();
-    auto v = v_[i].array();
-    if (wd != 0 && cfg_.decoupled) p *= Real(1) - static_cast<Real>(lr) * wd;  // AdamW: p -= lr wd p
+    auto p = share(params_[i]->value, part, parts);
+    auto g = share(params_[i]->grad, part, parts);
+    auto m = share(m_[i], part, parts);
+    auto v = share(v_[i], part, parts);
+    if (wd != 0 && cfg_.decoupled) p *= decay_;
     if (wd != 0 && !cfg_.decoupled) {
       m = b1 * m + (Real(1) - b1) * (g + wd * p);
       v = b2 * v + (Real(1) - b2) * (g + wd * p).square();
@@ -86,11 +108,13 @@ void check_pair(const ParamList& target, const ParamList& source, const char* wh
 }
 }  // namespace
 
-void polyak_update(const ParamList& target, const ParamList& source, double tau) {
+void polyak_update(const ParamList& target, const ParamList& source, double tau, int part, int parts) {
   check_pair(target, source, "polyak_update");
   const auto a = static_cast<Real>(tau), b = static_cast<Real>(1.0 - tau);
-  for (size_t i = 0; i < target.size(); ++i)
-    target[i]->value = a * source[i]->value + b * target[i]->value;
+  for (size_t i = 0; i < target.size(); ++i) {
+    auto t = share(target[i]->value, part, parts);
+    t = a * share(source[i]->value, part, parts) + b * t;
+  }
 }
 
 void hard_update(const ParamList& target, const ParamList& source) {
