@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <diagnostic_msgs/DiagnosticArray.h>
 #include <mutex>
@@ -26,6 +27,7 @@ struct Recording {
   rosbag::Bag raw;
   bool open = false;
   uint64_t raw_states = 0, raw_rewards = 0;  // messages in the raw log
+  ros::Time last_state, last_reward;            // and the newest stamps in it
   uint64_t replay_states = 0, replay_rewards = 0;  // what the replay recorder reports receiving
 };
 
@@ -92,12 +94,14 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
     if (!rec.open) return;
     rec.raw.write("joint_states", wall(), *m);
     ++rec.raw_states;
+    rec.last_state = std::max(rec.last_state, m->header.stamp);
   });
   auto rew_sub = nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&](const rcfd_msgs::StepReward::ConstPtr& m) {
     std::lock_guard<std::mutex> l(rec.mu);
     if (!rec.open) return;
     rec.raw.write("rcfd/reward", wall(), *m);
     ++rec.raw_rewards;
+    rec.last_reward = std::max(rec.last_reward, m->header.stamp);
   });
   // the replay recorder's own counts of what it received (diagnostics, once a second)
   auto diag_sub = nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
@@ -122,13 +126,16 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   for (;;) {
     {
       std::lock_guard<std::mutex> l(rec.mu);
-      if (rec.truth.size() >= 400) {
+      // the raw log holds every state and reward of the first 300 (its topics may lag this one:
+      // a fresh clone's make test once closed it 52 transitions short)
+      if (rec.truth.size() >= 400 && rec.last_state >= rec.truth[300].header.stamp &&
+          rec.last_reward >= rec.truth[300].header.stamp) {
         rec.open = false;
         rec.raw.close();
         break;
       }
     }
-    ASSERT_LT(ros::WallTime::now(), deadline) << "the sim/policy loop produced too few transitions";
+    ASSERT_LT(ros::WallTime::now(), deadline) << "too few transitions from the sim/policy loop, or the raw topics never caught up";
     ros::WallDuration(0.01).sleep();
   }
   // the truth: the first 300 (states up to the last one must have reached the recorder)
