@@ -77,13 +77,10 @@ TEST(Adam, UpdateInPartsEqualsOneStep) {
   for (const AdamConfig cfg : {AdamConfig{1e-3}, AdamConfig{1e-3, 0.9, 0.999, 1e-8, 0.01, false},
                                AdamConfig{1e-3, 0.9, 0.999, 1e-8, 0.01, true}}) {
     Rng rng(3);
-    ParamF a("a", 37, 5), b("b", 1, 1), a2 = a, b2 = b, ta("ta", 37, 5), tb("tb", 1, 1), ta2, tb2;
+    ParamF a("a", 37, 5), b("b", 1, 1), ta("ta", 37, 5), tb("tb", 1, 1);
     rng.fill_uniform(a.value, -1, 1);
     rng.fill_uniform(ta.value, -1, 1);
-    a2 = a;
-    b2 = b;
-    ta2 = ta;
-    tb2 = tb;
+    ParamF a2 = a, b2 = b, ta2 = ta, tb2 = tb;
     Adam whole({&a, &b}, cfg), parts({&a2, &b2}, cfg);
     for (int t = 0; t < 5; ++t) {
       rng.fill_normal(a.grad);

@@ -3,6 +3,7 @@
 // actions, rewards, ends), although it only sees joint_states and rcfd/reward. Replay: the raw
 // topics as this test received them (cross-topic order as it came) are written to a bag, `rosbag
 // play` replays them to a second recorder, whose bag must hold the same transitions.
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <rcfd_msgs/StepReward.h>
 #include <rcfd_msgs/Transition.h>
 #include <rcfd_ros/bag_io.h>
@@ -11,11 +12,12 @@
 #include <sensor_msgs/JointState.h>
 #include <std_srvs/Trigger.h>
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstdlib>
-#include <diagnostic_msgs/DiagnosticArray.h>
 #include <mutex>
 #include <vector>
 
@@ -153,14 +155,8 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
                           " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // the replay recorder has every replayed message before it saves (under load it lags the play)
-  const bool drained = [&] {
-    const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(30);
-    for (; ros::WallTime::now() < end; ros::WallDuration(0.05).sleep()) {
-      std::lock_guard<std::mutex> l(rec.mu);
-      if (rec.replay_states >= rec.raw_states && rec.replay_rewards >= rec.raw_rewards) return true;
-    }
-    return false;
-  }();
+  const bool drained = rcfd_test::wait_for(
+      rec.mu, [&] { return rec.replay_states >= rec.raw_states && rec.replay_rewards >= rec.raw_rewards; }, 30.0);
   {
     std::lock_guard<std::mutex> l(rec.mu);
     EXPECT_TRUE(drained) << "the replay recorder received " << rec.replay_states << " of " << rec.raw_states

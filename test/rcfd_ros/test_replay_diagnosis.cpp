@@ -8,6 +8,8 @@
 #include <rosbag/bag.h>
 #include <sensor_msgs/JointState.h>
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -65,13 +67,7 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   const std::string cmd = "rosbag play -q --clock -d 2 " + log;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // policy_node may still be working through its queue when the play ends (slow under load)
-  for (int k = 0; k < 300; ++k) {
-    {
-      std::lock_guard<std::mutex> l(mu);
-      if (diags.size() >= stamps.size()) break;
-    }
-    ros::WallDuration(0.1).sleep();
-  }
+  rcfd_test::wait_for(mu, [&] { return diags.size() >= stamps.size(); }, 30.0);
   ros::WallDuration(0.3).sleep();  // and nothing more arrives
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(diags.size(), stamps.size()) << "one diagnosis per logged state";

@@ -46,7 +46,6 @@ Eigen::Map<Eigen::Array<Real, Eigen::Dynamic, 1>> share(MatF& m, int part, int p
 
 void Adam::update(int part, int parts) {
   const auto b1 = static_cast<Real>(cfg_.beta1), b2 = static_cast<Real>(cfg_.beta2);
-  const Real step_size = step_size_, inv_sqrt_bc2 = inv_sqrt_bc2_;
   const auto eps = static_cast<Real>(cfg_.eps), wd = static_cast<Real>(cfg_.weight_decay);
   for (size_t i = 0; i < params_.size(); ++i) {
     auto p = share(params_[i]->value, part, parts);
@@ -61,7 +60,7 @@ void Adam::update(int part, int parts) {
       m = b1 * m + (Real(1) - b1) * g;
       v = b2 * v + (Real(1) - b2) * g.square();
     }
-    p -= step_size * m / (v.sqrt() * inv_sqrt_bc2 + eps);
+    p -= step_size_ * m / (v.sqrt() * inv_sqrt_bc2_ + eps);
   }
 }
 
