@@ -1,6 +1,6 @@
 <!-- HalfCheetah, the gym v2 model that D4RL recorded (gym 0.23.1 half_cheetah.xml), with explicit
      inertials holding the legacy capsule masses after settotalmass=14 (MuJoCo < 2.1.2 rule).
-     Numbers: shared/facts/gym_mujoco.md, sec. 4. -->
+     Numbers and their sources: docs/robots.md. -->
 <mujoco model="halfcheetah">
   <compiler angle="radian" coordinate="local" inertiafromgeom="false"/>
   <option timestep="0.01" gravity="0 0 -9.81"/>

@@ -1,6 +1,6 @@
 <!-- Hopper, the gym v2 model that D4RL recorded (gym 0.23.1 hopper.xml), rewritten in local
      coordinates, with explicit inertials holding the legacy (MuJoCo < 2.1.2) capsule masses and
-     inertias so that returns compare with D4RL. Numbers: ../../../shared/facts/gym_mujoco.md, sec. 2. -->
+     inertias so that returns compare with D4RL. Numbers and their sources: docs/robots.md. -->
 <mujoco model="hopper">
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="0.002" integrator="RK4"/>

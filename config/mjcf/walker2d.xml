@@ -1,6 +1,6 @@
 <!-- Walker2d, the gym v2 model that D4RL recorded (gym 0.23.1 walker2d.xml), in local
      coordinates, with explicit legacy inertials (MuJoCo < 2.1.2 capsule rule). The right foot has
-     friction 0.9 and the left 1.9, as in v2-v4. Numbers: shared/facts/gym_mujoco.md, sec. 3. -->
+     friction 0.9 and the left 1.9, as in v2-v4. Numbers and their sources: docs/robots.md. -->
 <mujoco model="walker2d">
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="0.002" integrator="RK4"/>

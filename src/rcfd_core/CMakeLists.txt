@@ -28,29 +28,38 @@ add_custom_command(OUTPUT ${RCFD_MJCF_HEADER}
   COMMENT "Embedding MJCF robot models")
 
 add_library(rcfd_core
-  src/tape.cpp
-  src/gemm.cpp
-  src/layers.cpp
-  src/optim.cpp
-  src/bundle.cpp
-  src/iql.cpp
-  src/bench.cpp
-  src/env.cpp
-  src/eval.cpp
-  src/dataset.cpp
-  src/sac.cpp
-  src/soft_actor.cpp
-  src/collect.cpp
-  src/offline.cpp
-  src/train.cpp
-  src/policy.cpp
-  src/edac.cpp
-  src/cql.cpp
-  src/corrupt.cpp
-  src/gcan.cpp
-  src/rcfd.cpp
-  src/analysis.cpp
-  src/runtime.cpp
+  # autodiff: the tape, its ops and the matrix-product kernels
+  src/autodiff/tape.cpp
+  src/autodiff/gemm.cpp
+  # nn, optim: layers and optimisers on the tape
+  src/nn/layers.cpp
+  src/optim/optim.cpp
+  # data: datasets, corruption, model bundles
+  src/data/bundle.cpp
+  src/data/dataset.cpp
+  src/data/corrupt.cpp
+  # env: the MuJoCo robots and the evaluation loop
+  src/env/env.cpp
+  src/env/eval.cpp
+  # algorithms: offline and online RL
+  src/algorithms/iql.cpp
+  src/algorithms/offline.cpp
+  src/algorithms/sac.cpp
+  src/algorithms/soft_actor.cpp
+  src/algorithms/edac.cpp
+  src/algorithms/cql.cpp
+  # rcfd: the paper's method (CausalVAE, perturbation, GCAN, runtime)
+  src/rcfd/gcan.cpp
+  src/rcfd/rcfd.cpp
+  src/rcfd/runtime.cpp
+  # serving: policies loaded from bundles
+  src/serving/policy.cpp
+  # pipeline: training and collection runs
+  src/pipeline/collect.cpp
+  src/pipeline/train.cpp
+  # analysis: metrics and benchmarks
+  src/analysis/analysis.cpp
+  src/analysis/bench.cpp
   ${RCFD_MJCF_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
 target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco yaml-cpp)
@@ -62,13 +71,14 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
-  foreach(t tape_grad gemm layers optim bundle iql env sac train edac cql corrupt rcfd)
-    catkin_add_gtest(test_core_${t} ${RCFD_TEST_DIR}/test_${t}.cpp)
-    target_link_libraries(test_core_${t} rcfd_core gtest_main)
-    rcfd_apply_flags(test_core_${t})
+  # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
+  foreach(t autodiff/tape_grad autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
+            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/rcfd pipeline/train)
+    get_filename_component(dir ${t} DIRECTORY)
+    get_filename_component(name ${t} NAME)
+    catkin_add_gtest(test_core_${name} ${RCFD_TEST_DIR}/${dir}/test_${name}.cpp)
+    target_include_directories(test_core_${name} PRIVATE ${RCFD_TEST_DIR}/support)
+    target_link_libraries(test_core_${name} rcfd_core gtest_main)
+    rcfd_apply_flags(test_core_${name})
   endforeach()
-  # the no-allocation proof counts malloc calls itself
-  catkin_add_gtest(test_core_no_alloc ${RCFD_TEST_DIR}/test_no_alloc.cpp)
-  target_link_libraries(test_core_no_alloc rcfd_core gtest_main)
-  rcfd_apply_flags(test_core_no_alloc)
 endif()

@@ -1,11 +1,11 @@
 // Test fixture: writes a randomly initialised deterministic tanh policy bundle for a robot, or
 // with "rcfd" an RCFD bundle (untrained policy, GCAN trained briefly on random-policy episodes).
 //   make_test_policy OUT.rcfd ROBOT [rcfd]
-#include <rcfd_core/eval.h>
-#include <rcfd_core/env.h>
-#include <rcfd_core/policy.h>
-#include <rcfd_core/runtime.h>
-#include <rcfd_core/train.h>
+#include <rcfd_core/env/eval.h>
+#include <rcfd_core/env/env.h>
+#include <rcfd_core/serving/policy.h>
+#include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/pipeline/train.h>
 
 #include <cstdio>
 #include <string>

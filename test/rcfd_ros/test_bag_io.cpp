@@ -187,7 +187,7 @@ TEST(BagIo, ReportsNanTimeAndEpisodeProblems) {
 }
 
 // ---- raw robot logs: JointState + StepReward, aligned by stamps (never by record time) ----
-#include <rcfd_core/eval.h>
+#include <rcfd_core/env/eval.h>
 #include <rcfd_msgs/StepReward.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64.h>

@@ -1,5 +1,5 @@
 // The rcfd tool as a user runs it: a real process, exit codes and messages.
-#include <rcfd_core/bundle.h>
+#include <rcfd_core/data/bundle.h>
 
 #include <gtest/gtest.h>
 

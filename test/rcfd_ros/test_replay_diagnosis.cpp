@@ -2,7 +2,7 @@
 // diagnosis stream: one rcfd/diagnosis per logged state, stamped like it, finite scores, and the
 // states a test corruption hit are the ones flagged most (~last_action_from_effort: the diagnoser
 // takes the log's own actions from the effort field, not the node's commands).
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <ros/ros.h>
 #include <rosbag/bag.h>

@@ -1,6 +1,6 @@
 // rostest: sim_node and policy_node in closed loop; the policy's actions, its diagnosis topic,
 // the input watchdog and the handling of bad JointStates; rostopic reads every topic.
-#include <rcfd_core/policy.h>
+#include <rcfd_core/serving/policy.h>
 #include <diagnostic_msgs/DiagnosticArray.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/Transition.h>

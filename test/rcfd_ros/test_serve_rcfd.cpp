@@ -2,7 +2,7 @@
 // what the RCFD runtime gives in-process for the same observations (the ROS path changes
 // nothing); every diagnosis carries per-channel scores, flags, repaired values and the causal
 // features; a JointState with a missing (NaN) channel is repaired, not refused.
-#include <rcfd_core/runtime.h>
+#include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/Transition.h>
 #include <ros/ros.h>

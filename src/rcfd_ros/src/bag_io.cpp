@@ -2,7 +2,7 @@
 #include "rcfd_ros/bag_io.h"
 #include "rcfd_ros/transition_assembler.h"
 
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 #include <rcfd_msgs/CorruptionRecord.h>
 #include <rcfd_msgs/DatasetInfo.h>
 #include <sensor_msgs/JointState.h>

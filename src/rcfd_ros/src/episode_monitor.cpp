@@ -2,7 +2,7 @@
 #include "rcfd_ros/episode_monitor.h"
 
 #include <nlohmann/json.hpp>
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 
 #include <algorithm>
 #include <cmath>

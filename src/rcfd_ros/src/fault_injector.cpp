@@ -1,7 +1,7 @@
 // rcfd_ros: fault_injector_node (see rcfd_ros/fault_injector.h).
 #include "rcfd_ros/fault_injector.h"
 
-#include <rcfd_core/policy.h>
+#include <rcfd_core/serving/policy.h>
 
 #include <algorithm>
 #include <cmath>

@@ -1,7 +1,7 @@
 // rcfd_ros: policy_node.
 #include "rcfd_ros/policy_node.h"
 
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 #include <std_msgs/Float64MultiArray.h>
 
 #include <algorithm>

@@ -1,17 +1,17 @@
 // rcfd: the command-line tool. One binary, one subcommand per job (`rcfd <command> --help`).
 // Every command validates its inputs before work starts, exits non-zero with a message naming
 // the file/field and what was expected, and with --json prints a one-line JSON summary last.
-#include <rcfd_core/bench.h>
-#include <rcfd_core/bundle.h>
-#include <rcfd_core/collect.h>
-#include <rcfd_core/corrupt.h>
-#include <rcfd_core/edac.h>
-#include <rcfd_core/eval.h>
-#include <rcfd_core/gemm.h>
-#include <rcfd_core/train.h>
-#include <rcfd_core/runtime.h>
-#include <rcfd_core/gcan.h>
-#include <rcfd_core/analysis.h>
+#include <rcfd_core/analysis/bench.h>
+#include <rcfd_core/data/bundle.h>
+#include <rcfd_core/pipeline/collect.h>
+#include <rcfd_core/data/corrupt.h>
+#include <rcfd_core/algorithms/edac.h>
+#include <rcfd_core/env/eval.h>
+#include <rcfd_core/autodiff/gemm.h>
+#include <rcfd_core/pipeline/train.h>
+#include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/rcfd/gcan.h>
+#include <rcfd_core/analysis/analysis.h>
 #include <rcfd_ros/bag_io.h>
 
 #include <algorithm>

@@ -7,7 +7,7 @@
 //                                        per processed state: dropped = sent - diagnosed) and rcfd/command
 //   ros_bench lockstep SECONDS           steps/s of a running lockstep sim/policy loop (from rcfd/episode)
 // Each prints one JSON line last.
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Transition.h>

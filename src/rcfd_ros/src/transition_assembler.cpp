@@ -1,7 +1,7 @@
 // rcfd_ros: transition assembly from raw streams, aligned by stamps.
 #include "rcfd_ros/transition_assembler.h"
 
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 
 #include <algorithm>
 #include <cmath>

@@ -4,8 +4,8 @@
 // rcfd_msgs/Transition messages on `rcfd/transitions`, in order, stamped with simulated time.
 #pragma once
 
-#include <rcfd_core/corrupt.h>
-#include <rcfd_core/dataset.h>
+#include <rcfd_core/data/corrupt.h>
+#include <rcfd_core/data/dataset.h>
 
 #include <string>
 #include <vector>

@@ -20,7 +20,7 @@
 // messages before.
 #pragma once
 
-#include <rcfd_core/tensor.h>
+#include <rcfd_core/autodiff/tensor.h>
 #include <rcfd_msgs/Fault.h>
 
 #include <ros/ros.h>

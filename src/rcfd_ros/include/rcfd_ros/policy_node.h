@@ -18,8 +18,8 @@
 // same command again.
 #pragma once
 
-#include <rcfd_core/policy.h>
-#include <rcfd_core/runtime.h>
+#include <rcfd_core/serving/policy.h>
+#include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 

@@ -13,7 +13,7 @@
 // real-time factor, holding the last command and counting late or missing ones).
 #pragma once
 
-#include <rcfd_core/env.h>
+#include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Reset.h>
 
 #include <diagnostic_updater/diagnostic_updater.h>

@@ -14,7 +14,7 @@
 // Output episodes are renumbered from 0 in log order; a skipped step splits an episode.
 #pragma once
 
-#include <rcfd_core/dataset.h>
+#include <rcfd_core/data/dataset.h>
 #include <rcfd_msgs/StepReward.h>
 #include <sensor_msgs/JointState.h>
 

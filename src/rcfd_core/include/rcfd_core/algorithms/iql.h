@@ -1,0 +1,82 @@
+// rcfd_core: Implicit Q-Learning (Kostrikov et al., 2022), the CORL/RIQL formulation:
+// twin (or N) Q critics with Polyak targets, a value network trained by expectile regression on
+// min-target-Q, and a deterministic tanh actor trained by advantage-weighted behaviour cloning.
+#pragma once
+
+#include "rcfd_core/nn/layers.h"
+#include "rcfd_core/optim/optim.h"
+
+#include <memory>
+
+namespace rcfd {
+
+/// One minibatch, one transition per column.
+struct Batch {
+  MatF obs;       // obs_dim x B
+  MatF act;       // act_dim x B
+  MatF rew;       // 1 x B
+  MatF next_obs;  // obs_dim x B
+  MatF done;      // 1 x B, 1 = MDP terminal (not a time-limit truncation)
+  Eigen::Index size() const { return obs.cols(); }
+};
+
+struct IqlConfig {
+  int obs_dim = 0;
+  int act_dim = 0;
+  std::vector<int> hidden = {256, 256};
+  int num_critics = 2;
+  double gamma = 0.99;
+  double tau = 0.005;        // Polyak rate of the Q target
+  double expectile = 0.7;    // tau_IQL
+  double beta = 3.0;         // inverse temperature of the advantage weights
+  double max_weight = 100.0; // exp(beta adv) is clamped to this
+  double lr = 3e-4;
+  int64_t actor_lr_steps = 1000000;  // cosine schedule length of the actor's learning rate
+  float max_action = 1.0f;
+  // RIQL (Yang et al., ICLR 2024) options; the defaults give plain IQL
+  double quantile = 0.0;       // V regresses on this quantile of the target ensemble (0 = min)
+  double huber_sigma = 0.0;    // > 0: critic loss huber(d; sigma) = smooth_l1(d, beta = 1/sigma^2)
+  bool clip_target = false;    // y = clamp(r + gamma (1 - d) V(s'), -100, 1000)
+  bool edac_init = false;      // critic biases 0.1, last layer U(-3e-3, 3e-3)
+  bool train_actor = true;     // false: critics and value only (RCFD trains its own actor on the weights)
+};
+
+struct IqlLosses {
+  double value = 0, q = 0, actor = 0, mean_adv = 0;
+};
+
+/// Threads: with Eigen::nbThreads() >= 2 the critic half and the value+actor half of a step run
+/// concurrently (two tapes, OpenMP sections, single-threaded products inside), which beats
+/// splitting each product over the cores and keeps the step allocation-free. Results do not
+/// depend on the thread count.
+class Iql {
+ public:
+  Iql(const IqlConfig& cfg, uint64_t seed);
+  /// One gradient step on all three networks, then the Polyak update of the Q target.
+  IqlLosses update(const Batch& batch);
+  /// Deterministic action for one observation (allocation-free).
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
+  ParamList params();  // every trainable and target tensor, with unique names
+  const IqlConfig& config() const { return cfg_; }
+  int64_t steps() const { return steps_; }
+  DeterministicTanhPolicy& actor() { return actor_; }
+  /// optimisers, for checkpoints: critics, value, actor
+  std::vector<Adam*> optimizers() { return {&q_opt_, &v_opt_, &actor_opt_}; }
+  void set_steps(int64_t s) { steps_ = s; }
+  /// the advantage weights min(exp(beta adv), max_weight) of the last update (1 x B)
+  const MatF& advantage_weights() const { return adv_weight_; }
+
+ private:
+  IqlConfig cfg_;
+  Rng rng_;
+  Mlp q_, q_target_, v_;
+  DeterministicTanhPolicy actor_;
+  ParamList q_params_, q_target_params_, v_params_, actor_params_;
+  Adam q_opt_, v_opt_, actor_opt_;
+  TapeF tape_q_, tape_va_;  // critics | value + actor: recorded on two threads
+  MatF sa_, q_min_, next_v_, y_, v_weight_, adv_weight_;  // per-step buffers, reused
+  int64_t steps_ = 0;
+  bool gemm_threads_ready_ = false;  // prepare_gemm_threads done (bf16 products, two threads)
+};
+
+}  // namespace rcfd

@@ -1,0 +1,30 @@
+// rcfd_core: disentanglement metrics for `rcfd analyze`: mutual information between the causal
+// features c and the non-causal features n by Gaussian kernel density estimation (RCFD section
+// 4.1: 100 state pairs, bandwidth by cross-validation, a 500-fold bootstrap confidence interval).
+#pragma once
+
+#include "rcfd_core/autodiff/tensor.h"
+
+#include <vector>
+
+namespace rcfd {
+
+struct MiResult {
+  double mi = 0;           // nats
+  double ci_low = 0, ci_high = 0, boot_sd = 0;  // 95% percentile interval of the bootstrap
+  double h_joint = 0, h_c = 0, h_n = 0;         // bandwidths chosen (standardised units)
+  int samples = 0, bootstrap = 0;
+};
+
+/// Leave-one-out Gaussian KDE log-density of every column of x (dims x N) with bandwidth h.
+std::vector<double> kde_loo_log_density(const MatD& x, double h);
+
+/// Bandwidth maximising the leave-one-out log-likelihood over a log-spaced grid.
+double kde_cv_bandwidth(const MatD& x);
+
+/// I(c; n) = mean_i [log p(c_i, n_i) - log p(c_i) - log p(n_i)], each density a leave-one-out
+/// product-Gaussian KDE on standardised features with its own cross-validated bandwidth. The
+/// bootstrap resamples the per-pair terms (the densities stay fixed), `bootstrap` times.
+MiResult kde_mutual_information(const MatD& c, const MatD& n, int bootstrap, uint64_t seed);
+
+}  // namespace rcfd

@@ -1,0 +1,64 @@
+// rcfd_core: the data-corruption protocols of RIQL (Yang et al., ICLR 2024), which the RCFD paper
+// follows (its Appendix B.1); details in docs/corruption.md.
+//
+// Random: each transition is selected independently with probability `rate`, separately per
+// element (obs -> act -> rew -> dyn). obs/act/dyn: x + lambda . std(x), lambda_j ~ U[-eps, eps],
+// std the population std per dimension of that field over the dataset before it is corrupted;
+// rew: replaced by U[-30 eps, 30 eps].
+// Adversarial: an EDAC attacker pretrained on the clean data; 100 sign-gradient steps of size
+// 0.01 eps (Adam's first step, as the reference re-creates its optimiser each iteration) on a
+// perturbation p in std units clamped to [-eps, eps], minimising the attacker's mean Q:
+// Q(s + p.std, a) for obs, Q(s, a + p.std) for act, Q(s' + p.std, pi(s' + p.std)) for dyn;
+// rew: r <- -eps r.
+#pragma once
+
+#include "rcfd_core/data/dataset.h"
+
+#include <string>
+#include <vector>
+
+namespace rcfd {
+
+class Edac;
+
+enum class CorruptElement { kObs, kAct, kRew, kDyn };
+const char* element_name(CorruptElement e);
+/// "obs,act,rew,dyn" -> elements (order of application is always obs, act, rew, dyn)
+std::vector<CorruptElement> parse_elements(const std::string& list);
+
+struct CorruptionOptions {
+  std::vector<CorruptElement> elements;
+  bool adversarial = false;
+  double rate = 0.3;   // probability that a transition is selected, per element
+  double scale = 1.0;  // epsilon
+  uint64_t seed = 0;
+  int pgd_iterations = 100;
+  int chunk = 4096;  // transitions per attack batch (memory only)
+};
+
+/// Ground truth for one corrupted field of one transition (rcfd_msgs/CorruptionRecord).
+struct CorruptionEntry {
+  uint32_t index = 0;  // transition index
+  std::string field;   // observation, action, reward, next_observation
+  std::string mode;    // random, adversarial
+  std::vector<uint32_t> dims;
+  std::vector<float> clean, corrupted;
+};
+
+struct ElementSummary {
+  std::string element;
+  size_t corrupted = 0;
+  double mean_abs_delta_std = 0;  // mean |delta_j| / std_j over corrupted entries (obs/act/dyn)
+  double q_before = 0, q_after = 0;  // adversarial: attacker's mean Q over the selected transitions
+};
+
+struct CorruptionResult {
+  Dataset data;
+  std::vector<CorruptionEntry> records;
+  std::vector<ElementSummary> summary;
+};
+
+/// Applies the corruption; `attacker` is required in adversarial mode for obs, act and dyn.
+CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& opt, Edac* attacker = nullptr);
+
+}  // namespace rcfd

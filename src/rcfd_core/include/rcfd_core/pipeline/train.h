@@ -1,0 +1,79 @@
+// rcfd_core: offline training from datasets: minibatches, observation normalisation, periodic
+// in-process evaluation, a CSV log, checkpoints and exact resume.
+#pragma once
+
+#include "rcfd_core/data/dataset.h"
+#include "rcfd_core/algorithms/cql.h"
+#include "rcfd_core/algorithms/edac.h"
+#include "rcfd_core/algorithms/offline.h"
+#include "rcfd_core/serving/policy.h"
+#include "rcfd_core/rcfd/rcfd.h"
+
+#include <atomic>
+#include <functional>
+#include <limits>
+#include <map>
+#include <string>
+
+namespace rcfd {
+
+struct TrainOptions {
+  std::string algo = "iql";  // bc, iql, riql, cql, edac, rcfd
+  int64_t steps = 100000;
+  uint64_t seed = 0;
+  int batch = 256;
+  bool normalize_obs = false;
+  int64_t eval_every = 10000;  // 0 = only at the end
+  int eval_episodes = 10;
+  uint64_t eval_seed = 42;     // every evaluation starts from the same initial states
+  int64_t checkpoint_every = 10000;
+  int64_t log_every = 1000;
+  std::string run_dir;         // resolved config, log.csv, checkpoint.rcfd
+  bool resume = false;
+  IqlConfig iql;               // iql and riql (obs/act dims filled from the data)
+  BcConfig bc;
+  EdacConfig edac;
+  CqlConfig cql;
+  RcfdConfig rcfd;             // rcfd (its iql part is the value learning)
+  /// rcfd: ground truth of the corruption (from the bag's CorruptionRecords), for the repair
+  /// report only; never used in training
+  const std::vector<CorruptionEntry>* truth = nullptr;
+  std::function<void(const std::string&)> message;  // stage notes (GCAN training, repair)
+  std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
+  const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT): checkpoint now and return
+};
+
+/// Reads `config/<robot>.yaml`: the `train` section and the section named after the algorithm.
+/// Unknown keys are refused, naming the file and key.
+TrainOptions load_train_options(const std::string& yaml_path, const std::string& algo);
+
+struct TrainProgress {
+  int64_t step = 0, steps = 0;
+  double steps_per_s = 0;
+  std::map<std::string, double> losses;
+  double last_eval_return = 0, last_eval_normalized = 0;
+  bool evaluated = false;
+};
+
+struct TrainResult {
+  int64_t steps = 0;
+  double seconds = 0, steps_per_s = 0;
+  double final_return = 0, final_normalized = 0;  // RCFD: as served, through the runtime's repair
+  double final_unrepaired_normalized = std::numeric_limits<double>::quiet_NaN();  // RCFD with GCAN: repair off
+  std::vector<std::pair<int64_t, double>> eval_curve;  // (step, normalised score)
+  int64_t resumed_from = 0;
+  bool interrupted = false;  // stopped early; the checkpoint holds the last step (resume with --resume)
+  std::string repair_json;   // rcfd with GCAN: what the offline repair found and changed
+  GcanTrainReport gcan;
+};
+
+/// Trains and writes the policy bundle to out_path (atomic). Throws on bad options or data.
+/// When opt.stop is set during training, the run checkpoints, writes nothing else and returns
+/// with interrupted = true.
+TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const std::string& out_path,
+                          const std::string& producer, const std::function<void(const TrainProgress&)>& progress = {});
+
+/// Observation mean and std over observations and next observations, std + 1e-3 (as RIQL).
+void obs_stats(const Dataset& d, VecF& mean, VecF& std);
+
+}  // namespace rcfd

@@ -1,0 +1,124 @@
+// rcfd_core: RCFD (Robust offline RL through Causal Feature Disentanglement), sections 4.1, 4.2
+// and 4.4 of the paper; the GCAN of section 4.3 is in gcan.h.
+//
+// CausalVAE (4.1). The encoder q(eps, n | s) gives Gaussian exogenous factors eps and non-causal
+// features n (both `latent` wide); the SCM layer turns eps into causal features
+// c = (I - A^T)^-1 eps with a learned adjacency A; the decoder g(c, n) rebuilds s. With a Gaussian
+// decoder of unit variance the negative ELBO of equations (8)-(9) is
+//   0.5 ||s - g(c, n)||^2 + kl_weight (KL(q(eps|s) || N(0, I)) + KL(q(n|s) || N(0, I))),
+// the KL factorised over c and n (the SCM map is invertible and linear, so KL on c under the
+// prior (I - A^T)^-1 N(0, I) equals KL on eps), plus CausalVAE's acyclicity terms
+// 3 h(A) + 0.5 h(A)^2, h(A) = tr((I + A.A/m)^m) - m (the fact sheet's code weights).
+// phi(s), the causal feature the policy and the losses use, is (I - A^T)^-1 mean(eps | s).
+//
+// Perturbation (4.2). For the first round(p B) samples of each (random) batch:
+// n~ = n + N(0, sigma^2 I), s~ = g(c, n~); L_cause = mean(1 - cos(phi(s), phi(s~)));
+// L_contrastive = InfoNCE over that sub-batch with temperature tau: the positive of s is its own
+// s~, the negatives the other counterfactual states.
+//
+// Objective (4.4). J = L_BC + l_cause L_cause + l_contrastive L_contrastive + l_vae L_VAE, and the
+// GCAN's l_consistency L_consistency, which shares no parameter with the rest and is optimised
+// first (it repairs the data the rest learns from). L_BC is IQL's advantage-weighted behaviour
+// cloning of the policy pi(phi(s)), the weights from IQL value learning on the repaired states
+// (the paper builds on the IQL code; plain BC is the option `awr: false`). The paper's J has no
+// ELBO term, yet section 4.1 trains the encoder by the ELBO: l_vae (default 1) makes that
+// explicit.
+//
+// Ablations (Figure 3): disentangle = false (the policy acts on s; no VAE, no perturbation),
+// perturbation = false (l_cause = l_contrastive = 0), gcan = false (no diagnosis or repair).
+#pragma once
+
+#include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/algorithms/offline.h"
+
+namespace rcfd {
+
+struct RcfdConfig {
+  IqlConfig iql;  // value learning (its actor is not trained)
+  int latent = 8;                       // size of c and of n
+  std::vector<int> encoder_hidden = {128, 128};
+  std::vector<int> decoder_hidden = {128, 128};
+  std::vector<int> actor_hidden = {256, 256};
+  double lr = 3e-4;
+  double lambda_cause = 0.5, lambda_contrastive = 0.5, lambda_vae = 1.0;
+  double kl_weight = 0.1;
+  double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
+  bool disentangle = true, perturbation = true, gcan = true, awr = true;
+  bool duplicates = true;  // offline repair uses the two logged copies of each state (gcan.h)
+  bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
+  GcanConfig gcan_cfg;  // includes lambda_consistency
+};
+
+/// The CausalVAE encoder, SCM layer and decoder.
+class CausalVae {
+ public:
+  CausalVae() = default;
+  CausalVae(int obs_dim, int latent, const std::vector<int>& enc_hidden, const std::vector<int>& dec_hidden);
+  void init(Rng& rng);
+  void collect(ParamList& out);
+  int latent() const { return m_; }
+
+  struct Encoded {
+    Var mu_eps, logvar_eps, mu_n, logvar_n;
+    Var phi;  // (I - A^T)^-1 mu_eps: the causal features
+  };
+  Encoded encode(TapeF& t, Var s);
+  /// c from eps through the SCM layer
+  Var scm(TapeF& t, Var eps);
+  Var decode(TapeF& t, Var c, Var n);
+  /// h(A) = tr((I + A.A/m)^m) - m
+  Var dag_penalty(TapeF& t);
+  /// phi(s) for one normalised observation (allocation-free after the first call; uses the
+  /// inverse cached by refresh())
+  void causal_features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c) const;
+  /// also returns the mean of n
+  void features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c, Eigen::Ref<VecF> n) const;
+  /// recomputes (I - A^T)^-1 after A changed
+  void refresh();
+  ParamF& adjacency() { return a_; }
+  Mlp& encoder() { return enc_; }
+  Mlp& decoder() { return dec_; }
+
+ private:
+  int obs_dim_ = 0, m_ = 0;
+  Mlp enc_, dec_;
+  ParamF a_;
+  MatF eye_, inv_;
+  mutable VecF enc_out_;
+};
+
+class RcfdAlgorithm : public OfflineAlgorithm {
+ public:
+  RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed);
+  const char* name() const override { return "rcfd"; }
+  std::map<std::string, double> update(const Batch& b) override;
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
+  ParamList actor_params() override;   // encoder, SCM, decoder and actor
+  ParamList state_params() override;
+  std::vector<Adam*> optimizers() override;
+  int64_t steps() const override { return iql_.steps(); }
+  /// also refreshes the SCM inverse (called after a checkpoint is loaded)
+  void set_steps(int64_t s) override {
+    iql_.set_steps(s);
+    vae_.refresh();
+  }
+  const RcfdConfig& config() const { return cfg_; }
+  CausalVae& vae() { return vae_; }
+  /// call after loading parameters (refreshes the SCM inverse)
+  void refresh() { vae_.refresh(); }
+
+ private:
+  RcfdConfig cfg_;
+  uint64_t seed_;
+  Rng rng_;  // reseeded from (seed, step) every update, so a resumed run draws the same noise
+  Iql iql_;
+  CausalVae vae_;
+  DeterministicTanhPolicy actor_;
+  ParamList rep_params_;
+  Adam opt_;
+  TapeF tape_;
+  MatF xi_eps_, xi_n_, xi_pert_, eye_p_;
+  mutable VecF c_;
+};
+
+}  // namespace rcfd

@@ -1,0 +1,155 @@
+// rcfd_core: IQL update step.
+#include "rcfd_core/algorithms/iql.h"
+
+#include "rcfd_core/autodiff/gemm.h"
+
+namespace rcfd {
+
+namespace {
+// runs a() and b(), concurrently on two OpenMP threads when parallel (an if(false) OpenMP region
+// would still allocate a team in libgomp, so the serial case bypasses OpenMP)
+template <typename A, typename B>
+void run_pair(bool parallel, A&& a, B&& b) {
+  if (!parallel) {
+    a();
+    b();
+    return;
+  }
+#pragma omp parallel sections num_threads(2)
+  {
+#pragma omp section
+    a();
+#pragma omp section
+    b();
+  }
+}
+}  // namespace
+
+Iql::Iql(const IqlConfig& cfg, uint64_t seed)
+    : cfg_(cfg),
+      rng_(seed),
+      q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false,
+                        cfg.num_critics}),
+      q_target_("q_target", q_.config()),
+      v_("v", MlpConfig{cfg.obs_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 1}),
+      actor_("actor", cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.max_action) {
+  if (cfg.obs_dim <= 0 || cfg.act_dim <= 0) throw std::invalid_argument("IQL: obs_dim and act_dim must be positive");
+  if (cfg.edac_init) q_.init(rng_, LinearInit::uniform(3e-3), /*constant_hidden_bias=*/true, 0.1);
+  else q_.init(rng_);
+  v_.init(rng_);
+  actor_.init(rng_);
+  q_.collect(q_params_);
+  q_target_.collect(q_target_params_);
+  v_.collect(v_params_);
+  actor_.collect(actor_params_);
+  hard_update(q_target_params_, q_params_);
+  const AdamConfig adam{cfg.lr};
+  q_opt_ = Adam(q_params_, adam);
+  v_opt_ = Adam(v_params_, adam);
+  actor_opt_ = Adam(actor_params_, adam);
+}
+
+ParamList Iql::params() {
+  ParamList all;
+  for (const ParamList* l : {&q_params_, &q_target_params_, &v_params_, &actor_params_})
+    all.insert(all.end(), l->begin(), l->end());
+  return all;
+}
+
+IqlLosses Iql::update(const Batch& b) {
+  const Eigen::Index B = b.size();
+  if (b.obs.rows() != cfg_.obs_dim)
+    shape_error("IQL batch obs", std::to_string(cfg_.obs_dim) + " rows", b.obs.rows(), B);
+  if (b.act.rows() != cfg_.act_dim || b.act.cols() != B)
+    shape_error("IQL batch act", shape_str(cfg_.act_dim, B), b.act.rows(), b.act.cols());
+  if (b.next_obs.rows() != cfg_.obs_dim || b.next_obs.cols() != B)
+    shape_error("IQL batch next_obs", shape_str(cfg_.obs_dim, B), b.next_obs.rows(), b.next_obs.cols());
+  if (b.rew.size() != B || b.done.size() != B)
+    shape_error("IQL batch rew/done", shape_str(1, B), b.rew.rows(), b.rew.cols());
+  sa_.resize(cfg_.obs_dim + cfg_.act_dim, B);
+  sa_.topRows(cfg_.obs_dim) = b.obs;
+  sa_.bottomRows(cfg_.act_dim) = b.act;
+  TapeF &tq = tape_q_, &tv = tape_va_;
+  tq.reset();
+  tv.reset();
+  const bool parallel = Eigen::nbThreads() > 1;
+  // bf16 products keep per-thread packing buffers: set them up on both threads once, so that no
+  // step allocates whichever thread runs which half
+  if (parallel && !gemm_threads_ready_ && effective_matmul_precision() == MatmulPrecision::kBf16) {
+    prepare_gemm_threads(2);
+    gemm_threads_ready_ = true;
+  }
+  Var v_pred, loss_q, loss_v, loss_pi;
+
+  // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') before this step's update, and V(s)
+  run_pair(
+      parallel, [&] { q_min_ = tq.value(tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile))); },
+      [&] {
+        next_v_ = tv.value(v_.forward(tv, tv.constant(b.next_obs), /*frozen=*/true));
+        v_pred = v_.forward(tv, tv.constant(b.obs));
+      });
+  // td target y = r + gamma (1 - done) V(s')
+  y_.resize(1, B);
+  y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * next_v_.array();
+  if (cfg_.clip_target) y_ = y_.cwiseMax(Real(-100)).cwiseMin(Real(1000));
+
+  // phase 2: critics | value and actor, each half with its own backward pass (the value and
+  // actor half also with its optimiser steps)
+  IqlLosses out;
+  run_pair(
+      parallel,
+      [&] {
+        // L_Q = mean over members and batch of (Q_i(s, a) - y)^2
+        Var td = tq.sub(q_.forward(tq, tq.constant(sa_)), tq.constant(y_));
+        loss_q = cfg_.huber_sigma > 0
+                     ? tq.mean(tq.smooth_l1(td, static_cast<Real>(1.0 / (cfg_.huber_sigma * cfg_.huber_sigma))))
+                     : tq.mean(tq.square(td));
+        tq.backward(loss_q);
+      },
+      [&] {
+        // L_V = mean(|tau - 1[adv < 0]| adv^2), adv = min Q_target - V(s)
+        Var adv = tv.sub(tv.constant(q_min_), v_pred);
+        const auto& adv_val = tv.value(adv);
+        const auto tau = static_cast<Real>(cfg_.expectile);
+        v_weight_.resize(1, B);
+        v_weight_.array() = tau + (Real(1) - 2 * tau) * (adv_val.array() < 0).cast<Real>();
+        loss_v = tv.mean(tv.mul(tv.square(adv), tv.constant(v_weight_)));
+        // L_pi = mean(min(exp(beta adv), max_weight) ||pi(s) - a||^2), adv from before the V step
+        adv_weight_.resize(1, B);
+        adv_weight_.array() =
+            (static_cast<Real>(cfg_.beta) * adv_val.array()).exp().min(static_cast<Real>(cfg_.max_weight));
+        if (!cfg_.train_actor) {
+          loss_pi = loss_v;
+          tv.backward(loss_v);
+          v_opt_.step();
+        } else {
+          Var bc = tv.colwise_sum(tv.square(tv.sub(actor_.forward(tv, tv.constant(b.obs)), tv.constant(b.act))));
+          loss_pi = tv.mean(tv.mul(bc, tv.constant(adv_weight_)));
+          // value and actor share no parameters: one backward pass serves both
+          tv.backward(tv.add(loss_v, loss_pi));
+          v_opt_.step();
+          actor_opt_.step(cosine_lr(cfg_.lr, steps_, cfg_.actor_lr_steps));
+        }
+        out.mean_adv = static_cast<double>(adv_val.mean());
+      });
+  // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread
+  // (the critic half above does two networks' passes, the other half one and a half)
+  q_opt_.begin_step();
+  run_pair(
+      parallel,
+      [&] {
+        q_opt_.update(0, 2);
+        polyak_update(q_target_params_, q_params_, cfg_.tau, 0, 2);
+      },
+      [&] {
+        q_opt_.update(1, 2);
+        polyak_update(q_target_params_, q_params_, cfg_.tau, 1, 2);
+      });
+  ++steps_;
+  out.value = tv.scalar(loss_v);
+  out.q = tq.scalar(loss_q);
+  out.actor = cfg_.train_actor ? tv.scalar(loss_pi) : 0.0;
+  return out;
+}
+
+}  // namespace rcfd

@@ -1,0 +1,77 @@
+// rcfd_core: SAC update.
+#include "rcfd_core/algorithms/sac.h"
+
+#include <cmath>
+
+namespace rcfd {
+
+Sac::Sac(const SacConfig& cfg, uint64_t seed)
+    : cfg_(cfg), rng_(seed),
+      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, cfg.init_log_alpha, rng_),
+      q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 2}),
+      q_target_("q_target", q_.config()) {
+  if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
+  q_.init(rng_);
+  q_.collect(q_params_);
+  q_target_.collect(q_target_params_);
+  hard_update(q_target_params_, q_params_);
+  q_opt_ = Adam(q_params_, AdamConfig{cfg.lr});
+}
+
+ParamList Sac::params() {
+  ParamList all = actor_.params();
+  all.insert(all.end(), q_params_.begin(), q_params_.end());
+  all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
+  all.push_back(&actor_.log_alpha());
+  return all;
+}
+
+SacLosses Sac::update(const Batch& b) {
+  const Eigen::Index B = b.size();
+  if (b.obs.rows() != cfg_.obs_dim || b.act.rows() != cfg_.act_dim || b.next_obs.cols() != B || b.rew.size() != B)
+    shape_error("SAC batch", "obs " + std::to_string(cfg_.obs_dim) + " x B, act " + std::to_string(cfg_.act_dim) + " x B",
+                b.obs.rows(), b.obs.cols());
+  TapeF& t = tape_;
+  t.reset();
+  eps_next_.resize(cfg_.act_dim, B);
+  eps_.resize(cfg_.act_dim, B);
+  rng_.fill_normal(eps_next_);
+  rng_.fill_normal(eps_);
+  const auto alpha = static_cast<Real>(this->alpha());
+  Var obs = t.constant(b.obs), act = t.constant(b.act), next_obs = t.constant(b.next_obs);
+
+  // td target: y = r + gamma (1 - d) (min_i Q_target_i(s', a') - alpha log pi(a'|s')), a' ~ pi(s')
+  {
+    auto s2 = actor_.sample(t, next_obs, t.constant(eps_next_), /*frozen=*/true);
+    Var q_next = t.quantile(q_target_.forward(t, t.concat_rows({next_obs, s2.action}), /*frozen=*/true), 0.0f);
+    y_.resize(1, B);
+    y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) *
+                                     (t.value(q_next).array() - alpha * t.value(s2.log_prob).array());
+  }
+  // critics: L_Q = mean over members and batch of (Q_i(s, a) - y)^2
+  Var sa = t.concat_rows({obs, act});
+  Var loss_q = t.mean(t.square(t.sub(q_.forward(t, sa), t.constant(y_))));
+  // actor: L_pi = mean(alpha log pi(a|s) - min_i Q_i(s, a)), a ~ pi(s); critics frozen here
+  auto s1 = actor_.sample(t, obs, t.constant(eps_));
+  Var q_pi = t.quantile(q_.forward(t, t.concat_rows({obs, s1.action}), /*frozen=*/true), 0.0f);
+  Var loss_pi = t.mean(t.sub(t.scale(s1.log_prob, alpha), q_pi));
+  t.backward(t.add(loss_q, loss_pi));
+  const double mean_logp = t.value(s1.log_prob).mean();
+  q_opt_.step();
+  actor_.step(mean_logp);  // actor, then temperature
+  polyak_update(q_target_params_, q_params_, cfg_.tau);
+  SacLosses l;
+  l.q = t.scalar(loss_q);
+  l.actor = t.scalar(loss_pi);
+  l.alpha = -static_cast<double>(actor_.log_alpha().value(0, 0)) * (mean_logp + cfg_.target_entropy);
+  l.entropy = -mean_logp;
+  return l;
+}
+
+void Sac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
+
+void Sac::sample_action(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) {
+  actor_.sample_action(obs, action, rng_);
+}
+
+}  // namespace rcfd

@@ -1,0 +1,261 @@
+// rcfd_core: engine benchmarks.
+#include "rcfd_core/analysis/bench.h"
+
+#include "rcfd_core/rcfd/runtime.h"
+
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
+#include <vector>
+
+#include "rcfd_core/env/eval.h"
+#include "rcfd_core/algorithms/sac.h"
+
+namespace rcfd {
+
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// sum over layers of in*out, and the same without the first layer
+struct MlpWork {
+  double all = 0, after_first = 0;
+};
+MlpWork mlp_work(int in, const std::vector<int>& hidden, int out) {
+  MlpWork w;
+  int prev = in;
+  std::vector<int> sizes = hidden;
+  sizes.push_back(out);
+  for (size_t i = 0; i < sizes.size(); ++i) {
+    w.all += static_cast<double>(prev) * sizes[i];
+    if (i > 0) w.after_first += static_cast<double>(prev) * sizes[i];
+    prev = sizes[i];
+  }
+  return w;
+}
+}  // namespace
+
+double iql_step_flop(const IqlConfig& cfg, int batch) {
+  const double B = batch, N = cfg.num_critics;
+  const MlpWork q = mlp_work(cfg.obs_dim + cfg.act_dim, cfg.hidden, 1), v = mlp_work(cfg.obs_dim, cfg.hidden, 1),
+                pi = mlp_work(cfg.obs_dim, cfg.hidden, cfg.act_dim);
+  auto fwd = [&](const MlpWork& w) { return 2 * B * w.all; };
+  auto bwd = [&](const MlpWork& w) { return 2 * B * w.all + 2 * B * w.after_first; };  // dW + dx (no dx at the input)
+  return N * fwd(q)                                                                    // Q target
+         + fwd(v)                                                                      // V(s')
+         + fwd(v) + bwd(v)                                                             // V(s)
+         + N * (fwd(q) + bwd(q))                                                       // Q(s, a)
+         + fwd(pi) + bwd(pi);                                                          // actor
+}
+
+EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
+  IqlConfig cfg;
+  cfg.obs_dim = opt.obs_dim;
+  cfg.act_dim = opt.act_dim;
+  cfg.hidden = {opt.hidden, opt.hidden};
+  Rng rng(opt.seed);
+  Batch b;
+  b.obs.resize(opt.obs_dim, opt.batch);
+  b.act.resize(opt.act_dim, opt.batch);
+  b.next_obs.resize(opt.obs_dim, opt.batch);
+  b.rew.resize(1, opt.batch);
+  b.done.resize(1, opt.batch);
+  rng.fill_normal(b.obs);
+  rng.fill_uniform(b.act, -1, 1);
+  rng.fill_normal(b.next_obs);
+  rng.fill_normal(b.rew);
+  for (int j = 0; j < opt.batch; ++j) b.done(0, j) = rng.uniform() < 0.01 ? 1.0f : 0.0f;
+
+  EngineBenchResult r;
+  r.iql_step_gflop = iql_step_flop(cfg, opt.batch) / 1e9;
+  const int saved_threads = Eigen::nbThreads();
+  const MatmulPrecision saved_precision = matmul_precision();
+  std::vector<MatmulPrecision> precisions = {MatmulPrecision::kFloat32};
+  if (opt.bf16 && amx_bf16_available()) precisions.push_back(MatmulPrecision::kBf16);
+  double best = 1e300;
+  r.iql_step_ms_fp32 = 1e300;
+  for (MatmulPrecision p : precisions) {
+    set_matmul_precision(p);
+    for (int th : opt.threads) {
+      Eigen::setNbThreads(th);
+      Iql iql(cfg, opt.seed);
+      for (int i = 0; i < opt.warmup_steps; ++i) iql.update(b);
+      // the median over blocks of steps: one slow stretch of this shared VM does not decide
+      const int blocks = std::max(1, std::min(opt.blocks, opt.steps));
+      std::vector<double> block_ms;
+      for (int k = 0; k < blocks; ++k) {
+        const int n = opt.steps / blocks + (k < opt.steps % blocks ? 1 : 0);
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int i = 0; i < n; ++i) iql.update(b);
+        block_ms.push_back(seconds_since(t0) * 1e3 / n);
+      }
+      std::sort(block_ms.begin(), block_ms.end());
+      const double ms = blocks % 2 ? block_ms[blocks / 2] : 0.5 * (block_ms[blocks / 2 - 1] + block_ms[blocks / 2]);
+      (p == MatmulPrecision::kBf16 ? r.iql_step_ms_bf16_by_threads : r.iql_step_ms_by_threads)[th] = ms;
+      if (p == MatmulPrecision::kFloat32) r.iql_step_ms_fp32 = std::min(r.iql_step_ms_fp32, ms);
+      if (ms < best) {
+        best = ms;
+        r.best_threads = th;
+        r.best_precision = p;
+      }
+    }
+  }
+  set_matmul_precision(saved_precision);
+  Eigen::setNbThreads(saved_threads);
+  r.iql_step_ms = best;
+  r.iql_step_gflops = r.iql_step_gflop / (best * 1e-3);
+
+  // single-sample inference of the actor
+  DeterministicTanhPolicy pi("actor", opt.obs_dim, opt.act_dim, {opt.hidden, opt.hidden});
+  pi.init(rng);
+  VecF obs = VecF::Random(opt.obs_dim), act(opt.act_dim);
+  for (int i = 0; i < 1000; ++i) pi.act(obs, act);
+  const auto t0 = std::chrono::steady_clock::now();
+  float sink = 0;
+  for (int i = 0; i < opt.infer_reps; ++i) {
+    obs(0) = static_cast<float>(i & 7) * 0.01f;  // a fresh input each time
+    pi.act(obs, act);
+    sink += act(0);
+  }
+  r.policy_infer_us = seconds_since(t0) * 1e6 / opt.infer_reps;
+  if (sink == 12345.678f) r.policy_infer_us += 0;  // keep the loop observable
+  return r;
+}
+
+EnvBenchResult bench_env(const std::string& name, int steps, int sac_updates, uint64_t seed) {
+  EnvBenchResult r;
+  MujocoEnv env(name);
+  r.env = env.name();
+  const int frame_skip = static_cast<int>(std::lround(env.dt() / env.model()->opt.timestep));
+  // the same random actions for both loops
+  Rng rng(seed);
+  MatD actions(env.act_dim(), steps);
+  rng.fill_uniform(actions, -1, 1);
+  // wrapper: reset on termination, as a data collector would; remember each reset state
+  struct Reset {
+    int t;
+    VecD qpos, qvel;
+  };
+  std::vector<Reset> resets;
+  resets.reserve(static_cast<size_t>(steps));
+  VecD next(env.obs_dim());
+  env.reset(seed);
+  const VecD qpos0 = env.qpos(), qvel0 = env.qvel();
+  mjModel* m = mj_copyModel(nullptr, env.model());
+  mjData* d = mj_makeData(m);
+  auto set_state = [&](const VecD& q, const VecD& v) {
+    mj_resetData(m, d);
+    for (int i = 0; i < m->nq; ++i) d->qpos[i] = q(i);
+    for (int i = 0; i < m->nv; ++i) d->qvel[i] = v(i);
+    mj_forward(m, d);
+  };
+  // three alternating rounds of both loops, the best of each counts (robust to a busy machine)
+  for (int round = 0; round < 3; ++round) {
+    resets.clear();
+    env.reset(seed);
+    auto t0 = std::chrono::steady_clock::now();
+    for (int t = 0; t < steps; ++t) {
+      const StepResult s = env.step(actions.col(t), next);
+      if (s.terminated || s.truncated) {
+        env.reset(seed + static_cast<uint64_t>(t));
+        resets.push_back({t, env.qpos(), env.qvel()});
+      }
+    }
+    r.env_steps_per_s = std::max(r.env_steps_per_s, steps / seconds_since(t0));
+    const VecD final_qpos = env.qpos();
+    // bare loop on the copied model: ctrl, frame_skip x mj_step, and the same resets
+    set_state(qpos0, qvel0);
+    size_t next_reset = 0;
+    t0 = std::chrono::steady_clock::now();
+    for (int t = 0; t < steps; ++t) {
+      for (int a = 0; a < m->nu; ++a) d->ctrl[a] = actions(a, t);
+      for (int k = 0; k < frame_skip; ++k) mj_step(m, d);
+      if (next_reset < resets.size() && resets[next_reset].t == t) {
+        set_state(resets[next_reset].qpos, resets[next_reset].qvel);
+        ++next_reset;
+      }
+    }
+    r.bare_steps_per_s = std::max(r.bare_steps_per_s, steps / seconds_since(t0));
+    // both loops simulated the same trajectory
+    for (int i = 0; i < m->nq; ++i)
+      if (d->qpos[i] != final_qpos(i)) throw std::logic_error("bench_env: the bare loop diverged from the wrapper");
+  }
+  mj_deleteData(d);
+  mj_deleteModel(m);
+  r.wrapper_overhead = r.bare_steps_per_s / r.env_steps_per_s - 1.0;
+  if (sac_updates > 0) {
+    SacConfig sc;
+    sc.obs_dim = env.obs_dim();
+    sc.act_dim = env.act_dim();
+    Sac sac(sc, seed);
+    Batch b;
+    b.obs.resize(sc.obs_dim, 256);
+    b.next_obs.resize(sc.obs_dim, 256);
+    b.act.resize(sc.act_dim, 256);
+    b.rew.resize(1, 256);
+    b.done = MatF::Zero(1, 256);
+    rng.fill_normal(b.obs);
+    rng.fill_normal(b.next_obs);
+    rng.fill_uniform(b.act, -1, 1);
+    rng.fill_normal(b.rew);
+    for (int i = 0; i < 5; ++i) sac.update(b);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < sac_updates; ++i) sac.update(b);
+    r.sac_updates_per_s = sac_updates / seconds_since(t0);
+  }
+  return r;
+}
+
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act, const std::vector<uint8_t>& reset_at,
+                                 int passes) {
+  using clk = std::chrono::steady_clock;
+  RuntimeBenchResult r;
+  if (obs.cols() == 0 || passes < 1) return r;
+  auto st = rt.make_state();
+  auto out = rt.make_output();
+  VecF o(obs.rows()), c(out.causal.size()), a(out.action.size()), norm(obs.rows());
+  std::vector<double> t_rt, t_pol;
+  t_rt.reserve(static_cast<size_t>(obs.cols()) * passes);
+  t_pol.reserve(static_cast<size_t>(obs.cols()) * passes);
+  size_t flagged = 0;
+  const auto& m = rt.meta();
+  for (int pass = 0; pass <= passes; ++pass) {
+    rt.reset(st);
+    for (Eigen::Index i = 0; i < obs.cols(); ++i) {
+      if (static_cast<size_t>(i) < reset_at.size() && reset_at[static_cast<size_t>(i)]) rt.reset(st);
+      o = obs.col(i);
+      const auto t0 = clk::now();
+      rt.step(st, o, out);
+      const auto t1 = clk::now();
+      norm = ((o - m.obs_mean).array() / m.obs_std.array()).matrix();
+      if (rt.disentangled()) rt.vae().causal_features(norm, c);
+      rt.act_on_features(rt.disentangled() ? c : norm, a);
+      const auto t2 = clk::now();
+      rt.set_last_action(st, act.col(i));
+      if (pass == 0) continue;  // warm-up
+      t_rt.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      t_pol.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+      flagged += out.flagged > 0;
+    }
+  }
+  auto pct = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1))];
+  };
+  r.calls = t_rt.size();
+  r.p50_us = pct(t_rt, 0.5);
+  r.p99_us = pct(t_rt, 0.99);
+  r.max_us = pct(t_rt, 1.0);
+  double sum = 0;
+  for (double x : t_rt) sum += x;
+  r.mean_us = sum / static_cast<double>(t_rt.size());
+  r.policy_p50_us = pct(t_pol, 0.5);
+  r.policy_p99_us = pct(t_pol, 0.99);
+  r.flagged_fraction = static_cast<double>(flagged) / static_cast<double>(r.calls);
+  return r;
+}
+
+}  // namespace rcfd

@@ -1,0 +1,334 @@
+// rcfd_core: bf16 matrix products on the AMX tile unit (see gemm.h).
+//
+// The column-major product C = op(A) op(B) is computed as its row-major transpose
+// C^T = op(B)^T op(A)^T: rows p of C^T are columns of C, so C's own memory takes the tile stores.
+// The left factor L = op(B)^T (n x k) is packed in bf16 rows, the right factor R = op(A)^T (k x m)
+// in the tile unit's pair-interleaved ("VNNI") layout, both zero-padded to multiples of 32 and
+// stored tile by tile (each 1 KB tile contiguous). One 32 x 32 block of C^T lives in four
+// accumulator tiles for the whole k loop.
+//
+// The AMX and AVX-512 code is enabled per function (target attributes), so a portable build
+// (RCFD_NATIVE=OFF) still runs on CPUs without them: gemm_bf16_amx is only called after
+// amx_bf16_available().
+#include "rcfd_core/autodiff/gemm.h"
+
+#include <cpuid.h>
+#include <immintrin.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdint>
+#include <cstring>
+#include <stdexcept>
+#include <vector>
+
+namespace rcfd {
+
+namespace {
+
+std::atomic<int> g_precision{static_cast<int>(MatmulPrecision::kFloat32)};
+
+bool detect_amx_bf16() {
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  if (!__get_cpuid_count(7, 0, &a, &b, &c, &d)) return false;
+  const bool avx512f = b & (1u << 16), avx512bw = b & (1u << 30);
+  const bool amx_bf16 = d & (1u << 22), amx_tile = d & (1u << 24);
+  if (!__get_cpuid_count(7, 1, &a, &b, &c, &d)) return false;
+  const bool avx512_bf16 = a & (1u << 5);
+  if (!(avx512f && avx512bw && amx_bf16 && amx_tile && avx512_bf16)) return false;
+#ifdef SYS_arch_prctl
+  // Linux hands out the (large) tile register state only on request
+  constexpr long kArchReqXcompPerm = 0x1023, kXfeatureXtiledata = 18;
+  return syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
+#else
+  return false;
+#endif
+}
+
+#define RCFD_AMX __attribute__((target("amx-tile,amx-bf16,avx512f,avx512bw,avx512bf16")))
+
+struct TileConfig {
+  uint8_t palette = 1;
+  uint8_t start_row = 0;
+  uint8_t reserved[14] = {};
+  uint16_t colsb[16] = {};
+  uint8_t rows[16] = {};
+};
+
+// per thread: the tile configuration (part of the thread's register state) and packing buffers
+struct Scratch {
+  bool configured = false;
+  std::vector<uint16_t> left, right;
+  float block[32 * 32];
+};
+thread_local Scratch t_scratch;
+
+inline int round32(int x) { return (x + 31) & ~31; }
+inline __mmask16 head_mask(int valid) { return valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (valid > 0 ? valid : 0)) - 1u); }
+
+RCFD_AMX void configure_tiles() {
+  TileConfig cfg;
+  for (int t = 0; t < 8; ++t) {
+    cfg.rows[t] = 16;
+    cfg.colsb[t] = 64;
+  }
+  _tile_loadconfig(&cfg);
+}
+
+// Both factors are stored tile by tile, each tile 1 KB and contiguous (16 rows of 64 bytes), so
+// every tile load reads one sequential block; with KB = kp / 32 tiles along k:
+//   L: tile (p / 16, j / 32) at ((p / 16) KB + j / 32) * 512, row p % 16, element j % 32;
+//   R: tile (q / 16, j / 32) at ((q / 16) KB + j / 32) * 512, row (j / 2) % 16 holding the words
+//      (pairs of k) of columns q..q+15.
+inline long left_tile(int p, int j, int kb) { return (static_cast<long>(p / 16) * kb + j / 32) * 512; }
+inline long right_tile(int q, int j, int kb) { return (static_cast<long>(q / 16) * kb + j / 32) * 512; }
+
+// the 16 x 16 matrix of 32-bit words in r (row i in r[i]) transposed in place
+RCFD_AMX inline void transpose16(__m512i r[16]) {
+  __m512i t[16];
+  for (int i = 0; i < 16; i += 2) {
+    t[i] = _mm512_unpacklo_epi32(r[i], r[i + 1]);
+    t[i + 1] = _mm512_unpackhi_epi32(r[i], r[i + 1]);
+  }
+  for (int i = 0; i < 16; i += 4) {
+    r[i] = _mm512_unpacklo_epi64(t[i], t[i + 2]);
+    r[i + 1] = _mm512_unpackhi_epi64(t[i], t[i + 2]);
+    r[i + 2] = _mm512_unpacklo_epi64(t[i + 1], t[i + 3]);
+    r[i + 3] = _mm512_unpackhi_epi64(t[i + 1], t[i + 3]);
+  }
+  for (int h = 0; h < 16; h += 8)
+    for (int i = 0; i < 4; ++i) {
+      t[h + i] = _mm512_shuffle_i32x4(r[h + i], r[h + i + 4], 0x88);
+      t[h + i + 4] = _mm512_shuffle_i32x4(r[h + i], r[h + i + 4], 0xdd);
+    }
+  for (int i = 0; i < 8; ++i) {
+    r[i] = _mm512_shuffle_i32x4(t[i], t[i + 8], 0x88);
+    r[i + 8] = _mm512_shuffle_i32x4(t[i], t[i + 8], 0xdd);
+  }
+}
+
+// [a0 .. a15 b0 .. b15] (16-bit) -> [a0 b0 a1 b1 ...]
+RCFD_AMX inline __m512i interleave_halves(__m512i v) {
+  const __m512i idx = _mm512_setr_epi32(0x00100000, 0x00110001, 0x00120002, 0x00130003, 0x00140004, 0x00150005,
+                                        0x00160006, 0x00170007, 0x00180008, 0x00190009, 0x001A000A, 0x001B000B,
+                                        0x001C000C, 0x001D000D, 0x001E000E, 0x001F000F);
+  return _mm512_permutexvar_epi16(idx, v);
+}
+
+// L from the logical rows x k matrix with element (p, j) at src[p sp + j], k contiguous
+RCFD_AMX void pack_left(int rows, int rows_p, int k, int kp, const float* src, long sp, uint16_t* out) {
+  const int kb = kp / 32;
+  for (int p = 0; p < rows_p; ++p) {
+    const float* s = src + p * sp;
+    for (int j = 0; j < kp; j += 16) {
+      const __m512 v = p < rows ? _mm512_maskz_loadu_ps(head_mask(k - j), s + j) : _mm512_setzero_ps();
+      uint16_t* dst = out + left_tile(p, j, kb) + (p % 16) * 32 + j % 32;
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), (__m256i)_mm512_cvtneps_pbh(v));
+    }
+  }
+}
+
+// L from the logical rows x k matrix with element (p, j) at src[p + j sk], rows contiguous:
+// 16 rows x 32 k at a time, as pair words, through one word transpose
+RCFD_AMX void pack_left_strided(int rows, int rows_p, int k, int kp, const float* src, long sk, uint16_t* out) {
+  const int kb = kp / 32;
+  __m512i w[16];
+  for (int p = 0; p < rows_p; p += 16) {
+    const __mmask16 pm = head_mask(rows - p);
+    for (int j = 0; j < kp; j += 32) {
+      for (int t = 0; t < 16; ++t) {
+        const int ja = j + 2 * t;
+        const __m512 a = ja < k ? _mm512_maskz_loadu_ps(pm, src + p + ja * sk) : _mm512_setzero_ps();
+        const __m512 b = ja + 1 < k ? _mm512_maskz_loadu_ps(pm, src + p + (ja + 1) * sk) : _mm512_setzero_ps();
+        w[t] = interleave_halves((__m512i)_mm512_cvtne2ps_pbh(b, a));  // word r: pair t of row p + r
+      }
+      transpose16(w);  // word t of w[r]: pair t of row p + r
+      uint16_t* dst = out + left_tile(p, j, kb);
+      for (int r = 0; r < 16; ++r) _mm512_storeu_si512(dst + r * 32, w[r]);
+    }
+  }
+}
+
+// R from the logical k x cols matrix with element (i, q) at src[i sk + q], columns contiguous
+RCFD_AMX void pack_right(int k, int kp, int cols, int cols_p, const float* src, long sk, uint16_t* out) {
+  const int kb = kp / 32;
+  for (int j = 0; j < kp / 2; ++j) {
+    const int i = 2 * j;
+    for (int q = 0; q < cols_p; q += 16) {
+      const __mmask16 m = head_mask(cols - q);
+      const __m512 a = i < k ? _mm512_maskz_loadu_ps(m, src + i * sk + q) : _mm512_setzero_ps();
+      const __m512 b = i + 1 < k ? _mm512_maskz_loadu_ps(m, src + (i + 1) * sk + q) : _mm512_setzero_ps();
+      _mm512_storeu_si512(out + right_tile(q, i, kb) + (j % 16) * 32, interleave_halves((__m512i)_mm512_cvtne2ps_pbh(b, a)));
+    }
+  }
+}
+
+// R from the logical k x cols matrix with element (i, q) at src[i + q sq], k contiguous: the pairs
+// are adjacent, 16 columns x 32 k at a time through one word transpose
+RCFD_AMX void pack_right_strided(int k, int kp, int cols, int cols_p, const float* src, long sq, uint16_t* out) {
+  const int kb = kp / 32;
+  __m512i w[16];
+  for (int q = 0; q < cols_p; q += 16) {
+    for (int i = 0; i < kp; i += 32) {
+      const __mmask16 m0 = head_mask(k - i), m1 = head_mask(k - i - 16);
+      for (int c = 0; c < 16; ++c) {
+        if (q + c < cols) {
+          const float* s = src + (q + c) * sq + i;
+          w[c] = (__m512i)_mm512_cvtne2ps_pbh(_mm512_maskz_loadu_ps(m1, s + 16), _mm512_maskz_loadu_ps(m0, s));
+        } else {
+          w[c] = _mm512_setzero_si512();
+        }
+      }
+      transpose16(w);  // word c of w[t]: pair i/2 + t of column q + c
+      uint16_t* dst = out + right_tile(q, i, kb);
+      for (int t = 0; t < 16; ++t) _mm512_storeu_si512(dst + t * 32, w[t]);
+    }
+  }
+}
+
+// then, while the 32 x 32 block is in cache: out(r, c) += bias[c] (bias may be null), and
+// out = max(out, 0) with relu
+RCFD_AMX inline void epilogue(float* dst, long dld, int valid_rows, int valid_cols, const float* bias, bool relu) {
+  const __m512 zero = _mm512_setzero_ps();
+  for (int h = 0; h < 32; h += 16) {
+    const __mmask16 cm = head_mask(valid_cols - h);
+    if (!cm) break;
+    const __m512 b = bias ? _mm512_maskz_loadu_ps(cm, bias + h) : zero;
+    for (int r = 0; r < valid_rows; ++r) {
+      float* d = dst + r * dld + h;
+      __m512 v = _mm512_add_ps(_mm512_loadu_ps(d), b);
+      if (relu) v = _mm512_max_ps(v, zero);
+      _mm512_mask_storeu_ps(d, cm, v);
+    }
+  }
+}
+
+// out (rows x cols, row-major, ld) (+)= L R for the packed factors, then the epilogue
+RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols, int kp, float* out, long ld,
+                       bool accumulate, float* block, const float* bias, bool relu) {
+  const int rows_p = round32(rows), cols_p = round32(cols), kb = kp / 32;
+  for (int p = 0; p < rows_p; p += 32) {
+    for (int q = 0; q < cols_p; q += 32) {
+      const bool full = p + 32 <= rows && q + 32 <= cols;
+      float* dst = full ? out + p * ld + q : block;
+      const long dld = full ? ld : 32;
+      if (!full) {
+        for (int r = 0; r < 32; ++r)
+          for (int c = 0; c < 32; ++c)
+            block[r * 32 + c] = accumulate && p + r < rows && q + c < cols ? out[(p + r) * ld + q + c] : 0.0f;
+      }
+      if (accumulate || !full) {
+        _tile_loadd(0, dst, dld * 4);
+        _tile_loadd(1, dst + 16, dld * 4);
+        _tile_loadd(2, dst + 16 * dld, dld * 4);
+        _tile_loadd(3, dst + 16 * dld + 16, dld * 4);
+      } else {
+        _tile_zero(0);
+        _tile_zero(1);
+        _tile_zero(2);
+        _tile_zero(3);
+      }
+      const uint16_t* l0 = L + left_tile(p, 0, kb);
+      const uint16_t* l1 = L + left_tile(p + 16, 0, kb);
+      const uint16_t* r0 = R + right_tile(q, 0, kb);
+      const uint16_t* r1 = R + right_tile(q + 16, 0, kb);
+      for (int t = 0; t < kb; ++t) {
+        _tile_loadd(4, l0 + t * 512, 64);
+        _tile_loadd(5, l1 + t * 512, 64);
+        _tile_loadd(6, r0 + t * 512, 64);
+        _tile_loadd(7, r1 + t * 512, 64);
+        _tile_dpbf16ps(0, 4, 6);
+        _tile_dpbf16ps(1, 4, 7);
+        _tile_dpbf16ps(2, 5, 6);
+        _tile_dpbf16ps(3, 5, 7);
+      }
+      _tile_stored(0, dst, dld * 4);
+      _tile_stored(1, dst + 16, dld * 4);
+      _tile_stored(2, dst + 16 * dld, dld * 4);
+      _tile_stored(3, dst + 16 * dld + 16, dld * 4);
+      if (bias || relu) epilogue(dst, dld, std::min(32, rows - p), std::min(32, cols - q), bias ? bias + q : nullptr, relu);
+      if (!full) {
+        for (int r = 0; r < 32 && p + r < rows; ++r)
+          for (int c = 0; c < 32 && q + c < cols; ++c) out[(p + r) * ld + q + c] = block[r * 32 + c];
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void set_matmul_precision(MatmulPrecision p) { g_precision.store(static_cast<int>(p), std::memory_order_relaxed); }
+
+MatmulPrecision matmul_precision() { return static_cast<MatmulPrecision>(g_precision.load(std::memory_order_relaxed)); }
+
+MatmulPrecision effective_matmul_precision() {
+  return matmul_precision() == MatmulPrecision::kBf16 && amx_bf16_available() ? MatmulPrecision::kBf16
+                                                                             : MatmulPrecision::kFloat32;
+}
+
+const char* matmul_precision_name(MatmulPrecision p) { return p == MatmulPrecision::kBf16 ? "bf16" : "fp32"; }
+
+MatmulPrecision parse_matmul_precision(const std::string& s) {
+  if (s == "fp32") return MatmulPrecision::kFloat32;
+  if (s == "bf16") return MatmulPrecision::kBf16;
+  throw std::invalid_argument("matmul precision: expected fp32 or bf16, got '" + s + "'");
+}
+
+bool bf16_worthwhile(long m, long n, long k) {
+  if (m < 8 || n < 8 || k < 8) return false;
+  auto r32 = [](long x) { return (x + 31) / 32 * 32; };
+  return static_cast<double>(r32(m)) * r32(n) * r32(k) <= 4.0 * static_cast<double>(m) * n * k;
+}
+
+bool amx_bf16_available() {
+  static const bool ok = detect_amx_bf16();
+  return ok;
+}
+
+namespace {
+constexpr size_t kReservedPacking = 512 * 512;
+
+Scratch& thread_scratch() {
+  Scratch& s = t_scratch;
+  if (!s.configured) {
+    configure_tiles();
+    s.left.reserve(kReservedPacking);
+    s.right.reserve(kReservedPacking);
+    s.configured = true;
+  }
+  return s;
+}
+}  // namespace
+
+void prepare_gemm_threads(int threads) {
+  if (!amx_bf16_available()) return;
+#pragma omp parallel num_threads(threads)
+  thread_scratch();
+}
+
+void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                   int ldc, bool accumulate, const float* row_bias, bool relu) {
+  if (!amx_bf16_available()) throw std::logic_error("gemm_bf16_amx: this CPU or kernel offers no AMX-BF16");
+  if (m <= 0 || n <= 0) return;
+  Scratch& s = thread_scratch();
+  // C^T (n x m, row-major, ld ldc) = L R with L = op(B)^T (n x k) and R = op(A)^T (k x m)
+  const int kp = round32(k), rows_p = round32(n), cols_p = round32(m);
+  const size_t lsize = static_cast<size_t>(rows_p) * kp, rsize = static_cast<size_t>(kp) * cols_p;
+  if (s.left.size() < lsize) s.left.resize(lsize);
+  if (s.right.size() < rsize) s.right.resize(rsize);
+  // L(p, j) = op(B)(j, p): B(j, p) = B[j + p ldb], or with tb B(p, j) = B[p + j ldb]
+  if (tb)
+    pack_left_strided(n, rows_p, k, kp, B, ldb, s.left.data());
+  else
+    pack_left(n, rows_p, k, kp, B, ldb, s.left.data());
+  // R(i, q) = op(A)(q, i): A(q, i) = A[q + i lda], or with ta A(i, q) = A[i + q lda]
+  if (ta)
+    pack_right_strided(k, kp, m, cols_p, A, lda, s.right.data());
+  else
+    pack_right(k, kp, m, cols_p, A, lda, s.right.data());
+  multiply(s.left.data(), s.right.data(), n, m, kp, C, ldc, accumulate, s.block, row_bias, relu);
+}
+
+}  // namespace rcfd

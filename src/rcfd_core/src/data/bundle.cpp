@@ -1,0 +1,188 @@
+// rcfd_core: model bundle read/write (safetensors container, see bundle.h).
+#include "rcfd_core/data/bundle.h"
+
+#include <nlohmann/json.hpp>
+#include <zlib.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fcntl.h>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+namespace rcfd {
+
+using nlohmann::json;
+
+namespace {
+constexpr const char* kChecksumKey = "rcfd.checksum";
+
+[[noreturn]] void fail(const std::string& path, const std::string& what) {
+  throw std::runtime_error("model bundle " + path + ": " + what);
+}
+
+uint32_t crc(uint32_t c, const std::string& s) {
+  return static_cast<uint32_t>(crc32(c, reinterpret_cast<const Bytef*>(s.data()), static_cast<uInt>(s.size())));
+}
+
+std::string checksum_of(const std::string& data, const json& header_without_checksum) {
+  uint32_t c = crc(0, data);
+  c = crc(c, header_without_checksum.dump());
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%08x", c);
+  return std::string("crc32:") + buf;
+}
+}  // namespace
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      const std::string err = std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw std::runtime_error("cannot write " + path + ": " + err);
+    }
+    done += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string err = std::strerror(errno);
+    ::unlink(tmp.c_str());
+    throw std::runtime_error("cannot rename " + tmp + " to " + path + ": " + err);
+  }
+}
+
+void Bundle::save(const std::string& path) const {
+  std::string data;
+  json header = json::object();
+  json meta = json::object();
+  for (const auto& [k, v] : metadata)
+    if (k != kChecksumKey) meta[k] = v;
+  meta["rcfd.format"] = "rcfd-bundle";
+  meta["rcfd.format_version"] = std::to_string(kBundleFormatVersion);
+  for (const auto& [name, m] : tensors) {
+    if (name == "__metadata__") fail(path, "tensor name '__metadata__' is reserved");
+    const size_t begin = data.size();
+    // row-major float32 little-endian (x86-64 is little-endian)
+    for (Eigen::Index i = 0; i < m.rows(); ++i)
+      for (Eigen::Index j = 0; j < m.cols(); ++j) {
+        const float f = m(i, j);
+        data.append(reinterpret_cast<const char*>(&f), sizeof f);
+      }
+    header[name] = {{"dtype", "F32"}, {"shape", {m.rows(), m.cols()}}, {"data_offsets", {begin, data.size()}}};
+  }
+  header["__metadata__"] = meta;
+  header["__metadata__"][kChecksumKey] = checksum_of(data, [&] {
+    json h = header;
+    h["__metadata__"].erase(kChecksumKey);
+    return h;
+  }());
+  std::string hs = header.dump();
+  while (hs.size() % 8 != 0) hs.push_back(' ');
+  std::string out;
+  const uint64_t n = hs.size();
+  out.append(reinterpret_cast<const char*>(&n), 8);
+  out += hs;
+  out += data;
+  write_file_atomic(path, out);
+}
+
+Bundle Bundle::load(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string bytes = ss.str();
+  if (bytes.size() < 8) fail(path, "file is " + std::to_string(bytes.size()) + " bytes, expected at least an 8-byte header length (truncated?)");
+  uint64_t n = 0;
+  std::memcpy(&n, bytes.data(), 8);
+  if (n < 2 || n > bytes.size() - 8)
+    fail(path, "header length " + std::to_string(n) + " exceeds the file's " + std::to_string(bytes.size() - 8) +
+                   " remaining bytes (truncated, or not a safetensors/rcfd file)");
+  json header;
+  try {
+    header = json::parse(bytes.substr(8, n));
+  } catch (const std::exception& e) {
+    fail(path, std::string("header is not valid JSON: ") + e.what());
+  }
+  if (!header.is_object() || !header.contains("__metadata__") || !header["__metadata__"].is_object())
+    fail(path, "header has no __metadata__ object (not an rcfd bundle)");
+  const std::string data = bytes.substr(8 + n);
+  Bundle b;
+  const json& meta = header["__metadata__"];
+  for (auto it = meta.begin(); it != meta.end(); ++it) {
+    if (!it.value().is_string()) fail(path, "metadata '" + it.key() + "' is not a string");
+    b.metadata[it.key()] = it.value().get<std::string>();
+  }
+  if (b.metadata["rcfd.format"] != "rcfd-bundle") fail(path, "metadata rcfd.format is not 'rcfd-bundle'");
+  if (b.metadata["rcfd.format_version"] != std::to_string(kBundleFormatVersion))
+    fail(path, "format version '" + b.metadata["rcfd.format_version"] + "', expected " +
+                   std::to_string(kBundleFormatVersion) + " (written by another rcfd version)");
+  json h = header;
+  h["__metadata__"].erase(kChecksumKey);
+  const std::string want = b.metadata[kChecksumKey], got = checksum_of(data, h);
+  if (want != got) fail(path, "checksum mismatch: stored '" + want + "', computed '" + got + "' (file corrupted)");
+  for (auto it = header.begin(); it != header.end(); ++it) {
+    if (it.key() == "__metadata__") continue;
+    const json& t = it.value();
+    const std::string where = "tensor '" + it.key() + "'";
+    if (!t.is_object() || t.value("dtype", "") != "F32") fail(path, where + ": expected dtype F32");
+    const auto shape = t.at("shape").get<std::vector<int64_t>>();
+    const auto off = t.at("data_offsets").get<std::vector<uint64_t>>();
+    if (shape.size() > 2 || off.size() != 2) fail(path, where + ": expected a 1-D or 2-D shape and two data offsets");
+    const int64_t rows = shape.empty() ? 1 : shape[0], cols = shape.size() == 2 ? shape[1] : 1;
+    if (rows < 0 || cols < 0) fail(path, where + ": negative shape");
+    if (off[1] < off[0] || off[1] > data.size() ||
+        off[1] - off[0] != static_cast<uint64_t>(rows * cols) * sizeof(float))
+      fail(path, where + ": data offsets [" + std::to_string(off[0]) + ", " + std::to_string(off[1]) +
+                     ") do not fit shape " + shape_str(rows, cols) + " in " + std::to_string(data.size()) + " data bytes");
+    MatF m(rows, cols);
+    const char* p = data.data() + off[0];
+    for (int64_t i = 0; i < rows; ++i)
+      for (int64_t j = 0; j < cols; ++j, p += sizeof(float)) std::memcpy(&m(i, j), p, sizeof(float));
+    b.tensors.emplace(it.key(), std::move(m));
+  }
+  return b;
+}
+
+const MatF& Bundle::tensor(const std::string& name) const {
+  auto it = tensors.find(name);
+  if (it == tensors.end()) throw std::runtime_error("model bundle: missing tensor '" + name + "'");
+  return it->second;
+}
+
+const std::string& Bundle::meta(const std::string& key) const {
+  auto it = metadata.find(key);
+  if (it == metadata.end()) throw std::runtime_error("model bundle: missing metadata '" + key + "'");
+  return it->second;
+}
+
+void Bundle::put(const ParamList& params) {
+  for (const ParamF* p : params) {
+    if (p->name.empty()) throw std::invalid_argument("Bundle::put: a parameter has no name");
+    if (!tensors.emplace(p->name, p->value).second)
+      throw std::invalid_argument("Bundle::put: duplicate parameter name '" + p->name + "'");
+  }
+}
+
+void Bundle::get(const ParamList& params) const {
+  for (ParamF* p : params) {
+    const MatF& m = tensor(p->name);
+    if (m.rows() != p->value.rows() || m.cols() != p->value.cols())
+      shape_error("model bundle tensor '" + p->name + "'", shape_str(p->value.rows(), p->value.cols()), m.rows(), m.cols());
+    p->value = m;
+  }
+}
+
+}  // namespace rcfd

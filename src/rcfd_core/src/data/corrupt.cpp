@@ -1,0 +1,174 @@
+// rcfd_core: data corruption.
+#include "rcfd_core/data/corrupt.h"
+
+#include "rcfd_core/algorithms/edac.h"
+
+#include <cmath>
+#include <sstream>
+
+namespace rcfd {
+
+const char* element_name(CorruptElement e) {
+  switch (e) {
+    case CorruptElement::kObs: return "obs";
+    case CorruptElement::kAct: return "act";
+    case CorruptElement::kRew: return "rew";
+    case CorruptElement::kDyn: return "dyn";
+  }
+  return "?";
+}
+
+std::vector<CorruptElement> parse_elements(const std::string& list) {
+  bool want[4] = {false, false, false, false};
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item == "obs") want[0] = true;
+    else if (item == "act") want[1] = true;
+    else if (item == "rew") want[2] = true;
+    else if (item == "dyn") want[3] = true;
+    else throw std::invalid_argument("--element '" + item + "': expected obs, act, rew or dyn (comma-separated)");
+  }
+  std::vector<CorruptElement> out;
+  for (int i = 0; i < 4; ++i)
+    if (want[i]) out.push_back(static_cast<CorruptElement>(i));
+  if (out.empty()) throw std::invalid_argument("--element: no element given");
+  return out;
+}
+
+namespace {
+const char* field_name(CorruptElement e) {
+  switch (e) {
+    case CorruptElement::kObs: return "observation";
+    case CorruptElement::kAct: return "action";
+    case CorruptElement::kRew: return "reward";
+    case CorruptElement::kDyn: return "next_observation";
+  }
+  return "?";
+}
+
+VecF pop_std(const MatF& x) {
+  const Eigen::VectorXd m = x.cast<double>().rowwise().mean();
+  return ((x.cast<double>().colwise() - m).array().square().rowwise().mean().sqrt()).cast<float>().matrix();
+}
+
+// mean attacker Q and its gradient with respect to the perturbation p (std units) of one field;
+// columns of `sel` are the selected transitions
+double attack_grad(Edac& edac, CorruptElement e, const MatF& obs, const MatF& act, const MatF& p, const VecF& sd,
+                   const MatF& eps_noise, MatF* grad) {
+  TapeF t;
+  const MatF sd_col = sd;  // outlives the tape, which refers to it
+  Var pv = t.variable(p);
+  Var delta = t.mul(pv, t.constant(sd_col));  // p . std, std broadcast over columns
+  Var s, a;
+  if (e == CorruptElement::kAct) {
+    s = t.constant(obs);
+    a = t.add(t.constant(act), delta);
+  } else {
+    s = t.add(t.constant(obs), delta);
+    if (e == CorruptElement::kObs) {
+      a = t.constant(act);
+    } else {
+      // dynamics: the attacker's (sampled) action at the perturbed next state
+      a = edac.actor().sample(t, s, t.constant(eps_noise), /*frozen=*/true).action;
+    }
+  }
+  Var q = t.mean(edac.critics().forward(t, t.concat_rows({s, a}), /*frozen=*/true));
+  if (grad) {
+    t.backward(q);
+    *grad = t.grad(pv);
+  }
+  return t.scalar(q);
+}
+}  // namespace
+
+CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& opt, Edac* attacker) {
+  if (!(opt.rate >= 0 && opt.rate <= 1)) throw std::invalid_argument("corrupt: rate must be in [0, 1]");
+  if (!(opt.scale >= 0)) throw std::invalid_argument("corrupt: scale must be >= 0");
+  if (opt.elements.empty()) throw std::invalid_argument("corrupt: no element to corrupt");
+  CorruptionResult res;
+  res.data = clean;
+  Dataset& d = res.data;
+  const auto n = static_cast<size_t>(d.size());
+  Rng rng(opt.seed);
+  const auto eps = static_cast<float>(opt.scale);
+  const std::string mode = opt.adversarial ? "adversarial" : "random";
+  for (CorruptElement e : opt.elements) {
+    // selection: independent Bernoulli(rate) per transition, resampled per element
+    std::vector<uint32_t> sel;
+    for (size_t i = 0; i < n; ++i)
+      if (rng.uniform() < opt.rate) sel.push_back(static_cast<uint32_t>(i));
+    ElementSummary sum;
+    sum.element = element_name(e);
+    sum.corrupted = sel.size();
+    if (e == CorruptElement::kRew) {
+      for (uint32_t i : sel) {
+        const float before = d.rew(0, i);
+        const float after = opt.adversarial ? -eps * before : static_cast<float>(rng.uniform(-30.0 * eps, 30.0 * eps));
+        d.rew(0, i) = after;
+        res.records.push_back({i, field_name(e), mode, {0}, {before}, {after}});
+      }
+      res.summary.push_back(sum);
+      continue;
+    }
+    MatF& field = e == CorruptElement::kObs ? d.obs : e == CorruptElement::kAct ? d.act : d.next_obs;
+    const VecF sd = pop_std(field);  // before this field is corrupted
+    const auto dims = static_cast<Eigen::Index>(field.rows());
+    MatF delta(dims, static_cast<Eigen::Index>(sel.size()));  // in std units
+    if (!opt.adversarial) {
+      rng.fill_uniform(delta, -opt.scale, opt.scale);
+    } else {
+      if (!attacker) throw std::invalid_argument("corrupt: adversarial " + sum.element + " corruption needs an attacker");
+      double qb = 0, qa = 0;
+      for (size_t c0 = 0; c0 < sel.size(); c0 += static_cast<size_t>(opt.chunk)) {
+        const auto m = static_cast<Eigen::Index>(std::min(sel.size() - c0, static_cast<size_t>(opt.chunk)));
+        MatF obs(d.obs_dim(), m), act(d.act_dim(), m);
+        for (Eigen::Index j = 0; j < m; ++j) {
+          const auto i = static_cast<Eigen::Index>(sel[c0 + static_cast<size_t>(j)]);
+          obs.col(j) = e == CorruptElement::kDyn ? d.next_obs.col(i) : d.obs.col(i);
+          act.col(j) = d.act.col(i);
+        }
+        // initial value as the reference: 2 eps std (U[0,1) - 0.5), then clamped in std units
+        MatF p(dims, m), g, noise(d.act_dim(), m);
+        rng.fill_uniform(p, -0.5, 0.5);
+        p = (2 * eps * p.array()).colwise() * sd.array();
+        p = p.cwiseMax(-eps).cwiseMin(eps);
+        rng.fill_normal(noise);
+        qb += attack_grad(*attacker, e, obs, act, MatF::Zero(dims, m), sd, noise, nullptr) * static_cast<double>(m);
+        for (int it = 0; it < opt.pgd_iterations; ++it) {
+          rng.fill_normal(noise);
+          attack_grad(*attacker, e, obs, act, p, sd, noise, &g);
+          // Adam's first step: lr g / (|g| + 1e-8), lr = 0.01 eps; then the box
+          p.array() -= 0.01f * eps * g.array() / (g.array().abs() + 1e-8f);
+          p = p.cwiseMax(-eps).cwiseMin(eps);
+        }
+        rng.fill_normal(noise);
+        qa += attack_grad(*attacker, e, obs, act, p, sd, noise, nullptr) * static_cast<double>(m);
+        delta.middleCols(static_cast<Eigen::Index>(c0), m) = p;
+      }
+      if (!sel.empty()) {
+        sum.q_before = qb / static_cast<double>(sel.size());
+        sum.q_after = qa / static_cast<double>(sel.size());
+      }
+    }
+    double abs_sum = 0;
+    for (size_t k = 0; k < sel.size(); ++k) {
+      const auto i = static_cast<Eigen::Index>(sel[k]);
+      CorruptionEntry rec{sel[k], field_name(e), mode, {}, {}, {}};
+      for (Eigen::Index j = 0; j < dims; ++j) {
+        const float before = field(j, i), after = before + delta(j, static_cast<Eigen::Index>(k)) * sd(j);
+        field(j, i) = after;
+        rec.dims.push_back(static_cast<uint32_t>(j));
+        rec.clean.push_back(before);
+        rec.corrupted.push_back(after);
+        abs_sum += std::abs(delta(j, static_cast<Eigen::Index>(k)));
+      }
+      res.records.push_back(std::move(rec));
+    }
+    if (!sel.empty()) sum.mean_abs_delta_std = abs_sum / static_cast<double>(sel.size() * static_cast<size_t>(dims));
+    res.summary.push_back(sum);
+  }
+  return res;
+}
+
+}  // namespace rcfd

@@ -1,0 +1,125 @@
+// rcfd_core: online SAC collection.
+#include "rcfd_core/pipeline/collect.h"
+
+#include "rcfd_core/env/eval.h"
+
+#include <chrono>
+#include <deque>
+#include <numeric>
+
+namespace rcfd {
+
+CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(const CollectProgress&)>& progress) {
+  if (cfg.max_steps <= 0) throw std::invalid_argument("collect: max_steps must be positive");
+  if (cfg.batch <= 0) throw std::invalid_argument("collect: batch must be positive");
+  MujocoEnv env(cfg.env), eval_env(cfg.env);
+  SacConfig sc = cfg.sac;
+  sc.obs_dim = env.obs_dim();
+  sc.act_dim = env.act_dim();
+  CollectResult res;
+  res.agent = std::make_unique<Sac>(sc, cfg.seed);
+  Sac& sac = *res.agent;
+  Dataset& D = res.data;
+  D.info.env = env.name();
+  D.info.observation_names = env.obs_names();
+  D.info.action_names = env.act_names();
+  D.info.action_low.assign(static_cast<size_t>(env.act_dim()), -1.0f);
+  D.info.action_high.assign(static_cast<size_t>(env.act_dim()), 1.0f);
+  D.reset(env.obs_dim(), env.act_dim(), std::min<int64_t>(cfg.max_steps, 1 << 20));
+  Rng rng(cfg.seed ^ 0x9e3779b97f4a7c15ULL);
+  Rng episode_seeds(cfg.seed + 1);
+
+  VecD obs = env.reset(episode_seeds.next()), next(env.obs_dim()), act_d(env.act_dim());
+  VecF o = obs.cast<float>(), a(env.act_dim()), o2(env.obs_dim());
+  uint32_t ep = 0, st = 0;
+  double ep_ret = 0;
+  std::deque<double> recent;
+  Batch b;
+  std::vector<int> idx(static_cast<size_t>(cfg.batch));
+  CollectProgress pg;
+  pg.max_steps = cfg.max_steps;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last_report = t0;
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+
+  for (int64_t t = 1; t <= cfg.max_steps; ++t) {
+    // act: uniform random first, then the stochastic policy
+    if (t <= cfg.start_steps) {
+      for (int i = 0; i < env.act_dim(); ++i) a(i) = static_cast<float>(rng.uniform(-1.0, 1.0));
+    } else {
+      sac.sample_action(o, a);
+    }
+    act_d = a.cast<double>();
+    const StepResult s = env.step(act_d, next);
+    o2 = next.cast<float>();
+    D.push(o, a, static_cast<float>(s.reward), o2, s.terminated, s.truncated, ep, st);
+    ep_ret += s.reward;
+    ++st;
+    if (s.terminated || s.truncated) {
+      recent.push_back(ep_ret);
+      if (recent.size() > 10) recent.pop_front();
+      ++ep;
+      st = 0;
+      ep_ret = 0;
+      obs = env.reset(episode_seeds.next());
+      o = obs.cast<float>();
+    } else {
+      o = o2;
+    }
+    // one gradient step per environment step on a uniform minibatch of everything seen so far
+    if (t >= cfg.update_after) {
+      const auto n = static_cast<uint64_t>(D.size());
+      b.obs.resize(env.obs_dim(), cfg.batch);
+      b.next_obs.resize(env.obs_dim(), cfg.batch);
+      b.act.resize(env.act_dim(), cfg.batch);
+      b.rew.resize(1, cfg.batch);
+      b.done.resize(1, cfg.batch);
+      for (int j = 0; j < cfg.batch; ++j) {
+        const auto i = static_cast<Eigen::Index>(rng.index(n));
+        b.obs.col(j) = D.obs.col(i);
+        b.next_obs.col(j) = D.next_obs.col(i);
+        b.act.col(j) = D.act.col(i);
+        b.rew(0, j) = D.rew(0, i);
+        b.done(0, j) = D.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
+      }
+      pg.losses = sac.update(b);
+    }
+    const bool eval_now = cfg.eval_every > 0 && t % cfg.eval_every == 0 && t > cfg.start_steps;
+    if (eval_now) {
+      const EvalResult er = evaluate(
+          eval_env,
+          [&](const VecD& x, VecD& y) {
+            VecF xf = x.cast<float>(), yf(env.act_dim());
+            sac.act(xf, yf);
+            y = yf.cast<double>();
+          },
+          cfg.eval_episodes, cfg.seed + 1000003);
+      pg.last_eval = er.mean_return;
+      res.final_eval_return = er.mean_return;
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (progress && (eval_now || std::chrono::duration<double>(now - last_report).count() >= 1.0 || t == cfg.max_steps)) {
+      last_report = now;
+      pg.step = t;
+      pg.episodes = ep;
+      pg.recent_return = recent.empty() ? 0 : std::accumulate(recent.begin(), recent.end(), 0.0) / recent.size();
+      pg.steps_per_s = t / std::max(1e-9, elapsed());
+      progress(pg);
+    }
+    res.steps = t;
+    if (cfg.stop && cfg.stop->load()) {
+      res.interrupted = true;
+      break;
+    }
+    if (eval_now && cfg.until_return > 0 && pg.last_eval >= cfg.until_return) {
+      res.reached = true;
+      break;
+    }
+  }
+  D.shrink();
+  res.seconds = elapsed();
+  res.mujoco_warnings = env.warning_count() + eval_env.warning_count();
+  return res;
+}
+
+}  // namespace rcfd

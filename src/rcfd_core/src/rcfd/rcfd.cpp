@@ -1,0 +1,199 @@
+// rcfd_core: CausalVAE and the RCFD training step (see rcfd.h).
+#include "rcfd_core/rcfd/rcfd.h"
+
+#include <cmath>
+
+namespace rcfd {
+
+CausalVae::CausalVae(int obs_dim, int latent, const std::vector<int>& enc_hidden, const std::vector<int>& dec_hidden)
+    : obs_dim_(obs_dim),
+      m_(latent),
+      enc_("vae.encoder", MlpConfig{obs_dim, enc_hidden, 4 * latent, Activation::kRelu, Activation::kNone, false, 1}),
+      dec_("vae.decoder", MlpConfig{2 * latent, dec_hidden, obs_dim, Activation::kRelu, Activation::kNone, false, 1}),
+      a_("vae.scm_adjacency", latent, latent) {
+  if (obs_dim <= 0 || latent <= 0) throw std::invalid_argument("CausalVAE: obs_dim and latent must be positive");
+  eye_ = MatF::Identity(latent, latent);
+  inv_ = eye_;
+  enc_out_.resize(4 * latent);
+}
+
+void CausalVae::init(Rng& rng) {
+  enc_.init(rng);
+  dec_.init(rng);
+  a_.value.setZero();  // an empty graph is a DAG: h(0) = 0
+  refresh();
+}
+
+void CausalVae::collect(ParamList& out) {
+  enc_.collect(out);
+  dec_.collect(out);
+  out.push_back(&a_);
+}
+
+CausalVae::Encoded CausalVae::encode(TapeF& t, Var s) {
+  Var e = enc_.forward(t, s);
+  Encoded r;
+  r.mu_eps = t.slice_rows(e, 0, m_);
+  r.logvar_eps = t.clamp(t.slice_rows(e, m_, m_), Real(-10), Real(4));
+  r.mu_n = t.slice_rows(e, 2 * m_, m_);
+  r.logvar_n = t.clamp(t.slice_rows(e, 3 * m_, m_), Real(-10), Real(4));
+  r.phi = scm(t, r.mu_eps);
+  return r;
+}
+
+Var CausalVae::scm(TapeF& t, Var eps) {
+  // c = (I - A^T)^-1 eps
+  return t.solve(t.sub(t.constant(eye_), t.transpose(t.param(a_))), eps);
+}
+
+Var CausalVae::decode(TapeF& t, Var c, Var n) { return dec_.forward(t, t.concat_rows({c, n})); }
+
+Var CausalVae::dag_penalty(TapeF& t) {
+  const auto m = static_cast<Real>(m_);
+  Var a = t.param(a_);
+  return t.add_scalar(t.trace(t.matpow(t.add(t.constant(eye_), t.scale(t.square(a), Real(1) / m)), m_)), -m);
+}
+
+void CausalVae::refresh() {
+  const MatF M = eye_ - a_.value.transpose();
+  inv_ = M.inverse();
+}
+
+void CausalVae::causal_features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c) const {
+  enc_.infer(s, enc_out_);
+  c.noalias() = inv_ * enc_out_.head(m_);
+}
+
+void CausalVae::features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c, Eigen::Ref<VecF> n) const {
+  enc_.infer(s, enc_out_);
+  c.noalias() = inv_ * enc_out_.head(m_);
+  n = enc_out_.segment(2 * m_, m_);
+}
+
+namespace {
+IqlConfig value_only(IqlConfig c) {
+  c.train_actor = false;
+  return c;
+}
+}  // namespace
+
+RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
+    : cfg_(cfg),
+      seed_(seed),
+      rng_(seed ^ 0x510e527fade682d1ULL),
+      iql_(value_only(cfg.iql), seed),
+      vae_(cfg.iql.obs_dim, cfg.latent, cfg.encoder_hidden, cfg.decoder_hidden),
+      actor_("policy", cfg.disentangle ? cfg.latent : cfg.iql.obs_dim, cfg.iql.act_dim, cfg.actor_hidden,
+             static_cast<Real>(cfg.iql.max_action)) {
+  if (cfg.intervention_prob < 0 || cfg.intervention_prob > 1)
+    throw std::invalid_argument("RCFD: intervention_prob must be in [0, 1]");
+  if (cfg.temperature <= 0) throw std::invalid_argument("RCFD: temperature must be positive");
+  vae_.init(rng_);
+  actor_.init(rng_);
+  if (cfg.disentangle) vae_.collect(rep_params_);
+  actor_.collect(rep_params_);
+  opt_ = Adam(rep_params_, AdamConfig{cfg.lr});
+  c_.resize(cfg.disentangle ? cfg.latent : cfg.iql.obs_dim);
+}
+
+ParamList RcfdAlgorithm::actor_params() {
+  ParamList p;
+  vae_.collect(p);
+  actor_.collect(p);
+  return p;
+}
+
+ParamList RcfdAlgorithm::state_params() {
+  ParamList p = iql_.params();  // critics, targets, value (and IQL's untrained actor)
+  for (ParamF* q : actor_params()) p.push_back(q);
+  return p;
+}
+
+std::vector<Adam*> RcfdAlgorithm::optimizers() {
+  auto o = iql_.optimizers();
+  o.push_back(&opt_);
+  return o;
+}
+
+void RcfdAlgorithm::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const {
+  if (cfg_.disentangle) {
+    vae_.causal_features(obs, c_);
+    actor_.act(c_, action);
+  } else {
+    actor_.act(obs, action);
+  }
+}
+
+std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
+  rng_.seed((seed_ ^ 0x510e527fade682d1ULL) + 0x9e3779b97f4a7c15ULL * static_cast<uint64_t>(iql_.steps() + 1));
+  const IqlLosses il = iql_.update(b);
+  const Eigen::Index B = b.size();
+  const int m = cfg_.latent;
+  TapeF& t = tape_;
+  t.reset();
+  Var s = t.constant(b.obs);
+  Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
+  std::map<std::string, double> out = {{"q", il.q}, {"value", il.value}, {"mean_adv", il.mean_adv}};
+  Var feat = s, total{};
+  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{};
+  if (cfg_.disentangle) {
+    const auto enc = vae_.encode(t, s);
+    xi_eps_.resize(m, B);
+    xi_n_.resize(m, B);
+    rng_.fill_normal(xi_eps_);
+    rng_.fill_normal(xi_n_);
+    Var eps = t.add(enc.mu_eps, t.mul(t.exp(t.scale(enc.logvar_eps, Real(0.5))), t.constant(xi_eps_)));
+    Var n = t.add(enc.mu_n, t.mul(t.exp(t.scale(enc.logvar_n, Real(0.5))), t.constant(xi_n_)));
+    Var c = vae_.scm(t, eps);
+    Var s_hat = vae_.decode(t, c, n);
+    recon = t.scale(t.mean(t.colwise_sum(t.square(t.sub(s_hat, s)))), Real(0.5));
+    auto kl_of = [&](Var mu, Var lv) {
+      // 0.5 sum(mu^2 + exp(lv) - lv - 1) per sample, averaged
+      return t.scale(t.mean(t.colwise_sum(t.add_scalar(t.sub(t.add(t.square(mu), t.exp(lv)), lv), Real(-1)))), Real(0.5));
+    };
+    kl = t.add(kl_of(enc.mu_eps, enc.logvar_eps), kl_of(enc.mu_n, enc.logvar_n));
+    dag = vae_.dag_penalty(t);
+    l_vae = t.add(t.add(recon, t.scale(kl, static_cast<Real>(cfg_.kl_weight))),
+                  t.add(t.scale(dag, Real(3)), t.scale(t.square(dag), Real(0.5))));
+    total = t.scale(l_vae, static_cast<Real>(cfg_.lambda_vae));
+    const int P = static_cast<int>(std::lround(cfg_.intervention_prob * static_cast<double>(B)));
+    if (cfg_.perturbation && P >= 2) {
+      // counterfactual states: the same causal features, perturbed non-causal ones
+      xi_pert_.resize(m, P);
+      rng_.fill_normal(xi_pert_, 0.0, cfg_.intervention_noise);
+      Var n_t = t.add(t.slice_cols(n, 0, P), t.constant(xi_pert_));
+      Var s_t = vae_.decode(t, t.slice_cols(c, 0, P), n_t);
+      Var phi_t = vae_.encode(t, s_t).phi;
+      Var phi_s = t.slice_cols(enc.phi, 0, P);
+      l_cause = t.mean(t.add_scalar(t.scale(t.cosine_similarity(phi_s, phi_t), Real(-1)), Real(1)));
+      // InfoNCE: column j is anchor s_j, rows are the counterfactuals s~_k
+      Var z1 = t.l2_normalize(phi_s), z2 = t.l2_normalize(phi_t);
+      Var logits = t.scale(t.matmul(t.transpose(z2), z1), static_cast<Real>(1.0 / cfg_.temperature));
+      if (eye_p_.rows() != P) eye_p_ = MatF::Identity(P, P);
+      l_con = t.scale(t.mean(t.colwise_sum(t.mul(t.log_softmax(logits), t.constant(eye_p_)))), Real(-1));
+      total = t.add(total, t.add(t.scale(l_cause, static_cast<Real>(cfg_.lambda_cause)),
+                                 t.scale(l_con, static_cast<Real>(cfg_.lambda_contrastive))));
+    }
+    feat = enc.phi;
+  }
+  Var bc = t.colwise_sum(t.square(t.sub(actor_.forward(t, feat), t.constant(b.act))));
+  Var l_bc = t.mean(t.mul(bc, w));
+  total = cfg_.disentangle ? t.add(total, l_bc) : l_bc;
+  t.backward(total);
+  opt_.step(cosine_lr(cfg_.lr, iql_.steps() - 1, cfg_.iql.actor_lr_steps));
+  if (cfg_.disentangle) vae_.refresh();
+  out["actor"] = t.scalar(l_bc);
+  out["total"] = t.scalar(total);
+  if (cfg_.disentangle) {
+    out["recon"] = t.scalar(recon);
+    out["kl"] = t.scalar(kl);
+    out["dag"] = t.scalar(dag);
+    if (l_cause.id >= 0) {
+      out["cause"] = t.scalar(l_cause);
+      out["contrastive"] = t.scalar(l_con);
+    }
+  }
+  return out;
+}
+
+}  // namespace rcfd

@@ -1,0 +1,195 @@
+// bf16 products on the AMX tile unit (gemm.h): every transpose combination and edge size against
+// a reference that rounds the operands to bf16 the same way and sums in double; the tape's
+// products in bf16 mode against float32; determinism. Skipped where the CPU offers no AMX-BF16.
+#include <rcfd_core/autodiff/gemm.h>
+#include <rcfd_core/algorithms/iql.h>
+#include <rcfd_core/autodiff/tape.h>
+
+#include "random_batch.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+using namespace rcfd;
+
+namespace {
+
+float to_bf16(float x) {  // round to nearest even, as the kernel's conversion
+  uint32_t u;
+  std::memcpy(&u, &x, 4);
+  u += 0x7FFFu + ((u >> 16) & 1u);
+  u &= 0xFFFF0000u;
+  std::memcpy(&x, &u, 4);
+  return x;
+}
+
+MatF random_mat(int r, int c, uint64_t seed) {
+  Rng rng(seed);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  MatF m(r, c);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng.engine());
+  return m;
+}
+
+struct PrecisionGuard {
+  explicit PrecisionGuard(MatmulPrecision p) : old(matmul_precision()) { set_matmul_precision(p); }
+  ~PrecisionGuard() { set_matmul_precision(old); }
+  MatmulPrecision old;
+};
+
+#define REQUIRE_AMX() \
+  if (!amx_bf16_available()) GTEST_SKIP() << "no AMX-BF16 on this CPU or kernel"
+
+}  // namespace
+
+TEST(Gemm, ParsesPrecisionNames) {
+  EXPECT_EQ(parse_matmul_precision("fp32"), MatmulPrecision::kFloat32);
+  EXPECT_EQ(parse_matmul_precision("bf16"), MatmulPrecision::kBf16);
+  EXPECT_STREQ(matmul_precision_name(MatmulPrecision::kBf16), "bf16");
+  try {
+    parse_matmul_precision("fp16");
+    FAIL() << "fp16 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("expected fp32 or bf16, got 'fp16'"), std::string::npos) << e.what();
+  }
+}
+
+class GemmShapes : public ::testing::TestWithParam<std::tuple<bool, bool, int, int, int, bool>> {};
+
+TEST_P(GemmShapes, MatchesBf16RoundedReference) {
+  REQUIRE_AMX();
+  const auto [ta, tb, m, n, k, acc] = GetParam();
+  // operands stored with a leading dimension larger than their rows (as blocks of a larger matrix)
+  const MatF Abig = ta ? random_mat(k + 3, m, 1) : random_mat(m + 5, k, 1);
+  const MatF Bbig = tb ? random_mat(n + 2, k, 2) : random_mat(k + 7, n, 2);
+  MatF Cbig = random_mat(m + 4, n, 3);
+  const MatF C0 = Cbig;
+  gemm_bf16_amx(ta, tb, m, n, k, Abig.data(), static_cast<int>(Abig.rows()), Bbig.data(), static_cast<int>(Bbig.rows()),
+                Cbig.data(), static_cast<int>(Cbig.rows()), acc);
+  double worst = 0;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      double ref = acc ? C0(i, j) : 0.0, mag = std::abs(ref);
+      for (int l = 0; l < k; ++l) {
+        const float a = ta ? Abig(l, i) : Abig(i, l), b = tb ? Bbig(j, l) : Bbig(l, j);
+        const double p = static_cast<double>(to_bf16(a)) * to_bf16(b);
+        ref += p;
+        mag += std::abs(p);
+      }
+      // float32 accumulation of k products: error well under k * 2^-24 of the magnitude
+      worst = std::max(worst, std::abs(Cbig(i, j) - ref) / (mag + 1e-30));
+    }
+  EXPECT_LT(worst, 1e-5) << "ta " << ta << " tb " << tb << " " << m << "x" << n << "x" << k;
+  // rows past m of each column are not touched
+  for (int j = 0; j < n; ++j)
+    for (int i = m; i < Cbig.rows(); ++i) ASSERT_EQ(Cbig(i, j), C0(i, j)) << "wrote outside the block at " << i << "," << j;
+  // and the rounding is what bf16 costs, not more: against the exact float product
+  MatF exact = (ta ? MatF(Abig.topRows(k).transpose()) : MatF(Abig.topRows(m))) *
+               (tb ? MatF(Bbig.topRows(n).transpose()) : MatF(Bbig.topRows(k)));
+  if (acc) exact += C0.topRows(m);
+  EXPECT_LT((Cbig.topRows(m) - exact).norm() / exact.norm(), 1e-2);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Shapes, GemmShapes,
+    ::testing::Values(std::make_tuple(false, false, 256, 256, 256, false), std::make_tuple(false, true, 256, 256, 256, true),
+                      std::make_tuple(true, false, 256, 256, 256, true), std::make_tuple(true, true, 64, 96, 128, false),
+                      std::make_tuple(false, false, 33, 47, 65, true), std::make_tuple(false, true, 50, 31, 77, false),
+                      std::make_tuple(true, false, 45, 70, 33, true), std::make_tuple(true, true, 17, 40, 15, true)));
+
+// the epilogue (bias per row of C, rectifier) gives exactly the product followed by a separate
+// pass, on full and partial blocks, with and without accumulation, and writes nothing outside C
+TEST(Gemm, BiasAndRectifierEpilogueEqualsASeparatePass) {
+  REQUIRE_AMX();
+  for (auto [m, n, k, acc] : {std::tuple{256, 256, 256, false}, std::tuple{45, 70, 33, true}, std::tuple{33, 17, 14, false}}) {
+    const MatF A = random_mat(m, k, 6), B = random_mat(k, n, 7), bias = random_mat(m, 1, 8);
+    MatF Cbig = random_mat(m + 3, n, 9);
+    for (bool relu : {false, true}) {
+      MatF plain = Cbig, fused = Cbig;
+      gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+      plain.topRows(m).colwise() += bias.col(0);
+      if (relu) plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
+      gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, bias.data(), relu);
+      EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0)
+          << m << "x" << n << "x" << k << (relu ? " relu" : "") << (acc ? " accumulate" : "");
+      if (relu) {
+        EXPECT_GT((fused.topRows(m).array() == 0.0f).count(), 0);  // the rectifier did something
+      }
+    }
+    // the rectifier alone
+    MatF plain = Cbig, fused = Cbig;
+    gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+    plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
+    gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, nullptr, true);
+    EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0) << "relu without bias";
+  }
+}
+
+TEST(Gemm, IsDeterministic) {
+  REQUIRE_AMX();
+  const MatF A = random_mat(256, 256, 4), B = random_mat(256, 256, 5);
+  MatF C1(256, 256), C2(256, 256);
+  gemm_bf16_amx(false, true, 256, 256, 256, A.data(), 256, B.data(), 256, C1.data(), 256, false);
+  gemm_bf16_amx(false, true, 256, 256, 256, A.data(), 256, B.data(), 256, C2.data(), 256, false);
+  EXPECT_EQ(std::memcmp(C1.data(), C2.data(), sizeof(float) * C1.size()), 0);
+}
+
+// the tape's linear layers (shared and ensemble) and matmul, forward and backward, in bf16 mode
+// agree with float32 to bf16's precision, and small products stay exact float32
+TEST(Gemm, TapeProductsInBf16MatchFloat32) {
+  REQUIRE_AMX();
+  const MatF W = random_mat(2 * 64, 48, 6) * 0.2f, X = random_mat(2 * 48, 40, 7), Xs = random_mat(48, 40, 8);
+  const MatF bias = random_mat(2 * 64, 1, 9), M = random_mat(40, 36, 10);
+  auto run = [&](MatmulPrecision p, std::vector<MatF>& grads) {
+    PrecisionGuard guard(p);
+    Tape<float> t;
+    Param<float> w("w", W.rows(), W.cols()), b("b", bias.rows(), 1), x("x", X.rows(), X.cols()), xs("xs", Xs.rows(), Xs.cols());
+    w.value = W;
+    b.value = bias;
+    x.value = X;
+    xs.value = Xs;
+    Param<float> w1("w1", 64, 48), b1("b1", 64, 1);
+    w1.value = W.topRows(64);
+    b1.value = bias.topRows(64);
+    const Var ens = t.linear(t.param(w), t.param(x), t.param(b), 2);
+    const Var sh = t.linear(t.param(w1), t.param(xs), t.param(b1));
+    const Var mm = t.matmul(t.tanh(sh), t.constant(M));
+    const Var loss = t.add(t.sum(t.square(ens)), t.sum(t.square(mm)));
+    t.backward(loss);
+    grads = {w.grad, x.grad, w1.grad, xs.grad};
+    MatF out(1, 1);
+    out(0, 0) = t.scalar(loss);
+    return out;
+  };
+  std::vector<MatF> g32, g16;
+  const float l32 = run(MatmulPrecision::kFloat32, g32)(0, 0), l16 = run(MatmulPrecision::kBf16, g16)(0, 0);
+  EXPECT_NEAR(l16, l32, 1e-2 * std::abs(l32));
+  EXPECT_NE(l16, l32) << "bf16 mode did not reach the tile unit";
+  for (size_t i = 0; i < g32.size(); ++i)
+    EXPECT_LT((g16[i] - g32[i]).norm() / g32[i].norm(), 2e-2) << "gradient " << i;
+}
+
+// a run in bf16 is bit-identical when repeated, and an IQL step stays close to float32's
+TEST(Gemm, IqlStepInBf16IsReproducibleAndCloseToFloat32) {
+  REQUIRE_AMX();
+  IqlConfig cfg;
+  cfg.obs_dim = 11;
+  cfg.act_dim = 3;
+  cfg.hidden = {256, 256};
+  const Batch b = rcfd_test::make_batch(11, 3, 256, 1);
+  auto losses = [&](MatmulPrecision p) {
+    PrecisionGuard guard(p);
+    Iql iql(cfg, 7);
+    std::vector<double> out;
+    for (int i = 0; i < 5; ++i) {
+      const IqlLosses s = iql.update(b);
+      out.insert(out.end(), {s.q, s.value, s.actor});
+    }
+    return out;
+  };
+  const std::vector<double> a = losses(MatmulPrecision::kBf16), a2 = losses(MatmulPrecision::kBf16),
+                           f = losses(MatmulPrecision::kFloat32);
+  EXPECT_EQ(a, a2);
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], f[i], 0.02 * std::abs(f[i]) + 1e-4) << "loss " << i;
+}

@@ -1,0 +1,318 @@
+// Finite-difference gradient check of every differentiable op (central differences, double).
+#include <rcfd_core/autodiff/tape.h>
+
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <set>
+
+using namespace rcfd;
+using TapeD = Tape<double>;
+using Builder = std::function<Var(TapeD&, const std::vector<Var>&)>;
+
+namespace {
+std::set<Op>& ops_seen() {
+  static std::set<Op> s;
+  return s;
+}
+
+MatD rnd(int r, int c, uint64_t seed, double lo = -1, double hi = 1) {
+  Rng g(seed);
+  MatD m(r, c);
+  g.fill_uniform(m, lo, hi);
+  return m;
+}
+
+// loss = sum(f(x) .* R) with a fixed random R, so every output element matters
+double eval(const std::vector<MatD>& xs, const Builder& f, MatD* R, TapeD& t, std::vector<Var>* vars = nullptr) {
+  t.reset();
+  std::vector<Var> v;
+  for (const auto& x : xs) v.push_back(t.variable(x));
+  Var y = f(t, v);
+  if (R->size() == 0) *R = rnd(static_cast<int>(t.value(y).rows()), static_cast<int>(t.value(y).cols()), 99, 0.5, 1.5);
+  Var loss = t.sum(t.mul(y, t.constant(*R)));
+  for (int i = 0; i < t.size(); ++i) ops_seen().insert(t.op_of(Var{i}));
+  if (vars) *vars = v;
+  if (vars) t.backward(loss);
+  return t.scalar(loss);
+}
+
+void check_grad(const std::string& name, const std::vector<MatD>& xs, const Builder& f, double eps = 1e-6,
+                double tol = 1e-6) {
+  SCOPED_TRACE(name);
+  TapeD t;
+  MatD R;
+  std::vector<Var> vars;
+  // a first pass on other inputs leaves stale gradients in the reused buffers: the checked pass
+  // must not depend on them (gradients of intermediate records are not zeroed before backward)
+  std::vector<MatD> other = xs;
+  for (auto& x : other) x = x * 0.7 + MatD::Constant(x.rows(), x.cols(), 0.05);
+  eval(other, f, &R, t, &vars);
+  eval(xs, f, &R, t, &vars);
+  std::vector<MatD> analytic;
+  for (Var v : vars) analytic.push_back(t.grad(v));
+  TapeD t2;
+  for (size_t k = 0; k < xs.size(); ++k) {
+    ASSERT_EQ(analytic[k].rows(), xs[k].rows());
+    ASSERT_EQ(analytic[k].cols(), xs[k].cols());
+    for (Eigen::Index i = 0; i < xs[k].size(); ++i) {
+      std::vector<MatD> xp = xs, xm = xs;
+      xp[k].data()[i] += eps;
+      xm[k].data()[i] -= eps;
+      const double numeric = (eval(xp, f, &R, t2) - eval(xm, f, &R, t2)) / (2 * eps);
+      const double a = analytic[k].data()[i];
+      EXPECT_NEAR(a, numeric, tol * std::max({1.0, std::abs(a), std::abs(numeric)}))
+          << name << ": input " << k << " element " << i;
+    }
+  }
+}
+
+// a matrix whose entries stay at least `gap` away from `kink` (for relu/abs/clamp/... checks)
+MatD away_from(MatD m, double kink, double gap) {
+  for (Eigen::Index i = 0; i < m.size(); ++i) {
+    double& v = m.data()[i];
+    if (std::abs(v - kink) < gap) v = kink + (v >= kink ? gap : -gap);
+  }
+  return m;
+}
+
+const std::vector<std::pair<int, int>> kBcastShapes = {{3, 4}, {3, 1}, {1, 4}, {1, 1}};
+}  // namespace
+
+TEST(TapeGrad, MatMulTransposeTrace) {
+  check_grad("matmul", {rnd(3, 4, 1), rnd(4, 2, 2)}, [](TapeD& t, auto& v) { return t.matmul(v[0], v[1]); });
+  check_grad("transpose", {rnd(3, 4, 3)}, [](TapeD& t, auto& v) { return t.transpose(v[0]); });
+  check_grad("trace", {rnd(4, 4, 4)}, [](TapeD& t, auto& v) { return t.trace(v[0]); });
+  // three graphs of four nodes, two feature rows
+  check_grad("graph_aggregate", {rnd(2, 12, 5), rnd(4, 12, 6)},
+             [](TapeD& t, auto& v) { return t.graph_aggregate(v[0], v[1], 4); });
+}
+
+TEST(TapeGrad, Linear) {
+  check_grad("linear", {rnd(5, 3, 1), rnd(3, 4, 2), rnd(5, 1, 3)},
+             [](TapeD& t, auto& v) { return t.linear(v[0], v[1], v[2]); });
+  // ensemble of 2 members, shared input
+  check_grad("linear ensemble shared", {rnd(6, 3, 4), rnd(3, 4, 5), rnd(6, 1, 6)},
+             [](TapeD& t, auto& v) { return t.linear(v[0], v[1], v[2], 2); });
+  // ensemble of 3 members, stacked input
+  check_grad("linear ensemble stacked", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
+             [](TapeD& t, auto& v) { return t.linear(v[0], v[1], v[2], 3); });
+  // fused with the rectifier (inputs away from the kink at 0 of the pre-activation)
+  check_grad("linear_relu", {rnd(5, 3, 1), rnd(3, 4, 2), rnd(5, 1, 3)},
+             [](TapeD& t, auto& v) { return t.linear_relu(v[0], v[1], v[2]); });
+  check_grad("linear_relu ensemble stacked", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
+             [](TapeD& t, auto& v) { return t.linear_relu(v[0], t.tanh(v[1]), v[2], 3); });
+}
+
+// gradients of intermediate records start unzeroed ("fresh") and take their first contribution
+// by assignment: check the records that write part of an intermediate's gradient (ensemble
+// blocks, slices) and one that feeds an op twice
+TEST(TapeGrad, IntermediateGradientsStartFresh) {
+  check_grad("linear ensemble stacked of tanh", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
+             [](TapeD& t, auto& v) { return t.linear(v[0], t.tanh(v[1]), v[2], 3); });
+  check_grad("slices of one tanh", {rnd(5, 4, 3)}, [](TapeD& t, auto& v) {
+    const Var h = t.tanh(v[0]);
+    return t.add(t.slice_rows(h, 1, 3), t.slice_cols(t.slice_rows(h, 0, 3), 0, 4));
+  });
+  check_grad("one tanh used twice", {rnd(3, 3, 4)}, [](TapeD& t, auto& v) {
+    const Var h = t.tanh(v[0]);
+    return t.matmul(h, h);
+  });
+}
+
+// a record that requires a gradient but does not reach the loss reads zero after backward
+TEST(TapeGrad, UnreachedRecordsReadZero) {
+  TapeD t;
+  const Var x = t.variable(rnd(3, 2, 1));
+  const Var unused = t.exp(x);
+  const Var loss = t.sum(t.square(x));
+  t.backward(loss);
+  ASSERT_EQ(t.grad(unused).rows(), 3);
+  ASSERT_EQ(t.grad(unused).cols(), 2);
+  EXPECT_EQ(t.grad(unused).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_NEAR(t.grad(x)(0, 0), 2 * t.value(x)(0, 0), 1e-12);
+}
+
+// parameter gradients start fresh too (not zeroed first): backward leaves exactly this loss's
+// gradient in them, whatever they held, also for a parameter recorded by two leaves (which share
+// its buffer: the second contribution adds to the first) and zero for one the loss does not reach
+TEST(TapeGrad, ParameterGradientsAreOverwritten) {
+  Param<double> p("p", 3, 2), unused("unused", 2, 2), ens("ens", 4, 3);
+  p.value = rnd(3, 2, 11);
+  ens.value = rnd(4, 3, 12);
+  const MatD x = rnd(6, 5, 13);  // stacked: member k's input in rows [3k, 3k + 3)
+  for (int pass = 0; pass < 2; ++pass) {
+    p.grad.setConstant(7.0);
+    unused.grad.setConstant(-3.0);
+    ens.grad.setConstant(5.0);
+    TapeD t;
+    const Var a = t.param(p), b = t.param(p);
+    t.param(unused);
+    // sum(tanh(p) .* p) + sum(an ensemble of 2 linear maps with weight ens, stacked inputs): the
+    // weight gradient is written member block by member block
+    const Var y = t.linear(t.param(ens), t.constant(x), t.constant(MatD::Zero(4, 1)), 2);
+    const Var loss = t.add(t.sum(t.mul(t.tanh(a), b)), t.sum(y));
+    t.backward(loss);
+    const MatD th = p.value.array().tanh().matrix();
+    const MatD expect = ((1.0 - th.array().square()) * p.value.array() + th.array()).matrix();
+    EXPECT_LT((p.grad - expect).cwiseAbs().maxCoeff(), 1e-12) << "pass " << pass;
+    EXPECT_EQ(unused.grad, MatD::Zero(2, 2)) << "pass " << pass;
+    // d sum(W_k x_k) / dW_k = 1 x_k^T
+    MatD expect_ens(4, 3);
+    for (int k = 0; k < 2; ++k) expect_ens.middleRows(2 * k, 2) = MatD::Ones(2, 5) * x.middleRows(3 * k, 3).transpose();
+    EXPECT_LT((ens.grad - expect_ens).cwiseAbs().maxCoeff(), 1e-12) << "pass " << pass;
+  }
+}
+
+TEST(TapeGrad, BinaryBroadcast) {
+  for (auto [r, c] : kBcastShapes) {
+    const std::string s = " b " + std::to_string(r) + "x" + std::to_string(c);
+    check_grad("add" + s, {rnd(3, 4, 1), rnd(r, c, 2)}, [](TapeD& t, auto& v) { return t.add(v[0], v[1]); });
+    check_grad("sub" + s, {rnd(3, 4, 3), rnd(r, c, 4)}, [](TapeD& t, auto& v) { return t.sub(v[0], v[1]); });
+    check_grad("mul" + s, {rnd(3, 4, 5), rnd(r, c, 6)}, [](TapeD& t, auto& v) { return t.mul(v[0], v[1]); });
+    check_grad("div" + s, {rnd(3, 4, 7), rnd(r, c, 8, 0.5, 2.0)}, [](TapeD& t, auto& v) { return t.div(v[0], v[1]); });
+    // min/max: a in [-1, 1], b in [2, 3] or [-3, -2] keeps them apart; mix both with an offset grid
+    MatD a = rnd(3, 4, 9);
+    MatD b = rnd(r, c, 10);
+    for (Eigen::Index i = 0; i < b.size(); ++i) b.data()[i] = (i % 2 ? 2.5 : -2.5) + 0.3 * b.data()[i];
+    check_grad("minimum" + s, {a, b}, [](TapeD& t, auto& v) { return t.minimum(v[0], v[1]); });
+    check_grad("maximum" + s, {a, b}, [](TapeD& t, auto& v) { return t.maximum(v[0], v[1]); });
+  }
+}
+
+TEST(TapeGrad, Elementwise) {
+  const MatD x = away_from(rnd(3, 4, 11, -2, 2), 0.0, 0.05);
+  check_grad("scale", {x}, [](TapeD& t, auto& v) { return t.scale(v[0], -1.7); });
+  check_grad("add_scalar", {x}, [](TapeD& t, auto& v) { return t.add_scalar(v[0], 0.3); });
+  check_grad("relu", {x}, [](TapeD& t, auto& v) { return t.relu(v[0]); });
+  check_grad("leaky_relu", {x}, [](TapeD& t, auto& v) { return t.leaky_relu(v[0], 0.1); });
+  check_grad("elu", {x}, [](TapeD& t, auto& v) { return t.elu(v[0], 1.3); });
+  check_grad("tanh", {x}, [](TapeD& t, auto& v) { return t.tanh(v[0]); });
+  check_grad("sigmoid", {x}, [](TapeD& t, auto& v) { return t.sigmoid(v[0]); });
+  check_grad("softplus", {rnd(3, 4, 12, -30, 30)}, [](TapeD& t, auto& v) { return t.softplus(v[0]); });
+  check_grad("exp", {x}, [](TapeD& t, auto& v) { return t.exp(v[0]); });
+  check_grad("log", {rnd(3, 4, 13, 0.2, 3)}, [](TapeD& t, auto& v) { return t.log(v[0]); });
+  check_grad("square", {x}, [](TapeD& t, auto& v) { return t.square(v[0]); });
+  check_grad("sqrt", {rnd(3, 4, 14, 0.2, 3)}, [](TapeD& t, auto& v) { return t.sqrt(v[0]); });
+  check_grad("abs", {x}, [](TapeD& t, auto& v) { return t.abs(v[0]); });
+  check_grad("clamp", {away_from(away_from(x, -0.5, 0.05), 0.7, 0.05)},
+             [](TapeD& t, auto& v) { return t.clamp(v[0], -0.5, 0.7); });
+  check_grad("smooth_l1", {away_from(away_from(x, -0.8, 0.05), 0.8, 0.05)},
+             [](TapeD& t, auto& v) { return t.smooth_l1(v[0], 0.8); });
+  check_grad("huber", {away_from(away_from(x, -0.6, 0.05), 0.6, 0.05)},
+             [](TapeD& t, auto& v) { return t.huber(v[0], 0.6); });
+}
+
+TEST(TapeGrad, Reductions) {
+  const MatD x = rnd(3, 4, 21);
+  check_grad("sum", {x}, [](TapeD& t, auto& v) { return t.sum(v[0]); });
+  check_grad("colwise_sum", {x}, [](TapeD& t, auto& v) { return t.colwise_sum(v[0]); });
+  check_grad("rowwise_sum", {x}, [](TapeD& t, auto& v) { return t.rowwise_sum(v[0]); });
+  check_grad("mean", {x}, [](TapeD& t, auto& v) { return t.mean(v[0]); });
+  check_grad("colwise_mean", {x}, [](TapeD& t, auto& v) { return t.colwise_mean(v[0]); });
+  check_grad("rowwise_mean", {x}, [](TapeD& t, auto& v) { return t.rowwise_mean(v[0]); });
+  check_grad("mse", {x, rnd(3, 4, 22)}, [](TapeD& t, auto& v) { return t.mse(v[0], v[1]); });
+}
+
+TEST(TapeGrad, Shape) {
+  const MatD x = rnd(5, 6, 31);
+  check_grad("slice_rows", {x}, [](TapeD& t, auto& v) { return t.slice_rows(v[0], 1, 3); });
+  check_grad("slice_cols", {x}, [](TapeD& t, auto& v) { return t.slice_cols(v[0], 2, 3); });
+  check_grad("concat_rows", {rnd(2, 3, 32), rnd(4, 3, 33)},
+             [](TapeD& t, auto& v) { return t.concat_rows({v[0], v[1], v[0]}); });
+  check_grad("concat_cols", {rnd(3, 2, 34), rnd(3, 1, 35)},
+             [](TapeD& t, auto& v) { return t.concat_cols({v[1], v[0]}); });
+  check_grad("gather_cols", {x}, [](TapeD& t, auto& v) { return t.gather_cols(v[0], {5, 0, 0, 3}); });
+}
+
+TEST(TapeGrad, PerColumnNormalisations) {
+  const MatD x = rnd(4, 3, 41, -2, 2);
+  check_grad("softmax", {x}, [](TapeD& t, auto& v) { return t.softmax(v[0]); });
+  check_grad("log_softmax", {x}, [](TapeD& t, auto& v) { return t.log_softmax(v[0]); });
+  check_grad("logsumexp", {x}, [](TapeD& t, auto& v) { return t.logsumexp(v[0]); });
+  check_grad("layer_norm", {x}, [](TapeD& t, auto& v) { return t.layer_norm(v[0]); }, 1e-6, 1e-5);
+  check_grad("l2_normalize", {x}, [](TapeD& t, auto& v) { return t.l2_normalize(v[0]); });
+  check_grad("cosine_similarity", {x, rnd(4, 3, 42)}, [](TapeD& t, auto& v) { return t.cosine_similarity(v[0], v[1]); });
+  check_grad("gaussian_log_prob", {rnd(3, 5, 43), rnd(3, 5, 44), rnd(3, 1, 45, -1, 0.5)},
+             [](TapeD& t, auto& v) { return t.gaussian_log_prob(v[0], v[1], v[2]); });
+}
+
+TEST(TapeGrad, LinearAlgebraForTheScmLayer) {
+  // well-conditioned: I + 0.3 * noise
+  MatD a = MatD::Identity(4, 4) + 0.3 * rnd(4, 4, 51);
+  check_grad("inverse", {a}, [](TapeD& t, auto& v) { return t.inverse(v[0]); });
+  check_grad("solve", {a, rnd(4, 3, 52)}, [](TapeD& t, auto& v) { return t.solve(v[0], v[1]); });
+  check_grad("matpow", {0.5 * rnd(4, 4, 53)}, [](TapeD& t, auto& v) { return t.matpow(v[0], 3); });
+  // the DAG penalty h(A) = tr((I + A.A/m)^m) - m
+  check_grad("dag penalty", {rnd(4, 4, 54)}, [](TapeD& t, auto& v) {
+    const int m = 4;
+    Var sq = t.scale(t.square(v[0]), 1.0 / m);
+    Var eye = t.input(MatD::Identity(m, m));
+    return t.add_scalar(t.trace(t.matpow(t.add(eye, sq), m)), -double(m));
+  });
+}
+
+TEST(TapeGrad, QuantileOverEnsembleAxis) {
+  MatD q = rnd(5, 4, 61);  // 5 members, 4 samples; distinct values
+  for (double level : {0.0, 0.1, 0.25, 0.5, 1.0})
+    check_grad("quantile " + std::to_string(level), {q}, [level](TapeD& t, auto& v) { return t.quantile(v[0], level); });
+}
+
+TEST(TapeGrad, StopGradientBlocks) {
+  TapeD t;
+  Var x = t.variable(rnd(2, 2, 71));
+  Var y = t.add(t.square(x), t.stop_gradient(t.scale(x, 5.0)));
+  t.backward(t.sum(y));
+  ops_seen().insert(Op::kStopGradient);
+  // d/dx (x^2 + sg(5x)) = 2x
+  EXPECT_TRUE(t.grad(x).isApprox(2.0 * t.value(x)));
+}
+
+TEST(TapeForward, KnownValues) {
+  TapeD t;
+  // torch.quantile([1, 2, 3, 4], 0.25) = 1.75 (linear interpolation)
+  MatD col(4, 1);
+  col << 4, 1, 3, 2;
+  EXPECT_DOUBLE_EQ(t.scalar(t.quantile(t.input(col), 0.25)), 1.75);
+  EXPECT_DOUBLE_EQ(t.scalar(t.quantile(t.input(col), 0.0)), 1.0);
+  // RIQL's Huber with sigma: threshold 1/sigma^2 is smooth_l1 with beta = 1/sigma^2
+  MatD d(1, 1);
+  d << 0.5;
+  EXPECT_DOUBLE_EQ(t.scalar(t.smooth_l1(t.input(d), 1.0 / 9.0)), 0.5 - 0.5 / 9.0);  // sigma = 3: |d| - b/2
+  EXPECT_DOUBLE_EQ(t.scalar(t.smooth_l1(t.input(d), 1.0)), 0.125);                  // sigma = 1: 0.5 d^2
+  // softmax columns sum to one, layer norm has zero mean and unit variance
+  Var s = t.softmax(t.input(rnd(5, 3, 81, -3, 3)));
+  EXPECT_TRUE(t.value(s).colwise().sum().isApprox(Eigen::RowVectorXd::Ones(3)));
+  Var ln = t.layer_norm(t.input(rnd(6, 2, 82)), 0.0);
+  EXPECT_NEAR(t.value(ln).col(0).mean(), 0.0, 1e-12);
+  EXPECT_NEAR(t.value(ln).col(0).squaredNorm() / 6.0, 1.0, 1e-12);
+  // softplus is stable far from zero
+  MatD big(1, 2);
+  big << 100.0, -100.0;
+  Var sp = t.softplus(t.input(big));
+  EXPECT_DOUBLE_EQ(t.value(sp)(0, 0), 100.0);
+  EXPECT_NEAR(t.value(sp)(0, 1), std::exp(-100.0), 1e-50);
+}
+
+TEST(TapeErrors, ShapeMismatchesNameTheOp) {
+  TapeD t;
+  Var a = t.input(MatD::Zero(3, 4)), b = t.input(MatD::Zero(2, 4));
+  try {
+    t.add(a, b);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("add"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("got 2x4"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(t.matmul(a, a), std::invalid_argument);
+  EXPECT_THROW(t.backward(t.sum(a)), std::invalid_argument);  // no parameter reached
+  EXPECT_THROW(t.backward(a), std::invalid_argument);         // not a scalar
+  EXPECT_THROW(t.inverse(t.input(MatD::Zero(2, 2))), std::domain_error);
+}
+
+TEST(TapeGrad, ZZ_EveryOpIsChecked) {
+  for (int i = 0; i < static_cast<int>(Op::kCount); ++i) {
+    const Op op = static_cast<Op>(i);
+    EXPECT_TRUE(ops_seen().count(op)) << "no gradient check covers op '" << op_name(op) << "'";
+  }
+}

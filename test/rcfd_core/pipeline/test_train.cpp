@@ -1,0 +1,234 @@
+// Offline training: reloaded bundles act and score exactly as before saving, a resumed run is
+// bit-identical to an uninterrupted one, config errors name file and key, BC learns a bandit.
+#include <rcfd_core/env/eval.h>
+#include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/pipeline/train.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+using namespace rcfd;
+namespace fs = std::filesystem;
+
+namespace {
+fs::path tmp(const std::string& name) {
+  fs::path p = fs::temp_directory_path() / ("rcfd_train_test_" + std::to_string(::getpid())) / name;
+  fs::create_directories(p.parent_path());
+  return p;
+}
+
+Dataset random_hopper_data(int n) {
+  MujocoEnv env("hopper");
+  Dataset d;
+  d.info.env = env.name();
+  d.info.observation_names = env.obs_names();
+  d.info.action_names = env.act_names();
+  auto pi = random_policy(env.act_dim(), 2);
+  VecD o = env.reset(1), o2(env.obs_dim()), a;
+  uint32_t ep = 0, st = 0;
+  for (int i = 0; i < n; ++i) {
+    pi(o, a);
+    const auto s = env.step(a, o2);
+    d.push(o.cast<float>(), a.cast<float>(), static_cast<float>(s.reward), o2.cast<float>(), s.terminated, s.truncated, ep, st++);
+    o = o2;
+    if (s.terminated || s.truncated) {
+      o = env.reset(100 + ep++);
+      st = 0;
+    }
+  }
+  d.shrink();
+  return d;
+}
+
+TrainOptions small(const std::string& algo, const fs::path& run) {
+  TrainOptions o;
+  o.algo = algo;
+  o.steps = 60;
+  o.batch = 32;
+  o.eval_every = 30;
+  o.eval_episodes = 2;
+  o.checkpoint_every = 30;
+  o.log_every = 10;
+  o.run_dir = run.string();
+  o.iql.hidden = {32, 32};
+  o.iql.actor_lr_steps = 1000;
+  o.bc.hidden = {32, 32};
+  o.normalize_obs = true;
+  return o;
+}
+
+std::vector<float> actor_values(const std::string& bundle) {
+  std::vector<float> v;
+  for (const auto& [name, m] : Bundle::load(bundle).tensors) v.insert(v.end(), m.data(), m.data() + m.size());
+  return v;
+}
+}  // namespace
+
+TEST(Train, ReloadedBundleScoresExactlyAsBeforeSaving) {
+  const Dataset d = random_hopper_data(600);
+  for (const std::string algo : {"bc", "iql", "riql"}) {
+    const fs::path out = tmp(algo + ".rcfd");
+    TrainOptions o = small(algo, tmp("run_reload_" + algo));
+    if (algo == "riql") o.iql.num_critics = 3, o.iql.quantile = 0.25, o.iql.huber_sigma = 1.0;
+    const TrainResult r = train_offline(d, o, out.string(), "test");
+    ASSERT_EQ(r.eval_curve.size(), 2u);
+    MujocoEnv env("hopper");
+    LoadedPolicy p(out.string(), env.obs_names());
+    EXPECT_EQ(p.meta().algo, algo);
+    VecF of(11), af(3);
+    const EvalResult er = evaluate(
+        env,
+        [&](const VecD& x, VecD& y) {
+          of = x.cast<float>();
+          p.act(of, af);
+          y = af.cast<double>();
+        },
+        o.eval_episodes, o.eval_seed);
+    EXPECT_EQ(er.mean_return, r.final_return) << algo;
+  }
+}
+
+TEST(Train, RcfdIsScoredAsServedAndItsBundleScoresTheSame) {
+  // the training's evaluation of RCFD goes through the bundle's runtime (diagnosis, repair,
+  // causal features), as `rcfd eval --model` and policy_node serve it: the saved bundle, loaded
+  // and run the way `rcfd eval` runs it, gives the same return; with repair off it gives the
+  // unrepaired score the run reports beside it
+  const Dataset d = random_hopper_data(600);
+  const fs::path out = tmp("rcfd.rcfd");
+  TrainOptions o = small("rcfd", tmp("run_reload_rcfd"));
+  o.rcfd.iql.hidden = {32, 32};
+  o.rcfd.iql.actor_lr_steps = 1000;
+  o.rcfd.encoder_hidden = o.rcfd.decoder_hidden = o.rcfd.actor_hidden = {32};
+  o.rcfd.latent = 4;
+  o.rcfd.gcan_cfg.steps = 200;
+  o.rcfd.gcan_cfg.embed = 8;
+  o.rcfd.gcan_cfg.hidden = 16;
+  o.rcfd.gcan_cfg.holdout = 0.2;
+  const TrainResult r = train_offline(d, o, out.string(), "test");
+  ASSERT_EQ(r.eval_curve.size(), 2u);
+  ASSERT_FALSE(std::isnan(r.final_unrepaired_normalized));
+  MujocoEnv env("hopper");
+  LoadedPolicy p(out.string(), env.obs_names());
+  ASSERT_NE(p.rcfd_runtime(), nullptr);
+  ASSERT_TRUE(p.rcfd_runtime()->has_gcan());
+  VecF of(11), af(3);
+  size_t flagged = 0;
+  auto run = [&] {
+    p.reset();
+    return evaluate(
+        env,
+        [&](const VecD& x, VecD& y) {
+          of = x.cast<float>();
+          p.act(of, af);
+          flagged += p.rcfd_output()->flagged > 0;
+          af = af.cwiseMax(-1.0f).cwiseMin(1.0f);
+          p.set_last_action(af);
+          y = af.cast<double>();
+        },
+        o.eval_episodes, o.eval_seed, [&](int, const EpisodeResult&) { p.reset(); });
+  };
+  EXPECT_EQ(run().mean_return, r.final_return);
+  EXPECT_GT(flagged, 0u);  // the tiny GCAN flags some clean states, so repair changes what the policy sees
+  EXPECT_NE(r.final_normalized, r.final_unrepaired_normalized);  // so the two evaluations differ
+  p.set_repair(false);
+  EXPECT_EQ(run().mean_normalized, r.final_unrepaired_normalized);
+  EXPECT_EQ(Bundle::load(out.string()).meta("rcfd.final_eval_unrepaired_normalized"),
+            std::to_string(r.final_unrepaired_normalized));
+  // the log has the unrepaired score as its own column
+  std::ifstream in(tmp("run_reload_rcfd") / "log.csv");
+  std::string header;
+  std::getline(in, header);
+  EXPECT_NE(header.find(",eval_return,eval_normalized,eval_unrepaired_normalized"), std::string::npos) << header;
+}
+
+TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {
+  const Dataset d = random_hopper_data(500);
+  const TrainOptions full = small("iql", tmp("run_full"));
+  train_offline(d, full, tmp("full.rcfd").string(), "test");
+
+  TrainOptions first = small("iql", tmp("run_resumed"));
+  first.steps = 30;  // "killed" right after the checkpoint at step 30
+  train_offline(d, first, tmp("partial.rcfd").string(), "test");
+  TrainOptions rest = small("iql", tmp("run_resumed"));
+  rest.resume = true;
+  const TrainResult r = train_offline(d, rest, tmp("resumed.rcfd").string(), "test");
+  EXPECT_EQ(r.resumed_from, 30);
+  EXPECT_EQ(actor_values(tmp("full.rcfd").string()), actor_values(tmp("resumed.rcfd").string()));
+
+  // the log has every step once, in order
+  std::ifstream in(tmp("run_resumed") / "log.csv");
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line.rfind("step,time_s,steps_per_s", 0), 0u);
+  std::vector<long> steps;
+  while (std::getline(in, line)) steps.push_back(std::stol(line.substr(0, line.find(','))));
+  EXPECT_EQ(steps, (std::vector<long>{10, 20, 30, 40, 50, 60}));
+  EXPECT_TRUE(fs::exists(tmp("run_resumed") / "config.yaml"));
+}
+
+TEST(Train, ConfigErrorsNameFileAndKey) {
+  const fs::path p = tmp("bad.yaml");
+  std::ofstream(p) << "env: hopper\niql:\n  expectile: 0.8\n  expectil: 0.9\n";
+  try {
+    load_train_options(p.string(), "iql");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("unknown key iql.expectil"), std::string::npos) << e.what();
+  }
+  std::ofstream(p) << "train:\n  batch_size: many\n";
+  EXPECT_THROW(load_train_options(p.string(), "bc"), std::invalid_argument);
+  EXPECT_THROW(load_train_options(p.string(), "dqn"), std::invalid_argument);
+  std::ofstream(p) << "riql:\n  quantile: 0.1\n";
+  const TrainOptions o = load_train_options(p.string(), "riql");
+  EXPECT_DOUBLE_EQ(o.iql.quantile, 0.1);
+  EXPECT_EQ(o.iql.num_critics, 5);  // RIQL default
+  EXPECT_TRUE(o.normalize_obs);
+}
+
+TEST(Bc, LearnsTheBehaviourMean) {
+  // behaviour a = 0.5 s + noise: BC's deterministic actor should output 0.5 s
+  BcConfig cfg;
+  cfg.obs_dim = 1;
+  cfg.act_dim = 1;
+  cfg.hidden = {32, 32};
+  cfg.lr = 1e-3;
+  Bc bc(cfg, 0);
+  Rng rng(3);
+  Batch b;
+  for (int i = 0; i < 1500; ++i) {
+    b.obs.resize(1, 128);
+    rng.fill_uniform(b.obs, -1, 1);
+    MatF noise(1, 128);
+    rng.fill_uniform(noise, -0.2, 0.2);
+    b.act = 0.5f * b.obs + noise;
+    bc.update(b);
+  }
+  VecF s(1), a(1);
+  double err = 0;
+  for (int k = 0; k <= 10; ++k) {
+    s(0) = -0.8f + 0.16f * k;
+    bc.act(s, a);
+    err += std::abs(a(0) - 0.5f * s(0));
+  }
+  EXPECT_LT(err / 11, 0.05);
+}
+
+TEST(Policy, RefusesAMismatchedRobot) {
+  const Dataset d = random_hopper_data(200);
+  TrainOptions o = small("bc", tmp("run_mismatch"));
+  o.steps = 10;
+  train_offline(d, o, tmp("m.rcfd").string(), "test");
+  MujocoEnv walker("walker2d");
+  try {
+    LoadedPolicy p(tmp("m.rcfd").string(), walker.obs_names());
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("does not match the robot's observation channels"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("thigh_left_joint/position"), std::string::npos) << e.what();
+  }
+}
