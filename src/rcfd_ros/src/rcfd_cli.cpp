@@ -2,6 +2,7 @@
 // Every command validates its inputs before work starts, exits non-zero with a message naming
 // the file/field and what was expected, and with --json prints a one-line JSON summary last.
 #include <rcfd_core/analysis/bench.h>
+#include <rcfd_core/autodiff/seed.h>
 #include <rcfd_core/data/bundle.h>
 #include <rcfd_core/pipeline/collect.h>
 #include <rcfd_core/data/corrupt.h>
@@ -292,8 +293,8 @@ int analyze_cmd(const AnalyzeArgs& a) {
     }
   };
   rcfd::MatD c, n;
-  features(a.samples, a.seed, c, n);
-  const rcfd::MiResult mi = rcfd::kde_mutual_information(c, n, a.bootstrap, a.seed + 1);
+  features(a.samples, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeStates), c, n);
+  const rcfd::MiResult mi = rcfd::kde_mutual_information(c, n, a.bootstrap, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeBootstrap));
   std::printf("mutual information I(c; n): %.3f nats, 95%% CI [%.3f, %.3f], bootstrap sd %.3f (%d state pairs, %d resamples; "
               "bandwidths joint %.3f, c %.3f, n %.3f)\n",
               mi.mi, mi.ci_low, mi.ci_high, mi.boot_sd, mi.samples, mi.bootstrap, mi.h_joint, mi.h_c, mi.h_n);
@@ -333,7 +334,7 @@ int analyze_cmd(const AnalyzeArgs& a) {
   }
   if (!a.tsne_out.empty()) {
     rcfd::MatD tc, tn;
-    features(a.tsne_points, a.seed + 2, tc, tn);
+    features(a.tsne_points, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeTsne), tc, tn);
     std::string csv = "kind,index";
     for (int k = 0; k < m; ++k) csv += ",f" + std::to_string(k);
     csv += "\n";
@@ -496,7 +497,7 @@ int eval_cmd(const EvalArgs& a) {
   // the true value, the value received, the value acted on, its score and threshold)
   std::string trace;
   int trace_episode = 0, trace_step = 0;
-  rcfd::Rng noise_rng(a.seed + 7919);
+  rcfd::Rng noise_rng(rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kEvalObservationNoise));
   size_t det_tp = 0, det_fp = 0, det_fn = 0, det_steps = 0;
   size_t det_flagged = 0, det_clean = 0, det_false = 0;  // RCFD: steps flagged; uncorrupted steps, of them flagged
   std::string what = a.policy;

@@ -1,5 +1,6 @@
 // rcfd_core: online SAC collection.
 #include "rcfd_core/pipeline/collect.h"
+#include "rcfd_core/autodiff/seed.h"
 
 #include "rcfd_core/env/eval.h"
 
@@ -26,8 +27,8 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
   D.info.action_low.assign(static_cast<size_t>(env.act_dim()), -1.0f);
   D.info.action_high.assign(static_cast<size_t>(env.act_dim()), 1.0f);
   D.reset(env.obs_dim(), env.act_dim(), std::min<int64_t>(cfg.max_steps, 1 << 20));
-  Rng rng(cfg.seed ^ 0x9e3779b97f4a7c15ULL);
-  Rng episode_seeds(cfg.seed + 1);
+  Rng rng(derive_seed(cfg.seed, SeedPurpose::kCollectAgent));
+  Rng episode_seeds(derive_seed(cfg.seed, SeedPurpose::kCollectEpisodes));
 
   VecD obs = env.reset(episode_seeds.next()), next(env.obs_dim()), act_d(env.act_dim());
   VecF o = obs.cast<float>(), a(env.act_dim()), o2(env.obs_dim());
@@ -93,7 +94,7 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
             sac.act(xf, yf);
             y = yf.cast<double>();
           },
-          cfg.eval_episodes, cfg.seed + 1000003);
+          cfg.eval_episodes, derive_seed(cfg.seed, SeedPurpose::kCollectEvaluation));
       pg.last_eval = er.mean_return;
       res.final_eval_return = er.mean_return;
     }

@@ -1,5 +1,6 @@
 // rcfd_core: offline training loop.
 #include "rcfd_core/pipeline/train.h"
+#include "rcfd_core/autodiff/seed.h"
 
 #include "rcfd_core/autodiff/gemm.h"
 
@@ -343,7 +344,7 @@ TrainResult train_offline(const Dataset& data, const TrainOptions& opt, const st
   write_file_atomic((fs::path(opt.run_dir) / "config.yaml").string(),
                     "# resolved by: " + producer + "\n" + opt.config_text + "\n# algo: " + opt.algo +
                         "\n# steps: " + std::to_string(opt.steps) + "\n# seed: " + std::to_string(opt.seed) + "\n");
-  Rng rng(opt.seed * 0x9e3779b97f4a7c15ULL + 1);
+  Rng rng(derive_seed(opt.seed, SeedPurpose::kMinibatch));
   int64_t start = 0;
   std::vector<std::string> kept_rows;
   if (opt.resume && fs::exists(ckpt)) {

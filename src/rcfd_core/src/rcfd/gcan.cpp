@@ -1,5 +1,6 @@
 // rcfd_core: GCAN diagnosis and repair (see gcan.h).
 #include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/autodiff/seed.h"
 
 #include "rcfd_core/data/bundle.h"
 
@@ -80,7 +81,7 @@ void Gcan::build(uint64_t seed) {
   wv_ = ParamF("gcan.value.weight", d, d);
   theta_ = ParamF("gcan.adjacency_logits", n_, n_);
   out_ = Mlp("gcan.out", MlpConfig{2 * d, {cfg_.hidden}, 1, Activation::kRelu, Activation::kNone, false, 1});
-  Rng rng(seed);
+  Rng rng(derive_seed(seed, SeedPurpose::kGcanModel));
   auto uni = [&](ParamF& p, double fan_in) {
     const double bound = 1.0 / std::sqrt(fan_in);
     rng.fill_uniform(p.value, -bound, bound);
@@ -521,7 +522,7 @@ void fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>
   VecF astd = VecF::Zero(ad);
   for (Eigen::Index i : calib_idx) astd += (d.act.col(i) - amean).cwiseAbs2();
   astd = (astd / static_cast<float>(calib_idx.size())).cwiseSqrt();
-  Rng rng(seed ^ 0x510e527fade682d1ULL);
+  Rng rng(derive_seed(seed, SeedPurpose::kActionCheck));
   const int n = g.nodes(), w = g.config().window;
   MatF feats(w + 1, n), full = g.edge_mask(), act = d.act;
   GcanWorkspace ws;
@@ -608,7 +609,7 @@ Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrai
   ParamList params = g.params();
   Adam opt(params, AdamConfig{cfg.lr});
   TapeF t;
-  Rng rng(seed ^ 0x6a09e667f3bcc909ULL);
+  Rng rng(derive_seed(seed, SeedPurpose::kGcanTraining));
   const int B = cfg.batch;
   MatF X(w + 1, static_cast<Eigen::Index>(B) * n), target(1, static_cast<Eigen::Index>(B) * n), mask(n, static_cast<Eigen::Index>(B) * n);
   const auto t0 = std::chrono::steady_clock::now();

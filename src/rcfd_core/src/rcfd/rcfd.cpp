@@ -1,5 +1,6 @@
 // rcfd_core: CausalVAE and the RCFD training step (see rcfd.h).
 #include "rcfd_core/rcfd/rcfd.h"
+#include "rcfd_core/autodiff/seed.h"
 
 #include <cmath>
 
@@ -80,8 +81,8 @@ IqlConfig value_only(IqlConfig c) {
 RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
     : cfg_(cfg),
       seed_(seed),
-      rng_(seed ^ 0x510e527fade682d1ULL),
-      iql_(value_only(cfg.iql), seed),
+      rng_(derive_seed(seed, SeedPurpose::kRcfdModel)),
+      iql_(value_only(cfg.iql), derive_seed(seed, SeedPurpose::kAlgorithm)),
       vae_(cfg.iql.obs_dim, cfg.latent, cfg.encoder_hidden, cfg.decoder_hidden),
       actor_("policy", cfg.disentangle ? cfg.latent : cfg.iql.obs_dim, cfg.iql.act_dim, cfg.actor_hidden,
              static_cast<Real>(cfg.iql.max_action)) {

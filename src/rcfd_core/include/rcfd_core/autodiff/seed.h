@@ -1,0 +1,48 @@
+// rcfd_core: one place where a run's seed becomes the seed of each random generator.
+//
+// Every generator of a run is seeded with derive_seed(run_seed, purpose), so that two purposes
+// never draw the same stream by accident and a reader finds every stream here. The formulas are
+// the ones the project's results were produced with, kept so that those runs repeat bit for bit.
+#pragma once
+
+#include <cstdint>
+
+namespace rcfd {
+
+enum class SeedPurpose {
+  kAlgorithm,           // an algorithm's own generator (initialisation, sampled actions, noise)
+  kMinibatch,           // the offline training loop's minibatch indices
+  kRcfdModel,           // RCFD's encoder, SCM, decoder and policy (initialisation, perturbation)
+  kGcanModel,           // the GCAN's initialisation
+  kGcanTraining,        // the GCAN's minibatches
+  kActionCheck,         // synthetic corruption for judging the inverse-dynamics action check
+  kCollectAgent,        // online collection: SAC's actions and updates
+  kCollectEpisodes,     // online collection: each episode's reset seed
+  kCollectEvaluation,   // online collection: evaluation episodes
+  kEvalObservationNoise,  // `rcfd eval --obs-noise`: live corruption
+  kAnalyzeStates,       // `rcfd analyze`: the state sample
+  kAnalyzeBootstrap,    // `rcfd analyze`: bootstrap resamples of the mutual information
+  kAnalyzeTsne,         // `rcfd analyze`: the t-SNE export's states
+};
+
+inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
+  constexpr uint64_t kGolden = 0x9e3779b97f4a7c15ULL;  // 2^64 / golden ratio
+  switch (p) {
+    case SeedPurpose::kAlgorithm: return seed;
+    case SeedPurpose::kMinibatch: return seed * kGolden + 1;
+    case SeedPurpose::kRcfdModel: return seed ^ 0x510e527fade682d1ULL;
+    case SeedPurpose::kGcanModel: return seed;
+    case SeedPurpose::kGcanTraining: return seed ^ 0x6a09e667f3bcc909ULL;
+    case SeedPurpose::kActionCheck: return seed ^ 0x510e527fade682d1ULL;
+    case SeedPurpose::kCollectAgent: return seed ^ kGolden;
+    case SeedPurpose::kCollectEpisodes: return seed + 1;
+    case SeedPurpose::kCollectEvaluation: return seed + 1000003;
+    case SeedPurpose::kEvalObservationNoise: return seed + 7919;
+    case SeedPurpose::kAnalyzeStates: return seed;
+    case SeedPurpose::kAnalyzeBootstrap: return seed + 1;
+    case SeedPurpose::kAnalyzeTsne: return seed + 2;
+  }
+  return seed;
+}
+
+}  // namespace rcfd
