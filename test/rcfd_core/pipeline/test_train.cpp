@@ -113,8 +113,8 @@ TEST(Train, RcfdIsScoredAsServedAndItsBundleScoresTheSame) {
   ASSERT_FALSE(std::isnan(r.final_unrepaired_normalized));
   MujocoEnv env("hopper");
   LoadedPolicy p(out.string(), env.obs_names());
-  ASSERT_NE(p.rcfd_runtime(), nullptr);
-  ASSERT_TRUE(p.rcfd_runtime()->has_gcan());
+  ASSERT_NE(p.runtime(), nullptr);
+  ASSERT_TRUE(p.runtime()->has_gcan());
   VecF of(11), af(3);
   size_t flagged = 0;
   auto run = [&] {
@@ -124,7 +124,7 @@ TEST(Train, RcfdIsScoredAsServedAndItsBundleScoresTheSame) {
         [&](const VecD& x, VecD& y) {
           of = x.cast<float>();
           p.act(of, af);
-          flagged += p.rcfd_output()->flagged > 0;
+          flagged += p.diagnosis()->flagged > 0;
           af = af.cwiseMax(-1.0f).cwiseMin(1.0f);
           p.set_last_action(af);
           y = af.cast<double>();

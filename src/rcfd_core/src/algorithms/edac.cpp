@@ -138,4 +138,12 @@ std::unique_ptr<Edac> load_edac(const std::string& path) {
   return e;
 }
 
+Bundle Edac::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
+  ParamList p = actor_params();
+  q_.collect(p);
+  auto m = extra;
+  m["rcfd.num_critics"] = std::to_string(cfg_.num_critics);
+  return make_policy_bundle(meta, p, m);
+}
+
 }  // namespace rcfd

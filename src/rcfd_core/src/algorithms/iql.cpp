@@ -152,4 +152,15 @@ IqlLosses Iql::update(const Batch& b) {
   return out;
 }
 
+std::map<std::string, double> IqlAlgorithm::update(const Batch& b) {
+  const IqlLosses l = iql_.update(b);
+  return {{"value", l.value}, {"q", l.q}, {"actor", l.actor}, {"mean_adv", l.mean_adv}};
+}
+
+ParamList IqlAlgorithm::actor_params() {
+  ParamList p;
+  iql_.actor().collect(p);
+  return p;
+}
+
 }  // namespace rcfd

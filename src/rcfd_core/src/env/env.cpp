@@ -120,7 +120,7 @@ VecD MujocoEnv::observation() const {
   const int np = m_->nq - 1;
   for (int i = 0; i < np; ++i) o(i) = d_->qpos[i + 1];
   const bool clip = clips_velocity(name_);  // hopper, walker: clip(qvel, -10, 10)
-  for (int i = 0; i < m_->nv; ++i) o(np + i) = clip ? std::clamp(d_->qvel[i], -10.0, 10.0) : d_->qvel[i];
+  for (int i = 0; i < m_->nv; ++i) o(np + i) = clip ? std::clamp(d_->qvel[i], -kVelocityClip, kVelocityClip) : d_->qvel[i];
   return o;
 }
 

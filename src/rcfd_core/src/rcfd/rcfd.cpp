@@ -1,6 +1,7 @@
 // rcfd_core: CausalVAE and the RCFD training step (see rcfd.h).
 #include "rcfd_core/rcfd/rcfd.h"
 #include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/rcfd/runtime.h"
 
 #include <cmath>
 
@@ -195,6 +196,10 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     }
   }
   return out;
+}
+
+Bundle RcfdAlgorithm::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
+  return make_rcfd_bundle(meta, *this, gcan_.get(), extra);
 }
 
 }  // namespace rcfd

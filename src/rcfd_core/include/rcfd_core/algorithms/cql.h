@@ -31,6 +31,8 @@ class Cql : public OfflineAlgorithm {
   std::vector<Adam*> optimizers() override { return {&q_opt_, actor_.actor_opt(), actor_.alpha_opt()}; }
   int64_t steps() const override { return steps_; }
   void set_steps(int64_t s) override { steps_ = s; }
+  const char* policy_kind() const override { return "tanh_gaussian"; }
+  std::vector<int> actor_hidden() const override { return cfg_.hidden; }
   /// min over the twin critics of Q(s, a), for tests
   MatF q_values(const MatF& obs, const MatF& act);
 

@@ -34,6 +34,10 @@ class Edac : public OfflineAlgorithm {
   std::vector<Adam*> optimizers() override { return {&q_opt_, actor_.actor_opt(), actor_.alpha_opt()}; }
   int64_t steps() const override { return steps_; }
   void set_steps(int64_t s) override { steps_ = s; }
+  const char* policy_kind() const override { return "tanh_gaussian"; }
+  std::vector<int> actor_hidden() const override { return cfg_.hidden; }
+  /// the actor and the critics: an EDAC bundle can serve as the adversarial attacker
+  Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) override;
   /// mean over critics and batch of Q(s, a) (the adversarial attacker's objective)
   double mean_q(const MatF& obs, const MatF& act);
   /// diversity term alone; with backward, its gradient is left in the critics' Param::grad

@@ -3,22 +3,13 @@
 // min-target-Q, and a deterministic tanh actor trained by advantage-weighted behaviour cloning.
 #pragma once
 
+#include "rcfd_core/algorithms/offline.h"
 #include "rcfd_core/nn/layers.h"
 #include "rcfd_core/optim/optim.h"
 
 #include <memory>
 
 namespace rcfd {
-
-/// One minibatch, one transition per column.
-struct Batch {
-  MatF obs;       // obs_dim x B
-  MatF act;       // act_dim x B
-  MatF rew;       // 1 x B
-  MatF next_obs;  // obs_dim x B
-  MatF done;      // 1 x B, 1 = MDP terminal (not a time-limit truncation)
-  Eigen::Index size() const { return obs.cols(); }
-};
 
 struct IqlConfig {
   int obs_dim = 0;
@@ -77,6 +68,25 @@ class Iql {
   MatF sa_, q_min_, next_v_, y_, v_weight_, adv_weight_;  // per-step buffers, reused
   int64_t steps_ = 0;
   bool gemm_threads_ready_ = false;  // prepare_gemm_threads done (bf16 products, two threads)
+};
+
+/// IQL, or RIQL through IqlConfig's options, for `rcfd train`.
+class IqlAlgorithm : public OfflineAlgorithm {
+ public:
+  IqlAlgorithm(const IqlConfig& cfg, uint64_t seed, const char* name) : iql_(cfg, seed), name_(name) {}
+  const char* name() const override { return name_; }
+  std::map<std::string, double> update(const Batch& b) override;
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override { iql_.act(obs, action); }
+  ParamList actor_params() override;
+  ParamList state_params() override { return iql_.params(); }
+  std::vector<Adam*> optimizers() override { return iql_.optimizers(); }
+  int64_t steps() const override { return iql_.steps(); }
+  void set_steps(int64_t s) override { iql_.set_steps(s); }
+  std::vector<int> actor_hidden() const override { return iql_.config().hidden; }
+
+ private:
+  Iql iql_;
+  const char* name_;
 };
 
 }  // namespace rcfd

@@ -1,13 +1,24 @@
-// rcfd_core: offline RL algorithms behind one interface, for `rcfd train`.
+// rcfd_core: the interface every offline RL algorithm implements for `rcfd train`.
 #pragma once
 
-#include "rcfd_core/algorithms/iql.h"
+#include "rcfd_core/data/policy_bundle.h"
+#include "rcfd_core/optim/optim.h"
 
 #include <map>
-#include <memory>
 #include <string>
+#include <vector>
 
 namespace rcfd {
+
+/// One minibatch, one transition per column.
+struct Batch {
+  MatF obs;       // obs_dim x B
+  MatF act;       // act_dim x B
+  MatF rew;       // 1 x B
+  MatF next_obs;  // obs_dim x B
+  MatF done;      // 1 x B, 1 = MDP terminal (not a time-limit truncation)
+  Eigen::Index size() const { return obs.cols(); }
+};
 
 class OfflineAlgorithm {
  public:
@@ -24,52 +35,17 @@ class OfflineAlgorithm {
   virtual std::vector<Adam*> optimizers() = 0;
   virtual int64_t steps() const = 0;
   virtual void set_steps(int64_t s) = 0;
-};
-
-/// Behaviour cloning: deterministic tanh actor, mean squared error to the logged actions.
-struct BcConfig {
-  int obs_dim = 0, act_dim = 0;
-  std::vector<int> hidden = {256, 256};
-  double lr = 3e-4;
-};
-
-class Bc : public OfflineAlgorithm {
- public:
-  Bc(const BcConfig& cfg, uint64_t seed);
-  const char* name() const override { return "bc"; }
-  std::map<std::string, double> update(const Batch& b) override;
-  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override { actor_.act(obs, action); }
-  ParamList actor_params() override { return params_; }
-  ParamList state_params() override { return params_; }
-  std::vector<Adam*> optimizers() override { return {&opt_}; }
-  int64_t steps() const override { return steps_; }
-  void set_steps(int64_t s) override { steps_ = s; }
-
- private:
-  Rng rng_;
-  DeterministicTanhPolicy actor_;
-  ParamList params_;
-  Adam opt_;
-  TapeF tape_;
-  int64_t steps_ = 0;
-};
-
-/// IQL, or RIQL through IqlConfig's options.
-class IqlAlgorithm : public OfflineAlgorithm {
- public:
-  IqlAlgorithm(const IqlConfig& cfg, uint64_t seed, const char* name) : iql_(cfg, seed), name_(name) {}
-  const char* name() const override { return name_; }
-  std::map<std::string, double> update(const Batch& b) override;
-  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override { iql_.act(obs, action); }
-  ParamList actor_params() override;
-  ParamList state_params() override { return iql_.params(); }
-  std::vector<Adam*> optimizers() override { return iql_.optimizers(); }
-  int64_t steps() const override { return iql_.steps(); }
-  void set_steps(int64_t s) override { iql_.set_steps(s); }
-
- private:
-  Iql iql_;
-  const char* name_;
+  /// the kind of policy its bundle serves: "deterministic_tanh", "tanh_gaussian" or "rcfd"
+  virtual const char* policy_kind() const { return "deterministic_tanh"; }
+  /// hidden widths of the served actor
+  virtual std::vector<int> actor_hidden() const = 0;
+  /// whether the served policy diagnoses and repairs its observations (RCFD with a GCAN)
+  virtual bool has_diagnoser() const { return false; }
+  /// The bundle that serves the policy; `meta` holds channels, normalisation and producer, its
+  /// kind and hidden widths are this algorithm's. By default: the actor and the metadata.
+  virtual Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
+    return make_policy_bundle(meta, actor_params(), extra);
+  }
 };
 
 }  // namespace rcfd

@@ -41,7 +41,9 @@ class MujocoEnv {
 
   /// All environment names.
   static std::vector<std::string> names();
-  /// whether the observation clips joint velocities to [-10, 10] (hopper, walker2d)
+  /// gym v2's bound on the joint velocities of hopper and walker2d observations: clip(qvel, -10, 10)
+  static constexpr double kVelocityClip = 10.0;
+  /// whether the observation clips joint velocities to [-kVelocityClip, kVelocityClip] (hopper, walker2d)
   static bool clips_velocity(const std::string& env);
 
   /// Resets with reset noise drawn from a generator seeded with `seed`; returns the observation.

@@ -2,12 +2,14 @@
 // in-process evaluation, a CSV log, checkpoints and exact resume.
 #pragma once
 
-#include "rcfd_core/data/dataset.h"
+#include "rcfd_core/algorithms/bc.h"
 #include "rcfd_core/algorithms/cql.h"
 #include "rcfd_core/algorithms/edac.h"
-#include "rcfd_core/algorithms/offline.h"
-#include "rcfd_core/serving/policy.h"
+#include "rcfd_core/algorithms/iql.h"
+#include "rcfd_core/data/corrupt.h"
+#include "rcfd_core/data/dataset.h"
 #include "rcfd_core/rcfd/rcfd.h"
+#include "rcfd_core/rcfd/gcan_training.h"
 
 #include <atomic>
 #include <functional>
@@ -18,7 +20,7 @@
 namespace rcfd {
 
 struct TrainOptions {
-  std::string algo = "iql";  // bc, iql, riql, cql, edac, rcfd
+  std::string algo = "iql";  // a name of the registry (pipeline/registry.h): bc, iql, riql, cql, edac, rcfd
   int64_t steps = 100000;
   uint64_t seed = 0;
   int batch = 256;

@@ -29,7 +29,9 @@
 #pragma once
 
 #include "rcfd_core/rcfd/gcan.h"
-#include "rcfd_core/algorithms/offline.h"
+#include "rcfd_core/algorithms/iql.h"
+
+#include <memory>
 
 namespace rcfd {
 
@@ -102,6 +104,13 @@ class RcfdAlgorithm : public OfflineAlgorithm {
     iql_.set_steps(s);
     vae_.refresh();
   }
+  const char* policy_kind() const override { return "rcfd"; }
+  std::vector<int> actor_hidden() const override { return cfg_.actor_hidden; }
+  /// the GCAN that diagnoses and repairs the served policy's observations (none: no repair)
+  void set_diagnoser(std::shared_ptr<const Gcan> gcan) { gcan_ = std::move(gcan); }
+  bool has_diagnoser() const override { return gcan_ != nullptr; }
+  /// encoder, SCM, decoder, policy and the GCAN with its calibration (make_rcfd_bundle)
+  Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) override;
   const RcfdConfig& config() const { return cfg_; }
   CausalVae& vae() { return vae_; }
   /// call after loading parameters (refreshes the SCM inverse)
@@ -119,6 +128,7 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   TapeF tape_;
   MatF xi_eps_, xi_n_, xi_pert_, eye_p_;
   mutable VecF c_;
+  std::shared_ptr<const Gcan> gcan_;
 };
 
 }  // namespace rcfd

@@ -1,76 +1,80 @@
-// rcfd_core: deployable policies in model bundles: weights, channel names, normalisation.
+// rcfd_core: serving a trained policy: a bundle becomes a Policy, and one rule turns the policy's
+// output into the command that is sent (used by policy_node, `rcfd eval` and training's
+// evaluation alike).
 #pragma once
 
-#include "rcfd_core/data/bundle.h"
-#include "rcfd_core/algorithms/offline.h"
+#include "rcfd_core/data/policy_bundle.h"
+#include "rcfd_core/nn/layers.h"
+#include "rcfd_core/rcfd/runtime.h"
 
-#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 namespace rcfd {
 
-struct PolicyMeta {
-  std::string algo, env;
-  std::string kind = "deterministic_tanh";  // "tanh_gaussian" (SAC, EDAC: acts with tanh(mean)), or "rcfd"
-  std::vector<std::string> obs_names, act_names;
-  std::vector<int> hidden;
-  VecF obs_mean, obs_std;  // the policy sees (obs - mean) / std
-  std::string producer;
+/// A deployable policy. act() takes a raw observation (the policy normalises it itself); a policy
+/// may keep a window of past observations (RCFD), so reset() starts an episode and
+/// set_last_action() tells it the command actually sent.
+class Policy {
+ public:
+  virtual ~Policy() = default;
+  virtual void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) = 0;
+  virtual void reset() {}
+  virtual void set_last_action(const Eigen::Ref<const VecF>& action) {}
+  /// RCFD: the runtime's diagnosis of the last act() (null for other policies)
+  virtual const RuntimeOutput* diagnosis() const { return nullptr; }
+  virtual const RcfdRuntime* runtime() const { return nullptr; }
+  /// RCFD: act on repaired (true, default) or received observations (diagnosis either way)
+  virtual void set_repair(bool on) {}
+  /// RCFD: see RcfdRuntime::set_stuck_after
+  virtual void set_stuck_after(int n) {}
+  /// RCFD: see RcfdRuntime::set_latch_offsets
+  virtual void set_latch_offsets(bool on) {}
+  const PolicyMeta& meta() const { return meta_; }
+
+ protected:
+  PolicyMeta meta_;
 };
 
-/// The bundle of an actor with its normalisation and channel names (and extra metadata/tensors).
-Bundle make_policy_bundle(const PolicyMeta& meta, const ParamList& actor_params,
-                          const std::map<std::string, std::string>& extra = {},
-                          const std::function<void(Bundle&)>& add = {});
-
-/// Writes make_policy_bundle(...) to path (atomic).
-void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const ParamList& actor_params,
-                        const std::map<std::string, std::string>& extra = {},
-                        const std::function<void(Bundle&)>& add = {});
-
-/// Reads and checks the policy metadata of a bundle (kind, env, channel names, normalisation).
-PolicyMeta read_policy_meta(const Bundle& b, const std::string& path, const std::vector<std::string>& expected_obs_names);
-
-class RcfdRuntime;
-struct RuntimeState;
-struct RuntimeOutput;
-
-/// A policy loaded from a bundle, acting deterministically; act() takes raw observations. An RCFD
-/// bundle acts through its runtime (diagnosis, repair, causal features), keeping a window of past
-/// observations: call reset() at the start of each episode.
-class LoadedPolicy {
+/// A policy loaded from a bundle (any kind: deterministic_tanh, tanh_gaussian acting with
+/// tanh(mean), rcfd acting through its runtime). Refuses a bundle whose observation channels
+/// differ from `expected_obs_names` (when given) with a message listing the mismatch.
+class LoadedPolicy : public Policy {
  public:
-  /// Loads and validates; refuses a bundle whose observation channels differ from
-  /// `expected_obs_names` (when given) with a message listing the mismatch.
   explicit LoadedPolicy(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
   /// The same from a bundle in memory; `name` stands for the path in error messages.
   LoadedPolicy(Bundle bundle, const std::string& name, const std::vector<std::string>& expected_obs_names = {});
-  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
-  void reset() const;
-  /// RCFD: the command actually sent after act() (e.g. a clipped or safe one); no-op otherwise
-  void set_last_action(const Eigen::Ref<const VecF>& action) const;
-  /// the RCFD runtime's output for the last act() (null for other bundles)
-  const RuntimeOutput* rcfd_output() const { return output_.get(); }
-  const RcfdRuntime* rcfd_runtime() const { return runtime_.get(); }
-  /// RCFD: act on repaired (true, default) or received observations (diagnosis either way)
-  void set_repair(bool on);
-  /// RCFD: see RcfdRuntime::set_stuck_after
-  void set_stuck_after(int n);
-  /// RCFD: see RcfdRuntime::set_latch_offsets
-  void set_latch_offsets(bool on);
-  const PolicyMeta& meta() const { return meta_; }
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) override { impl_->act(obs, action); }
+  void reset() override { impl_->reset(); }
+  void set_last_action(const Eigen::Ref<const VecF>& action) override { impl_->set_last_action(action); }
+  const RuntimeOutput* diagnosis() const override { return impl_->diagnosis(); }
+  const RcfdRuntime* runtime() const override { return impl_->runtime(); }
+  void set_repair(bool on) override { impl_->set_repair(on); }
+  void set_stuck_after(int n) override { impl_->set_stuck_after(n); }
+  void set_latch_offsets(bool on) override { impl_->set_latch_offsets(on); }
   const Bundle& bundle() const { return bundle_; }
 
  private:
-  PolicyMeta meta_;
   Bundle bundle_;
-  Mlp mlp_;
-  mutable VecF norm_, out_;
-  std::shared_ptr<RcfdRuntime> runtime_;
-  std::shared_ptr<RuntimeState> state_;
-  std::shared_ptr<RuntimeOutput> output_;
+  std::unique_ptr<Policy> impl_;
 };
+
+/// The rule for what is sent: `max_repaired` (-1: never) is the number of channels an RCFD
+/// policy may repair at once before the safe command (zero) is sent instead.
+struct CommandRules {
+  int max_repaired = -1;
+};
+
+enum class CommandSource {
+  kPolicy,            // the policy's action, clipped to [-1, 1]
+  kTooManyRepaired,   // the safe command: more than max_repaired channels flagged
+  kNonFinite,         // the safe command: the policy produced NaN or Inf
+};
+
+/// Acts on `obs` and writes the command to send into `command` (act_dim values in [-1, 1],
+/// never NaN), then tells the policy what was sent. Allocation-free.
+CommandSource serve_command(Policy& policy, const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> command,
+                            const CommandRules& rules = {});
 
 }  // namespace rcfd

@@ -1,0 +1,37 @@
+// rcfd_core: the policy part of a model bundle: channel names, normalisation, the actor's kind.
+#pragma once
+
+#include "rcfd_core/data/bundle.h"
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace rcfd {
+
+struct PolicyMeta {
+  std::string algo, env;
+  std::string kind = "deterministic_tanh";  // "tanh_gaussian" (SAC, EDAC: acts with tanh(mean)), or "rcfd"
+  std::vector<std::string> obs_names, act_names;
+  std::vector<int> hidden;
+  VecF obs_mean, obs_std;  // the policy sees (obs - mean) / std
+  std::string producer;
+};
+
+/// The bundle of an actor with its normalisation and channel names (and extra metadata/tensors).
+Bundle make_policy_bundle(const PolicyMeta& meta, const ParamList& actor_params,
+                          const std::map<std::string, std::string>& extra = {},
+                          const std::function<void(Bundle&)>& add = {});
+
+/// Writes make_policy_bundle(...) to path (atomic).
+void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const ParamList& actor_params,
+                        const std::map<std::string, std::string>& extra = {},
+                        const std::function<void(Bundle&)>& add = {});
+
+/// Reads and checks the policy metadata of a bundle (kind, env, channel names, normalisation);
+/// refuses one whose observation channels differ from `expected_obs_names` (when given), listing
+/// the mismatch.
+PolicyMeta read_policy_meta(const Bundle& b, const std::string& path, const std::vector<std::string>& expected_obs_names);
+
+}  // namespace rcfd

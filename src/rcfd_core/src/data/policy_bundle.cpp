@@ -1,0 +1,70 @@
+// rcfd_core: the policy part of a model bundle.
+#include "rcfd_core/data/policy_bundle.h"
+
+#include <nlohmann/json.hpp>
+
+namespace rcfd {
+
+using nlohmann::json;
+
+Bundle make_policy_bundle(const PolicyMeta& m, const ParamList& actor_params, const std::map<std::string, std::string>& extra,
+                          const std::function<void(Bundle&)>& add) {
+  Bundle b;
+  b.put(actor_params);
+  b.tensors["obs_mean"] = m.obs_mean;
+  b.tensors["obs_std"] = m.obs_std;
+  b.metadata = extra;
+  b.metadata["rcfd.algo"] = m.algo;
+  b.metadata["rcfd.env"] = m.env;
+  b.metadata["rcfd.policy"] = m.kind;
+  b.metadata["rcfd.obs_names"] = json(m.obs_names).dump();
+  b.metadata["rcfd.act_names"] = json(m.act_names).dump();
+  b.metadata["rcfd.hidden"] = json(m.hidden).dump();
+  b.metadata["rcfd.producer"] = m.producer;
+  if (add) add(b);
+  return b;
+}
+
+void save_policy_bundle(const std::string& path, const PolicyMeta& m, const ParamList& actor_params,
+                        const std::map<std::string, std::string>& extra, const std::function<void(Bundle&)>& add) {
+  make_policy_bundle(m, actor_params, extra, add).save(path);
+}
+
+PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, const std::vector<std::string>& expected) {
+  PolicyMeta meta_;
+  auto parse = [&](const std::string& key) {
+    try {
+      return json::parse(bundle_.meta(key));
+    } catch (const std::exception& e) {
+      throw std::runtime_error("model bundle " + path + ": metadata '" + key + "': " + e.what());
+    }
+  };
+  meta_.kind = bundle_.meta("rcfd.policy");
+  if (meta_.kind != "deterministic_tanh" && meta_.kind != "tanh_gaussian" && meta_.kind != "rcfd")
+    throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind +
+                             "', expected deterministic_tanh, tanh_gaussian or rcfd");
+  meta_.algo = bundle_.meta("rcfd.algo");
+  meta_.env = bundle_.meta("rcfd.env");
+  meta_.obs_names = parse("rcfd.obs_names").get<std::vector<std::string>>();
+  meta_.act_names = parse("rcfd.act_names").get<std::vector<std::string>>();
+  meta_.hidden = parse("rcfd.hidden").get<std::vector<int>>();
+  meta_.producer = bundle_.has_meta("rcfd.producer") ? bundle_.meta("rcfd.producer") : "";
+  if (!expected.empty() && expected != meta_.obs_names) {
+    std::string diff;
+    for (size_t i = 0; i < std::max(expected.size(), meta_.obs_names.size()); ++i) {
+      const std::string a = i < expected.size() ? expected[i] : "(none)", b = i < meta_.obs_names.size() ? meta_.obs_names[i] : "(none)";
+      if (a != b) diff += "\n  channel " + std::to_string(i) + ": robot has '" + a + "', model expects '" + b + "'";
+    }
+    throw std::runtime_error("model bundle " + path + " does not match the robot's observation channels:" + diff);
+  }
+  const int od = static_cast<int>(meta_.obs_names.size());
+  meta_.obs_mean = bundle_.tensor("obs_mean");
+  meta_.obs_std = bundle_.tensor("obs_std");
+  if (meta_.obs_mean.size() != od || meta_.obs_std.size() != od)
+    throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " + std::to_string(meta_.obs_mean.size()) +
+                             " values, expected " + std::to_string(od));
+  if ((meta_.obs_std.array() <= 0).any()) throw std::runtime_error("model bundle " + path + ": obs_std must be positive");
+  return meta_;
+}
+
+}  // namespace rcfd

@@ -1,0 +1,77 @@
+// rcfd_core: RCFD's data stage for `rcfd train`.
+#include "rcfd_stage.h"
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/pipeline/train.h"
+#include "rcfd_core/rcfd/rcfd.h"
+#include "rcfd_core/rcfd/repair.h"
+
+#include <cstdio>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+
+namespace rcfd {
+
+namespace {
+
+// the run folder's gcan.rcfd when resuming, else a GCAN trained on the log (and saved there)
+Gcan trained_gcan(const Dataset& log, const TrainOptions& o, TrainResult& res) {
+  const std::string path = (fs::path(o.run_dir) / "gcan.rcfd").string();
+  if (o.resume && fs::exists(path)) {
+    Gcan g = Gcan::load(Bundle::load(path));
+    if (o.message) o.message("GCAN: loaded " + path);
+    return g;
+  }
+  if (o.message) o.message("GCAN: training the diagnoser for " + std::to_string(o.rcfd.gcan_cfg.steps) + " steps");
+  Gcan g = train_gcan(log, o.rcfd.gcan_cfg, o.seed, &res.gcan,
+                      [&](int64_t st, double l) {
+                        if (o.message && st % 1000 == 0) {
+                          char buf[96];
+                          std::snprintf(buf, sizeof buf, "GCAN: step %lld loss %.4f", static_cast<long long>(st), l);
+                          o.message(buf);
+                        }
+                      },
+                      o.stop);
+  Bundle gb;
+  g.save(gb);
+  gb.metadata["rcfd.algo"] = "gcan";
+  gb.save(path);
+  return g;
+}
+
+void report_action_check(const Gcan& g, const TrainOptions& o) {
+  if (!o.message || g.action_check.empty()) return;
+  const ActionCheck& ac = g.action_check;
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "GCAN: inverse-dynamics action check, held-out synthetic corruption: recall %.3f, false alarms %.3f "
+                "(GCAN %.3f, %.3f): %s",
+                ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
+                !o.rcfd.action_check ? "off (action_check: false)" : ac.used ? "judges the actions" : "the GCAN judges the actions");
+  o.message(buf);
+}
+
+}  // namespace
+
+AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainResult& res) {
+  RcfdConfig c = o.rcfd;
+  c.iql.obs_dim = log.obs_dim();
+  c.iql.act_dim = log.act_dim();
+  if (c.iql.actor_lr_steps <= 0) c.iql.actor_lr_steps = o.steps;
+  auto algo = std::make_unique<RcfdAlgorithm>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm));
+  if (!o.rcfd.gcan) return {std::move(algo), nullptr};
+  // RCFD with a GCAN: train the diagnoser, then learn from the data it repaired
+  fs::create_directories(o.run_dir);
+  auto gcan = std::make_shared<Gcan>(trained_gcan(log, o, res));
+  report_action_check(*gcan, o);
+  RepairReport rr;
+  auto repaired = std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, o.rcfd.duplicates, o.rcfd.action_check));
+  res.repair_json = rr.json();
+  write_file_atomic((fs::path(o.run_dir) / "repair.json").string(), res.repair_json + "\n");
+  if (o.message) o.message("GCAN: repair " + res.repair_json);
+  algo->set_diagnoser(gcan);
+  return {std::move(algo), repaired};
+}
+
+}  // namespace rcfd

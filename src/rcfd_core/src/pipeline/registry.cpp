@@ -1,0 +1,192 @@
+// rcfd_core: the algorithm table of `rcfd train`.
+#include "rcfd_core/pipeline/registry.h"
+
+#include "rcfd_core/algorithms/bc.h"
+#include "rcfd_core/algorithms/cql.h"
+#include "rcfd_core/algorithms/edac.h"
+#include "rcfd_core/algorithms/iql.h"
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/pipeline/train.h"
+
+#include "config_section.h"
+#include "rcfd_stage.h"
+
+namespace rcfd {
+
+namespace {
+
+// RIQL defaults (RIQL_config.py): N = 5, sigma = 1, alpha = 0.25, EDAC-style critic init
+void use_riql_value_learning(IqlConfig& c) {
+  c.num_critics = 5;
+  c.huber_sigma = 1.0;
+  c.quantile = 0.25;
+  c.clip_target = true;
+  c.edac_init = true;
+}
+
+// keys every RL algorithm's section has
+template <typename Config>
+void rl_keys(ConfigSection& s, Config& c) {
+  s.key("hidden", c.hidden);
+  s.key("gamma", c.gamma);
+  s.key("tau", c.tau);
+}
+
+// the value-learning keys of IQL, RIQL and RCFD (RCFD names the learning rate value_lr)
+void iql_keys(ConfigSection& s, IqlConfig& c, const char* lr_key) {
+  rl_keys(s, c);
+  s.key(lr_key, c.lr);
+  s.key("expectile", c.expectile);
+  s.key("beta", c.beta);
+  s.key("max_weight", c.max_weight);
+  s.key("num_critics", c.num_critics);
+  s.key("actor_lr_steps", c.actor_lr_steps);
+}
+
+void no_defaults(TrainOptions&) {}
+
+// ---- bc ----
+void bc_section(ConfigSection& s, TrainOptions& o) {
+  s.key("hidden", o.bc.hidden);
+  s.key("lr", o.bc.lr);
+}
+AlgorithmSetup bc_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
+  BcConfig c = o.bc;
+  c.obs_dim = d.obs_dim();
+  c.act_dim = d.act_dim();
+  return {std::make_unique<Bc>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
+}
+
+// ---- iql, riql ----
+void iql_section(ConfigSection& s, TrainOptions& o) { iql_keys(s, o.iql, "lr"); }
+void riql_defaults(TrainOptions& o) {
+  use_riql_value_learning(o.iql);
+  o.normalize_obs = true;
+}
+void riql_section(ConfigSection& s, TrainOptions& o) {
+  iql_keys(s, o.iql, "lr");
+  s.key("quantile", o.iql.quantile);
+  s.key("huber_sigma", o.iql.huber_sigma);
+  s.key("clip_target", o.iql.clip_target);
+}
+AlgorithmSetup iql_make_named(const Dataset& d, const TrainOptions& o, const char* name) {
+  IqlConfig c = o.iql;
+  c.obs_dim = d.obs_dim();
+  c.act_dim = d.act_dim();
+  if (c.actor_lr_steps <= 0) c.actor_lr_steps = o.steps;
+  return {std::make_unique<IqlAlgorithm>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm), name), nullptr};
+}
+AlgorithmSetup iql_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return iql_make_named(d, o, "iql"); }
+AlgorithmSetup riql_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return iql_make_named(d, o, "riql"); }
+
+// ---- cql ----
+void cql_section(ConfigSection& s, TrainOptions& o) {
+  rl_keys(s, o.cql);
+  s.key("critic_lr", o.cql.critic_lr);
+  s.key("actor_lr", o.cql.actor_lr);
+  s.key("alpha_lr", o.cql.alpha_lr);
+  s.key("cql_alpha", o.cql.cql_alpha);
+  s.key("n_actions", o.cql.n_actions);
+  s.key("temperature", o.cql.temperature);
+}
+AlgorithmSetup cql_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
+  CqlConfig c = o.cql;
+  c.obs_dim = d.obs_dim();
+  c.act_dim = d.act_dim();
+  return {std::make_unique<Cql>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
+}
+
+// ---- edac ----
+void edac_section(ConfigSection& s, TrainOptions& o) {
+  rl_keys(s, o.edac);
+  s.key("lr", o.edac.lr);
+  s.key("num_critics", o.edac.num_critics);
+  s.key("eta", o.edac.eta);
+}
+AlgorithmSetup edac_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
+  EdacConfig c = o.edac;
+  c.obs_dim = d.obs_dim();
+  c.act_dim = d.act_dim();
+  return {std::make_unique<Edac>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
+}
+
+// ---- rcfd ----
+void rcfd_defaults(TrainOptions& o) { o.normalize_obs = true; }  // the encoder sees normalised states
+
+void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
+  s.key("lambda_consistency", g.lambda_consistency);
+  s.key("gcan_steps", g.steps);
+  s.key("gcan_batch", g.batch);
+  s.key("gcan_window", g.window);
+  s.key("gcan_embed", g.embed);
+  s.key("gcan_heads", g.heads);
+  s.key("gcan_key_dim", g.key_dim);
+  s.key("gcan_hidden", g.hidden);
+  s.key("gcan_lr", g.lr);
+  s.key("gcan_lambda_dag", g.lambda_dag);
+  s.key("gcan_lambda_sparse", g.lambda_sparse);
+  s.key("gcan_lambda_prior", g.lambda_prior);
+  s.key("gcan_edge_weight", g.edge_weight);
+  s.key("gcan_false_alarm", g.false_alarm);
+}
+
+void rcfd_section(ConfigSection& s, TrainOptions& o) {
+  RcfdConfig& r = o.rcfd;
+  iql_keys(s, r.iql, "value_lr");
+  bool robust = false;
+  s.key("robust_value", robust);
+  if (robust) use_riql_value_learning(r.iql);
+  s.key("lr", r.lr);
+  s.key("latent", r.latent);
+  s.key("encoder_hidden", r.encoder_hidden);
+  s.key("decoder_hidden", r.decoder_hidden);
+  s.key("actor_hidden", r.actor_hidden);
+  s.key("lambda_cause", r.lambda_cause);
+  s.key("lambda_contrastive", r.lambda_contrastive);
+  s.key("lambda_vae", r.lambda_vae);
+  s.key("kl_weight", r.kl_weight);
+  s.key("intervention_prob", r.intervention_prob);
+  s.key("intervention_noise", r.intervention_noise);
+  s.key("temperature", r.temperature);
+  s.key("disentangle", r.disentangle);
+  s.key("perturbation", r.perturbation);
+  s.key("gcan", r.gcan);
+  s.key("awr", r.awr);
+  s.key("duplicates", r.duplicates);
+  s.key("action_check", r.action_check);
+  rcfd_gcan_keys(s, r.gcan_cfg);
+  if (r.latent < 1) s.error("rcfd.latent must be positive");
+  if (r.gcan_cfg.false_alarm <= 0 || r.gcan_cfg.false_alarm >= 1) s.error("rcfd.gcan_false_alarm must be in (0, 1)");
+  if (r.gcan_cfg.window < 2) s.error("rcfd.gcan_window must be at least 2");
+}
+
+const std::vector<AlgorithmEntry>& table() {
+  static const std::vector<AlgorithmEntry> t = {
+      {"bc", no_defaults, bc_section, bc_make},
+      {"iql", no_defaults, iql_section, iql_make},
+      {"riql", riql_defaults, riql_section, riql_make},
+      {"cql", no_defaults, cql_section, cql_make},
+      {"edac", no_defaults, edac_section, edac_make},
+      {"rcfd", rcfd_defaults, rcfd_section, make_rcfd_setup},
+  };
+  return t;
+}
+
+}  // namespace
+
+std::vector<std::string> algorithm_names() {
+  std::vector<std::string> n;
+  for (const auto& e : table()) n.push_back(e.name);
+  return n;
+}
+
+const AlgorithmEntry& find_algorithm(const std::string& name) {
+  for (const auto& e : table())
+    if (e.name == name) return e;
+  const auto n = algorithm_names();
+  std::string list;
+  for (size_t i = 0; i < n.size(); ++i) list += (i == 0 ? "" : i + 1 == n.size() ? " or " : ", ") + n[i];
+  throw std::invalid_argument("unknown algorithm '" + name + "': expected " + list);
+}
+
+}  // namespace rcfd
