@@ -23,12 +23,13 @@ BAG=runs/corruption/$ROBOT-random-$EL.bag
 export OMP_NUM_THREADS=1 OMP_WAIT_POLICY=passive RCFD OUT ROBOT EL STEPS BAG
 run() {  # variant seed
   cfg="$OUT/$ROBOT-$1.yaml"
-  case "$1" in
-    full) sed '' "config/$ROBOT.yaml" > "$cfg" ;;
-    no_disentangle) sed 's/^  disentangle: true /  disentangle: false/' "config/$ROBOT.yaml" > "$cfg" ;;
-    no_perturbation) sed 's/^  perturbation: true /  perturbation: false/' "config/$ROBOT.yaml" > "$cfg" ;;
-    no_gcan) sed 's/^  gcan: true /  gcan: false/' "config/$ROBOT.yaml" > "$cfg" ;;
-  esac
+  # the robot's configuration with the variant's switch overridden (config/defaults.yaml holds the rest)
+  { echo "defaults: $PWD/config/defaults.yaml"; grep -v '^defaults:' "config/$ROBOT.yaml"
+    case "$1" in
+      no_disentangle) printf 'rcfd:\n  disentangle: false\n' ;;
+      no_perturbation) printf 'rcfd:\n  perturbation: false\n' ;;
+      no_gcan) printf 'rcfd:\n  gcan: false\n' ;;
+    esac; } > "$cfg"
   name="rcfd_${1}_${ROBOT}_${EL}_s$2"
   "$RCFD" train --algo rcfd --bag "$BAG" --config "$cfg" --steps "$STEPS" --seed "$2" --eval-every $((STEPS / 4)) \
     --eval-episodes 10 --out "$OUT/$name.rcfd" --run-dir "$OUT/$name" --json 2> "$OUT/$name.err" |

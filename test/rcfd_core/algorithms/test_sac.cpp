@@ -1,7 +1,7 @@
-// SAC: learning on a bandit with a known optimum; collection bookkeeping on a real environment.
+// SAC: learning on a bandit with a known optimum.
 #include "bandit.h"
 
-#include <rcfd_core/pipeline/collect.h>
+#include <rcfd_core/algorithms/sac.h>
 
 #include <gtest/gtest.h>
 
@@ -19,37 +19,4 @@ TEST(Sac, LearnsTheBestActionOfABandit) {
   for (int i = 0; i < 2500; ++i) sac.update(rcfd_test::bandit_batch(rng, 128));
   EXPECT_LT(rcfd_test::bandit_error([&](const VecF& s, VecF& a) { sac.act(s, a); }, -0.9f, 0.9f, 21), 0.1);
   EXPECT_LT(sac.alpha(), 1.0);  // the temperature moved towards the target entropy
-}
-
-TEST(Collect, RecordsEveryTransitionInOrder) {
-  CollectConfig cfg;
-  cfg.env = "hopper";
-  cfg.max_steps = 400;
-  cfg.start_steps = 200;
-  cfg.update_after = 100;
-  cfg.batch = 32;
-  cfg.eval_every = 0;
-  cfg.sac.hidden = {32, 32};
-  cfg.seed = 4;
-  CollectResult r = collect_sac(cfg);
-  const Dataset& d = r.data;
-  ASSERT_EQ(d.size(), 400);
-  EXPECT_EQ(d.obs.cols(), 400);
-  EXPECT_EQ(r.mujoco_warnings, 0);
-  for (Eigen::Index i = 0; i + 1 < d.size(); ++i) {
-    const auto k = static_cast<size_t>(i);
-    if (d.terminal[k] || d.timeout[k]) {
-      EXPECT_EQ(d.episode[k + 1], d.episode[k] + 1);
-      EXPECT_EQ(d.step[k + 1], 0u);
-    } else {
-      ASSERT_EQ(d.episode[k + 1], d.episode[k]);
-      ASSERT_EQ(d.step[k + 1], d.step[k] + 1);
-      ASSERT_EQ(d.obs.col(i + 1), d.next_obs.col(i)) << "transition " << i;
-    }
-  }
-  EXPECT_LE(d.act.cwiseAbs().maxCoeff(), 1.0f);
-  // same seed, same data
-  CollectResult r2 = collect_sac(cfg);
-  EXPECT_EQ(r2.data.obs, d.obs);
-  EXPECT_EQ(r2.data.act, d.act);
 }

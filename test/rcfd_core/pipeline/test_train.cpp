@@ -2,7 +2,9 @@
 // bit-identical to an uninterrupted one, config errors name file and key, BC learns a bandit.
 #include <rcfd_core/env/eval.h>
 #include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/pipeline/registry.h>
 #include <rcfd_core/pipeline/train.h>
+#include <rcfd_core/serving/policy.h>
 
 #include <gtest/gtest.h>
 
@@ -188,6 +190,66 @@ TEST(Train, ConfigErrorsNameFileAndKey) {
   EXPECT_DOUBLE_EQ(o.iql.quantile, 0.1);
   EXPECT_EQ(o.iql.num_critics, 5);  // RIQL default
   EXPECT_TRUE(o.normalize_obs);
+}
+
+TEST(Train, RobotConfigsReadLikeOneFileWithEveryDefault) {
+  // config/<robot>.yaml names defaults.yaml and sets env: the resolved configuration equals that of
+  // one file holding env and every section of the defaults, key for key and in the same order
+  const fs::path dir = RCFD_CONFIG_DIR;
+  std::ifstream din(dir / "defaults.yaml");
+  const std::string defaults((std::istreambuf_iterator<char>(din)), std::istreambuf_iterator<char>());
+  for (const std::string robot : {"hopper", "walker2d", "halfcheetah"}) {
+    const fs::path whole = tmp(robot + "-whole.yaml");
+    std::ofstream(whole) << "env: " << robot << "\n" << defaults;
+    for (const std::string& algo : algorithm_names()) {
+      const TrainOptions a = load_train_options((dir / (robot + ".yaml")).string(), algo);
+      const TrainOptions b = load_train_options(whole.string(), algo);
+      EXPECT_EQ(a.config_text, b.config_text) << robot << " " << algo;
+      EXPECT_EQ(a.config_text.rfind("env: " + robot + "\n", 0), 0u) << a.config_text.substr(0, 80);
+      EXPECT_EQ(a.batch, b.batch);
+      EXPECT_EQ(a.normalize_obs, b.normalize_obs);
+    }
+  }
+}
+
+TEST(Train, RobotKeysOverrideTheDefaultsKeyByKey) {
+  const fs::path d = tmp("defaults.yaml"), r = tmp("robot.yaml");
+  std::ofstream(d) << "train:\n  batch_size: 64\n  eval_episodes: 3\niql:\n  beta: 3.0\n  expectile: 0.7\n";
+  std::ofstream(r) << "defaults: defaults.yaml\nenv: hopper\niql:\n  beta: 10.0\n";
+  const TrainOptions o = load_train_options(r.string(), "iql");
+  EXPECT_DOUBLE_EQ(o.iql.beta, 10.0);       // the robot's
+  EXPECT_DOUBLE_EQ(o.iql.expectile, 0.7);   // the defaults'
+  EXPECT_EQ(o.batch, 64);
+  EXPECT_EQ(o.eval_episodes, 3);
+  // a misspelt override is refused like any unknown key, naming the robot file
+  std::ofstream(r) << "defaults: defaults.yaml\niql:\n  betta: 10.0\n";
+  try {
+    load_train_options(r.string(), "iql");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown key iql.betta"), std::string::npos) << e.what();
+  }
+  // a defaults file that is not there is named
+  std::ofstream(r) << "defaults: nowhere.yaml\nenv: hopper\n";
+  try {
+    load_train_options(r.string(), "iql");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("nowhere.yaml: no such file"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(r.string()), std::string::npos) << e.what();
+  }
+}
+
+TEST(Registry, EveryAlgorithmIsFoundByNameAndUnknownOnesAreListed) {
+  const std::vector<std::string> names = algorithm_names();
+  EXPECT_EQ(names, (std::vector<std::string>{"bc", "iql", "riql", "cql", "edac", "rcfd"}));
+  for (const auto& n : names) EXPECT_EQ(find_algorithm(n).name, n);
+  try {
+    find_algorithm("dqn");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "unknown algorithm 'dqn': expected bc, iql, riql, cql, edac or rcfd");
+  }
 }
 
 TEST(Bc, LearnsTheBehaviourMean) {

@@ -1,0 +1,39 @@
+// Online collection: every transition SAC saw, recorded in order, on a real environment.
+#include <rcfd_core/pipeline/collect.h>
+
+#include <gtest/gtest.h>
+
+using namespace rcfd;
+
+TEST(Collect, RecordsEveryTransitionInOrder) {
+  CollectConfig cfg;
+  cfg.env = "hopper";
+  cfg.max_steps = 400;
+  cfg.start_steps = 200;
+  cfg.update_after = 100;
+  cfg.batch = 32;
+  cfg.eval_every = 0;
+  cfg.sac.hidden = {32, 32};
+  cfg.seed = 4;
+  CollectResult r = collect_sac(cfg);
+  const Dataset& d = r.data;
+  ASSERT_EQ(d.size(), 400);
+  EXPECT_EQ(d.obs.cols(), 400);
+  EXPECT_EQ(r.mujoco_warnings, 0);
+  for (Eigen::Index i = 0; i + 1 < d.size(); ++i) {
+    const auto k = static_cast<size_t>(i);
+    if (d.terminal[k] || d.timeout[k]) {
+      EXPECT_EQ(d.episode[k + 1], d.episode[k] + 1);
+      EXPECT_EQ(d.step[k + 1], 0u);
+    } else {
+      ASSERT_EQ(d.episode[k + 1], d.episode[k]);
+      ASSERT_EQ(d.step[k + 1], d.step[k] + 1);
+      ASSERT_EQ(d.obs.col(i + 1), d.next_obs.col(i)) << "transition " << i;
+    }
+  }
+  EXPECT_LE(d.act.cwiseAbs().maxCoeff(), 1.0f);
+  // same seed, same data
+  CollectResult r2 = collect_sac(cfg);
+  EXPECT_EQ(r2.data.obs, d.obs);
+  EXPECT_EQ(r2.data.act, d.act);
+}
