@@ -11,6 +11,8 @@ pkgs=(
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest
 )
+# the demo's plots (returns, t-SNE of c and n): RCFD_DEMO_DEPS=1 (make demo sets it)
+if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-matplotlib python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1
 if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib python3-sklearn); fi
 missing=()

@@ -9,6 +9,8 @@ cd "$(dirname "$0")/.."
 RCFD=${RCFD:-devel/lib/rcfd_ros/rcfd}
 OUT=${1:-bags/full}
 mkdir -p "$OUT"
+# every path as the repository sees it: the commands are recorded in each bag's DatasetInfo.producer
+OUT=$(realpath --relative-to=. "$OUT")
 export OMP_NUM_THREADS=1 OMP_WAIT_POLICY=passive
 collect() {  # env target max_steps
   "$RCFD" collect --env "$1" --until-return "$2" --max-steps "$3" --seed 0 --out "$OUT/$1-medium-replay.bag" --json
