@@ -11,10 +11,14 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(mujoco 2.2 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 
+# what a package that finds rcfd_core must compile with (cmake/rcfd_core-abi.cmake.in), with this
+# build's choice of RCFD_NATIVE filled in
+configure_file(cmake/rcfd_core-abi.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/rcfd_core-abi.cmake @ONLY)
+
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES rcfd_core
-  CFG_EXTRAS rcfd_flags.cmake
+  CFG_EXTRAS rcfd_flags.cmake ${CMAKE_CURRENT_BINARY_DIR}/rcfd_core-abi.cmake
   DEPENDS EIGEN3 ZLIB)
 
 # the MJCF robot models, compiled into the library (config/mjcf/*.xml stay the source of truth)
@@ -36,6 +40,7 @@ add_library(rcfd_core
   src/optim/optim.cpp
   # data: datasets, corruption, model bundles
   src/data/bundle.cpp
+  src/data/policy_bundle.cpp
   src/data/dataset.cpp
   src/data/corrupt.cpp
   # env: the MuJoCo robots and the evaluation loop
@@ -43,19 +48,30 @@ add_library(rcfd_core
   src/env/eval.cpp
   # algorithms: offline and online RL
   src/algorithms/iql.cpp
-  src/algorithms/offline.cpp
+  src/algorithms/bc.cpp
   src/algorithms/sac.cpp
   src/algorithms/soft_actor.cpp
   src/algorithms/edac.cpp
   src/algorithms/cql.cpp
   # rcfd: the paper's method (CausalVAE, perturbation, GCAN, runtime)
   src/rcfd/gcan.cpp
+  src/rcfd/episode_index.cpp
+  src/rcfd/transition_graph.cpp
+  src/rcfd/robust_stats.cpp
+  src/rcfd/calibration.cpp
+  src/rcfd/action_check.cpp
+  src/rcfd/gcan_training.cpp
+  src/rcfd/repair.cpp
+  src/rcfd/repair_metrics.cpp
   src/rcfd/rcfd.cpp
   src/rcfd/runtime.cpp
   # serving: policies loaded from bundles
   src/serving/policy.cpp
   # pipeline: training and collection runs
   src/pipeline/collect.cpp
+  src/pipeline/registry.cpp
+  src/pipeline/rcfd_stage.cpp
+  src/pipeline/train_config.cpp
   src/pipeline/train.cpp
   # analysis: metrics and benchmarks
   src/analysis/analysis.cpp
@@ -73,7 +89,8 @@ if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
   # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
   foreach(t autodiff/tape_grad autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
-            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/rcfd pipeline/train)
+            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/gcan rcfd/episode_index
+            rcfd/runtime serving/policy pipeline/train pipeline/collect analysis/analysis)
     get_filename_component(dir ${t} DIRECTORY)
     get_filename_component(name ${t} NAME)
     catkin_add_gtest(test_core_${name} ${RCFD_TEST_DIR}/${dir}/test_${name}.cpp)
@@ -81,4 +98,12 @@ if(CATKIN_ENABLE_TESTING)
     target_link_libraries(test_core_${name} rcfd_core gtest_main)
     rcfd_apply_flags(test_core_${name})
   endforeach()
+  target_compile_definitions(test_core_train PRIVATE RCFD_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../config")
+  # rcfd_core used by another package: its test builds test/rcfd_core/package/dependent against the devel space
+  catkin_add_gtest(test_core_dependent ${RCFD_TEST_DIR}/package/test_dependent.cpp)
+  target_link_libraries(test_core_dependent gtest_main)
+  target_compile_definitions(test_core_dependent PRIVATE RCFD_DEPENDENT_DIR="${RCFD_TEST_DIR}/package/dependent"
+    RCFD_DEVEL_DIR="${CATKIN_DEVEL_PREFIX}" RCFD_SHIPPED_BUNDLE="${CMAKE_CURRENT_SOURCE_DIR}/../../bags/hopper-rcfd.rcfd")
+  add_dependencies(test_core_dependent rcfd_core)
+  target_compile_definitions(test_core_policy PRIVATE RCFD_SHIPPED_BUNDLE="${CMAKE_CURRENT_SOURCE_DIR}/../../bags/hopper-rcfd.rcfd")
 endif()
