@@ -1,5 +1,6 @@
-// Shared fixture of the serving rostests: records rcfd/transitions, rcfd/command and
-// rcfd/diagnosis, publishes joint_states, waits for a condition, pauses the simulator.
+// Shared fixture of the rostests: waits for a condition with a deadline (a time-out fails saying
+// what was awaited and what was seen); the serving probe records rcfd/transitions, rcfd/command,
+// rcfd/diagnosis and rcfd/episode, publishes joint_states and pauses the simulator.
 #pragma once
 
 #include <rcfd_msgs/Diagnosis.h>
@@ -33,6 +34,48 @@ inline bool wait_for(std::mutex& mu, const std::function<bool()>& done, double s
     ros::WallDuration(0.005).sleep();
   }
   return false;
+}
+
+/// wait_for as a test assertion: on a time-out it fails saying what it waited for and what
+/// `seen()` (called under the lock) reports.
+inline ::testing::AssertionResult waited_for(std::mutex& mu, const std::string& what, const std::function<bool()>& done,
+                                             const std::function<std::string()>& seen, double seconds) {
+  if (wait_for(mu, done, seconds)) return ::testing::AssertionSuccess();
+  std::lock_guard<std::mutex> l(mu);
+  return ::testing::AssertionFailure() << "waited " << seconds << " s for " << what << "; saw " << seen();
+}
+
+/// For what must NOT happen: succeeds when `happened` stays false for `seconds` (a quiet period:
+/// when all goes well there is no event to wait for), fails as soon as it turns true, saying what
+/// it watched for and what `seen()` reports.
+inline ::testing::AssertionResult stays_false(std::mutex& mu, const std::string& what, const std::function<bool()>& happened,
+                                              const std::function<std::string()>& seen, double seconds) {
+  if (!wait_for(mu, happened, seconds)) return ::testing::AssertionSuccess();
+  std::lock_guard<std::mutex> l(mu);
+  return ::testing::AssertionFailure() << what << " within " << seconds << " s; saw " << seen();
+}
+
+/// Waits until count() (called under the lock) has not changed for `quiet` seconds: a stream that
+/// has stopped, e.g. the last messages of a paused loop arrived. Fails when it still changes after
+/// `seconds`, saying what and the last count.
+inline ::testing::AssertionResult settled(std::mutex& mu, const std::string& what, const std::function<size_t()>& count,
+                                          double quiet, double seconds) {
+  size_t last = 0;
+  bool counted = false;
+  ros::WallTime since;
+  const bool ok = wait_for(mu, [&] {
+    const size_t n = count();
+    const ros::WallTime now = ros::WallTime::now();
+    if (!counted || n != last) {
+      counted = true;
+      last = n;
+      since = now;
+    }
+    return (now - since).toSec() >= quiet;
+  }, seconds);
+  if (ok) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "waited " << seconds << " s for " << what << " to stop for " << quiet
+                                       << " s; it still changed (last count " << last << ")";
 }
 
 /// Subscribes `topic` and appends every message to `into` under `mu`.
@@ -75,7 +118,24 @@ struct ServeProbe {
     ep = record(nh, "rcfd/episode", 100, mu, episodes);
     js = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
   }
-  bool wait(const std::function<bool()>& done, double seconds = 20.0) { return wait_for(mu, done, seconds); }
+  /// waits (up to `seconds`) until done(), called under the lock; a time-out names `what` and the
+  /// probe's counts
+  ::testing::AssertionResult wait(const std::string& what, const std::function<bool()>& done, double seconds = 20.0) {
+    return waited_for(mu, what, done, [this] { return seen(); }, seconds);
+  }
+  /// waits until no transition or diagnosis arrived for `quiet` seconds (commands are not counted:
+  /// policy_node's watchdog sends the safe command on while its input has stopped)
+  ::testing::AssertionResult settle(double quiet = 0.2, double seconds = 10.0) {
+    return settled(mu, "rcfd/transitions and rcfd/diagnosis", [this] { return transitions.size() + diagnoses.size(); },
+                   quiet, seconds);
+  }
+  /// what the probe recorded (under the lock)
+  std::string seen() const {
+    std::string eps;
+    for (const auto& e : episodes) eps += (eps.empty() ? "" : ",") + std::to_string(e.episode);
+    return std::to_string(transitions.size()) + " transitions, " + std::to_string(commands.size()) + " commands, " +
+           std::to_string(diagnoses.size()) + " diagnoses, episodes [" + eps + "]";
+  }
 };
 
 /// A Hopper JointState, stamped half a second ahead, whose rooty velocity is NaN.
@@ -95,7 +155,7 @@ inline sensor_msgs::JointState hopper_state_with_nan_velocity() {
 inline void expect_returns_equal_rcfd_eval(ServeProbe& p, const std::string& rcfd_bin, const std::string& model,
                                            int seed, int max_repaired) {
   size_t first = 0;
-  ASSERT_TRUE(p.wait([&] {
+  ASSERT_TRUE(p.wait("three consecutive episodes after the first on rcfd/episode", [&] {
     for (size_t i = 0; i + 2 < p.episodes.size(); ++i)
       if (p.episodes[i].episode >= 1 && p.episodes[i + 1].episode == p.episodes[i].episode + 1 &&
           p.episodes[i + 2].episode == p.episodes[i].episode + 2) {
@@ -103,7 +163,7 @@ inline void expect_returns_equal_rcfd_eval(ServeProbe& p, const std::string& rcf
         return true;
       }
     return false;
-  })) << "no three consecutive episodes on rcfd/episode";
+  }));
   std::vector<rcfd_msgs::EpisodeStats> eps;
   {
     std::lock_guard<std::mutex> l(p.mu);

@@ -4,6 +4,8 @@
 #include "rcfd_ros/episode_monitor.h"
 #include "rcfd_ros/fault_injector.h"
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -91,7 +93,9 @@ TEST(FaultLogic, ScheduleAndDelay) {
   for (int k = 0; k < 6; ++k) {
     auto js = state(0.01 * k, k);
     delay.apply(js);
-    if (k >= 2) EXPECT_DOUBLE_EQ(js.velocity[1], 0.2 + (k - 2)) << "the value of two messages before";
+    if (k >= 2) {
+      EXPECT_DOUBLE_EQ(js.velocity[1], 0.2 + (k - 2)) << "the value of two messages before";
+    }
   }
 }
 
@@ -167,20 +171,22 @@ TEST(FaultNode, CorruptsLiveAndPublishesTheGroundTruth) {
   auto s1 = nh.subscribe<sensor_msgs::JointState>("joint_states", 100, [&](const auto& m) { std::lock_guard<std::mutex> l(mu); out.push_back(*m); });
   auto s2 = nh.subscribe<rcfd_msgs::Fault>("rcfd/faults", 100, [&](const auto& m) { std::lock_guard<std::mutex> l(mu); faults.push_back(*m); });
   auto pub = nh.advertise<sensor_msgs::JointState>("joint_states_in", 100);
-  for (int k = 0; k < 50 && (pub.getNumSubscribers() == 0 || s1.getNumPublishers() == 0 || s2.getNumPublishers() == 0); ++k)
-    ros::WallDuration(0.1).sleep();
-  ASSERT_GT(pub.getNumSubscribers(), 0u);
+  ASSERT_TRUE(rcfd_test::waited_for(
+      mu, "the injector's connections (joint_states_in, joint_states, rcfd/faults)",
+      [&] { return pub.getNumSubscribers() > 0 && s1.getNumPublishers() > 0 && s2.getNumPublishers() > 0; },
+      [&] {
+        return std::to_string(pub.getNumSubscribers()) + " joint_states_in subscribers, " +
+               std::to_string(s1.getNumPublishers()) + " joint_states and " + std::to_string(s2.getNumPublishers()) +
+               " rcfd/faults publishers";
+      },
+      5.0));
   for (int k = 0; k < 20; ++k) {  // message time 0 .. 1.9 s: the bias is on for [0.5, 1.5)
     pub.publish(state(0.1 * k, 0));
-    ros::WallDuration(0.02).sleep();
+    ros::WallDuration(0.02).sleep();  // pacing: a stream of states at 50 Hz, as a robot sends them
   }
-  for (int k = 0; k < 100; ++k) {
-    {
-      std::lock_guard<std::mutex> l(mu);
-      if (out.size() >= 20 && faults.size() >= 20) break;
-    }
-    ros::WallDuration(0.05).sleep();
-  }
+  ASSERT_TRUE(rcfd_test::waited_for(
+      mu, "20 corrupted joint_states and 20 rcfd/faults", [&] { return out.size() >= 20 && faults.size() >= 20; },
+      [&] { return std::to_string(out.size()) + " joint_states and " + std::to_string(faults.size()) + " faults"; }, 5.0));
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(out.size(), 20u);
   ASSERT_EQ(faults.size(), 20u);

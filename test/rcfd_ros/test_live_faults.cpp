@@ -10,22 +10,18 @@
 #include <nlohmann/json.hpp>
 #include <ros/ros.h>
 
+#include "serve_probe.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 
 namespace {
-nlohmann::json wait_for_json(const std::string& path, double seconds) {
-  const ros::WallTime end = ros::WallTime::now() + ros::WallDuration(seconds);
-  while (ros::WallTime::now() < end) {
-    if (std::filesystem::exists(path)) {
-      std::ifstream f(path);
-      return nlohmann::json::parse(f);
-    }
-    ros::WallDuration(0.1).sleep();
-  }
-  return nullptr;
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream f(path);
+  return nlohmann::json::parse(f);
 }
 }  // namespace
 
@@ -42,9 +38,16 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
   // after their last episode, seconds after this node starts)
   std::filesystem::remove(on_path);
   std::filesystem::remove(off_path);
-  const auto on = wait_for_json(on_path, 150), off = wait_for_json(off_path, 150);
-  ASSERT_FALSE(on.is_null()) << on_path << " was not written";
-  ASSERT_FALSE(off.is_null()) << off_path << " was not written";
+  // each monitor writes its summary at once (a rename), after its last episode
+  std::mutex none;  // the files are written by other processes: nothing to lock here
+  auto written = [&] {
+    return on_path + (std::filesystem::exists(on_path) ? " written, " : " not written, ") + off_path +
+           (std::filesystem::exists(off_path) ? " written" : " not written");
+  };
+  ASSERT_TRUE(rcfd_test::waited_for(
+      none, "both monitors' summaries", [&] { return std::filesystem::exists(on_path) && std::filesystem::exists(off_path); },
+      written, 150.0));
+  const auto on = read_json(on_path), off = read_json(off_path);
   const auto& c = on["detection"]["channel"];
   ROS_INFO("repair on: return %.1f, channel P %.3f R %.3f F1 %.3f; repair off: return %.1f",
            on["mean_return"].get<double>(), c["precision"].get<double>(), c["recall"].get<double>(),
@@ -63,7 +66,9 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
   EXPECT_LT(ae["rms_used"].get<double>(), ae["rms_received"].get<double>());
   // repair off: the policy acts on what it received
   EXPECT_EQ(off["error"]["all_channels"]["rms_used"].get<double>(), off["error"]["all_channels"]["rms_received"].get<double>());
-  if (return_gain) EXPECT_GT(on["mean_return"].get<double>(), off["mean_return"].get<double>());
+  if (return_gain) {
+    EXPECT_GT(on["mean_return"].get<double>(), off["mean_return"].get<double>());
+  }
   // the same episodes ran in both chains
   ASSERT_EQ(on["episodes"].size(), off["episodes"].size());
 }

@@ -31,6 +31,7 @@ struct Recording {
   uint64_t raw_states = 0, raw_rewards = 0;  // messages in the raw log
   ros::Time last_state, last_reward;            // and the newest stamps in it
   uint64_t replay_states = 0, replay_rewards = 0;  // what the replay recorder reports receiving
+  uint64_t live_states = 0, live_rewards = 0;      // and the live recorder
 };
 
 bool save(const std::string& service) {
@@ -105,41 +106,53 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
     ++rec.raw_rewards;
     rec.last_reward = std::max(rec.last_reward, m->header.stamp);
   });
-  // the replay recorder's own counts of what it received (diagnostics, once a second)
+  // the recorders' own counts of what they received (diagnostics, once a second)
   auto diag_sub = nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
     for (const auto& st : m->status) {
-      if (st.name != "replay_recorder: recorder") continue;
+      const bool live = st.name == "recorder: recorder";
+      if (!live && st.name != "replay_recorder: recorder") continue;
       std::lock_guard<std::mutex> l(rec.mu);
       for (const auto& kv : st.values) {
-        if (kv.key == "states") rec.replay_states = std::stoull(kv.value);
-        if (kv.key == "rewards") rec.replay_rewards = std::stoull(kv.value);
+        if (kv.key == "states") (live ? rec.live_states : rec.replay_states) = std::stoull(kv.value);
+        if (kv.key == "rewards") (live ? rec.live_rewards : rec.replay_rewards) = std::stoull(kv.value);
       }
     }
   });
-  // let every connection come up, then take the sim's own report as the truth
   ros::AsyncSpinner spinner(2);
   spinner.start();
-  ros::WallDuration(1.0).sleep();
+  // every state and reward from here on reaches the raw log and the live recorder; then the sim's
+  // own report is taken as the truth
+  ASSERT_TRUE(rcfd_test::waited_for(
+      rec.mu, "joint_states and rcfd/reward in the raw log and at the live recorder",
+      [&] { return rec.raw_states > 0 && rec.raw_rewards > 0 && rec.live_states > 0 && rec.live_rewards > 0; },
+      [&] {
+        return "raw log " + std::to_string(rec.raw_states) + " states, " + std::to_string(rec.raw_rewards) +
+               " rewards; live recorder " + std::to_string(rec.live_states) + " states, " +
+               std::to_string(rec.live_rewards) + " rewards";
+      },
+      30.0));
   auto tr_sub = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [&](const rcfd_msgs::Transition::ConstPtr& m) {
     std::lock_guard<std::mutex> l(rec.mu);
     if (rec.open) rec.truth.push_back(*m);
   });
-  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(60);
-  for (;;) {
-    {
-      std::lock_guard<std::mutex> l(rec.mu);
-      // the raw log holds every state and reward of the first 300 (its topics may lag this one:
-      // a fresh clone's make test once closed it 52 transitions short)
-      if (rec.truth.size() >= 400 && rec.last_state >= rec.truth[300].header.stamp &&
-          rec.last_reward >= rec.truth[300].header.stamp) {
-        rec.open = false;
+  // the raw log holds every state and reward of the first 300 (its topics may lag this one: a
+  // fresh clone's make test once closed it 52 transitions short)
+  ASSERT_TRUE(rcfd_test::waited_for(
+      rec.mu, "400 transitions from the sim/policy loop, and the raw topics up to the 300th",
+      [&] {
+        if (rec.truth.size() < 400 || rec.last_state < rec.truth[300].header.stamp ||
+            rec.last_reward < rec.truth[300].header.stamp)
+          return false;
+        rec.open = false;  // closed with the lock held: no callback writes to it after this
         rec.raw.close();
-        break;
-      }
-    }
-    ASSERT_LT(ros::WallTime::now(), deadline) << "too few transitions from the sim/policy loop, or the raw topics never caught up";
-    ros::WallDuration(0.01).sleep();
-  }
+        return true;
+      },
+      [&] {
+        return std::to_string(rec.truth.size()) + " transitions; raw log up to state " +
+               std::to_string(rec.last_state.toSec()) + " s, reward " + std::to_string(rec.last_reward.toSec()) +
+               " s" + (rec.truth.size() > 300 ? ", the 300th at " + std::to_string(rec.truth[300].header.stamp.toSec()) + " s" : "");
+      },
+      60.0));
   // the truth: the first 300 (states up to the last one must have reached the recorder)
   std::vector<rcfd_msgs::Transition> truth(rec.truth.begin(), rec.truth.begin() + 300);
   size_t ends = 0;
@@ -155,13 +168,14 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
                           " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // the replay recorder has every replayed message before it saves (under load it lags the play)
-  const bool drained = rcfd_test::wait_for(
-      rec.mu, [&] { return rec.replay_states >= rec.raw_states && rec.replay_rewards >= rec.raw_rewards; }, 30.0);
-  {
-    std::lock_guard<std::mutex> l(rec.mu);
-    EXPECT_TRUE(drained) << "the replay recorder received " << rec.replay_states << " of " << rec.raw_states
-                         << " joint_states and " << rec.replay_rewards << " of " << rec.raw_rewards << " rewards";
-  }
+  EXPECT_TRUE(rcfd_test::waited_for(
+      rec.mu, "the replay recorder to receive every replayed message",
+      [&] { return rec.replay_states >= rec.raw_states && rec.replay_rewards >= rec.raw_rewards; },
+      [&] {
+        return std::to_string(rec.replay_states) + " of " + std::to_string(rec.raw_states) + " joint_states and " +
+               std::to_string(rec.replay_rewards) + " of " + std::to_string(rec.raw_rewards) + " rewards";
+      },
+      30.0));
   ASSERT_TRUE(save("/replay_recorder/save"));
   const rcfd::Dataset replayed = rcfd_ros::read_transition_bag(replay_path);
   EXPECT_EQ(compare(replayed, truth, "replay"), 300u);

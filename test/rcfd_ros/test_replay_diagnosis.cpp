@@ -4,6 +4,7 @@
 // takes the log's own actions from the effort field, not the node's commands).
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_ros/joint_state_map.h>
 #include <ros/ros.h>
 #include <rosbag/bag.h>
 #include <sensor_msgs/JointState.h>
@@ -25,22 +26,15 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   // a hopper rollout logged as JointState, every 5th state with one channel pushed far off
   rcfd::MujocoEnv env("hopper");
   rcfd::VecD o = env.reset(4), o2(env.obs_dim()), a = rcfd::VecD::Zero(env.act_dim());
+  const rcfd_ros::JointStateMap map(env);
   std::vector<ros::Time> stamps;
   std::vector<bool> corrupted;
   {
     rosbag::Bag bag(log, rosbag::bagmode::Write);
     double t = 1.0;
     for (int k = 0; k < 400; ++k) {
-      sensor_msgs::JointState js;
+      sensor_msgs::JointState js = map.state(env, a);  // effort: the action that led here, as sim_node reports it
       js.header.stamp = ros::Time(t);
-      js.name = env.joint_names();
-      const auto q = env.qpos(), v = env.qvel();
-      js.position.assign(q.data(), q.data() + q.size());
-      js.velocity.assign(v.data(), v.data() + v.size());
-      js.effort.assign(js.name.size(), 0.0);
-      for (int i = 0; i < env.act_dim(); ++i)  // the action that led here, as sim_node reports it
-        for (size_t j = 0; j < js.name.size(); ++j)
-          if (js.name[j] == env.act_names()[static_cast<size_t>(i)]) js.effort[j] = env.gear(i) * a(i);
       if (k % 5 == 4) {
         js.velocity[3] += 8.0;  // thigh_joint velocity, several stds off
       }
@@ -67,8 +61,12 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   const std::string cmd = "rosbag play -q --clock -d 2 " + log;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // policy_node may still be working through its queue when the play ends (slow under load)
-  rcfd_test::wait_for(mu, [&] { return diags.size() >= stamps.size(); }, 30.0);
-  ros::WallDuration(0.3).sleep();  // and nothing more arrives
+  auto count = [&] { return std::to_string(diags.size()) + " diagnoses for " + std::to_string(stamps.size()) + " logged states"; };
+  ASSERT_TRUE(rcfd_test::waited_for(mu, "one diagnosis per logged state", [&] { return diags.size() >= stamps.size(); },
+                                    count, 30.0));
+  // and nothing more arrives
+  EXPECT_TRUE(rcfd_test::stays_false(mu, "more diagnoses than logged states", [&] { return diags.size() > stamps.size(); },
+                                     count, 0.3));
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(diags.size(), stamps.size()) << "one diagnosis per logged state";
   size_t flagged_hit = 0, flagged_clean = 0;

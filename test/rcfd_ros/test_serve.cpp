@@ -35,7 +35,7 @@ TEST(Serve, ReturnsThroughRosEqualRcfdEval) {
 
 TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 200; })) << "the sim/policy loop did not run";
+  ASSERT_TRUE(p.wait("200 transitions", [&] { return p.transitions.size() >= 200; })) << "the sim/policy loop did not run";
   rcfd::LoadedPolicy policy(g_model);
   std::lock_guard<std::mutex> l(p.mu);
   rcfd::VecF a(3);
@@ -56,7 +56,7 @@ TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
 
 TEST(Serve, PublishesADiagnosisPerState) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 5; }));
+  ASSERT_TRUE(p.wait("5 diagnoses", [&] { return p.diagnoses.size() >= 5; }));
   std::lock_guard<std::mutex> l(p.mu);
   const auto& d = p.diagnoses.back();
   ASSERT_EQ(d.channels.size(), 11u);
@@ -66,7 +66,7 @@ TEST(Serve, PublishesADiagnosisPerState) {
 
 TEST(Serve, RostopicEchoesEveryTopic) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 5; }));
+  ASSERT_TRUE(p.wait("5 diagnoses", [&] { return p.diagnoses.size() >= 5; }));
   const std::string diag = echo("--filter \"any(s.name == 'policy: policy' for s in m.status)\" /diagnostics");
   EXPECT_NE(diag.find("name: \"policy: policy\""), std::string::npos) << diag;
   EXPECT_NE(diag.find("hardware_id"), std::string::npos) << diag;
@@ -88,9 +88,16 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
       if (st.name == "policy: policy") statuses.push_back(st);
   });
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
-  ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
+  ASSERT_TRUE(p.wait("10 commands", [&] { return p.commands.size() >= 10; }));
   // policy_node must hear this test's joint_states before the bad ones are sent
-  ASSERT_TRUE(p.wait([&] { return p.js.getNumSubscribers() > 0 && ds.getNumPublishers() > 0; }));
+  ASSERT_TRUE(rcfd_test::waited_for(
+      p.mu, "policy_node to subscribe this test's joint_states and /diagnostics to connect",
+      [&] { return p.js.getNumSubscribers() > 0 && ds.getNumPublishers() > 0; },
+      [&] {
+        return std::to_string(p.js.getNumSubscribers()) + " joint_states subscribers, " +
+               std::to_string(ds.getNumPublishers()) + " /diagnostics publishers";
+      },
+      20.0));
   ASSERT_TRUE(rcfd_test::pause_sim(true));
   // no more joint states: within input_timeout (0.5 s) the safe command appears
   {
@@ -102,7 +109,7 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
       if (c.data == std::vector<double>{0.0, 0.0, 0.0}) return true;
     return false;
   };
-  EXPECT_TRUE(p.wait(saw_safe, 3.0)) << "no safe command after the input stopped";
+  EXPECT_TRUE(p.wait("the safe command after the input stopped", saw_safe, 3.0));
   // bad inputs, each stamped after the last valid one: NaN, short arrays, a renamed joint; then a
   // valid state and one stamped before it. Each: the safe command (or nothing), never NaN, and an
   // ERROR on /diagnostics naming the problem.
@@ -126,16 +133,24 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
     }
     p.js.publish(*msg);
     if (expected.empty()) {  // the valid one is answered by the policy
-      EXPECT_TRUE(p.wait([&] { return !p.commands.empty(); }, 3.0)) << "no answer to a valid state";
+      EXPECT_TRUE(p.wait("an answer to a valid state", [&] { return !p.commands.empty(); }, 3.0));
       continue;
     }
-    EXPECT_TRUE(p.wait([&] {
-      for (const auto& st : statuses)
-        if (st.level == diagnostic_msgs::DiagnosticStatus::ERROR && st.message.find(expected) != std::string::npos) return true;
-      return false;
-    }, 3.0)) << "no ERROR diagnostic containing '" << expected << "'";
+    EXPECT_TRUE(rcfd_test::waited_for(
+        p.mu, "an ERROR diagnostic containing '" + expected + "'",
+        [&] {
+          for (const auto& st : statuses)
+            if (st.level == diagnostic_msgs::DiagnosticStatus::ERROR && st.message.find(expected) != std::string::npos)
+              return true;
+          return false;
+        },
+        [&] {
+          return std::to_string(statuses.size()) + " policy statuses, the last: " +
+                 (statuses.empty() ? std::string("none") : statuses.back().message);
+        },
+        3.0));
     if (expected != "out-of-order") {
-      EXPECT_TRUE(p.wait(saw_safe, 3.0)) << expected;
+      EXPECT_TRUE(p.wait("the safe command", saw_safe, 3.0)) << expected;
     }
     std::lock_guard<std::mutex> l(p.mu);
     for (const auto& c : p.commands)
@@ -145,7 +160,7 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   // one, so the watchdog's safe commands step the sim until it catches up)
   ASSERT_TRUE(rcfd_test::pause_sim(false));
   const size_t before = p.transitions.size();
-  EXPECT_TRUE(p.wait([&] { return p.transitions.size() > before + 20; })) << "the loop did not resume";
+  EXPECT_TRUE(p.wait("20 more transitions", [&] { return p.transitions.size() > before + 20; })) << "the loop did not resume";
 }
 
 int main(int argc, char** argv) {

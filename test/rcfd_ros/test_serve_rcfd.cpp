@@ -31,7 +31,7 @@ TEST(ServeRcfd, ReturnsThroughRosEqualRcfdEval) {
 
 TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait([&] { return p.transitions.size() >= 400; })) << "the sim/policy loop did not run";
+  ASSERT_TRUE(p.wait("400 transitions", [&] { return p.transitions.size() >= 400; })) << "the sim/policy loop did not run";
   const rcfd::RcfdRuntime rt(g_model);
   auto st = rt.make_state();
   auto out = rt.make_output();
@@ -68,7 +68,7 @@ TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
 
 TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait([&] { return p.diagnoses.size() >= 20; }));
+  ASSERT_TRUE(p.wait("20 diagnoses", [&] { return p.diagnoses.size() >= 20; }));
   const rcfd::RcfdRuntime rt(g_model);
   std::lock_guard<std::mutex> l(p.mu);
   const auto& d = p.diagnoses.back();
@@ -89,20 +89,22 @@ TEST(ServeRcfd, DiagnosisCarriesScoresFlagsAndCausalFeatures) {
 TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
   rcfd_test::ServeProbe p;
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
-  ASSERT_TRUE(p.wait([&] { return p.commands.size() >= 10; }));
-  ASSERT_TRUE(p.wait([&] { return p.js.getNumSubscribers() > 0; })) << "policy_node does not hear this test's joint_states";
+  ASSERT_TRUE(p.wait("10 commands", [&] { return p.commands.size() >= 10; }));
+  ASSERT_TRUE(p.wait("policy_node to subscribe this test's joint_states", [&] { return p.js.getNumSubscribers() > 0; }));
   ASSERT_TRUE(rcfd_test::pause_sim(true));
-  ros::WallDuration(0.3).sleep();
+  // the paused loop's last messages (and /clock) arrive first: this state is stamped after them
+  ASSERT_TRUE(p.settle());
   const sensor_msgs::JointState js = rcfd_test::hopper_state_with_nan_velocity();
-  {
-    std::lock_guard<std::mutex> l(p.mu);
-    p.diagnoses.clear();
-  }
+  auto answered = [&] {
+    for (const auto& d : p.diagnoses)
+      if (d.header.stamp == js.header.stamp) return &d;
+    return static_cast<const rcfd_msgs::Diagnosis*>(nullptr);
+  };
   p.js.publish(js);
-  ASSERT_TRUE(p.wait([&] { return !p.diagnoses.empty(); }, 5.0)) << "no diagnosis for the JointState with a NaN";
+  ASSERT_TRUE(p.wait("the diagnosis of the JointState with a NaN", [&] { return answered() != nullptr; }, 5.0));
   {
     std::lock_guard<std::mutex> l(p.mu);
-    const auto& d = p.diagnoses.back();
+    const auto& d = *answered();
     // observation layout: 5 positions (rootz, rooty, thigh, leg, foot), then 6 velocities; the
     // NaN is rooty's velocity, channel 7
     ASSERT_EQ(d.channels.size(), 11u);

@@ -34,14 +34,29 @@ struct Probe {
     clk = nh.subscribe<rosgraph_msgs::Clock>("/clock", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); clocks.push_back(m->clock); });
     cmd = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   }
-  bool wait(const std::function<bool()>& done, double seconds = 10.0) { return rcfd_test::wait_for(mu, done, seconds); }
-  /// True once sim_node hears our commands and we hear its transitions, episodes and clock: a
+  /// waits (up to `seconds`) until done(), called under the lock; a time-out names `what` and the
+  /// probe's counts
+  ::testing::AssertionResult wait(const std::string& what, const std::function<bool()>& done, double seconds = 10.0) {
+    return rcfd_test::waited_for(mu, what, done, [this] { return seen(); }, seconds);
+  }
+  std::string seen() const {
+    return std::to_string(states.size()) + " joint_states, " + std::to_string(transitions.size()) + " transitions, " +
+           std::to_string(episodes.size()) + " episodes, " + std::to_string(clocks.size()) + " clocks; " +
+           std::to_string(cmd.getNumSubscribers()) + " rcfd/command subscribers";
+  }
+  /// Succeeds once sim_node hears our commands and we hear its transitions, episodes and clock: a
   /// command sent before that would step the simulator without this probe seeing the step.
-  bool connected() {
-    return wait([&] {
+  ::testing::AssertionResult connected() {
+    return wait("sim_node's connections (rcfd/command, rcfd/transitions, rcfd/episode, /clock, joint_states)", [&] {
       return cmd.getNumSubscribers() > 0 && tr.getNumPublishers() > 0 && ep.getNumPublishers() > 0 &&
              clk.getNumPublishers() > 0 && !states.empty();
     });
+  }
+  /// whether a transition from index `i` on applied the action `a` (under the lock)
+  bool stepped_with(const std::vector<float>& a, size_t i) const {
+    for (; i < transitions.size(); ++i)
+      if (transitions[i].action == a) return true;
+    return false;
   }
   void send(std::vector<double> a) {
     std_msgs::Float64MultiArray m;
@@ -57,7 +72,7 @@ struct Probe {
 
 TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
   Probe p;
-  ASSERT_TRUE(p.wait([&] { return !p.states.empty(); })) << "no joint_states from sim_node";
+  ASSERT_TRUE(p.wait("joint_states from sim_node", [&] { return !p.states.empty(); }));
   ASSERT_TRUE(p.connected());
   {
     std::lock_guard<std::mutex> l(p.mu);
@@ -70,7 +85,7 @@ TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
   for (int k = 0; k < 10; ++k) {
     const size_t before = p.n_transitions();
     p.send({0.1, -0.1, 0.0});
-    ASSERT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; })) << "step " << k;
+    ASSERT_TRUE(p.wait("the transition of step " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
   }
   std::lock_guard<std::mutex> l(p.mu);
   for (size_t i = 1; i < p.transitions.size(); ++i) {
@@ -88,10 +103,11 @@ TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {
   const size_t before = p.n_transitions();
   p.send({0.1, 0.2});                  // wrong size
   p.send({0.1, std::nan(""), 0.0});   // NaN
-  ros::WallDuration(0.5).sleep();
-  EXPECT_EQ(p.n_transitions(), before) << "a bad command made the simulation step";
+  // then a good one on the same connection: its step comes after any step of the bad ones
   p.send({0.0, 0.0, 0.0});
-  EXPECT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; })) << "sim_node stopped answering";
+  ASSERT_TRUE(p.wait("the step of the good command after the bad ones", [&] { return p.stepped_with({0.0f, 0.0f, 0.0f}, before); }))
+      << "sim_node stopped answering";
+  EXPECT_EQ(p.n_transitions(), before + 1) << "a bad command made the simulation step";
 }
 
 TEST(SimNode, EpisodesEndAndTimeNeverGoesBack) {
@@ -104,12 +120,12 @@ TEST(SimNode, EpisodesEndAndTimeNeverGoesBack) {
   for (int k = 0; k < 1000 && !fell; ++k) {
     const size_t before = p.n_transitions();
     p.send({0.0, 0.0, 0.0});
-    ASSERT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; })) << "no transition for command " << k;
+    ASSERT_TRUE(p.wait("the transition of command " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
     std::lock_guard<std::mutex> l(p.mu);
     fell = p.transitions.back().terminal;
   }
   ASSERT_TRUE(fell) << "the hopper did not fall in 1000 steps without torque";
-  ASSERT_TRUE(p.wait([&] { return !p.episodes.empty(); })) << "no rcfd/episode after the hopper fell";
+  ASSERT_TRUE(p.wait("rcfd/episode after the hopper fell", [&] { return !p.episodes.empty(); }));
   std::lock_guard<std::mutex> l(p.mu);
   EXPECT_TRUE(p.episodes.back().terminated);
   EXPECT_GT(p.episodes.back().length, 5u);
@@ -127,15 +143,18 @@ TEST(SimNode, ResetAndPauseServices) {
   pause.request.data = true;
   ASSERT_TRUE(ros::service::call("/sim/pause", pause));
   Probe p;
-  ASSERT_TRUE(p.wait([&] { return p.cmd.getNumSubscribers() > 0 && p.tr.getNumPublishers() > 0; }));
+  ASSERT_TRUE(p.wait("sim_node to subscribe rcfd/command and publish rcfd/transitions to this probe",
+                     [&] { return p.cmd.getNumSubscribers() > 0 && p.tr.getNumPublishers() > 0; }));
   const size_t before = p.n_transitions();
   p.send({0.0, 0.0, 0.0});
-  ros::WallDuration(0.4).sleep();
-  EXPECT_EQ(p.n_transitions(), before) << "stepped while paused";
+  // a paused sim publishes nothing in answer: what is checked is that no step comes within 0.4 s
+  // (which also gives the command the time to arrive before the sim is resumed)
+  EXPECT_TRUE(rcfd_test::stays_false(p.mu, "stepped while paused", [&] { return p.transitions.size() != before; },
+                                     [&] { return p.seen(); }, 0.4));
   pause.request.data = false;
   ASSERT_TRUE(ros::service::call("/sim/pause", pause));
   p.send({0.0, 0.0, 0.0});
-  EXPECT_TRUE(p.wait([&] { return p.transitions.size() == before + 1; }));
+  EXPECT_TRUE(p.wait("one step after the resume", [&] { return p.transitions.size() == before + 1; }));
 }
 
 int main(int argc, char** argv) {

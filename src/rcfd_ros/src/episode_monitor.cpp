@@ -1,6 +1,8 @@
 // rcfd_ros: episode_monitor.
 #include "rcfd_ros/episode_monitor.h"
 
+#include "rcfd_ros/joint_state_map.h"
+
 #include <nlohmann/json.hpp>
 #include <rcfd_core/env/env.h>
 
@@ -27,26 +29,14 @@ MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
     // errors need only the clean state (a run without an injector scores its false repairs)
     const auto tr = truth.find(t);
     if (tr != truth.end()) {
-      // the true value of a "<joint>/position" or "<joint>/velocity" channel
-      const sensor_msgs::JointState& js = tr->second;
-      auto true_value = [&](const std::string& ch, double& v) {
-        const auto slash = ch.rfind('/');
-        if (slash == std::string::npos) return false;
-        const std::string joint = ch.substr(0, slash), field = ch.substr(slash + 1);
-        if (field != "position" && field != "velocity") return false;
-        const auto& vals = field == "position" ? js.position : js.velocity;
-        for (size_t i = 0; i < js.name.size() && i < vals.size(); ++i)
-          if (js.name[i] == joint) {
-            // in observation units, as policy_node converts a JointState (hopper, walker2d:
-            // velocities clipped to +-10)
-            v = field == "velocity" && clip_velocity ? std::clamp(vals[i], -10.0, 10.0) : vals[i];
-            return true;
-          }
-        return false;
-      };
       for (const auto& c : d.channels) {
-        double v = 0;  // a NaN received value (a dropout) has no error to score
-        if (!true_value(c.name, v) || !std::isfinite(c.observed) || !std::isfinite(c.repaired)) continue;
+        // the true value in observation units, as policy_node converts a JointState; a NaN
+        // received value (a dropout) has no error to score
+        JointChannel ch;
+        double v = 0;
+        if (!JointChannel::parse(c.name, ch) || !ch.read(tr->second, clip_velocity, v) || !std::isfinite(c.observed) ||
+            !std::isfinite(c.repaired))
+          continue;
         const double er = (c.observed - v) * (c.observed - v), eu = (c.repaired - v) * (c.repaired - v);
         s.all.received += er;
         s.all.used += eu;

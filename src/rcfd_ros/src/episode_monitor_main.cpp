@@ -1,14 +1,10 @@
 // episode_monitor: returns and live detection scores of a serving run (see rcfd_ros/episode_monitor.h).
 #include "rcfd_ros/episode_monitor.h"
+#include "rcfd_ros/node_main.h"
 
 int main(int argc, char** argv) {
-  ros::init(argc, argv, "episode_monitor");
-  try {
+  return rcfd_ros::node_main(argc, argv, "episode_monitor", [] {
     rcfd_ros::EpisodeMonitor node(ros::NodeHandle(), ros::NodeHandle("~"));
     ros::spin();
-  } catch (const std::exception& e) {
-    ROS_FATAL("episode_monitor: %s", e.what());
-    return 1;
-  }
-  return 0;
+  });
 }

@@ -56,11 +56,9 @@ void FaultInjector::resolve(const sensor_msgs::JointState& js) {
     }
   }
   for (const auto& n : names) {
-    const auto slash = n.rfind('/');
-    const std::string field = slash == std::string::npos ? "" : n.substr(slash + 1);
-    if (field != "position" && field != "velocity")
+    Target t{{}, n, 1.0};
+    if (!JointChannel::parse(n, t.channel))
       throw std::invalid_argument("~channels: '" + n + "' is not <joint>/position or <joint>/velocity");
-    Target t{n.substr(0, slash), n, field == "position", 1.0};
     const auto it = std::find(std_names_.begin(), std_names_.end(), n);
     if (it != std_names_.end()) t.std = std_values_[static_cast<size_t>(it - std_names_.begin())];
     targets_.push_back(t);
@@ -97,11 +95,11 @@ rcfd_msgs::Fault FaultInjector::apply(sensor_msgs::JointState& js) {
   bool corrupted = false;
   for (size_t k = 0; k < targets_.size(); ++k) {
     const auto& tg = targets_[k];
-    const auto it = std::find(js.name.begin(), js.name.end(), tg.joint);
+    const long found = tg.channel.index(js);
     const double noise_u = rng_.uniform(-1, 1), noise_n = rng_.normal(), sign = rng_.uniform() < 0.5 ? -1.0 : 1.0;
-    if (it == js.name.end()) continue;
-    auto& field = tg.position ? js.position : js.velocity;
-    const auto j = static_cast<size_t>(it - js.name.begin());
+    if (found < 0) continue;
+    auto& field = tg.channel.field(js);
+    const auto j = static_cast<size_t>(found);
     if (j >= field.size()) continue;
     double& v = field[j];
     if (onset) held_[k] = v;
@@ -125,7 +123,7 @@ rcfd_msgs::Fault FaultInjector::apply(sensor_msgs::JointState& js) {
       const auto lag = static_cast<size_t>(p_.magnitude);
       if (history_.size() < lag) continue;
       const auto& old = history_[history_.size() - lag];
-      const auto& of = tg.position ? old.position : old.velocity;
+      const auto& of = tg.channel.field(old);
       if (j < of.size()) v = of[j];
     }
     f.channels.push_back(tg.name);

@@ -35,15 +35,11 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   p_ = PolicyParams::load(pnh_);
   policy_ = std::make_unique<rcfd::LoadedPolicy>(p_.model);
   const auto& m = policy_->meta();
-  for (const auto& n : m.obs_names) {
-    const auto slash = n.rfind('/');
-    if (slash == std::string::npos) throw std::invalid_argument("model channel '" + n + "' is not <joint>/position|velocity");
-    channels_.emplace_back(n.substr(0, slash), n.substr(slash + 1) == "position");
-  }
-  clip_velocity_ = rcfd::MujocoEnv::clips_velocity(m.env);
   {
     const rcfd::MujocoEnv env(m.env);
-    for (int a = 0; a < env.act_dim(); ++a) gear_.push_back(env.gear(a));
+    std::vector<double> gear;  // per action, for ~last_action_from_effort
+    for (int a = 0; a < env.act_dim(); ++a) gear.push_back(env.gear(a));
+    map_.emplace(m.obs_names, m.act_names, std::move(gear), rcfd::MujocoEnv::clips_velocity(m.env), "joint_states");
   }
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
@@ -74,25 +70,6 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions%s", p_.model.c_str(),
            m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size(),
            rcfd_ && !p_.repair ? ", repair off (diagnosis only)" : "");
-}
-
-std::string PolicyNode::observation_from(const sensor_msgs::JointState& js) {
-  for (size_t c = 0; c < channels_.size(); ++c) {
-    const auto& [joint, is_pos] = channels_[c];
-    const auto it = std::find(js.name.begin(), js.name.end(), joint);
-    if (it == js.name.end()) return "joint '" + joint + "' missing from joint_states";
-    const auto j = static_cast<size_t>(it - js.name.begin());
-    const auto& field = is_pos ? js.position : js.velocity;
-    if (field.size() != js.name.size())
-      return std::string(is_pos ? "position" : "velocity") + " has " + std::to_string(field.size()) + " values for " +
-             std::to_string(js.name.size()) + " names";
-    double v = field[j];
-    // an RCFD model repairs a missing (non-finite) channel from the others; other models cannot
-    if (!std::isfinite(v) && !rcfd_) return "joint '" + joint + "' " + (is_pos ? "position" : "velocity") + " is not finite";
-    if (!is_pos && clip_velocity_) v = std::clamp(v, -10.0, 10.0);
-    obs_(static_cast<Eigen::Index>(c)) = static_cast<float>(v);
-  }
-  return "";
 }
 
 void PolicyNode::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg) {
@@ -132,7 +109,8 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
     last_age_ = age;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const std::string problem = observation_from(*msg);
+  // an RCFD model repairs a missing (non-finite) channel from the others; other models cannot
+  const std::string problem = map_->observation(*msg, obs_, rcfd_);
   if (!problem.empty()) {
     ++rejected_;
     ROS_WARN_THROTTLE(1.0, "policy_node: invalid JointState: %s; publishing the safe command", problem.c_str());
@@ -141,17 +119,9 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
     return;  // an invalid message does not move last_stamp_ (a bad stamp must not block the valid ones)
   }
   bad_input_ = false;
-  if (p_.last_action_from_effort && rcfd_ && msg->effort.size() == msg->name.size()) {
-    // the action that produced this state, as the robot reports it (a replayed log: the node's own
-    // commands did not drive it)
-    const auto& an = policy_->meta().act_names;
-    for (size_t k = 0; k < an.size(); ++k) {
-      const auto it = std::find(msg->name.begin(), msg->name.end(), an[k]);
-      const double e = it == msg->name.end() ? 0.0 : msg->effort[static_cast<size_t>(it - msg->name.begin())];
-      act_(static_cast<Eigen::Index>(k)) = std::isfinite(e) ? static_cast<float>(std::clamp(e / gear_[k], -1.0, 1.0)) : 0.0f;
-    }
-    policy_->set_last_action(act_);
-  }
+  // the action that produced this state, as the robot reports it (a replayed log: the node's own
+  // commands did not drive it)
+  if (p_.last_action_from_effort && rcfd_ && map_->action_or_zero(*msg, act_)) policy_->set_last_action(act_);
   if (!msg->header.stamp.isZero()) {
     last_stamp_ = msg->header.stamp;
     if (reset_pending_ && msg->header.stamp > episode_end_) {
@@ -161,35 +131,30 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       ++episode_resets_;
     }
   }
-  policy_->act(obs_, act_);
-  const rcfd::RuntimeOutput* ro = policy_->rcfd_output();
-  if (ro) {
+  act_on(*msg, t0);
+}
+
+void PolicyNode::act_on(const sensor_msgs::JointState& msg, std::chrono::steady_clock::time_point t0) {
+  auto elapsed_us = [&t0] { return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count(); };
+  const rcfd::CommandSource source = rcfd::serve_command(*policy_, obs_, act_, rcfd::CommandRules{p_.max_repaired});
+  if (const rcfd::RuntimeOutput* ro = policy_->diagnosis())
     for (size_t c = 0; c < ro->flags.size(); ++c) channel_repairs_[c] += ro->flags[c];
-    if (ro->flagged > p_.max_repaired) {
-      ++fallbacks_;
-      ROS_WARN_THROTTLE(1.0, "policy_node: %d channels flagged as corrupted (more than ~max_repaired = %d): safe command",
-                        ro->flagged, p_.max_repaired);
-      publish_safe("too many corrupted channels", true);
-      policy_->set_last_action(act_.setZero());
-      publish_diagnosis(*msg, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count(), true);
-      return;
-    }
+  if (source == rcfd::CommandSource::kTooManyRepaired) {
+    ++fallbacks_;
+    ROS_WARN_THROTTLE(1.0, "policy_node: %d channels flagged as corrupted (more than ~max_repaired = %d): safe command",
+                      policy_->diagnosis()->flagged, p_.max_repaired);
+    publish_safe("too many corrupted channels", true);
+    publish_diagnosis(msg, elapsed_us(), true);
+    return;
   }
-  std_msgs::Float64MultiArray cmd;
-  cmd.data.resize(static_cast<size_t>(act_.size()));
-  bool finite = true;
-  for (Eigen::Index i = 0; i < act_.size(); ++i) {
-    finite = finite && std::isfinite(act_(i));
-    cmd.data[static_cast<size_t>(i)] = std::clamp(static_cast<double>(act_(i)), -1.0, 1.0);
-  }
-  if (!finite) {  // never put NaN on the wire
+  if (source == rcfd::CommandSource::kNonFinite) {  // never put NaN on the wire
     ++rejected_;
     publish_safe("the policy produced a non-finite action", true);
     return;
   }
-  for (Eigen::Index i = 0; i < act_.size(); ++i) act_(i) = static_cast<float>(cmd.data[static_cast<size_t>(i)]);
-  policy_->set_last_action(act_);  // the diagnoser's next step expects the command actually sent
-  const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  std_msgs::Float64MultiArray cmd;
+  cmd.data.assign(act_.data(), act_.data() + act_.size());  // in [-1, 1]: serve_command clipped it
+  const double us = elapsed_us();
   publish_command(cmd);
   last_cmd_ = cmd;
   have_last_cmd_ = true;
@@ -198,16 +163,16 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   timed_out_ = false;
   last_compute_us_ = us;
   max_compute_us_ = std::max(max_compute_us_, us);
-  publish_diagnosis(*msg, us, false);
+  publish_diagnosis(msg, us, false);
 }
 
 void PolicyNode::publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback) {
   if (diag_pub_.getNumSubscribers() == 0) return;
-  const rcfd::RuntimeOutput* ro = policy_->rcfd_output();
+  const rcfd::RuntimeOutput* ro = policy_->diagnosis();
   rcfd_msgs::Diagnosis d;
   d.header = msg.header;
-  d.channels.resize(channels_.size());
-  for (size_t c = 0; c < channels_.size(); ++c) {
+  d.channels.resize(policy_->meta().obs_names.size());
+  for (size_t c = 0; c < d.channels.size(); ++c) {
     const auto k = static_cast<Eigen::Index>(c);
     auto& ch = d.channels[c];
     ch.name = policy_->meta().obs_names[c];

@@ -7,6 +7,8 @@
 //                                        per processed state: dropped = sent - diagnosed) and rcfd/command
 //   ros_bench lockstep SECONDS           steps/s of a running lockstep sim/policy loop (from rcfd/episode)
 // Each prints one JSON line last.
+#include "rcfd_ros/joint_state_map.h"
+
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
@@ -33,15 +35,10 @@ namespace {
 std::vector<sensor_msgs::JointState> hopper_states(int n) {
   rcfd::MujocoEnv env("hopper");
   rcfd::VecD o = env.reset(0), o2(env.obs_dim()), a = rcfd::VecD::Zero(env.act_dim());
+  const rcfd_ros::JointStateMap map(env);
   std::vector<sensor_msgs::JointState> out;
   for (int i = 0; i < n; ++i) {
-    sensor_msgs::JointState js;
-    js.name = env.joint_names();
-    const auto q = env.qpos(), v = env.qvel();
-    js.position.assign(q.data(), q.data() + q.size());
-    js.velocity.assign(v.data(), v.data() + v.size());
-    js.effort.assign(js.name.size(), 0.0);
-    out.push_back(js);
+    out.push_back(map.state(env, rcfd::VecD::Zero(env.act_dim())));  // effort 0
     for (int k = 0; k < a.size(); ++k) a(k) = 0.3 * std::sin(0.1 * i + k);
     if (env.step(a, o2).terminated) env.reset(static_cast<uint64_t>(i));
   }

@@ -36,6 +36,7 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
     : nh_(nh), pnh_(pnh), diag_(nh, pnh, pnh.getNamespace()) {  // named after this node, also in a manager
   p_ = SimParams::load(pnh_, nh_);
   env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
+  map_.emplace(*env_);
   js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
   tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 100);
   ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
@@ -95,19 +96,8 @@ void SimNode::new_episode(uint64_t seed) {
 void SimNode::publish_state(bool fresh) {
   // a republished state keeps its stamp: stamps identify states (recorders drop the repeats)
   if (fresh || stamp_.isZero()) stamp_ = p_.use_sim_time ? sim_time_ : ros::Time::now();
-  sensor_msgs::JointState js;
+  sensor_msgs::JointState js = map_->state(*env_, action_);  // effort: the torque gear * action applied
   js.header.stamp = stamp_;
-  js.name = env_->joint_names();
-  const rcfd::VecD q = env_->qpos(), v = env_->qvel();
-  js.position.assign(q.data(), q.data() + q.size());
-  js.velocity.assign(v.data(), v.data() + v.size());
-  js.effort.assign(js.name.size(), 0.0);
-  // effort: actuator torque gear * ctrl on actuated joints
-  for (int a = 0; a < env_->act_dim(); ++a) {
-    const auto it = std::find(js.name.begin(), js.name.end(), env_->act_names()[static_cast<size_t>(a)]);
-    if (it != js.name.end())
-      js.effort[static_cast<size_t>(it - js.name.begin())] = env_->gear(a) * std::clamp(action_(a), -1.0, 1.0);
-  }
   // as a shared message: a subscriber in the same process (a nodelet manager) gets it without
   // serialisation, in this thread
   js_pub_.publish(boost::make_shared<sensor_msgs::JointState>(std::move(js)));

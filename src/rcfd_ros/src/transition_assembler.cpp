@@ -8,58 +8,26 @@
 
 namespace rcfd_ros {
 
-JointStateMapper::JointStateMapper(const std::string& env_name) {
-  rcfd::MujocoEnv env(env_name);
-  for (const auto& n : env.obs_names()) {
-    const auto slash = n.rfind('/');
-    channels_.emplace_back(n.substr(0, slash), n.substr(slash + 1) == "position");
-  }
-  actuated_ = env.act_names();
-  for (int a = 0; a < env.act_dim(); ++a) gear_.push_back(env.gear(a));
-  clip_velocity_ = rcfd::MujocoEnv::clips_velocity(env.name());
-  info_.env = env.name();
-  info_.observation_names = env.obs_names();
-  info_.action_names = env.act_names();
-  info_.action_low.assign(actuated_.size(), -1.0f);
-  info_.action_high.assign(actuated_.size(), 1.0f);
-  dt_ = env.dt();
-}
+TransitionAssembler::TransitionAssembler(const std::string& env, size_t max_pending)
+    : TransitionAssembler(rcfd::MujocoEnv(env), max_pending) {}
 
-std::string JointStateMapper::map(const sensor_msgs::JointState& js, Eigen::VectorXf& obs, Eigen::VectorXf& act) const {
-  obs.resize(obs_dim());
-  act.resize(act_dim());
-  if (js.position.size() != js.name.size() || js.velocity.size() != js.name.size())
-    return "position/velocity have " + std::to_string(js.position.size()) + "/" + std::to_string(js.velocity.size()) +
-           " values for " + std::to_string(js.name.size()) + " names";
-  auto index = [&](const std::string& joint) -> long {
-    const auto it = std::find(js.name.begin(), js.name.end(), joint);
-    return it == js.name.end() ? -1 : static_cast<long>(it - js.name.begin());
-  };
-  for (size_t c = 0; c < channels_.size(); ++c) {
-    const auto& [joint, is_pos] = channels_[c];
-    const long j = index(joint);
-    if (j < 0) return "joint '" + joint + "' missing";
-    double v = (is_pos ? js.position : js.velocity)[static_cast<size_t>(j)];
-    if (!std::isfinite(v)) return "joint '" + joint + "' " + (is_pos ? "position" : "velocity") + " is not finite";
-    if (!is_pos && clip_velocity_) v = std::clamp(v, -10.0, 10.0);
-    obs(static_cast<Eigen::Index>(c)) = static_cast<float>(v);
-  }
-  if (js.effort.size() != js.name.size())
-    return "effort has " + std::to_string(js.effort.size()) + " values for " + std::to_string(js.name.size()) +
-           " names (the applied action is read from the actuated joints' effort)";
-  for (size_t a = 0; a < actuated_.size(); ++a) {
-    const long j = index(actuated_[a]);
-    if (j < 0) return "actuated joint '" + actuated_[a] + "' missing";
-    const double e = js.effort[static_cast<size_t>(j)];
-    if (!std::isfinite(e)) return "joint '" + actuated_[a] + "' effort is not finite";
-    act(static_cast<Eigen::Index>(a)) = static_cast<float>(std::clamp(e / gear_[a], -1.0, 1.0));
-  }
-  return "";
-}
-
-TransitionAssembler::TransitionAssembler(const std::string& env, size_t max_pending) : map_(env), max_pending_(max_pending) {
-  d_.info = map_.info();
+TransitionAssembler::TransitionAssembler(const rcfd::MujocoEnv& env, size_t max_pending)
+    : map_(env), dt_(env.dt()), max_pending_(max_pending) {
+  d_.info.env = env.name();
+  d_.info.observation_names = env.obs_names();
+  d_.info.action_names = env.act_names();
+  d_.info.action_low.assign(env.act_names().size(), -1.0f);
+  d_.info.action_high.assign(env.act_names().size(), 1.0f);
   d_.reset(map_.obs_dim(), map_.act_dim(), 1024);
+}
+
+std::string TransitionAssembler::map_state(const sensor_msgs::JointState& js, State& s) const {
+  s.obs.resize(map_.obs_dim());
+  s.act.resize(map_.act_dim());
+  std::string problem = map_.check_sizes(js);
+  if (problem.empty()) problem = map_.observation(js, s.obs);
+  if (problem.empty()) problem = map_.action(js, s.act);
+  return problem;
 }
 
 std::string TransitionAssembler::add_state(const sensor_msgs::JointState& js) {
@@ -73,7 +41,7 @@ std::string TransitionAssembler::add_state(const sensor_msgs::JointState& js) {
   last_state_t_ = t;
   State s;
   s.t = t;
-  const std::string problem = map_.map(js, s.obs, s.act);
+  const std::string problem = map_state(js, s);
   s.valid = problem.empty();
   if (!s.valid) {
     ++st_.invalid_states;

@@ -42,7 +42,7 @@ std::string TransitionRecorder::save(bool final) {
   d.info.producer = "transition_recorder " + robot_ + " (" + std::to_string(s.transitions) + " transitions, " +
                     std::to_string(s.skipped_steps) + " steps skipped, " + std::to_string(s.duplicate_states) +
                     " republished states)";
-  write_transition_bag(output_, d, as_->mapper().dt(), compression_);
+  write_transition_bag(output_, d, as_->dt(), compression_);
   saved_ = static_cast<uint64_t>(d.size());
   return std::to_string(d.size()) + " transitions in " + std::to_string(d.num_episodes()) + " episodes -> " + output_ +
          " (" + std::to_string(s.skipped_steps) + " steps skipped)";

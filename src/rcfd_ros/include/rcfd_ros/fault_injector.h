@@ -20,6 +20,8 @@
 // messages before.
 #pragma once
 
+#include "rcfd_ros/joint_state_map.h"
+
 #include <rcfd_core/autodiff/tensor.h>
 #include <rcfd_msgs/Fault.h>
 
@@ -50,8 +52,8 @@ class FaultInjector {
 
  private:
   struct Target {
-    std::string joint, name;
-    bool position;
+    JointChannel channel;
+    std::string name;
     double std = 1.0;
   };
   bool active(double t) const;

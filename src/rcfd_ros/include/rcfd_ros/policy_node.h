@@ -2,8 +2,8 @@
 //
 // Subscribes joint_states (sensor_msgs/JointState, mapped by joint name, never by index); for each
 // message: validates it (every needed joint present, sizes, NaN/Inf, stale or out-of-order stamps),
-// builds the observation the model was trained on, acts, clips the action to [-1, 1] and publishes
-// rcfd/command (std_msgs/Float64MultiArray) and rcfd/diagnosis. A watchdog, armed by the first
+// builds the observation the model was trained on (JointStateMap), acts and sends the command
+// rcfd::serve_command gives (the action clipped to [-1, 1], or the safe command) on rcfd/command (std_msgs/Float64MultiArray) and rcfd/diagnosis. A watchdog, armed by the first
 // valid JointState, publishes the safe command (zeros) with an ERROR diagnostic when no valid
 // JointState arrived for ~input_timeout; an invalid one gets the safe command at once.
 // Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime: per-channel
@@ -18,6 +18,8 @@
 // same command again.
 #pragma once
 
+#include "rcfd_ros/joint_state_map.h"
+
 #include <rcfd_core/serving/policy.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_msgs/Diagnosis.h>
@@ -28,8 +30,10 @@
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
 
+#include <chrono>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 namespace rcfd_ros {
@@ -65,15 +69,13 @@ class PolicyNode {
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);
   void on_watchdog(const ros::WallTimerEvent&);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
-  /// fills obs_ from the message; returns an empty string or the reason it is invalid
-  std::string observation_from(const sensor_msgs::JointState& js);
+  /// acts on obs_ through rcfd::serve_command and publishes its command (or the safe one)
+  void act_on(const sensor_msgs::JointState& msg, std::chrono::steady_clock::time_point t0);
 
   ros::NodeHandle nh_, pnh_;
   PolicyParams p_;
   std::unique_ptr<rcfd::LoadedPolicy> policy_;
-  std::vector<std::pair<std::string, bool>> channels_;  // (joint, is_position) per observation entry
-  bool clip_velocity_ = false;
-  std::vector<double> gear_;  // per action, for ~last_action_from_effort
+  std::optional<JointStateMap> map_;  // the model's observation and action layouts
   bool rcfd_ = false;                       // an RCFD bundle: diagnosis and repair
   std::vector<uint64_t> channel_repairs_;  // per observation channel
   ros::Subscriber js_sub_, ep_sub_;

@@ -13,6 +13,8 @@
 // real-time factor, holding the last command and counting late or missing ones).
 #pragma once
 
+#include "rcfd_ros/joint_state_map.h"
+
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Reset.h>
 
@@ -23,6 +25,7 @@
 
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 namespace rcfd_ros {
@@ -60,6 +63,7 @@ class SimNode {
   ros::NodeHandle nh_, pnh_;
   SimParams p_;
   std::unique_ptr<rcfd::MujocoEnv> env_;
+  std::optional<JointStateMap> map_;  // the robot's JointState
   ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_, rew_pub_;
   ros::Subscriber cmd_sub_;
   ros::ServiceServer reset_srv_, pause_srv_;

@@ -14,6 +14,8 @@
 // Output episodes are renumbered from 0 in log order; a skipped step splits an episode.
 #pragma once
 
+#include "rcfd_ros/joint_state_map.h"
+
 #include <rcfd_core/data/dataset.h>
 #include <rcfd_msgs/StepReward.h>
 #include <sensor_msgs/JointState.h>
@@ -23,27 +25,6 @@
 #include <vector>
 
 namespace rcfd_ros {
-
-/// The observation layout of an environment read from JointState fields by joint name.
-class JointStateMapper {
- public:
-  explicit JointStateMapper(const std::string& env);
-  /// fills obs (observation order, velocities clipped as the env does) and act (action order,
-  /// effort / gear); returns "" or what is wrong with the message (missing joint, sizes, NaN)
-  std::string map(const sensor_msgs::JointState& js, Eigen::VectorXf& obs, Eigen::VectorXf& act) const;
-  int obs_dim() const { return static_cast<int>(channels_.size()); }
-  int act_dim() const { return static_cast<int>(actuated_.size()); }
-  const rcfd::DatasetInfo& info() const { return info_; }
-  double dt() const { return dt_; }
-
- private:
-  std::vector<std::pair<std::string, bool>> channels_;  // (joint, is_position)
-  std::vector<std::string> actuated_;
-  std::vector<double> gear_;
-  bool clip_velocity_ = false;
-  rcfd::DatasetInfo info_;
-  double dt_ = 0;
-};
 
 struct AssemblerStats {
   uint64_t states = 0, duplicate_states = 0, out_of_order_states = 0, invalid_states = 0;
@@ -55,7 +36,8 @@ struct AssemblerStats {
 class TransitionAssembler {
  public:
   explicit TransitionAssembler(const std::string& env, size_t max_pending = 100000);
-  /// returns "" or what is wrong with the message (JointStateMapper::map; repeats return "")
+  /// returns "" or what is wrong with the message (its sizes, observation or applied action, see
+  /// JointStateMap; repeats return "")
   std::string add_state(const sensor_msgs::JointState& js);
   void add_reward(const rcfd_msgs::StepReward& r);
   /// the end of the streams: rewards still waiting for their state are skipped
@@ -64,7 +46,8 @@ class TransitionAssembler {
   const rcfd::Dataset& dataset() const { return d_; }
   rcfd::Dataset take();  // shrunk copy
   const AssemblerStats& stats() const { return st_; }
-  const JointStateMapper& mapper() const { return map_; }
+  /// the environment's control period, s
+  double dt() const { return dt_; }
 
  private:
   struct State {
@@ -72,10 +55,13 @@ class TransitionAssembler {
     Eigen::VectorXf obs, act;
     bool valid = false;
   };
+  TransitionAssembler(const rcfd::MujocoEnv& env, size_t max_pending);
   void emit_ready(bool final);
   void skip(const std::string& why);
+  std::string map_state(const sensor_msgs::JointState& js, State& s) const;
 
-  JointStateMapper map_;
+  JointStateMap map_;
+  double dt_ = 0;
   size_t max_pending_;
   std::deque<State> states_;
   std::deque<rcfd_msgs::StepReward> rewards_;
