@@ -34,6 +34,8 @@ add_custom_command(OUTPUT ${RCFD_MJCF_HEADER}
 add_library(rcfd_core
   # autodiff: the tape, its ops and the matrix-product kernels
   src/autodiff/tape.cpp
+  src/autodiff/tape_shape_ops.cpp
+  src/autodiff/tape_backward.cpp
   src/autodiff/gemm.cpp
   # nn, optim: layers and optimisers on the tape
   src/nn/layers.cpp

@@ -1,0 +1,61 @@
+// rcfd_core (private): helpers shared by the tape's forward ops and its backward pass.
+#pragma once
+
+#include "rcfd_core/autodiff/gemm.h"
+#include "rcfd_core/autodiff/tensor.h"
+
+#include <stdexcept>
+#include <type_traits>
+
+namespace rcfd::tape_detail {
+
+// bf16 on the AMX tile unit applies to dst = op(a) op(b) when this is a float tape, bf16 products
+// were asked for and are available, and the product is large enough (gemm.h); otherwise Eigen
+// computes it (and reports any shape mismatch)
+template <typename T, typename MA, typename MB, typename MD>
+bool bf16_fits(bool ta, const MA& a, bool tb, const MB& b, const MD& dst) {
+  if constexpr (!std::is_same_v<T, float>) {
+    return false;
+  } else {
+    if (effective_matmul_precision() != MatmulPrecision::kBf16) return false;
+    const Eigen::Index m = ta ? a.cols() : a.rows(), k = ta ? a.rows() : a.cols();
+    const Eigen::Index kb = tb ? b.cols() : b.rows(), n = tb ? b.rows() : b.cols();
+    if (k != kb || dst.rows() != m || dst.cols() != n) return false;
+    return bf16_worthwhile(m, n, k);
+  }
+}
+
+template <typename MA, typename MB, typename MD>
+void bf16_run(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const float* bias = nullptr,
+              bool relu = false) {
+  gemm_bf16_amx(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()),
+                static_cast<int>(ta ? a.rows() : a.cols()), a.data(), static_cast<int>(a.outerStride()), b.data(),
+                static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate, bias,
+                relu);
+}
+
+// dst = op(a) op(b), or += when accumulate, in bf16 where it fits, then + bias per row of dst
+// and the rectifier when asked; false: left to Eigen (and nothing done)
+template <typename T, typename MA, typename MB, typename MD>
+bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const T* bias = nullptr,
+                  bool relu = false) {
+  if (!bf16_fits<T>(ta, a, tb, b, dst)) return false;
+  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, dst, accumulate, bias, relu);
+  return true;
+}
+
+enum Bcast : int { kSame = 0, kColVec = 1, kRowVec = 2, kScalar = 3 };
+
+// calls f with b expanded (lazily) to r x c according to the broadcast mode
+template <typename T, typename F>
+void with_bcast(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c, F&& f) {
+  switch (mode) {
+    case kSame: f(b.array()); break;
+    case kColVec: f(b.col(0).array().replicate(1, c)); break;
+    case kRowVec: f(b.row(0).array().replicate(r, 1)); break;
+    case kScalar: f(Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>::Constant(r, c, b(0, 0))); break;
+    default: throw std::logic_error("bad broadcast mode");
+  }
+}
+
+}  // namespace rcfd::tape_detail
