@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -18,8 +19,9 @@ struct Result {
   int rc;
   std::string out;
 };
-Result run(const std::string& args) {
-  const std::string cmd = std::string(RCFD_BIN) + " " + args + " 2>&1";
+// runs `rcfd args` (in `cwd` when given), stdout and stderr together
+Result run(const std::string& args, const std::string& cwd = "") {
+  const std::string cmd = (cwd.empty() ? "" : "cd '" + cwd + "' && ") + std::string(RCFD_BIN) + " " + args + " 2>&1";
   FILE* p = ::popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf;
@@ -229,4 +231,38 @@ TEST(Cli, ShippedBundleDetectsLiveCorruptionWithFewFalseAlarms) {
   EXPECT_EQ(flagged, rt.at("flagged_steps").get<int>());
   EXPECT_EQ(false_alarms, rt.at("false_alarms").get<int>());
   fs::remove(trace);
+}
+
+TEST(Cli, AnalyzeExportsAndPlotsFromAnotherDirectory) {
+  // run where the workspace is not: the t-SNE export lands in the working directory, and
+  // plot_tsne.py is found in the rcfd_ros package, not relative to it
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_analyze_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string args = std::string("analyze --model ") + RCFD_SHIPPED_BUNDLE + " --bag " + RCFD_WORKSPACE_DIR +
+                           "/bags/hopper-medium-replay.bag --samples 20 --bootstrap 20 --tsne-points 50 --tsne-out x.csv";
+  Result r = run(args + " --json", dir.string());
+  ASSERT_EQ(r.rc, 0) << r.out;
+  auto j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["tsne_export"], "x.csv");
+  EXPECT_EQ(j["mutual_information"]["samples"], 20);
+  EXPECT_TRUE(j.contains("detection_gcan_only")) << r.out;
+  std::ifstream csv(dir / "x.csv");
+  std::string header;
+  ASSERT_TRUE(std::getline(csv, header));
+  EXPECT_EQ(header.rfind("kind,index,f0,", 0), 0u) << header;
+  r = run(std::string("analyze --model ") + RCFD_SHIPPED_BUNDLE + " --bag x.bag --plot x.png", dir.string());
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("rcfd: error: --plot needs --tsne-out"), std::string::npos) << r.out;
+
+  if (std::system("/usr/bin/python3 -c 'import sklearn, matplotlib' 2>/dev/null") != 0) {
+    fs::remove_all(dir);
+    GTEST_SKIP() << "rcfd analyze --plot not run: needs python3-sklearn and python3-matplotlib";
+  }
+  r = run(args + " --plot x.png --json", dir.string());
+  ASSERT_EQ(r.rc, 0) << r.out;
+  j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["tsne_plot"], "x.png");
+  ASSERT_TRUE(fs::exists(dir / "x.png"));
+  EXPECT_GT(fs::file_size(dir / "x.png"), 1000u);
+  fs::remove_all(dir);
 }

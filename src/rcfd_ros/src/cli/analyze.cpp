@@ -1,0 +1,190 @@
+// rcfd analyze: disentanglement and diagnosis metrics of an RCFD model on a transition bag: the
+// mutual information of its causal and non-causal features, the GCAN's detection (against the
+// bag's CorruptionRecords where it has them), a t-SNE export and plot.
+#include "common.h"
+
+#include <rcfd_core/analysis/analysis.h>
+#include <rcfd_core/autodiff/seed.h>
+#include <rcfd_core/data/bundle.h>
+#include <rcfd_core/rcfd/gcan.h>
+#include <rcfd_core/rcfd/repair.h>
+#include <rcfd_core/rcfd/repair.h>
+#include <rcfd_core/rcfd/runtime.h>
+
+#include <rospack/rospack.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <memory>
+
+namespace rcfd_cli {
+namespace {
+
+struct AnalyzeArgs {
+  std::string model, bag, tsne_out, plot;
+  int samples = 100, bootstrap = 500, tsne_points = 500;
+  uint64_t seed = 0;
+  bool json = false;
+};
+
+void validate(const AnalyzeArgs& a) {
+  if (!a.plot.empty() && a.tsne_out.empty()) throw UserError("--plot needs --tsne-out");
+  if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
+  if (!fs::exists(a.bag)) throw UserError("--bag " + a.bag + ": no such file");
+  if (a.samples < 10) throw UserError("--samples must be at least 10");
+}
+
+// causal (c) and non-causal (n) features of `count` randomly chosen states of d, one per column
+// (the states normalised as the policy sees them)
+void sample_features(const rcfd::RcfdRuntime& rt, const rcfd::Dataset& d, int count, uint64_t seed, rcfd::MatD& c,
+                     rcfd::MatD& n) {
+  const int m = rt.latent();
+  rcfd::Rng rng(seed);
+  c.resize(m, count);
+  n.resize(m, count);
+  rcfd::VecF s(d.obs_dim()), cf(m), nf(m);
+  for (int k = 0; k < count; ++k) {
+    const auto i = static_cast<Eigen::Index>(rng.index(static_cast<uint64_t>(d.size())));
+    s = ((d.obs.col(i) - rt.meta().obs_mean).array() / rt.meta().obs_std.array()).matrix();
+    rt.vae().features(s, cf, nf);
+    c.col(k) = cf.cast<double>();
+    n.col(k) = nf.cast<double>();
+  }
+}
+
+void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const rcfd::Dataset& d, json& j) {
+  rcfd::MatD c, n;
+  sample_features(rt, d, a.samples, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeStates), c, n);
+  const rcfd::MiResult mi =
+      rcfd::kde_mutual_information(c, n, a.bootstrap, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeBootstrap));
+  std::printf("mutual information I(c; n): %.3f nats, 95%% CI [%.3f, %.3f], bootstrap sd %.3f (%d state pairs, %d resamples; "
+              "bandwidths joint %.3f, c %.3f, n %.3f)\n",
+              mi.mi, mi.ci_low, mi.ci_high, mi.boot_sd, mi.samples, mi.bootstrap, mi.h_joint, mi.h_c, mi.h_n);
+  j["mutual_information"] = {{"nats", mi.mi}, {"ci95", {mi.ci_low, mi.ci_high}}, {"bootstrap_sd", mi.boot_sd},
+                             {"samples", mi.samples}, {"bootstrap", mi.bootstrap},
+                             {"bandwidth", {{"joint", mi.h_joint}, {"c", mi.h_c}, {"n", mi.h_n}}}};
+}
+
+void action_check(const rcfd::ActionCheck& ac, json& j) {
+  if (ac.empty()) return;
+  std::printf("inverse-dynamics action check (held-out synthetic corruption): recall %.3f, false alarms %.3f; GCAN %.3f, "
+              "%.3f: %s\n",
+              ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
+              ac.used ? "the check judges the actions in training's repair" : "the GCAN judges the actions");
+  j["action_check"] = {{"used", ac.used}, {"check_recall", ac.check_recall}, {"check_false_alarm", ac.check_false_alarm},
+                       {"gcan_recall", ac.gcan_recall}, {"gcan_false_alarm", ac.gcan_false_alarm}};
+}
+
+// GCAN alone (the runtime's regime); with the duplicate-state check; and with both checks, as
+// training repairs (where the action check was chosen)
+void detection(const rcfd::Gcan& gcan, const rcfd::Dataset& d, const std::vector<rcfd::CorruptionEntry>& records, json& j) {
+  for (int pass = 0; pass < (gcan.action_check.used ? 3 : 2); ++pass) {
+    const bool dup = pass > 0, check = pass == 2;
+    rcfd::RepairReport rr;
+    rcfd::repair_dataset(gcan, d, &rr, records.empty() ? nullptr : &records, dup, check);
+    const char* key = check ? "detection_with_duplicates_and_action_check" : dup ? "detection_with_duplicates" : "detection_gcan_only";
+    j[key] = json::parse(rr.json());
+    std::printf("%s:\n", check ? "diagnosis with the duplicate-state and action checks (training's repair)"
+                          : dup ? "diagnosis with the duplicate-state check"
+                                : "diagnosis by the GCAN alone");
+    for (const auto& e : rr.elements) {
+      if (e.has_truth && e.truth > 0)
+        std::printf("  %-17s flagged %6zu of %zu, corrupted %6zu: precision %.3f recall %.3f F1 %.3f, repair RMSE %.3f -> %.3f\n",
+                    e.element.c_str(), e.flagged, e.checked, e.truth, e.precision, e.recall, e.f1, e.rmse_before, e.rmse_after);
+      else
+        std::printf("  %-17s flagged %6zu of %zu%s\n", e.element.c_str(), e.flagged, e.checked,
+                    e.has_truth ? " (none corrupted)" : "");
+    }
+  }
+}
+
+// --tsne-out: c and n of --tsne-points states as CSV (kind,index,f0,f1,...)
+void export_tsne(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const rcfd::Dataset& d, json& j) {
+  rcfd::MatD tc, tn;
+  sample_features(rt, d, a.tsne_points, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeTsne), tc, tn);
+  const int m = rt.latent();
+  std::string csv = "kind,index";
+  for (int k = 0; k < m; ++k) csv += ",f" + std::to_string(k);
+  csv += "\n";
+  char buf[32];
+  for (int which = 0; which < 2; ++which)
+    for (Eigen::Index i = 0; i < tc.cols(); ++i) {
+      csv += std::string(which == 0 ? "causal" : "non_causal") + "," + std::to_string(i);
+      for (int k = 0; k < m; ++k) {
+        std::snprintf(buf, sizeof buf, ",%.6g", which == 0 ? tc(k, i) : tn(k, i));
+        csv += buf;
+      }
+      csv += "\n";
+    }
+  rcfd::write_file_atomic(a.tsne_out, csv);
+  std::printf("wrote %s (%lld causal and %lld non-causal feature vectors)\n", a.tsne_out.c_str(),
+              static_cast<long long>(tc.cols()), static_cast<long long>(tc.cols()));
+  j["tsne_export"] = a.tsne_out;
+}
+
+// plot_tsne.py of the rcfd_ros package found on ROS_PACKAGE_PATH, else of the source tree this
+// binary was built from. rospack is asked quietly (ros::package::getPath prints rospack's errors
+// when the package is not on the path, as when the workspace's setup.bash was not sourced).
+std::string plot_script() {
+  rospack::Rospack rp;
+  rp.setQuiet(true);
+  std::vector<std::string> search_path;
+  std::string pkg;
+  if (rp.getSearchPathFromEnv(search_path)) {
+    rp.crawl(search_path, false);
+    if (rp.find("rcfd_ros", pkg)) {
+      const fs::path p = fs::path(pkg) / "scripts" / "plot_tsne.py";
+      if (fs::exists(p)) return p.string();
+    }
+  }
+  return std::string(RCFD_ROS_SOURCE_DIR) + "/scripts/plot_tsne.py";
+}
+
+// --plot: the t-SNE plot of the export
+void plot_tsne(const AnalyzeArgs& a, json& j) {
+  const std::string cmd = "/usr/bin/python3 '" + plot_script() + "' '" + a.tsne_out + "' '" + a.plot + "'";
+  const int rc = std::system(cmd.c_str());
+  if (rc != 0) throw UserError("t-SNE plot failed (" + cmd + "); needs python3-sklearn and python3-matplotlib");
+  j["tsne_plot"] = a.plot;
+}
+
+int run_analyze(const AnalyzeArgs& a) {
+  validate(a);
+  const rcfd::RcfdRuntime rt(a.model);
+  if (!rt.disentangled()) throw UserError(a.model + ": trained without disentanglement (disentangle: false): no c and n to analyse");
+  std::vector<rcfd::CorruptionEntry> records;
+  const rcfd::Dataset d = read_valid_bag(a.bag, &records);
+  require_model_channels(d, a.bag, rt);
+  json j = {{"model", a.model}, {"bag", a.bag}, {"transitions", d.size()}, {"corruption_records", records.size()}};
+  mutual_information(a, rt, d, j);
+  if (rt.has_gcan()) {
+    action_check(rt.gcan().action_check, j);
+    detection(rt.gcan(), d, records, j);
+  }
+  if (!a.tsne_out.empty()) {
+    export_tsne(a, rt, d, j);
+    if (!a.plot.empty()) plot_tsne(a, j);
+  }
+  if (a.json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+}  // namespace
+
+void add_analyze(CLI::App& app, Commands& commands) {
+  auto a = std::make_shared<AnalyzeArgs>();
+  auto* cmd = app.add_subcommand("analyze", "disentanglement and diagnosis metrics of an RCFD model on a transition bag");
+  cmd->add_option("--model", a->model, "RCFD model bundle")->required();
+  cmd->add_option("--bag", a->bag, "transition bag (with CorruptionRecords for detection metrics)")->required();
+  cmd->add_option("--samples", a->samples, "state pairs for the mutual information")->capture_default_str();
+  cmd->add_option("--bootstrap", a->bootstrap, "bootstrap resamples of the mutual information")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "seed of the state sample and the bootstrap")->capture_default_str();
+  cmd->add_option("--tsne-out", a->tsne_out, "write c and n of --tsne-points states as CSV");
+  cmd->add_option("--tsne-points", a->tsne_points, "states in the t-SNE export")->capture_default_str();
+  cmd->add_option("--plot", a->plot, "t-SNE plot (PNG) of the export, via scripts/plot_tsne.py");
+  add_json_flag(cmd, a->json);
+  commands.push_back({cmd, [a](const std::string&) { return run_analyze(*a); }});
+}
+
+}  // namespace rcfd_cli

@@ -1,0 +1,83 @@
+// rcfd: the command-line tool's shared pieces (common.h).
+#include "common.h"
+
+#include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_ros/bag_io.h>
+
+#include <csignal>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <sys/wait.h>
+
+namespace rcfd_cli {
+
+std::atomic<bool> g_stop{false};
+
+namespace {
+void on_signal(int) { g_stop = true; }
+}  // namespace
+
+void install_stop_handlers() {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+}
+
+void drop_roslaunch_args(int& argc, char** argv) {
+  int kept = 1;
+  for (int i = 1; i < argc; ++i)
+    if (!(argv[i][0] == '_' && argv[i][1] == '_' && std::strstr(argv[i], ":="))) argv[kept++] = argv[i];
+  argc = kept;
+}
+
+std::string command_line(int argc, char** argv) {
+  std::string s = "rcfd";
+  for (int i = 1; i < argc; ++i) s += std::string(" ") + argv[i];
+  return s;
+}
+
+void add_json_flag(CLI::App* cmd, bool& json) { cmd->add_flag("--json", json, "print a one-line JSON summary last"); }
+
+std::pair<std::string, int> run_capture(const std::string& cmd) {
+  std::string out;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return {"", -1};
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  const int status = ::pclose(p);
+  return {out, WIFEXITED(status) ? WEXITSTATUS(status) : -1};
+}
+
+std::string last_line(const std::string& s) {
+  auto end = s.find_last_not_of("\n");
+  if (end == std::string::npos) return "";
+  auto begin = s.rfind('\n', end);
+  return s.substr(begin == std::string::npos ? 0 : begin + 1, end - (begin == std::string::npos ? 0 : begin + 1) + 1);
+}
+
+std::string fmt_duration(double s) {
+  char buf[32];
+  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
+  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
+  return buf;
+}
+
+rcfd::Dataset read_valid_bag(const std::string& path, std::vector<rcfd::CorruptionEntry>* records) {
+  rcfd_ros::BagReport rep;
+  rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep, records);
+  if (!rep.ok()) throw UserError(path + ": the bag has errors (see rcfd inspect " + path + ")");
+  return d;
+}
+
+void require_model_channels(const rcfd::Dataset& d, const std::string& bag, const rcfd::RcfdRuntime& rt) {
+  if (d.info.observation_names != rt.meta().obs_names)
+    throw UserError(bag + ": observation channels differ from the model's (" + rt.meta().env + ")");
+}
+
+void require_out_dir(const std::string& out) {
+  const fs::path out_dir = fs::absolute(out).parent_path();
+  if (!fs::is_directory(out_dir)) throw UserError("--out " + out + ": directory " + out_dir.string() + " does not exist");
+}
+
+}  // namespace rcfd_cli
