@@ -77,9 +77,21 @@ MatD away_from(MatD m, double kink, double gap) {
 }
 
 const std::vector<std::pair<int, int>> kBcastShapes = {{3, 4}, {3, 1}, {1, 4}, {1, 1}};
+
+// every gradient-check test registers its body, so that the coverage test below can run them all
+// itself: it does not depend on the order (or the filter) the tests run in
+std::vector<void (*)()>& grad_checks() {
+  static std::vector<void (*)()> v;
+  return v;
+}
+#define GRAD_TEST(name)                                                          \
+  void name##_checks();                                                          \
+  const bool name##_registered = (grad_checks().push_back(&name##_checks), true); \
+  TEST(TapeGrad, name) { name##_checks(); }                                      \
+  void name##_checks()
 }  // namespace
 
-TEST(TapeGrad, MatMulTransposeTrace) {
+GRAD_TEST(MatMulTransposeTrace) {
   check_grad("matmul", {rnd(3, 4, 1), rnd(4, 2, 2)}, [](TapeD& t, auto& v) { return t.matmul(v[0], v[1]); });
   check_grad("transpose", {rnd(3, 4, 3)}, [](TapeD& t, auto& v) { return t.transpose(v[0]); });
   check_grad("trace", {rnd(4, 4, 4)}, [](TapeD& t, auto& v) { return t.trace(v[0]); });
@@ -88,7 +100,7 @@ TEST(TapeGrad, MatMulTransposeTrace) {
              [](TapeD& t, auto& v) { return t.graph_aggregate(v[0], v[1], 4); });
 }
 
-TEST(TapeGrad, Linear) {
+GRAD_TEST(Linear) {
   check_grad("linear", {rnd(5, 3, 1), rnd(3, 4, 2), rnd(5, 1, 3)},
              [](TapeD& t, auto& v) { return t.linear(v[0], v[1], v[2]); });
   // ensemble of 2 members, shared input
@@ -107,7 +119,7 @@ TEST(TapeGrad, Linear) {
 // gradients of intermediate records start unzeroed ("fresh") and take their first contribution
 // by assignment: check the records that write part of an intermediate's gradient (ensemble
 // blocks, slices) and one that feeds an op twice
-TEST(TapeGrad, IntermediateGradientsStartFresh) {
+GRAD_TEST(IntermediateGradientsStartFresh) {
   check_grad("linear ensemble stacked of tanh", {rnd(6, 3, 7), rnd(9, 4, 8), rnd(6, 1, 9)},
              [](TapeD& t, auto& v) { return t.linear(v[0], t.tanh(v[1]), v[2], 3); });
   check_grad("slices of one tanh", {rnd(5, 4, 3)}, [](TapeD& t, auto& v) {
@@ -164,7 +176,7 @@ TEST(TapeGrad, ParameterGradientsAreOverwritten) {
   }
 }
 
-TEST(TapeGrad, BinaryBroadcast) {
+GRAD_TEST(BinaryBroadcast) {
   for (auto [r, c] : kBcastShapes) {
     const std::string s = " b " + std::to_string(r) + "x" + std::to_string(c);
     check_grad("add" + s, {rnd(3, 4, 1), rnd(r, c, 2)}, [](TapeD& t, auto& v) { return t.add(v[0], v[1]); });
@@ -180,7 +192,7 @@ TEST(TapeGrad, BinaryBroadcast) {
   }
 }
 
-TEST(TapeGrad, Elementwise) {
+GRAD_TEST(Elementwise) {
   const MatD x = away_from(rnd(3, 4, 11, -2, 2), 0.0, 0.05);
   check_grad("scale", {x}, [](TapeD& t, auto& v) { return t.scale(v[0], -1.7); });
   check_grad("add_scalar", {x}, [](TapeD& t, auto& v) { return t.add_scalar(v[0], 0.3); });
@@ -203,7 +215,7 @@ TEST(TapeGrad, Elementwise) {
              [](TapeD& t, auto& v) { return t.huber(v[0], 0.6); });
 }
 
-TEST(TapeGrad, Reductions) {
+GRAD_TEST(Reductions) {
   const MatD x = rnd(3, 4, 21);
   check_grad("sum", {x}, [](TapeD& t, auto& v) { return t.sum(v[0]); });
   check_grad("colwise_sum", {x}, [](TapeD& t, auto& v) { return t.colwise_sum(v[0]); });
@@ -214,7 +226,7 @@ TEST(TapeGrad, Reductions) {
   check_grad("mse", {x, rnd(3, 4, 22)}, [](TapeD& t, auto& v) { return t.mse(v[0], v[1]); });
 }
 
-TEST(TapeGrad, Shape) {
+GRAD_TEST(Shape) {
   const MatD x = rnd(5, 6, 31);
   check_grad("slice_rows", {x}, [](TapeD& t, auto& v) { return t.slice_rows(v[0], 1, 3); });
   check_grad("slice_cols", {x}, [](TapeD& t, auto& v) { return t.slice_cols(v[0], 2, 3); });
@@ -225,7 +237,7 @@ TEST(TapeGrad, Shape) {
   check_grad("gather_cols", {x}, [](TapeD& t, auto& v) { return t.gather_cols(v[0], {5, 0, 0, 3}); });
 }
 
-TEST(TapeGrad, PerColumnNormalisations) {
+GRAD_TEST(PerColumnNormalisations) {
   const MatD x = rnd(4, 3, 41, -2, 2);
   check_grad("softmax", {x}, [](TapeD& t, auto& v) { return t.softmax(v[0]); });
   check_grad("log_softmax", {x}, [](TapeD& t, auto& v) { return t.log_softmax(v[0]); });
@@ -237,7 +249,7 @@ TEST(TapeGrad, PerColumnNormalisations) {
              [](TapeD& t, auto& v) { return t.gaussian_log_prob(v[0], v[1], v[2]); });
 }
 
-TEST(TapeGrad, LinearAlgebraForTheScmLayer) {
+GRAD_TEST(LinearAlgebraForTheScmLayer) {
   // well-conditioned: I + 0.3 * noise
   MatD a = MatD::Identity(4, 4) + 0.3 * rnd(4, 4, 51);
   check_grad("inverse", {a}, [](TapeD& t, auto& v) { return t.inverse(v[0]); });
@@ -252,13 +264,13 @@ TEST(TapeGrad, LinearAlgebraForTheScmLayer) {
   });
 }
 
-TEST(TapeGrad, QuantileOverEnsembleAxis) {
+GRAD_TEST(QuantileOverEnsembleAxis) {
   MatD q = rnd(5, 4, 61);  // 5 members, 4 samples; distinct values
   for (double level : {0.0, 0.1, 0.25, 0.5, 1.0})
     check_grad("quantile " + std::to_string(level), {q}, [level](TapeD& t, auto& v) { return t.quantile(v[0], level); });
 }
 
-TEST(TapeGrad, StopGradientBlocks) {
+GRAD_TEST(StopGradientBlocks) {
   TapeD t;
   Var x = t.variable(rnd(2, 2, 71));
   Var y = t.add(t.square(x), t.stop_gradient(t.scale(x, 5.0)));
@@ -310,7 +322,9 @@ TEST(TapeErrors, ShapeMismatchesNameTheOp) {
   EXPECT_THROW(t.inverse(t.input(MatD::Zero(2, 2))), std::domain_error);
 }
 
-TEST(TapeGrad, ZZ_EveryOpIsChecked) {
+TEST(TapeGrad, EveryOpIsChecked) {
+  ops_seen().clear();
+  for (auto* checks : grad_checks()) checks();
   for (int i = 0; i < static_cast<int>(Op::kCount); ++i) {
     const Op op = static_cast<Op>(i);
     EXPECT_TRUE(ops_seen().count(op)) << "no gradient check covers op '" << op_name(op) << "'";

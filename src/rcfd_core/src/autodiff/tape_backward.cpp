@@ -63,6 +63,9 @@ void Tape<T>::backward(Var loss) {
   }
 }
 
+// One case per op, in the order of the forward ops: a table-like switch, kept as one function so
+// that each record dispatches once and every op's gradient sits beside the others' (its length
+// is the number of ops, about six lines each).
 template <typename T>
 void Tape<T>::backward_node(Node& n) {
   const Matrix& dY = *n.grad;
