@@ -65,17 +65,16 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
       if (gcan_.obs_dim() != od || gcan_.act_dim() != ad)
         throw std::runtime_error("the GCAN's sizes differ from the policy's channels");
       mask_full_ = gcan_.edge_mask();
-      // a velocity the observation clips (hopper, walker2d: |qvel| <= 10) repeats at the bound
-      // legitimately: that is saturation, not a stuck sensor
+      // a velocity the observation clips (hopper, walker2d: |qvel| <= MujocoEnv::kVelocityClip)
+      // repeats at the bound legitimately: that is saturation, not a stuck sensor
       saturation_ = VecF::Constant(od, std::numeric_limits<float>::infinity());
       for (int j = 0; j < od; ++j) {
         const std::string& name = meta_.obs_names[static_cast<size_t>(j)];
         const std::string suffix = "/velocity";
         if (MujocoEnv::clips_velocity(meta_.env) && name.size() > suffix.size() &&
             name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-          saturation_(j) = 10.0f;
+          saturation_(j) = static_cast<float>(MujocoEnv::kVelocityClip);
       }
-
     }
   } catch (const std::runtime_error& e) {
     throw std::runtime_error("model bundle " + path + ": " + e.what());
@@ -116,6 +115,7 @@ RuntimeState RcfdRuntime::make_state() const {
   st.norm = VecF::Zero(od);
   st.last_obs = VecF::Constant(od, std::numeric_limits<float>::quiet_NaN());
   st.repeats.assign(static_cast<size_t>(od), 0);
+  st.missing.assign(static_cast<size_t>(od), 0);
   st.bias = VecF::Zero(od);
   st.onset = VecF::Zero(od);
   return st;
@@ -134,139 +134,159 @@ RuntimeOutput RcfdRuntime::make_output() const {
   return o;
 }
 
-void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, RuntimeOutput& out) const {
-  const int od = static_cast<int>(meta_.obs_names.size());
-  if (obs.size() != od) shape_error("RcfdRuntime::step observation", std::to_string(od) + " values", obs.size(), 1);
-  out.repaired = obs;
-  out.flagged = 0;
-  std::fill(out.flags.begin(), out.flags.end(), 0);
-  if (has_gcan_) {
-    const Gcan& g = gcan_;
-    const int n = g.nodes(), w = g.config().window;
-    const int ad = n - 1 - od;
-    // missing channels: NaN/Inf, or stuck (the same value over stuck_after_ messages while another
-    // channel moves, away from the channel's saturation): hidden from the diagnosis and predicted
-    // from the others
-    bool moving = false;
-    for (int j = 0; j < od; ++j) {
-      const bool same = std::isfinite(obs(j)) && obs(j) == st.last_obs(j);
-      st.repeats[static_cast<size_t>(j)] = same ? st.repeats[static_cast<size_t>(j)] + 1 : 0;
-      moving = moving || (std::isfinite(obs(j)) && !same);
-      st.last_obs(j) = obs(j);
-    }
-    auto missing = [&](int j) {
-      return !std::isfinite(obs(j)) || (stuck_after_ > 1 && moving && st.repeats[static_cast<size_t>(j)] >= stuck_after_ - 1 &&
-                                        std::abs(obs(j)) < saturation_(j));
-    };
-    // the value as received, normalised, less a latched offset
-    auto corrected = [&](int j) {
-      return std::clamp((obs(j) - g.scale_mean(j)) / g.scale_std(j) - st.bias(j), -10.0f, 10.0f);
-    };
-    for (int j = 0; j < od; ++j) st.feats(0, j) = missing(j) ? 0.0f : corrected(j);
-    for (int r = 0; r < w; ++r) {
-      if (r > 0) st.feats.row(r).head(od) = st.past_obs.row(r - 1);
-      st.feats.row(r).segment(od, ad) = st.past_act.row(r);
-      st.feats(r, n - 1) = 0.0f;
-    }
-    // known current values: the observation's finite channels and, after the first step, the
-    // last action
-    for (int j = 0; j < n; ++j)
-      st.feats(w, j) = j < od ? (missing(j) ? 0.0f : 1.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
-    for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && missing(j);
+// the value as received, normalised, less a latched offset
+float RcfdRuntime::corrected(const RuntimeState& st, const Eigen::Ref<const VecF>& obs, int j) const {
+  return std::clamp((obs(j) - gcan_.scale_mean(j)) / gcan_.scale_std(j) - st.bias(j), -kFeatureClip, kFeatureClip);
+}
+
+// Missing channels: NaN/Inf, or stuck (the same value over stuck_after_ messages while another
+// channel moves, away from the channel's saturation): hidden from the diagnosis and predicted from
+// the others.
+void RcfdRuntime::receive(RuntimeState& st, const Eigen::Ref<const VecF>& obs) const {
+  const int od = gcan_.obs_dim();
+  bool moving = false;
+  for (int j = 0; j < od; ++j) {
+    const bool same = std::isfinite(obs(j)) && obs(j) == st.last_obs(j);
+    st.repeats[static_cast<size_t>(j)] = same ? st.repeats[static_cast<size_t>(j)] + 1 : 0;
+    moving = moving || (std::isfinite(obs(j)) && !same);
+    st.last_obs(j) = obs(j);
+  }
+  for (int j = 0; j < od; ++j)
+    st.missing[static_cast<size_t>(j)] =
+        !std::isfinite(obs(j)) || (stuck_after_ > 1 && moving && st.repeats[static_cast<size_t>(j)] >= stuck_after_ - 1 &&
+                                   std::abs(obs(j)) < saturation_(j));
+}
+
+void RcfdRuntime::normalise(RuntimeState& st, const Eigen::Ref<const VecF>& obs) const {
+  const Gcan& g = gcan_;
+  const int od = g.obs_dim(), ad = g.act_dim(), n = g.nodes(), w = g.config().window;
+  auto missing = [&](int j) { return st.missing[static_cast<size_t>(j)] != 0; };
+  for (int j = 0; j < od; ++j) st.feats(0, j) = missing(j) ? 0.0f : corrected(st, obs, j);
+  for (int r = 0; r < w; ++r) {
+    if (r > 0) st.feats.row(r).head(od) = st.past_obs.row(r - 1);
+    st.feats.row(r).segment(od, ad) = st.past_act.row(r);
+    st.feats(r, n - 1) = 0.0f;
+  }
+  // known current values: the observation's present channels and, after the first step, the
+  // last action
+  for (int j = 0; j < n; ++j)
+    st.feats(w, j) = j < od ? (missing(j) ? 0.0f : 1.0f) : j < od + ad ? (st.filled > 0 ? 1.0f : 0.0f) : 0.0f;
+  for (int j = 0; j < n; ++j) st.ws.forced[static_cast<size_t>(j)] = j < od && missing(j);
+  // the same rows with the repaired past, for a second opinion (see diagnose)
+  if (st.past_repaired > 0) {
+    st.feats_alt = st.feats;  // same size: no allocation
+    for (int r = 1; r < w; ++r) st.feats_alt.row(r).head(od) = st.past_rep.row(r - 1);
+  }
+}
+
+int RcfdRuntime::diagnose(RuntimeState& st, const Eigen::Ref<const VecF>& obs, bool& alt) const {
+  const int od = gcan_.obs_dim(), n = gcan_.nodes();
+  // An episode's first state has no past to be judged against: the GCAN learned every channel
+  // from the others' past and the last action, never from a blank window, and it flagged the
+  // first state of nearly every episode (hopper, walker2d: 20 of 20). So only its missing
+  // channels are decided (predicted from the others); the rest is taken as received.
+  const bool first = st.filled == 0;
+  bool any_missing = false;
+  for (int j = 0; j < od; ++j) any_missing = any_missing || st.missing[static_cast<size_t>(j)];
+  alt = false;
+  int count = 0;
+  if (!first || any_missing) {
     // a flagged state after a repaired one gets a second opinion against the repaired past
     // (Gcan::diagnose_in_better_past; a missing channel is repaired in the received past)
-    if (st.past_repaired > 0) {
-      st.feats_alt = st.feats;  // same size: no allocation
-      for (int r = 1; r < w; ++r) st.feats_alt.row(r).head(od) = st.past_rep.row(r - 1);
-    }
-    // An episode's first state has no past to be judged against: the GCAN learned every channel
-    // from the others' past and the last action, never from a blank window, and it flagged the
-    // first state of nearly every episode (hopper, walker2d: 20 of 20). So only its missing
-    // channels are decided (predicted from the others); the rest is taken as received.
-    const bool first = st.filled == 0;
-    bool any_missing = false;
-    for (int j = 0; j < od; ++j) any_missing = any_missing || missing(j);
-    bool alt = false;
-    int count = 0;
-    if (!first || any_missing) {
-      count = g.diagnose_in_better_past(st.feats, st.past_repaired > 0 ? &st.feats_alt : nullptr, mask_full_, kGroupObs,
-                                        st.ws, st.ws_alt, &alt, st.past_repaired > 0 ? after_repair_factor_ : 1.0f);
-    } else {
-      std::fill(st.ws.flags.begin(), st.ws.flags.end(), 0);
-      st.ws.scores.setZero();
-    }
-    if (first && any_missing) {  // keep the missing channels' repairs only (no alternative past yet: st.feats, st.ws)
-      count = 0;
-      for (int j = 0; j < n; ++j) {
-        uint8_t& f = st.ws.flags[static_cast<size_t>(j)];
-        if (f && !st.ws.forced[static_cast<size_t>(j)]) {
-          if (j < od) st.feats(0, j) = corrected(j);
-          f = 0;
-        }
-        count += f;
-      }
-    }
-    const MatF& feats = alt ? st.feats_alt : st.feats;
-    const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
-    // Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that
-    // holds it too: only its onset is inconsistent. A strong flag on one or two channels (score
-    // over 3x threshold) marks a candidate onset with the offset seen (value - prediction); when
-    // the next state then fits the received past without any flag, the offset persisted and is
-    // latched: subtracted from the channel from now on, its past included. A latched channel that
-    // is flagged while its value as received fits the prediction again is unlatched (it ended).
-    const float kOnset = 3.0f;  // "strong": a flagged channel's score over 3x its threshold
-    auto strong_flag = [&](int j) {
-      return ws.flags[static_cast<size_t>(j)] &&
-             ws.scores(j) > kOnset * std::max(g.stats[static_cast<size_t>(j)].threshold, 1e-3f);
-    };
-    int latched = 0, strong = 0;
-    for (int j = 0; j < od; ++j) {
-      const float raw = missing(j) ? 0.0f : corrected(j) + st.bias(j);
-      if (st.bias(j) != 0.0f && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
-          std::abs(raw - ws.pred(j)) < 0.5f * std::abs(st.bias(j)))
-        st.bias(j) = 0.0f;  // ended (this state's flag stands: it was judged with the offset removed)
-      if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j)) {
-        st.bias(j) = st.onset(j);
-        st.past_obs(0, j) -= st.bias(j);  // the onset state, the newest in the window (this one follows)
-      }
-      latched += st.bias(j) != 0.0f;
-      strong += strong_flag(j);
-    }
-    const bool localised = latch_offsets_ && strong >= 1 && strong <= 2 && latched == 0;
-    for (int j = 0; j < od; ++j) {
-      const bool onset = localised && strong_flag(j) && !missing(j);
-      st.onset(j) = onset ? corrected(j) - ws.pred(j) : 0.0f;
-    }
-    int flagged = 0;
-    for (int j = 0; j < od; ++j) {
-      const bool offset = st.bias(j) != 0.0f;
-      const bool flag = ws.flags[static_cast<size_t>(j)] || offset;
-      out.scores(j) = ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : ws.scores(j);
-      out.flags[static_cast<size_t>(j)] = flag;
-      flagged += flag;
-      if (flag && (repair_ || !std::isfinite(obs(j))))
-        out.repaired(j) = (ws.flags[static_cast<size_t>(j)] ? feats(0, j) : corrected(j)) * g.scale_std(j) + g.scale_mean(j);
-    }
-    out.flagged = flagged;
-    // shift the window: newest past row first
-    for (int r = w - 2; r >= 1; --r) {
-      st.past_obs.row(r) = st.past_obs.row(r - 1);
-      st.past_rep.row(r) = st.past_rep.row(r - 1);
-    }
-    // the window keeps the observation as received (a missing channel: its repair), the regime
-    // the thresholds were calibrated in; feeding repairs back would let one false alarm breed
-    // the next. The repaired copy is only the alternative past above.
-    for (int j = 0; j < od; ++j) {
-      st.past_obs(0, j) = missing(j) ? feats(0, j) : corrected(j);
-      st.past_rep(0, j) = ws.flags[static_cast<size_t>(j)] ? feats(0, j) : st.past_obs(0, j);
-    }
-    // rows of the window that hold a repair: this one (if flagged) and the older ones still inside
-    st.past_repaired = count > 0 ? w - 1 : std::max(0, st.past_repaired - 1);
-    ++st.filled;
+    count =
+        gcan_.diagnose_in_better_past(st.feats, st.past_repaired > 0 ? &st.feats_alt : nullptr, mask_full_, kGroupObs,
+                                      st.ws, st.ws_alt, &alt, st.past_repaired > 0 ? after_repair_factor_ : 1.0f);
   } else {
-    for (int j = 0; j < od; ++j)
-      if (!std::isfinite(obs(j))) out.repaired(j) = meta_.obs_mean(j);
+    std::fill(st.ws.flags.begin(), st.ws.flags.end(), 0);
+    st.ws.scores.setZero();
   }
+  if (first && any_missing) {  // keep the missing channels' repairs only (no alternative past yet: st.feats, st.ws)
+    count = 0;
+    for (int j = 0; j < n; ++j) {
+      uint8_t& f = st.ws.flags[static_cast<size_t>(j)];
+      if (f && !st.ws.forced[static_cast<size_t>(j)]) {
+        if (j < od) st.feats(0, j) = corrected(st, obs, j);
+        f = 0;
+      }
+      count += f;
+    }
+  }
+  return count;
+}
+
+// Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that
+// holds it too: only its onset is inconsistent. A strong flag on one or two channels (score over
+// kOnsetFactor x threshold) marks a candidate onset with the offset seen (value - prediction);
+// when the next state then fits the received past without any flag, the offset persisted and is
+// latched: subtracted from the channel from now on, its past included. A latched channel that is
+// flagged while its value as received fits the prediction again is unlatched (it ended).
+void RcfdRuntime::track_offsets(RuntimeState& st, const Eigen::Ref<const VecF>& obs, const GcanWorkspace& ws,
+                                int count) const {
+  const Gcan& g = gcan_;
+  const int od = g.obs_dim();
+  auto missing = [&](int j) { return st.missing[static_cast<size_t>(j)] != 0; };
+  auto strong_flag = [&](int j) {
+    return ws.flags[static_cast<size_t>(j)] &&
+           ws.scores(j) > kOnsetFactor * std::max(g.stats[static_cast<size_t>(j)].threshold, kThresholdFloor);
+  };
+  int latched = 0, strong = 0;
+  for (int j = 0; j < od; ++j) {
+    const float raw = missing(j) ? 0.0f : corrected(st, obs, j) + st.bias(j);
+    if (st.bias(j) != 0.0f && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
+        std::abs(raw - ws.pred(j)) < kOffsetEndFraction * std::abs(st.bias(j)))
+      st.bias(j) = 0.0f;  // ended (this state's flag stands: it was judged with the offset removed)
+    if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j)) {
+      st.bias(j) = st.onset(j);
+      st.past_obs(0, j) -= st.bias(j);  // the onset state, the newest in the window (this one follows)
+    }
+    latched += st.bias(j) != 0.0f;
+    strong += strong_flag(j);
+  }
+  const bool localised = latch_offsets_ && strong >= 1 && strong <= kMaxOnsetChannels && latched == 0;
+  for (int j = 0; j < od; ++j) {
+    const bool onset = localised && strong_flag(j) && !missing(j);
+    st.onset(j) = onset ? corrected(st, obs, j) - ws.pred(j) : 0.0f;
+  }
+}
+
+void RcfdRuntime::write_output(const RuntimeState& st, const Eigen::Ref<const VecF>& obs, const MatF& feats,
+                               const GcanWorkspace& ws, RuntimeOutput& out) const {
+  const Gcan& g = gcan_;
+  int flagged = 0;
+  for (int j = 0; j < g.obs_dim(); ++j) {
+    const bool offset = st.bias(j) != 0.0f;
+    const bool flag = ws.flags[static_cast<size_t>(j)] || offset;
+    out.scores(j) = ws.forced[static_cast<size_t>(j)] ? std::numeric_limits<float>::infinity() : ws.scores(j);
+    out.flags[static_cast<size_t>(j)] = flag;
+    flagged += flag;
+    if (flag && (repair_ || !std::isfinite(obs(j))))
+      out.repaired(j) =
+          (ws.flags[static_cast<size_t>(j)] ? feats(0, j) : corrected(st, obs, j)) * g.scale_std(j) + g.scale_mean(j);
+  }
+  out.flagged = flagged;
+}
+
+void RcfdRuntime::shift_window(RuntimeState& st, const Eigen::Ref<const VecF>& obs, const MatF& feats,
+                               const GcanWorkspace& ws, int count) const {
+  const int od = gcan_.obs_dim(), w = gcan_.config().window;
+  // newest past row first
+  for (int r = w - 2; r >= 1; --r) {
+    st.past_obs.row(r) = st.past_obs.row(r - 1);
+    st.past_rep.row(r) = st.past_rep.row(r - 1);
+  }
+  // the window keeps the observation as received (a missing channel: its repair), the regime
+  // the thresholds were calibrated in; feeding repairs back would let one false alarm breed
+  // the next. The repaired copy is only the alternative past of the second opinion.
+  for (int j = 0; j < od; ++j) {
+    st.past_obs(0, j) = st.missing[static_cast<size_t>(j)] ? feats(0, j) : corrected(st, obs, j);
+    st.past_rep(0, j) = ws.flags[static_cast<size_t>(j)] ? feats(0, j) : st.past_obs(0, j);
+  }
+  // rows of the window that hold a repair: this one (if flagged) and the older ones still inside
+  st.past_repaired = count > 0 ? w - 1 : std::max(0, st.past_repaired - 1);
+  ++st.filled;
+}
+
+void RcfdRuntime::act(RuntimeState& st, RuntimeOutput& out) const {
   st.norm = ((out.repaired - meta_.obs_mean).array() / meta_.obs_std.array()).matrix();
   if (disentangle_) {
     vae_.causal_features(st.norm, out.causal);
@@ -280,6 +300,29 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
   if (has_gcan_) set_last_action(st, out.action);
 }
 
+void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, RuntimeOutput& out) const {
+  const int od = static_cast<int>(meta_.obs_names.size());
+  if (obs.size() != od) shape_error("RcfdRuntime::step observation", std::to_string(od) + " values", obs.size(), 1);
+  out.repaired = obs;
+  out.flagged = 0;
+  std::fill(out.flags.begin(), out.flags.end(), 0);
+  if (has_gcan_) {
+    receive(st, obs);
+    normalise(st, obs);
+    bool alt = false;
+    const int count = diagnose(st, obs, alt);
+    const MatF& feats = alt ? st.feats_alt : st.feats;
+    const GcanWorkspace& ws = alt ? st.ws_alt : st.ws;
+    track_offsets(st, obs, ws, count);
+    write_output(st, obs, feats, ws, out);
+    shift_window(st, obs, feats, ws, count);
+  } else {
+    for (int j = 0; j < od; ++j)
+      if (!std::isfinite(obs(j))) out.repaired(j) = meta_.obs_mean(j);
+  }
+  act(st, out);
+}
+
 void RcfdRuntime::set_last_action(RuntimeState& st, const Eigen::Ref<const VecF>& action) const {
   if (!has_gcan_) return;
   const int od = gcan_.obs_dim(), ad = gcan_.act_dim();
@@ -290,7 +333,8 @@ void RcfdRuntime::set_last_action(RuntimeState& st, const Eigen::Ref<const VecF>
     st.last_action_step = st.filled;
   }
   for (int j = 0; j < ad; ++j)
-    st.past_act(0, j) = std::clamp((action(j) - gcan_.scale_mean(od + j)) / gcan_.scale_std(od + j), -10.0f, 10.0f);
+    st.past_act(0, j) =
+        std::clamp((action(j) - gcan_.scale_mean(od + j)) / gcan_.scale_std(od + j), -kFeatureClip, kFeatureClip);
 }
 
 }  // namespace rcfd

@@ -33,17 +33,20 @@
 // probability `false_alarm`. Repair: flagged channels are predicted again from the unflagged
 // ones only, and x_j <- x_j + alpha_j (x^_j - x_j), alpha_j fitted by least squares on held-out
 // data with synthetic corruption.
+//
+// The GCAN's other rooms: its calibration (calibration.h), training (gcan_training.h), the
+// inverse-dynamics action check (action_check.h), the offline repair of a dataset (repair.h) and
+// its metrics (repair_metrics.h), the episode structure of a log (episode_index.h) and the graph
+// of one of its transitions (transition_graph.h); the constants in constants.h.
 #pragma once
 
-#include "rcfd_core/data/corrupt.h"
-#include "rcfd_core/data/dataset.h"
 #include "rcfd_core/nn/layers.h"
-#include "rcfd_core/optim/optim.h"
+#include "rcfd_core/rcfd/action_check.h"
+#include "rcfd_core/rcfd/constants.h"
 
-#include <atomic>
-#include <functional>
 #include <map>
 #include <string>
+#include <vector>
 
 namespace rcfd {
 
@@ -69,49 +72,12 @@ struct GcanConfig {
   double holdout = 0.1;       // fraction of episodes held out for statistics and calibration
 };
 
-/// The thresholds were calibrated on states whose past is clean. A past that holds a repair (or
-/// the corruption it repaired) predicts the state after it less well: with the shipped Hopper
-/// bundle under the paper's random attack, 39 % of the clean states right after a corrupted one
-/// were flagged against 0.6 % elsewhere. Such a state is judged with its element and channel
-/// thresholds scaled by this factor (the runtime's default, RcfdRuntime::set_after_repair_factor,
-/// and the GCAN-alone offline repair); chosen on `rcfd eval --obs-noise` runs (README).
-constexpr float kAfterRepairThresholdFactor = 2.0f;
-
 /// One channel's calibration.
 struct GcanChannelStats {
   float err_median = 0, err_iqr = 1, edge_median = 0, edge_iqr = 1;
   float threshold = 3;  // flags the channel's element on its own
   float low = 1;        // inside a flagged element, the channel is repaired above this
   float alpha = 1;      // repair weight
-};
-
-/// Inverse-dynamics check of logged actions (offline repair only; the runtime knows its own
-/// commands). The GCAN predicts an action from per-channel embeddings summed over the graph, which
-/// cannot form the products of state variables that inverse dynamics needs: on the HalfCheetah
-/// log its action detection reached F1 0.30 where least squares on quadratic features of
-/// (s, s' - s) reaches about 0.85 (README). a_k is predicted by least squares (ridge) on
-/// [1, z, upper triangle of z z^T], z = ((s_k - mean) / std, (s_{k+1} - s_k) / std_delta), fitted on
-/// the training transitions; a channel is flagged when |a^ - a| exceeds a fence on the held-out
-/// residuals of certified states (as the GCAN's, the spread comes from the lower half, which
-/// corruption barely moves; with a Laplace tail, heavier than a half-normal's), and a
-/// flagged transition's channels above `low` take a^. Whether it replaces the GCAN's action
-/// diagnosis is decided on held-out transitions with synthetic random corruption (U[-1, 1] action
-/// std per dimension): the detector with the larger recall minus false-alarm rate is used.
-struct ActionCheck {
-  VecF s_mean, s_std, d_std;     // per observation channel
-  MatF weights;                  // features x act_dim
-  VecF a_lo, a_hi;               // per action channel: the log's range (repairs are clipped to it)
-  VecF median, threshold, low;   // per action channel, on |a^ - a|
-  double check_recall = 0, check_false_alarm = 0, gcan_recall = 0, gcan_false_alarm = 0;  // held-out
-  bool used = false;             // replaces the GCAN's action diagnosis offline
-  bool empty() const { return weights.size() == 0; }
-  int obs_dim() const { return static_cast<int>(s_mean.size()); }
-  static int feature_count(int obs_dim) { return 1 + 2 * obs_dim + obs_dim * (2 * obs_dim + 1); }
-  /// features of one transition into f (sized feature_count), then the prediction into a_hat
-  void predict(const float* s, const float* s_next, VecF& f, VecF& a_hat) const;
-  /// Flags (0/1 per action channel) of a transition with logged action a; returns whether any
-  /// channel is over its threshold; a_hat and the per-channel repair flags are left for the caller.
-  bool check(const float* s, const float* s_next, const float* a, VecF& f, VecF& a_hat, std::vector<uint8_t>& repair) const;
 };
 
 /// Channel groups (elements): observation channels, action channels, the reward.
@@ -156,8 +122,8 @@ class Gcan {
   /// GDN's robust score of channel j for a prediction error and an edge deviation.
   float channel_score(int j, float err, float dev) const {
     const auto& s = stats[static_cast<size_t>(j)];
-    return (err - s.err_median) / (s.err_iqr + 0.01f) +
-           static_cast<float>(cfg_.edge_weight) * (dev - s.edge_median) / (s.edge_iqr + 0.01f);
+    return (err - s.err_median) / (s.err_iqr + kIqrEpsilon) +
+           static_cast<float>(cfg_.edge_weight) * (dev - s.edge_median) / (s.edge_iqr + kIqrEpsilon);
   }
   /// Edges kept at diagnosis: no self-loops, and the reward never sends (the runtime does not
   /// know rewards).
@@ -184,9 +150,9 @@ class Gcan {
   /// in feats would be flagged (and no channel is forced) and alt holds the same rows with another
   /// past (the repaired one) that differs, it is scored in both, and diagnosed and repaired in the
   /// past it fits better: the lower sum over the asked elements' channels of score / threshold,
-  /// each clipped to [0, 10]; a tie keeps feats. A clean state after a true corruption is then
-  /// cleared by the repaired past, one after a false alarm by the received past, and a corrupted
-  /// state stays flagged under both. The result lies in (alt, ws_alt) when *used_alt, else in
+  /// each clipped to [0, kMisfitRatioClip]; a tie keeps feats. A clean state after a true
+  /// corruption is then cleared by the repaired past, one after a false alarm by the received
+  /// past, and a corrupted state stays flagged under both. The result lies in (alt, ws_alt) when *used_alt, else in
   /// (feats, ws). Allocation-free once both workspaces are sized.
   int diagnose_in_better_past(MatF& feats, MatF* alt, const MatF& mask, unsigned groups, GcanWorkspace& ws,
                               GcanWorkspace& ws_alt, bool* used_alt, float threshold_factor = 1.0f) const;
@@ -200,11 +166,26 @@ class Gcan {
   MatF prior_a, prior_b;                // Beta(alpha, beta) per edge
   ActionCheck action_check;             // empty in bundles written before it existed
 
-  void save(Bundle& b) const;  // tensors "gcan.*" and metadata "rcfd.gcan.*"
+  /// Writes the parameters and the calibration: tensors "gcan.*" and metadata "rcfd.gcan.*".
+  /// Leaves the GCAN as it is (a frozen one stays frozen).
+  void save(Bundle& b) const;
   static Gcan load(const Bundle& b);
 
  private:
   void build(uint64_t seed);
+  // the channels [group_begin, group_end) of element grp (0 observation, 1 action, 2 reward)
+  int group_begin(int grp) const { return grp == 0 ? 0 : grp == 1 ? obs_dim_ : obs_dim_ + act_dim_; }
+  int group_end(int grp) const { return grp == 0 ? obs_dim_ : grp == 1 ? obs_dim_ + act_dim_ : n_; }
+  // ratio_of for the channel scores `scores`
+  float element_ratio(int grp, const VecF& scores, float threshold_factor) const;
+  // diagnose_in_better_past's comparison: the sum over the asked elements' channels of
+  // score / threshold, each clipped to [0, kMisfitRatioClip]
+  float misfit(unsigned groups, const GcanWorkspace& w) const;
+  // the element among the candidates (GcanGroup bits) that is furthest over its thresholds (a
+  // forced channel puts its element first), or -1 when none is over
+  int worst_element(unsigned candidates, const GcanWorkspace& w, float threshold_factor) const;
+  // flags element grp's channels of the scores in w and repairs them in feats; returns how many
+  int repair_element(MatF& feats, const MatF& base_mask, int grp, GcanWorkspace& w) const;
   GcanConfig cfg_;
   int obs_dim_ = 0, act_dim_ = 0, n_ = 0;
   std::vector<std::string> obs_names_;
@@ -214,62 +195,5 @@ class Gcan {
   Mlp out_;
   MatF tile_, eye_, prior_am1_, prior_bm1_;  // constants for the batch graph
 };
-
-/// Per-transition windows of a dataset: prev[i] is the index of the previous transition of the
-/// same episode (or -1).
-std::vector<int64_t> previous_index(const Dataset& d);
-
-struct GcanTrainReport {
-  int64_t steps = 0;
-  double seconds = 0, final_loss = 0, final_pred_loss = 0, dag = 0;
-  size_t calibration_samples = 0;
-  size_t train_certified = 0;  // > 0: trained on this many transitions certified clean by duplicates
-  bool calibration_clean = false;  // calibrated on transitions whose two copies of the state agree
-  double action_check_r2 = 0;      // held-out R^2 of the inverse-dynamics prediction, mean over channels
-  std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
-};
-
-/// Trains a GCAN on a dataset (its own robust per-channel normalisation), then computes its
-/// held-out statistics, thresholds and repair weights.
-Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed,
-                GcanTrainReport* report = nullptr, const std::function<void(int64_t, double)>& progress = {},
-                const std::atomic<bool>* stop = nullptr);
-
-/// What a diagnosis pass found and changed, per element.
-struct DetectionCounts {
-  std::string element;      // observation, next_observation, action, reward
-  size_t checked = 0, flagged = 0, channels_repaired = 0;
-  // with ground truth
-  bool has_truth = false;
-  size_t truth = 0, tp = 0, fp = 0, fn = 0;
-  double precision = 0, recall = 0, f1 = 0;
-  double rmse_before = 0, rmse_after = 0;  // over truly corrupted entries, normalised units
-  size_t channel_tp = 0, channel_fp = 0, channel_fn = 0;
-  double channel_f1 = 0;
-};
-
-struct RepairReport {
-  std::vector<DetectionCounts> elements;
-  std::string json() const;
-};
-
-/// Diagnoses and repairs a dataset in episode order, returning the repaired copy. With `truth`, fills precision/recall/F1 and repair errors.
-///
-/// duplicates: a transition log stores every state twice, as one transition's next observation
-/// and the next transition's observation. Two copies that agree bit for bit are clean (random or
-/// adversarial noise would make them differ); when they differ the GCAN decides which one fits
-/// the dynamics worse, and that one takes the other's value (or both are repaired when neither
-/// fits); the context of each step (its past) then holds the decided states. false: every copy
-/// is judged by the GCAN alone, as at runtime, in a context of logged values (the calibration's
-/// regime: GCAN repairs are not accurate enough to feed back without one false alarm breeding
-/// the next).
-///
-/// action_check (with duplicates): where g.action_check was chosen over the GCAN's action
-/// diagnosis at training (ActionCheck::used), it judges the actions of the transitions whose two
-/// states are known exactly (copies that agree, or a corrupted copy replaced by the clean one);
-/// the GCAN judges the others. false: the GCAN judges every action.
-Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report,
-                       const std::vector<CorruptionEntry>* truth = nullptr, bool duplicates = true,
-                       bool action_check = true);
 
 }  // namespace rcfd

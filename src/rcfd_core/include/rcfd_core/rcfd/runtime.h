@@ -3,7 +3,12 @@
 //
 // The model is const and shared; each stream of observations owns a RuntimeState (the window of
 // repaired past observations and the scratch space). After make_state(), step() performs no heap
-// allocation (test_rcfd proves it by counting malloc calls).
+// allocation (test_no_alloc proves it by counting malloc calls).
+//
+// step() runs in phases: receive (which channels are missing: NaN, infinite or stuck), normalise
+// (the GCAN's graph of the observation and its window), diagnose (with a second opinion against
+// the repaired past), track offsets (set_latch_offsets), write the output (the repaired
+// observation), shift the window, act.
 //
 // The GCAN sees the observation s(t) as the state that followed the last action a(t-1), with the
 // repaired s(t-1), s(t-2)... as its past (the reward is never a sender, so it is not needed). A
@@ -11,7 +16,7 @@
 #pragma once
 
 #include "rcfd_core/rcfd/gcan.h"
-#include "rcfd_core/serving/policy.h"
+#include "rcfd_core/data/policy_bundle.h"
 #include "rcfd_core/rcfd/rcfd.h"
 
 #include <algorithm>
@@ -40,6 +45,9 @@ struct RuntimeState {
   // bit for bit (stuck-channel check)
   VecF last_obs;
   std::vector<int> repeats;
+  // per observation channel, this step: missing (NaN, infinite or stuck), hidden from the
+  // diagnosis and predicted from the others
+  std::vector<uint8_t> missing;
   // persistent offsets (normalised units; 0: none): an offset latched on a channel is subtracted
   // from its values until they fit without it again; it survives episode resets (a sensor's bias
   // is not the episode's). onset: the offset a strong, localised flag saw in the last state
@@ -60,7 +68,8 @@ struct RuntimeOutput {
 
 /// An RCFD model bundle: encoder, SCM, decoder and policy, the GCAN with its calibration when
 /// given, channel names and normalisation from meta (its kind becomes "rcfd").
-Bundle make_rcfd_bundle(PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan, std::map<std::string, std::string> extra = {});
+Bundle make_rcfd_bundle(PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
+                        std::map<std::string, std::string> extra = {});
 
 /// Writes make_rcfd_bundle(...) to path (atomic).
 void save_rcfd_bundle(const std::string& path, PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
@@ -98,11 +107,12 @@ class RcfdRuntime {
   /// a channel whose value repeats bit for bit over n messages in a row while another channel
   /// changes is taken as stuck and treated like a missing one (predicted from the others); 0 or 1
   /// turns the check off (a sensor that quantises, e.g. an encoder at low speed, may repeat values);
-  /// a velocity repeating at the observation's clipping bound (hopper, walker2d: 10) is saturated
+  /// a velocity repeating at the observation's clipping bound (hopper, walker2d:
+  /// MujocoEnv::kVelocityClip) is saturated
   void set_stuck_after(int n) { stuck_after_ = n; }
   int stuck_after() const { return stuck_after_; }
   /// Persistent offsets (off by default). A bias fits a window that holds the same bias; only its
-  /// onset is inconsistent. On: a strong flag (score over 3x threshold) on one or two channels
+  /// onset is inconsistent. On: a strong flag (score over kOnsetFactor x threshold) on one or two channels
   /// whose next state fits the received past is taken as the onset of an offset, which is then
   /// subtracted (and the channel reported as repaired) until the values fit without it again; it
   /// survives episode resets. The risk: a strong false alarm followed by a fitting state latches
@@ -111,7 +121,7 @@ class RcfdRuntime {
   void set_latch_offsets(bool on) { latch_offsets_ = on; }
   /// the factor on the thresholds while the window holds a repair (kAfterRepairThresholdFactor;
   /// 1 judges those states like any other)
-  void set_after_repair_factor(float f) { after_repair_factor_ = std::max(f, 1e-3f); }
+  void set_after_repair_factor(float f) { after_repair_factor_ = std::max(f, kMinThresholdFactor); }
   float after_repair_factor() const { return after_repair_factor_; }
   bool latch_offsets() const { return latch_offsets_; }
   bool has_gcan() const { return has_gcan_; }
@@ -124,6 +134,26 @@ class RcfdRuntime {
 
  private:
   void load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected);
+  // the phases of step() (with a GCAN), in order:
+  // channel j as received, normalised, less its latched offset, clipped
+  float corrected(const RuntimeState& st, const Eigen::Ref<const VecF>& obs, int j) const;
+  // the stuck-channel check; st.missing
+  void receive(RuntimeState& st, const Eigen::Ref<const VecF>& obs) const;
+  // the graph of obs and the window into st.feats (and st.feats_alt with the repaired past)
+  void normalise(RuntimeState& st, const Eigen::Ref<const VecF>& obs) const;
+  // diagnoses and repairs the observation; returns how many channels were repaired, and in alt
+  // whether the result lies in (st.feats_alt, st.ws_alt) rather than (st.feats, st.ws)
+  int diagnose(RuntimeState& st, const Eigen::Ref<const VecF>& obs, bool& alt) const;
+  // latches and ends persistent offsets (set_latch_offsets) from the diagnosis in ws
+  void track_offsets(RuntimeState& st, const Eigen::Ref<const VecF>& obs, const GcanWorkspace& ws, int count) const;
+  // scores, flags and the repaired observation (raw units) into out
+  void write_output(const RuntimeState& st, const Eigen::Ref<const VecF>& obs, const MatF& feats,
+                    const GcanWorkspace& ws, RuntimeOutput& out) const;
+  // the observation becomes the newest row of the window
+  void shift_window(RuntimeState& st, const Eigen::Ref<const VecF>& obs, const MatF& feats, const GcanWorkspace& ws,
+                    int count) const;
+  // (with or without a GCAN) causal features and the action from out.repaired; remembers the action
+  void act(RuntimeState& st, RuntimeOutput& out) const;
   PolicyMeta meta_;
   bool has_gcan_ = false, disentangle_ = true, repair_ = true;
   int stuck_after_ = 3;

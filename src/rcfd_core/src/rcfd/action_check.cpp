@@ -1,0 +1,202 @@
+// rcfd_core: the inverse-dynamics action check (see action_check.h).
+#include "rcfd_core/rcfd/action_check.h"
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/rcfd/robust_stats.h"
+#include "rcfd_core/rcfd/transition_graph.h"
+
+#include <Eigen/Cholesky>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace rcfd {
+
+void ActionCheck::predict(const float* s, const float* s_next, VecF& f, VecF& a_hat) const {
+  const int od = obs_dim(), m = 2 * od;
+  f.resize(feature_count(od));
+  f(0) = 1.0f;
+  for (int j = 0; j < od; ++j) {
+    f(1 + j) = (s[j] - s_mean(j)) / s_std(j);
+    f(1 + od + j) = (s_next[j] - s[j]) / d_std(j);
+  }
+  int k = 1 + m;
+  for (int i = 0; i < m; ++i)
+    for (int j = i; j < m; ++j) f(k++) = f(1 + i) * f(1 + j);
+  a_hat.noalias() = weights.transpose() * f;
+}
+
+bool ActionCheck::check(const float* s, const float* s_next, const float* a, VecF& f, VecF& a_hat,
+                        std::vector<uint8_t>& repair) const {
+  predict(s, s_next, f, a_hat);
+  const int ad = static_cast<int>(a_hat.size());
+  repair.assign(static_cast<size_t>(ad), 0);
+  bool any = false;
+  for (int j = 0; j < ad; ++j) any = any || std::abs(a_hat(j) - a[j]) > threshold(j);
+  if (any)
+    for (int j = 0; j < ad; ++j) repair[static_cast<size_t>(j)] = std::abs(a_hat(j) - a[j]) > low(j);
+  return any;
+}
+
+namespace {
+
+// the normalisation of the state and of its change over one step, on the training transitions,
+// and the log's action range
+void fit_normalisation(ActionCheck& ac, const Dataset& d, const std::vector<Eigen::Index>& fit_idx) {
+  const int od = d.obs_dim();
+  ac.s_mean = VecF::Zero(od);
+  VecF s2 = VecF::Zero(od), dm = VecF::Zero(od), d2 = VecF::Zero(od);
+  for (Eigen::Index i : fit_idx) {
+    const VecF x = d.obs.col(i), dx = d.next_obs.col(i) - d.obs.col(i);
+    ac.s_mean += x;
+    s2 += x.cwiseProduct(x);
+    dm += dx;
+    d2 += dx.cwiseProduct(dx);
+  }
+  const float cnt = static_cast<float>(fit_idx.size());
+  ac.s_mean /= cnt;
+  ac.s_std = (s2 / cnt - ac.s_mean.cwiseProduct(ac.s_mean)).cwiseMax(0.0f).cwiseSqrt().cwiseMax(kActionCheckStdFloor);
+  dm /= cnt;
+  ac.d_std = (d2 / cnt - dm.cwiseProduct(dm)).cwiseMax(0.0f).cwiseSqrt().cwiseMax(kActionCheckStdFloor);
+  ac.a_lo = d.act.rowwise().minCoeff();
+  ac.a_hi = d.act.rowwise().maxCoeff();
+}
+
+// ridge least squares through the normal equations, accumulated in blocks
+void fit_weights(ActionCheck& ac, const Dataset& d, const std::vector<Eigen::Index>& idx) {
+  const int ad = d.act_dim(), nf = ActionCheck::feature_count(d.obs_dim());
+  VecF f, a_hat;
+  MatD gram = MatD::Zero(nf, nf), rhs = MatD::Zero(nf, ad);
+  constexpr Eigen::Index kBlock = 2048;
+  MatD fb(nf, kBlock), ab(ad, kBlock);
+  for (size_t start = 0; start < idx.size(); start += kBlock) {
+    const Eigen::Index len = static_cast<Eigen::Index>(std::min<size_t>(kBlock, idx.size() - start));
+    for (Eigen::Index c = 0; c < len; ++c) {
+      const Eigen::Index i = idx[start + static_cast<size_t>(c)];
+      ac.predict(d.obs.col(i).data(), d.next_obs.col(i).data(), f, a_hat);
+      fb.col(c) = f.cast<double>();
+      ab.col(c) = d.act.col(i).cast<double>();
+    }
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(fb.leftCols(len));
+    rhs.noalias() += fb.leftCols(len) * ab.leftCols(len).transpose();
+  }
+  gram.triangularView<Eigen::StrictlyUpper>() = gram.transpose();
+  gram.diagonal().array() += kActionCheckRidge * gram.diagonal().mean();
+  ac.weights = gram.ldlt().solve(rhs).cast<float>();
+}
+
+VecF mean_action(const Dataset& d, const std::vector<Eigen::Index>& idx) {
+  VecF amean = VecF::Zero(d.act_dim());
+  for (Eigen::Index i : idx) amean += d.act.col(i);
+  amean /= static_cast<float>(idx.size());
+  return amean;
+}
+
+// The fences on the held-out residuals (their actions may be corrupted: the fence reads the
+// spread from the lower half); returns the held-out R^2, the mean over channels.
+double calibrate_fences(ActionCheck& ac, const Dataset& d, const std::vector<Eigen::Index>& calib_idx,
+                        const VecF& amean, double f_alarm) {
+  const int ad = d.act_dim();
+  VecF f, a_hat;
+  std::vector<std::vector<float>> res(static_cast<size_t>(ad));
+  std::vector<double> sse(static_cast<size_t>(ad), 0.0), sst(static_cast<size_t>(ad), 0.0);
+  for (Eigen::Index i : calib_idx) {
+    ac.predict(d.obs.col(i).data(), d.next_obs.col(i).data(), f, a_hat);
+    for (int j = 0; j < ad; ++j) {
+      const float r = a_hat(j) - d.act(j, i);
+      res[static_cast<size_t>(j)].push_back(std::abs(r));
+      sse[static_cast<size_t>(j)] += double(r) * r;
+      sst[static_cast<size_t>(j)] += double(d.act(j, i) - amean(j)) * (d.act(j, i) - amean(j));
+    }
+  }
+  ac.median = VecF::Zero(ad);
+  ac.threshold = VecF::Zero(ad);
+  ac.low = VecF::Zero(ad);
+  double r2 = 0;
+  for (int j = 0; j < ad; ++j) {
+    auto& x = res[static_cast<size_t>(j)];
+    const float med = quantile_of(x, 0.5);
+    ac.median(j) = med;
+    // contacts give the residuals a heavier tail than a half-normal's (on the HalfCheetah log a
+    // Gaussian fence flagged 25 % of the clean held-out actions): a Laplace fence, |r| ~ Exp(b),
+    // Q50 - Q25 = b ln(3/2), q-quantile -b ln(1 - q)
+    const float b = (med - quantile_of(x, 0.25)) / static_cast<float>(std::log(kLaplaceQuartileRatio));
+    ac.threshold(j) = -b * static_cast<float>(std::log(kFalseAlarmSplit * f_alarm / ad));
+    ac.low(j) = -b * static_cast<float>(std::log(kActionCheckLowTail));
+    r2 += (sst[static_cast<size_t>(j)] > 0 ? 1 - sse[static_cast<size_t>(j)] / sst[static_cast<size_t>(j)] : 0) / ad;
+  }
+  return r2;
+}
+
+// the two detectors on the held-out transitions, as logged and with synthetic corruption: fills
+// the check's and the GCAN's held-out recall and false-alarm rates and decides ActionCheck::used
+void compare_with_gcan(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& calib_idx, const VecF& amean,
+                       const EpisodeIndex& idx, uint64_t seed) {
+  ActionCheck& ac = g.action_check;
+  const int od = d.obs_dim(), ad = d.act_dim();
+  VecF astd = VecF::Zero(ad);
+  for (Eigen::Index i : calib_idx) astd += (d.act.col(i) - amean).cwiseAbs2();
+  astd = (astd / static_cast<float>(calib_idx.size())).cwiseSqrt();
+  Rng rng(derive_seed(seed, SeedPurpose::kActionCheck));
+  const int n = g.nodes(), w = g.config().window;
+  MatF feats(w + 1, n), full = g.edge_mask(), act = d.act;
+  GcanWorkspace ws;
+  VecF f, a_hat;
+  std::vector<uint8_t> rep_flags;
+  size_t cf = 0, cr = 0, gf = 0, gr = 0;
+  for (Eigen::Index i : calib_idx) {
+    for (int pass = 0; pass < 2; ++pass) {
+      if (pass == 1)
+        for (int j = 0; j < ad; ++j)
+          act(j, i) = d.act(j, i) + static_cast<float>(rng.uniform(-kActionCheckNoise, kActionCheckNoise)) * astd(j);
+      const bool c = ac.check(d.obs.col(i).data(), d.next_obs.col(i).data(), act.col(i).data(), f, a_hat, rep_flags);
+      fill_graph(g, d.next_obs, i, i, d.obs, act, d.rew, idx, feats);
+      std::fill(ws.forced.begin(), ws.forced.end(), 0);
+      g.diagnose(feats, full, kGroupAct, ws);
+      bool gflag = false;
+      for (int j = od; j < od + ad; ++j) gflag = gflag || ws.flags[static_cast<size_t>(j)];
+      (pass == 0 ? cf : cr) += c;
+      (pass == 0 ? gf : gr) += gflag;
+    }
+    act.col(i) = d.act.col(i);
+  }
+  const double h = static_cast<double>(calib_idx.size());
+  ac.check_false_alarm = cf / h;
+  ac.check_recall = cr / h;
+  ac.gcan_false_alarm = gf / h;
+  ac.gcan_recall = gr / h;
+  ac.used = ac.check_recall - ac.check_false_alarm > ac.gcan_recall - ac.gcan_false_alarm;
+}
+
+}  // namespace
+
+double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
+                        const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed) {
+  ActionCheck& ac = g.action_check;
+  const int ad = d.act_dim(), nf = ActionCheck::feature_count(d.obs_dim());
+  if (fit_idx.size() < kActionCheckSamplesPerFeature * static_cast<size_t>(nf) ||
+      calib_idx.size() < kActionCheckMinCalibration) {
+    ac = ActionCheck{};  // too little data for the fit: the GCAN alone judges actions
+    return 0.0;
+  }
+  fit_normalisation(ac, d, fit_idx);
+  // (a second fit without the transitions the first one flags found more corrupted actions, F1
+  // 0.851 -> 0.881 on the HalfCheetah action log, but its tighter bulk left the contact tail further
+  // out: clean actions flagged 4,450 -> 6,052 on the observation log, 3,864 -> 7,286 on Hopper's)
+  fit_weights(ac, d, fit_idx);
+  const VecF amean = mean_action(d, calib_idx);
+  const double r2 = calibrate_fences(ac, d, calib_idx, amean, g.config().false_alarm);
+  compare_with_gcan(g, d, calib_idx, amean, idx, seed);
+  if (std::getenv("RCFD_GCAN_DEBUG")) {
+    std::fprintf(stderr, "action check: R2 %.3f, held-out recall %.3f false alarms %.3f; GCAN recall %.3f false alarms %.3f; used %d\n",
+                 r2, ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm, ac.used);
+    for (int j = 0; j < ad; ++j)
+      std::fprintf(stderr, "  action %d median %.4f threshold %.4f low %.4f\n", j, ac.median(j), ac.threshold(j), ac.low(j));
+  }
+  return r2;
+}
+
+}  // namespace rcfd

@@ -1,0 +1,200 @@
+// The GCAN on a linear system with a known answer: detection and repair of random corruption
+// (with and without the duplicate-state check), the false-alarm rate on clean data, bundle round
+// trips, replaced rewards, the inverse-dynamics action check; the repair's metrics on a hand-made
+// case.
+#include "gcan_fixtures.h"
+
+#include <rcfd_core/rcfd/repair.h>
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+using namespace rcfd;
+using rcfd_test::corrupted_linear_log;
+using rcfd_test::corrupted_obs;
+using rcfd_test::element;
+using rcfd_test::round_trip;
+using rcfd_test::small_gcan;
+using rcfd_test::trained_gcan;
+
+TEST(Gcan, LearnsTheLinearSystemAndFindsCorruptedObservations) {
+  const auto& c = corrupted_obs();
+  const Gcan& g = trained_gcan();
+  RepairReport model_only;
+  repair_dataset(g, c.data, &model_only, &c.truth, /*duplicates=*/false);
+  const auto& o = element(model_only, "observation");
+  std::printf("model only: %s\n", model_only.json().c_str());
+  EXPECT_GT(o.truth, 1000u);
+  // the GCAN alone judges each observation in a context of logged (possibly corrupted) values,
+  // and a flagged one again against the repaired past: it finds nearly every corrupted one and
+  // flags few clean ones that follow a corrupted one (precision 0.83 here; 0.57 without the
+  // second opinion)
+  EXPECT_GT(o.recall, 0.95);
+  EXPECT_GT(o.precision, 0.75);
+  EXPECT_LT(o.rmse_after, 0.9 * o.rmse_before) << "repair must move corrupted values towards the clean ones";
+  EXPECT_LT(element(model_only, "action").flagged, c.data.size() * 3 / 10);
+  // with the duplicate-state check almost every corrupted observation is found and restored
+  // exactly from its clean copy
+  RepairReport dup;
+  const Dataset fixed = repair_dataset(g, c.data, &dup, &c.truth, /*duplicates=*/true);
+  std::printf("duplicates: %s\n", dup.json().c_str());
+  const auto& od = element(dup, "observation");
+  EXPECT_GT(od.f1, 0.97) << "precision " << od.precision << " recall " << od.recall;
+  size_t exact = 0, total = 0;
+  for (const auto& r : c.truth) {
+    if (r.field != "observation") continue;
+    ++total;
+    exact += (fixed.obs.col(r.index) - c.clean.obs.col(r.index)).cwiseAbs().maxCoeff() == 0.0f;
+  }
+  EXPECT_GT(exact, total * 9 / 10);
+  EXPECT_LT(od.rmse_after, 0.9 * od.rmse_before);
+  EXPECT_LT(element(dup, "action").flagged, c.data.size() / 20);
+}
+
+TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
+  const Dataset clean = rcfd_test::linear_system_log(40, 100, 9);
+  GcanConfig cfg = small_gcan();
+  cfg.false_alarm = 0.02;
+  const Gcan g = train_gcan(clean, cfg, 4);
+  RepairReport r;
+  repair_dataset(g, clean, &r, nullptr, /*duplicates=*/false);
+  const double rate = double(element(r, "observation").flagged) / double(clean.size());
+  std::printf("clean: %s\n", r.json().c_str());
+  EXPECT_LT(rate, 0.08) << "false-alarm rate on clean data";
+}
+
+TEST(Gcan, BundleRoundTripPredictsIdentically) {
+  const Gcan& g = trained_gcan();
+  const Gcan h = round_trip(g, "gcan.rcfd");
+  MatF feats = MatF::Random(g.config().window + 1, g.nodes()), mask = MatF::Ones(g.nodes(), g.nodes());
+  GcanWorkspace w1, w2;
+  g.predict(feats, mask, w1);
+  h.predict(feats, mask, w2);
+  EXPECT_EQ((w1.pred - w2.pred).cwiseAbs().maxCoeff(), 0.0f);
+  for (int j = 0; j < g.nodes(); ++j) {
+    EXPECT_EQ(g.stats[j].threshold, h.stats[j].threshold);
+    EXPECT_EQ(g.stats[j].alpha, h.stats[j].alpha);
+  }
+  EXPECT_EQ(g.group_threshold[0], h.group_threshold[0]);
+}
+
+
+TEST(Gcan, FindsReplacedRewards) {
+  // rewards replaced by U[-30, 30] (the paper's random reward corruption) at rate 0.3: rewards
+  // cannot be certified from the log, so their threshold comes from the robust fence
+  const auto res = corrupted_linear_log(2, CorruptElement::kRew, 5);
+  const Gcan g = train_gcan(res.data, small_gcan(), 6);
+  RepairReport r;
+  repair_dataset(g, res.data, &r, &res.records, /*duplicates=*/true);
+  const auto& e = element(r, "reward");
+  std::printf("rewards: %s\n", r.json().c_str());
+  EXPECT_GT(e.precision, 0.9);
+  EXPECT_GT(e.recall, 0.6);
+  EXPECT_LT(e.rmse_after, e.rmse_before);
+}
+
+TEST(Gcan, InverseDynamicsCheckFindsCorruptedActions) {
+  // the linear system's action is fixed by its state change (v' = 0.9 v + 0.5 a + noise 0.005):
+  // least squares on (s, s' - s) recovers it almost exactly, so the check must find nearly every
+  // corrupted action (a + U[-1, 1] std), restore it closely, be chosen over the GCAN on held-out
+  // data, and survive a bundle round trip
+  const auto res = corrupted_linear_log(4, CorruptElement::kAct, 7);
+  GcanConfig cfg = small_gcan();
+  cfg.steps = 3000;
+  GcanTrainReport rep;
+  const Gcan g = train_gcan(res.data, cfg, 8, &rep);
+  const ActionCheck& ac = g.action_check;
+  ASSERT_FALSE(ac.empty());
+  std::printf("action check: R2 %.4f recall %.3f false alarms %.3f; GCAN %.3f %.3f\n", rep.action_check_r2,
+              ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm);
+  EXPECT_GT(rep.action_check_r2, 0.6) << "held-out R^2 against the logged (30 % corrupted) actions";
+  EXPECT_TRUE(ac.used);
+  RepairReport with, without;
+  const Dataset fixed = repair_dataset(g, res.data, &with, &res.records, /*duplicates=*/true);
+  repair_dataset(g, res.data, &without, &res.records, /*duplicates=*/true, /*action_check=*/false);
+  const auto& a = element(with, "action");
+  const auto& b = element(without, "action");
+  std::printf("with the check: %s\nGCAN only: %s\n", with.json().c_str(), without.json().c_str());
+  EXPECT_GT(a.recall, 0.85);  // 0.890: the noisier fit to 30 % corrupted targets misses the smallest
+  EXPECT_GT(a.precision, 0.9);
+  EXPECT_GT(a.f1, b.f1 + 0.1) << "the check must beat the GCAN's action diagnosis here";
+  EXPECT_LT(a.rmse_after, 0.3 * a.rmse_before);
+  // uncorrupted actions are mostly kept exactly
+  size_t kept = 0, clean_n = 0;
+  std::vector<uint8_t> hit(static_cast<size_t>(res.data.size()), 0);
+  for (const auto& r : res.records)
+    if (r.field == "action") hit[r.index] = 1;
+  for (Eigen::Index i = 0; i < fixed.size(); ++i) {
+    if (hit[static_cast<size_t>(i)]) continue;
+    ++clean_n;
+    kept += fixed.act.col(i) == res.data.act.col(i);
+  }
+  EXPECT_GT(kept, clean_n * 95 / 100);
+  // round trip: the same check, the same repair
+  Bundle bundle;
+  const Gcan h = round_trip(g, "gcan_action_check.rcfd", &bundle);
+  EXPECT_EQ(h.action_check.used, ac.used);
+  EXPECT_EQ((h.action_check.weights - ac.weights).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ((h.action_check.threshold - ac.threshold).cwiseAbs().maxCoeff(), 0.0f);
+  const Dataset again = repair_dataset(h, res.data, nullptr, nullptr, /*duplicates=*/true);
+  EXPECT_TRUE(again.act == fixed.act);
+  // a bundle written before the check existed loads without one, and the GCAN judges the actions
+  bundle.tensors.erase("gcan.action_check.weights");
+  const Gcan old = Gcan::load(bundle);
+  EXPECT_TRUE(old.action_check.empty());
+  RepairReport old_r;
+  repair_dataset(old, res.data, &old_r, &res.records, /*duplicates=*/true);
+  EXPECT_EQ(element(old_r, "action").flagged, b.flagged);
+}
+
+TEST(RepairMetrics, CountsFlagsAgainstTheRecords) {
+  // two observation channels, one action: nodes 0-1 observation, 2 action, 3 reward; the GCAN's
+  // scale is 1, so repair errors are in raw units
+  const Gcan g(GcanConfig{}, 2, 1, {}, 0);
+  Dataset d;
+  d.reset(2, 1, 3);
+  for (uint32_t t = 0; t < 3; ++t) d.push(VecF::Zero(2), VecF::Zero(1), 0.0f, VecF::Zero(2), false, false, 0, t);
+  d.obs(1, 0) = 3.0f;  // corrupted (clean 1), flagged and repaired exactly
+  d.obs(0, 1) = 1.5f;  // corrupted (clean 0.5), missed
+  Dataset out = d;
+  out.obs(1, 0) = 1.0f;
+  RepairFlags flags(d.size(), g.nodes());
+  flags.set(kElementObs, 0, 1);
+  flags.set(kElementObs, 2, 0);  // a false alarm
+  std::vector<CorruptionEntry> truth(2);
+  truth[0].index = 0;
+  truth[0].field = "observation";
+  truth[0].dims = {1};
+  truth[0].clean = {1.0f};
+  truth[1].index = 1;
+  truth[1].field = "observation";
+  truth[1].dims = {0};
+  truth[1].clean = {0.5f};
+  const RepairReport r = repair_report(g, d, out, flags, &truth);
+  ASSERT_EQ(r.elements.size(), 4u);
+  const DetectionCounts& o = element(r, "observation");
+  EXPECT_EQ(o.checked, 3u);
+  EXPECT_EQ(o.flagged, 2u);
+  EXPECT_EQ(o.channels_repaired, 2u);
+  EXPECT_EQ(o.truth, 2u);
+  EXPECT_EQ(o.tp, 1u);
+  EXPECT_EQ(o.fp, 1u);
+  EXPECT_EQ(o.fn, 1u);
+  EXPECT_DOUBLE_EQ(o.precision, 0.5);
+  EXPECT_DOUBLE_EQ(o.recall, 0.5);
+  EXPECT_DOUBLE_EQ(o.f1, 0.5);
+  EXPECT_DOUBLE_EQ(o.channel_f1, 0.5);
+  EXPECT_NEAR(o.rmse_before, std::sqrt((4.0 + 1.0) / 2), 1e-6);
+  EXPECT_NEAR(o.rmse_after, std::sqrt((0.0 + 1.0) / 2), 1e-6);
+  const DetectionCounts& a = element(r, "action");
+  EXPECT_EQ(a.flagged, 0u);
+  EXPECT_EQ(a.truth, 0u);
+  EXPECT_TRUE(a.has_truth);
+  EXPECT_NE(r.json().find("\"corrupted\""), std::string::npos);
+  // without records: counts only
+  const RepairReport plain = repair_report(g, d, out, flags, nullptr);
+  EXPECT_FALSE(element(plain, "observation").has_truth);
+  EXPECT_EQ(element(plain, "observation").flagged, 2u);
+  EXPECT_EQ(plain.json().find("\"corrupted\""), std::string::npos);
+}
