@@ -79,6 +79,39 @@ size_t compare(const rcfd::Dataset& d, const std::vector<rcfd_msgs::Transition>&
   return n;
 }
 
+// the raw log (what a `rosbag record joint_states rcfd/reward` would hold, in arrival order) and
+// the recorders' own counts of what they received (diagnostics, once a second)
+std::vector<ros::Subscriber> subscribe(ros::NodeHandle& nh, Recording& rec) {
+  std::vector<ros::Subscriber> subs;
+  auto wall = [] { return ros::Time(ros::WallTime::now().toSec()); };  // record time
+  subs.push_back(nh.subscribe<sensor_msgs::JointState>("joint_states", 1000, [&rec, wall](const sensor_msgs::JointState::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(rec.mu);
+    if (!rec.open) return;
+    rec.raw.write("joint_states", wall(), *m);
+    ++rec.raw_states;
+    rec.last_state = std::max(rec.last_state, m->header.stamp);
+  }));
+  subs.push_back(nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&rec, wall](const rcfd_msgs::StepReward::ConstPtr& m) {
+    std::lock_guard<std::mutex> l(rec.mu);
+    if (!rec.open) return;
+    rec.raw.write("rcfd/reward", wall(), *m);
+    ++rec.raw_rewards;
+    rec.last_reward = std::max(rec.last_reward, m->header.stamp);
+  }));
+  subs.push_back(nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&rec](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
+    for (const auto& st : m->status) {
+      const bool live = st.name == "recorder: recorder";
+      if (!live && st.name != "replay_recorder: recorder") continue;
+      std::lock_guard<std::mutex> l(rec.mu);
+      for (const auto& kv : st.values) {
+        if (kv.key == "states") (live ? rec.live_states : rec.replay_states) = std::stoull(kv.value);
+        if (kv.key == "rewards") (live ? rec.live_rewards : rec.replay_rewards) = std::stoull(kv.value);
+      }
+    }
+  }));
+  return subs;
+}
+
 }  // namespace
 
 TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
@@ -90,34 +123,7 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   Recording rec;
   rec.raw.open(raw_path, rosbag::bagmode::Write);
   rec.open = true;
-  auto wall = [] { return ros::Time(ros::WallTime::now().toSec()); };
-  // the raw log: what a `rosbag record joint_states rcfd/reward` would hold, in arrival order
-  auto js_sub = nh.subscribe<sensor_msgs::JointState>("joint_states", 1000, [&](const sensor_msgs::JointState::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(rec.mu);
-    if (!rec.open) return;
-    rec.raw.write("joint_states", wall(), *m);
-    ++rec.raw_states;
-    rec.last_state = std::max(rec.last_state, m->header.stamp);
-  });
-  auto rew_sub = nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&](const rcfd_msgs::StepReward::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(rec.mu);
-    if (!rec.open) return;
-    rec.raw.write("rcfd/reward", wall(), *m);
-    ++rec.raw_rewards;
-    rec.last_reward = std::max(rec.last_reward, m->header.stamp);
-  });
-  // the recorders' own counts of what they received (diagnostics, once a second)
-  auto diag_sub = nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
-    for (const auto& st : m->status) {
-      const bool live = st.name == "recorder: recorder";
-      if (!live && st.name != "replay_recorder: recorder") continue;
-      std::lock_guard<std::mutex> l(rec.mu);
-      for (const auto& kv : st.values) {
-        if (kv.key == "states") (live ? rec.live_states : rec.replay_states) = std::stoull(kv.value);
-        if (kv.key == "rewards") (live ? rec.live_rewards : rec.replay_rewards) = std::stoull(kv.value);
-      }
-    }
-  });
+  const std::vector<ros::Subscriber> subs = subscribe(nh, rec);
   ros::AsyncSpinner spinner(2);
   spinner.start();
   // every state and reward from here on reaches the raw log and the live recorder; then the sim's

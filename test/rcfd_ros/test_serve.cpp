@@ -26,6 +26,22 @@ std::string echo(const std::string& args) {
   const auto r = rcfd_test::run_command("timeout 30 rostopic echo -n 1 " + args + " 2>&1");
   return r.status == 0 ? r.out : "exit status " + std::to_string(r.status) + ": " + r.out;
 }
+// JointStates, each stamped after the last valid one: NaN, short arrays, a renamed joint; then a
+// valid state and one stamped before it; each with the problem its ERROR diagnostic names ("" for
+// the valid one)
+std::vector<std::pair<sensor_msgs::JointState, std::string>> bad_inputs() {
+  sensor_msgs::JointState nan = rcfd_test::hopper_state_with_nan_velocity();
+  sensor_msgs::JointState shortened = nan, renamed = nan, valid = nan, old = nan;
+  shortened.velocity = {0, 0, 0};
+  renamed.name[3] = "thigh";
+  valid.velocity[2] = 0.0;
+  shortened.header.stamp = nan.header.stamp + ros::Duration(0.01);
+  renamed.header.stamp = nan.header.stamp + ros::Duration(0.02);
+  valid.header.stamp = nan.header.stamp + ros::Duration(0.03);
+  old.header.stamp = nan.header.stamp + ros::Duration(0.025);
+  old.velocity[2] = 0.0;
+  return {{nan, "not finite"}, {shortened, "values for"}, {renamed, "missing"}, {valid, ""}, {old, "out-of-order"}};
+}
 }  // namespace
 
 TEST(Serve, ReturnsThroughRosEqualRcfdEval) {
@@ -110,28 +126,15 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
     return false;
   };
   EXPECT_TRUE(p.wait("the safe command after the input stopped", saw_safe, 3.0));
-  // bad inputs, each stamped after the last valid one: NaN, short arrays, a renamed joint; then a
-  // valid state and one stamped before it. Each: the safe command (or nothing), never NaN, and an
-  // ERROR on /diagnostics naming the problem.
-  sensor_msgs::JointState nan = rcfd_test::hopper_state_with_nan_velocity();
-  sensor_msgs::JointState shortened = nan, renamed = nan, valid = nan, old = nan;
-  shortened.velocity = {0, 0, 0};
-  renamed.name[3] = "thigh";
-  valid.velocity[2] = 0.0;
-  shortened.header.stamp = nan.header.stamp + ros::Duration(0.01);
-  renamed.header.stamp = nan.header.stamp + ros::Duration(0.02);
-  valid.header.stamp = nan.header.stamp + ros::Duration(0.03);
-  old.header.stamp = nan.header.stamp + ros::Duration(0.025);
-  old.velocity[2] = 0.0;
-  const std::vector<std::pair<const sensor_msgs::JointState*, std::string>> bad = {
-      {&nan, "not finite"}, {&shortened, "values for"}, {&renamed, "missing"}, {&valid, ""}, {&old, "out-of-order"}};
-  for (const auto& [msg, expected] : bad) {
+  // bad inputs. Each: the safe command (or nothing), never NaN, and an ERROR on /diagnostics
+  // naming the problem.
+  for (const auto& [msg, expected] : bad_inputs()) {
     {
       std::lock_guard<std::mutex> l(p.mu);
       p.commands.clear();
       statuses.clear();
     }
-    p.js.publish(*msg);
+    p.js.publish(msg);
     if (expected.empty()) {  // the valid one is answered by the policy
       EXPECT_TRUE(p.wait("an answer to a valid state", [&] { return !p.commands.empty(); }, 3.0));
       continue;

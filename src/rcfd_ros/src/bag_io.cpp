@@ -92,6 +92,45 @@ void write_transition_bag(const std::string& path, const rcfd::Dataset& d, doubl
   }
 }
 
+namespace {
+
+// the bag's one rcfd_msgs/DatasetInfo
+rcfd::DatasetInfo read_dataset_info(rosbag::Bag& bag, const std::string& path) {
+  rosbag::View info_view(bag, rosbag::TopicQuery(std::vector<std::string>{kDatasetInfoTopic}));
+  for (const rosbag::MessageInstance& mi : info_view) {
+    auto info = mi.instantiate<rcfd_msgs::DatasetInfo>();
+    if (!info) fail(path, std::string("topic ") + kDatasetInfoTopic + ": message 0 is not rcfd_msgs/DatasetInfo (type " + mi.getDataType() + ")");
+    rcfd::DatasetInfo out;
+    out.env = info->env;
+    out.observation_names = info->observation_names;
+    out.action_names = info->action_names;
+    out.action_low = info->action_low;
+    out.action_high = info->action_high;
+    out.producer = info->producer;
+    return out;
+  }
+  fail(path, std::string("missing topic ") + kDatasetInfoTopic + " (expected one rcfd_msgs/DatasetInfo)");
+}
+
+// the corruption records of a dataset of `size` transitions
+std::vector<rcfd::CorruptionEntry> read_corruption_records(rosbag::Bag& bag, const std::string& path, Eigen::Index size) {
+  std::vector<rcfd::CorruptionEntry> records;
+  rosbag::View rv(bag, rosbag::TopicQuery(std::vector<std::string>{kCorruptionTopic}));
+  size_t ri = 0;
+  for (const rosbag::MessageInstance& mi : rv) {
+    auto r = mi.instantiate<rcfd_msgs::CorruptionRecord>();
+    const std::string w = std::string("topic ") + kCorruptionTopic + ", message " + std::to_string(ri++);
+    if (!r) fail(path, w + ": not rcfd_msgs/CorruptionRecord (type " + mi.getDataType() + ")");
+    if (r->index >= static_cast<uint32_t>(size) || r->dims.size() != r->clean_values.size() ||
+        r->dims.size() != r->corrupted_values.size())
+      fail(path, w + ": index " + std::to_string(r->index) + " or dims/values sizes inconsistent");
+    records.push_back({r->index, r->field, r->mode, r->dims, r->clean_values, r->corrupted_values});
+  }
+  return records;
+}
+
+}  // namespace
+
 rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, std::vector<rcfd::CorruptionEntry>* records) {
   BagReport local;
   BagReport& rep = report ? *report : local;
@@ -103,23 +142,7 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
     fail(path, std::string("cannot open: ") + e.what());
   }
   rcfd::Dataset d;
-  bool have_info = false;
-  {
-    rosbag::View info_view(bag, rosbag::TopicQuery(std::vector<std::string>{kDatasetInfoTopic}));
-    for (const rosbag::MessageInstance& mi : info_view) {
-      auto info = mi.instantiate<rcfd_msgs::DatasetInfo>();
-      if (!info) fail(path, std::string("topic ") + kDatasetInfoTopic + ": message 0 is not rcfd_msgs/DatasetInfo (type " + mi.getDataType() + ")");
-      d.info.env = info->env;
-      d.info.observation_names = info->observation_names;
-      d.info.action_names = info->action_names;
-      d.info.action_low = info->action_low;
-      d.info.action_high = info->action_high;
-      d.info.producer = info->producer;
-      have_info = true;
-      break;
-    }
-  }
-  if (!have_info) fail(path, std::string("missing topic ") + kDatasetInfoTopic + " (expected one rcfd_msgs/DatasetInfo)");
+  d.info = read_dataset_info(bag, path);
   const size_t od = d.info.observation_names.size(), ad = d.info.action_names.size();
   if (od == 0 || ad == 0) fail(path, std::string("topic ") + kDatasetInfoTopic + ": empty observation_names or action_names");
   rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{kTransitionTopic}));
@@ -174,20 +197,7 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
   }
   if (!last_ended) ++unended;
   d.shrink();
-  if (records) {
-    records->clear();
-    rosbag::View rv(bag, rosbag::TopicQuery(std::vector<std::string>{kCorruptionTopic}));
-    size_t ri = 0;
-    for (const rosbag::MessageInstance& mi : rv) {
-      auto r = mi.instantiate<rcfd_msgs::CorruptionRecord>();
-      const std::string w = std::string("topic ") + kCorruptionTopic + ", message " + std::to_string(ri++);
-      if (!r) fail(path, w + ": not rcfd_msgs/CorruptionRecord (type " + mi.getDataType() + ")");
-      if (r->index >= static_cast<uint32_t>(d.size()) || r->dims.size() != r->clean_values.size() ||
-          r->dims.size() != r->corrupted_values.size())
-        fail(path, w + ": index " + std::to_string(r->index) + " or dims/values sizes inconsistent");
-      records->push_back({r->index, r->field, r->mode, r->dims, r->clean_values, r->corrupted_values});
-    }
-  }
+  if (records) *records = read_corruption_records(bag, path, d.size());
   rep.messages = idx + 1;
   if (nan_count > 0) rep.findings.push_back({"error", std::to_string(nan_count) + " transitions hold NaN or Inf"});
   if (time_back > 0) rep.findings.push_back({"warning", std::to_string(time_back) + " messages go back in time"});
