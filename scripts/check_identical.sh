@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Refactoring guard: trains every algorithm briefly with the binary of a base revision and with the
-# working tree's binary, on the same inputs, and compares the bundles and checkpoints byte for byte.
+# Refactoring guard: trains every algorithm briefly (and collects a short SAC log) with the binary
+# of a base revision and with the working tree's binary, on the same inputs, and compares the
+# bundles, checkpoints and logs byte for byte.
 #   scripts/check_identical.sh BASE_REV [OUT_DIR]
 # Builds BASE_REV in a git worktree under OUT_DIR (default /tmp/rcfd-identical) once, unless
 # BASE_BIN names a base binary already built; the base side's outputs are kept per revision and
@@ -54,5 +55,19 @@ for algo in bc iql riql cql edac rcfd; do
     else echo "DIFFERENT $algo/$f"; status=1; fi
   done
 done
-[ $status = 0 ] && echo "check_identical: every bundle and checkpoint is byte-identical to $rev"
+# online collection: the log and the SAC policy
+for side in base new; do
+  bin=$base_bin; d="$out/base-$rev.out"
+  [ $side = new ] && { bin=$new_bin; d="$out/new"; }
+  [ $side = base ] && [ -f "$d/collect/c.bag" ] && continue
+  rm -rf "$d/collect" && mkdir -p "$d/collect"
+  (cd "$d/collect" && "$bin" collect --env hopper --max-steps 3000 --start-steps 1000 --eval-every 1500 --eval-episodes 2 \
+      --seed 4 --out c.bag --policy-out c.sac.rcfd > c.log 2>&1) ||
+    { echo "check_identical: $side collect failed:"; tail -n 5 "$d/collect/c.log"; status=1; }
+done
+for f in c.bag c.sac.rcfd; do
+  if cmp -s "$out/base-$rev.out/collect/$f" "$out/new/collect/$f"; then echo "same      collect/$f"
+  else echo "DIFFERENT collect/$f"; status=1; fi
+done
+[ $status = 0 ] && echo "check_identical: every bundle, checkpoint and log is byte-identical to $rev"
 exit $status

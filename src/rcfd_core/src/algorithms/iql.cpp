@@ -56,7 +56,7 @@ ParamList Iql::params() {
   return all;
 }
 
-IqlLosses Iql::update(const Batch& b) {
+void Iql::check_batch(const Batch& b) const {
   const Eigen::Index B = b.size();
   if (b.obs.rows() != cfg_.obs_dim)
     shape_error("IQL batch obs", std::to_string(cfg_.obs_dim) + " rows", b.obs.rows(), B);
@@ -66,6 +66,11 @@ IqlLosses Iql::update(const Batch& b) {
     shape_error("IQL batch next_obs", shape_str(cfg_.obs_dim, B), b.next_obs.rows(), b.next_obs.cols());
   if (b.rew.size() != B || b.done.size() != B)
     shape_error("IQL batch rew/done", shape_str(1, B), b.rew.rows(), b.rew.cols());
+}
+
+IqlLosses Iql::update(const Batch& b) {
+  check_batch(b);
+  const Eigen::Index B = b.size();
   sa_.resize(cfg_.obs_dim + cfg_.act_dim, B);
   sa_.topRows(cfg_.obs_dim) = b.obs;
   sa_.bottomRows(cfg_.act_dim) = b.act;
@@ -97,41 +102,7 @@ IqlLosses Iql::update(const Batch& b) {
   // actor half also with its optimiser steps)
   IqlLosses out;
   run_pair(
-      parallel,
-      [&] {
-        // L_Q = mean over members and batch of (Q_i(s, a) - y)^2
-        Var td = tq.sub(q_.forward(tq, tq.constant(sa_)), tq.constant(y_));
-        loss_q = cfg_.huber_sigma > 0
-                     ? tq.mean(tq.smooth_l1(td, static_cast<Real>(1.0 / (cfg_.huber_sigma * cfg_.huber_sigma))))
-                     : tq.mean(tq.square(td));
-        tq.backward(loss_q);
-      },
-      [&] {
-        // L_V = mean(|tau - 1[adv < 0]| adv^2), adv = min Q_target - V(s)
-        Var adv = tv.sub(tv.constant(q_min_), v_pred);
-        const auto& adv_val = tv.value(adv);
-        const auto tau = static_cast<Real>(cfg_.expectile);
-        v_weight_.resize(1, B);
-        v_weight_.array() = tau + (Real(1) - 2 * tau) * (adv_val.array() < 0).cast<Real>();
-        loss_v = tv.mean(tv.mul(tv.square(adv), tv.constant(v_weight_)));
-        // L_pi = mean(min(exp(beta adv), max_weight) ||pi(s) - a||^2), adv from before the V step
-        adv_weight_.resize(1, B);
-        adv_weight_.array() =
-            (static_cast<Real>(cfg_.beta) * adv_val.array()).exp().min(static_cast<Real>(cfg_.max_weight));
-        if (!cfg_.train_actor) {
-          loss_pi = loss_v;
-          tv.backward(loss_v);
-          v_opt_.step();
-        } else {
-          Var bc = tv.colwise_sum(tv.square(tv.sub(actor_.forward(tv, tv.constant(b.obs)), tv.constant(b.act))));
-          loss_pi = tv.mean(tv.mul(bc, tv.constant(adv_weight_)));
-          // value and actor share no parameters: one backward pass serves both
-          tv.backward(tv.add(loss_v, loss_pi));
-          v_opt_.step();
-          actor_opt_.step(cosine_lr(cfg_.lr, steps_, cfg_.actor_lr_steps));
-        }
-        out.mean_adv = static_cast<double>(adv_val.mean());
-      });
+      parallel, [&] { loss_q = critic_backward(); }, [&] { out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi); });
   // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread
   // (the critic half above does two networks' passes, the other half one and a half)
   q_opt_.begin_step();
@@ -150,6 +121,45 @@ IqlLosses Iql::update(const Batch& b) {
   out.q = tq.scalar(loss_q);
   out.actor = cfg_.train_actor ? tv.scalar(loss_pi) : 0.0;
   return out;
+}
+
+Var Iql::critic_backward() {
+  TapeF& tq = tape_q_;
+  // L_Q = mean over members and batch of (Q_i(s, a) - y)^2
+  Var td = tq.sub(q_.forward(tq, tq.constant(sa_)), tq.constant(y_));
+  Var loss_q = cfg_.huber_sigma > 0
+                   ? tq.mean(tq.smooth_l1(td, static_cast<Real>(1.0 / (cfg_.huber_sigma * cfg_.huber_sigma))))
+                   : tq.mean(tq.square(td));
+  tq.backward(loss_q);
+  return loss_q;
+}
+
+double Iql::value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_pi) {
+  TapeF& tv = tape_va_;
+  const Eigen::Index B = b.size();
+  // L_V = mean(|tau - 1[adv < 0]| adv^2), adv = min Q_target - V(s)
+  Var adv = tv.sub(tv.constant(q_min_), v_pred);
+  const auto& adv_val = tv.value(adv);
+  const auto tau = static_cast<Real>(cfg_.expectile);
+  v_weight_.resize(1, B);
+  v_weight_.array() = tau + (Real(1) - 2 * tau) * (adv_val.array() < 0).cast<Real>();
+  loss_v = tv.mean(tv.mul(tv.square(adv), tv.constant(v_weight_)));
+  // L_pi = mean(min(exp(beta adv), max_weight) ||pi(s) - a||^2), adv from before the V step
+  adv_weight_.resize(1, B);
+  adv_weight_.array() = (static_cast<Real>(cfg_.beta) * adv_val.array()).exp().min(static_cast<Real>(cfg_.max_weight));
+  if (!cfg_.train_actor) {
+    loss_pi = loss_v;
+    tv.backward(loss_v);
+    v_opt_.step();
+  } else {
+    Var bc = tv.colwise_sum(tv.square(tv.sub(actor_.forward(tv, tv.constant(b.obs)), tv.constant(b.act))));
+    loss_pi = tv.mean(tv.mul(bc, tv.constant(adv_weight_)));
+    // value and actor share no parameters: one backward pass serves both
+    tv.backward(tv.add(loss_v, loss_pi));
+    v_opt_.step();
+    actor_opt_.step(cosine_lr(cfg_.lr, steps_, cfg_.actor_lr_steps));
+  }
+  return static_cast<double>(adv_val.mean());
 }
 
 std::map<std::string, double> IqlAlgorithm::update(const Batch& b) {

@@ -10,6 +10,53 @@
 
 namespace rcfd {
 
+namespace {
+
+// a uniform minibatch of everything recorded so far
+void sample_minibatch(const Dataset& D, Rng& rng, Batch& b) {
+  const auto n = static_cast<uint64_t>(D.size());
+  for (Eigen::Index j = 0; j < b.size(); ++j) {
+    const auto i = static_cast<Eigen::Index>(rng.index(n));
+    b.obs.col(j) = D.obs.col(i);
+    b.next_obs.col(j) = D.next_obs.col(i);
+    b.act.col(j) = D.act.col(i);
+    b.rew(0, j) = D.rew(0, i);
+    b.done(0, j) = D.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
+  }
+}
+
+void size_batch(Batch& b, int obs_dim, int act_dim, int batch) {
+  b.obs.resize(obs_dim, batch);
+  b.next_obs.resize(obs_dim, batch);
+  b.act.resize(act_dim, batch);
+  b.rew.resize(1, batch);
+  b.done.resize(1, batch);
+}
+
+// the deterministic policy's mean return
+double evaluate_agent(MujocoEnv& eval_env, const Sac& sac, const CollectConfig& cfg) {
+  const EvalResult er = evaluate(
+      eval_env,
+      [&](const VecD& x, VecD& y) {
+        VecF xf = x.cast<float>(), yf(eval_env.act_dim());
+        sac.act(xf, yf);
+        y = yf.cast<double>();
+      },
+      cfg.eval_episodes, derive_seed(cfg.seed, SeedPurpose::kCollectEvaluation));
+  return er.mean_return;
+}
+
+void describe(Dataset& D, const MujocoEnv& env, int64_t max_steps) {
+  D.info.env = env.name();
+  D.info.observation_names = env.obs_names();
+  D.info.action_names = env.act_names();
+  D.info.action_low.assign(static_cast<size_t>(env.act_dim()), -1.0f);
+  D.info.action_high.assign(static_cast<size_t>(env.act_dim()), 1.0f);
+  D.reset(env.obs_dim(), env.act_dim(), std::min<int64_t>(max_steps, 1 << 20));
+}
+
+}  // namespace
+
 CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(const CollectProgress&)>& progress) {
   if (cfg.max_steps <= 0) throw std::invalid_argument("collect: max_steps must be positive");
   if (cfg.batch <= 0) throw std::invalid_argument("collect: batch must be positive");
@@ -18,15 +65,10 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
   sc.obs_dim = env.obs_dim();
   sc.act_dim = env.act_dim();
   CollectResult res;
-  res.agent = std::make_unique<Sac>(sc, cfg.seed);
+  res.agent = std::make_unique<Sac>(sc, derive_seed(cfg.seed, SeedPurpose::kAlgorithm));
   Sac& sac = *res.agent;
   Dataset& D = res.data;
-  D.info.env = env.name();
-  D.info.observation_names = env.obs_names();
-  D.info.action_names = env.act_names();
-  D.info.action_low.assign(static_cast<size_t>(env.act_dim()), -1.0f);
-  D.info.action_high.assign(static_cast<size_t>(env.act_dim()), 1.0f);
-  D.reset(env.obs_dim(), env.act_dim(), std::min<int64_t>(cfg.max_steps, 1 << 20));
+  describe(D, env, cfg.max_steps);
   Rng rng(derive_seed(cfg.seed, SeedPurpose::kCollectAgent));
   Rng episode_seeds(derive_seed(cfg.seed, SeedPurpose::kCollectEpisodes));
 
@@ -36,7 +78,7 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
   double ep_ret = 0;
   std::deque<double> recent;
   Batch b;
-  std::vector<int> idx(static_cast<size_t>(cfg.batch));
+  size_batch(b, env.obs_dim(), env.act_dim(), cfg.batch);
   CollectProgress pg;
   pg.max_steps = cfg.max_steps;
   const auto t0 = std::chrono::steady_clock::now();
@@ -62,42 +104,17 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
       ++ep;
       st = 0;
       ep_ret = 0;
-      obs = env.reset(episode_seeds.next());
-      o = obs.cast<float>();
+      o = env.reset(episode_seeds.next()).cast<float>();
     } else {
       o = o2;
     }
     // one gradient step per environment step on a uniform minibatch of everything seen so far
     if (t >= cfg.update_after) {
-      const auto n = static_cast<uint64_t>(D.size());
-      b.obs.resize(env.obs_dim(), cfg.batch);
-      b.next_obs.resize(env.obs_dim(), cfg.batch);
-      b.act.resize(env.act_dim(), cfg.batch);
-      b.rew.resize(1, cfg.batch);
-      b.done.resize(1, cfg.batch);
-      for (int j = 0; j < cfg.batch; ++j) {
-        const auto i = static_cast<Eigen::Index>(rng.index(n));
-        b.obs.col(j) = D.obs.col(i);
-        b.next_obs.col(j) = D.next_obs.col(i);
-        b.act.col(j) = D.act.col(i);
-        b.rew(0, j) = D.rew(0, i);
-        b.done(0, j) = D.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
-      }
+      sample_minibatch(D, rng, b);
       pg.losses = sac.update(b);
     }
     const bool eval_now = cfg.eval_every > 0 && t % cfg.eval_every == 0 && t > cfg.start_steps;
-    if (eval_now) {
-      const EvalResult er = evaluate(
-          eval_env,
-          [&](const VecD& x, VecD& y) {
-            VecF xf = x.cast<float>(), yf(env.act_dim());
-            sac.act(xf, yf);
-            y = yf.cast<double>();
-          },
-          cfg.eval_episodes, derive_seed(cfg.seed, SeedPurpose::kCollectEvaluation));
-      pg.last_eval = er.mean_return;
-      res.final_eval_return = er.mean_return;
-    }
+    if (eval_now) res.final_eval_return = pg.last_eval = evaluate_agent(eval_env, sac, cfg);
     const auto now = std::chrono::steady_clock::now();
     if (progress && (eval_now || std::chrono::duration<double>(now - last_report).count() >= 1.0 || t == cfg.max_steps)) {
       last_report = now;

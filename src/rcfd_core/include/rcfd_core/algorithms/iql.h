@@ -58,6 +58,12 @@ class Iql {
   const MatF& advantage_weights() const { return adv_weight_; }
 
  private:
+  void check_batch(const Batch& b) const;
+  /// phase 2, critic half: the TD loss against y_ and its backward pass
+  Var critic_backward();
+  /// phase 2, value and actor half: expectile and advantage-weighted losses, backward, their
+  /// optimiser steps; returns the mean advantage
+  double value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_pi);
   IqlConfig cfg_;
   Rng rng_;
   Mlp q_, q_target_, v_;
