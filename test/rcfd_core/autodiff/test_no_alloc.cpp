@@ -7,6 +7,7 @@
 #include "random_batch.h"
 
 #include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/rcfd/gcan_training.h>
 
 #include <gtest/gtest.h>
 

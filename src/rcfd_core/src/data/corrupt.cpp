@@ -80,6 +80,69 @@ double attack_grad(Edac& edac, CorruptElement e, const MatF& obs, const MatF& ac
   }
   return t.scalar(q);
 }
+
+// The adversarial perturbation (in std units) of the selected transitions' field: projected
+// gradient descent on the attacker's Q, in chunks; the attacker's mean Q before and after goes
+// into the summary.
+MatF adversarial_delta(const Dataset& d, CorruptElement e, const std::vector<uint32_t>& sel, const VecF& sd,
+                       const CorruptionOptions& opt, Edac& attacker, Rng& rng, ElementSummary& sum) {
+  const auto eps = static_cast<float>(opt.scale);
+  const auto dims = static_cast<Eigen::Index>(sd.size());
+  MatF delta(dims, static_cast<Eigen::Index>(sel.size()));
+  double qb = 0, qa = 0;
+  for (size_t c0 = 0; c0 < sel.size(); c0 += static_cast<size_t>(opt.chunk)) {
+    const auto m = static_cast<Eigen::Index>(std::min(sel.size() - c0, static_cast<size_t>(opt.chunk)));
+    MatF obs(d.obs_dim(), m), act(d.act_dim(), m);
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const auto i = static_cast<Eigen::Index>(sel[c0 + static_cast<size_t>(j)]);
+      obs.col(j) = e == CorruptElement::kDyn ? d.next_obs.col(i) : d.obs.col(i);
+      act.col(j) = d.act.col(i);
+    }
+    // initial value as the reference: 2 eps std (U[0,1) - 0.5), then clamped in std units
+    MatF p(dims, m), g, noise(d.act_dim(), m);
+    rng.fill_uniform(p, -0.5, 0.5);
+    p = (2 * eps * p.array()).colwise() * sd.array();
+    p = p.cwiseMax(-eps).cwiseMin(eps);
+    rng.fill_normal(noise);
+    qb += attack_grad(attacker, e, obs, act, MatF::Zero(dims, m), sd, noise, nullptr) * static_cast<double>(m);
+    for (int it = 0; it < opt.pgd_iterations; ++it) {
+      rng.fill_normal(noise);
+      attack_grad(attacker, e, obs, act, p, sd, noise, &g);
+      // Adam's first step: lr g / (|g| + 1e-8), lr = 0.01 eps; then the box
+      p.array() -= 0.01f * eps * g.array() / (g.array().abs() + 1e-8f);
+      p = p.cwiseMax(-eps).cwiseMin(eps);
+    }
+    rng.fill_normal(noise);
+    qa += attack_grad(attacker, e, obs, act, p, sd, noise, nullptr) * static_cast<double>(m);
+    delta.middleCols(static_cast<Eigen::Index>(c0), m) = p;
+  }
+  if (!sel.empty()) {
+    sum.q_before = qb / static_cast<double>(sel.size());
+    sum.q_after = qa / static_cast<double>(sel.size());
+  }
+  return delta;
+}
+
+// field += delta * std on the selected transitions, each change recorded
+void apply_delta(MatF& field, const MatF& delta, const VecF& sd, const std::vector<uint32_t>& sel, CorruptElement e,
+                 const std::string& mode, CorruptionResult& res, ElementSummary& sum) {
+  const auto dims = static_cast<Eigen::Index>(field.rows());
+  double abs_sum = 0;
+  for (size_t k = 0; k < sel.size(); ++k) {
+    const auto i = static_cast<Eigen::Index>(sel[k]);
+    CorruptionEntry rec{sel[k], field_name(e), mode, {}, {}, {}};
+    for (Eigen::Index j = 0; j < dims; ++j) {
+      const float before = field(j, i), after = before + delta(j, static_cast<Eigen::Index>(k)) * sd(j);
+      field(j, i) = after;
+      rec.dims.push_back(static_cast<uint32_t>(j));
+      rec.clean.push_back(before);
+      rec.corrupted.push_back(after);
+      abs_sum += std::abs(delta(j, static_cast<Eigen::Index>(k)));
+    }
+    res.records.push_back(std::move(rec));
+  }
+  if (!sel.empty()) sum.mean_abs_delta_std = abs_sum / static_cast<double>(sel.size() * static_cast<size_t>(dims));
+}
 }  // namespace
 
 CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& opt, Edac* attacker) {
@@ -113,59 +176,14 @@ CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& 
     }
     MatF& field = e == CorruptElement::kObs ? d.obs : e == CorruptElement::kAct ? d.act : d.next_obs;
     const VecF sd = pop_std(field);  // before this field is corrupted
-    const auto dims = static_cast<Eigen::Index>(field.rows());
-    MatF delta(dims, static_cast<Eigen::Index>(sel.size()));  // in std units
+    MatF delta(field.rows(), static_cast<Eigen::Index>(sel.size()));  // in std units
     if (!opt.adversarial) {
       rng.fill_uniform(delta, -opt.scale, opt.scale);
     } else {
       if (!attacker) throw std::invalid_argument("corrupt: adversarial " + sum.element + " corruption needs an attacker");
-      double qb = 0, qa = 0;
-      for (size_t c0 = 0; c0 < sel.size(); c0 += static_cast<size_t>(opt.chunk)) {
-        const auto m = static_cast<Eigen::Index>(std::min(sel.size() - c0, static_cast<size_t>(opt.chunk)));
-        MatF obs(d.obs_dim(), m), act(d.act_dim(), m);
-        for (Eigen::Index j = 0; j < m; ++j) {
-          const auto i = static_cast<Eigen::Index>(sel[c0 + static_cast<size_t>(j)]);
-          obs.col(j) = e == CorruptElement::kDyn ? d.next_obs.col(i) : d.obs.col(i);
-          act.col(j) = d.act.col(i);
-        }
-        // initial value as the reference: 2 eps std (U[0,1) - 0.5), then clamped in std units
-        MatF p(dims, m), g, noise(d.act_dim(), m);
-        rng.fill_uniform(p, -0.5, 0.5);
-        p = (2 * eps * p.array()).colwise() * sd.array();
-        p = p.cwiseMax(-eps).cwiseMin(eps);
-        rng.fill_normal(noise);
-        qb += attack_grad(*attacker, e, obs, act, MatF::Zero(dims, m), sd, noise, nullptr) * static_cast<double>(m);
-        for (int it = 0; it < opt.pgd_iterations; ++it) {
-          rng.fill_normal(noise);
-          attack_grad(*attacker, e, obs, act, p, sd, noise, &g);
-          // Adam's first step: lr g / (|g| + 1e-8), lr = 0.01 eps; then the box
-          p.array() -= 0.01f * eps * g.array() / (g.array().abs() + 1e-8f);
-          p = p.cwiseMax(-eps).cwiseMin(eps);
-        }
-        rng.fill_normal(noise);
-        qa += attack_grad(*attacker, e, obs, act, p, sd, noise, nullptr) * static_cast<double>(m);
-        delta.middleCols(static_cast<Eigen::Index>(c0), m) = p;
-      }
-      if (!sel.empty()) {
-        sum.q_before = qb / static_cast<double>(sel.size());
-        sum.q_after = qa / static_cast<double>(sel.size());
-      }
+      delta = adversarial_delta(d, e, sel, sd, opt, *attacker, rng, sum);
     }
-    double abs_sum = 0;
-    for (size_t k = 0; k < sel.size(); ++k) {
-      const auto i = static_cast<Eigen::Index>(sel[k]);
-      CorruptionEntry rec{sel[k], field_name(e), mode, {}, {}, {}};
-      for (Eigen::Index j = 0; j < dims; ++j) {
-        const float before = field(j, i), after = before + delta(j, static_cast<Eigen::Index>(k)) * sd(j);
-        field(j, i) = after;
-        rec.dims.push_back(static_cast<uint32_t>(j));
-        rec.clean.push_back(before);
-        rec.corrupted.push_back(after);
-        abs_sum += std::abs(delta(j, static_cast<Eigen::Index>(k)));
-      }
-      res.records.push_back(std::move(rec));
-    }
-    if (!sel.empty()) sum.mean_abs_delta_std = abs_sum / static_cast<double>(sel.size() * static_cast<size_t>(dims));
+    apply_delta(field, delta, sd, sel, e, mode, res, sum);
     res.summary.push_back(sum);
   }
   return res;

@@ -8,7 +8,6 @@
 #include <rcfd_core/data/bundle.h>
 #include <rcfd_core/rcfd/gcan.h>
 #include <rcfd_core/rcfd/repair.h>
-#include <rcfd_core/rcfd/repair.h>
 #include <rcfd_core/rcfd/runtime.h>
 
 #include <rospack/rospack.h>

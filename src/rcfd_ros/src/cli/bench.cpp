@@ -8,7 +8,6 @@
 #include <rcfd_core/env/eval.h>
 #include <rcfd_core/rcfd/episode_index.h>
 #include <rcfd_core/rcfd/runtime.h>
-#include <rcfd_core/rcfd/episode_index.h>
 #include <rcfd_ros/bag_io.h>
 
 #include <unistd.h>
