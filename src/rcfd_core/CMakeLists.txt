@@ -53,6 +53,7 @@ add_library(rcfd_core
   src/algorithms/bc.cpp
   src/algorithms/sac.cpp
   src/algorithms/soft_actor.cpp
+  src/algorithms/soft_critics.cpp
   src/algorithms/edac.cpp
   src/algorithms/cql.cpp
   # rcfd: the paper's method (CausalVAE, perturbation, GCAN, runtime)

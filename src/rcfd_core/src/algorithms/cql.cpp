@@ -8,23 +8,12 @@ namespace rcfd {
 Cql::Cql(const CqlConfig& cfg, uint64_t seed)
     : cfg_(cfg), rng_(seed),
       actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.actor_lr, cfg.alpha_lr, cfg.target_entropy, 0.0, rng_),
-      q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 2}),
-      q_target_("q_target", q_.config()) {
+      critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, 2) {
   if (cfg.n_actions < 1) throw std::invalid_argument("CQL: n_actions must be >= 1");
-  q_.init(rng_);
-  q_.collect(q_params_);
-  q_target_.collect(q_target_params_);
-  hard_update(q_target_params_, q_params_);
-  q_opt_ = Adam(q_params_, AdamConfig{cfg.critic_lr});
+  critics_.init(rng_, cfg.critic_lr);
 }
 
-ParamList Cql::state_params() {
-  ParamList all = actor_.params();
-  all.insert(all.end(), q_params_.begin(), q_params_.end());
-  all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
-  all.push_back(&actor_.log_alpha());
-  return all;
-}
+ParamList Cql::state_params() { return soft_actor_critic_state(actor_, critics_); }
 
 std::map<std::string, double> Cql::update(const Batch& b) {
   const Eigen::Index B = b.size();
@@ -40,10 +29,10 @@ std::map<std::string, double> Cql::update(const Batch& b) {
 
   // td target: y = r + gamma (1 - d) (min_i Q_target_i(s', a')), a' ~ pi(s') (no entropy backup)
   auto s2 = actor_.sample(t, next_obs, t.constant(eps_next_), true);
-  Var q_next = t.quantile(q_target_.forward(t, t.concat_rows({next_obs, s2.action}), true), 0.0f);
+  Var q_next = t.quantile(critics_.q_target.forward(t, t.concat_rows({next_obs, s2.action}), true), 0.0f);
   y_.resize(1, B);
   y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * t.value(q_next).array();
-  Var q_data = q_.forward(t, t.concat_rows({obs, act}));
+  Var q_data = critics_.q.forward(t, t.concat_rows({obs, act}));
   Var loss_td = t.scale(t.mean(t.square(t.sub(q_data, t.constant(y_)))), Real(2));  // sum over the 2 critics
 
   // conservative term: n actions from each of U(-1, 1), pi(.|s), pi(.|s'), all evaluated at s;
@@ -63,9 +52,9 @@ std::map<std::string, double> Cql::update(const Batch& b) {
   Var obs_r = t.constant(obs_rep_);
   auto cur = actor_.sample(t, obs_r, t.constant(eps_cur_), true);
   auto nxt = actor_.sample(t, t.constant(next_rep_), t.constant(eps_nxt_), true);
-  Var q_rand = q_.forward(t, t.concat_rows({obs_r, t.constant(a_rand_)}));
-  Var q_cur = q_.forward(t, t.concat_rows({obs_r, cur.action}));
-  Var q_nxt = q_.forward(t, t.concat_rows({obs_r, nxt.action}));
+  Var q_rand = critics_.q.forward(t, t.concat_rows({obs_r, t.constant(a_rand_)}));
+  Var q_cur = critics_.q.forward(t, t.concat_rows({obs_r, cur.action}));
+  Var q_nxt = critics_.q.forward(t, t.concat_rows({obs_r, nxt.action}));
   const Real log_uniform = static_cast<Real>(ad * std::log(0.5));  // density of U(-1, 1)^ad
   const auto inv_temp = static_cast<Real>(1.0 / cfg_.temperature);
   Var cql_total;
@@ -87,13 +76,13 @@ std::map<std::string, double> Cql::update(const Batch& b) {
 
   // actor: mean(alpha log pi - min_i Q_i(s, pi(s))), critics frozen
   auto s1 = actor_.sample(t, obs, t.constant(eps_));
-  Var q_pi = t.quantile(q_.forward(t, t.concat_rows({obs, s1.action}), true), 0.0f);
+  Var q_pi = t.quantile(critics_.q.forward(t, t.concat_rows({obs, s1.action}), true), 0.0f);
   Var loss_pi = t.mean(t.sub(t.scale(s1.log_prob, alpha), q_pi));
   t.backward(t.add(t.add(loss_td, loss_cql), loss_pi));
   const double mean_logp = t.value(s1.log_prob).mean();
-  q_opt_.step();
+  critics_.opt.step();
   actor_.step(mean_logp);  // actor, then temperature
-  polyak_update(q_target_params_, q_params_, cfg_.tau);
+  critics_.polyak(cfg_.tau);
   ++steps_;
   return {{"q", t.scalar(loss_td) / 2}, {"cql", t.scalar(loss_cql)}, {"actor", t.scalar(loss_pi)},
           {"alpha", actor_.alpha()}};
@@ -103,7 +92,7 @@ void Cql::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const 
 
 MatF Cql::q_values(const MatF& obs, const MatF& act) {
   TapeF t;
-  return t.value(t.quantile(q_.forward(t, t.concat_rows({t.constant(obs), t.constant(act)}), true), 0.0f));
+  return t.value(t.quantile(critics_.q.forward(t, t.concat_rows({t.constant(obs), t.constant(act)}), true), 0.0f));
 }
 
 }  // namespace rcfd

@@ -11,41 +11,29 @@ namespace rcfd {
 
 Edac::Edac(const EdacConfig& cfg, uint64_t seed)
     : cfg_(cfg), rng_(seed), actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, 0.0, rng_),
-      q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, cfg.num_critics}),
-      q_target_("q_target", q_.config()) {
+      critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.num_critics) {
   if (cfg.num_critics < 2) throw std::invalid_argument("EDAC: num_critics must be >= 2");
-  // EDAC critic init: biases 0.1, last layer U(-3e-3, 3e-3)
-  q_.init(rng_, LinearInit::uniform(3e-3), true, 0.1);
-  q_.collect(q_params_);
-  q_target_.collect(q_target_params_);
-  hard_update(q_target_params_, q_params_);
-  q_opt_ = Adam(q_params_, AdamConfig{cfg.lr});
+  critics_.init(rng_, cfg.lr, /*edac_init=*/true);
 }
 
-ParamList Edac::state_params() {
-  ParamList all = actor_.params();
-  all.insert(all.end(), q_params_.begin(), q_params_.end());
-  all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
-  all.push_back(&actor_.log_alpha());
-  return all;
-}
+ParamList Edac::state_params() { return soft_actor_critic_state(actor_, critics_); }
 
 // g_k = d Q_k / d a for every critic k, as tape ops on the weights: going down the layers,
 // g <- relu'(pre_l) . (W_{l+1}^T g), ending with the action columns of the first weight.
 Var Edac::action_gradients(TapeF& t, const std::vector<Var>& pre) {
   const int N = cfg_.num_critics, od = cfg_.obs_dim, ad = cfg_.act_dim;
-  const size_t L = q_.num_layers();
+  const size_t L = critics_.q.num_layers();
   masks_.resize(pre.size());
   for (size_t l = 0; l < pre.size(); ++l) masks_[l] = (t.value(pre[l]).array() > 0).cast<Real>().matrix();
   std::vector<Var> per_member;
   for (int k = 0; k < N; ++k) {
-    Linear& last = q_.layer(L - 1);
+    Linear& last = critics_.q.layer(L - 1);
     // d q / d z_{L-2} = W_last_k^T (a column, broadcast over the batch)
     Var g = t.transpose(t.slice_rows(t.param(last.weight), k, 1));
     for (size_t l = L - 1; l-- > 0;) {
-      const int h = q_.layer(l).out();
+      const int h = critics_.q.layer(l).out();
       g = t.mul(t.slice_rows(t.constant(masks_[l]), k * h, h), g);  // through the ReLU
-      Var w = t.slice_rows(t.param(q_.layer(l).weight), k * h, h);      // member k's W_l
+      Var w = t.slice_rows(t.param(critics_.q.layer(l).weight), k * h, h);      // member k's W_l
       if (l > 0) g = t.matmul(t.transpose(w), g);
       else g = t.matmul(t.transpose(t.slice_cols(w, od, ad)), g);       // action columns only
     }
@@ -68,14 +56,14 @@ std::map<std::string, double> Edac::update(const Batch& b) {
 
   // target: y = r + gamma (1 - d) (min_i Q_target_i(s', a') - alpha log pi(a'|s'))
   auto s2 = actor_.sample(t, next_obs, t.constant(eps_next_), /*frozen=*/true);
-  Var q_next = t.quantile(q_target_.forward(t, t.concat_rows({next_obs, s2.action}), true), 0.0f);
+  Var q_next = t.quantile(critics_.q_target.forward(t, t.concat_rows({next_obs, s2.action}), true), 0.0f);
   y_.resize(1, B);
   y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) *
                                    (t.value(q_next).array() - alpha * t.value(s2.log_prob).array());
   // critics: sum_i mean_batch (Q_i - y)^2 + eta * diversity
   Var sa = t.concat_rows({obs, act});
   std::vector<Var> pre;
-  Var q_data = q_.forward(t, sa, false, &pre);
+  Var q_data = critics_.q.forward(t, sa, false, &pre);
   Var loss_q = t.scale(t.mean(t.square(t.sub(q_data, t.constant(y_)))), static_cast<Real>(N));
   Var g = action_gradients(t, pre);
   Var sum_g = t.l2_normalize(t.slice_rows(g, 0, ad), Real(1e-10));
@@ -86,13 +74,13 @@ std::map<std::string, double> Edac::update(const Batch& b) {
   Var loss_critic = t.add(loss_q, t.scale(div, static_cast<Real>(cfg_.eta)));
   // actor: mean(alpha log pi - min_i Q_i(s, pi(s))), critics frozen
   auto s1 = actor_.sample(t, obs, t.constant(eps_));
-  Var q_pi = t.quantile(q_.forward(t, t.concat_rows({obs, s1.action}), true), 0.0f);
+  Var q_pi = t.quantile(critics_.q.forward(t, t.concat_rows({obs, s1.action}), true), 0.0f);
   Var loss_pi = t.mean(t.sub(t.scale(s1.log_prob, alpha), q_pi));
   t.backward(t.add(loss_critic, loss_pi));
   const double mean_logp = t.value(s1.log_prob).mean();
-  q_opt_.step();
+  critics_.opt.step();
   actor_.step(mean_logp);  // actor, then temperature
-  polyak_update(q_target_params_, q_params_, cfg_.tau);
+  critics_.polyak(cfg_.tau);
   ++steps_;
   return {{"q", t.scalar(loss_q) / N}, {"diversity", t.scalar(div)}, {"actor", t.scalar(loss_pi)},
           {"alpha", actor_.alpha()}, {"entropy", -mean_logp}};
@@ -102,7 +90,7 @@ void Edac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const
 
 double Edac::mean_q(const MatF& obs, const MatF& act) {
   TapeF t;
-  Var q = q_.forward(t, t.concat_rows({t.constant(obs), t.constant(act)}), true);
+  Var q = critics_.q.forward(t, t.concat_rows({t.constant(obs), t.constant(act)}), true);
   return t.value(q).mean();
 }
 
@@ -111,7 +99,7 @@ double Edac::diversity(const MatF& obs, const MatF& act, bool backward) {
   const int N = cfg_.num_critics, ad = cfg_.act_dim;
   Var sa = t.concat_rows({t.constant(obs), t.constant(act)});
   std::vector<Var> pre;
-  q_.forward(t, sa, false, &pre);
+  critics_.q.forward(t, sa, false, &pre);
   Var g = action_gradients(t, pre);
   Var sum_g = t.l2_normalize(t.slice_rows(g, 0, ad), Real(1e-10));
   for (int k = 1; k < N; ++k) sum_g = t.add(sum_g, t.l2_normalize(t.slice_rows(g, k * ad, ad), Real(1e-10)));
@@ -140,7 +128,7 @@ std::unique_ptr<Edac> load_edac(const std::string& path) {
 
 Bundle Edac::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
   ParamList p = actor_params();
-  q_.collect(p);
+  critics_.q.collect(p);
   auto m = extra;
   m["rcfd.num_critics"] = std::to_string(cfg_.num_critics);
   return make_policy_bundle(meta, p, m);

@@ -8,23 +8,12 @@ namespace rcfd {
 Sac::Sac(const SacConfig& cfg, uint64_t seed)
     : cfg_(cfg), rng_(seed),
       actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, cfg.init_log_alpha, rng_),
-      q_("q", MlpConfig{cfg.obs_dim + cfg.act_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 2}),
-      q_target_("q_target", q_.config()) {
+      critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, 2) {
   if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
-  q_.init(rng_);
-  q_.collect(q_params_);
-  q_target_.collect(q_target_params_);
-  hard_update(q_target_params_, q_params_);
-  q_opt_ = Adam(q_params_, AdamConfig{cfg.lr});
+  critics_.init(rng_, cfg.lr);
 }
 
-ParamList Sac::params() {
-  ParamList all = actor_.params();
-  all.insert(all.end(), q_params_.begin(), q_params_.end());
-  all.insert(all.end(), q_target_params_.begin(), q_target_params_.end());
-  all.push_back(&actor_.log_alpha());
-  return all;
-}
+ParamList Sac::params() { return soft_actor_critic_state(actor_, critics_); }
 
 SacLosses Sac::update(const Batch& b) {
   const Eigen::Index B = b.size();
@@ -43,23 +32,23 @@ SacLosses Sac::update(const Batch& b) {
   // td target: y = r + gamma (1 - d) (min_i Q_target_i(s', a') - alpha log pi(a'|s')), a' ~ pi(s')
   {
     auto s2 = actor_.sample(t, next_obs, t.constant(eps_next_), /*frozen=*/true);
-    Var q_next = t.quantile(q_target_.forward(t, t.concat_rows({next_obs, s2.action}), /*frozen=*/true), 0.0f);
+    Var q_next = t.quantile(critics_.q_target.forward(t, t.concat_rows({next_obs, s2.action}), /*frozen=*/true), 0.0f);
     y_.resize(1, B);
     y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) *
                                      (t.value(q_next).array() - alpha * t.value(s2.log_prob).array());
   }
   // critics: L_Q = mean over members and batch of (Q_i(s, a) - y)^2
   Var sa = t.concat_rows({obs, act});
-  Var loss_q = t.mean(t.square(t.sub(q_.forward(t, sa), t.constant(y_))));
+  Var loss_q = t.mean(t.square(t.sub(critics_.q.forward(t, sa), t.constant(y_))));
   // actor: L_pi = mean(alpha log pi(a|s) - min_i Q_i(s, a)), a ~ pi(s); critics frozen here
   auto s1 = actor_.sample(t, obs, t.constant(eps_));
-  Var q_pi = t.quantile(q_.forward(t, t.concat_rows({obs, s1.action}), /*frozen=*/true), 0.0f);
+  Var q_pi = t.quantile(critics_.q.forward(t, t.concat_rows({obs, s1.action}), /*frozen=*/true), 0.0f);
   Var loss_pi = t.mean(t.sub(t.scale(s1.log_prob, alpha), q_pi));
   t.backward(t.add(loss_q, loss_pi));
   const double mean_logp = t.value(s1.log_prob).mean();
-  q_opt_.step();
+  critics_.opt.step();
   actor_.step(mean_logp);  // actor, then temperature
-  polyak_update(q_target_params_, q_params_, cfg_.tau);
+  critics_.polyak(cfg_.tau);
   SacLosses l;
   l.q = t.scalar(loss_q);
   l.actor = t.scalar(loss_pi);

@@ -5,7 +5,7 @@
 #pragma once
 
 #include "rcfd_core/algorithms/offline.h"
-#include "rcfd_core/algorithms/soft_actor.h"
+#include "rcfd_core/algorithms/soft_critics.h"
 
 namespace rcfd {
 
@@ -28,7 +28,7 @@ class Cql : public OfflineAlgorithm {
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
   ParamList actor_params() override { return actor_.params(); }
   ParamList state_params() override;
-  std::vector<Adam*> optimizers() override { return {&q_opt_, actor_.actor_opt(), actor_.alpha_opt()}; }
+  std::vector<Adam*> optimizers() override { return {&critics_.opt, actor_.actor_opt(), actor_.alpha_opt()}; }
   int64_t steps() const override { return steps_; }
   void set_steps(int64_t s) override { steps_ = s; }
   const char* policy_kind() const override { return "tanh_gaussian"; }
@@ -40,9 +40,7 @@ class Cql : public OfflineAlgorithm {
   CqlConfig cfg_;
   Rng rng_;
   SoftActor actor_;
-  Mlp q_, q_target_;
-  ParamList q_params_, q_target_params_;
-  Adam q_opt_;
+  SoftCritics critics_;
   TapeF tape_;
   MatF eps_next_, eps_, y_, obs_rep_, next_rep_, a_rand_, eps_cur_, eps_nxt_;
   int64_t steps_ = 0;

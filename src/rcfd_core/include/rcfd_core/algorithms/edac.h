@@ -6,7 +6,7 @@
 #pragma once
 
 #include "rcfd_core/algorithms/offline.h"
-#include "rcfd_core/algorithms/soft_actor.h"
+#include "rcfd_core/algorithms/soft_critics.h"
 
 #include <memory>
 
@@ -31,7 +31,7 @@ class Edac : public OfflineAlgorithm {
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
   ParamList actor_params() override { return actor_.params(); }
   ParamList state_params() override;
-  std::vector<Adam*> optimizers() override { return {&q_opt_, actor_.actor_opt(), actor_.alpha_opt()}; }
+  std::vector<Adam*> optimizers() override { return {&critics_.opt, actor_.actor_opt(), actor_.alpha_opt()}; }
   int64_t steps() const override { return steps_; }
   void set_steps(int64_t s) override { steps_ = s; }
   const char* policy_kind() const override { return "tanh_gaussian"; }
@@ -43,7 +43,7 @@ class Edac : public OfflineAlgorithm {
   /// diversity term alone; with backward, its gradient is left in the critics' Param::grad
   double diversity(const MatF& obs, const MatF& act, bool backward = false);
   SoftActor& actor() { return actor_; }
-  Mlp& critics() { return q_; }
+  Mlp& critics() { return critics_.q; }
   const EdacConfig& config() const { return cfg_; }
 
  private:
@@ -51,9 +51,7 @@ class Edac : public OfflineAlgorithm {
   EdacConfig cfg_;
   Rng rng_;
   SoftActor actor_;
-  Mlp q_, q_target_;
-  ParamList q_params_, q_target_params_;
-  Adam q_opt_;
+  SoftCritics critics_;
   TapeF tape_;
   MatF eps_next_, eps_, y_;
   std::vector<MatF> masks_;

@@ -3,7 +3,7 @@
 #pragma once
 
 #include "rcfd_core/algorithms/iql.h"  // Batch
-#include "rcfd_core/algorithms/soft_actor.h"
+#include "rcfd_core/algorithms/soft_critics.h"
 
 namespace rcfd {
 
@@ -40,9 +40,7 @@ class Sac {
   SacConfig cfg_;
   Rng rng_;
   SoftActor actor_;
-  Mlp q_, q_target_;
-  ParamList q_params_, q_target_params_;
-  Adam q_opt_;
+  SoftCritics critics_;
   TapeF tape_;
   MatF eps_next_, eps_, y_;
 };
