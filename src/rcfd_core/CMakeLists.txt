@@ -91,7 +91,7 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
   # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
-  foreach(t autodiff/tape_grad autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
+  foreach(t autodiff/tape_grad autodiff/seed autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
             algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/gcan rcfd/episode_index
             rcfd/runtime serving/policy pipeline/train pipeline/collect analysis/analysis)
     get_filename_component(dir ${t} DIRECTORY)

@@ -88,12 +88,6 @@ std::map<std::string, double> Edac::update(const Batch& b) {
 
 void Edac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
 
-double Edac::mean_q(const MatF& obs, const MatF& act) {
-  TapeF t;
-  Var q = critics_.q.forward(t, t.concat_rows({t.constant(obs), t.constant(act)}), true);
-  return t.value(q).mean();
-}
-
 double Edac::diversity(const MatF& obs, const MatF& act, bool backward) {
   TapeF t;
   const int N = cfg_.num_critics, ad = cfg_.act_dim;

@@ -5,29 +5,6 @@
 
 namespace rcfd {
 
-Activation activation_from_string(const std::string& name) {
-  if (name == "none" || name == "linear") return Activation::kNone;
-  if (name == "relu") return Activation::kRelu;
-  if (name == "tanh") return Activation::kTanh;
-  if (name == "elu") return Activation::kElu;
-  if (name == "leaky_relu") return Activation::kLeakyRelu;
-  if (name == "sigmoid") return Activation::kSigmoid;
-  throw std::invalid_argument("unknown activation '" + name +
-                              "': expected one of none, relu, tanh, elu, leaky_relu, sigmoid");
-}
-
-const char* activation_name(Activation a) {
-  switch (a) {
-    case Activation::kNone: return "none";
-    case Activation::kRelu: return "relu";
-    case Activation::kTanh: return "tanh";
-    case Activation::kElu: return "elu";
-    case Activation::kLeakyRelu: return "leaky_relu";
-    case Activation::kSigmoid: return "sigmoid";
-  }
-  return "?";
-}
-
 Var apply_activation(TapeF& t, Var x, Activation a) {
   switch (a) {
     case Activation::kNone: return x;

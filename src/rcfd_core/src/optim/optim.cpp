@@ -64,10 +64,6 @@ void Adam::update(int part, int parts) {
   }
 }
 
-void Adam::zero_grad() {
-  for (ParamF* p : params_) p->grad.setZero();
-}
-
 std::vector<MatF*> Adam::state() {
   std::vector<MatF*> s;
   for (size_t i = 0; i < m_.size(); ++i) {

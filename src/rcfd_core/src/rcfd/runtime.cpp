@@ -94,7 +94,6 @@ RuntimeState RcfdRuntime::make_state() const {
     st.past_act = MatF::Zero(w, ad);
     st.feats = MatF::Zero(w + 1, n);
     st.mask = mask_full_;
-    st.flags.assign(static_cast<size_t>(n), 0);
     // size every workspace buffer once
     gcan_.predict(st.feats, mask_full_, st.ws);
     st.ws.mask = mask_full_;

@@ -38,8 +38,6 @@ class Edac : public OfflineAlgorithm {
   std::vector<int> actor_hidden() const override { return cfg_.hidden; }
   /// the actor and the critics: an EDAC bundle can serve as the adversarial attacker
   Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) override;
-  /// mean over critics and batch of Q(s, a) (the adversarial attacker's objective)
-  double mean_q(const MatF& obs, const MatF& act);
   /// diversity term alone; with backward, its gradient is left in the critics' Param::grad
   double diversity(const MatF& obs, const MatF& act, bool backward = false);
   SoftActor& actor() { return actor_; }

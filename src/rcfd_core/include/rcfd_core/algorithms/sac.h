@@ -34,7 +34,6 @@ class Sac {
   ParamList actor_params() { return actor_.params(); }
   ParamList params();  // everything, for checkpoints
   const SacConfig& config() const { return cfg_; }
-  const Mlp& actor_mlp() const { return actor_.mlp(); }
 
  private:
   SacConfig cfg_;

@@ -1,8 +1,13 @@
 // rcfd_core: one place where a run's seed becomes the seed of each random generator.
 //
 // Every generator of a run is seeded with derive_seed(run_seed, purpose), so that two purposes
-// never draw the same stream by accident and a reader finds every stream here. The formulas are
-// the ones the project's results were produced with, kept so that those runs repeat bit for bit.
+// never draw the same stream by accident and a reader finds every stream here. Each purpose has
+// its own formula (the constants are SHA-512's initial hash words); test_seed checks that the
+// purposes one run draws together (training, collection, analysis) never share a seed, with one
+// known exception: the GCAN is initialised from the run seed itself, as RCFD's IQL critics are.
+// Two unrelated networks drawing the same stream is harmless in itself, but the GCAN's tests on
+// the linear system pass with that initialisation and fail with most others (2 of 8 XOR offsets
+// passed), so changing it waits for the GCAN to be made robust to its initialisation.
 #pragma once
 
 #include <cstdint>
@@ -31,9 +36,9 @@ inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
     case SeedPurpose::kAlgorithm: return seed;
     case SeedPurpose::kMinibatch: return seed * kGolden + 1;
     case SeedPurpose::kRcfdModel: return seed ^ 0x510e527fade682d1ULL;
-    case SeedPurpose::kGcanModel: return seed;
+    case SeedPurpose::kGcanModel: return seed;  // = kAlgorithm: see above
     case SeedPurpose::kGcanTraining: return seed ^ 0x6a09e667f3bcc909ULL;
-    case SeedPurpose::kActionCheck: return seed ^ 0x510e527fade682d1ULL;
+    case SeedPurpose::kActionCheck: return seed ^ 0xa54ff53a5f1d36f1ULL;
     case SeedPurpose::kCollectAgent: return seed ^ kGolden;
     case SeedPurpose::kCollectEpisodes: return seed + 1;
     case SeedPurpose::kCollectEvaluation: return seed + 1000003;

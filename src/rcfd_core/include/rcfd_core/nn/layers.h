@@ -21,8 +21,6 @@ using ParamF = Param<Real>;
 using ParamList = std::vector<ParamF*>;
 
 enum class Activation { kNone, kRelu, kTanh, kElu, kLeakyRelu, kSigmoid };
-Activation activation_from_string(const std::string& name);
-const char* activation_name(Activation a);
 Var apply_activation(TapeF& t, Var x, Activation a);
 
 /// Initialisation of a Linear layer, as in the reference implementations.

@@ -28,7 +28,6 @@ class Adam {
   /// The result is the same whatever the split.
   void begin_step(double lr = -1.0);
   void update(int part, int parts);
-  void zero_grad();
   int64_t steps() const { return t_; }
   const AdamConfig& config() const { return cfg_; }
   const ParamList& params() const { return params_; }

@@ -52,7 +52,6 @@ struct RuntimeState {
   // from its values until they fit without it again; it survives episode resets (a sensor's bias
   // is not the episode's). onset: the offset a strong, localised flag saw in the last state
   VecF bias, onset;
-  std::vector<uint8_t> flags;
   VecF norm;
 };
 
