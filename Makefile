@@ -18,6 +18,12 @@ else
   DEVEL_DIR := devel
   CMAKE_ARGS := -DCMAKE_BUILD_TYPE=Release
 endif
+# CI (CI=true, as .ci/run runs): warnings are errors
+ifeq ($(CI),true)
+  CMAKE_ARGS += -DRCFD_WERROR=ON
+else
+  CMAKE_ARGS += -DRCFD_WERROR=OFF
+endif
 CATKIN := catkin_make --directory $(CURDIR) --build $(BUILD_DIR) -DCATKIN_DEVEL_PREFIX=$(CURDIR)/$(DEVEL_DIR) $(CMAKE_ARGS)
 export ROS_HOME := $(CURDIR)/$(BUILD_DIR)/ros_home
 RCFD := $(CURDIR)/$(DEVEL_DIR)/lib/rcfd_ros/rcfd
@@ -46,6 +52,7 @@ test: build
 	@mkdir -p $(ROS_HOME)
 	@echo "[test] running every gtest and rostest (log: $(BUILD_DIR)/run_tests.log)"
 	@$(CATKIN) -j$(JOBS) run_tests > $(BUILD_DIR)/run_tests.log 2>&1 || { tail -n 60 $(BUILD_DIR)/run_tests.log; echo "0 passed, 1 failed"; exit 1; }
+	@/usr/bin/python3 scripts/check_format.py $(BUILD_DIR)/test_results/format || true
 	@grep -E '^\[  (FAILED|PASSED) |^\[ROSTEST\]|^SUMMARY|^ \* RESULT' $(BUILD_DIR)/run_tests.log || true
 	@/usr/bin/python3 scripts/test_summary.py $(BUILD_DIR)/test_results
 

@@ -9,7 +9,7 @@ pkgs=(
   libdiagnostic-updater-dev libdiagnostic-msgs-dev python3-diagnostic-msgs libstd-srvs-dev libros-rosgraph-msgs-dev
   libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
-  libgtest-dev googletest
+  libgtest-dev googletest clang-format
 )
 # the demo's plots (returns, t-SNE of c and n): RCFD_DEMO_DEPS=1 (make demo sets it)
 if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-matplotlib python3-sklearn); fi

@@ -1,11 +1,11 @@
 // Test fixture: writes a randomly initialised deterministic tanh policy bundle for a robot, or
 // with "rcfd" an RCFD bundle (untrained policy, GCAN trained briefly on random-policy episodes).
 //   make_test_policy OUT.rcfd ROBOT [rcfd]
-#include <rcfd_core/env/eval.h>
 #include <rcfd_core/env/env.h>
-#include <rcfd_core/serving/policy.h>
-#include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/env/eval.h>
 #include <rcfd_core/pipeline/train.h>
+#include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/serving/policy.h>
 
 #include <cstdio>
 #include <string>
@@ -22,7 +22,8 @@ int make_rcfd(const char* out, rcfd::MujocoEnv& env) {
   for (int i = 0; i < 3000; ++i) {
     pi(o, a);
     const auto s = env.step(a, o2);
-    d.push(o.cast<float>(), a.cast<float>(), static_cast<float>(s.reward), o2.cast<float>(), s.terminated, s.truncated, ep, st++);
+    d.push(o.cast<float>(), a.cast<float>(), static_cast<float>(s.reward), o2.cast<float>(), s.terminated, s.truncated,
+           ep, st++);
     o = o2;
     if (s.terminated || s.truncated) {
       o = env.reset(100 + ep++);

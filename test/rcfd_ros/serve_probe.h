@@ -3,6 +3,7 @@
 // rcfd/diagnosis and rcfd/episode, publishes joint_states and pauses the simulator.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Transition.h>
@@ -11,14 +12,12 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <cstdio>
 #include <functional>
-#include <string>
 #include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
 #include <vector>
 
 namespace rcfd_test {
@@ -48,7 +47,8 @@ inline ::testing::AssertionResult waited_for(std::mutex& mu, const std::string& 
 /// For what must NOT happen: succeeds when `happened` stays false for `seconds` (a quiet period:
 /// when all goes well there is no event to wait for), fails as soon as it turns true, saying what
 /// it watched for and what `seen()` reports.
-inline ::testing::AssertionResult stays_false(std::mutex& mu, const std::string& what, const std::function<bool()>& happened,
+inline ::testing::AssertionResult stays_false(std::mutex& mu, const std::string& what,
+                                              const std::function<bool()>& happened,
                                               const std::function<std::string()>& seen, double seconds) {
   if (!wait_for(mu, happened, seconds)) return ::testing::AssertionSuccess();
   std::lock_guard<std::mutex> l(mu);
@@ -63,16 +63,19 @@ inline ::testing::AssertionResult settled(std::mutex& mu, const std::string& wha
   size_t last = 0;
   bool counted = false;
   ros::WallTime since;
-  const bool ok = wait_for(mu, [&] {
-    const size_t n = count();
-    const ros::WallTime now = ros::WallTime::now();
-    if (!counted || n != last) {
-      counted = true;
-      last = n;
-      since = now;
-    }
-    return (now - since).toSec() >= quiet;
-  }, seconds);
+  const bool ok = wait_for(
+      mu,
+      [&] {
+        const size_t n = count();
+        const ros::WallTime now = ros::WallTime::now();
+        if (!counted || n != last) {
+          counted = true;
+          last = n;
+          since = now;
+        }
+        return (now - since).toSec() >= quiet;
+      },
+      seconds);
   if (ok) return ::testing::AssertionSuccess();
   return ::testing::AssertionFailure() << "waited " << seconds << " s for " << what << " to stop for " << quiet
                                        << " s; it still changed (last count " << last << ")";
@@ -80,7 +83,8 @@ inline ::testing::AssertionResult settled(std::mutex& mu, const std::string& wha
 
 /// Subscribes `topic` and appends every message to `into` under `mu`.
 template <typename M>
-ros::Subscriber record(ros::NodeHandle& nh, const std::string& topic, uint32_t queue, std::mutex& mu, std::vector<M>& into) {
+ros::Subscriber record(ros::NodeHandle& nh, const std::string& topic, uint32_t queue, std::mutex& mu,
+                       std::vector<M>& into) {
   return nh.subscribe<M>(topic, queue, [&mu, &into](const typename M::ConstPtr& m) {
     std::lock_guard<std::mutex> l(mu);
     into.push_back(*m);
@@ -121,13 +125,15 @@ struct ServeProbe {
   /// waits (up to `seconds`) until done(), called under the lock; a time-out names `what` and the
   /// probe's counts
   ::testing::AssertionResult wait(const std::string& what, const std::function<bool()>& done, double seconds = 20.0) {
-    return waited_for(mu, what, done, [this] { return seen(); }, seconds);
+    return waited_for(
+        mu, what, done, [this] { return seen(); }, seconds);
   }
   /// waits until no transition or diagnosis arrived for `quiet` seconds (commands are not counted:
   /// policy_node's watchdog sends the safe command on while its input has stopped)
   ::testing::AssertionResult settle(double quiet = 0.2, double seconds = 10.0) {
-    return settled(mu, "rcfd/transitions and rcfd/diagnosis", [this] { return transitions.size() + diagnoses.size(); },
-                   quiet, seconds);
+    return settled(
+        mu, "rcfd/transitions and rcfd/diagnosis", [this] { return transitions.size() + diagnoses.size(); }, quiet,
+        seconds);
   }
   /// what the probe recorded (under the lock)
   std::string seen() const {

@@ -1,12 +1,11 @@
 // Transition bags: round trip, and clear refusal of bad bags (topic and message index named).
+#include <gtest/gtest.h>
 #include <rcfd_msgs/DatasetInfo.h>
 #include <rcfd_msgs/Transition.h>
 #include <rcfd_ros/bag_io.h>
 #include <rcfd_ros/transition_assembler.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
-
-#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
@@ -141,8 +140,10 @@ TEST(BagIo, CorruptionRecordsRoundTrip) {
 TEST(BagIo, RefusesBadBagsNamingTopicAndIndex) {
   const fs::path dir = tmp_dir();
   const std::string missing_info = (dir / "noinfo.bag").string();
-  write_raw(missing_info, false, [](rosbag::Bag& b) { b.write(rcfd_ros::kTransitionTopic, ros::Time(2), transition(0, 0, 1)); });
-  EXPECT_NE(read_error(missing_info).find("missing topic rcfd/dataset_info"), std::string::npos) << read_error(missing_info);
+  write_raw(missing_info, false,
+            [](rosbag::Bag& b) { b.write(rcfd_ros::kTransitionTopic, ros::Time(2), transition(0, 0, 1)); });
+  EXPECT_NE(read_error(missing_info).find("missing topic rcfd/dataset_info"), std::string::npos)
+      << read_error(missing_info);
 
   const std::string empty = (dir / "empty.bag").string();
   write_raw(empty, true, [](rosbag::Bag&) {});
@@ -193,7 +194,8 @@ TEST(BagIo, ReportsNanTimeAndEpisodeProblems) {
 #include <std_msgs/Float64.h>
 
 namespace {
-sensor_msgs::JointState joint_state(const rcfd::MujocoEnv& env, const rcfd::VecD& applied, bool reversed, ros::Time stamp) {
+sensor_msgs::JointState joint_state(const rcfd::MujocoEnv& env, const rcfd::VecD& applied, bool reversed,
+                                    ros::Time stamp) {
   sensor_msgs::JointState js;
   js.header.stamp = stamp;
   const auto q = env.qpos(), v = env.qvel();
@@ -344,8 +346,10 @@ TEST(RawLog, TheAssemblerIsIndependentOfArrivalOrderAcrossTopics) {
   const rcfd::Dataset truth = write_robot_log(p);
   rosbag::Bag bag(p, rosbag::bagmode::Read);
   rcfd_ros::TransitionAssembler as("hopper");
-  for (const auto& mi : rosbag::View(bag, rosbag::TopicQuery("rcfd/reward"))) as.add_reward(*mi.instantiate<rcfd_msgs::StepReward>());
-  for (const auto& mi : rosbag::View(bag, rosbag::TopicQuery("joint_states"))) as.add_state(*mi.instantiate<sensor_msgs::JointState>());
+  for (const auto& mi : rosbag::View(bag, rosbag::TopicQuery("rcfd/reward")))
+    as.add_reward(*mi.instantiate<rcfd_msgs::StepReward>());
+  for (const auto& mi : rosbag::View(bag, rosbag::TopicQuery("joint_states")))
+    as.add_state(*mi.instantiate<sensor_msgs::JointState>());
   as.finish();
   expect_same(as.take(), truth);
   EXPECT_GT(as.stats().duplicate_states, 10u);
@@ -363,7 +367,9 @@ TEST(RawLog, RefusesMissingJointsTopicsAndUnstampedRewards) {
     rcfd_ros::read_raw_log_bag(f64, "hopper");
     FAIL();
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("topic rcfd/reward, message 0: expected rcfd_msgs/StepReward"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("topic rcfd/reward, message 0: expected rcfd_msgs/StepReward"),
+              std::string::npos)
+        << e.what();
   }
   // the walker needs joints the hopper log does not have
   const std::string ok = (dir / "hopper.bag").string();
@@ -373,7 +379,9 @@ TEST(RawLog, RefusesMissingJointsTopicsAndUnstampedRewards) {
     rcfd_ros::read_raw_log_bag(ok, "walker2d");
     FAIL();
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("topic joint_states, message 0: joint 'thigh_left_joint' missing"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("topic joint_states, message 0: joint 'thigh_left_joint' missing"),
+              std::string::npos)
+        << e.what();
   }
   rcfd_ros::RawLogTopics t;
   t.reward = "reward_typo";

@@ -1,7 +1,6 @@
 // The rcfd tool as a user runs it: a real process, exit codes and messages.
-#include <rcfd_core/data/bundle.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/data/bundle.h>
 
 #include <array>
 #include <cmath>
@@ -88,9 +87,9 @@ TEST(Cli, TrainWithBf16Products) {
   const std::string bag = std::string(RCFD_WORKSPACE_DIR) + "/bags/hopper-medium-replay.bag";
   const std::string cfg = std::string(RCFD_WORKSPACE_DIR) + "/config/hopper.yaml";
   auto train = [&](const std::string& name) {
-    return run("train --algo iql --bag " + bag + " --config " + cfg + " --steps 300 --eval-every 300 --eval-episodes 1 " +
-               "--seed 4 --matmul bf16 --out " + (dir / (name + ".rcfd")).string() + " --run-dir " + (dir / name).string() +
-               " --json");
+    return run("train --algo iql --bag " + bag + " --config " + cfg +
+               " --steps 300 --eval-every 300 --eval-episodes 1 " + "--seed 4 --matmul bf16 --out " +
+               (dir / (name + ".rcfd")).string() + " --run-dir " + (dir / name).string() + " --json");
   };
   const Result a = train("a");
   if (a.rc != 0 && a.out.find("offers no AMX-BF16") != std::string::npos) GTEST_SKIP() << "no AMX-BF16 here";
@@ -107,7 +106,8 @@ TEST(Cli, TrainWithBf16Products) {
                        "--eval-episodes 1 --seed 4 --matmul fp32 --resume --out " + (dir / "a.rcfd").string() +
                        " --run-dir " + (dir / "a").string());
   EXPECT_NE(c.rc, 0) << c.out;
-  EXPECT_NE(c.out.find("was trained with bf16 products, this run uses fp32 (resume with --matmul bf16)"), std::string::npos)
+  EXPECT_NE(c.out.find("was trained with bf16 products, this run uses fp32 (resume with --matmul bf16)"),
+            std::string::npos)
       << c.out;
   EXPECT_NE(c.out.find((dir / "a" / "checkpoint.rcfd").string()), std::string::npos) << c.out;
   fs::remove_all(dir);
@@ -117,8 +117,9 @@ TEST(Cli, CollectInspectSubsampleEval) {
   const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_pipe_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const std::string bag = (dir / "h.bag").string();
-  Result r = run("collect --env hopper --max-steps 600 --start-steps 300 --eval-every 300 --eval-episodes 1 --seed 3 --out " +
-                 bag + " --json");
+  Result r =
+      run("collect --env hopper --max-steps 600 --start-steps 300 --eval-every 300 --eval-episodes 1 --seed 3 --out " +
+          bag + " --json");
   ASSERT_EQ(r.rc, 0) << r.out;
   auto j = nlohmann::json::parse(last_line(r.out));
   EXPECT_EQ(j["transitions"], 600);
@@ -155,7 +156,8 @@ TEST(Cli, CollectInspectSubsampleEval) {
   EXPECT_NE(r.rc, 0);
   EXPECT_NE(r.out.find("already corrupted"), std::string::npos) << r.out;
   const std::string adv = (dir / "a.bag").string();
-  r = run("corrupt --in " + bag + " --out " + adv + " --element act --mode adversarial --attacker-steps 50 --pgd-iterations 5 --config " +
+  r = run("corrupt --in " + bag + " --out " + adv +
+          " --element act --mode adversarial --attacker-steps 50 --pgd-iterations 5 --config " +
           std::string(RCFD_CONFIG_DIR) + "/hopper.yaml --json");
   ASSERT_EQ(r.rc, 0) << r.out;
   j = nlohmann::json::parse(last_line(r.out));
@@ -198,9 +200,10 @@ TEST(Cli, ShippedBundleDetectsLiveCorruptionWithFewFalseAlarms) {
   const auto j = nlohmann::json::parse(json_line);
   const auto& d = j.at("detection");
   const auto& rt = j.at("runtime");
-  std::printf("shipped bundle, live random corruption 0.3: precision %.3f recall %.3f over %d states; false-alarm rate %.3f\n",
-              d.at("precision").get<double>(), d.at("recall").get<double>(), d.at("steps").get<int>(),
-              rt.at("false_alarm_rate").get<double>());
+  std::printf(
+      "shipped bundle, live random corruption 0.3: precision %.3f recall %.3f over %d states; false-alarm rate %.3f\n",
+      d.at("precision").get<double>(), d.at("recall").get<double>(), d.at("steps").get<int>(),
+      rt.at("false_alarm_rate").get<double>());
   EXPECT_GT(d.at("recall").get<double>(), 0.97);
   EXPECT_GT(d.at("precision").get<double>(), 0.85);
   EXPECT_LT(rt.at("false_alarm_rate").get<double>(), 0.08);
@@ -238,8 +241,9 @@ TEST(Cli, AnalyzeExportsAndPlotsFromAnotherDirectory) {
   // plot_tsne.py is found in the rcfd_ros package, not relative to it
   const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_analyze_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  const std::string args = std::string("analyze --model ") + RCFD_SHIPPED_BUNDLE + " --bag " + RCFD_WORKSPACE_DIR +
-                           "/bags/hopper-medium-replay.bag --samples 20 --bootstrap 20 --tsne-points 50 --tsne-out x.csv";
+  const std::string args =
+      std::string("analyze --model ") + RCFD_SHIPPED_BUNDLE + " --bag " + RCFD_WORKSPACE_DIR +
+      "/bags/hopper-medium-replay.bag --samples 20 --bootstrap 20 --tsne-points 50 --tsne-out x.csv";
   Result r = run(args + " --json", dir.string());
   ASSERT_EQ(r.rc, 0) << r.out;
   auto j = nlohmann::json::parse(last_line(r.out));

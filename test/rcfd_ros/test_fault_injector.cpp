@@ -1,15 +1,14 @@
 // rostest: fault_injector_node. The fault logic for every kind (exact values, schedules,
 // reproducibility by seed, ground truth), episode_monitor's scoring against that ground truth and
 // the clean states (known answers), then the node through a real roscore.
-#include "rcfd_ros/episode_monitor.h"
-#include "rcfd_ros/fault_injector.h"
-
-#include "serve_probe.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <mutex>
+
+#include "rcfd_ros/episode_monitor.h"
+#include "rcfd_ros/fault_injector.h"
+#include "serve_probe.h"
 
 using rcfd_ros::FaultInjector;
 using rcfd_ros::FaultParams;
@@ -168,8 +167,14 @@ TEST(FaultNode, CorruptsLiveAndPublishesTheGroundTruth) {
   std::mutex mu;
   std::vector<sensor_msgs::JointState> out;
   std::vector<rcfd_msgs::Fault> faults;
-  auto s1 = nh.subscribe<sensor_msgs::JointState>("joint_states", 100, [&](const auto& m) { std::lock_guard<std::mutex> l(mu); out.push_back(*m); });
-  auto s2 = nh.subscribe<rcfd_msgs::Fault>("rcfd/faults", 100, [&](const auto& m) { std::lock_guard<std::mutex> l(mu); faults.push_back(*m); });
+  auto s1 = nh.subscribe<sensor_msgs::JointState>("joint_states", 100, [&](const auto& m) {
+    std::lock_guard<std::mutex> l(mu);
+    out.push_back(*m);
+  });
+  auto s2 = nh.subscribe<rcfd_msgs::Fault>("rcfd/faults", 100, [&](const auto& m) {
+    std::lock_guard<std::mutex> l(mu);
+    faults.push_back(*m);
+  });
   auto pub = nh.advertise<sensor_msgs::JointState>("joint_states_in", 100);
   ASSERT_TRUE(rcfd_test::waited_for(
       mu, "the injector's connections (joint_states_in, joint_states, rcfd/faults)",
@@ -186,7 +191,8 @@ TEST(FaultNode, CorruptsLiveAndPublishesTheGroundTruth) {
   }
   ASSERT_TRUE(rcfd_test::waited_for(
       mu, "20 corrupted joint_states and 20 rcfd/faults", [&] { return out.size() >= 20 && faults.size() >= 20; },
-      [&] { return std::to_string(out.size()) + " joint_states and " + std::to_string(faults.size()) + " faults"; }, 5.0));
+      [&] { return std::to_string(out.size()) + " joint_states and " + std::to_string(faults.size()) + " faults"; },
+      5.0));
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(out.size(), 20u);
   ASSERT_EQ(faults.size(), 20u);

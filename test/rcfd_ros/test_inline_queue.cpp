@@ -1,8 +1,7 @@
 // InlineCallbackQueue: a ready callback runs at once in the adding thread; a re-entrant, not-ready
 // or retried one goes to the fallback queue, where it still runs (nothing is lost).
-#include <rcfd_ros/inline_callback_queue.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_ros/inline_callback_queue.h>
 
 #include <functional>
 

@@ -1,11 +1,11 @@
 // JointStateMap: JointState <-> observation and action vectors (by joint name, size and finite
 // checks, the gym velocity clip, effort <-> action), and the messages its consumers report.
-#include "rcfd_ros/joint_state_map.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <stdexcept>
+
+#include "rcfd_ros/joint_state_map.h"
 
 using rcfd_ros::JointChannel;
 using rcfd_ros::JointStateMap;
@@ -30,7 +30,8 @@ TEST(JointStateMap, StateAndObservationAgreeWithTheEnvironment) {
   rcfd::VecF obs(map.obs_dim()), act(map.act_dim());
   ASSERT_EQ(map.check_sizes(js), "");
   ASSERT_EQ(map.observation(js, obs), "");
-  EXPECT_TRUE(obs.isApprox(env.observation().cast<float>())) << obs.transpose() << "\n" << env.observation().transpose();
+  EXPECT_TRUE(obs.isApprox(env.observation().cast<float>())) << obs.transpose() << "\n"
+                                                             << env.observation().transpose();
   ASSERT_EQ(map.action(js, act), "");
   EXPECT_FLOAT_EQ(act(0), 0.5f);
   EXPECT_FLOAT_EQ(act(1), -1.0f);

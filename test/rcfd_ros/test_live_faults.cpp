@@ -7,16 +7,15 @@
 // With ~return_gain (faults that hurt this policy, e.g. a stuck or biased channel), the return
 // with repair must also beat the return without. Under random noise it need not: the shipped
 // policy loses nothing to it (`rcfd eval --obs-noise 0.3 --no-repair` scores as high as clean).
-#include <nlohmann/json.hpp>
-#include <ros/ros.h>
-
-#include "serve_probe.h"
-
 #include <gtest/gtest.h>
+#include <ros/ros.h>
 
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <nlohmann/json.hpp>
+
+#include "serve_probe.h"
 
 namespace {
 nlohmann::json read_json(const std::string& path) {
@@ -45,8 +44,8 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
            (std::filesystem::exists(off_path) ? " written" : " not written");
   };
   ASSERT_TRUE(rcfd_test::waited_for(
-      none, "both monitors' summaries", [&] { return std::filesystem::exists(on_path) && std::filesystem::exists(off_path); },
-      written, 150.0));
+      none, "both monitors' summaries",
+      [&] { return std::filesystem::exists(on_path) && std::filesystem::exists(off_path); }, written, 150.0));
   const auto on = read_json(on_path), off = read_json(off_path);
   const auto& c = on["detection"]["channel"];
   ROS_INFO("repair on: return %.1f, channel P %.3f R %.3f F1 %.3f; repair off: return %.1f",
@@ -58,14 +57,16 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
   ASSERT_TRUE(on.contains("error")) << "the monitor did not score against the truth";
   const auto& fe = on["error"]["faulted_channels"];
   const auto& ae = on["error"]["all_channels"];
-  ROS_INFO("error against the truth (RMS): faulted channels received %.3f used %.3f; all channels received %.3f used %.3f",
-           fe["rms_received"].get<double>(), fe["rms_used"].get<double>(), ae["rms_received"].get<double>(),
-           ae["rms_used"].get<double>());
+  ROS_INFO(
+      "error against the truth (RMS): faulted channels received %.3f used %.3f; all channels received %.3f used %.3f",
+      fe["rms_received"].get<double>(), fe["rms_used"].get<double>(), ae["rms_received"].get<double>(),
+      ae["rms_used"].get<double>());
   ASSERT_GT(fe["values"].get<uint64_t>(), 100u);
   EXPECT_LT(fe["rms_used"].get<double>(), fe["rms_received"].get<double>());
   EXPECT_LT(ae["rms_used"].get<double>(), ae["rms_received"].get<double>());
   // repair off: the policy acts on what it received
-  EXPECT_EQ(off["error"]["all_channels"]["rms_used"].get<double>(), off["error"]["all_channels"]["rms_received"].get<double>());
+  EXPECT_EQ(off["error"]["all_channels"]["rms_used"].get<double>(),
+            off["error"]["all_channels"]["rms_received"].get<double>());
   if (return_gain) {
     EXPECT_GT(on["mean_return"].get<double>(), off["mean_return"].get<double>());
   }

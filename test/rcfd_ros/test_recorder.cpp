@@ -4,6 +4,7 @@
 // topics as this test received them (cross-topic order as it came) are written to a bag, `rosbag
 // play` replays them to a second recorder, whose bag must hold the same transitions.
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <gtest/gtest.h>
 #include <rcfd_msgs/StepReward.h>
 #include <rcfd_msgs/Transition.h>
 #include <rcfd_ros/bag_io.h>
@@ -12,14 +13,12 @@
 #include <sensor_msgs/JointState.h>
 #include <std_srvs/Trigger.h>
 
-#include "serve_probe.h"
-
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cstdlib>
 #include <mutex>
 #include <vector>
+
+#include "serve_probe.h"
 
 namespace {
 
@@ -28,8 +27,8 @@ struct Recording {
   std::vector<rcfd_msgs::Transition> truth;
   rosbag::Bag raw;
   bool open = false;
-  uint64_t raw_states = 0, raw_rewards = 0;  // messages in the raw log
-  ros::Time last_state, last_reward;            // and the newest stamps in it
+  uint64_t raw_states = 0, raw_rewards = 0;        // messages in the raw log
+  ros::Time last_state, last_reward;               // and the newest stamps in it
   uint64_t replay_states = 0, replay_rewards = 0;  // what the replay recorder reports receiving
   uint64_t live_states = 0, live_rewards = 0;      // and the live recorder
 };
@@ -66,13 +65,17 @@ size_t compare(const rcfd::Dataset& d, const std::vector<rcfd_msgs::Transition>&
       EXPECT_EQ(d.obs(static_cast<Eigen::Index>(k), i), t.observation[k]) << what << " transition " << j;
       EXPECT_EQ(d.next_obs(static_cast<Eigen::Index>(k), i), t.next_observation[k]) << what << " transition " << j;
     }
-    for (size_t k = 0; k < 3; ++k) EXPECT_NEAR(d.act(static_cast<Eigen::Index>(k), i), t.action[k], 1e-6) << what << " transition " << j;
+    for (size_t k = 0; k < 3; ++k)
+      EXPECT_NEAR(d.act(static_cast<Eigen::Index>(k), i), t.action[k], 1e-6) << what << " transition " << j;
     EXPECT_EQ(d.rew(0, i), t.reward) << what << " transition " << j;
-    EXPECT_EQ(static_cast<bool>(d.terminal[static_cast<size_t>(i)]), static_cast<bool>(t.terminal)) << what << " transition " << j;
-    EXPECT_EQ(static_cast<bool>(d.timeout[static_cast<size_t>(i)]), static_cast<bool>(t.timeout)) << what << " transition " << j;
+    EXPECT_EQ(static_cast<bool>(d.terminal[static_cast<size_t>(i)]), static_cast<bool>(t.terminal))
+        << what << " transition " << j;
+    EXPECT_EQ(static_cast<bool>(d.timeout[static_cast<size_t>(i)]), static_cast<bool>(t.timeout))
+        << what << " transition " << j;
     // episodes: the recorder renumbers from 0, the boundaries are the sim's
     EXPECT_EQ(d.episode[static_cast<size_t>(i)] - ep0, t.episode - truth[0].episode) << what << " transition " << j;
-    const uint32_t step = t.episode == truth[0].episode ? d.step[static_cast<size_t>(start)] + t.step - truth[0].step : t.step;
+    const uint32_t step =
+        t.episode == truth[0].episode ? d.step[static_cast<size_t>(start)] + t.step - truth[0].step : t.step;
     EXPECT_EQ(d.step[static_cast<size_t>(i)], step) << what << " transition " << j;
     if (::testing::Test::HasFailure()) break;
   }
@@ -84,31 +87,34 @@ size_t compare(const rcfd::Dataset& d, const std::vector<rcfd_msgs::Transition>&
 std::vector<ros::Subscriber> subscribe(ros::NodeHandle& nh, Recording& rec) {
   std::vector<ros::Subscriber> subs;
   auto wall = [] { return ros::Time(ros::WallTime::now().toSec()); };  // record time
-  subs.push_back(nh.subscribe<sensor_msgs::JointState>("joint_states", 1000, [&rec, wall](const sensor_msgs::JointState::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(rec.mu);
-    if (!rec.open) return;
-    rec.raw.write("joint_states", wall(), *m);
-    ++rec.raw_states;
-    rec.last_state = std::max(rec.last_state, m->header.stamp);
-  }));
-  subs.push_back(nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&rec, wall](const rcfd_msgs::StepReward::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(rec.mu);
-    if (!rec.open) return;
-    rec.raw.write("rcfd/reward", wall(), *m);
-    ++rec.raw_rewards;
-    rec.last_reward = std::max(rec.last_reward, m->header.stamp);
-  }));
-  subs.push_back(nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&rec](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
-    for (const auto& st : m->status) {
-      const bool live = st.name == "recorder: recorder";
-      if (!live && st.name != "replay_recorder: recorder") continue;
-      std::lock_guard<std::mutex> l(rec.mu);
-      for (const auto& kv : st.values) {
-        if (kv.key == "states") (live ? rec.live_states : rec.replay_states) = std::stoull(kv.value);
-        if (kv.key == "rewards") (live ? rec.live_rewards : rec.replay_rewards) = std::stoull(kv.value);
-      }
-    }
-  }));
+  subs.push_back(nh.subscribe<sensor_msgs::JointState>("joint_states", 1000,
+                                                       [&rec, wall](const sensor_msgs::JointState::ConstPtr& m) {
+                                                         std::lock_guard<std::mutex> l(rec.mu);
+                                                         if (!rec.open) return;
+                                                         rec.raw.write("joint_states", wall(), *m);
+                                                         ++rec.raw_states;
+                                                         rec.last_state = std::max(rec.last_state, m->header.stamp);
+                                                       }));
+  subs.push_back(
+      nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&rec, wall](const rcfd_msgs::StepReward::ConstPtr& m) {
+        std::lock_guard<std::mutex> l(rec.mu);
+        if (!rec.open) return;
+        rec.raw.write("rcfd/reward", wall(), *m);
+        ++rec.raw_rewards;
+        rec.last_reward = std::max(rec.last_reward, m->header.stamp);
+      }));
+  subs.push_back(nh.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 100, [&rec](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
+        for (const auto& st : m->status) {
+          const bool live = st.name == "recorder: recorder";
+          if (!live && st.name != "replay_recorder: recorder") continue;
+          std::lock_guard<std::mutex> l(rec.mu);
+          for (const auto& kv : st.values) {
+            if (kv.key == "states") (live ? rec.live_states : rec.replay_states) = std::stoull(kv.value);
+            if (kv.key == "rewards") (live ? rec.live_rewards : rec.replay_rewards) = std::stoull(kv.value);
+          }
+        }
+      }));
   return subs;
 }
 
@@ -137,10 +143,11 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
                std::to_string(rec.live_rewards) + " rewards";
       },
       30.0));
-  auto tr_sub = nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [&](const rcfd_msgs::Transition::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(rec.mu);
-    if (rec.open) rec.truth.push_back(*m);
-  });
+  auto tr_sub =
+      nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [&](const rcfd_msgs::Transition::ConstPtr& m) {
+        std::lock_guard<std::mutex> l(rec.mu);
+        if (rec.open) rec.truth.push_back(*m);
+      });
   // the raw log holds every state and reward of the first 300 (its topics may lag this one: a
   // fresh clone's make test once closed it 52 transitions short)
   ASSERT_TRUE(rcfd_test::waited_for(
@@ -155,8 +162,9 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
       },
       [&] {
         return std::to_string(rec.truth.size()) + " transitions; raw log up to state " +
-               std::to_string(rec.last_state.toSec()) + " s, reward " + std::to_string(rec.last_reward.toSec()) +
-               " s" + (rec.truth.size() > 300 ? ", the 300th at " + std::to_string(rec.truth[300].header.stamp.toSec()) + " s" : "");
+               std::to_string(rec.last_state.toSec()) + " s, reward " + std::to_string(rec.last_reward.toSec()) + " s" +
+               (rec.truth.size() > 300 ? ", the 300th at " + std::to_string(rec.truth[300].header.stamp.toSec()) + " s"
+                                       : "");
       },
       60.0));
   // the truth: the first 300 (states up to the last one must have reached the recorder)

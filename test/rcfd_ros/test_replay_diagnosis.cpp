@@ -2,6 +2,7 @@
 // diagnosis stream: one rcfd/diagnosis per logged state, stamped like it, finite scores, and the
 // states a test corruption hit are the ones flagged most (~last_action_from_effort: the diagnoser
 // takes the log's own actions from the effort field, not the node's commands).
+#include <gtest/gtest.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_ros/joint_state_map.h>
@@ -9,15 +10,13 @@
 #include <rosbag/bag.h>
 #include <sensor_msgs/JointState.h>
 
-#include "serve_probe.h"
-
-#include <gtest/gtest.h>
-
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <mutex>
-#include <algorithm>
 #include <vector>
+
+#include "serve_probe.h"
 
 TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   ros::NodeHandle nh, pnh("~");
@@ -52,21 +51,24 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   }
   std::mutex mu;
   std::vector<rcfd_msgs::Diagnosis> diags;
-  ros::Subscriber sub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10000, [&](const rcfd_msgs::Diagnosis::ConstPtr& d) {
-    std::lock_guard<std::mutex> l(mu);
-    diags.push_back(*d);
-  });
+  ros::Subscriber sub =
+      nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10000, [&](const rcfd_msgs::Diagnosis::ConstPtr& d) {
+        std::lock_guard<std::mutex> l(mu);
+        diags.push_back(*d);
+      });
   ros::AsyncSpinner spinner(1);
   spinner.start();
   const std::string cmd = "rosbag play -q --clock -d 2 " + log;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // policy_node may still be working through its queue when the play ends (slow under load)
-  auto count = [&] { return std::to_string(diags.size()) + " diagnoses for " + std::to_string(stamps.size()) + " logged states"; };
-  ASSERT_TRUE(rcfd_test::waited_for(mu, "one diagnosis per logged state", [&] { return diags.size() >= stamps.size(); },
-                                    count, 30.0));
+  auto count = [&] {
+    return std::to_string(diags.size()) + " diagnoses for " + std::to_string(stamps.size()) + " logged states";
+  };
+  ASSERT_TRUE(rcfd_test::waited_for(
+      mu, "one diagnosis per logged state", [&] { return diags.size() >= stamps.size(); }, count, 30.0));
   // and nothing more arrives
-  EXPECT_TRUE(rcfd_test::stays_false(mu, "more diagnoses than logged states", [&] { return diags.size() > stamps.size(); },
-                                     count, 0.3));
+  EXPECT_TRUE(rcfd_test::stays_false(
+      mu, "more diagnoses than logged states", [&] { return diags.size() > stamps.size(); }, count, 0.3));
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(diags.size(), stamps.size()) << "one diagnosis per logged state";
   size_t flagged_hit = 0, flagged_clean = 0;
@@ -83,9 +85,11 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
   }
   // the fixture's GCAN is trained briefly on random-policy data: a coarse bound, not a benchmark
   const double n_hit = double(std::count(corrupted.begin(), corrupted.end(), true));
-  const double hit_rate = double(flagged_hit) / n_hit, clean_rate = double(flagged_clean) / (double(stamps.size()) - n_hit);
+  const double hit_rate = double(flagged_hit) / n_hit,
+               clean_rate = double(flagged_clean) / (double(stamps.size()) - n_hit);
   ROS_INFO("flagged %.3f of corrupted and %.3f of clean states", hit_rate, clean_rate);
-  EXPECT_GT(hit_rate, clean_rate + 0.2) << "flagged " << hit_rate << " of corrupted and " << clean_rate << " of clean states";
+  EXPECT_GT(hit_rate, clean_rate + 0.2) << "flagged " << hit_rate << " of corrupted and " << clean_rate
+                                        << " of clean states";
 }
 
 int main(int argc, char** argv) {

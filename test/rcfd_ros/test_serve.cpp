@@ -1,7 +1,8 @@
 // rostest: sim_node and policy_node in closed loop; the policy's actions, its diagnosis topic,
 // the input watchdog and the handling of bad JointStates; rostopic reads every topic.
-#include <rcfd_core/serving/policy.h>
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <gtest/gtest.h>
+#include <rcfd_core/serving/policy.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/Transition.h>
 #include <ros/ros.h>
@@ -9,13 +10,11 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
-#include "serve_probe.h"
-
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <functional>
 #include <mutex>
+
+#include "serve_probe.h"
 
 namespace {
 std::string g_model;
@@ -51,7 +50,8 @@ TEST(Serve, ReturnsThroughRosEqualRcfdEval) {
 
 TEST(Serve, ClosedLoopActionsAreThePolicysOwn) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait("200 transitions", [&] { return p.transitions.size() >= 200; })) << "the sim/policy loop did not run";
+  ASSERT_TRUE(p.wait("200 transitions", [&] { return p.transitions.size() >= 200; }))
+      << "the sim/policy loop did not run";
   rcfd::LoadedPolicy policy(g_model);
   std::lock_guard<std::mutex> l(p.mu);
   rcfd::VecF a(3);
@@ -136,7 +136,8 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
     }
     p.js.publish(msg);
     if (expected.empty()) {  // the valid one is answered by the policy
-      EXPECT_TRUE(p.wait("an answer to a valid state", [&] { return !p.commands.empty(); }, 3.0));
+      EXPECT_TRUE(p.wait(
+          "an answer to a valid state", [&] { return !p.commands.empty(); }, 3.0));
       continue;
     }
     EXPECT_TRUE(rcfd_test::waited_for(
@@ -148,8 +149,8 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
           return false;
         },
         [&] {
-          return std::to_string(statuses.size()) + " policy statuses, the last: " +
-                 (statuses.empty() ? std::string("none") : statuses.back().message);
+          return std::to_string(statuses.size()) +
+                 " policy statuses, the last: " + (statuses.empty() ? std::string("none") : statuses.back().message);
         },
         3.0));
     if (expected != "out-of-order") {
@@ -163,7 +164,8 @@ TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   // one, so the watchdog's safe commands step the sim until it catches up)
   ASSERT_TRUE(rcfd_test::pause_sim(false));
   const size_t before = p.transitions.size();
-  EXPECT_TRUE(p.wait("20 more transitions", [&] { return p.transitions.size() > before + 20; })) << "the loop did not resume";
+  EXPECT_TRUE(p.wait("20 more transitions", [&] { return p.transitions.size() > before + 20; }))
+      << "the loop did not resume";
 }
 
 int main(int argc, char** argv) {

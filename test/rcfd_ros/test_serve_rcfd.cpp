@@ -2,6 +2,7 @@
 // what the RCFD runtime gives in-process for the same observations (the ROS path changes
 // nothing); every diagnosis carries per-channel scores, flags, repaired values and the causal
 // features; a JointState with a missing (NaN) channel is repaired, not refused.
+#include <gtest/gtest.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/Transition.h>
@@ -10,13 +11,11 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
-#include "serve_probe.h"
-
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <functional>
 #include <mutex>
+
+#include "serve_probe.h"
 
 namespace {
 std::string g_model;
@@ -31,7 +30,8 @@ TEST(ServeRcfd, ReturnsThroughRosEqualRcfdEval) {
 
 TEST(ServeRcfd, CommandsEqualTheRuntimeInProcess) {
   rcfd_test::ServeProbe p;
-  ASSERT_TRUE(p.wait("400 transitions", [&] { return p.transitions.size() >= 400; })) << "the sim/policy loop did not run";
+  ASSERT_TRUE(p.wait("400 transitions", [&] { return p.transitions.size() >= 400; }))
+      << "the sim/policy loop did not run";
   const rcfd::RcfdRuntime rt(g_model);
   auto st = rt.make_state();
   auto out = rt.make_output();
@@ -90,7 +90,8 @@ TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
   rcfd_test::ServeProbe p;
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait("10 commands", [&] { return p.commands.size() >= 10; }));
-  ASSERT_TRUE(p.wait("policy_node to subscribe this test's joint_states", [&] { return p.js.getNumSubscribers() > 0; }));
+  ASSERT_TRUE(
+      p.wait("policy_node to subscribe this test's joint_states", [&] { return p.js.getNumSubscribers() > 0; }));
   ASSERT_TRUE(rcfd_test::pause_sim(true));
   // the paused loop's last messages (and /clock) arrive first: this state is stamped after them
   ASSERT_TRUE(p.settle());
@@ -101,7 +102,8 @@ TEST(ServeRcfd, AMissingChannelIsRepairedNotRefused) {
     return static_cast<const rcfd_msgs::Diagnosis*>(nullptr);
   };
   p.js.publish(js);
-  ASSERT_TRUE(p.wait("the diagnosis of the JointState with a NaN", [&] { return answered() != nullptr; }, 5.0));
+  ASSERT_TRUE(p.wait(
+      "the diagnosis of the JointState with a NaN", [&] { return answered() != nullptr; }, 5.0));
   {
     std::lock_guard<std::mutex> l(p.mu);
     const auto& d = *answered();

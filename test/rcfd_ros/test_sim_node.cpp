@@ -1,4 +1,5 @@
 // rostest: sim_node with a real roscore, driven through its topics and services.
+#include <gtest/gtest.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Reset.h>
 #include <rcfd_msgs/Transition.h>
@@ -8,14 +9,12 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
-#include "serve_probe.h"
-
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <functional>
 #include <mutex>
 #include <vector>
+
+#include "serve_probe.h"
 
 namespace {
 struct Probe {
@@ -31,13 +30,17 @@ struct Probe {
     js = rcfd_test::record(nh, "joint_states", 100, mu, states);
     tr = rcfd_test::record(nh, "rcfd/transitions", 1000, mu, transitions);
     ep = rcfd_test::record(nh, "rcfd/episode", 10, mu, episodes);
-    clk = nh.subscribe<rosgraph_msgs::Clock>("/clock", 1000, [this](const auto& m) { std::lock_guard<std::mutex> l(mu); clocks.push_back(m->clock); });
+    clk = nh.subscribe<rosgraph_msgs::Clock>("/clock", 1000, [this](const auto& m) {
+      std::lock_guard<std::mutex> l(mu);
+      clocks.push_back(m->clock);
+    });
     cmd = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   }
   /// waits (up to `seconds`) until done(), called under the lock; a time-out names `what` and the
   /// probe's counts
   ::testing::AssertionResult wait(const std::string& what, const std::function<bool()>& done, double seconds = 10.0) {
-    return rcfd_test::waited_for(mu, what, done, [this] { return seen(); }, seconds);
+    return rcfd_test::waited_for(
+        mu, what, done, [this] { return seen(); }, seconds);
   }
   std::string seen() const {
     return std::to_string(states.size()) + " joint_states, " + std::to_string(transitions.size()) + " transitions, " +
@@ -85,7 +88,8 @@ TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
   for (int k = 0; k < 10; ++k) {
     const size_t before = p.n_transitions();
     p.send({0.1, -0.1, 0.0});
-    ASSERT_TRUE(p.wait("the transition of step " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
+    ASSERT_TRUE(
+        p.wait("the transition of step " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
   }
   std::lock_guard<std::mutex> l(p.mu);
   for (size_t i = 1; i < p.transitions.size(); ++i) {
@@ -101,12 +105,13 @@ TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {
   Probe p;
   ASSERT_TRUE(p.connected());
   const size_t before = p.n_transitions();
-  p.send({0.1, 0.2});                  // wrong size
-  p.send({0.1, std::nan(""), 0.0});   // NaN
+  p.send({0.1, 0.2});                // wrong size
+  p.send({0.1, std::nan(""), 0.0});  // NaN
   // then a good one on the same connection: its step comes after any step of the bad ones
   p.send({0.0, 0.0, 0.0});
-  ASSERT_TRUE(p.wait("the step of the good command after the bad ones", [&] { return p.stepped_with({0.0f, 0.0f, 0.0f}, before); }))
-      << "sim_node stopped answering";
+  ASSERT_TRUE(p.wait("the step of the good command after the bad ones", [&] {
+    return p.stepped_with({0.0f, 0.0f, 0.0f}, before);
+  })) << "sim_node stopped answering";
   EXPECT_EQ(p.n_transitions(), before + 1) << "a bad command made the simulation step";
 }
 
@@ -120,7 +125,8 @@ TEST(SimNode, EpisodesEndAndTimeNeverGoesBack) {
   for (int k = 0; k < 1000 && !fell; ++k) {
     const size_t before = p.n_transitions();
     p.send({0.0, 0.0, 0.0});
-    ASSERT_TRUE(p.wait("the transition of command " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
+    ASSERT_TRUE(
+        p.wait("the transition of command " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
     std::lock_guard<std::mutex> l(p.mu);
     fell = p.transitions.back().terminal;
   }
@@ -149,8 +155,8 @@ TEST(SimNode, ResetAndPauseServices) {
   p.send({0.0, 0.0, 0.0});
   // a paused sim publishes nothing in answer: what is checked is that no step comes within 0.4 s
   // (which also gives the command the time to arrive before the sim is resumed)
-  EXPECT_TRUE(rcfd_test::stays_false(p.mu, "stepped while paused", [&] { return p.transitions.size() != before; },
-                                     [&] { return p.seen(); }, 0.4));
+  EXPECT_TRUE(rcfd_test::stays_false(
+      p.mu, "stepped while paused", [&] { return p.transitions.size() != before; }, [&] { return p.seen(); }, 0.4));
   pause.request.data = false;
   ASSERT_TRUE(ros::service::call("/sim/pause", pause));
   p.send({0.0, 0.0, 0.0});

@@ -2,9 +2,11 @@
 # Chosen by measurement on the 2-core AVX-512 build machine (README, "Engine speed"):
 #  -O3 -march=native: Eigen sgemm 256^3 goes from 25 GFLOP/s (SSE2 default) to 93 GFLOP/s;
 #  OpenMP on both cores: 231 GFLOP/s, on par with OpenBLAS (223), so no BLAS dependency.
-# RCFD_NATIVE=OFF builds portable x86-64 binaries (slower); RCFD_SANITIZE=ON adds ASan+UBSan.
+# RCFD_NATIVE=OFF builds portable x86-64 binaries (slower); RCFD_SANITIZE=ON adds ASan+UBSan;
+# RCFD_WERROR=ON makes warnings errors (CI).
 option(RCFD_NATIVE "optimise for the build machine's CPU (-march=native)" ON)
 option(RCFD_SANITIZE "build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RCFD_WERROR "treat compiler warnings as errors (the CI build: make test with CI=true)" OFF)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
@@ -13,6 +15,9 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
 function(rcfd_apply_flags target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized)
+  if(RCFD_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
   # Eigen's GEMM blocks live on the stack up to this size, so products do not call malloc
   target_compile_definitions(${target} PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=2097152)
   if(CMAKE_BUILD_TYPE STREQUAL "Release")

@@ -1,20 +1,21 @@
 // rcfd_ros: transition bag I/O.
 #include "rcfd_ros/bag_io.h"
-#include "rcfd_ros/transition_assembler.h"
 
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/CorruptionRecord.h>
 #include <rcfd_msgs/DatasetInfo.h>
-#include <sensor_msgs/JointState.h>
 #include <rcfd_msgs/Transition.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
+#include <sensor_msgs/JointState.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <unistd.h>
+
+#include "rcfd_ros/transition_assembler.h"
 
 namespace rcfd_ros {
 
@@ -37,9 +38,12 @@ void write_transition_bag(const std::string& path, const rcfd::Dataset& d, doubl
   try {
     rosbag::Bag bag;
     bag.open(tmp, rosbag::bagmode::Write);
-    if (compression == "bz2") bag.setCompression(rosbag::compression::BZ2);
-    else if (compression == "lz4") bag.setCompression(rosbag::compression::LZ4);
-    else if (compression != "none") throw std::invalid_argument("compression '" + compression + "': expected none, lz4 or bz2");
+    if (compression == "bz2")
+      bag.setCompression(rosbag::compression::BZ2);
+    else if (compression == "lz4")
+      bag.setCompression(rosbag::compression::LZ4);
+    else if (compression != "none")
+      throw std::invalid_argument("compression '" + compression + "': expected none, lz4 or bz2");
     const ros::Time t0(1.0);
     rcfd_msgs::DatasetInfo info;
     info.header.stamp = t0;
@@ -70,7 +74,8 @@ void write_transition_bag(const std::string& path, const rcfd::Dataset& d, doubl
       rcfd_msgs::CorruptionRecord r;
       for (const auto& e : *records) {
         if (e.index >= static_cast<uint32_t>(d.size()))
-          throw std::invalid_argument("corruption record for transition " + std::to_string(e.index) + " of " + std::to_string(d.size()));
+          throw std::invalid_argument("corruption record for transition " + std::to_string(e.index) + " of " +
+                                      std::to_string(d.size()));
         r.header.stamp = t0 + ros::Duration(static_cast<double>(e.index + 1) * dt);
         r.index = e.index;
         r.field = e.field;
@@ -99,7 +104,9 @@ rcfd::DatasetInfo read_dataset_info(rosbag::Bag& bag, const std::string& path) {
   rosbag::View info_view(bag, rosbag::TopicQuery(std::vector<std::string>{kDatasetInfoTopic}));
   for (const rosbag::MessageInstance& mi : info_view) {
     auto info = mi.instantiate<rcfd_msgs::DatasetInfo>();
-    if (!info) fail(path, std::string("topic ") + kDatasetInfoTopic + ": message 0 is not rcfd_msgs/DatasetInfo (type " + mi.getDataType() + ")");
+    if (!info)
+      fail(path, std::string("topic ") + kDatasetInfoTopic + ": message 0 is not rcfd_msgs/DatasetInfo (type " +
+                     mi.getDataType() + ")");
     rcfd::DatasetInfo out;
     out.env = info->env;
     out.observation_names = info->observation_names;
@@ -113,7 +120,8 @@ rcfd::DatasetInfo read_dataset_info(rosbag::Bag& bag, const std::string& path) {
 }
 
 // the corruption records of a dataset of `size` transitions
-std::vector<rcfd::CorruptionEntry> read_corruption_records(rosbag::Bag& bag, const std::string& path, Eigen::Index size) {
+std::vector<rcfd::CorruptionEntry> read_corruption_records(rosbag::Bag& bag, const std::string& path,
+                                                           Eigen::Index size) {
   std::vector<rcfd::CorruptionEntry> records;
   rosbag::View rv(bag, rosbag::TopicQuery(std::vector<std::string>{kCorruptionTopic}));
   size_t ri = 0;
@@ -131,7 +139,8 @@ std::vector<rcfd::CorruptionEntry> read_corruption_records(rosbag::Bag& bag, con
 
 }  // namespace
 
-rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, std::vector<rcfd::CorruptionEntry>* records) {
+rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report,
+                                  std::vector<rcfd::CorruptionEntry>* records) {
   BagReport local;
   BagReport& rep = report ? *report : local;
   rep = BagReport{};
@@ -144,7 +153,8 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
   rcfd::Dataset d;
   d.info = read_dataset_info(bag, path);
   const size_t od = d.info.observation_names.size(), ad = d.info.action_names.size();
-  if (od == 0 || ad == 0) fail(path, std::string("topic ") + kDatasetInfoTopic + ": empty observation_names or action_names");
+  if (od == 0 || ad == 0)
+    fail(path, std::string("topic ") + kDatasetInfoTopic + ": empty observation_names or action_names");
   rosbag::View view(bag, rosbag::TopicQuery(std::vector<std::string>{kTransitionTopic}));
   const size_t n = view.size();
   if (n == 0) fail(path, std::string("missing topic ") + kTransitionTopic + " (no rcfd_msgs/Transition messages)");
@@ -166,8 +176,7 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
                      "/" + std::to_string(ad) + " from DatasetInfo");
     if (!all_finite(m->observation) || !all_finite(m->next_observation) || !all_finite(m->action) ||
         !std::isfinite(m->reward)) {
-      if (nan_count++ < 5)
-        rep.findings.push_back({"error", where + std::to_string(idx) + ": NaN or Inf value"});
+      if (nan_count++ < 5) rep.findings.push_back({"error", where + std::to_string(idx) + ": NaN or Inf value"});
     }
     // the view is ordered by record time; the header stamps must not go backwards either
     if (idx > 0 && m->header.stamp < last_t && time_back++ < 5)
@@ -175,11 +184,15 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
     const int64_t ep = m->episode, st = m->step;
     if (ep != last_ep) {
       if (!last_ended && last_ep >= 0) ++unended;
-      if (st != 0 && gaps++ < 5) rep.findings.push_back({"warning", where + std::to_string(idx) + ": episode " + std::to_string(ep) + " starts at step " + std::to_string(st)});
+      if (st != 0 && gaps++ < 5)
+        rep.findings.push_back({"warning", where + std::to_string(idx) + ": episode " + std::to_string(ep) +
+                                               " starts at step " + std::to_string(st)});
     } else if (st != last_step + 1 && gaps++ < 5) {
-      rep.findings.push_back({"warning", where + std::to_string(idx) + ": step " + std::to_string(st) + " follows step " + std::to_string(last_step)});
+      rep.findings.push_back({"warning", where + std::to_string(idx) + ": step " + std::to_string(st) +
+                                             " follows step " + std::to_string(last_step)});
     } else if (last_ended && gaps++ < 5) {
-      rep.findings.push_back({"warning", where + std::to_string(idx) + ": episode " + std::to_string(ep) + " continues after its end"});
+      rep.findings.push_back(
+          {"warning", where + std::to_string(idx) + ": episode " + std::to_string(ep) + " continues after its end"});
     }
     for (size_t i = 0; i < od; ++i) {
       o(static_cast<Eigen::Index>(i)) = m->observation[i];
@@ -202,7 +215,8 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report, st
   if (nan_count > 0) rep.findings.push_back({"error", std::to_string(nan_count) + " transitions hold NaN or Inf"});
   if (time_back > 0) rep.findings.push_back({"warning", std::to_string(time_back) + " messages go back in time"});
   if (unended > 0)
-    rep.findings.push_back({"warning", std::to_string(unended) + " episodes end without a terminal or timeout flag (cut logs)"});
+    rep.findings.push_back(
+        {"warning", std::to_string(unended) + " episodes end without a terminal or timeout flag (cut logs)"});
   return d;
 }
 
@@ -232,15 +246,19 @@ rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_n
     if (topic == topics.joint_states) {
       auto m = mi.instantiate<sensor_msgs::JointState>();
       if (!m) fail(path, where + ": expected sensor_msgs/JointState, got " + mi.getDataType());
-      if (first_names.empty()) first_names = m->name;
+      if (first_names.empty())
+        first_names = m->name;
       else if (m->name != first_names && drift++ < 5)
         rep.findings.push_back({"warning", where + ": joint names or order changed (mapped by name)"});
       const std::string problem = as.add_state(*m);
       // a missing joint is a log for another robot (or a wrong remap): nothing can be aligned
-      if (problem.find("missing") != std::string::npos) fail(path, where + ": " + problem + " (needed by " + env_name + ")");
+      if (problem.find("missing") != std::string::npos)
+        fail(path, where + ": " + problem + " (needed by " + env_name + ")");
     } else {
       auto m = mi.instantiate<rcfd_msgs::StepReward>();
-      if (!m) fail(path, where + ": expected rcfd_msgs/StepReward (stamped like the JointState its step produced), got " + mi.getDataType());
+      if (!m)
+        fail(path, where + ": expected rcfd_msgs/StepReward (stamped like the JointState its step produced), got " +
+                       mi.getDataType());
       as.add_reward(*m);
     }
   }
@@ -249,16 +267,22 @@ rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_n
   as.finish();
   const AssemblerStats& s = as.stats();
   if (s.skipped_steps)
-    rep.findings.push_back({"warning", std::to_string(s.skipped_steps) + " steps could not be aligned and were skipped (last: " + s.last_problem + ")"});
+    rep.findings.push_back({"warning", std::to_string(s.skipped_steps) +
+                                           " steps could not be aligned and were skipped (last: " + s.last_problem +
+                                           ")"});
   if (s.invalid_states)
     rep.findings.push_back({"warning", std::to_string(s.invalid_states) + " JointState messages were invalid"});
   if (s.out_of_order_states || s.out_of_order_rewards)
-    rep.findings.push_back({"warning", std::to_string(s.out_of_order_states + s.out_of_order_rewards) + " messages had stamps that go backwards (ignored)"});
-  if (drift) rep.findings.push_back({"warning", std::to_string(drift) + " JointState messages changed joint names or order"});
+    rep.findings.push_back({"warning", std::to_string(s.out_of_order_states + s.out_of_order_rewards) +
+                                           " messages had stamps that go backwards (ignored)"});
+  if (drift)
+    rep.findings.push_back({"warning", std::to_string(drift) + " JointState messages changed joint names or order"});
   if (s.transitions == 0) rep.findings.push_back({"error", "no transition could be assembled"});
   rep.duration_s = (last - first).toSec();
   rcfd::Dataset d = as.take();
-  d.info.producer = "raw log " + path + " (" + std::to_string(s.transitions) + " transitions, " + std::to_string(s.skipped_steps) + " steps skipped, " + std::to_string(s.duplicate_states) + " republished states)";
+  d.info.producer = "raw log " + path + " (" + std::to_string(s.transitions) + " transitions, " +
+                    std::to_string(s.skipped_steps) + " steps skipped, " + std::to_string(s.duplicate_states) +
+                    " republished states)";
   return d;
 }
 

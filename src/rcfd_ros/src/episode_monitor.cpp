@@ -1,9 +1,6 @@
 // rcfd_ros: episode_monitor.
 #include "rcfd_ros/episode_monitor.h"
 
-#include "rcfd_ros/joint_state_map.h"
-
-#include <nlohmann/json.hpp>
 #include <rcfd_core/env/env.h>
 
 #include <algorithm>
@@ -11,6 +8,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "rcfd_ros/joint_state_map.h"
 
 namespace rcfd_ros {
 
@@ -75,22 +75,25 @@ EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh
   pnh_.param("truth_topic", truth_topic_, std::string());
   pnh_.param("robot", robot_, std::string());
   if (!truth_topic_.empty() && robot_.empty())
-    throw std::invalid_argument("~truth_topic needs ~robot (hopper, walker2d or halfcheetah: the observation's velocity clip)");
+    throw std::invalid_argument(
+        "~truth_topic needs ~robot (hopper, walker2d or halfcheetah: the observation's velocity clip)");
   if (episodes_ < 0) throw std::invalid_argument("~episodes must be >= 0, got " + std::to_string(episodes_));
   ep_sub_ = nh_.subscribe("rcfd/episode", 100, &EpisodeMonitor::on_episode, this);
-  dg_sub_ = nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(mu_);
-    diag_.emplace(m->header.stamp, *m);  // the first diagnosis of a stamp is the one acted on
-  });
+  dg_sub_ =
+      nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
+        std::lock_guard<std::mutex> l(mu_);
+        diag_.emplace(m->header.stamp, *m);  // the first diagnosis of a stamp is the one acted on
+      });
   ft_sub_ = nh_.subscribe<rcfd_msgs::Fault>("rcfd/faults", 1000, [this](const rcfd_msgs::Fault::ConstPtr& m) {
     std::lock_guard<std::mutex> l(mu_);
     faults_.emplace(m->header.stamp, *m);
   });
   if (!truth_topic_.empty())
-    truth_sub_ = nh_.subscribe<sensor_msgs::JointState>(truth_topic_, 1000, [this](const sensor_msgs::JointState::ConstPtr& m) {
-      std::lock_guard<std::mutex> l(mu_);
-      truth_.emplace(m->header.stamp, *m);
-    });
+    truth_sub_ =
+        nh_.subscribe<sensor_msgs::JointState>(truth_topic_, 1000, [this](const sensor_msgs::JointState::ConstPtr& m) {
+          std::lock_guard<std::mutex> l(mu_);
+          truth_.emplace(m->header.stamp, *m);
+        });
   ROS_INFO("episode_monitor: %s%s", episodes_ ? (std::to_string(episodes_) + " episodes").c_str() : "until shutdown",
            output_.empty() ? "" : (", summary -> " + output_).c_str());
 }
@@ -120,8 +123,11 @@ nlohmann::json EpisodeMonitor::summary() {
   json eps = json::array();
   double mr = 0, mn = 0, vr = 0, vn = 0;
   for (const auto& e : s.episodes) {
-    eps.push_back({{"episode", e.episode}, {"return", e.return_value}, {"length", e.length},
-                   {"normalized_score", e.normalized_score}, {"terminated", static_cast<bool>(e.terminated)}});
+    eps.push_back({{"episode", e.episode},
+                   {"return", e.return_value},
+                   {"length", e.length},
+                   {"normalized_score", e.normalized_score},
+                   {"terminated", static_cast<bool>(e.terminated)}});
     mr += e.return_value;
     mn += e.normalized_score;
   }
@@ -133,12 +139,18 @@ nlohmann::json EpisodeMonitor::summary() {
     vn += (e.normalized_score - mn) * (e.normalized_score - mn);
   }
   auto conf = [](const Confusion& c) {
-    return json{{"tp", c.tp}, {"fp", c.fp}, {"fn", c.fn}, {"tn", c.tn}, {"precision", c.precision()},
+    return json{{"tp", c.tp},           {"fp", c.fp},  {"fn", c.fn}, {"tn", c.tn}, {"precision", c.precision()},
                 {"recall", c.recall()}, {"f1", c.f1()}};
   };
-  json j = {{"label", label_}, {"episodes", eps}, {"mean_return", mr}, {"std_return", std::sqrt(vr / n)},
-            {"mean_normalized_score", mn}, {"std_normalized_score", std::sqrt(vn / n)},
-            {"scored_states", s.scored_states}, {"fallbacks", s.fallbacks}, {"repaired_channels", s.repaired},
+  json j = {{"label", label_},
+            {"episodes", eps},
+            {"mean_return", mr},
+            {"std_return", std::sqrt(vr / n)},
+            {"mean_normalized_score", mn},
+            {"std_normalized_score", std::sqrt(vn / n)},
+            {"scored_states", s.scored_states},
+            {"fallbacks", s.fallbacks},
+            {"repaired_channels", s.repaired},
             {"detection", {{"channel", conf(s.channel)}, {"message", conf(s.message)}}}};
   if (!truth_topic_.empty()) {
     auto err = [](const ErrorSums& e) {
@@ -152,23 +164,24 @@ nlohmann::json EpisodeMonitor::summary() {
 void EpisodeMonitor::finish() {
   const nlohmann::json parsed = summary();
   const std::string j = parsed.dump();
-  std::printf("[monitor]%s %zu episodes: return %.1f +- %.1f, normalised %.1f +- %.1f; detection per channel P %.3f R %.3f "
-              "F1 %.3f, per message P %.3f R %.3f over %llu states; %llu safe-command fallbacks\n",
-              label_.empty() ? "" : (" " + label_).c_str(), parsed["episodes"].size(), parsed["mean_return"].get<double>(),
-              parsed["std_return"].get<double>(), parsed["mean_normalized_score"].get<double>(),
-              parsed["std_normalized_score"].get<double>(), parsed["detection"]["channel"]["precision"].get<double>(),
-              parsed["detection"]["channel"]["recall"].get<double>(), parsed["detection"]["channel"]["f1"].get<double>(),
-              parsed["detection"]["message"]["precision"].get<double>(), parsed["detection"]["message"]["recall"].get<double>(),
-              static_cast<unsigned long long>(parsed["scored_states"].get<uint64_t>()),
-              static_cast<unsigned long long>(parsed["fallbacks"].get<uint64_t>()));
+  std::printf(
+      "[monitor]%s %zu episodes: return %.1f +- %.1f, normalised %.1f +- %.1f; detection per channel P %.3f R %.3f "
+      "F1 %.3f, per message P %.3f R %.3f over %llu states; %llu safe-command fallbacks\n",
+      label_.empty() ? "" : (" " + label_).c_str(), parsed["episodes"].size(), parsed["mean_return"].get<double>(),
+      parsed["std_return"].get<double>(), parsed["mean_normalized_score"].get<double>(),
+      parsed["std_normalized_score"].get<double>(), parsed["detection"]["channel"]["precision"].get<double>(),
+      parsed["detection"]["channel"]["recall"].get<double>(), parsed["detection"]["channel"]["f1"].get<double>(),
+      parsed["detection"]["message"]["precision"].get<double>(), parsed["detection"]["message"]["recall"].get<double>(),
+      static_cast<unsigned long long>(parsed["scored_states"].get<uint64_t>()),
+      static_cast<unsigned long long>(parsed["fallbacks"].get<uint64_t>()));
   if (parsed.contains("error"))
-    std::printf("[monitor]%s error against the truth (RMS, raw units): faulted channels received %.3f, used %.3f; all "
-                "channels received %.3f, used %.3f\n",
-                label_.empty() ? "" : (" " + label_).c_str(),
-                parsed["error"]["faulted_channels"]["rms_received"].get<double>(),
-                parsed["error"]["faulted_channels"]["rms_used"].get<double>(),
-                parsed["error"]["all_channels"]["rms_received"].get<double>(),
-                parsed["error"]["all_channels"]["rms_used"].get<double>());
+    std::printf(
+        "[monitor]%s error against the truth (RMS, raw units): faulted channels received %.3f, used %.3f; all "
+        "channels received %.3f, used %.3f\n",
+        label_.empty() ? "" : (" " + label_).c_str(), parsed["error"]["faulted_channels"]["rms_received"].get<double>(),
+        parsed["error"]["faulted_channels"]["rms_used"].get<double>(),
+        parsed["error"]["all_channels"]["rms_received"].get<double>(),
+        parsed["error"]["all_channels"]["rms_used"].get<double>());
   std::fflush(stdout);
   if (!output_.empty()) {
     const std::string tmp = output_ + ".tmp";

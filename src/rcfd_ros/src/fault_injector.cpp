@@ -26,11 +26,13 @@ FaultParams FaultParams::load(ros::NodeHandle& pnh) {
   pnh.param("seed", p.seed, p.seed);
   pnh.param("model", p.model, p.model);
   if (std::find(kKinds.begin(), kKinds.end(), p.kind) == kKinds.end())
-    throw std::invalid_argument("~kind '" + p.kind + "': expected none, random, noise, bias, stuck, dropout, spike or delay");
+    throw std::invalid_argument("~kind '" + p.kind +
+                                "': expected none, random, noise, bias, stuck, dropout, spike or delay");
   if (p.channels.empty()) throw std::invalid_argument("~channels is empty: name observation channels or use [all]");
   if (!(p.magnitude >= 0)) throw std::invalid_argument("~magnitude must be >= 0");
   if (!(p.rate >= 0 && p.rate <= 1)) throw std::invalid_argument("~rate must be in [0, 1]");
-  if (!(p.start >= 0 && p.duration >= 0 && p.period >= 0)) throw std::invalid_argument("~start, ~duration, ~period must be >= 0");
+  if (!(p.start >= 0 && p.duration >= 0 && p.period >= 0))
+    throw std::invalid_argument("~start, ~duration, ~period must be >= 0");
   if (p.period > 0 && p.duration > p.period) throw std::invalid_argument("~duration must not exceed ~period");
   if (p.kind == "delay" && (p.magnitude < 1 || std::floor(p.magnitude) != p.magnitude))
     throw std::invalid_argument("~magnitude of a delay is a whole number of messages >= 1");
@@ -147,7 +149,8 @@ FaultInjectorNode::FaultInjectorNode(ros::NodeHandle nh, ros::NodeHandle pnh)
       }()) {
   js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
   fault_pub_ = nh_.advertise<rcfd_msgs::Fault>("rcfd/faults", 10);
-  sub_ = nh_.subscribe("joint_states_in", 10, &FaultInjectorNode::on_joint_state, this, ros::TransportHints().tcpNoDelay());
+  sub_ = nh_.subscribe("joint_states_in", 10, &FaultInjectorNode::on_joint_state, this,
+                       ros::TransportHints().tcpNoDelay());
   ROS_INFO("fault_injector_node: ready (joint_states_in -> joint_states, ground truth on rcfd/faults)");
 }
 

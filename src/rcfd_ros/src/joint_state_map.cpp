@@ -40,12 +40,13 @@ JointStateMap::JointStateMap(const std::vector<std::string>& obs_names, const st
     : actuated_(act_names), gear_(std::move(gear)), clip_velocity_(clip_velocity), topic_(std::move(topic)) {
   for (const auto& n : obs_names) {
     JointChannel c;
-    if (!JointChannel::parse(n, c)) throw std::invalid_argument("model channel '" + n + "' is not <joint>/position|velocity");
+    if (!JointChannel::parse(n, c))
+      throw std::invalid_argument("model channel '" + n + "' is not <joint>/position|velocity");
     channels_.push_back(c);
   }
   if (gear_.size() != actuated_.size())
-    throw std::invalid_argument(std::to_string(actuated_.size()) + " actuated joints but " + std::to_string(gear_.size()) +
-                                " gears");
+    throw std::invalid_argument(std::to_string(actuated_.size()) + " actuated joints but " +
+                                std::to_string(gear_.size()) + " gears");
 }
 
 namespace {
@@ -109,7 +110,8 @@ bool JointStateMap::action_or_zero(const sensor_msgs::JointState& js, Eigen::Ref
   return true;
 }
 
-sensor_msgs::JointState JointStateMap::state(const rcfd::MujocoEnv& env, const Eigen::Ref<const rcfd::VecD>& action) const {
+sensor_msgs::JointState JointStateMap::state(const rcfd::MujocoEnv& env,
+                                             const Eigen::Ref<const rcfd::VecD>& action) const {
   sensor_msgs::JointState js;
   js.name = env.joint_names();
   const rcfd::VecD q = env.qpos(), v = env.qvel();

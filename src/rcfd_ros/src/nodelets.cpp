@@ -2,13 +2,13 @@
 // manager without TCP (intra-process publications). Same parameters and topics as the plain nodes
 // (rcfd_ros/sim_node.h, rcfd_ros/policy_node.h); the plain nodes are thin wrappers of the same
 // classes.
-#include "rcfd_ros/policy_node.h"
-#include "rcfd_ros/sim_node.h"
-
 #include <nodelet/nodelet.h>
-#include <pluginlib/class_list_macros.hpp>
 
 #include <memory>
+#include <pluginlib/class_list_macros.hpp>
+
+#include "rcfd_ros/policy_node.h"
+#include "rcfd_ros/sim_node.h"
 
 namespace rcfd_ros {
 

@@ -66,7 +66,8 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   diag_.setHardwareID("policy/" + m.algo);
   diag_.add("policy", this, &PolicyNode::diagnose);
   started_ = last_valid_ = ros::WallTime::now();
-  watchdog_ = nh_.createWallTimer(ros::WallDuration(std::min(0.1, p_.input_timeout / 2)), &PolicyNode::on_watchdog, this);
+  watchdog_ =
+      nh_.createWallTimer(ros::WallDuration(std::min(0.1, p_.input_timeout / 2)), &PolicyNode::on_watchdog, this);
   ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions%s", p_.model.c_str(),
            m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size(),
            rcfd_ && !p_.repair ? ", repair off (diagnosis only)" : "");
@@ -135,7 +136,9 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
 }
 
 void PolicyNode::act_on(const sensor_msgs::JointState& msg, std::chrono::steady_clock::time_point t0) {
-  auto elapsed_us = [&t0] { return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count(); };
+  auto elapsed_us = [&t0] {
+    return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  };
   const rcfd::CommandSource source = rcfd::serve_command(*policy_, obs_, act_, rcfd::CommandRules{p_.max_repaired});
   if (const rcfd::RuntimeOutput* ro = policy_->diagnosis())
     for (size_t c = 0; c < ro->flags.size(); ++c) channel_repairs_[c] += ro->flags[c];
@@ -222,7 +225,8 @@ void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
   std::lock_guard<std::mutex> lock(mu_);
   // armed by the first valid JointState: before it, nothing is commanded (diagnostics say waiting)
   if (acted_ > 0 && (ros::WallTime::now() - last_valid_).toSec() > p_.input_timeout) {
-    if (!timed_out_) ROS_ERROR("policy_node: no valid JointState for %.2f s: publishing the safe command", p_.input_timeout);
+    if (!timed_out_)
+      ROS_ERROR("policy_node: no valid JointState for %.2f s: publishing the safe command", p_.input_timeout);
     timed_out_ = true;
     publish_safe("input timeout");
   }
@@ -231,11 +235,16 @@ void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
 
 void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   const double wall = (ros::WallTime::now() - started_).toSec();
-  if (acted_ == 0) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "waiting for valid joint_states");
-  else if (bad_input_) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "bad joint_states: " + last_problem_);
-  else if (timed_out_) stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "no valid joint_states: safe command");
-  else if (rejected_ > 0 || stale_ > 0) stat.summary(diagnostic_msgs::DiagnosticStatus::WARN, "rejected or stale inputs");
-  else stat.summary(diagnostic_msgs::DiagnosticStatus::OK, "acting");
+  if (acted_ == 0)
+    stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "waiting for valid joint_states");
+  else if (bad_input_)
+    stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "bad joint_states: " + last_problem_);
+  else if (timed_out_)
+    stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "no valid joint_states: safe command");
+  else if (rejected_ > 0 || stale_ > 0)
+    stat.summary(diagnostic_msgs::DiagnosticStatus::WARN, "rejected or stale inputs");
+  else
+    stat.summary(diagnostic_msgs::DiagnosticStatus::OK, "acting");
   stat.add("model", p_.model);
   stat.add("input rate (Hz)", wall > 0 ? received_ / wall : 0.0);
   stat.add("stamp age (s)", last_age_);

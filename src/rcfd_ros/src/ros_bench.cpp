@@ -7,8 +7,6 @@
 //                                        per processed state: dropped = sent - diagnosed) and rcfd/command
 //   ros_bench lockstep SECONDS           steps/s of a running lockstep sim/policy loop (from rcfd/episode)
 // Each prints one JSON line last.
-#include "rcfd_ros/joint_state_map.h"
-
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
@@ -20,15 +18,17 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <mutex>
 #include <numeric>
-#include <thread>
-#include <chrono>
-#include <cmath>
 #include <string>
+#include <thread>
 #include <vector>
+
+#include "rcfd_ros/joint_state_map.h"
 
 namespace {
 
@@ -56,10 +56,13 @@ int echo() {
   ros::Publisher pub = nh.advertise<std_msgs::Float64MultiArray>("rcfd/command", 10);
   std_msgs::Float64MultiArray cmd;
   cmd.data.assign(3, 0.0);
-  ros::Subscriber sub = nh.subscribe<sensor_msgs::JointState>("joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr& m) {
-    for (size_t i = 0; i < 3 && i < m->position.size(); ++i) cmd.data[i] = m->position[i];
-    pub.publish(cmd);
-  }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::Subscriber sub = nh.subscribe<sensor_msgs::JointState>(
+      "joint_states", 10,
+      [&](const sensor_msgs::JointState::ConstPtr& m) {
+        for (size_t i = 0; i < 3 && i < m->position.size(); ++i) cmd.data[i] = m->position[i];
+        pub.publish(cmd);
+      },
+      ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
   ros::spin();
   return 0;
 }
@@ -71,15 +74,16 @@ int rtt(int n) {
   uint64_t answers = 0;
   std::vector<double> compute;
   ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
-  ros::Subscriber sub = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 10, [&](const std_msgs::Float64MultiArray::ConstPtr&) {
-    ++answers;
-  }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
-  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [&](const rcfd_msgs::Diagnosis::ConstPtr& d) {
-    compute.push_back(d->compute_time_us);
-  }, ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::Subscriber sub = nh.subscribe<std_msgs::Float64MultiArray>(
+      "rcfd/command", 10, [&](const std_msgs::Float64MultiArray::ConstPtr&) { ++answers; }, ros::VoidConstPtr(),
+      ros::TransportHints().tcpNoDelay());
+  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>(
+      "rcfd/diagnosis", 1000, [&](const rcfd_msgs::Diagnosis::ConstPtr& d) { compute.push_back(d->compute_time_us); },
+      ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
   ros::CallbackQueue* q = ros::getGlobalCallbackQueue();
   while (pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) q->callAvailable(ros::WallDuration(0.01));
-  for (const auto t_end = ros::WallTime::now() + ros::WallDuration(0.5); ros::WallTime::now() < t_end;) q->callAvailable(ros::WallDuration(0.01));
+  for (const auto t_end = ros::WallTime::now() + ros::WallDuration(0.5); ros::WallTime::now() < t_end;)
+    q->callAvailable(ros::WallDuration(0.01));
   const auto states = hopper_states(1000);
   std::vector<double> us;
   int lost = 0;
@@ -98,12 +102,14 @@ int rtt(int n) {
     const double dt = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     if (i >= 200) us.push_back(dt);  // 200 warm-up round trips
   }
-  for (const auto t_end = ros::WallTime::now() + ros::WallDuration(0.2); ros::WallTime::now() < t_end;) q->callAvailable(ros::WallDuration(0.01));
+  for (const auto t_end = ros::WallTime::now() + ros::WallDuration(0.2); ros::WallTime::now() < t_end;)
+    q->callAvailable(ros::WallDuration(0.01));
   const double sum = std::accumulate(us.begin(), us.end(), 0.0);
-  std::printf("{\"mode\":\"rtt\",\"round_trips\":%zu,\"lost\":%d,\"p50_us\":%.1f,\"p99_us\":%.1f,\"mean_us\":%.1f,"
-              "\"per_second\":%.0f,\"compute_p50_us\":%.1f,\"compute_p99_us\":%.1f}\n",
-              us.size(), lost, pct(us, 0.5), pct(us, 0.99), us.empty() ? 0.0 : sum / static_cast<double>(us.size()),
-              us.empty() ? 0.0 : 1e6 * static_cast<double>(us.size()) / sum, pct(compute, 0.5), pct(compute, 0.99));
+  std::printf(
+      "{\"mode\":\"rtt\",\"round_trips\":%zu,\"lost\":%d,\"p50_us\":%.1f,\"p99_us\":%.1f,\"mean_us\":%.1f,"
+      "\"per_second\":%.0f,\"compute_p50_us\":%.1f,\"compute_p99_us\":%.1f}\n",
+      us.size(), lost, pct(us, 0.5), pct(us, 0.99), us.empty() ? 0.0 : sum / static_cast<double>(us.size()),
+      us.empty() ? 0.0 : 1e6 * static_cast<double>(us.size()) / sum, pct(compute, 0.5), pct(compute, 0.99));
   return 0;
 }
 
@@ -111,12 +117,15 @@ int flood(double hz, double seconds) {
   ros::NodeHandle nh;
   std::atomic<uint64_t> answered{0}, diagnosed{0};
   ros::Publisher pub = nh.advertise<sensor_msgs::JointState>("joint_states", 1000);
-  ros::Subscriber csub = nh.subscribe<std_msgs::Float64MultiArray>("rcfd/command", 10000, [&](const std_msgs::Float64MultiArray::ConstPtr&) { ++answered; },
-                                                                 ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
-  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10000, [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++diagnosed; });
+  ros::Subscriber csub = nh.subscribe<std_msgs::Float64MultiArray>(
+      "rcfd/command", 10000, [&](const std_msgs::Float64MultiArray::ConstPtr&) { ++answered; }, ros::VoidConstPtr(),
+      ros::TransportHints().tcpNoDelay());
+  ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>(
+      "rcfd/diagnosis", 10000, [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++diagnosed; });
   ros::AsyncSpinner spinner(1);
   spinner.start();
-  while (pub.getNumSubscribers() == 0 || csub.getNumPublishers() == 0 || dsub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
+  while (pub.getNumSubscribers() == 0 || csub.getNumPublishers() == 0 || dsub.getNumPublishers() == 0)
+    ros::WallDuration(0.01).sleep();
   ros::WallDuration(0.5).sleep();
   const uint64_t base = answered, dbase = diagnosed;
   const auto states = hopper_states(1000);
@@ -136,10 +145,13 @@ int flood(double hz, double seconds) {
   ros::WallDuration(0.3).sleep();  // the last answers (before policy_node's 0.5 s watchdog adds safe commands)
   const uint64_t got = answered - base, dgot = diagnosed - dbase;
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - 0.3;
-  std::printf("{\"mode\":\"flood\",\"hz\":%.0f,\"seconds\":%.1f,\"sent\":%llu,\"answered\":%llu,\"diagnosed\":%llu,\"dropped\":%lld,"
-              "\"achieved_hz\":%.1f,\"send_late_p99_us\":%.1f}\n",
-              hz, seconds, static_cast<unsigned long long>(sent), static_cast<unsigned long long>(got), static_cast<unsigned long long>(dgot),
-              static_cast<long long>(sent) - static_cast<long long>(dgot), static_cast<double>(sent) / wall, pct(late, 0.99));
+  std::printf(
+      "{\"mode\":\"flood\",\"hz\":%.0f,\"seconds\":%.1f,\"sent\":%llu,\"answered\":%llu,\"diagnosed\":%llu,\"dropped\":"
+      "%lld,"
+      "\"achieved_hz\":%.1f,\"send_late_p99_us\":%.1f}\n",
+      hz, seconds, static_cast<unsigned long long>(sent), static_cast<unsigned long long>(got),
+      static_cast<unsigned long long>(dgot), static_cast<long long>(sent) - static_cast<long long>(dgot),
+      static_cast<double>(sent) / wall, pct(late, 0.99));
   return 0;
 }
 
@@ -148,10 +160,11 @@ int lockstep(double seconds) {
   ros::NodeHandle nh;
   std::mutex mu;
   std::vector<std::pair<std::chrono::steady_clock::time_point, uint32_t>> ends;
-  ros::Subscriber sub = nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 10000, [&](const rcfd_msgs::EpisodeStats::ConstPtr& m) {
-    std::lock_guard<std::mutex> l(mu);
-    ends.emplace_back(std::chrono::steady_clock::now(), m->length);
-  });
+  ros::Subscriber sub =
+      nh.subscribe<rcfd_msgs::EpisodeStats>("rcfd/episode", 10000, [&](const rcfd_msgs::EpisodeStats::ConstPtr& m) {
+        std::lock_guard<std::mutex> l(mu);
+        ends.emplace_back(std::chrono::steady_clock::now(), m->length);
+      });
   ros::AsyncSpinner spinner(1);
   spinner.start();
   while (sub.getNumPublishers() == 0) ros::WallDuration(0.01).sleep();
@@ -162,9 +175,10 @@ int lockstep(double seconds) {
   while (a < ends.size() && ends[a].first - ends.front().first < std::chrono::seconds(1)) ++a;
   uint64_t steps = 0;
   for (size_t i = a + 1; i < ends.size(); ++i) steps += ends[i].second;
-  const double wall = ends.size() > a + 1 ? std::chrono::duration<double>(ends.back().first - ends[a].first).count() : 0.0;
-  std::printf("{\"mode\":\"lockstep\",\"seconds\":%.1f,\"steps\":%llu,\"episodes\":%zu,\"steps_per_second\":%.0f}\n", wall,
-              static_cast<unsigned long long>(steps), ends.size() > a ? ends.size() - a - 1 : 0,
+  const double wall =
+      ends.size() > a + 1 ? std::chrono::duration<double>(ends.back().first - ends[a].first).count() : 0.0;
+  std::printf("{\"mode\":\"lockstep\",\"seconds\":%.1f,\"steps\":%llu,\"episodes\":%zu,\"steps_per_second\":%.0f}\n",
+              wall, static_cast<unsigned long long>(steps), ends.size() > a ? ends.size() - a - 1 : 0,
               wall > 0 ? static_cast<double>(steps) / wall : 0.0);
   return 0;
 }

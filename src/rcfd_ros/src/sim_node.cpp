@@ -2,10 +2,10 @@
 #include "rcfd_ros/sim_node.h"
 
 #include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_msgs/StepReward.h>
 #include <rcfd_msgs/Transition.h>
 #include <rosgraph_msgs/Clock.h>
 #include <sensor_msgs/JointState.h>
-#include <rcfd_msgs/StepReward.h>
 
 #include <algorithm>
 #include <cmath>
@@ -26,7 +26,8 @@ SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
   if (!(p.real_time_factor > 0)) throw std::invalid_argument("~real_time_factor must be > 0");
   pnh.param("republish_period", p.republish_period, p.republish_period);
   if (!ros::param::has("/use_sim_time"))
-    throw std::invalid_argument("/use_sim_time must be set explicitly (true: sim_node drives /clock; false: wall time)");
+    throw std::invalid_argument(
+        "/use_sim_time must be set explicitly (true: sim_node drives /clock; false: wall time)");
   ros::param::get("/use_sim_time", p.use_sim_time);
   (void)nh;
   return p;
@@ -44,8 +45,8 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 10);
   {
     ros::SubscribeOptions so = ros::SubscribeOptions::create<std_msgs::Float64MultiArray>(
-        "rcfd/command", 10, [this](const std_msgs::Float64MultiArray::ConstPtr& m) { on_command(m); }, ros::VoidConstPtr(),
-        p_.mode == "lockstep" ? command_queue : nullptr);
+        "rcfd/command", 10, [this](const std_msgs::Float64MultiArray::ConstPtr& m) { on_command(m); },
+        ros::VoidConstPtr(), p_.mode == "lockstep" ? command_queue : nullptr);
     so.transport_hints = ros::TransportHints().tcpNoDelay();
     cmd_sub_ = nh_.subscribe(so);
   }
@@ -66,13 +67,14 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
 
 void SimNode::start() {
   if (p_.mode == "realtime") {
-    timer_ = nh_.createWallTimer(ros::WallDuration(env_->dt() / p_.real_time_factor), [this](const ros::WallTimerEvent&) {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (paused_) return;
-      if (!have_command_) ++late_;  // no fresh command for this control period: hold the last one
-      have_command_ = false;
-      step_once(action_);
-    });
+    timer_ =
+        nh_.createWallTimer(ros::WallDuration(env_->dt() / p_.real_time_factor), [this](const ros::WallTimerEvent&) {
+          std::lock_guard<std::mutex> lock(mu_);
+          if (paused_) return;
+          if (!have_command_) ++late_;  // no fresh command for this control period: hold the last one
+          have_command_ = false;
+          step_once(action_);
+        });
   } else {
     // lockstep: resend the state when nobody answered (a policy that joined late)
     timer_ = nh_.createWallTimer(ros::WallDuration(p_.republish_period), [this](const ros::WallTimerEvent&) {
@@ -117,8 +119,9 @@ void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {
   for (double x : msg->data) ok = ok && std::isfinite(x);
   if (!ok) {
     ++rejected_;
-    ROS_WARN_THROTTLE(1.0, "sim_node: rejected command with %zu values (expected %d finite values); holding the previous one",
-                      msg->data.size(), ad);
+    ROS_WARN_THROTTLE(
+        1.0, "sim_node: rejected command with %zu values (expected %d finite values); holding the previous one",
+        msg->data.size(), ad);
     return;
   }
   if (p_.mode == "lockstep" && pending_reset_ && !paused_) {
@@ -205,8 +208,9 @@ bool SimNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Respo
 void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   const double wall = (ros::WallTime::now() - started_).toSec();
   const double rtf = wall > 0 ? steps_total_ * env_->dt() / wall : 0;
-  stat.summary(rejected_ > 0 || late_ > 0 ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK,
-               paused_ ? "paused" : "running");
+  stat.summary(
+      rejected_ > 0 || late_ > 0 ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK,
+      paused_ ? "paused" : "running");
   stat.add("robot", env_->name());
   stat.add("mode", p_.mode);
   stat.add("real-time factor", rtf);

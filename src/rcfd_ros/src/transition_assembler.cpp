@@ -34,8 +34,10 @@ std::string TransitionAssembler::add_state(const sensor_msgs::JointState& js) {
   ++st_.states;
   const ros::Time t = js.header.stamp;
   if (st_.states > 1 && t <= last_state_t_) {
-    if (t == last_state_t_) ++st_.duplicate_states;  // republished while waiting for a command
-    else ++st_.out_of_order_states;
+    if (t == last_state_t_)
+      ++st_.duplicate_states;  // republished while waiting for a command
+    else
+      ++st_.out_of_order_states;
     return "";
   }
   last_state_t_ = t;
@@ -134,7 +136,8 @@ void TransitionAssembler::emit_ready(bool final) {
     last_step_ = r.step;
     last_t_ = t;
     // states before s' can no longer be anyone's predecessor
-    if (k > 0) states_.erase(states_.begin(), states_.begin() + k);
+    if (k > 0)
+      states_.erase(states_.begin(), states_.begin() + k);
     else
       while (!states_.empty() && states_.front().t < t) states_.pop_front();
   }

@@ -14,8 +14,10 @@ TransitionRecorder::TransitionRecorder(ros::NodeHandle nh, ros::NodeHandle pnh) 
     throw std::invalid_argument("~compression must be none, lz4 or bz2, got '" + compression_ + "'");
   as_ = std::make_unique<TransitionAssembler>(robot_);  // throws for an unknown robot
   // deep queues: a bag replayed faster than real time must not drop messages
-  js_sub_ = nh_.subscribe("joint_states", 1000, &TransitionRecorder::on_state, this, ros::TransportHints().tcpNoDelay());
-  rew_sub_ = nh_.subscribe("rcfd/reward", 1000, &TransitionRecorder::on_reward, this, ros::TransportHints().tcpNoDelay());
+  js_sub_ =
+      nh_.subscribe("joint_states", 1000, &TransitionRecorder::on_state, this, ros::TransportHints().tcpNoDelay());
+  rew_sub_ =
+      nh_.subscribe("rcfd/reward", 1000, &TransitionRecorder::on_reward, this, ros::TransportHints().tcpNoDelay());
   save_srv_ = pnh_.advertiseService("save", &TransitionRecorder::on_save, this);
   diag_.setHardwareID("recorder/" + robot_);
   diag_.add("recorder", this, &TransitionRecorder::diagnose);
@@ -38,7 +40,9 @@ std::string TransitionRecorder::save(bool final) {
   if (final) as_->finish();
   rcfd::Dataset d = as_->take();
   const AssemblerStats& s = as_->stats();
-  if (d.size() == 0) return "no transitions assembled yet (" + std::to_string(s.states) + " states, " + std::to_string(s.rewards) + " rewards received); nothing written";
+  if (d.size() == 0)
+    return "no transitions assembled yet (" + std::to_string(s.states) + " states, " + std::to_string(s.rewards) +
+           " rewards received); nothing written";
   d.info.producer = "transition_recorder " + robot_ + " (" + std::to_string(s.transitions) + " transitions, " +
                     std::to_string(s.skipped_steps) + " steps skipped, " + std::to_string(s.duplicate_states) +
                     " republished states)";
@@ -63,7 +67,8 @@ bool TransitionRecorder::on_save(std_srvs::Trigger::Request&, std_srvs::Trigger:
 void TransitionRecorder::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   std::lock_guard<std::mutex> lock(mu_);
   const AssemblerStats& s = as_->stats();
-  stat.summary(s.skipped_steps || s.invalid_states ? diagnostic_msgs::DiagnosticStatus::WARN : diagnostic_msgs::DiagnosticStatus::OK,
+  stat.summary(s.skipped_steps || s.invalid_states ? diagnostic_msgs::DiagnosticStatus::WARN
+                                                   : diagnostic_msgs::DiagnosticStatus::OK,
                s.skipped_steps ? "steps skipped: " + s.last_problem : "recording");
   stat.add("states", s.states);
   stat.add("republished states", s.duplicate_states);

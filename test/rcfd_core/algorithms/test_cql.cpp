@@ -1,9 +1,8 @@
 // CQL: pushes down the value of actions the data never took; learns a bandit from uniform data.
-#include "bandit.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/algorithms/cql.h>
 
-#include <gtest/gtest.h>
+#include "bandit.h"
 
 using namespace rcfd;
 

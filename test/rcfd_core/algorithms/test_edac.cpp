@@ -1,11 +1,10 @@
 // EDAC: the action gradients built on the tape equal autodiff's input gradients, the diversity
 // term responds to every weight as the autodiff-based reference does, the tape's backward of the
 // diversity term matches finite differences, and EDAC learns a bandit.
-#include "bandit.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/algorithms/edac.h>
 
-#include <gtest/gtest.h>
+#include "bandit.h"
 
 using namespace rcfd;
 

@@ -1,11 +1,10 @@
 // IQL: learning on a contextual bandit with a known optimal policy; bit-identical reproducibility.
-#include "bandit.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/algorithms/iql.h>
 
-#include <gtest/gtest.h>
-
 #include <cstring>
+
+#include "bandit.h"
 
 using namespace rcfd;
 

@@ -1,9 +1,8 @@
 // SAC: learning on a bandit with a known optimum.
-#include "bandit.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/algorithms/sac.h>
 
-#include <gtest/gtest.h>
+#include "bandit.h"
 
 using namespace rcfd;
 

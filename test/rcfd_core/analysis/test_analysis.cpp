@@ -1,7 +1,6 @@
 // Analysis: the KDE mutual information of Gaussians whose answer is known.
-#include <rcfd_core/analysis/analysis.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/analysis/analysis.h>
 
 #include <cmath>
 

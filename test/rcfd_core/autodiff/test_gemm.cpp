@@ -1,15 +1,14 @@
 // bf16 products on the AMX tile unit (gemm.h): every transpose combination and edge size against
 // a reference that rounds the operands to bf16 the same way and sums in double; the tape's
 // products in bf16 mode against float32; determinism. Skipped where the CPU offers no AMX-BF16.
-#include <rcfd_core/autodiff/gemm.h>
+#include <gtest/gtest.h>
 #include <rcfd_core/algorithms/iql.h>
+#include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/autodiff/tape.h>
 
-#include "random_batch.h"
-
-#include <gtest/gtest.h>
-
 #include <cstring>
+
+#include "random_batch.h"
 
 using namespace rcfd;
 
@@ -83,7 +82,8 @@ TEST_P(GemmShapes, MatchesBf16RoundedReference) {
   EXPECT_LT(worst, 1e-5) << "ta " << ta << " tb " << tb << " " << m << "x" << n << "x" << k;
   // rows past m of each column are not touched
   for (int j = 0; j < n; ++j)
-    for (int i = m; i < Cbig.rows(); ++i) ASSERT_EQ(Cbig(i, j), C0(i, j)) << "wrote outside the block at " << i << "," << j;
+    for (int i = m; i < Cbig.rows(); ++i)
+      ASSERT_EQ(Cbig(i, j), C0(i, j)) << "wrote outside the block at " << i << "," << j;
   // and the rounding is what bf16 costs, not more: against the exact float product
   MatF exact = (ta ? MatF(Abig.topRows(k).transpose()) : MatF(Abig.topRows(m))) *
                (tb ? MatF(Bbig.topRows(n).transpose()) : MatF(Bbig.topRows(k)));
@@ -91,18 +91,22 @@ TEST_P(GemmShapes, MatchesBf16RoundedReference) {
   EXPECT_LT((Cbig.topRows(m) - exact).norm() / exact.norm(), 1e-2);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Shapes, GemmShapes,
-    ::testing::Values(std::make_tuple(false, false, 256, 256, 256, false), std::make_tuple(false, true, 256, 256, 256, true),
-                      std::make_tuple(true, false, 256, 256, 256, true), std::make_tuple(true, true, 64, 96, 128, false),
-                      std::make_tuple(false, false, 33, 47, 65, true), std::make_tuple(false, true, 50, 31, 77, false),
-                      std::make_tuple(true, false, 45, 70, 33, true), std::make_tuple(true, true, 17, 40, 15, true)));
+INSTANTIATE_TEST_SUITE_P(Shapes, GemmShapes,
+                         ::testing::Values(std::make_tuple(false, false, 256, 256, 256, false),
+                                           std::make_tuple(false, true, 256, 256, 256, true),
+                                           std::make_tuple(true, false, 256, 256, 256, true),
+                                           std::make_tuple(true, true, 64, 96, 128, false),
+                                           std::make_tuple(false, false, 33, 47, 65, true),
+                                           std::make_tuple(false, true, 50, 31, 77, false),
+                                           std::make_tuple(true, false, 45, 70, 33, true),
+                                           std::make_tuple(true, true, 17, 40, 15, true)));
 
 // the epilogue (bias per row of C, rectifier) gives exactly the product followed by a separate
 // pass, on full and partial blocks, with and without accumulation, and writes nothing outside C
 TEST(Gemm, BiasAndRectifierEpilogueEqualsASeparatePass) {
   REQUIRE_AMX();
-  for (auto [m, n, k, acc] : {std::tuple{256, 256, 256, false}, std::tuple{45, 70, 33, true}, std::tuple{33, 17, 14, false}}) {
+  for (auto [m, n, k, acc] :
+       {std::tuple{256, 256, 256, false}, std::tuple{45, 70, 33, true}, std::tuple{33, 17, 14, false}}) {
     const MatF A = random_mat(m, k, 6), B = random_mat(k, n, 7), bias = random_mat(m, 1, 8);
     MatF Cbig = random_mat(m + 3, n, 9);
     for (bool relu : {false, true}) {
@@ -144,7 +148,8 @@ TEST(Gemm, TapeProductsInBf16MatchFloat32) {
   auto run = [&](MatmulPrecision p, std::vector<MatF>& grads) {
     PrecisionGuard guard(p);
     Tape<float> t;
-    Param<float> w("w", W.rows(), W.cols()), b("b", bias.rows(), 1), x("x", X.rows(), X.cols()), xs("xs", Xs.rows(), Xs.cols());
+    Param<float> w("w", W.rows(), W.cols()), b("b", bias.rows(), 1), x("x", X.rows(), X.cols()),
+        xs("xs", Xs.rows(), Xs.cols());
     w.value = W;
     b.value = bias;
     x.value = X;
@@ -166,8 +171,7 @@ TEST(Gemm, TapeProductsInBf16MatchFloat32) {
   const float l32 = run(MatmulPrecision::kFloat32, g32)(0, 0), l16 = run(MatmulPrecision::kBf16, g16)(0, 0);
   EXPECT_NEAR(l16, l32, 1e-2 * std::abs(l32));
   EXPECT_NE(l16, l32) << "bf16 mode did not reach the tile unit";
-  for (size_t i = 0; i < g32.size(); ++i)
-    EXPECT_LT((g16[i] - g32[i]).norm() / g32[i].norm(), 2e-2) << "gradient " << i;
+  for (size_t i = 0; i < g32.size(); ++i) EXPECT_LT((g16[i] - g32[i]).norm() / g32[i].norm(), 2e-2) << "gradient " << i;
 }
 
 // a run in bf16 is bit-identical when repeated, and an IQL step stays close to float32's
@@ -189,7 +193,7 @@ TEST(Gemm, IqlStepInBf16IsReproducibleAndCloseToFloat32) {
     return out;
   };
   const std::vector<double> a = losses(MatmulPrecision::kBf16), a2 = losses(MatmulPrecision::kBf16),
-                           f = losses(MatmulPrecision::kFloat32);
+                            f = losses(MatmulPrecision::kFloat32);
   EXPECT_EQ(a, a2);
   for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], f[i], 0.02 * std::abs(f[i]) + 1e-4) << "loss " << i;
 }

@@ -1,22 +1,19 @@
 // Proves that a steady-state training step and single-sample inference do no heap allocation:
 // every malloc/calloc/realloc/aligned allocation in the process is counted while they run.
-#include <rcfd_core/autodiff/gemm.h>
-#include <rcfd_core/algorithms/iql.h>
-
-#include "linear_system.h"
-#include "random_batch.h"
-
-#include <rcfd_core/rcfd/runtime.h>
-#include <rcfd_core/rcfd/gcan_training.h>
-
+#include <execinfo.h>
 #include <gtest/gtest.h>
-
-#include <filesystem>
-#include <limits>
+#include <rcfd_core/algorithms/iql.h>
+#include <rcfd_core/autodiff/gemm.h>
+#include <rcfd_core/rcfd/gcan_training.h>
+#include <rcfd_core/rcfd/runtime.h>
 
 #include <atomic>
 #include <cstdlib>
-#include <execinfo.h>
+#include <filesystem>
+#include <limits>
+
+#include "linear_system.h"
+#include "random_batch.h"
 
 namespace {
 std::atomic<long> g_allocs{0};
@@ -169,7 +166,8 @@ TEST(NoAlloc, RcfdRuntimeStep) {
   meta.act_names = d.info.action_names;
   meta.obs_mean = VecF::Zero(4);
   meta.obs_std = VecF::Ones(4);
-  const std::string path = (std::filesystem::temp_directory_path() / ("rcfd_noalloc_" + std::to_string(::getpid()) + ".rcfd")).string();
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("rcfd_noalloc_" + std::to_string(::getpid()) + ".rcfd")).string();
   save_rcfd_bundle(path, meta, algo, &g);
   RcfdRuntime rt(path);
   rt.set_latch_offsets(true);  // every runtime path, the opt-in ones too
@@ -193,4 +191,3 @@ TEST(NoAlloc, RcfdRuntimeStep) {
   EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 55 runtime steps";
   EXPECT_GT(flagged, 5) << "the repair path must have run";
 }
-

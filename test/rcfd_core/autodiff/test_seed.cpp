@@ -1,7 +1,6 @@
 // derive_seed: the generators one run draws together never share a seed.
-#include <rcfd_core/autodiff/seed.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/autodiff/seed.h>
 
 #include <set>
 #include <vector>
@@ -12,7 +11,8 @@ namespace {
 void expect_distinct(const std::vector<SeedPurpose>& together, const char* what) {
   for (uint64_t seed = 0; seed < 2000; ++seed) {
     std::set<uint64_t> seen;
-    for (SeedPurpose p : together) EXPECT_TRUE(seen.insert(derive_seed(seed, p)).second) << what << ", run seed " << seed;
+    for (SeedPurpose p : together)
+      EXPECT_TRUE(seen.insert(derive_seed(seed, p)).second) << what << ", run seed " << seed;
   }
 }
 }  // namespace
@@ -20,11 +20,11 @@ void expect_distinct(const std::vector<SeedPurpose>& together, const char* what)
 TEST(DeriveSeed, TheStreamsOfOneRunAreDistinct) {
   // rcfd train (RCFD draws every one of these; the other algorithms the first two). The GCAN's
   // initialisation shares kAlgorithm's stream (seed.h says why); it differs from every other one.
-  expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel, SeedPurpose::kGcanTraining,
-                   SeedPurpose::kActionCheck},
+  expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel,
+                   SeedPurpose::kGcanTraining, SeedPurpose::kActionCheck},
                   "training");
-  expect_distinct({SeedPurpose::kGcanModel, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel, SeedPurpose::kGcanTraining,
-                   SeedPurpose::kActionCheck},
+  expect_distinct({SeedPurpose::kGcanModel, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel,
+                   SeedPurpose::kGcanTraining, SeedPurpose::kActionCheck},
                   "training (GCAN)");
   expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kCollectAgent, SeedPurpose::kCollectEpisodes,
                    SeedPurpose::kCollectEvaluation},

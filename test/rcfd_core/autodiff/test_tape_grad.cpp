@@ -1,7 +1,6 @@
 // Finite-difference gradient check of every differentiable op (central differences, double).
-#include <rcfd_core/autodiff/tape.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/autodiff/tape.h>
 
 #include <functional>
 #include <set>
@@ -84,10 +83,10 @@ std::vector<void (*)()>& grad_checks() {
   static std::vector<void (*)()> v;
   return v;
 }
-#define GRAD_TEST(name)                                                          \
-  void name##_checks();                                                          \
+#define GRAD_TEST(name)                                                           \
+  void name##_checks();                                                           \
   const bool name##_registered = (grad_checks().push_back(&name##_checks), true); \
-  TEST(TapeGrad, name) { name##_checks(); }                                      \
+  TEST(TapeGrad, name) { name##_checks(); }                                       \
   void name##_checks()
 }  // namespace
 
@@ -230,10 +229,12 @@ GRAD_TEST(Shape) {
   const MatD x = rnd(5, 6, 31);
   check_grad("slice_rows", {x}, [](TapeD& t, auto& v) { return t.slice_rows(v[0], 1, 3); });
   check_grad("slice_cols", {x}, [](TapeD& t, auto& v) { return t.slice_cols(v[0], 2, 3); });
-  check_grad("concat_rows", {rnd(2, 3, 32), rnd(4, 3, 33)},
-             [](TapeD& t, auto& v) { return t.concat_rows({v[0], v[1], v[0]}); });
-  check_grad("concat_cols", {rnd(3, 2, 34), rnd(3, 1, 35)},
-             [](TapeD& t, auto& v) { return t.concat_cols({v[1], v[0]}); });
+  check_grad("concat_rows", {rnd(2, 3, 32), rnd(4, 3, 33)}, [](TapeD& t, auto& v) {
+    return t.concat_rows({v[0], v[1], v[0]});
+  });
+  check_grad("concat_cols", {rnd(3, 2, 34), rnd(3, 1, 35)}, [](TapeD& t, auto& v) {
+    return t.concat_cols({v[1], v[0]});
+  });
   check_grad("gather_cols", {x}, [](TapeD& t, auto& v) { return t.gather_cols(v[0], {5, 0, 0, 3}); });
 }
 
@@ -242,9 +243,11 @@ GRAD_TEST(PerColumnNormalisations) {
   check_grad("softmax", {x}, [](TapeD& t, auto& v) { return t.softmax(v[0]); });
   check_grad("log_softmax", {x}, [](TapeD& t, auto& v) { return t.log_softmax(v[0]); });
   check_grad("logsumexp", {x}, [](TapeD& t, auto& v) { return t.logsumexp(v[0]); });
-  check_grad("layer_norm", {x}, [](TapeD& t, auto& v) { return t.layer_norm(v[0]); }, 1e-6, 1e-5);
+  check_grad(
+      "layer_norm", {x}, [](TapeD& t, auto& v) { return t.layer_norm(v[0]); }, 1e-6, 1e-5);
   check_grad("l2_normalize", {x}, [](TapeD& t, auto& v) { return t.l2_normalize(v[0]); });
-  check_grad("cosine_similarity", {x, rnd(4, 3, 42)}, [](TapeD& t, auto& v) { return t.cosine_similarity(v[0], v[1]); });
+  check_grad("cosine_similarity", {x, rnd(4, 3, 42)},
+             [](TapeD& t, auto& v) { return t.cosine_similarity(v[0], v[1]); });
   check_grad("gaussian_log_prob", {rnd(3, 5, 43), rnd(3, 5, 44), rnd(3, 1, 45, -1, 0.5)},
              [](TapeD& t, auto& v) { return t.gaussian_log_prob(v[0], v[1], v[2]); });
 }
@@ -267,7 +270,8 @@ GRAD_TEST(LinearAlgebraForTheScmLayer) {
 GRAD_TEST(QuantileOverEnsembleAxis) {
   MatD q = rnd(5, 4, 61);  // 5 members, 4 samples; distinct values
   for (double level : {0.0, 0.1, 0.25, 0.5, 1.0})
-    check_grad("quantile " + std::to_string(level), {q}, [level](TapeD& t, auto& v) { return t.quantile(v[0], level); });
+    check_grad("quantile " + std::to_string(level), {q},
+               [level](TapeD& t, auto& v) { return t.quantile(v[0], level); });
 }
 
 GRAD_TEST(StopGradientBlocks) {

@@ -1,7 +1,6 @@
 // Model bundle: round trips, layout, and refusal of truncated, corrupted and wrong-version files.
-#include <rcfd_core/data/bundle.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/data/bundle.h>
 
 #include <cstdio>
 #include <cstring>
@@ -72,7 +71,8 @@ TEST(Bundle, RoundTripGivesBitIdenticalOutputs) {
   m2.infer(x, y2);
   EXPECT_EQ(std::memcmp(y1.data(), y2.data(), 3 * sizeof(float)), 0);
   for (size_t i = 0; i < p.size(); ++i)
-    EXPECT_EQ(std::memcmp(p[i]->value.data(), p2[i]->value.data(), p[i]->value.size() * sizeof(float)), 0) << p[i]->name;
+    EXPECT_EQ(std::memcmp(p[i]->value.data(), p2[i]->value.data(), p[i]->value.size() * sizeof(float)), 0)
+        << p[i]->name;
 }
 
 TEST(Bundle, SafetensorsLayoutIsRowMajorWithMathShape) {

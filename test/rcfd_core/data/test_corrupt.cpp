@@ -1,10 +1,9 @@
 // Corruption: selection rate, perturbation bounds, reward replacement, records that match the
 // changes exactly, reproducibility, and adversarial perturbations that stay in the box and lower
 // the attacker's Q.
-#include <rcfd_core/data/corrupt.h>
-#include <rcfd_core/algorithms/edac.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/algorithms/edac.h>
+#include <rcfd_core/data/corrupt.h>
 
 #include <cmath>
 
@@ -61,8 +60,10 @@ TEST(Corrupt, RandomProtocol) {
   for (const auto& rec : r.records) {
     const MatF& before = field_of(clean, rec.field);
     const MatF& after = field_of(r.data, rec.field);
-    MatF& touched = rec.field == "observation" ? touched_obs : rec.field == "action" ? touched_act
-                    : rec.field == "reward"    ? touched_rew : touched_next;
+    MatF& touched = rec.field == "observation" ? touched_obs
+                    : rec.field == "action"    ? touched_act
+                    : rec.field == "reward"    ? touched_rew
+                                               : touched_next;
     EXPECT_EQ(rec.mode, "random");
     for (size_t k = 0; k < rec.dims.size(); ++k) {
       const auto j = static_cast<Eigen::Index>(rec.dims[k]);

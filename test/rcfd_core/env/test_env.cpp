@@ -1,10 +1,8 @@
 // MuJoCo environments: dimensions, names, masses, determinism, termination, reward terms and
 // no MuJoCo warnings over long random rollouts.
-#include <rcfd_core/env/eval.h>
-
-#include <mujoco/mujoco.h>
-
 #include <gtest/gtest.h>
+#include <mujoco/mujoco.h>
+#include <rcfd_core/env/eval.h>
 
 #include <cmath>
 
@@ -25,9 +23,9 @@ TEST(Env, DimensionsNamesAndLegacyMasses) {
     double mass, dt;
     const char* first_act;
   };
-  for (const Case& c : {Case{"hopper", 11, 3, 15.2649987, 0.008, "thigh_joint"},
-                        Case{"walker2d", 17, 6, 22.6980069, 0.008, "thigh_joint"},
-                        Case{"halfcheetah", 17, 6, 14.0, 0.05, "bthigh"}}) {
+  for (const Case& c :
+       {Case{"hopper", 11, 3, 15.2649987, 0.008, "thigh_joint"},
+        Case{"walker2d", 17, 6, 22.6980069, 0.008, "thigh_joint"}, Case{"halfcheetah", 17, 6, 14.0, 0.05, "bthigh"}}) {
     MujocoEnv env(c.name);
     EXPECT_EQ(env.obs_dim(), c.obs) << c.name;
     EXPECT_EQ(env.act_dim(), c.act) << c.name;

@@ -1,8 +1,7 @@
 // Layers: initialisation, batched ensembles, single-sample inference, policy log-probabilities,
 // attention.
-#include <rcfd_core/nn/layers.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/nn/layers.h>
 
 #include <cmath>
 

@@ -1,8 +1,7 @@
 // Optimisers against hand-computed steps, a regression with known coefficients, clipping,
 // schedules and target updates.
-#include <rcfd_core/optim/optim.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/optim/optim.h>
 
 #include <cmath>
 

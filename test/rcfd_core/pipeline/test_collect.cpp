@@ -1,7 +1,6 @@
 // Online collection: every transition SAC saw, recorded in order, on a real environment.
-#include <rcfd_core/pipeline/collect.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/pipeline/collect.h>
 
 using namespace rcfd;
 

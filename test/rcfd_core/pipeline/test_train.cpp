@@ -1,12 +1,11 @@
 // Offline training: reloaded bundles act and score exactly as before saving, a resumed run is
 // bit-identical to an uninterrupted one, config errors name file and key, BC learns a bandit.
+#include <gtest/gtest.h>
 #include <rcfd_core/env/eval.h>
-#include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_core/pipeline/registry.h>
 #include <rcfd_core/pipeline/train.h>
+#include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_core/serving/policy.h>
-
-#include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstring>
@@ -35,7 +34,8 @@ Dataset random_hopper_data(int n) {
   for (int i = 0; i < n; ++i) {
     pi(o, a);
     const auto s = env.step(a, o2);
-    d.push(o.cast<float>(), a.cast<float>(), static_cast<float>(s.reward), o2.cast<float>(), s.terminated, s.truncated, ep, st++);
+    d.push(o.cast<float>(), a.cast<float>(), static_cast<float>(s.reward), o2.cast<float>(), s.terminated, s.truncated,
+           ep, st++);
     o = o2;
     if (s.terminated || s.truncated) {
       o = env.reset(100 + ep++);
@@ -217,8 +217,8 @@ TEST(Train, RobotKeysOverrideTheDefaultsKeyByKey) {
   std::ofstream(d) << "train:\n  batch_size: 64\n  eval_episodes: 3\niql:\n  beta: 3.0\n  expectile: 0.7\n";
   std::ofstream(r) << "defaults: defaults.yaml\nenv: hopper\niql:\n  beta: 10.0\n";
   const TrainOptions o = load_train_options(r.string(), "iql");
-  EXPECT_DOUBLE_EQ(o.iql.beta, 10.0);       // the robot's
-  EXPECT_DOUBLE_EQ(o.iql.expectile, 0.7);   // the defaults'
+  EXPECT_DOUBLE_EQ(o.iql.beta, 10.0);      // the robot's
+  EXPECT_DOUBLE_EQ(o.iql.expectile, 0.7);  // the defaults'
   EXPECT_EQ(o.batch, 64);
   EXPECT_EQ(o.eval_episodes, 3);
   // a misspelt override is refused like any unknown key, naming the robot file

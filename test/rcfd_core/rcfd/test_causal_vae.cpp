@@ -1,12 +1,11 @@
 // RCFD's CausalVAE and learning: the SCM layer and DAG penalty, RCFD learning a bandit through
 // causal features, and the ablations training without their parts.
-#include "bandit.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/rcfd/rcfd.h>
 
-#include <gtest/gtest.h>
-
 #include <cmath>
+
+#include "bandit.h"
 
 using namespace rcfd;
 
@@ -37,7 +36,6 @@ TEST(CausalVae, DagPenaltyIsZeroExactlyForAcyclicGraphs) {
   vae.adjacency().value(2, 0) = 0.5f;  // closes the cycle 0 -> 2 -> 0
   EXPECT_GT(t.scalar(vae.dag_penalty(t)), 0.01);
 }
-
 
 TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
   RcfdConfig cfg;

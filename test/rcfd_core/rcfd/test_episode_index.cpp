@@ -1,8 +1,7 @@
 // The episode structure of a transition log: previous and next transitions within episodes (an
 // episode's start, its end and a gap in its steps), and states certified by their duplicates.
-#include <rcfd_core/rcfd/episode_index.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/rcfd/episode_index.h>
 
 using namespace rcfd;
 

@@ -2,13 +2,12 @@
 // (with and without the duplicate-state check), the false-alarm rate on clean data, bundle round
 // trips, replaced rewards, the inverse-dynamics action check; the repair's metrics on a hand-made
 // case.
-#include "gcan_fixtures.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/rcfd/repair.h>
 
-#include <gtest/gtest.h>
-
 #include <cstdio>
+
+#include "gcan_fixtures.h"
 
 using namespace rcfd;
 using rcfd_test::corrupted_linear_log;
@@ -78,7 +77,6 @@ TEST(Gcan, BundleRoundTripPredictsIdentically) {
   }
   EXPECT_EQ(g.group_threshold[0], h.group_threshold[0]);
 }
-
 
 TEST(Gcan, FindsReplacedRewards) {
   // rewards replaced by U[-30, 30] (the paper's random reward corruption) at rate 0.3: rewards

@@ -1,11 +1,8 @@
 // The RCFD runtime: clean episodes, first states, NaN channels, stuck channels, raised thresholds
 // after a repair, a loaded policy acting through it, and refusing another robot.
-#include "gcan_fixtures.h"
-
+#include <gtest/gtest.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_core/serving/policy.h>
-
-#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,6 +10,8 @@
 #include <limits>
 #include <string>
 #include <vector>
+
+#include "gcan_fixtures.h"
 
 using namespace rcfd;
 using rcfd_test::Corrupted;
@@ -173,8 +172,10 @@ TEST_F(RuntimeTest, RaisesThresholdsAfterARepair) {
   int fa1, ac1, caught1, cor1, fa2, ac2, caught2, cor2;
   replay(1.0f, fa1, ac1, caught1, cor1);
   replay(kAfterRepairThresholdFactor, fa2, ac2, caught2, cor2);
-  std::printf("after a corrupted state: %d of %d clean states flagged with factor 1, %d with factor %.1f; "
-              "corrupted caught %d / %d of %d\n", fa1, ac1, fa2, kAfterRepairThresholdFactor, caught1, caught2, cor1);
+  std::printf(
+      "after a corrupted state: %d of %d clean states flagged with factor 1, %d with factor %.1f; "
+      "corrupted caught %d / %d of %d\n",
+      fa1, ac1, fa2, kAfterRepairThresholdFactor, caught1, caught2, cor1);
   ASSERT_GT(ac1, 50);
   ASSERT_GT(fa1, 0);
   EXPECT_LT(fa2, fa1);

@@ -1,8 +1,7 @@
 // The serving rule: what is sent for a policy's output (clipped, never NaN, the safe command past
 // max_repaired flagged channels), and that the policy always hears what was sent.
-#include <rcfd_core/serving/policy.h>
-
 #include <gtest/gtest.h>
+#include <rcfd_core/serving/policy.h>
 
 #include <cmath>
 #include <limits>
@@ -13,9 +12,7 @@ namespace {
 // a policy whose next action and diagnosis the test sets, recording what it is told was sent
 class ScriptedPolicy : public Policy {
  public:
-  explicit ScriptedPolicy(bool diagnoses) : diagnoses_(diagnoses) {
-    out_.flags.assign(3, 0);
-  }
+  explicit ScriptedPolicy(bool diagnoses) : diagnoses_(diagnoses) { out_.flags.assign(3, 0); }
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) override {
     seen = obs;
     action = next;

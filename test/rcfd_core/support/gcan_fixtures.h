@@ -3,20 +3,19 @@
 // and report look-ups.
 #pragma once
 
-#include "linear_system.h"
-
 #include <rcfd_core/data/bundle.h>
 #include <rcfd_core/data/corrupt.h>
 #include <rcfd_core/rcfd/gcan.h>
 #include <rcfd_core/rcfd/gcan_training.h>
 #include <rcfd_core/rcfd/repair_metrics.h>
-
 #include <unistd.h>
 
 #include <filesystem>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "linear_system.h"
 
 namespace rcfd_test {
 

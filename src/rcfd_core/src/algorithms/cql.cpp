@@ -6,7 +6,8 @@
 namespace rcfd {
 
 Cql::Cql(const CqlConfig& cfg, uint64_t seed)
-    : cfg_(cfg), rng_(seed),
+    : cfg_(cfg),
+      rng_(seed),
       actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.actor_lr, cfg.alpha_lr, cfg.target_entropy, 0.0, rng_),
       critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, 2) {
   if (cfg.n_actions < 1) throw std::invalid_argument("CQL: n_actions must be >= 1");
@@ -62,7 +63,8 @@ std::map<std::string, double> Cql::update(const Batch& b) {
     // (3n) x B matrix of importance-weighted values for critic k
     std::vector<Var> rows;
     rows.reserve(static_cast<size_t>(3 * n));
-    for (int r = 0; r < n; ++r) rows.push_back(t.add_scalar(t.slice_cols(t.slice_rows(q_rand, k, 1), r * B, B), -log_uniform));
+    for (int r = 0; r < n; ++r)
+      rows.push_back(t.add_scalar(t.slice_cols(t.slice_rows(q_rand, k, 1), r * B, B), -log_uniform));
     for (int r = 0; r < n; ++r)
       rows.push_back(t.sub(t.slice_cols(t.slice_rows(q_cur, k, 1), r * B, B), t.slice_cols(cur.log_prob, r * B, B)));
     for (int r = 0; r < n; ++r)
@@ -84,7 +86,9 @@ std::map<std::string, double> Cql::update(const Batch& b) {
   actor_.step(mean_logp);  // actor, then temperature
   critics_.polyak(cfg_.tau);
   ++steps_;
-  return {{"q", t.scalar(loss_td) / 2}, {"cql", t.scalar(loss_cql)}, {"actor", t.scalar(loss_pi)},
+  return {{"q", t.scalar(loss_td) / 2},
+          {"cql", t.scalar(loss_cql)},
+          {"actor", t.scalar(loss_pi)},
           {"alpha", actor_.alpha()}};
 }
 

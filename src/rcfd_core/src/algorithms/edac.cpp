@@ -1,16 +1,17 @@
 // rcfd_core: EDAC update.
 #include "rcfd_core/algorithms/edac.h"
 
-#include "rcfd_core/data/bundle.h"
-
+#include <cmath>
 #include <nlohmann/json.hpp>
 
-#include <cmath>
+#include "rcfd_core/data/bundle.h"
 
 namespace rcfd {
 
 Edac::Edac(const EdacConfig& cfg, uint64_t seed)
-    : cfg_(cfg), rng_(seed), actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, 0.0, rng_),
+    : cfg_(cfg),
+      rng_(seed),
+      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, 0.0, rng_),
       critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.num_critics) {
   if (cfg.num_critics < 2) throw std::invalid_argument("EDAC: num_critics must be >= 2");
   critics_.init(rng_, cfg.lr, /*edac_init=*/true);
@@ -32,10 +33,12 @@ Var Edac::action_gradients(TapeF& t, const std::vector<Var>& pre) {
     Var g = t.transpose(t.slice_rows(t.param(last.weight), k, 1));
     for (size_t l = L - 1; l-- > 0;) {
       const int h = critics_.q.layer(l).out();
-      g = t.mul(t.slice_rows(t.constant(masks_[l]), k * h, h), g);  // through the ReLU
-      Var w = t.slice_rows(t.param(critics_.q.layer(l).weight), k * h, h);      // member k's W_l
-      if (l > 0) g = t.matmul(t.transpose(w), g);
-      else g = t.matmul(t.transpose(t.slice_cols(w, od, ad)), g);       // action columns only
+      g = t.mul(t.slice_rows(t.constant(masks_[l]), k * h, h), g);          // through the ReLU
+      Var w = t.slice_rows(t.param(critics_.q.layer(l).weight), k * h, h);  // member k's W_l
+      if (l > 0)
+        g = t.matmul(t.transpose(w), g);
+      else
+        g = t.matmul(t.transpose(t.slice_cols(w, od, ad)), g);  // action columns only
     }
     per_member.push_back(g);
   }
@@ -82,8 +85,11 @@ std::map<std::string, double> Edac::update(const Batch& b) {
   actor_.step(mean_logp);  // actor, then temperature
   critics_.polyak(cfg_.tau);
   ++steps_;
-  return {{"q", t.scalar(loss_q) / N}, {"diversity", t.scalar(div)}, {"actor", t.scalar(loss_pi)},
-          {"alpha", actor_.alpha()}, {"entropy", -mean_logp}};
+  return {{"q", t.scalar(loss_q) / N},
+          {"diversity", t.scalar(div)},
+          {"actor", t.scalar(loss_pi)},
+          {"alpha", actor_.alpha()},
+          {"entropy", -mean_logp}};
 }
 
 void Edac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
@@ -106,8 +112,8 @@ double Edac::diversity(const MatF& obs, const MatF& act, bool backward) {
 std::unique_ptr<Edac> load_edac(const std::string& path) {
   const Bundle b = Bundle::load(path);
   if (b.meta("rcfd.algo") != "edac" || !b.has_meta("rcfd.num_critics"))
-    throw std::runtime_error("model bundle " + path + ": not an EDAC bundle with critics (algo '" + b.meta("rcfd.algo") +
-                             "'); train one with rcfd train --algo edac");
+    throw std::runtime_error("model bundle " + path + ": not an EDAC bundle with critics (algo '" +
+                             b.meta("rcfd.algo") + "'); train one with rcfd train --algo edac");
   EdacConfig c;
   c.obs_dim = static_cast<int>(nlohmann::json::parse(b.meta("rcfd.obs_names")).size());
   c.act_dim = static_cast<int>(nlohmann::json::parse(b.meta("rcfd.act_names")).size());

@@ -34,8 +34,10 @@ Iql::Iql(const IqlConfig& cfg, uint64_t seed)
       v_("v", MlpConfig{cfg.obs_dim, cfg.hidden, 1, Activation::kRelu, Activation::kNone, false, 1}),
       actor_("actor", cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.max_action) {
   if (cfg.obs_dim <= 0 || cfg.act_dim <= 0) throw std::invalid_argument("IQL: obs_dim and act_dim must be positive");
-  if (cfg.edac_init) q_.init(rng_, LinearInit::uniform(3e-3), /*constant_hidden_bias=*/true, 0.1);
-  else q_.init(rng_);
+  if (cfg.edac_init)
+    q_.init(rng_, LinearInit::uniform(3e-3), /*constant_hidden_bias=*/true, 0.1);
+  else
+    q_.init(rng_);
   v_.init(rng_);
   actor_.init(rng_);
   q_.collect(q_params_);
@@ -88,7 +90,11 @@ IqlLosses Iql::update(const Batch& b) {
 
   // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') before this step's update, and V(s)
   run_pair(
-      parallel, [&] { q_min_ = tq.value(tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile))); },
+      parallel,
+      [&] {
+        q_min_ = tq.value(
+            tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile)));
+      },
       [&] {
         next_v_ = tv.value(v_.forward(tv, tv.constant(b.next_obs), /*frozen=*/true));
         v_pred = v_.forward(tv, tv.constant(b.obs));
@@ -102,7 +108,8 @@ IqlLosses Iql::update(const Batch& b) {
   // actor half also with its optimiser steps)
   IqlLosses out;
   run_pair(
-      parallel, [&] { loss_q = critic_backward(); }, [&] { out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi); });
+      parallel, [&] { loss_q = critic_backward(); },
+      [&] { out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi); });
   // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread
   // (the critic half above does two networks' passes, the other half one and a half)
   q_opt_.begin_step();

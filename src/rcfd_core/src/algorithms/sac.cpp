@@ -6,7 +6,8 @@
 namespace rcfd {
 
 Sac::Sac(const SacConfig& cfg, uint64_t seed)
-    : cfg_(cfg), rng_(seed),
+    : cfg_(cfg),
+      rng_(seed),
       actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, cfg.init_log_alpha, rng_),
       critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, 2) {
   if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
@@ -18,7 +19,8 @@ ParamList Sac::params() { return soft_actor_critic_state(actor_, critics_); }
 SacLosses Sac::update(const Batch& b) {
   const Eigen::Index B = b.size();
   if (b.obs.rows() != cfg_.obs_dim || b.act.rows() != cfg_.act_dim || b.next_obs.cols() != B || b.rew.size() != B)
-    shape_error("SAC batch", "obs " + std::to_string(cfg_.obs_dim) + " x B, act " + std::to_string(cfg_.act_dim) + " x B",
+    shape_error("SAC batch",
+                "obs " + std::to_string(cfg_.obs_dim) + " x B, act " + std::to_string(cfg_.act_dim) + " x B",
                 b.obs.rows(), b.obs.cols());
   TapeF& t = tape_;
   t.reset();

@@ -8,8 +8,10 @@ SoftCritics::SoftCritics(int obs_dim, int act_dim, const std::vector<int>& hidde
       q_target("q_target", q.config()) {}
 
 void SoftCritics::init(Rng& rng, double lr, bool edac_init) {
-  if (edac_init) q.init(rng, LinearInit::uniform(3e-3), true, 0.1);
-  else q.init(rng);
+  if (edac_init)
+    q.init(rng, LinearInit::uniform(3e-3), true, 0.1);
+  else
+    q.init(rng);
   q.collect(params);
   q_target.collect(target_params);
   hard_update(target_params, params);

@@ -1,8 +1,6 @@
 // rcfd_core: engine benchmarks.
 #include "rcfd_core/analysis/bench.h"
 
-#include "rcfd_core/rcfd/runtime.h"
-
 #include <mujoco/mujoco.h>
 
 #include <Eigen/Core>
@@ -10,8 +8,9 @@
 #include <chrono>
 #include <vector>
 
-#include "rcfd_core/env/eval.h"
 #include "rcfd_core/algorithms/sac.h"
+#include "rcfd_core/env/eval.h"
+#include "rcfd_core/rcfd/runtime.h"
 
 namespace rcfd {
 
@@ -209,8 +208,8 @@ EnvBenchResult bench_env(const std::string& name, int steps, int sac_updates, ui
   return r;
 }
 
-RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act, const std::vector<uint8_t>& reset_at,
-                                 int passes) {
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act,
+                                 const std::vector<uint8_t>& reset_at, int passes) {
   using clk = std::chrono::steady_clock;
   RuntimeBenchResult r;
   if (obs.cols() == 0 || passes < 1) return r;

@@ -66,7 +66,9 @@ struct Scratch {
 thread_local Scratch t_scratch;
 
 inline int round32(int x) { return (x + 31) & ~31; }
-inline __mmask16 head_mask(int valid) { return valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (valid > 0 ? valid : 0)) - 1u); }
+inline __mmask16 head_mask(int valid) {
+  return valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (valid > 0 ? valid : 0)) - 1u);
+}
 
 RCFD_AMX void configure_tiles() {
   TileConfig cfg;
@@ -111,9 +113,9 @@ RCFD_AMX inline void transpose16(__m512i r[16]) {
 
 // [a0 .. a15 b0 .. b15] (16-bit) -> [a0 b0 a1 b1 ...]
 RCFD_AMX inline __m512i interleave_halves(__m512i v) {
-  const __m512i idx = _mm512_setr_epi32(0x00100000, 0x00110001, 0x00120002, 0x00130003, 0x00140004, 0x00150005,
-                                        0x00160006, 0x00170007, 0x00180008, 0x00190009, 0x001A000A, 0x001B000B,
-                                        0x001C000C, 0x001D000D, 0x001E000E, 0x001F000F);
+  const __m512i idx =
+      _mm512_setr_epi32(0x00100000, 0x00110001, 0x00120002, 0x00130003, 0x00140004, 0x00150005, 0x00160006, 0x00170007,
+                        0x00180008, 0x00190009, 0x001A000A, 0x001B000B, 0x001C000C, 0x001D000D, 0x001E000E, 0x001F000F);
   return _mm512_permutexvar_epi16(idx, v);
 }
 
@@ -160,7 +162,8 @@ RCFD_AMX void pack_right(int k, int kp, int cols, int cols_p, const float* src, 
       const __mmask16 m = head_mask(cols - q);
       const __m512 a = i < k ? _mm512_maskz_loadu_ps(m, src + i * sk + q) : _mm512_setzero_ps();
       const __m512 b = i + 1 < k ? _mm512_maskz_loadu_ps(m, src + (i + 1) * sk + q) : _mm512_setzero_ps();
-      _mm512_storeu_si512(out + right_tile(q, i, kb) + (j % 16) * 32, interleave_halves((__m512i)_mm512_cvtne2ps_pbh(b, a)));
+      _mm512_storeu_si512(out + right_tile(q, i, kb) + (j % 16) * 32,
+                          interleave_halves((__m512i)_mm512_cvtne2ps_pbh(b, a)));
     }
   }
 }
@@ -248,7 +251,8 @@ RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols,
       _tile_stored(1, dst + 16, dld * 4);
       _tile_stored(2, dst + 16 * dld, dld * 4);
       _tile_stored(3, dst + 16 * dld + 16, dld * 4);
-      if (bias || relu) epilogue(dst, dld, std::min(32, rows - p), std::min(32, cols - q), bias ? bias + q : nullptr, relu);
+      if (bias || relu)
+        epilogue(dst, dld, std::min(32, rows - p), std::min(32, cols - q), bias ? bias + q : nullptr, relu);
       if (!full) {
         for (int r = 0; r < 32 && p + r < rows; ++r)
           for (int c = 0; c < 32 && q + c < cols; ++c) out[(p + r) * ld + q + c] = block[r * 32 + c];
@@ -265,7 +269,7 @@ MatmulPrecision matmul_precision() { return static_cast<MatmulPrecision>(g_preci
 
 MatmulPrecision effective_matmul_precision() {
   return matmul_precision() == MatmulPrecision::kBf16 && amx_bf16_available() ? MatmulPrecision::kBf16
-                                                                             : MatmulPrecision::kFloat32;
+                                                                              : MatmulPrecision::kFloat32;
 }
 
 const char* matmul_precision_name(MatmulPrecision p) { return p == MatmulPrecision::kBf16 ? "bf16" : "fp32"; }

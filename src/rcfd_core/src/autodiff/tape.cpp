@@ -3,13 +3,13 @@
 // ops at the end use only primitives.
 #include "rcfd_core/autodiff/tape.h"
 
-#include "tape_accumulate.h"
-#include "tape_internal.h"
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <type_traits>
+
+#include "tape_accumulate.h"
+#include "tape_internal.h"
 
 namespace rcfd {
 
@@ -18,14 +18,14 @@ using namespace tape_detail;
 namespace {
 
 constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
-    "leaf",        "matmul",      "linear",     "add",        "sub",        "mul",
-    "div",         "scale",       "add_scalar", "relu",       "leaky_relu", "elu",
-    "tanh",        "sigmoid",     "softplus",   "exp",        "log",        "square",
-    "sqrt",        "abs",         "clamp",      "minimum",    "maximum",    "sum",
-    "colwise_sum", "rowwise_sum", "slice_rows", "slice_cols", "concat_rows", "concat_cols",
-    "transpose",   "gather_cols", "softmax",    "log_softmax", "logsumexp", "layer_norm",
-    "l2_normalize", "smooth_l1",  "inverse",    "solve",      "matpow",     "trace",
-    "quantile",    "stop_gradient", "graph_aggregate", "linear_relu"};
+    "leaf",         "matmul",        "linear",          "add",         "sub",         "mul",
+    "div",          "scale",         "add_scalar",      "relu",        "leaky_relu",  "elu",
+    "tanh",         "sigmoid",       "softplus",        "exp",         "log",         "square",
+    "sqrt",         "abs",           "clamp",           "minimum",     "maximum",     "sum",
+    "colwise_sum",  "rowwise_sum",   "slice_rows",      "slice_cols",  "concat_rows", "concat_cols",
+    "transpose",    "gather_cols",   "softmax",         "log_softmax", "logsumexp",   "layer_norm",
+    "l2_normalize", "smooth_l1",     "inverse",         "solve",       "matpow",      "trace",
+    "quantile",     "stop_gradient", "graph_aggregate", "linear_relu"};
 static_assert(kOpNames.size() == static_cast<size_t>(Op::kCount), "op name table out of sync");
 static_assert(kOpNames.back() != nullptr, "op name table has a hole");
 
@@ -68,8 +68,7 @@ int Tape<T>::broadcast_mode(const char* where, const Matrix& a, const Matrix& b)
   if (b.rows() == 1 && b.cols() == 1) return kScalar;
   if (b.rows() == a.rows() && b.cols() == 1) return kColVec;
   if (b.cols() == a.cols() && b.rows() == 1) return kRowVec;
-  shape_error(where, shape_str(a.rows(), a.cols()) + " (or a row/column vector or scalar of it)",
-              b.rows(), b.cols());
+  shape_error(where, shape_str(a.rows(), a.cols()) + " (or a row/column vector or scalar of it)", b.rows(), b.cols());
 }
 
 template <typename T>
@@ -152,13 +151,13 @@ template <typename T>
 Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
   const Matrix &W = value(w), &X = value(x), &Bv = value(b);
   if (members < 1 || W.rows() % members != 0)
-    throw std::invalid_argument("linear: weight rows (" + std::to_string(W.rows()) +
-                                ") not divisible by members (" + std::to_string(members) + ")");
+    throw std::invalid_argument("linear: weight rows (" + std::to_string(W.rows()) + ") not divisible by members (" +
+                                std::to_string(members) + ")");
   const Eigen::Index out = W.rows() / members, in = W.cols();
   const bool shared = X.rows() == in;
   if (!shared && X.rows() != members * in)
-    shape_error("linear input", std::to_string(in) + " or " + std::to_string(members * in) + " rows",
-                X.rows(), X.cols());
+    shape_error("linear input", std::to_string(in) + " or " + std::to_string(members * in) + " rows", X.rows(),
+                X.cols());
   if (Bv.rows() != W.rows() || Bv.cols() != 1) shape_error("linear bias", shape_str(W.rows(), 1), Bv.rows(), Bv.cols());
   Node& n = push(op, w.id, x.id);
   n.i0 = members;
@@ -216,7 +215,8 @@ template <typename T>
 Var Tape<T>::solve(Var a, Var b) {
   const Matrix &A = value(a), &B = value(b);
   if (A.rows() != A.cols()) shape_error("solve", "a square matrix", A.rows(), A.cols());
-  if (B.rows() != A.rows()) shape_error("solve right-hand side", std::to_string(A.rows()) + " rows", B.rows(), B.cols());
+  if (B.rows() != A.rows())
+    shape_error("solve right-hand side", std::to_string(A.rows()) + " rows", B.rows(), B.cols());
   Node& n = push(Op::kSolve, a.id, b.id);
   if (!n.lu) n.lu = std::make_unique<Eigen::PartialPivLU<Matrix>>(A.rows());
   n.lu->compute(A);
@@ -280,24 +280,55 @@ Var Tape<T>::binary(Op op, Var a, Var b) {
   auto Y = n.own_val.array();
   with_bcast<T>(mode, B, A.rows(), A.cols(), [&](const auto& Bx) {
     switch (op) {
-      case Op::kAdd: Y = A.array() + Bx; break;
-      case Op::kSub: Y = A.array() - Bx; break;
-      case Op::kMul: Y = A.array() * Bx; break;
-      case Op::kDiv: Y = A.array() / Bx; break;
-      case Op::kMinimum: Y = A.array().min(Bx); break;
-      case Op::kMaximum: Y = A.array().max(Bx); break;
-      default: throw std::logic_error(std::string("not a binary op: ") + op_name(op));
+      case Op::kAdd:
+        Y = A.array() + Bx;
+        break;
+      case Op::kSub:
+        Y = A.array() - Bx;
+        break;
+      case Op::kMul:
+        Y = A.array() * Bx;
+        break;
+      case Op::kDiv:
+        Y = A.array() / Bx;
+        break;
+      case Op::kMinimum:
+        Y = A.array().min(Bx);
+        break;
+      case Op::kMaximum:
+        Y = A.array().max(Bx);
+        break;
+      default:
+        throw std::logic_error(std::string("not a binary op: ") + op_name(op));
     }
   });
   return finish(n);
 }
 
-template <typename T> Var Tape<T>::add(Var a, Var b) { return binary(Op::kAdd, a, b); }
-template <typename T> Var Tape<T>::sub(Var a, Var b) { return binary(Op::kSub, a, b); }
-template <typename T> Var Tape<T>::mul(Var a, Var b) { return binary(Op::kMul, a, b); }
-template <typename T> Var Tape<T>::div(Var a, Var b) { return binary(Op::kDiv, a, b); }
-template <typename T> Var Tape<T>::minimum(Var a, Var b) { return binary(Op::kMinimum, a, b); }
-template <typename T> Var Tape<T>::maximum(Var a, Var b) { return binary(Op::kMaximum, a, b); }
+template <typename T>
+Var Tape<T>::add(Var a, Var b) {
+  return binary(Op::kAdd, a, b);
+}
+template <typename T>
+Var Tape<T>::sub(Var a, Var b) {
+  return binary(Op::kSub, a, b);
+}
+template <typename T>
+Var Tape<T>::mul(Var a, Var b) {
+  return binary(Op::kMul, a, b);
+}
+template <typename T>
+Var Tape<T>::div(Var a, Var b) {
+  return binary(Op::kDiv, a, b);
+}
+template <typename T>
+Var Tape<T>::minimum(Var a, Var b) {
+  return binary(Op::kMinimum, a, b);
+}
+template <typename T>
+Var Tape<T>::maximum(Var a, Var b) {
+  return binary(Op::kMaximum, a, b);
+}
 
 template <typename T>
 Var Tape<T>::unary(Op op, Var a, T s0, T s1) {
@@ -308,42 +339,110 @@ Var Tape<T>::unary(Op op, Var a, T s0, T s1) {
   n.own_val.resize(value(a).rows(), value(a).cols());
   auto Y = n.own_val.array();
   switch (op) {
-    case Op::kScale: Y = X * s0; break;
-    case Op::kAddScalar: Y = X + s0; break;
-    case Op::kRelu: Y = X.max(T(0)); break;
-    case Op::kLeakyRelu: Y = (X > T(0)).select(X, X * s0); break;
-    case Op::kElu: Y = (X > T(0)).select(X, s0 * (X.exp() - T(1))); break;
-    case Op::kTanh: Y = X.tanh(); break;
-    case Op::kSigmoid: Y = T(1) / (T(1) + (-X).exp()); break;
+    case Op::kScale:
+      Y = X * s0;
+      break;
+    case Op::kAddScalar:
+      Y = X + s0;
+      break;
+    case Op::kRelu:
+      Y = X.max(T(0));
+      break;
+    case Op::kLeakyRelu:
+      Y = (X > T(0)).select(X, X * s0);
+      break;
+    case Op::kElu:
+      Y = (X > T(0)).select(X, s0 * (X.exp() - T(1)));
+      break;
+    case Op::kTanh:
+      Y = X.tanh();
+      break;
+    case Op::kSigmoid:
+      Y = T(1) / (T(1) + (-X).exp());
+      break;
     // softplus = max(x, 0) + log1p(exp(-|x|)), stable for large |x|
-    case Op::kSoftplus: Y = X.max(T(0)) + (-X.abs()).exp().log1p(); break;
-    case Op::kExp: Y = X.exp(); break;
-    case Op::kLog: Y = X.log(); break;
-    case Op::kSquare: Y = X.square(); break;
-    case Op::kSqrt: Y = X.sqrt(); break;
-    case Op::kAbs: Y = X.abs(); break;
-    case Op::kClamp: Y = X.max(s0).min(s1); break;
+    case Op::kSoftplus:
+      Y = X.max(T(0)) + (-X.abs()).exp().log1p();
+      break;
+    case Op::kExp:
+      Y = X.exp();
+      break;
+    case Op::kLog:
+      Y = X.log();
+      break;
+    case Op::kSquare:
+      Y = X.square();
+      break;
+    case Op::kSqrt:
+      Y = X.sqrt();
+      break;
+    case Op::kAbs:
+      Y = X.abs();
+      break;
+    case Op::kClamp:
+      Y = X.max(s0).min(s1);
+      break;
     case Op::kSmoothL1:
       Y = (X.abs() < s0).select(T(0.5) * X.square() / s0, X.abs() - T(0.5) * s0);
       break;
-    default: throw std::logic_error(std::string("not a unary op: ") + op_name(op));
+    default:
+      throw std::logic_error(std::string("not a unary op: ") + op_name(op));
   }
   return finish(n);
 }
 
-template <typename T> Var Tape<T>::scale(Var a, T s) { return unary(Op::kScale, a, s); }
-template <typename T> Var Tape<T>::add_scalar(Var a, T s) { return unary(Op::kAddScalar, a, s); }
-template <typename T> Var Tape<T>::relu(Var a) { return unary(Op::kRelu, a); }
-template <typename T> Var Tape<T>::leaky_relu(Var a, T slope) { return unary(Op::kLeakyRelu, a, slope); }
-template <typename T> Var Tape<T>::elu(Var a, T alpha) { return unary(Op::kElu, a, alpha); }
-template <typename T> Var Tape<T>::tanh(Var a) { return unary(Op::kTanh, a); }
-template <typename T> Var Tape<T>::sigmoid(Var a) { return unary(Op::kSigmoid, a); }
-template <typename T> Var Tape<T>::softplus(Var a) { return unary(Op::kSoftplus, a); }
-template <typename T> Var Tape<T>::exp(Var a) { return unary(Op::kExp, a); }
-template <typename T> Var Tape<T>::log(Var a) { return unary(Op::kLog, a); }
-template <typename T> Var Tape<T>::square(Var a) { return unary(Op::kSquare, a); }
-template <typename T> Var Tape<T>::sqrt(Var a) { return unary(Op::kSqrt, a); }
-template <typename T> Var Tape<T>::abs(Var a) { return unary(Op::kAbs, a); }
+template <typename T>
+Var Tape<T>::scale(Var a, T s) {
+  return unary(Op::kScale, a, s);
+}
+template <typename T>
+Var Tape<T>::add_scalar(Var a, T s) {
+  return unary(Op::kAddScalar, a, s);
+}
+template <typename T>
+Var Tape<T>::relu(Var a) {
+  return unary(Op::kRelu, a);
+}
+template <typename T>
+Var Tape<T>::leaky_relu(Var a, T slope) {
+  return unary(Op::kLeakyRelu, a, slope);
+}
+template <typename T>
+Var Tape<T>::elu(Var a, T alpha) {
+  return unary(Op::kElu, a, alpha);
+}
+template <typename T>
+Var Tape<T>::tanh(Var a) {
+  return unary(Op::kTanh, a);
+}
+template <typename T>
+Var Tape<T>::sigmoid(Var a) {
+  return unary(Op::kSigmoid, a);
+}
+template <typename T>
+Var Tape<T>::softplus(Var a) {
+  return unary(Op::kSoftplus, a);
+}
+template <typename T>
+Var Tape<T>::exp(Var a) {
+  return unary(Op::kExp, a);
+}
+template <typename T>
+Var Tape<T>::log(Var a) {
+  return unary(Op::kLog, a);
+}
+template <typename T>
+Var Tape<T>::square(Var a) {
+  return unary(Op::kSquare, a);
+}
+template <typename T>
+Var Tape<T>::sqrt(Var a) {
+  return unary(Op::kSqrt, a);
+}
+template <typename T>
+Var Tape<T>::abs(Var a) {
+  return unary(Op::kAbs, a);
+}
 template <typename T>
 Var Tape<T>::clamp(Var a, T lo, T hi) {
   if (!(lo <= hi)) throw std::invalid_argument("clamp: lo must be <= hi");
@@ -387,7 +486,6 @@ Var Tape<T>::rowwise_sum(Var a) {
   return finish(n);
 }
 
-
 // ---------------------------------------------------------------------------------------------
 // derived ops
 
@@ -429,4 +527,3 @@ template class Tape<float>;
 template class Tape<double>;
 
 }  // namespace rcfd
-

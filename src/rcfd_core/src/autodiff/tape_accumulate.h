@@ -4,7 +4,6 @@
 #pragma once
 
 #include "rcfd_core/autodiff/tape.h"
-
 #include "tape_internal.h"
 
 namespace rcfd {
@@ -17,8 +16,8 @@ void Tape<T>::accumulate(int id, const E& e) {
   if (!n.requires_grad) return;
   Matrix& g = *n.grad;
   if (g.rows() != e.rows() || g.cols() != e.cols())
-    shape_error(std::string("backward of ") + op_name(n.op) + " (gradient)",
-                shape_str(g.rows(), g.cols()), e.rows(), e.cols());
+    shape_error(std::string("backward of ") + op_name(n.op) + " (gradient)", shape_str(g.rows(), g.cols()), e.rows(),
+                e.cols());
   if (*n.fresh) {
     g.noalias() = e;
     *n.fresh = false;
@@ -45,11 +44,20 @@ void Tape<T>::accumulate_reduced(int id, int bcast, const E& e) {
   Node& n = *nodes_[static_cast<size_t>(id)];
   if (!n.requires_grad) return;
   switch (bcast) {
-    case tape_detail::kSame: accumulate(id, e.matrix()); break;
-    case tape_detail::kColVec: accumulate(id, e.rowwise().sum().matrix()); break;
-    case tape_detail::kRowVec: accumulate(id, e.colwise().sum().matrix()); break;
-    case tape_detail::kScalar: accumulate(id, Matrix::Constant(1, 1, e.sum())); break;
-    default: throw std::logic_error("bad broadcast mode");
+    case tape_detail::kSame:
+      accumulate(id, e.matrix());
+      break;
+    case tape_detail::kColVec:
+      accumulate(id, e.rowwise().sum().matrix());
+      break;
+    case tape_detail::kRowVec:
+      accumulate(id, e.colwise().sum().matrix());
+      break;
+    case tape_detail::kScalar:
+      accumulate(id, Matrix::Constant(1, 1, e.sum()));
+      break;
+    default:
+      throw std::logic_error("bad broadcast mode");
   }
 }
 

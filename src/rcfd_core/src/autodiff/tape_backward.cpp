@@ -1,12 +1,11 @@
 // rcfd_core: the tape's backward pass: one reverse loop over the records, and per op the
 // gradient of its inputs (Tape::backward_node, in the order of the forward ops).
-#include "rcfd_core/autodiff/tape.h"
-
-#include "tape_accumulate.h"
-#include "tape_internal.h"
-
 #include <algorithm>
 #include <cmath>
+
+#include "rcfd_core/autodiff/tape.h"
+#include "tape_accumulate.h"
+#include "tape_internal.h"
 
 namespace rcfd {
 
@@ -95,7 +94,8 @@ void Tape<T>::backward_node(Node& n) {
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
         // the members' blocks tile the input gradient exactly: a fresh one is written, not added to
-        const bool x_fresh = nx.requires_grad && *nx.fresh, w_fresh = nw.requires_grad && *nw.fresh;  // (and the weight's)
+        const bool x_fresh = nx.requires_grad && *nx.fresh,
+                   w_fresh = nw.requires_grad && *nw.fresh;  // (and the weight's)
         if (nx.requires_grad) *nx.fresh = false;
         if (nw.requires_grad) *nw.fresh = false;
         for (int k = 0; k < members; ++k) {
@@ -122,9 +122,11 @@ void Tape<T>::backward_node(Node& n) {
           }
         }
         if (nw.requires_grad && (nw.grad->rows() != W.rows() || nw.grad->cols() != W.cols()))
-          shape_error("backward of linear (ensemble weight)", shape_str(W.rows(), W.cols()), nw.grad->rows(), nw.grad->cols());
+          shape_error("backward of linear (ensemble weight)", shape_str(W.rows(), W.cols()), nw.grad->rows(),
+                      nw.grad->cols());
         if (nx.requires_grad && (nx.grad->rows() != X.rows() || nx.grad->cols() != X.cols()))
-          shape_error("backward of linear (ensemble input)", shape_str(X.rows(), X.cols()), nx.grad->rows(), nx.grad->cols());
+          shape_error("backward of linear (ensemble input)", shape_str(X.rows(), X.cols()), nx.grad->rows(),
+                      nx.grad->cols());
       }
       // db = sum over columns of dy
       accumulate(n.i1, dZ.rowwise().sum());
@@ -140,9 +142,8 @@ void Tape<T>::backward_node(Node& n) {
       break;
     case Op::kMul: {
       const Matrix &A = *nodes_[n.a]->val, &B = *nodes_[n.b]->val;
-      with_bcast<T>(n.bcast, B, A.rows(), A.cols(), [&](const auto& Bx) {
-        accumulate(n.a, (dY.array() * Bx).matrix());
-      });
+      with_bcast<T>(n.bcast, B, A.rows(), A.cols(),
+                    [&](const auto& Bx) { accumulate(n.a, (dY.array() * Bx).matrix()); });
       accumulate_reduced(n.b, n.bcast, dY.array() * A.array());
       break;
     }
@@ -171,9 +172,15 @@ void Tape<T>::backward_node(Node& n) {
       });
       break;
     }
-    case Op::kScale: accumulate(n.a, dY * n.s0); break;
-    case Op::kAddScalar: accumulate(n.a, dY); break;
-    case Op::kRelu: accumulate(n.a, (Y.array() > T(0)).select(dY.array(), T(0)).matrix()); break;
+    case Op::kScale:
+      accumulate(n.a, dY * n.s0);
+      break;
+    case Op::kAddScalar:
+      accumulate(n.a, dY);
+      break;
+    case Op::kRelu:
+      accumulate(n.a, (Y.array() > T(0)).select(dY.array(), T(0)).matrix());
+      break;
     case Op::kLeakyRelu: {
       const Matrix& X = *nodes_[n.a]->val;
       accumulate(n.a, (X.array() > T(0)).select(dY.array(), dY.array() * n.s0).matrix());
@@ -185,19 +192,33 @@ void Tape<T>::backward_node(Node& n) {
       accumulate(n.a, (X.array() > T(0)).select(dY.array(), dY.array() * (Y.array() + n.s0)).matrix());
       break;
     }
-    case Op::kTanh: accumulate(n.a, (dY.array() * (T(1) - Y.array().square())).matrix()); break;
-    case Op::kSigmoid: accumulate(n.a, (dY.array() * Y.array() * (T(1) - Y.array())).matrix()); break;
+    case Op::kTanh:
+      accumulate(n.a, (dY.array() * (T(1) - Y.array().square())).matrix());
+      break;
+    case Op::kSigmoid:
+      accumulate(n.a, (dY.array() * Y.array() * (T(1) - Y.array())).matrix());
+      break;
     case Op::kSoftplus: {
       // d softplus = sigmoid(x)
       const Matrix& X = *nodes_[n.a]->val;
       accumulate(n.a, (dY.array() / (T(1) + (-X.array()).exp())).matrix());
       break;
     }
-    case Op::kExp: accumulate(n.a, (dY.array() * Y.array()).matrix()); break;
-    case Op::kLog: accumulate(n.a, (dY.array() / nodes_[n.a]->val->array()).matrix()); break;
-    case Op::kSquare: accumulate(n.a, (dY.array() * T(2) * nodes_[n.a]->val->array()).matrix()); break;
-    case Op::kSqrt: accumulate(n.a, (dY.array() * T(0.5) / Y.array()).matrix()); break;
-    case Op::kAbs: accumulate(n.a, (dY.array() * nodes_[n.a]->val->array().sign()).matrix()); break;
+    case Op::kExp:
+      accumulate(n.a, (dY.array() * Y.array()).matrix());
+      break;
+    case Op::kLog:
+      accumulate(n.a, (dY.array() / nodes_[n.a]->val->array()).matrix());
+      break;
+    case Op::kSquare:
+      accumulate(n.a, (dY.array() * T(2) * nodes_[n.a]->val->array()).matrix());
+      break;
+    case Op::kSqrt:
+      accumulate(n.a, (dY.array() * T(0.5) / Y.array()).matrix());
+      break;
+    case Op::kAbs:
+      accumulate(n.a, (dY.array() * nodes_[n.a]->val->array().sign()).matrix());
+      break;
     case Op::kClamp: {
       const auto X = nodes_[n.a]->val->array();
       accumulate(n.a, (X >= n.s0 && X <= n.s1).select(dY.array(), T(0)).matrix());
@@ -209,18 +230,24 @@ void Tape<T>::backward_node(Node& n) {
       accumulate(n.a, (X.abs() < n.s0).select(dY.array() * X / n.s0, dY.array() * X.sign()).matrix());
       break;
     }
-    case Op::kStopGradient: break;  // never reached: requires_grad is false
+    case Op::kStopGradient:
+      break;  // never reached: requires_grad is false
     case Op::kSum: {
       const Matrix& A = *nodes_[n.a]->val;
       accumulate(n.a, Matrix::Constant(A.rows(), A.cols(), dY(0, 0)));
       break;
     }
-    case Op::kColwiseSum: accumulate(n.a, dY.row(0).replicate(nodes_[n.a]->val->rows(), 1)); break;
-    case Op::kRowwiseSum: accumulate(n.a, dY.col(0).replicate(1, nodes_[n.a]->val->cols())); break;
+    case Op::kColwiseSum:
+      accumulate(n.a, dY.row(0).replicate(nodes_[n.a]->val->rows(), 1));
+      break;
+    case Op::kRowwiseSum:
+      accumulate(n.a, dY.col(0).replicate(1, nodes_[n.a]->val->cols()));
+      break;
     case Op::kSliceRows: {
       Node& na = *nodes_[n.a];
       if (na.requires_grad) {
-        if (n.i0 + dY.rows() > na.grad->rows()) shape_error("backward of slice_rows", "rows in range", dY.rows(), dY.cols());
+        if (n.i0 + dY.rows() > na.grad->rows())
+          shape_error("backward of slice_rows", "rows in range", dY.rows(), dY.cols());
         partial_grad(na).middleRows(n.i0, dY.rows()) += dY;
       }
       break;
@@ -228,7 +255,8 @@ void Tape<T>::backward_node(Node& n) {
     case Op::kSliceCols: {
       Node& na = *nodes_[n.a];
       if (na.requires_grad) {
-        if (n.i0 + dY.cols() > na.grad->cols()) shape_error("backward of slice_cols", "columns in range", dY.rows(), dY.cols());
+        if (n.i0 + dY.cols() > na.grad->cols())
+          shape_error("backward of slice_cols", "columns in range", dY.rows(), dY.cols());
         partial_grad(na).middleCols(n.i0, dY.cols()) += dY;
       }
       break;
@@ -251,7 +279,9 @@ void Tape<T>::backward_node(Node& n) {
       }
       break;
     }
-    case Op::kTranspose: accumulate(n.a, dY.transpose()); break;
+    case Op::kTranspose:
+      accumulate(n.a, dY.transpose());
+      break;
     case Op::kGatherCols: {
       // scatter-add dy's columns back to their source columns
       const Matrix& A = *nodes_[n.a]->val;
@@ -289,11 +319,11 @@ void Tape<T>::backward_node(Node& n) {
       Matrix& mean_dyy = n.pows[0];
       mean_dyy.resize(1, Y.cols());
       mean_dyy.noalias() = (dY.array() * Y.array()).colwise().sum().matrix() / rows;
-      accumulate(n.a, (((dY.array().rowwise() - n.aux.row(0).array()) -
-                        Y.array().rowwise() * mean_dyy.row(0).array())
-                           .rowwise() *
-                       n.aux2.row(0).array())
-                          .matrix());
+      accumulate(
+          n.a,
+          (((dY.array().rowwise() - n.aux.row(0).array()) - Y.array().rowwise() * mean_dyy.row(0).array()).rowwise() *
+           n.aux2.row(0).array())
+              .matrix());
       break;
     }
     case Op::kL2Normalize: {
@@ -302,9 +332,8 @@ void Tape<T>::backward_node(Node& n) {
       n.aux2.resize(1, Y.cols());
       for (Eigen::Index j = 0; j < Y.cols(); ++j)
         n.aux2(0, j) = X.col(j).norm() > n.s0 ? dY.col(j).dot(Y.col(j)) : T(0);
-      accumulate(n.a, ((dY.array() - Y.array().rowwise() * n.aux2.row(0).array()).rowwise() /
-                       n.aux.row(0).array())
-                          .matrix());
+      accumulate(
+          n.a, ((dY.array() - Y.array().rowwise() * n.aux2.row(0).array()).rowwise() / n.aux.row(0).array()).matrix());
       break;
     }
     case Op::kInverse: {

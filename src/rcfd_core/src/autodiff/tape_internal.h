@@ -1,11 +1,11 @@
 // rcfd_core (private): helpers shared by the tape's forward ops and its backward pass.
 #pragma once
 
-#include "rcfd_core/autodiff/gemm.h"
-#include "rcfd_core/autodiff/tensor.h"
-
 #include <stdexcept>
 #include <type_traits>
+
+#include "rcfd_core/autodiff/gemm.h"
+#include "rcfd_core/autodiff/tensor.h"
 
 namespace rcfd::tape_detail {
 
@@ -50,11 +50,20 @@ enum Bcast : int { kSame = 0, kColVec = 1, kRowVec = 2, kScalar = 3 };
 template <typename T, typename F>
 void with_bcast(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c, F&& f) {
   switch (mode) {
-    case kSame: f(b.array()); break;
-    case kColVec: f(b.col(0).array().replicate(1, c)); break;
-    case kRowVec: f(b.row(0).array().replicate(r, 1)); break;
-    case kScalar: f(Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>::Constant(r, c, b(0, 0))); break;
-    default: throw std::logic_error("bad broadcast mode");
+    case kSame:
+      f(b.array());
+      break;
+    case kColVec:
+      f(b.col(0).array().replicate(1, c));
+      break;
+    case kRowVec:
+      f(b.row(0).array().replicate(r, 1));
+      break;
+    case kScalar:
+      f(Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>::Constant(r, c, b(0, 0)));
+      break;
+    default:
+      throw std::logic_error("bad broadcast mode");
   }
 }
 

@@ -1,12 +1,11 @@
 // rcfd_core: the tape's shape and normalisation ops (slices, concatenation, gather, softmax,
 // layer norm, L2 normalisation, quantile); their backward is in tape_backward.cpp.
-#include "rcfd_core/autodiff/tape.h"
-
-#include "tape_accumulate.h"
-#include "tape_internal.h"
-
 #include <algorithm>
 #include <cmath>
+
+#include "rcfd_core/autodiff/tape.h"
+#include "tape_accumulate.h"
+#include "tape_internal.h"
 
 namespace rcfd {
 
@@ -16,8 +15,8 @@ template <typename T>
 Var Tape<T>::slice_rows(Var a, int start, int count) {
   const Matrix& A = value(a);
   if (start < 0 || count < 0 || start + count > A.rows())
-    throw std::invalid_argument("slice_rows: rows [" + std::to_string(start) + ", " +
-                                std::to_string(start + count) + ") outside 0.." + std::to_string(A.rows()));
+    throw std::invalid_argument("slice_rows: rows [" + std::to_string(start) + ", " + std::to_string(start + count) +
+                                ") outside 0.." + std::to_string(A.rows()));
   Node& n = push(Op::kSliceRows, a.id);
   n.i0 = start;
   n.own_val = A.middleRows(start, count);
@@ -28,8 +27,8 @@ template <typename T>
 Var Tape<T>::slice_cols(Var a, int start, int count) {
   const Matrix& A = value(a);
   if (start < 0 || count < 0 || start + count > A.cols())
-    throw std::invalid_argument("slice_cols: columns [" + std::to_string(start) + ", " +
-                                std::to_string(start + count) + ") outside 0.." + std::to_string(A.cols()));
+    throw std::invalid_argument("slice_cols: columns [" + std::to_string(start) + ", " + std::to_string(start + count) +
+                                ") outside 0.." + std::to_string(A.cols()));
   Node& n = push(Op::kSliceCols, a.id);
   n.i0 = start;
   n.own_val = A.middleCols(start, count);
@@ -42,7 +41,8 @@ Var Tape<T>::concat_rows(const std::vector<Var>& parts) {
   Eigen::Index rows = 0;
   const Eigen::Index cols = value(parts[0]).cols();
   for (Var p : parts) {
-    if (value(p).cols() != cols) shape_error("concat_rows part", std::to_string(cols) + " columns", value(p).rows(), value(p).cols());
+    if (value(p).cols() != cols)
+      shape_error("concat_rows part", std::to_string(cols) + " columns", value(p).rows(), value(p).cols());
     rows += value(p).rows();
   }
   Node& n = push(Op::kConcatRows);
@@ -63,7 +63,8 @@ Var Tape<T>::concat_cols(const std::vector<Var>& parts) {
   Eigen::Index cols = 0;
   const Eigen::Index rows = value(parts[0]).rows();
   for (Var p : parts) {
-    if (value(p).rows() != rows) shape_error("concat_cols part", std::to_string(rows) + " rows", value(p).rows(), value(p).cols());
+    if (value(p).rows() != rows)
+      shape_error("concat_cols part", std::to_string(rows) + " rows", value(p).rows(), value(p).cols());
     cols += value(p).cols();
   }
   Node& n = push(Op::kConcatCols);
@@ -203,17 +204,17 @@ Var Tape<T>::quantile(Var a, T q) {
 }
 
 // the members defined here, for the two tapes (the rest of Tape is instantiated in tape.cpp)
-#define RCFD_TAPE_SHAPE_OPS(T) \
-  template Var Tape<T>::slice_rows(Var, int, int); \
-  template Var Tape<T>::slice_cols(Var, int, int); \
-  template Var Tape<T>::concat_rows(const std::vector<Var>&); \
-  template Var Tape<T>::concat_cols(const std::vector<Var>&); \
+#define RCFD_TAPE_SHAPE_OPS(T)                                     \
+  template Var Tape<T>::slice_rows(Var, int, int);                 \
+  template Var Tape<T>::slice_cols(Var, int, int);                 \
+  template Var Tape<T>::concat_rows(const std::vector<Var>&);      \
+  template Var Tape<T>::concat_cols(const std::vector<Var>&);      \
   template Var Tape<T>::gather_cols(Var, const std::vector<int>&); \
-  template Var Tape<T>::softmax(Var); \
-  template Var Tape<T>::log_softmax(Var); \
-  template Var Tape<T>::logsumexp(Var); \
-  template Var Tape<T>::layer_norm(Var, T); \
-  template Var Tape<T>::l2_normalize(Var, T); \
+  template Var Tape<T>::softmax(Var);                              \
+  template Var Tape<T>::log_softmax(Var);                          \
+  template Var Tape<T>::logsumexp(Var);                            \
+  template Var Tape<T>::layer_norm(Var, T);                        \
+  template Var Tape<T>::l2_normalize(Var, T);                      \
   template Var Tape<T>::quantile(Var, T);
 RCFD_TAPE_SHAPE_OPS(float)
 RCFD_TAPE_SHAPE_OPS(double)

@@ -1,16 +1,16 @@
 // rcfd_core: model bundle read/write (safetensors container, see bundle.h).
 #include "rcfd_core/data/bundle.h"
 
-#include <nlohmann/json.hpp>
+#include <fcntl.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fcntl.h>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
-#include <unistd.h>
 
 namespace rcfd {
 
@@ -104,7 +104,9 @@ Bundle Bundle::load(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   const std::string bytes = ss.str();
-  if (bytes.size() < 8) fail(path, "file is " + std::to_string(bytes.size()) + " bytes, expected at least an 8-byte header length (truncated?)");
+  if (bytes.size() < 8)
+    fail(path,
+         "file is " + std::to_string(bytes.size()) + " bytes, expected at least an 8-byte header length (truncated?)");
   uint64_t n = 0;
   std::memcpy(&n, bytes.data(), 8);
   if (n < 2 || n > bytes.size() - 8)
@@ -146,7 +148,8 @@ Bundle Bundle::load(const std::string& path) {
     if (off[1] < off[0] || off[1] > data.size() ||
         off[1] - off[0] != static_cast<uint64_t>(rows * cols) * sizeof(float))
       fail(path, where + ": data offsets [" + std::to_string(off[0]) + ", " + std::to_string(off[1]) +
-                     ") do not fit shape " + shape_str(rows, cols) + " in " + std::to_string(data.size()) + " data bytes");
+                     ") do not fit shape " + shape_str(rows, cols) + " in " + std::to_string(data.size()) +
+                     " data bytes");
     MatF m(rows, cols);
     const char* p = data.data() + off[0];
     for (int64_t i = 0; i < rows; ++i)
@@ -180,7 +183,8 @@ void Bundle::get(const ParamList& params) const {
   for (ParamF* p : params) {
     const MatF& m = tensor(p->name);
     if (m.rows() != p->value.rows() || m.cols() != p->value.cols())
-      shape_error("model bundle tensor '" + p->name + "'", shape_str(p->value.rows(), p->value.cols()), m.rows(), m.cols());
+      shape_error("model bundle tensor '" + p->name + "'", shape_str(p->value.rows(), p->value.cols()), m.rows(),
+                  m.cols());
     p->value = m;
   }
 }

@@ -1,19 +1,23 @@
 // rcfd_core: data corruption.
 #include "rcfd_core/data/corrupt.h"
 
-#include "rcfd_core/algorithms/edac.h"
-
 #include <cmath>
 #include <sstream>
+
+#include "rcfd_core/algorithms/edac.h"
 
 namespace rcfd {
 
 const char* element_name(CorruptElement e) {
   switch (e) {
-    case CorruptElement::kObs: return "obs";
-    case CorruptElement::kAct: return "act";
-    case CorruptElement::kRew: return "rew";
-    case CorruptElement::kDyn: return "dyn";
+    case CorruptElement::kObs:
+      return "obs";
+    case CorruptElement::kAct:
+      return "act";
+    case CorruptElement::kRew:
+      return "rew";
+    case CorruptElement::kDyn:
+      return "dyn";
   }
   return "?";
 }
@@ -23,11 +27,16 @@ std::vector<CorruptElement> parse_elements(const std::string& list) {
   std::stringstream ss(list);
   std::string item;
   while (std::getline(ss, item, ',')) {
-    if (item == "obs") want[0] = true;
-    else if (item == "act") want[1] = true;
-    else if (item == "rew") want[2] = true;
-    else if (item == "dyn") want[3] = true;
-    else throw std::invalid_argument("--element '" + item + "': expected obs, act, rew or dyn (comma-separated)");
+    if (item == "obs")
+      want[0] = true;
+    else if (item == "act")
+      want[1] = true;
+    else if (item == "rew")
+      want[2] = true;
+    else if (item == "dyn")
+      want[3] = true;
+    else
+      throw std::invalid_argument("--element '" + item + "': expected obs, act, rew or dyn (comma-separated)");
   }
   std::vector<CorruptElement> out;
   for (int i = 0; i < 4; ++i)
@@ -39,10 +48,14 @@ std::vector<CorruptElement> parse_elements(const std::string& list) {
 namespace {
 const char* field_name(CorruptElement e) {
   switch (e) {
-    case CorruptElement::kObs: return "observation";
-    case CorruptElement::kAct: return "action";
-    case CorruptElement::kRew: return "reward";
-    case CorruptElement::kDyn: return "next_observation";
+    case CorruptElement::kObs:
+      return "observation";
+    case CorruptElement::kAct:
+      return "action";
+    case CorruptElement::kRew:
+      return "reward";
+    case CorruptElement::kDyn:
+      return "next_observation";
   }
   return "?";
 }
@@ -175,12 +188,13 @@ CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& 
       continue;
     }
     MatF& field = e == CorruptElement::kObs ? d.obs : e == CorruptElement::kAct ? d.act : d.next_obs;
-    const VecF sd = pop_std(field);  // before this field is corrupted
+    const VecF sd = pop_std(field);                                   // before this field is corrupted
     MatF delta(field.rows(), static_cast<Eigen::Index>(sel.size()));  // in std units
     if (!opt.adversarial) {
       rng.fill_uniform(delta, -opt.scale, opt.scale);
     } else {
-      if (!attacker) throw std::invalid_argument("corrupt: adversarial " + sum.element + " corruption needs an attacker");
+      if (!attacker)
+        throw std::invalid_argument("corrupt: adversarial " + sum.element + " corruption needs an attacker");
       delta = adversarial_delta(d, e, sel, sd, opt, *attacker, rng, sum);
     }
     apply_delta(field, delta, sd, sel, e, mode, res, sum);

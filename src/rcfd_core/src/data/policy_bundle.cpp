@@ -7,8 +7,8 @@ namespace rcfd {
 
 using nlohmann::json;
 
-Bundle make_policy_bundle(const PolicyMeta& m, const ParamList& actor_params, const std::map<std::string, std::string>& extra,
-                          const std::function<void(Bundle&)>& add) {
+Bundle make_policy_bundle(const PolicyMeta& m, const ParamList& actor_params,
+                          const std::map<std::string, std::string>& extra, const std::function<void(Bundle&)>& add) {
   Bundle b;
   b.put(actor_params);
   b.tensors["obs_mean"] = m.obs_mean;
@@ -52,7 +52,8 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
   if (!expected.empty() && expected != meta_.obs_names) {
     std::string diff;
     for (size_t i = 0; i < std::max(expected.size(), meta_.obs_names.size()); ++i) {
-      const std::string a = i < expected.size() ? expected[i] : "(none)", b = i < meta_.obs_names.size() ? meta_.obs_names[i] : "(none)";
+      const std::string a = i < expected.size() ? expected[i] : "(none)",
+                        b = i < meta_.obs_names.size() ? meta_.obs_names[i] : "(none)";
       if (a != b) diff += "\n  channel " + std::to_string(i) + ": robot has '" + a + "', model expects '" + b + "'";
     }
     throw std::runtime_error("model bundle " + path + " does not match the robot's observation channels:" + diff);
@@ -61,9 +62,10 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
   meta_.obs_mean = bundle_.tensor("obs_mean");
   meta_.obs_std = bundle_.tensor("obs_std");
   if (meta_.obs_mean.size() != od || meta_.obs_std.size() != od)
-    throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " + std::to_string(meta_.obs_mean.size()) +
-                             " values, expected " + std::to_string(od));
-  if ((meta_.obs_std.array() <= 0).any()) throw std::runtime_error("model bundle " + path + ": obs_std must be positive");
+    throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " +
+                             std::to_string(meta_.obs_mean.size()) + " values, expected " + std::to_string(od));
+  if ((meta_.obs_std.array() <= 0).any())
+    throw std::runtime_error("model bundle " + path + ": obs_std must be positive");
   return meta_;
 }
 

@@ -120,7 +120,8 @@ VecD MujocoEnv::observation() const {
   const int np = m_->nq - 1;
   for (int i = 0; i < np; ++i) o(i) = d_->qpos[i + 1];
   const bool clip = clips_velocity(name_);  // hopper, walker: clip(qvel, -10, 10)
-  for (int i = 0; i < m_->nv; ++i) o(np + i) = clip ? std::clamp(d_->qvel[i], -kVelocityClip, kVelocityClip) : d_->qvel[i];
+  for (int i = 0; i < m_->nv; ++i)
+    o(np + i) = clip ? std::clamp(d_->qvel[i], -kVelocityClip, kVelocityClip) : d_->qvel[i];
   return o;
 }
 
@@ -135,8 +136,10 @@ bool MujocoEnv::healthy() const {
         if (!std::isfinite(d_->qvel[i]) || std::abs(d_->qvel[i]) >= 100) return false;
       return z > 0.7 && angle > -0.2 && angle < 0.2;
     }
-    case Kind::kWalker2d: return z > 0.8 && z < 2.0 && angle > -1.0 && angle < 1.0;
-    case Kind::kHalfCheetah: return true;
+    case Kind::kWalker2d:
+      return z > 0.8 && z < 2.0 && angle > -1.0 && angle < 1.0;
+    case Kind::kHalfCheetah:
+      return true;
   }
   return true;
 }
@@ -180,13 +183,14 @@ int MujocoEnv::warning_count() const {
 }
 
 std::string MujocoEnv::warning_summary() const {
-  static const char* kNames[mjNWARNING] = {"inertia", "contact list full", "constraint list full", "visual geoms full",
-                                           "bad qpos", "bad qvel", "bad qacc", "bad ctrl"};
+  static const char* kNames[mjNWARNING] = {"inertia",           "contact list full", "constraint list full",
+                                           "visual geoms full", "bad qpos",          "bad qvel",
+                                           "bad qacc",          "bad ctrl"};
   std::string s;
   for (int i = 0; i < mjNWARNING; ++i)
     if (const int n = warnings_seen_[static_cast<size_t>(i)] + d_->warning[i].number; n > 0)
-      s += std::string(s.empty() ? "" : ", ") + kNames[i] + " x" + std::to_string(n) +
-           " (last info " + std::to_string(d_->warning[i].lastinfo) + ")";
+      s += std::string(s.empty() ? "" : ", ") + kNames[i] + " x" + std::to_string(n) + " (last info " +
+           std::to_string(d_->warning[i].lastinfo) + ")";
   return s.empty() ? "none" : s;
 }
 

@@ -7,12 +7,18 @@ namespace rcfd {
 
 Var apply_activation(TapeF& t, Var x, Activation a) {
   switch (a) {
-    case Activation::kNone: return x;
-    case Activation::kRelu: return t.relu(x);
-    case Activation::kTanh: return t.tanh(x);
-    case Activation::kElu: return t.elu(x);
-    case Activation::kLeakyRelu: return t.leaky_relu(x);
-    case Activation::kSigmoid: return t.sigmoid(x);
+    case Activation::kNone:
+      return x;
+    case Activation::kRelu:
+      return t.relu(x);
+    case Activation::kTanh:
+      return t.tanh(x);
+    case Activation::kElu:
+      return t.elu(x);
+    case Activation::kLeakyRelu:
+      return t.leaky_relu(x);
+    case Activation::kSigmoid:
+      return t.sigmoid(x);
   }
   throw std::logic_error("bad activation");
 }
@@ -21,12 +27,23 @@ namespace {
 template <typename V>
 void activate_inplace(V&& v, Activation a) {
   switch (a) {
-    case Activation::kNone: break;
-    case Activation::kRelu: v = v.cwiseMax(Real(0)); break;
-    case Activation::kTanh: v = v.array().tanh().matrix(); break;
-    case Activation::kElu: v = (v.array() > 0).select(v.array(), v.array().exp() - Real(1)).matrix(); break;
-    case Activation::kLeakyRelu: v = (v.array() > 0).select(v.array(), v.array() * Real(0.01)).matrix(); break;
-    case Activation::kSigmoid: v = (Real(1) / (Real(1) + (-v.array()).exp())).matrix(); break;
+    case Activation::kNone:
+      break;
+    case Activation::kRelu:
+      v = v.cwiseMax(Real(0));
+      break;
+    case Activation::kTanh:
+      v = v.array().tanh().matrix();
+      break;
+    case Activation::kElu:
+      v = (v.array() > 0).select(v.array(), v.array().exp() - Real(1)).matrix();
+      break;
+    case Activation::kLeakyRelu:
+      v = (v.array() > 0).select(v.array(), v.array() * Real(0.01)).matrix();
+      break;
+    case Activation::kSigmoid:
+      v = (Real(1) / (Real(1) + (-v.array()).exp())).matrix();
+      break;
   }
 }
 }  // namespace
@@ -36,7 +53,9 @@ void activate_inplace(V&& v, Activation a) {
 Linear::Linear(std::string name, int in, int out, int members)
     : weight(name + ".weight", static_cast<Eigen::Index>(members) * out, in),
       bias(name + ".bias", static_cast<Eigen::Index>(members) * out, 1),
-      in_(in), out_(out), members_(members) {
+      in_(in),
+      out_(out),
+      members_(members) {
   if (in <= 0 || out <= 0 || members <= 0)
     throw std::invalid_argument("Linear '" + name + "': in, out and members must be positive");
 }
@@ -70,7 +89,9 @@ void Linear::collect(ParamList& out) {
 
 LayerNorm::LayerNorm(std::string name, int dim, int members)
     : gain(name + ".gain", static_cast<Eigen::Index>(members) * dim, 1),
-      bias(name + ".bias", static_cast<Eigen::Index>(members) * dim, 1), dim_(dim), members_(members) {
+      bias(name + ".bias", static_cast<Eigen::Index>(members) * dim, 1),
+      dim_(dim),
+      members_(members) {
   gain.value.setOnes();
 }
 
@@ -158,8 +179,10 @@ void Mlp::infer(const Eigen::Ref<const VecF>& in, Eigen::Ref<VecF> out) const {
         const bool shared = in.size() == l.in();
         if (!shared && in.size() != static_cast<Eigen::Index>(m) * l.in())
           shape_error("Mlp::infer input", std::to_string(l.in()) + " values", in.size(), 1);
-        if (shared) yk.noalias() = Wk * in;
-        else yk.noalias() = Wk * in.segment(k * l.in(), l.in());
+        if (shared)
+          yk.noalias() = Wk * in;
+        else
+          yk.noalias() = Wk * in.segment(k * l.in(), l.in());
       } else {
         yk.noalias() = Wk * prev->segment(k * l.in(), l.in());
       }
@@ -180,15 +203,20 @@ void Mlp::infer(const Eigen::Ref<const VecF>& in, Eigen::Ref<VecF> out) const {
     activate_inplace(y, last ? cfg_.output_activation : cfg_.activation);
     prev = &y;
   }
-  if (out.size() != prev->size()) shape_error("Mlp::infer output", std::to_string(prev->size()) + " values", out.size(), 1);
+  if (out.size() != prev->size())
+    shape_error("Mlp::infer output", std::to_string(prev->size()) + " values", out.size(), 1);
   out = *prev;
 }
 
 // ---- MultiHeadAttention ----
 
 MultiHeadAttention::MultiHeadAttention(std::string name, int dim, int heads)
-    : dim_(dim), heads_(heads), q_(name + ".q", dim, dim), k_(name + ".k", dim, dim),
-      v_(name + ".v", dim, dim), o_(name + ".o", dim, dim) {
+    : dim_(dim),
+      heads_(heads),
+      q_(name + ".q", dim, dim),
+      k_(name + ".k", dim, dim),
+      v_(name + ".v", dim, dim),
+      o_(name + ".o", dim, dim) {
   if (heads <= 0 || dim % heads != 0)
     throw std::invalid_argument("MultiHeadAttention '" + name + "': dim " + std::to_string(dim) +
                                 " must be divisible by heads " + std::to_string(heads));
@@ -221,7 +249,8 @@ void MultiHeadAttention::collect(ParamList& out) {
 
 DeterministicTanhPolicy::DeterministicTanhPolicy(std::string name, int obs_dim, int act_dim, std::vector<int> hidden,
                                                  Real max_action)
-    : mlp_(std::move(name), MlpConfig{obs_dim, std::move(hidden), act_dim, Activation::kRelu, Activation::kTanh, false, 1}),
+    : mlp_(std::move(name),
+           MlpConfig{obs_dim, std::move(hidden), act_dim, Activation::kRelu, Activation::kTanh, false, 1}),
       max_action_(max_action) {}
 
 Var DeterministicTanhPolicy::forward(TapeF& t, Var obs) {
@@ -252,8 +281,10 @@ void GaussianPolicy::collect(ParamList& out) {
 
 TanhGaussianPolicy::TanhGaussianPolicy(std::string name, int obs_dim, int act_dim, std::vector<int> hidden,
                                        Real max_action)
-    : mlp_(std::move(name), MlpConfig{obs_dim, std::move(hidden), 2 * act_dim, Activation::kRelu, Activation::kNone, false, 1}),
-      act_dim_(act_dim), max_action_(max_action) {}
+    : mlp_(std::move(name),
+           MlpConfig{obs_dim, std::move(hidden), 2 * act_dim, Activation::kRelu, Activation::kNone, false, 1}),
+      act_dim_(act_dim),
+      max_action_(max_action) {}
 
 TanhGaussianPolicy::Sample TanhGaussianPolicy::sample(TapeF& t, Var obs, Var eps, bool frozen) {
   Var out = mlp_.forward(t, obs, frozen);

@@ -37,7 +37,9 @@ namespace {
 // of 16 elements (64 bytes: the alignment of Eigen's buffers and a whole AVX-512 packet), so each
 // element goes through the same vector or scalar arithmetic as in one pass over the whole matrix:
 // the result is bit-identical whatever the split.
-Eigen::Index share_bound(Eigen::Index n, int k, int parts) { return k >= parts ? n : (n * k / parts) & ~Eigen::Index(15); }
+Eigen::Index share_bound(Eigen::Index n, int k, int parts) {
+  return k >= parts ? n : (n * k / parts) & ~Eigen::Index(15);
+}
 Eigen::Map<Eigen::Array<Real, Eigen::Dynamic, 1>> share(MatF& m, int part, int parts) {
   const Eigen::Index lo = share_bound(m.size(), part, parts), hi = share_bound(m.size(), part + 1, parts);
   return {m.data() + lo, hi - lo};

@@ -1,12 +1,12 @@
 // rcfd_core: online SAC collection.
 #include "rcfd_core/pipeline/collect.h"
-#include "rcfd_core/autodiff/seed.h"
-
-#include "rcfd_core/env/eval.h"
 
 #include <chrono>
 #include <deque>
 #include <numeric>
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/env/eval.h"
 
 namespace rcfd {
 
@@ -116,7 +116,8 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
     const bool eval_now = cfg.eval_every > 0 && t % cfg.eval_every == 0 && t > cfg.start_steps;
     if (eval_now) res.final_eval_return = pg.last_eval = evaluate_agent(eval_env, sac, cfg);
     const auto now = std::chrono::steady_clock::now();
-    if (progress && (eval_now || std::chrono::duration<double>(now - last_report).count() >= 1.0 || t == cfg.max_steps)) {
+    if (progress &&
+        (eval_now || std::chrono::duration<double>(now - last_report).count() >= 1.0 || t == cfg.max_steps)) {
       last_report = now;
       pg.step = t;
       pg.episodes = ep;

@@ -1,13 +1,13 @@
 // rcfd_core: RCFD's data stage for `rcfd train`.
 #include "rcfd_stage.h"
 
+#include <cstdio>
+#include <filesystem>
+
 #include "rcfd_core/autodiff/seed.h"
 #include "rcfd_core/pipeline/train.h"
 #include "rcfd_core/rcfd/rcfd.h"
 #include "rcfd_core/rcfd/repair.h"
-
-#include <cstdio>
-#include <filesystem>
 
 namespace fs = std::filesystem;
 
@@ -24,15 +24,16 @@ Gcan trained_gcan(const Dataset& log, const TrainOptions& o, TrainResult& res) {
     return g;
   }
   if (o.message) o.message("GCAN: training the diagnoser for " + std::to_string(o.rcfd.gcan_cfg.steps) + " steps");
-  Gcan g = train_gcan(log, o.rcfd.gcan_cfg, o.seed, &res.gcan,
-                      [&](int64_t st, double l) {
-                        if (o.message && st % 1000 == 0) {
-                          char buf[96];
-                          std::snprintf(buf, sizeof buf, "GCAN: step %lld loss %.4f", static_cast<long long>(st), l);
-                          o.message(buf);
-                        }
-                      },
-                      o.stop);
+  Gcan g = train_gcan(
+      log, o.rcfd.gcan_cfg, o.seed, &res.gcan,
+      [&](int64_t st, double l) {
+        if (o.message && st % 1000 == 0) {
+          char buf[96];
+          std::snprintf(buf, sizeof buf, "GCAN: step %lld loss %.4f", static_cast<long long>(st), l);
+          o.message(buf);
+        }
+      },
+      o.stop);
   Bundle gb;
   g.save(gb);
   gb.metadata["rcfd.algo"] = "gcan";
@@ -48,7 +49,9 @@ void report_action_check(const Gcan& g, const TrainOptions& o) {
                 "GCAN: inverse-dynamics action check, held-out synthetic corruption: recall %.3f, false alarms %.3f "
                 "(GCAN %.3f, %.3f): %s",
                 ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
-                !o.rcfd.action_check ? "off (action_check: false)" : ac.used ? "judges the actions" : "the GCAN judges the actions");
+                !o.rcfd.action_check ? "off (action_check: false)"
+                : ac.used            ? "judges the actions"
+                                     : "the GCAN judges the actions");
   o.message(buf);
 }
 
@@ -66,7 +69,8 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
   auto gcan = std::make_shared<Gcan>(trained_gcan(log, o, res));
   report_action_check(*gcan, o);
   RepairReport rr;
-  auto repaired = std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, o.rcfd.duplicates, o.rcfd.action_check));
+  auto repaired =
+      std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, o.rcfd.duplicates, o.rcfd.action_check));
   res.repair_json = rr.json();
   write_file_atomic((fs::path(o.run_dir) / "repair.json").string(), res.repair_json + "\n");
   if (o.message) o.message("GCAN: repair " + res.repair_json);

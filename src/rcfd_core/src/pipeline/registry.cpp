@@ -1,14 +1,13 @@
 // rcfd_core: the algorithm table of `rcfd train`.
 #include "rcfd_core/pipeline/registry.h"
 
+#include "config_section.h"
 #include "rcfd_core/algorithms/bc.h"
 #include "rcfd_core/algorithms/cql.h"
 #include "rcfd_core/algorithms/edac.h"
 #include "rcfd_core/algorithms/iql.h"
 #include "rcfd_core/autodiff/seed.h"
 #include "rcfd_core/pipeline/train.h"
-
-#include "config_section.h"
 #include "rcfd_stage.h"
 
 namespace rcfd {
@@ -162,12 +161,9 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
 
 const std::vector<AlgorithmEntry>& table() {
   static const std::vector<AlgorithmEntry> t = {
-      {"bc", no_defaults, bc_section, bc_make},
-      {"iql", no_defaults, iql_section, iql_make},
-      {"riql", riql_defaults, riql_section, riql_make},
-      {"cql", no_defaults, cql_section, cql_make},
-      {"edac", no_defaults, edac_section, edac_make},
-      {"rcfd", rcfd_defaults, rcfd_section, make_rcfd_setup},
+      {"bc", no_defaults, bc_section, bc_make},         {"iql", no_defaults, iql_section, iql_make},
+      {"riql", riql_defaults, riql_section, riql_make}, {"cql", no_defaults, cql_section, cql_make},
+      {"edac", no_defaults, edac_section, edac_make},   {"rcfd", rcfd_defaults, rcfd_section, make_rcfd_setup},
   };
   return t;
 }

@@ -1,17 +1,17 @@
 // rcfd_core: the offline training loop, the same for every algorithm of the registry.
 #include "rcfd_core/pipeline/train.h"
 
-#include "rcfd_core/autodiff/gemm.h"
-#include "rcfd_core/autodiff/seed.h"
-#include "rcfd_core/env/eval.h"
-#include "rcfd_core/pipeline/registry.h"
-#include "rcfd_core/serving/policy.h"
-
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+
+#include "rcfd_core/autodiff/gemm.h"
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/env/eval.h"
+#include "rcfd_core/pipeline/registry.h"
+#include "rcfd_core/serving/policy.h"
 
 namespace fs = std::filesystem;
 
@@ -55,7 +55,8 @@ void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng, 
 int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng) {
   const Bundle b = Bundle::load(path);
   if (b.meta("rcfd.algo") != algo.name())
-    throw std::runtime_error("checkpoint " + path + " is for algorithm '" + b.meta("rcfd.algo") + "', not '" + algo.name() + "'");
+    throw std::runtime_error("checkpoint " + path + " is for algorithm '" + b.meta("rcfd.algo") + "', not '" +
+                             algo.name() + "'");
   // an exact resume needs the same arithmetic (checkpoints without the key are fp32)
   const std::string saved = b.has_meta("rcfd.matmul") ? b.meta("rcfd.matmul") : "fp32";
   const std::string now = matmul_precision_name(effective_matmul_precision());
@@ -109,7 +110,8 @@ class Run {
   Run(const Dataset& log, const TrainOptions& opt, const std::string& producer)
       : log_(log), opt_(opt), env_(log.info.env), rng_(derive_seed(opt.seed, SeedPurpose::kMinibatch)) {
     if (env_.obs_names() != log.info.observation_names)
-      throw std::invalid_argument("train: the dataset's observation channels do not match environment '" + env_.name() + "'");
+      throw std::invalid_argument("train: the dataset's observation channels do not match environment '" + env_.name() +
+                                  "'");
     fs::create_directories(opt.run_dir);
     AlgorithmSetup setup = find_algorithm(opt.algo).make(log, opt, res_);
     algo_ = std::move(setup.algo);
@@ -248,7 +250,8 @@ TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress
     pg.losses = algo_->update(b);
     for (const auto& [k, v] : pg.losses)
       if (!std::isfinite(v))
-        throw std::runtime_error("train: loss '" + k + "' became " + std::to_string(v) + " at step " + std::to_string(step));
+        throw std::runtime_error("train: loss '" + k + "' became " + std::to_string(v) + " at step " +
+                                 std::to_string(step));
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     pg.step = step;
     pg.steps_per_s = (step - start_) / std::max(secs, 1e-9);

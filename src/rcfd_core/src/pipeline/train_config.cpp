@@ -1,13 +1,12 @@
 // rcfd_core: reading `rcfd train`'s configuration: a per-robot file that may name a defaults file
 // (`defaults: defaults.yaml`, relative to the robot file), the `train` section and the section
 // named after the algorithm.
-#include "rcfd_core/pipeline/registry.h"
-#include "rcfd_core/pipeline/train.h"
-
-#include "config_section.h"
-
 #include <filesystem>
 #include <sstream>
+
+#include "config_section.h"
+#include "rcfd_core/pipeline/registry.h"
+#include "rcfd_core/pipeline/train.h"
 
 namespace fs = std::filesystem;
 

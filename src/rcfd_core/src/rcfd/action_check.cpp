@@ -1,17 +1,16 @@
 // rcfd_core: the inverse-dynamics action check (see action_check.h).
 #include "rcfd_core/rcfd/action_check.h"
 
-#include "rcfd_core/autodiff/seed.h"
-#include "rcfd_core/rcfd/gcan.h"
-#include "rcfd_core/rcfd/robust_stats.h"
-#include "rcfd_core/rcfd/transition_graph.h"
-
 #include <Eigen/Cholesky>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/rcfd/robust_stats.h"
+#include "rcfd_core/rcfd/transition_graph.h"
 
 namespace rcfd {
 
@@ -191,10 +190,13 @@ double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
   const double r2 = calibrate_fences(ac, d, calib_idx, amean, g.config().false_alarm);
   compare_with_gcan(g, d, calib_idx, amean, idx, seed);
   if (std::getenv("RCFD_GCAN_DEBUG")) {
-    std::fprintf(stderr, "action check: R2 %.3f, held-out recall %.3f false alarms %.3f; GCAN recall %.3f false alarms %.3f; used %d\n",
-                 r2, ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm, ac.used);
+    std::fprintf(
+        stderr,
+        "action check: R2 %.3f, held-out recall %.3f false alarms %.3f; GCAN recall %.3f false alarms %.3f; used %d\n",
+        r2, ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm, ac.used);
     for (int j = 0; j < ad; ++j)
-      std::fprintf(stderr, "  action %d median %.4f threshold %.4f low %.4f\n", j, ac.median(j), ac.threshold(j), ac.low(j));
+      std::fprintf(stderr, "  action %d median %.4f threshold %.4f low %.4f\n", j, ac.median(j), ac.threshold(j),
+                   ac.low(j));
   }
   return r2;
 }

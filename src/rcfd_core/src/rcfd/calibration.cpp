@@ -1,15 +1,15 @@
 // rcfd_core: the GCAN's calibration (see calibration.h).
 #include "rcfd_core/rcfd/calibration.h"
 
-#include "rcfd_core/rcfd/gcan.h"
-#include "rcfd_core/rcfd/robust_stats.h"
-#include "rcfd_core/rcfd/transition_graph.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <set>
+
+#include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/rcfd/robust_stats.h"
+#include "rcfd_core/rcfd/transition_graph.h"
 
 namespace rcfd {
 
@@ -146,10 +146,11 @@ void debug_print(const Gcan& g) {
   if (!std::getenv("RCFD_GCAN_DEBUG")) return;
   for (int j = 0; j < g.nodes(); ++j) {
     const auto& s = g.stats[static_cast<size_t>(j)];
-    std::fprintf(stderr, "gcan ch %2d err med %.4f iqr %.4f edge med %.4f iqr %.4f thr %.3f low %.3f\n", j, s.err_median,
-                 s.err_iqr, s.edge_median, s.edge_iqr, s.threshold, s.low);
+    std::fprintf(stderr, "gcan ch %2d err med %.4f iqr %.4f edge med %.4f iqr %.4f thr %.3f low %.3f\n", j,
+                 s.err_median, s.err_iqr, s.edge_median, s.edge_iqr, s.threshold, s.low);
   }
-  std::fprintf(stderr, "gcan groups %.3f %.3f %.3f\n", g.group_threshold[0], g.group_threshold[1], g.group_threshold[2]);
+  std::fprintf(stderr, "gcan groups %.3f %.3f %.3f\n", g.group_threshold[0], g.group_threshold[1],
+               g.group_threshold[2]);
 }
 
 }  // namespace

@@ -2,16 +2,15 @@
 // bundle format (see gcan.h).
 #include "rcfd_core/rcfd/gcan.h"
 
-#include "rcfd_core/autodiff/seed.h"
-#include "rcfd_core/data/bundle.h"
-
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <stdexcept>
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/data/bundle.h"
 
 namespace rcfd {
 
@@ -110,7 +109,8 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   const Eigen::Index C = X.cols();
   if (X.rows() != cfg_.window + 1 || C % n_ != 0)
     shape_error("GCAN features", std::to_string(cfg_.window + 1) + " x (B*" + std::to_string(n_) + ")", X.rows(), C);
-  if (target.rows() != 1 || target.cols() != C) shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
+  if (target.rows() != 1 || target.cols() != C)
+    shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
   if (mask.rows() != n_ || mask.cols() != C) shape_error("GCAN mask", shape_str(n_, C), mask.rows(), mask.cols());
   if (tile_.cols() != C) {
     tile_.setZero(n_, C);
@@ -232,10 +232,16 @@ void Gcan::save(Bundle& b) const {
   MatF gt(3, 1);
   gt << group_threshold[0], group_threshold[1], group_threshold[2];
   b.tensors["gcan.group_thresholds"] = gt;
-  nlohmann::json c = {{"window", cfg_.window},       {"embed", cfg_.embed},         {"heads", cfg_.heads},
-                      {"key_dim", cfg_.key_dim},     {"hidden", cfg_.hidden},       {"obs_dim", obs_dim_},
-                      {"act_dim", act_dim_},         {"edge_weight", cfg_.edge_weight},
-                      {"false_alarm", cfg_.false_alarm}, {"obs_names", obs_names_}};
+  nlohmann::json c = {{"window", cfg_.window},
+                      {"embed", cfg_.embed},
+                      {"heads", cfg_.heads},
+                      {"key_dim", cfg_.key_dim},
+                      {"hidden", cfg_.hidden},
+                      {"obs_dim", obs_dim_},
+                      {"act_dim", act_dim_},
+                      {"edge_weight", cfg_.edge_weight},
+                      {"false_alarm", cfg_.false_alarm},
+                      {"obs_names", obs_names_}};
   b.metadata["rcfd.gcan.config"] = c.dump();
   if (!action_check.empty()) {
     const ActionCheck& ac = action_check;
@@ -250,9 +256,13 @@ void Gcan::save(Bundle& b) const {
     per.row(3) = ac.threshold.transpose();
     per.row(4) = ac.low.transpose();
     b.tensors["gcan.action_check.channels"] = per;
-    b.metadata["rcfd.gcan.action_check"] =
-        nlohmann::json{{"used", ac.used}, {"check_recall", ac.check_recall}, {"check_false_alarm", ac.check_false_alarm},
-                       {"gcan_recall", ac.gcan_recall}, {"gcan_false_alarm", ac.gcan_false_alarm}}.dump();
+    b.metadata["rcfd.gcan.action_check"] = nlohmann::json{
+        {"used", ac.used},
+        {"check_recall", ac.check_recall},
+        {"check_false_alarm", ac.check_false_alarm},
+        {"gcan_recall", ac.gcan_recall},
+        {"gcan_false_alarm",
+         ac.gcan_false_alarm}}.dump();
   }
 }
 
@@ -266,11 +276,13 @@ Gcan Gcan::load(const Bundle& b) {
   cfg.hidden = c.at("hidden");
   cfg.edge_weight = c.at("edge_weight");
   cfg.false_alarm = c.at("false_alarm");
-  Gcan g(cfg, c.at("obs_dim").get<int>(), c.at("act_dim").get<int>(), c.at("obs_names").get<std::vector<std::string>>(), 0);
+  Gcan g(cfg, c.at("obs_dim").get<int>(), c.at("act_dim").get<int>(), c.at("obs_names").get<std::vector<std::string>>(),
+         0);
   b.get(g.params());
   auto take = [&](const char* name, MatF& dst, Eigen::Index r, Eigen::Index cc) {
     const MatF& m = b.tensor(name);
-    if (m.rows() != r || m.cols() != cc) shape_error(std::string("bundle tensor ") + name, shape_str(r, cc), m.rows(), m.cols());
+    if (m.rows() != r || m.cols() != cc)
+      shape_error(std::string("bundle tensor ") + name, shape_str(r, cc), m.rows(), m.cols());
     dst = m;
   };
   MatF tmp;
@@ -394,7 +406,8 @@ int Gcan::repair_element(MatF& feats, const MatF& base_mask, int grp, GcanWorksp
   int argmax = lo;
   for (int j = lo; j < hi; ++j) {
     if (w.scores(j) > w.scores(argmax)) argmax = j;
-    if (w.scores(j) > stats[static_cast<size_t>(j)].low || w.forced[static_cast<size_t>(j)]) w.flags[static_cast<size_t>(j)] = 1;
+    if (w.scores(j) > stats[static_cast<size_t>(j)].low || w.forced[static_cast<size_t>(j)])
+      w.flags[static_cast<size_t>(j)] = 1;
   }
   w.flags[static_cast<size_t>(argmax)] = 1;
   // the whole element is suspect: predicted with its current values hidden (their past stays)
@@ -437,7 +450,8 @@ int Gcan::diagnose(MatF& feats, const MatF& base_mask, unsigned groups, GcanWork
     } else {
       // the other elements are scored again against the repaired one (explaining away)
       for (int j = 0; j < n_; ++j)
-        if (!w.flags[static_cast<size_t>(j)]) w.scores(j) = channel_score(j, std::abs(w.pred(j) - feats(0, j)), w.dev(j));
+        if (!w.flags[static_cast<size_t>(j)])
+          w.scores(j) = channel_score(j, std::abs(w.pred(j) - feats(0, j)), w.dev(j));
     }
     const int best = worst_element(groups & ~flagged_groups, w, threshold_factor);
     if (best < 0) break;

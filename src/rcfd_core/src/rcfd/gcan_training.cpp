@@ -1,12 +1,6 @@
 // rcfd_core: training the GCAN (see gcan_training.h).
 #include "rcfd_core/rcfd/gcan_training.h"
 
-#include "rcfd_core/autodiff/seed.h"
-#include "rcfd_core/optim/optim.h"
-#include "rcfd_core/rcfd/calibration.h"
-#include "rcfd_core/rcfd/episode_index.h"
-#include "rcfd_core/rcfd/transition_graph.h"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -14,6 +8,12 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/optim/optim.h"
+#include "rcfd_core/rcfd/calibration.h"
+#include "rcfd_core/rcfd/episode_index.h"
+#include "rcfd_core/rcfd/transition_graph.h"
 
 namespace rcfd {
 
@@ -97,7 +97,8 @@ void fit_network(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::
     rep.final_loss = t.scalar(l);
     rep.final_pred_loss = t.scalar(parts["gcan_pred"]);
     rep.dag = t.scalar(parts["gcan_dag"]);
-    if (!std::isfinite(rep.final_loss)) throw std::runtime_error("GCAN: the loss became non-finite at step " + std::to_string(step));
+    if (!std::isfinite(rep.final_loss))
+      throw std::runtime_error("GCAN: the loss became non-finite at step " + std::to_string(step));
     if (step % kCurveEvery == 0 || step == cfg.steps) {
       rep.curve.emplace_back(step, rep.final_loss);
       if (progress) progress(step, rep.final_loss);

@@ -1,9 +1,10 @@
 // rcfd_core: CausalVAE and the RCFD training step (see rcfd.h).
 #include "rcfd_core/rcfd/rcfd.h"
-#include "rcfd_core/autodiff/seed.h"
-#include "rcfd_core/rcfd/runtime.h"
 
 #include <cmath>
+
+#include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/rcfd/runtime.h"
 
 namespace rcfd {
 
@@ -151,7 +152,8 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     recon = t.scale(t.mean(t.colwise_sum(t.square(t.sub(s_hat, s)))), Real(0.5));
     auto kl_of = [&](Var mu, Var lv) {
       // 0.5 sum(mu^2 + exp(lv) - lv - 1) per sample, averaged
-      return t.scale(t.mean(t.colwise_sum(t.add_scalar(t.sub(t.add(t.square(mu), t.exp(lv)), lv), Real(-1)))), Real(0.5));
+      return t.scale(t.mean(t.colwise_sum(t.add_scalar(t.sub(t.add(t.square(mu), t.exp(lv)), lv), Real(-1)))),
+                     Real(0.5));
     };
     kl = t.add(kl_of(enc.mu_eps, enc.logvar_eps), kl_of(enc.mu_n, enc.logvar_n));
     dag = vae_.dag_penalty(t);

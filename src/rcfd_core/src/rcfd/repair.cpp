@@ -1,13 +1,13 @@
 // rcfd_core: the offline repair of a transition log (see repair.h).
 #include "rcfd_core/rcfd/repair.h"
 
-#include "rcfd_core/rcfd/episode_index.h"
-#include "rcfd_core/rcfd/transition_graph.h"
-
 #include <algorithm>
 #include <stdexcept>
 #include <string>
 #include <utility>
+
+#include "rcfd_core/rcfd/episode_index.h"
+#include "rcfd_core/rcfd/transition_graph.h"
 
 namespace rcfd {
 
@@ -19,10 +19,21 @@ namespace {
 class DatasetRepair {
  public:
   DatasetRepair(const Gcan& g, const Dataset& d, bool duplicates, bool action_check, Dataset& out, RepairFlags& flagged)
-      : g_(g), d_(d), out_(out), flagged_(flagged), duplicates_(duplicates),
+      : g_(g),
+        d_(d),
+        out_(out),
+        flagged_(flagged),
+        duplicates_(duplicates),
         check_acts_(duplicates && action_check && !g.action_check.empty() && g.action_check.used),
-        n_(g.nodes()), od_(g.obs_dim()), ad_(g.act_dim()), w_(g.config().window), idx_(d),
-        feats_(w_ + 1, n_), full_(g.edge_mask()), other_(w_ + 1, n_), alt_(w_ + 1, n_),
+        n_(g.nodes()),
+        od_(g.obs_dim()),
+        ad_(g.act_dim()),
+        w_(g.config().window),
+        idx_(d),
+        feats_(w_ + 1, n_),
+        full_(g.edge_mask()),
+        other_(w_ + 1, n_),
+        alt_(w_ + 1, n_),
         next_exact_(static_cast<size_t>(d.size()), 0) {
     ws_.flags.assign(static_cast<size_t>(n_), 0);  // reconcile_copies may set flags before any diagnosis
   }
@@ -192,9 +203,12 @@ void DatasetRepair::record_transition(Eigen::Index i) {
     const int el = j < od_ ? kElementNextObs : j < od_ + ad_ ? kElementAct : kElementRew;
     flagged_.set(el, i, j);
     const float v = raw_of(g_, j, feats_(0, j));
-    if (j < od_) out_.next_obs(j, i) = v;
-    else if (j < od_ + ad_) out_.act(j - od_, i) = v;
-    else out_.rew(0, i) = v;
+    if (j < od_)
+      out_.next_obs(j, i) = v;
+    else if (j < od_ + ad_)
+      out_.act(j - od_, i) = v;
+    else
+      out_.rew(0, i) = v;
   }
 }
 

@@ -1,12 +1,11 @@
 // rcfd_core: the metrics of an offline repair (see repair_metrics.h).
 #include "rcfd_core/rcfd/repair_metrics.h"
 
-#include "rcfd_core/rcfd/gcan.h"
-
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <memory>
+#include <nlohmann/json.hpp>
+
+#include "rcfd_core/rcfd/gcan.h"
 
 namespace rcfd {
 
@@ -32,10 +31,14 @@ Truth truth_table(const Gcan& g, const Dataset& d, const std::vector<CorruptionE
   Truth t(d.size(), n);
   for (const auto& r : records) {
     int e = -1, off = 0;
-    if (r.field == "observation") e = kElementObs;
-    else if (r.field == "action") e = kElementAct, off = od;
-    else if (r.field == "reward") e = kElementRew, off = od + ad;
-    else if (r.field == "next_observation") e = kElementNextObs;
+    if (r.field == "observation")
+      e = kElementObs;
+    else if (r.field == "action")
+      e = kElementAct, off = od;
+    else if (r.field == "reward")
+      e = kElementRew, off = od + ad;
+    else if (r.field == "next_observation")
+      e = kElementNextObs;
     if (e < 0 || r.index >= d.size()) continue;
     for (size_t k = 0; k < r.dims.size(); ++k) {
       const int j = off + static_cast<int>(r.dims[k]);
@@ -126,7 +129,9 @@ RepairReport repair_report(const Gcan& g, const Dataset& logged, const Dataset& 
 std::string RepairReport::json() const {
   nlohmann::json j = nlohmann::json::array();
   for (const auto& c : elements) {
-    nlohmann::json e = {{"element", c.element}, {"checked", c.checked}, {"flagged", c.flagged},
+    nlohmann::json e = {{"element", c.element},
+                        {"checked", c.checked},
+                        {"flagged", c.flagged},
                         {"channels_repaired", c.channels_repaired}};
     if (c.has_truth) {
       e["corrupted"] = c.truth;

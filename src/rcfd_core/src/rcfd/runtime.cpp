@@ -1,29 +1,30 @@
 // rcfd_core: the RCFD runtime (see runtime.h).
 #include "rcfd_core/rcfd/runtime.h"
 
-#include "rcfd_core/env/env.h"
-
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
+
+#include "rcfd_core/env/env.h"
 
 namespace rcfd {
 
-Bundle make_rcfd_bundle(PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan, std::map<std::string, std::string> extra) {
+Bundle make_rcfd_bundle(PolicyMeta meta, RcfdAlgorithm& algo, const Gcan* gcan,
+                        std::map<std::string, std::string> extra) {
   const RcfdConfig& r = algo.config();
   meta.kind = "rcfd";
   meta.hidden = r.actor_hidden;
-  extra["rcfd.rcfd"] = nlohmann::json{{"latent", r.latent},
-                                      {"encoder_hidden", r.encoder_hidden},
-                                      {"decoder_hidden", r.decoder_hidden},
-                                      {"actor_hidden", r.actor_hidden},
-                                      {"disentangle", r.disentangle},
-                                      {"perturbation", r.perturbation},
-                                      {"awr", r.awr},
-                                      {"gcan", gcan != nullptr}}
-                           .dump();
+  extra["rcfd.rcfd"] = nlohmann::json{
+      {"latent", r.latent},
+      {"encoder_hidden", r.encoder_hidden},
+      {"decoder_hidden", r.decoder_hidden},
+      {"actor_hidden", r.actor_hidden},
+      {"disentangle", r.disentangle},
+      {"perturbation", r.perturbation},
+      {"awr", r.awr},
+      {"gcan",
+       gcan != nullptr}}.dump();
   std::function<void(Bundle&)> add;
   if (gcan) add = [&](Bundle& b) { gcan->save(b); };
   return make_policy_bundle(meta, algo.actor_params(), extra, add);
@@ -44,7 +45,8 @@ RcfdRuntime::RcfdRuntime(const Bundle& b, const std::string& path, const std::ve
 
 void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected) {
   meta_ = read_policy_meta(b, path, expected);
-  if (meta_.kind != "rcfd") throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind + "', expected rcfd");
+  if (meta_.kind != "rcfd")
+    throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind + "', expected rcfd");
   nlohmann::json c;
   try {
     c = nlohmann::json::parse(b.meta("rcfd.rcfd"));
@@ -52,8 +54,10 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
     disentangle_ = c.at("disentangle");
     has_gcan_ = c.at("gcan");
     const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
-    vae_ = CausalVae(od, latent_, c.at("encoder_hidden").get<std::vector<int>>(), c.at("decoder_hidden").get<std::vector<int>>());
-    actor_ = DeterministicTanhPolicy("policy", disentangle_ ? latent_ : od, ad, c.at("actor_hidden").get<std::vector<int>>());
+    vae_ = CausalVae(od, latent_, c.at("encoder_hidden").get<std::vector<int>>(),
+                     c.at("decoder_hidden").get<std::vector<int>>());
+    actor_ = DeterministicTanhPolicy("policy", disentangle_ ? latent_ : od, ad,
+                                     c.at("actor_hidden").get<std::vector<int>>());
     ParamList p;
     vae_.collect(p);
     actor_.collect(p);
@@ -152,8 +156,9 @@ void RcfdRuntime::receive(RuntimeState& st, const Eigen::Ref<const VecF>& obs) c
   }
   for (int j = 0; j < od; ++j)
     st.missing[static_cast<size_t>(j)] =
-        !std::isfinite(obs(j)) || (stuck_after_ > 1 && moving && st.repeats[static_cast<size_t>(j)] >= stuck_after_ - 1 &&
-                                   std::abs(obs(j)) < saturation_(j));
+        !std::isfinite(obs(j)) ||
+        (stuck_after_ > 1 && moving && st.repeats[static_cast<size_t>(j)] >= stuck_after_ - 1 &&
+         std::abs(obs(j)) < saturation_(j));
 }
 
 void RcfdRuntime::normalise(RuntimeState& st, const Eigen::Ref<const VecF>& obs) const {
@@ -325,7 +330,8 @@ void RcfdRuntime::step(RuntimeState& st, const Eigen::Ref<const VecF>& obs, Runt
 void RcfdRuntime::set_last_action(RuntimeState& st, const Eigen::Ref<const VecF>& action) const {
   if (!has_gcan_) return;
   const int od = gcan_.obs_dim(), ad = gcan_.act_dim();
-  if (action.size() != ad) shape_error("RcfdRuntime::set_last_action", std::to_string(ad) + " values", action.size(), 1);
+  if (action.size() != ad)
+    shape_error("RcfdRuntime::set_last_action", std::to_string(ad) + " values", action.size(), 1);
   // called once per step after step(): a(t-1) becomes the newest row; a second call overwrites it
   if (st.last_action_step != st.filled) {
     for (int r = static_cast<int>(st.past_act.rows()) - 1; r >= 1; --r) st.past_act.row(r) = st.past_act.row(r - 1);

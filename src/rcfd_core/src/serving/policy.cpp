@@ -27,8 +27,10 @@ class ActorPolicy : public Policy {
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) override {
     norm_ = ((obs - meta_.obs_mean).array() / meta_.obs_std.array()).matrix();
     mlp_.infer(norm_, out_);
-    if (gaussian_) action = out_.head(action.size()).array().tanh().matrix();
-    else action = out_;
+    if (gaussian_)
+      action = out_.head(action.size()).array().tanh().matrix();
+    else
+      action = out_;
   }
 
  private:
@@ -70,8 +72,10 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
 LoadedPolicy::LoadedPolicy(Bundle bundle, const std::string& path, const std::vector<std::string>& expected)
     : bundle_(std::move(bundle)) {
   meta_ = read_policy_meta(bundle_, path, expected);
-  if (meta_.kind == "rcfd") impl_ = std::make_unique<RcfdPolicy>(bundle_, path, expected);
-  else impl_ = std::make_unique<ActorPolicy>(bundle_, path, meta_);
+  if (meta_.kind == "rcfd")
+    impl_ = std::make_unique<RcfdPolicy>(bundle_, path, expected);
+  else
+    impl_ = std::make_unique<ActorPolicy>(bundle_, path, meta_);
 }
 
 CommandSource serve_command(Policy& policy, const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> command,

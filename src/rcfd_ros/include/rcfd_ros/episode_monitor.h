@@ -15,13 +15,13 @@
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Fault.h>
-#include <sensor_msgs/JointState.h>
-#include <nlohmann/json.hpp>
 #include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
 
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 

@@ -20,17 +20,16 @@
 // messages before.
 #pragma once
 
-#include "rcfd_ros/joint_state_map.h"
-
 #include <rcfd_core/autodiff/tensor.h>
 #include <rcfd_msgs/Fault.h>
-
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 
 #include <deque>
 #include <string>
 #include <vector>
+
+#include "rcfd_ros/joint_state_map.h"
 
 namespace rcfd_ros {
 

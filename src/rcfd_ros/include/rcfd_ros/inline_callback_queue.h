@@ -16,8 +16,8 @@
 #pragma once
 
 #include <ros/callback_queue.h>
-#include <ros/ros.h>  // ros::getGlobalCallbackQueue
 #include <ros/callback_queue_interface.h>
+#include <ros/ros.h>  // ros::getGlobalCallbackQueue
 
 namespace rcfd_ros {
 

@@ -29,7 +29,9 @@ struct JointChannel {
   /// "<joint>/position" or "<joint>/velocity" into out; false for any other name
   static bool parse(const std::string& name, JointChannel& out);
   const char* field_name() const { return position ? "position" : "velocity"; }
-  const std::vector<double>& field(const sensor_msgs::JointState& js) const { return position ? js.position : js.velocity; }
+  const std::vector<double>& field(const sensor_msgs::JointState& js) const {
+    return position ? js.position : js.velocity;
+  }
   std::vector<double>& field(sensor_msgs::JointState& js) const { return position ? js.position : js.velocity; }
   long index(const sensor_msgs::JointState& js) const { return joint_index(js, joint); }
   /// a received value in observation units (a velocity clipped where `clip_velocity`)
@@ -61,7 +63,8 @@ class JointStateMap {
   /// Fills obs (observation order). Returns "" or what is wrong, for the first channel that cannot
   /// be read: its joint missing, its array not one value per name, its value not finite (unless
   /// allow_nonfinite: the value passes through, for a policy that repairs missing channels).
-  std::string observation(const sensor_msgs::JointState& js, Eigen::Ref<rcfd::VecF> obs, bool allow_nonfinite = false) const;
+  std::string observation(const sensor_msgs::JointState& js, Eigen::Ref<rcfd::VecF> obs,
+                          bool allow_nonfinite = false) const;
   /// Fills act (action order) with the applied action; returns "" or what is wrong (effort not one
   /// value per name, an actuated joint missing, an effort not finite).
   std::string action(const sensor_msgs::JointState& js, Eigen::Ref<rcfd::VecF> act) const;

@@ -3,29 +3,25 @@
 // Subscribes joint_states (sensor_msgs/JointState, mapped by joint name, never by index); for each
 // message: validates it (every needed joint present, sizes, NaN/Inf, stale or out-of-order stamps),
 // builds the observation the model was trained on (JointStateMap), acts and sends the command
-// rcfd::serve_command gives (the action clipped to [-1, 1], or the safe command) on rcfd/command (std_msgs/Float64MultiArray) and rcfd/diagnosis. A watchdog, armed by the first
-// valid JointState, publishes the safe command (zeros) with an ERROR diagnostic when no valid
-// JointState arrived for ~input_timeout; an invalid one gets the safe command at once.
-// Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime: per-channel
-// anomaly scores and flags, repair of flagged and missing channels (NaN, or stuck: the same value
-// over ~stuck_after messages while the robot moves; with ~latch_offsets also persistent offsets,
-// see RcfdRuntime::set_latch_offsets), the causal features; more
-// than ~max_repaired flagged channels at once gives the safe command. Baseline bundles pass every
-// channel through and report it as healthy. An rcfd/episode message (rcfd_msgs/EpisodeStats,
-// stamped like the episode's last state) resets the runtime's window at the first JointState
+// rcfd::serve_command gives (the action clipped to [-1, 1], or the safe command) on rcfd/command
+// (std_msgs/Float64MultiArray) and rcfd/diagnosis. A watchdog, armed by the first valid JointState, publishes the safe
+// command (zeros) with an ERROR diagnostic when no valid JointState arrived for ~input_timeout; an invalid one gets the
+// safe command at once. Never publishes NaN. With an RCFD bundle each message goes through the RCFD runtime:
+// per-channel anomaly scores and flags, repair of flagged and missing channels (NaN, or stuck: the same value over
+// ~stuck_after messages while the robot moves; with ~latch_offsets also persistent offsets, see
+// RcfdRuntime::set_latch_offsets), the causal features; more than ~max_repaired flagged channels at once gives the safe
+// command. Baseline bundles pass every channel through and report it as healthy. An rcfd/episode message
+// (rcfd_msgs/EpisodeStats, stamped like the episode's last state) resets the runtime's window at the first JointState
 // stamped after it, so the diagnoser never compares states across a reset. A JointState with the
 // stamp of the last one answered (sim_node's republish of a state whose answer was lost) gets the
 // same command again.
 #pragma once
 
-#include "rcfd_ros/joint_state_map.h"
-
-#include <rcfd_core/serving/policy.h>
+#include <diagnostic_updater/diagnostic_updater.h>
 #include <rcfd_core/rcfd/runtime.h>
+#include <rcfd_core/serving/policy.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
-
-#include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
@@ -36,18 +32,20 @@
 #include <optional>
 #include <string>
 
+#include "rcfd_ros/joint_state_map.h"
+
 namespace rcfd_ros {
 
 struct PolicyParams {
-  std::string model;             // model bundle (.rcfd), required
-  double input_timeout = 0.5;    // s without a valid JointState before the safe command
-  double max_stamp_age = 1.0;    // s: older messages are stale and dropped
-  int max_repaired = 3;          // RCFD: more channels flagged at once -> the safe command
-  bool repair = true;            // RCFD: false = diagnose only, act on the received values
-  int stuck_after = 3;           // RCFD: a value repeated bit for bit over this many messages is stuck (0: off)
-  bool latch_offsets = false;    // RCFD: latch persistent offsets (biased sensors), see RcfdRuntime
+  std::string model;                     // model bundle (.rcfd), required
+  double input_timeout = 0.5;            // s without a valid JointState before the safe command
+  double max_stamp_age = 1.0;            // s: older messages are stale and dropped
+  int max_repaired = 3;                  // RCFD: more channels flagged at once -> the safe command
+  bool repair = true;                    // RCFD: false = diagnose only, act on the received values
+  int stuck_after = 3;                   // RCFD: a value repeated bit for bit over this many messages is stuck (0: off)
+  bool latch_offsets = false;            // RCFD: latch persistent offsets (biased sensors), see RcfdRuntime
   bool last_action_from_effort = false;  // RCFD: the diagnoser's last action from JointState effort / gear
-  int queue_size = 1000;         // joint_states subscription, rcfd/command and rcfd/diagnosis publishers
+  int queue_size = 1000;                 // joint_states subscription, rcfd/command and rcfd/diagnosis publishers
   static PolicyParams load(ros::NodeHandle& pnh);
 };
 
@@ -75,8 +73,8 @@ class PolicyNode {
   ros::NodeHandle nh_, pnh_;
   PolicyParams p_;
   std::unique_ptr<rcfd::LoadedPolicy> policy_;
-  std::optional<JointStateMap> map_;  // the model's observation and action layouts
-  bool rcfd_ = false;                       // an RCFD bundle: diagnosis and repair
+  std::optional<JointStateMap> map_;       // the model's observation and action layouts
+  bool rcfd_ = false;                      // an RCFD bundle: diagnosis and repair
   std::vector<uint64_t> channel_repairs_;  // per observation channel
   ros::Subscriber js_sub_, ep_sub_;
   ros::Publisher cmd_pub_, diag_pub_;

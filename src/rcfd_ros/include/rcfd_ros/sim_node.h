@@ -1,24 +1,21 @@
 // rcfd_ros: sim_node, the MuJoCo robot behind ROS topics (a thin wrapper of rcfd::MujocoEnv).
 //
 // Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
-// rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with /use_sim_time, /clock
-// (one tick per control step; never backwards, across resets too). At an episode end the terminal
+// rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with
+// /use_sim_time, /clock (one tick per control step; never backwards, across resets too). At an episode end the terminal
 // state is published first; in lockstep mode the answer to it is discarded and the reset state
 // follows, so every command acts on the state it was computed from. Per step the JointState of s'
 // goes out first (the policy's answer is the lockstep loop's critical path), then /clock, then the
-// transition and reward records; consumers align topics by header stamp, never by arrival order. Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per
-// actuator, ros_control JointGroupEffortController layout). Services ~reset (rcfd_msgs/Reset) and
-// ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the command, step: as
-// fast as the policy answers, deterministic) and realtime (step at the control rate times the
+// transition and reward records; consumers align topics by header stamp, never by arrival order. Subscribes
+// rcfd/command (std_msgs/Float64MultiArray, one value per actuator, ros_control JointGroupEffortController layout).
+// Services ~reset (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the
+// command, step: as fast as the policy answers, deterministic) and realtime (step at the control rate times the
 // real-time factor, holding the last command and counting late or missing ones).
 #pragma once
 
-#include "rcfd_ros/joint_state_map.h"
-
+#include <diagnostic_updater/diagnostic_updater.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Reset.h>
-
-#include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
@@ -28,15 +25,17 @@
 #include <optional>
 #include <string>
 
+#include "rcfd_ros/joint_state_map.h"
+
 namespace rcfd_ros {
 
 struct SimParams {
   std::string robot = "hopper";
   uint64_t seed = 0;
-  std::string mode = "lockstep";   // lockstep | realtime
-  double real_time_factor = 1.0;   // realtime: simulated seconds per wall second
-  double republish_period = 0.5;   // lockstep: wall seconds before the state is sent again unanswered
-  bool use_sim_time = false;       // from /use_sim_time, which must be set explicitly
+  std::string mode = "lockstep";  // lockstep | realtime
+  double real_time_factor = 1.0;  // realtime: simulated seconds per wall second
+  double republish_period = 0.5;  // lockstep: wall seconds before the state is sent again unanswered
+  bool use_sim_time = false;      // from /use_sim_time, which must be set explicitly
   /// reads ~ parameters and /use_sim_time; throws std::invalid_argument naming the bad one
   static SimParams load(ros::NodeHandle& pnh, ros::NodeHandle& nh);
 };

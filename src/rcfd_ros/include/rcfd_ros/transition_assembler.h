@@ -14,8 +14,6 @@
 // Output episodes are renumbered from 0 in log order; a skipped step splits an episode.
 #pragma once
 
-#include "rcfd_ros/joint_state_map.h"
-
 #include <rcfd_core/data/dataset.h>
 #include <rcfd_msgs/StepReward.h>
 #include <sensor_msgs/JointState.h>
@@ -23,6 +21,8 @@
 #include <deque>
 #include <string>
 #include <vector>
+
+#include "rcfd_ros/joint_state_map.h"
 
 namespace rcfd_ros {
 

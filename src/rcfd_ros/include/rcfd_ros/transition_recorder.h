@@ -11,14 +11,14 @@
 // transitions, skipped steps.
 #pragma once
 
-#include "rcfd_ros/transition_assembler.h"
-
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <ros/ros.h>
 #include <std_srvs/Trigger.h>
 
 #include <mutex>
 #include <string>
+
+#include "rcfd_ros/transition_assembler.h"
 
 namespace rcfd_ros {
 

@@ -1,21 +1,20 @@
 // rcfd analyze: disentanglement and diagnosis metrics of an RCFD model on a transition bag: the
 // mutual information of its causal and non-causal features, the GCAN's detection (against the
 // bag's CorruptionRecords where it has them), a t-SNE export and plot.
-#include "common.h"
-
 #include <rcfd_core/analysis/analysis.h>
 #include <rcfd_core/autodiff/seed.h>
 #include <rcfd_core/data/bundle.h>
 #include <rcfd_core/rcfd/gcan.h>
 #include <rcfd_core/rcfd/repair.h>
 #include <rcfd_core/rcfd/runtime.h>
-
 #include <rospack/rospack.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -57,40 +56,53 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
   sample_features(rt, d, a.samples, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeStates), c, n);
   const rcfd::MiResult mi =
       rcfd::kde_mutual_information(c, n, a.bootstrap, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeBootstrap));
-  std::printf("mutual information I(c; n): %.3f nats, 95%% CI [%.3f, %.3f], bootstrap sd %.3f (%d state pairs, %d resamples; "
-              "bandwidths joint %.3f, c %.3f, n %.3f)\n",
-              mi.mi, mi.ci_low, mi.ci_high, mi.boot_sd, mi.samples, mi.bootstrap, mi.h_joint, mi.h_c, mi.h_n);
-  j["mutual_information"] = {{"nats", mi.mi}, {"ci95", {mi.ci_low, mi.ci_high}}, {"bootstrap_sd", mi.boot_sd},
-                             {"samples", mi.samples}, {"bootstrap", mi.bootstrap},
+  std::printf(
+      "mutual information I(c; n): %.3f nats, 95%% CI [%.3f, %.3f], bootstrap sd %.3f (%d state pairs, %d resamples; "
+      "bandwidths joint %.3f, c %.3f, n %.3f)\n",
+      mi.mi, mi.ci_low, mi.ci_high, mi.boot_sd, mi.samples, mi.bootstrap, mi.h_joint, mi.h_c, mi.h_n);
+  j["mutual_information"] = {{"nats", mi.mi},
+                             {"ci95", {mi.ci_low, mi.ci_high}},
+                             {"bootstrap_sd", mi.boot_sd},
+                             {"samples", mi.samples},
+                             {"bootstrap", mi.bootstrap},
                              {"bandwidth", {{"joint", mi.h_joint}, {"c", mi.h_c}, {"n", mi.h_n}}}};
 }
 
 void action_check(const rcfd::ActionCheck& ac, json& j) {
   if (ac.empty()) return;
-  std::printf("inverse-dynamics action check (held-out synthetic corruption): recall %.3f, false alarms %.3f; GCAN %.3f, "
-              "%.3f: %s\n",
-              ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
-              ac.used ? "the check judges the actions in training's repair" : "the GCAN judges the actions");
-  j["action_check"] = {{"used", ac.used}, {"check_recall", ac.check_recall}, {"check_false_alarm", ac.check_false_alarm},
-                       {"gcan_recall", ac.gcan_recall}, {"gcan_false_alarm", ac.gcan_false_alarm}};
+  std::printf(
+      "inverse-dynamics action check (held-out synthetic corruption): recall %.3f, false alarms %.3f; GCAN %.3f, "
+      "%.3f: %s\n",
+      ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
+      ac.used ? "the check judges the actions in training's repair" : "the GCAN judges the actions");
+  j["action_check"] = {{"used", ac.used},
+                       {"check_recall", ac.check_recall},
+                       {"check_false_alarm", ac.check_false_alarm},
+                       {"gcan_recall", ac.gcan_recall},
+                       {"gcan_false_alarm", ac.gcan_false_alarm}};
 }
 
 // GCAN alone (the runtime's regime); with the duplicate-state check; and with both checks, as
 // training repairs (where the action check was chosen)
-void detection(const rcfd::Gcan& gcan, const rcfd::Dataset& d, const std::vector<rcfd::CorruptionEntry>& records, json& j) {
+void detection(const rcfd::Gcan& gcan, const rcfd::Dataset& d, const std::vector<rcfd::CorruptionEntry>& records,
+               json& j) {
   for (int pass = 0; pass < (gcan.action_check.used ? 3 : 2); ++pass) {
     const bool dup = pass > 0, check = pass == 2;
     rcfd::RepairReport rr;
     rcfd::repair_dataset(gcan, d, &rr, records.empty() ? nullptr : &records, dup, check);
-    const char* key = check ? "detection_with_duplicates_and_action_check" : dup ? "detection_with_duplicates" : "detection_gcan_only";
+    const char* key = check ? "detection_with_duplicates_and_action_check"
+                      : dup ? "detection_with_duplicates"
+                            : "detection_gcan_only";
     j[key] = json::parse(rr.json());
     std::printf("%s:\n", check ? "diagnosis with the duplicate-state and action checks (training's repair)"
-                          : dup ? "diagnosis with the duplicate-state check"
-                                : "diagnosis by the GCAN alone");
+                         : dup ? "diagnosis with the duplicate-state check"
+                               : "diagnosis by the GCAN alone");
     for (const auto& e : rr.elements) {
       if (e.has_truth && e.truth > 0)
-        std::printf("  %-17s flagged %6zu of %zu, corrupted %6zu: precision %.3f recall %.3f F1 %.3f, repair RMSE %.3f -> %.3f\n",
-                    e.element.c_str(), e.flagged, e.checked, e.truth, e.precision, e.recall, e.f1, e.rmse_before, e.rmse_after);
+        std::printf(
+            "  %-17s flagged %6zu of %zu, corrupted %6zu: precision %.3f recall %.3f F1 %.3f, repair RMSE %.3f -> "
+            "%.3f\n",
+            e.element.c_str(), e.flagged, e.checked, e.truth, e.precision, e.recall, e.f1, e.rmse_before, e.rmse_after);
       else
         std::printf("  %-17s flagged %6zu of %zu%s\n", e.element.c_str(), e.flagged, e.checked,
                     e.has_truth ? " (none corrupted)" : "");
@@ -151,7 +163,8 @@ void plot_tsne(const AnalyzeArgs& a, json& j) {
 int run_analyze(const AnalyzeArgs& a) {
   validate(a);
   const rcfd::RcfdRuntime rt(a.model);
-  if (!rt.disentangled()) throw UserError(a.model + ": trained without disentanglement (disentangle: false): no c and n to analyse");
+  if (!rt.disentangled())
+    throw UserError(a.model + ": trained without disentanglement (disentangle: false): no c and n to analyse");
   std::vector<rcfd::CorruptionEntry> records;
   const rcfd::Dataset d = read_valid_bag(a.bag, &records);
   require_model_channels(d, a.bag, rt);
@@ -173,7 +186,8 @@ int run_analyze(const AnalyzeArgs& a) {
 
 void add_analyze(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<AnalyzeArgs>();
-  auto* cmd = app.add_subcommand("analyze", "disentanglement and diagnosis metrics of an RCFD model on a transition bag");
+  auto* cmd =
+      app.add_subcommand("analyze", "disentanglement and diagnosis metrics of an RCFD model on a transition bag");
   cmd->add_option("--model", a->model, "RCFD model bundle")->required();
   cmd->add_option("--bag", a->bag, "transition bag (with CorruptionRecords for detection metrics)")->required();
   cmd->add_option("--samples", a->samples, "state pairs for the mutual information")->capture_default_str();

@@ -1,7 +1,5 @@
 // rcfd bench engine | env | runtime: performance benchmarks, each against a baseline measured in
 // the same run.
-#include "common.h"
-
 #include <rcfd_core/analysis/bench.h>
 #include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/env/env.h>
@@ -9,7 +7,6 @@
 #include <rcfd_core/rcfd/episode_index.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_ros/bag_io.h>
-
 #include <unistd.h>
 
 #include <algorithm>
@@ -17,6 +14,8 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -85,9 +84,10 @@ void compare_with_torch(const BenchEngineArgs& a, const rcfd::EngineBenchResult&
   j["iql_speedup_vs_torch"] = ratio;
   j["iql_speedup_vs_torch_fp32_products"] = ratio32;
   j["infer_speedup_vs_torch"] = iratio;
-  std::printf("speed-up over PyTorch's best setting: IQL step %.2fx (rcfd %s; %.2fx with fp32 products), policy "
-              "inference %.1fx\n",
-              ratio, rcfd::matmul_precision_name(r.best_precision), ratio32, iratio);
+  std::printf(
+      "speed-up over PyTorch's best setting: IQL step %.2fx (rcfd %s; %.2fx with fp32 products), policy "
+      "inference %.1fx\n",
+      ratio, rcfd::matmul_precision_name(r.best_precision), ratio32, iratio);
 }
 
 int run_bench_engine(const BenchEngineArgs& a) {
@@ -97,9 +97,9 @@ int run_bench_engine(const BenchEngineArgs& a) {
   rcfd::EngineBenchOptions opt;
   opt.steps = a.steps;
   opt.bf16 = a.bf16;
-  std::cerr << "[bench engine] IQL update step, Hopper sizes (obs 11, act 3, hidden 256x256, batch 256), "
-            << opt.steps << " steps per thread setting, fp32"
-            << (a.bf16 && rcfd::amx_bf16_available() ? " and bf16 (AMX)" : "") << " products...\n";
+  std::cerr << "[bench engine] IQL update step, Hopper sizes (obs 11, act 3, hidden 256x256, batch 256), " << opt.steps
+            << " steps per thread setting, fp32" << (a.bf16 && rcfd::amx_bf16_available() ? " and bf16 (AMX)" : "")
+            << " products...\n";
   if (a.bf16 && !rcfd::amx_bf16_available())
     std::printf("bf16 products: not timed (this CPU or kernel offers no AMX-BF16)\n");
   const rcfd::EngineBenchResult r = rcfd::bench_engine(opt);
@@ -130,7 +130,8 @@ rcfd::Dataset random_hopper_log(rcfd::MujocoEnv& env, int n) {
   for (int i = 0; i < n; ++i) {
     policy(obs, act);
     const auto s = env.step(act, next);
-    d.push(obs.cast<float>(), act.cast<float>(), static_cast<float>(s.reward), next.cast<float>(), s.terminated, s.truncated, ep, st++);
+    d.push(obs.cast<float>(), act.cast<float>(), static_cast<float>(s.reward), next.cast<float>(), s.terminated,
+           s.truncated, ep, st++);
     obs = next;
     if (s.terminated || s.truncated) {
       obs = env.reset(++ep);
@@ -165,15 +166,19 @@ void bench_bag_throughput(int transitions, json& j) {
 }
 
 int run_bench_env(const BenchEnvArgs& a) {
-  if (a.steps <= 0 || a.sac_updates < 0 || a.bag_transitions <= 0) throw UserError("--steps and --bag-transitions must be positive");
+  if (a.steps <= 0 || a.sac_updates < 0 || a.bag_transitions <= 0)
+    throw UserError("--steps and --bag-transitions must be positive");
   std::vector<std::string> envs = a.env == "all" ? rcfd::MujocoEnv::names() : std::vector<std::string>{a.env};
   json j;
   for (const auto& e : envs) {
     const rcfd::EnvBenchResult r = rcfd::bench_env(e, a.steps, a.sac_updates);
-    std::printf("%-12s env %8.0f steps/s | bare mj_step loop %8.0f steps/s | wrapper overhead %5.1f %% | SAC %6.1f updates/s\n",
-                r.env.c_str(), r.env_steps_per_s, r.bare_steps_per_s, 100 * r.wrapper_overhead, r.sac_updates_per_s);
-    j["envs"][r.env] = {{"env_steps_per_s", r.env_steps_per_s}, {"bare_steps_per_s", r.bare_steps_per_s},
-                        {"wrapper_overhead", r.wrapper_overhead}, {"sac_updates_per_s", r.sac_updates_per_s}};
+    std::printf(
+        "%-12s env %8.0f steps/s | bare mj_step loop %8.0f steps/s | wrapper overhead %5.1f %% | SAC %6.1f updates/s\n",
+        r.env.c_str(), r.env_steps_per_s, r.bare_steps_per_s, 100 * r.wrapper_overhead, r.sac_updates_per_s);
+    j["envs"][r.env] = {{"env_steps_per_s", r.env_steps_per_s},
+                        {"bare_steps_per_s", r.bare_steps_per_s},
+                        {"wrapper_overhead", r.wrapper_overhead},
+                        {"sac_updates_per_s", r.sac_updates_per_s}};
   }
   bench_bag_throughput(a.bag_transitions, j);
   if (a.json) std::cout << j.dump() << std::endl;
@@ -199,16 +204,26 @@ int run_bench_runtime(const BenchRuntimeArgs& a) {
   const auto prev = rcfd::previous_index(d);
   std::vector<uint8_t> starts(static_cast<size_t>(n));
   for (Eigen::Index i = 0; i < n; ++i) starts[static_cast<size_t>(i)] = prev[static_cast<size_t>(i)] < 0;
-  std::fprintf(stderr, "[bench] RCFD runtime on %lld observations of %s, %d passes\n", static_cast<long long>(n), bag.c_str(), a.passes);
+  std::fprintf(stderr, "[bench] RCFD runtime on %lld observations of %s, %d passes\n", static_cast<long long>(n),
+               bag.c_str(), a.passes);
   const auto r = rcfd::bench_runtime(rt, d.obs.leftCols(n), d.act.leftCols(n), starts, a.passes);
-  std::printf("runtime step (diagnose, repair, disentangle, act): p50 %.2f us, p99 %.2f us, mean %.2f us, max %.1f us over %zu calls\n",
-              r.p50_us, r.p99_us, r.mean_us, r.max_us, r.calls);
-  std::printf("baseline (encoder + policy only):                  p50 %.2f us, p99 %.2f us\n", r.policy_p50_us, r.policy_p99_us);
+  std::printf(
+      "runtime step (diagnose, repair, disentangle, act): p50 %.2f us, p99 %.2f us, mean %.2f us, max %.1f us over %zu "
+      "calls\n",
+      r.p50_us, r.p99_us, r.mean_us, r.max_us, r.calls);
+  std::printf("baseline (encoder + policy only):                  p50 %.2f us, p99 %.2f us\n", r.policy_p50_us,
+              r.policy_p99_us);
   std::printf("calls that flagged a channel: %.2f %%\n", 100.0 * r.flagged_fraction);
   if (a.json) {
-    json j = {{"model", a.model}, {"bag", bag}, {"calls", r.calls}, {"runtime_p50_us", r.p50_us},
-              {"runtime_p99_us", r.p99_us}, {"runtime_mean_us", r.mean_us}, {"runtime_max_us", r.max_us},
-              {"policy_p50_us", r.policy_p50_us}, {"policy_p99_us", r.policy_p99_us},
+    json j = {{"model", a.model},
+              {"bag", bag},
+              {"calls", r.calls},
+              {"runtime_p50_us", r.p50_us},
+              {"runtime_p99_us", r.p99_us},
+              {"runtime_mean_us", r.mean_us},
+              {"runtime_max_us", r.max_us},
+              {"policy_p50_us", r.policy_p50_us},
+              {"policy_p99_us", r.policy_p99_us},
               {"flagged_fraction", r.flagged_fraction}};
     std::cout << j.dump() << std::endl;
   }
@@ -229,9 +244,11 @@ void add_bench_engine(CLI::App* bench, Commands& commands) {
 
 void add_bench_runtime(CLI::App* bench, Commands& commands) {
   auto a = std::make_shared<BenchRuntimeArgs>();
-  auto* cmd = bench->add_subcommand("runtime", "RCFD runtime step (diagnose, repair, disentangle, act) vs the policy alone");
+  auto* cmd =
+      bench->add_subcommand("runtime", "RCFD runtime step (diagnose, repair, disentangle, act) vs the policy alone");
   cmd->add_option("--model", a->model, "RCFD model bundle (rcfd train --algo rcfd)")->required();
-  cmd->add_option("--bag", a->bag, "transition bag whose observations are replayed (default bags/<env>-medium-replay.bag)");
+  cmd->add_option("--bag", a->bag,
+                  "transition bag whose observations are replayed (default bags/<env>-medium-replay.bag)");
   cmd->add_option("--passes", a->passes, "timed passes over the observations")->capture_default_str();
   cmd->add_option("--max-obs", a->max_obs, "observations taken from the bag")->capture_default_str();
   add_json_flag(cmd, a->json);
@@ -244,7 +261,8 @@ void add_bench_env(CLI::App* bench, Commands& commands) {
   cmd->add_option("--env", a->env, "hopper, walker2d, halfcheetah or all")->capture_default_str();
   cmd->add_option("--steps", a->steps, "control steps timed per loop")->capture_default_str();
   cmd->add_option("--sac-updates", a->sac_updates, "SAC updates timed (0 skips)")->capture_default_str();
-  cmd->add_option("--bag-transitions", a->bag_transitions, "transitions in the bag throughput test")->capture_default_str();
+  cmd->add_option("--bag-transitions", a->bag_transitions, "transitions in the bag throughput test")
+      ->capture_default_str();
   add_json_flag(cmd, a->json);
   commands.push_back({cmd, [a](const std::string&) { return run_bench_env(*a); }});
 }

@@ -1,16 +1,15 @@
 // rcfd collect: train online SAC and write every transition it saw to a bag (medium-replay).
-#include "common.h"
-
 #include <rcfd_core/data/policy_bundle.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_core/pipeline/collect.h>
 #include <rcfd_ros/bag_io.h>
-
 #include <unistd.h>
 
 #include <cstdio>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -42,7 +41,8 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
   if (a.out.empty()) throw UserError("--out is required");
   require_out_dir(a.out);
   rcfd::MujocoEnv probe(a.cfg.env);  // validates --env
-  const std::string policy_out = a.policy_out.empty() ? (fs::path(a.out).replace_extension(".sac.rcfd").string()) : a.policy_out;
+  const std::string policy_out =
+      a.policy_out.empty() ? (fs::path(a.out).replace_extension(".sac.rcfd").string()) : a.policy_out;
   std::fprintf(stderr, "[collect] SAC on %s until evaluation return %.1f or %lld steps, seed %llu -> %s\n",
                probe.name().c_str(), a.cfg.until_return, static_cast<long long>(a.cfg.max_steps),
                static_cast<unsigned long long>(a.cfg.seed), a.out.c_str());
@@ -51,12 +51,15 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
   cfg.stop = &g_stop;
   auto res = rcfd::collect_sac(cfg, [&](const rcfd::CollectProgress& p) {
     const double eta = p.steps_per_s > 0 ? (p.max_steps - p.step) / p.steps_per_s : 0;
-    std::fprintf(stderr, "%s[collect] step %lld/%lld | episodes %zu | last-10 return %.1f | eval %.1f | %.0f steps/s | ETA %s%s",
-                 tty ? "\r" : "", static_cast<long long>(p.step), static_cast<long long>(p.max_steps), p.episodes,
-                 p.recent_return, p.last_eval, p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
+    std::fprintf(
+        stderr, "%s[collect] step %lld/%lld | episodes %zu | last-10 return %.1f | eval %.1f | %.0f steps/s | ETA %s%s",
+        tty ? "\r" : "", static_cast<long long>(p.step), static_cast<long long>(p.max_steps), p.episodes,
+        p.recent_return, p.last_eval, p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
   });
   if (tty) std::fprintf(stderr, "\n");
-  if (res.interrupted) std::fprintf(stderr, "[collect] interrupted at step %lld: writing what was collected\n", static_cast<long long>(res.steps));
+  if (res.interrupted)
+    std::fprintf(stderr, "[collect] interrupted at step %lld: writing what was collected\n",
+                 static_cast<long long>(res.steps));
   rcfd::Dataset& D = res.data;
   D.info.producer = cmdline;
   rcfd_ros::write_transition_bag(a.out, D, probe.dt(), a.compression);
@@ -66,11 +69,18 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
               probe.normalized_score(res.final_eval_return), res.reached ? "" : " (target not reached)");
   std::printf("wrote %s and %s\n", a.out.c_str(), policy_out.c_str());
   if (a.json) {
-    json j = {{"env", probe.name()}, {"out", a.out}, {"policy_out", policy_out}, {"transitions", D.size()},
-              {"episodes", D.num_episodes()}, {"steps", res.steps}, {"seconds", res.seconds},
+    json j = {{"env", probe.name()},
+              {"out", a.out},
+              {"policy_out", policy_out},
+              {"transitions", D.size()},
+              {"episodes", D.num_episodes()},
+              {"steps", res.steps},
+              {"seconds", res.seconds},
               {"final_eval_return", res.final_eval_return},
-              {"final_eval_normalized", probe.normalized_score(res.final_eval_return)}, {"reached", res.reached},
-              {"mujoco_warnings", res.mujoco_warnings}, {"seed", a.cfg.seed}};
+              {"final_eval_normalized", probe.normalized_score(res.final_eval_return)},
+              {"reached", res.reached},
+              {"mujoco_warnings", res.mujoco_warnings},
+              {"seed", a.cfg.seed}};
     std::cout << j.dump() << std::endl;
   }
   return 0;
@@ -81,9 +91,11 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
 void add_collect(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<CollectArgs>();
   rcfd::CollectConfig& c = a->cfg;
-  auto* cmd = app.add_subcommand("collect", "train online SAC and write every transition it saw to a bag (medium-replay)");
+  auto* cmd =
+      app.add_subcommand("collect", "train online SAC and write every transition it saw to a bag (medium-replay)");
   cmd->add_option("--env", c.env, "hopper, walker2d or halfcheetah")->required();
-  cmd->add_option("--until-return", c.until_return, "stop when the deterministic evaluation return reaches this")->capture_default_str();
+  cmd->add_option("--until-return", c.until_return, "stop when the deterministic evaluation return reaches this")
+      ->capture_default_str();
   cmd->add_option("--max-steps", c.max_steps, "environment steps at most")->capture_default_str();
   cmd->add_option("--start-steps", c.start_steps, "uniform random actions first")->capture_default_str();
   cmd->add_option("--eval-every", c.eval_every, "steps between evaluations")->capture_default_str();

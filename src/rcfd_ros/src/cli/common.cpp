@@ -3,12 +3,12 @@
 
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_ros/bag_io.h>
+#include <sys/wait.h>
 
-#include <csignal>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <sys/wait.h>
 
 namespace rcfd_cli {
 
@@ -58,8 +58,10 @@ std::string last_line(const std::string& s) {
 
 std::string fmt_duration(double s) {
   char buf[32];
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
-  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%dh%02dm", int(s / 3600), int(std::fmod(s, 3600) / 60));
+  else
+    std::snprintf(buf, sizeof buf, "%dm%02ds", int(s / 60), int(std::fmod(s, 60)));
   return buf;
 }
 
@@ -77,7 +79,8 @@ void require_model_channels(const rcfd::Dataset& d, const std::string& bag, cons
 
 void require_out_dir(const std::string& out) {
   const fs::path out_dir = fs::absolute(out).parent_path();
-  if (!fs::is_directory(out_dir)) throw UserError("--out " + out + ": directory " + out_dir.string() + " does not exist");
+  if (!fs::is_directory(out_dir))
+    throw UserError("--out " + out + ": directory " + out_dir.string() + " does not exist");
 }
 
 }  // namespace rcfd_cli

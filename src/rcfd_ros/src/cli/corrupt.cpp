@@ -1,17 +1,16 @@
 // rcfd corrupt: apply the paper's random or adversarial corruption to a transition bag.
-#include "common.h"
-
 #include <rcfd_core/algorithms/edac.h>
 #include <rcfd_core/data/corrupt.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_core/pipeline/train.h>
 #include <rcfd_ros/bag_io.h>
-
 #include <unistd.h>
 
 #include <cstdio>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -27,7 +26,8 @@ struct CorruptArgs {
 
 rcfd::CorruptionOptions corruption_options(const CorruptArgs& a) {
   if (!fs::exists(a.in)) throw UserError("--in " + a.in + ": no such file");
-  if (a.mode != "random" && a.mode != "adversarial") throw UserError("--mode '" + a.mode + "': expected random or adversarial");
+  if (a.mode != "random" && a.mode != "adversarial")
+    throw UserError("--mode '" + a.mode + "': expected random or adversarial");
   if (!(a.rate >= 0 && a.rate <= 1)) throw UserError("--rate must be in [0, 1]");
   if (!(a.scale >= 0)) throw UserError("--scale must be >= 0");
   rcfd::CorruptionOptions opt;
@@ -41,9 +41,11 @@ rcfd::CorruptionOptions corruption_options(const CorruptArgs& a) {
 }
 
 // trains an EDAC attacker on the clean log and caches it at `path`
-void train_attacker(const CorruptArgs& a, const rcfd::Dataset& clean, const std::string& path, const std::string& cmdline) {
+void train_attacker(const CorruptArgs& a, const rcfd::Dataset& clean, const std::string& path,
+                    const std::string& cmdline) {
   const std::string cfg = a.config.empty() ? "config/" + clean.info.env + ".yaml" : a.config;
-  if (!fs::exists(cfg)) throw UserError("no attacker: pass --attacker, or --config for training one (" + cfg + " not found)");
+  if (!fs::exists(cfg))
+    throw UserError("no attacker: pass --attacker, or --config for training one (" + cfg + " not found)");
   rcfd::TrainOptions to = rcfd::load_train_options(cfg, "edac");
   to.steps = a.attacker_steps;
   to.seed = 0;
@@ -78,7 +80,9 @@ int run_corrupt(const CorruptArgs& a, const std::string& cmdline) {
   const rcfd::CorruptionOptions opt = corruption_options(a);
   std::vector<rcfd::CorruptionEntry> existing;
   const rcfd::Dataset clean = read_valid_bag(a.in, &existing);
-  if (!existing.empty()) throw UserError(a.in + ": already corrupted (" + std::to_string(existing.size()) + " CorruptionRecords); start from a clean log");
+  if (!existing.empty())
+    throw UserError(a.in + ": already corrupted (" + std::to_string(existing.size()) +
+                    " CorruptionRecords); start from a clean log");
   std::unique_ptr<rcfd::Edac> attacker;
   bool needs_attacker = false;
   for (auto e : opt.elements) needs_attacker |= opt.adversarial && e != rcfd::CorruptElement::kRew;
@@ -95,7 +99,7 @@ int run_corrupt(const CorruptArgs& a, const std::string& cmdline) {
   r.data.info.producer = clean.info.producer + " | " + cmdline;
   rcfd::MujocoEnv env(clean.info.env);
   rcfd_ros::write_transition_bag(a.out, r.data, env.dt(), "bz2", &r.records);
-  json j = {{"in", a.in}, {"out", a.out}, {"transitions", clean.size()}, {"mode", a.mode}, {"rate", a.rate},
+  json j = {{"in", a.in},       {"out", a.out},   {"transitions", clean.size()}, {"mode", a.mode}, {"rate", a.rate},
             {"scale", a.scale}, {"seed", a.seed}, {"records", r.records.size()}};
   report(r, opt.adversarial, j);
   if (needs_attacker) j["attacker"] = attacker_path;
@@ -119,7 +123,8 @@ void add_corrupt(CLI::App& app, Commands& commands) {
   cmd->add_option("--attacker", a->attacker,
                   "EDAC attacker bundle (rcfd train --algo edac); default <in>.edac.rcfd; trained on the clean input "
                   "and cached there if missing");
-  cmd->add_option("--attacker-steps", a->attacker_steps, "gradient steps when training the attacker")->capture_default_str();
+  cmd->add_option("--attacker-steps", a->attacker_steps, "gradient steps when training the attacker")
+      ->capture_default_str();
   cmd->add_option("--config", a->config, "config for training the attacker (default config/<env>.yaml)");
   cmd->add_option("--pgd-iterations", a->pgd_iterations, "attack iterations")->capture_default_str();
   add_json_flag(cmd, a->json);

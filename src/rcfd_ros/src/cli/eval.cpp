@@ -1,17 +1,16 @@
 // rcfd eval: run a policy in the MuJoCo environment: returns and D4RL-normalised score; for an
 // RCFD model with live observation corruption also how well the runtime detects it.
-#include "common.h"
-
 #include <rcfd_core/autodiff/seed.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_core/env/eval.h>
 #include <rcfd_core/serving/policy.h>
-
 #include <unistd.h>
 
 #include <cstdio>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -101,7 +100,8 @@ class ModelRun {
   bool corrupt(rcfd::VecF& obs) {
     if (!(a_.obs_noise > 0 && noise_rng_.uniform() < a_.obs_noise)) return false;
     for (Eigen::Index j = 0; j < obs.size(); ++j)
-      obs(j) += static_cast<float>(noise_rng_.uniform(-a_.obs_noise_scale, a_.obs_noise_scale)) * policy_.meta().obs_std(j);
+      obs(j) +=
+          static_cast<float>(noise_rng_.uniform(-a_.obs_noise_scale, a_.obs_noise_scale)) * policy_.meta().obs_std(j);
     return true;
   }
 
@@ -134,7 +134,8 @@ class ModelRun {
 
 void validate(const EvalArgs& a) {
   if (a.episodes <= 0) throw UserError("--episodes must be positive, got " + std::to_string(a.episodes));
-  if (a.model.empty() && a.policy != "random") throw UserError("--policy '" + a.policy + "': expected 'random' (or pass --model)");
+  if (a.model.empty() && a.policy != "random")
+    throw UserError("--policy '" + a.policy + "': expected 'random' (or pass --model)");
 }
 
 void validate_model(const EvalArgs& a) {
@@ -151,27 +152,41 @@ void print_detection(const EvalArgs& a, const ModelRun* run) {
   }
   if (!run || !run->policy().diagnosis()) return;
   const DetectionCounts& c = run->counts();
-  std::printf("RCFD runtime: %zu of %zu states flagged; %zu of %zu uncorrupted states flagged (false-alarm rate %.3f)\n",
-              c.flagged, c.steps, c.false_alarms, c.clean, c.false_alarm_rate());
+  std::printf(
+      "RCFD runtime: %zu of %zu states flagged; %zu of %zu uncorrupted states flagged (false-alarm rate %.3f)\n",
+      c.flagged, c.steps, c.false_alarms, c.clean, c.false_alarm_rate());
   if (a.obs_noise > 0)
-    std::printf("live observation corruption (rate %.2f, scale %.2f, %s): detection precision %.3f recall %.3f over %zu steps\n",
-                a.obs_noise, a.obs_noise_scale, a.no_repair ? "repair off" : "repair on", c.precision(), c.recall(), c.steps);
+    std::printf(
+        "live observation corruption (rate %.2f, scale %.2f, %s): detection precision %.3f recall %.3f over %zu "
+        "steps\n",
+        a.obs_noise, a.obs_noise_scale, a.no_repair ? "repair off" : "repair on", c.precision(), c.recall(), c.steps);
 }
 
 json eval_json(const EvalArgs& a, const rcfd::MujocoEnv& env, const std::string& what, const rcfd::EvalResult& r,
                const ModelRun* run) {
-  json j = {{"env", env.name()},           {"policy", what},
-            {"episodes", a.episodes},      {"seed", a.seed},
-            {"mean_return", r.mean_return}, {"std_return", r.std_return},
-            {"mean_normalized_score", r.mean_normalized}, {"std_normalized_score", r.std_normalized},
-            {"mean_length", r.mean_length}, {"mujoco_warnings", r.warnings},
-            {"ref_random", env.reference_scores().random}, {"ref_expert", env.reference_scores().expert},
-            {"obs_noise", a.obs_noise}, {"obs_noise_scale", a.obs_noise_scale}, {"repair", !a.no_repair}};
+  json j = {{"env", env.name()},
+            {"policy", what},
+            {"episodes", a.episodes},
+            {"seed", a.seed},
+            {"mean_return", r.mean_return},
+            {"std_return", r.std_return},
+            {"mean_normalized_score", r.mean_normalized},
+            {"std_normalized_score", r.std_normalized},
+            {"mean_length", r.mean_length},
+            {"mujoco_warnings", r.warnings},
+            {"ref_random", env.reference_scores().random},
+            {"ref_expert", env.reference_scores().expert},
+            {"obs_noise", a.obs_noise},
+            {"obs_noise_scale", a.obs_noise_scale},
+            {"repair", !a.no_repair}};
   if (run && run->policy().diagnosis()) {
     const DetectionCounts& c = run->counts();
     if (a.obs_noise > 0) j["detection"] = {{"precision", c.precision()}, {"recall", c.recall()}, {"steps", c.steps}};
-    j["runtime"] = {{"flagged_steps", c.flagged}, {"steps", c.steps}, {"uncorrupted_steps", c.clean},
-                    {"false_alarms", c.false_alarms}, {"false_alarm_rate", c.false_alarm_rate()}};
+    j["runtime"] = {{"flagged_steps", c.flagged},
+                    {"steps", c.steps},
+                    {"uncorrupted_steps", c.clean},
+                    {"false_alarms", c.false_alarms},
+                    {"false_alarm_rate", c.false_alarm_rate()}};
   }
   json rets = json::array(), lens = json::array();
   for (const auto& e : r.episodes) {
@@ -225,15 +240,18 @@ void add_eval(CLI::App& app, Commands& commands) {
   cmd->add_option("--model", a->model, "model bundle (.rcfd) to run instead");
   cmd->add_option("--episodes", a->episodes, "number of episodes")->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed of the reset noise and of the random policy")->capture_default_str();
-  cmd->add_option("--obs-noise", a->obs_noise, "live random observation corruption: probability per step")->capture_default_str();
-  cmd->add_option("--obs-noise-scale", a->obs_noise_scale, "epsilon of that corruption, in units of the model's obs std")
+  cmd->add_option("--obs-noise", a->obs_noise, "live random observation corruption: probability per step")
+      ->capture_default_str();
+  cmd->add_option("--obs-noise-scale", a->obs_noise_scale,
+                  "epsilon of that corruption, in units of the model's obs std")
       ->capture_default_str();
   cmd->add_option("--trace", a->trace,
                   "RCFD models: write the runtime's per-step diagnosis (per channel the true, received and used value, "
                   "score, threshold) to this CSV");
   cmd->add_flag("--no-repair", a->no_repair, "RCFD models: diagnose but act on the received observation");
   cmd->add_option("--max-repaired", a->max_repaired,
-                  "RCFD models: more flagged channels at once gives the safe command, as policy_node's ~max_repaired (-1: never)")
+                  "RCFD models: more flagged channels at once gives the safe command, as policy_node's ~max_repaired "
+                  "(-1: never)")
       ->capture_default_str();
   add_json_flag(cmd, a->json);
   commands.push_back({cmd, [a](const std::string&) { return run_eval(*a); }});

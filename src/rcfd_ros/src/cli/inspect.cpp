@@ -1,6 +1,4 @@
 // rcfd inspect: describe and validate a transition bag (.bag) or a model bundle (.rcfd).
-#include "common.h"
-
 #include <rcfd_core/data/bundle.h>
 #include <rcfd_ros/bag_io.h>
 
@@ -10,6 +8,8 @@
 #include <iostream>
 #include <map>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -105,7 +105,8 @@ int inspect_bundle(const InspectArgs& a) {
   j["kind"] = "model_bundle";
   j["format_version"] = b.meta("rcfd.format_version");
   size_t n_values = 0;
-  std::printf("model bundle %s (format version %s, checksum OK)\n", path.c_str(), b.meta("rcfd.format_version").c_str());
+  std::printf("model bundle %s (format version %s, checksum OK)\n", path.c_str(),
+              b.meta("rcfd.format_version").c_str());
   std::printf("metadata:\n");
   for (const auto& [k, v] : b.metadata) {
     std::printf("  %-28s %s\n", k.c_str(), v.size() > 100 ? (v.substr(0, 97) + "...").c_str() : v.c_str());
@@ -130,7 +131,8 @@ int run_inspect(const InspectArgs& a) {
   const std::string ext = fs::path(a.path).extension().string();
   if (ext == ".bag") return inspect_bag(a);
   if (ext != ".rcfd" && ext != ".safetensors")
-    throw UserError(a.path + ": unknown file type '" + ext + "', expected a transition bag (.bag) or a model bundle (.rcfd)");
+    throw UserError(a.path + ": unknown file type '" + ext +
+                    "', expected a transition bag (.bag) or a model bundle (.rcfd)");
   return inspect_bundle(a);
 }
 
@@ -141,7 +143,8 @@ void add_inspect(CLI::App& app, Commands& commands) {
   auto* cmd = app.add_subcommand("inspect", "describe and validate a transition bag (.bag) or a model bundle (.rcfd)");
   cmd->add_option("file", a->path, "file to inspect")->required();
   add_json_flag(cmd, a->json);
-  cmd->add_option("--raw-env", a->raw_env, "read a raw robot log (joint_states, rcfd/reward as rcfd_msgs/StepReward) for this robot");
+  cmd->add_option("--raw-env", a->raw_env,
+                  "read a raw robot log (joint_states, rcfd/reward as rcfd_msgs/StepReward) for this robot");
   commands.push_back({cmd, [a](const std::string&) { return run_inspect(*a); }});
 }
 

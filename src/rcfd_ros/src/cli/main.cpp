@@ -1,9 +1,9 @@
 // rcfd: the command-line tool. One binary, one subcommand per job (`rcfd <command> --help`).
 // Every command validates its inputs before work starts, exits non-zero with a message naming
 // the file/field and what was expected, and with --json prints a one-line JSON summary last.
-#include "common.h"
-
 #include <iostream>
+
+#include "common.h"
 
 int main(int argc, char** argv) {
   using namespace rcfd_cli;
@@ -12,8 +12,8 @@ int main(int argc, char** argv) {
   CLI::App app{"rcfd: robust offline policy learning and serving (RCFD, Electronics 2025, 14, 4064)", "rcfd"};
   app.require_subcommand(1);
   Commands commands;
-  for (auto add : {add_bench, add_subsample, add_corrupt, add_train, add_analyze, add_inspect, add_import, add_eval,
-                   add_collect})
+  for (auto add :
+       {add_bench, add_subsample, add_corrupt, add_train, add_analyze, add_inspect, add_import, add_eval, add_collect})
     add(app, commands);
   try {
     app.parse(argc, argv);

@@ -1,6 +1,4 @@
 // rcfd subsample: keep whole episodes of a transition bag, chosen at random, up to a size.
-#include "common.h"
-
 #include <rcfd_core/autodiff/tensor.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_ros/bag_io.h>
@@ -9,6 +7,8 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -67,8 +67,12 @@ int run_subsample(const SubsampleArgs& a, const std::string& cmdline) {
   std::printf("kept %zu of %zu episodes, %lld of %lld transitions -> %s\n", keep.size(), eps.size(),
               static_cast<long long>(sub.size()), static_cast<long long>(d.size()), a.out.c_str());
   if (a.json)
-    std::cout << json({{"in", a.in}, {"out", a.out}, {"episodes", keep.size()}, {"transitions", sub.size()},
-                       {"source_episodes", eps.size()}, {"source_transitions", d.size()}})
+    std::cout << json({{"in", a.in},
+                       {"out", a.out},
+                       {"episodes", keep.size()},
+                       {"transitions", sub.size()},
+                       {"source_episodes", eps.size()},
+                       {"source_transitions", d.size()}})
                      .dump()
               << std::endl;
   return 0;
@@ -78,7 +82,8 @@ int run_subsample(const SubsampleArgs& a, const std::string& cmdline) {
 
 void add_subsample(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<SubsampleArgs>();
-  auto* cmd = app.add_subcommand("subsample", "keep whole episodes of a transition bag, chosen at random, up to a size");
+  auto* cmd =
+      app.add_subcommand("subsample", "keep whole episodes of a transition bag, chosen at random, up to a size");
   cmd->add_option("bag", a->in, "input transition bag")->required();
   cmd->add_option("--out", a->out, "output bag")->required();
   cmd->add_option("--max-transitions", a->max_transitions, "at most this many transitions")->capture_default_str();

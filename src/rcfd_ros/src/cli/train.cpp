@@ -1,15 +1,14 @@
 // rcfd train: train an offline RL algorithm from transition bags.
-#include "common.h"
-
 #include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/pipeline/train.h>
-
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
+
+#include "common.h"
 
 namespace rcfd_cli {
 namespace {
@@ -78,7 +77,8 @@ rcfd::Dataset read_training_data(const std::vector<std::string>& bags, std::vect
     const uint32_t ep0 = data.episode.back() + 1;
     for (Eigen::Index i = 0; i < d.size(); ++i) {
       const auto k = static_cast<size_t>(i);
-      data.push(d.obs.col(i), d.act.col(i), d.rew(0, i), d.next_obs.col(i), d.terminal[k], d.timeout[k], ep0 + d.episode[k], d.step[k]);
+      data.push(d.obs.col(i), d.act.col(i), d.rew(0, i), d.next_obs.col(i), d.terminal[k], d.timeout[k],
+                ep0 + d.episode[k], d.step[k]);
     }
     data.shrink();
   }
@@ -99,18 +99,33 @@ void print_progress(const rcfd::TrainProgress& p, bool tty) {
                p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
 }
 
-json train_json(const TrainArgs& a, const rcfd::TrainOptions& opt, const rcfd::TrainResult& r, Eigen::Index transitions) {
-  json j = {{"algo", a.algo}, {"out", a.out}, {"run_dir", opt.run_dir}, {"steps", r.steps}, {"seconds", r.seconds},
-            {"steps_per_s", r.steps_per_s}, {"final_return", r.final_return}, {"final_normalized", r.final_normalized},
-            {"resumed_from", r.resumed_from}, {"transitions", transitions}, {"seed", a.seed}, {"matmul", a.matmul}};
+json train_json(const TrainArgs& a, const rcfd::TrainOptions& opt, const rcfd::TrainResult& r,
+                Eigen::Index transitions) {
+  json j = {{"algo", a.algo},
+            {"out", a.out},
+            {"run_dir", opt.run_dir},
+            {"steps", r.steps},
+            {"seconds", r.seconds},
+            {"steps_per_s", r.steps_per_s},
+            {"final_return", r.final_return},
+            {"final_normalized", r.final_normalized},
+            {"resumed_from", r.resumed_from},
+            {"transitions", transitions},
+            {"seed", a.seed},
+            {"matmul", a.matmul}};
   for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
   if (!std::isnan(r.final_unrepaired_normalized)) j["final_unrepaired_normalized"] = r.final_unrepaired_normalized;
   if (!r.repair_json.empty()) {
     j["repair"] = json::parse(r.repair_json);
-    j["gcan"] = {{"steps", r.gcan.steps}, {"seconds", r.gcan.seconds}, {"final_loss", r.gcan.final_loss},
-                 {"final_pred_loss", r.gcan.final_pred_loss}, {"dag", r.gcan.dag},
-                 {"calibration_samples", r.gcan.calibration_samples}, {"calibration_clean", r.gcan.calibration_clean},
-                 {"train_certified", r.gcan.train_certified}, {"action_check_r2", r.gcan.action_check_r2}};
+    j["gcan"] = {{"steps", r.gcan.steps},
+                 {"seconds", r.gcan.seconds},
+                 {"final_loss", r.gcan.final_loss},
+                 {"final_pred_loss", r.gcan.final_pred_loss},
+                 {"dag", r.gcan.dag},
+                 {"calibration_samples", r.gcan.calibration_samples},
+                 {"calibration_clean", r.gcan.calibration_clean},
+                 {"train_certified", r.gcan.train_certified},
+                 {"action_check_r2", r.gcan.action_check_r2}};
   }
   return j;
 }
@@ -122,8 +137,9 @@ int run_train(const TrainArgs& a, const std::string& cmdline) {
   std::vector<rcfd::CorruptionEntry> truth;
   const rcfd::Dataset data = read_training_data(a.bags, truth);
   std::fprintf(stderr, "[train] %s on %lld transitions (%s), %lld steps, seed %llu, %s products, run folder %s%s\n",
-               a.algo.c_str(), static_cast<long long>(data.size()), data.info.env.c_str(), static_cast<long long>(a.steps),
-               static_cast<unsigned long long>(a.seed), a.matmul.c_str(), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
+               a.algo.c_str(), static_cast<long long>(data.size()), data.info.env.c_str(),
+               static_cast<long long>(a.steps), static_cast<unsigned long long>(a.seed), a.matmul.c_str(),
+               opt.run_dir.c_str(), a.resume ? " (resume)" : "");
   const bool tty = ::isatty(2);
   // CorruptionRecords only score the offline repair (rcfd); training never reads them
   if (!truth.empty()) opt.truth = &truth;
@@ -137,9 +153,11 @@ int run_train(const TrainArgs& a, const std::string& cmdline) {
     return 130;
   }
   std::printf("trained %s for %lld steps in %.0f s (%.0f steps/s); final evaluation return %.1f, normalised %.1f\n",
-              a.algo.c_str(), static_cast<long long>(r.steps), r.seconds, r.steps_per_s, r.final_return, r.final_normalized);
+              a.algo.c_str(), static_cast<long long>(r.steps), r.seconds, r.steps_per_s, r.final_return,
+              r.final_normalized);
   if (!std::isnan(r.final_unrepaired_normalized))
-    std::printf("  (RCFD as served, with the runtime's repair; with repair off: normalised %.1f)\n", r.final_unrepaired_normalized);
+    std::printf("  (RCFD as served, with the runtime's repair; with repair off: normalised %.1f)\n",
+                r.final_unrepaired_normalized);
   std::printf("wrote %s; run folder %s\n", a.out.c_str(), opt.run_dir.c_str());
   if (a.json) std::cout << train_json(a, opt, r, data.size()).dump() << std::endl;
   return 0;

@@ -1,5 +1,6 @@
 // Serves the shipped RCFD bundle through rcfd_core's public headers, as a user's node would.
 #include <rcfd_core/serving/policy.h>
+
 #include <cstdio>
 int main(int argc, char** argv) {
   rcfd::LoadedPolicy p(argv[1]);

@@ -5,10 +5,10 @@
 // reaches every critic weight (ReLU's second derivative is zero almost everywhere).
 #pragma once
 
+#include <memory>
+
 #include "rcfd_core/algorithms/offline.h"
 #include "rcfd_core/algorithms/soft_critics.h"
-
-#include <memory>
 
 namespace rcfd {
 
@@ -18,7 +18,7 @@ struct EdacConfig {
   int num_critics = 10;
   double eta = 1.0;  // weight of the diversity term
   double gamma = 0.99, tau = 0.005;
-  double lr = 3e-4;  // actor, critics and temperature
+  double lr = 3e-4;             // actor, critics and temperature
   double target_entropy = 0.0;  // 0 = -act_dim
 };
 

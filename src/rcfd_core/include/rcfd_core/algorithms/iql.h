@@ -3,11 +3,11 @@
 // min-target-Q, and a deterministic tanh actor trained by advantage-weighted behaviour cloning.
 #pragma once
 
+#include <memory>
+
 #include "rcfd_core/algorithms/offline.h"
 #include "rcfd_core/nn/layers.h"
 #include "rcfd_core/optim/optim.h"
-
-#include <memory>
 
 namespace rcfd {
 
@@ -17,19 +17,19 @@ struct IqlConfig {
   std::vector<int> hidden = {256, 256};
   int num_critics = 2;
   double gamma = 0.99;
-  double tau = 0.005;        // Polyak rate of the Q target
-  double expectile = 0.7;    // tau_IQL
-  double beta = 3.0;         // inverse temperature of the advantage weights
-  double max_weight = 100.0; // exp(beta adv) is clamped to this
+  double tau = 0.005;         // Polyak rate of the Q target
+  double expectile = 0.7;     // tau_IQL
+  double beta = 3.0;          // inverse temperature of the advantage weights
+  double max_weight = 100.0;  // exp(beta adv) is clamped to this
   double lr = 3e-4;
   int64_t actor_lr_steps = 1000000;  // cosine schedule length of the actor's learning rate
   float max_action = 1.0f;
   // RIQL (Yang et al., ICLR 2024) options; the defaults give plain IQL
-  double quantile = 0.0;       // V regresses on this quantile of the target ensemble (0 = min)
-  double huber_sigma = 0.0;    // > 0: critic loss huber(d; sigma) = smooth_l1(d, beta = 1/sigma^2)
-  bool clip_target = false;    // y = clamp(r + gamma (1 - d) V(s'), -100, 1000)
-  bool edac_init = false;      // critic biases 0.1, last layer U(-3e-3, 3e-3)
-  bool train_actor = true;     // false: critics and value only (RCFD trains its own actor on the weights)
+  double quantile = 0.0;     // V regresses on this quantile of the target ensemble (0 = min)
+  double huber_sigma = 0.0;  // > 0: critic loss huber(d; sigma) = smooth_l1(d, beta = 1/sigma^2)
+  bool clip_target = false;  // y = clamp(r + gamma (1 - d) V(s'), -100, 1000)
+  bool edac_init = false;    // critic biases 0.1, last layer U(-3e-3, 3e-3)
+  bool train_actor = true;   // false: critics and value only (RCFD trains its own actor on the weights)
 };
 
 struct IqlLosses {
@@ -70,7 +70,7 @@ class Iql {
   DeterministicTanhPolicy actor_;
   ParamList q_params_, q_target_params_, v_params_, actor_params_;
   Adam q_opt_, v_opt_, actor_opt_;
-  TapeF tape_q_, tape_va_;  // critics | value + actor: recorded on two threads
+  TapeF tape_q_, tape_va_;                                // critics | value + actor: recorded on two threads
   MatF sa_, q_min_, next_v_, y_, v_weight_, adv_weight_;  // per-step buffers, reused
   int64_t steps_ = 0;
   bool gemm_threads_ready_ = false;  // prepare_gemm_threads done (bf16 products, two threads)

@@ -1,12 +1,12 @@
 // rcfd_core: the interface every offline RL algorithm implements for `rcfd train`.
 #pragma once
 
-#include "rcfd_core/data/policy_bundle.h"
-#include "rcfd_core/optim/optim.h"
-
 #include <map>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/data/policy_bundle.h"
+#include "rcfd_core/optim/optim.h"
 
 namespace rcfd {
 

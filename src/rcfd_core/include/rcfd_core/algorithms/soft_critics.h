@@ -2,11 +2,11 @@
 // Q(s, a) networks with Polyak targets and their Adam. The actor half is SoftActor.
 #pragma once
 
+#include <vector>
+
 #include "rcfd_core/algorithms/soft_actor.h"
 #include "rcfd_core/nn/layers.h"
 #include "rcfd_core/optim/optim.h"
-
-#include <vector>
 
 namespace rcfd {
 

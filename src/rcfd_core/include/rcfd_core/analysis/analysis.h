@@ -3,14 +3,14 @@
 // 4.1: 100 state pairs, bandwidth by cross-validation, a 500-fold bootstrap confidence interval).
 #pragma once
 
-#include "rcfd_core/autodiff/tensor.h"
-
 #include <vector>
+
+#include "rcfd_core/autodiff/tensor.h"
 
 namespace rcfd {
 
 struct MiResult {
-  double mi = 0;           // nats
+  double mi = 0;                                // nats
   double ci_low = 0, ci_high = 0, boot_sd = 0;  // 95% percentile interval of the bootstrap
   double h_joint = 0, h_c = 0, h_n = 0;         // bandwidths chosen (standardised units)
   int samples = 0, bootstrap = 0;

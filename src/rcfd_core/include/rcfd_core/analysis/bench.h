@@ -1,11 +1,11 @@
 // rcfd_core: engine benchmarks (run by `rcfd bench engine`). Timings, never tests.
 #pragma once
 
-#include "rcfd_core/autodiff/gemm.h"
-#include "rcfd_core/algorithms/iql.h"
-
 #include <map>
 #include <vector>
+
+#include "rcfd_core/algorithms/iql.h"
+#include "rcfd_core/autodiff/gemm.h"
 
 namespace rcfd {
 
@@ -43,10 +43,10 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt);
 
 struct EnvBenchResult {
   std::string env;
-  double env_steps_per_s = 0;      // MujocoEnv::step with random actions, resets included
-  double bare_steps_per_s = 0;     // the same control steps as a bare loop of mj_step on the same model
-  double wrapper_overhead = 0;     // bare / env - 1
-  double sac_updates_per_s = 0;    // SAC update, batch 256, hidden 256x256
+  double env_steps_per_s = 0;    // MujocoEnv::step with random actions, resets included
+  double bare_steps_per_s = 0;   // the same control steps as a bare loop of mj_step on the same model
+  double wrapper_overhead = 0;   // bare / env - 1
+  double sac_updates_per_s = 0;  // SAC update, batch 256, hidden 256x256
 };
 
 /// steps: control steps timed per loop; sac_updates: SAC updates timed (0 skips)
@@ -57,8 +57,8 @@ class RcfdRuntime;
 struct RuntimeBenchResult {
   size_t calls = 0;
   double p50_us = 0, p99_us = 0, mean_us = 0, max_us = 0;  // RcfdRuntime::step, per call
-  double policy_p50_us = 0, policy_p99_us = 0;            // baseline: encoder + policy only
-  double flagged_fraction = 0;                            // calls that flagged a channel
+  double policy_p50_us = 0, policy_p99_us = 0;             // baseline: encoder + policy only
+  double flagged_fraction = 0;                             // calls that flagged a channel
 };
 
 /// Times every call of the runtime over `obs` (one observation per column, in order; `reset_at`
@@ -67,7 +67,7 @@ struct RuntimeBenchResult {
 /// action, as the command actually applied (untimed). The
 /// baseline, timed the same way in the same run, is the causal-feature encoder and the policy
 /// alone (what a runtime without diagnosis would do).
-RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act, const std::vector<uint8_t>& reset_at,
-                                 int passes);
+RuntimeBenchResult bench_runtime(const RcfdRuntime& rt, const MatF& obs, const MatF& act,
+                                 const std::vector<uint8_t>& reset_at, int passes);
 
 }  // namespace rcfd

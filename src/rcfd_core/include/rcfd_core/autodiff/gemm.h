@@ -42,8 +42,8 @@ bool bf16_worthwhile(long m, long n, long k);
 /// Then, with row_bias (m values), C(i, j) += row_bias[i], and with relu C = max(C, 0): a linear
 /// layer's bias and rectifier applied to each block of C while it is in cache, the same float
 /// operations as a separate pass.
-void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb,
-                   float* C, int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
+void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                   int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
 
 /// Sets up the tile unit and the packing buffers (sized for products up to 512 x 512 x 512) on
 /// each of `threads` OpenMP threads, so that later products on them allocate nothing whichever

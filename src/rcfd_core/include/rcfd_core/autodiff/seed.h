@@ -15,37 +15,50 @@
 namespace rcfd {
 
 enum class SeedPurpose {
-  kAlgorithm,           // an algorithm's own generator (initialisation, sampled actions, noise)
-  kMinibatch,           // the offline training loop's minibatch indices
-  kRcfdModel,           // RCFD's encoder, SCM, decoder and policy (initialisation, perturbation)
-  kGcanModel,           // the GCAN's initialisation
-  kGcanTraining,        // the GCAN's minibatches
-  kActionCheck,         // synthetic corruption for judging the inverse-dynamics action check
-  kCollectAgent,        // online collection: SAC's actions and updates
-  kCollectEpisodes,     // online collection: each episode's reset seed
-  kCollectEvaluation,   // online collection: evaluation episodes
+  kAlgorithm,             // an algorithm's own generator (initialisation, sampled actions, noise)
+  kMinibatch,             // the offline training loop's minibatch indices
+  kRcfdModel,             // RCFD's encoder, SCM, decoder and policy (initialisation, perturbation)
+  kGcanModel,             // the GCAN's initialisation
+  kGcanTraining,          // the GCAN's minibatches
+  kActionCheck,           // synthetic corruption for judging the inverse-dynamics action check
+  kCollectAgent,          // online collection: SAC's actions and updates
+  kCollectEpisodes,       // online collection: each episode's reset seed
+  kCollectEvaluation,     // online collection: evaluation episodes
   kEvalObservationNoise,  // `rcfd eval --obs-noise`: live corruption
-  kAnalyzeStates,       // `rcfd analyze`: the state sample
-  kAnalyzeBootstrap,    // `rcfd analyze`: bootstrap resamples of the mutual information
-  kAnalyzeTsne,         // `rcfd analyze`: the t-SNE export's states
+  kAnalyzeStates,         // `rcfd analyze`: the state sample
+  kAnalyzeBootstrap,      // `rcfd analyze`: bootstrap resamples of the mutual information
+  kAnalyzeTsne,           // `rcfd analyze`: the t-SNE export's states
 };
 
 inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
   constexpr uint64_t kGolden = 0x9e3779b97f4a7c15ULL;  // 2^64 / golden ratio
   switch (p) {
-    case SeedPurpose::kAlgorithm: return seed;
-    case SeedPurpose::kMinibatch: return seed * kGolden + 1;
-    case SeedPurpose::kRcfdModel: return seed ^ 0x510e527fade682d1ULL;
-    case SeedPurpose::kGcanModel: return seed;  // = kAlgorithm: see above
-    case SeedPurpose::kGcanTraining: return seed ^ 0x6a09e667f3bcc909ULL;
-    case SeedPurpose::kActionCheck: return seed ^ 0xa54ff53a5f1d36f1ULL;
-    case SeedPurpose::kCollectAgent: return seed ^ kGolden;
-    case SeedPurpose::kCollectEpisodes: return seed + 1;
-    case SeedPurpose::kCollectEvaluation: return seed + 1000003;
-    case SeedPurpose::kEvalObservationNoise: return seed + 7919;
-    case SeedPurpose::kAnalyzeStates: return seed;
-    case SeedPurpose::kAnalyzeBootstrap: return seed + 1;
-    case SeedPurpose::kAnalyzeTsne: return seed + 2;
+    case SeedPurpose::kAlgorithm:
+      return seed;
+    case SeedPurpose::kMinibatch:
+      return seed * kGolden + 1;
+    case SeedPurpose::kRcfdModel:
+      return seed ^ 0x510e527fade682d1ULL;
+    case SeedPurpose::kGcanModel:
+      return seed;  // = kAlgorithm: see above
+    case SeedPurpose::kGcanTraining:
+      return seed ^ 0x6a09e667f3bcc909ULL;
+    case SeedPurpose::kActionCheck:
+      return seed ^ 0xa54ff53a5f1d36f1ULL;
+    case SeedPurpose::kCollectAgent:
+      return seed ^ kGolden;
+    case SeedPurpose::kCollectEpisodes:
+      return seed + 1;
+    case SeedPurpose::kCollectEvaluation:
+      return seed + 1000003;
+    case SeedPurpose::kEvalObservationNoise:
+      return seed + 7919;
+    case SeedPurpose::kAnalyzeStates:
+      return seed;
+    case SeedPurpose::kAnalyzeBootstrap:
+      return seed + 1;
+    case SeedPurpose::kAnalyzeTsne:
+      return seed + 2;
   }
   return seed;
 }

@@ -17,13 +17,12 @@
 // over rows) or a scalar (1 x 1).
 #pragma once
 
-#include "rcfd_core/autodiff/tensor.h"
-
 #include <Eigen/LU>
-
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/autodiff/tensor.h"
 
 namespace rcfd {
 
@@ -179,9 +178,9 @@ class Tape {
   Var gather_cols(Var a, const std::vector<int>& index);
 
   // ---- per-column (per-sample) normalisations ----
-  Var softmax(Var a);      // over rows, each column separately
-  Var log_softmax(Var a);  // over rows, each column separately
-  Var logsumexp(Var a);    // 1 x cols
+  Var softmax(Var a);                      // over rows, each column separately
+  Var log_softmax(Var a);                  // over rows, each column separately
+  Var logsumexp(Var a);                    // 1 x cols
   Var layer_norm(Var a, T eps = T(1e-5));  // (x - mean) / sqrt(var + eps) per column, no affine
   Var l2_normalize(Var a, T eps = T(1e-12));
   /// q-quantile over the rows of each column (the ensemble axis), linear interpolation as in
@@ -193,8 +192,8 @@ class Tape {
   Var colwise_mean(Var a);
   Var rowwise_mean(Var a);
   Var mse(Var a, Var b);
-  Var huber(Var d, T delta);                 // standard Huber with threshold delta
-  Var cosine_similarity(Var a, Var b);       // per column: 1 x cols
+  Var huber(Var d, T delta);            // standard Huber with threshold delta
+  Var cosine_similarity(Var a, Var b);  // per column: 1 x cols
   /// log N(x; mean, exp(log_std)^2) summed over rows: 1 x cols (log_std may broadcast)
   Var gaussian_log_prob(Var x, Var mean, Var log_std);
 

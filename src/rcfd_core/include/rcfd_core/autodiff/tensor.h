@@ -7,7 +7,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <cstdint>
 #include <random>
 #include <stdexcept>
@@ -24,11 +23,9 @@ using VecF = Vec<float>;
 using MatD = Mat<double>;
 
 /// "expected X, got Y" shape error with a hint of where it happened.
-inline std::string shape_str(Eigen::Index r, Eigen::Index c) {
-  return std::to_string(r) + "x" + std::to_string(c);
-}
-[[noreturn]] inline void shape_error(const std::string& where, const std::string& expected,
-                                     Eigen::Index r, Eigen::Index c) {
+inline std::string shape_str(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + "x" + std::to_string(c); }
+[[noreturn]] inline void shape_error(const std::string& where, const std::string& expected, Eigen::Index r,
+                                     Eigen::Index c) {
   throw std::invalid_argument(where + ": expected " + expected + ", got " + shape_str(r, c));
 }
 
@@ -51,14 +48,12 @@ class Rng {
   template <typename Derived>
   void fill_uniform(Eigen::MatrixBase<Derived>& m, double lo, double hi) {
     for (Eigen::Index j = 0; j < m.cols(); ++j)
-      for (Eigen::Index i = 0; i < m.rows(); ++i)
-        m(i, j) = static_cast<typename Derived::Scalar>(uniform(lo, hi));
+      for (Eigen::Index i = 0; i < m.rows(); ++i) m(i, j) = static_cast<typename Derived::Scalar>(uniform(lo, hi));
   }
   template <typename Derived>
   void fill_normal(Eigen::MatrixBase<Derived>& m, double mean = 0.0, double stddev = 1.0) {
     for (Eigen::Index j = 0; j < m.cols(); ++j)
-      for (Eigen::Index i = 0; i < m.rows(); ++i)
-        m(i, j) = static_cast<typename Derived::Scalar>(normal(mean, stddev));
+      for (Eigen::Index i = 0; i < m.rows(); ++i) m(i, j) = static_cast<typename Derived::Scalar>(normal(mean, stddev));
   }
   std::mt19937_64& engine() { return engine_; }
 

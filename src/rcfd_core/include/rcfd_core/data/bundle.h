@@ -23,10 +23,10 @@
 // Writes are atomic: a temporary file in the same directory, fsync, then rename.
 #pragma once
 
-#include "rcfd_core/nn/layers.h"
-
 #include <map>
 #include <string>
+
+#include "rcfd_core/nn/layers.h"
 
 namespace rcfd {
 

@@ -12,10 +12,10 @@
 // rew: r <- -eps r.
 #pragma once
 
-#include "rcfd_core/data/dataset.h"
-
 #include <string>
 #include <vector>
+
+#include "rcfd_core/data/dataset.h"
 
 namespace rcfd {
 
@@ -48,7 +48,7 @@ struct CorruptionEntry {
 struct ElementSummary {
   std::string element;
   size_t corrupted = 0;
-  double mean_abs_delta_std = 0;  // mean |delta_j| / std_j over corrupted entries (obs/act/dyn)
+  double mean_abs_delta_std = 0;     // mean |delta_j| / std_j over corrupted entries (obs/act/dyn)
   double q_before = 0, q_after = 0;  // adversarial: attacker's mean Q over the selected transitions
 };
 

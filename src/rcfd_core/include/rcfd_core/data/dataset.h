@@ -1,10 +1,10 @@
 // rcfd_core: an offline RL dataset of transitions (one per column), and its description.
 #pragma once
 
-#include "rcfd_core/autodiff/tensor.h"
-
 #include <string>
 #include <vector>
+
+#include "rcfd_core/autodiff/tensor.h"
 
 namespace rcfd {
 
@@ -28,8 +28,8 @@ struct Dataset {
   /// reserves room for n transitions of the given sizes and sets size() to 0
   void reset(int obs_dim, int act_dim, Eigen::Index capacity);
   /// appends one transition (grows geometrically)
-  void push(const Eigen::Ref<const VecF>& o, const Eigen::Ref<const VecF>& a, float r,
-            const Eigen::Ref<const VecF>& o2, bool term, bool tout, uint32_t ep, uint32_t st);
+  void push(const Eigen::Ref<const VecF>& o, const Eigen::Ref<const VecF>& a, float r, const Eigen::Ref<const VecF>& o2,
+            bool term, bool tout, uint32_t ep, uint32_t st);
   /// drops unused capacity (call after the last push: then obs.cols() == size())
   void shrink();
   /// number of episodes (distinct episode ids)

@@ -1,12 +1,12 @@
 // rcfd_core: the policy part of a model bundle: channel names, normalisation, the actor's kind.
 #pragma once
 
-#include "rcfd_core/data/bundle.h"
-
 #include <functional>
 #include <map>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/data/bundle.h"
 
 namespace rcfd {
 
@@ -32,6 +32,7 @@ void save_policy_bundle(const std::string& path, const PolicyMeta& meta, const P
 /// Reads and checks the policy metadata of a bundle (kind, env, channel names, normalisation);
 /// refuses one whose observation channels differ from `expected_obs_names` (when given), listing
 /// the mismatch.
-PolicyMeta read_policy_meta(const Bundle& b, const std::string& path, const std::vector<std::string>& expected_obs_names);
+PolicyMeta read_policy_meta(const Bundle& b, const std::string& path,
+                            const std::vector<std::string>& expected_obs_names);
 
 }  // namespace rcfd

@@ -5,12 +5,12 @@
 // 1000-step time limit. The MJCF models live in config/mjcf/ and are compiled into the library.
 #pragma once
 
-#include "rcfd_core/autodiff/tensor.h"
-
 #include <array>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/autodiff/tensor.h"
 
 struct mjModel_;
 struct mjData_;

@@ -1,9 +1,9 @@
 // rcfd_core: policy evaluation in the MuJoCo environments (returns and D4RL-normalised scores).
 #pragma once
 
-#include "rcfd_core/env/env.h"
-
 #include <functional>
+
+#include "rcfd_core/env/env.h"
 
 namespace rcfd {
 

@@ -5,11 +5,11 @@
 // allocation-free single-sample infer() path for the runtime.
 #pragma once
 
-#include "rcfd_core/autodiff/tape.h"
-
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "rcfd_core/autodiff/tape.h"
 
 namespace rcfd {
 
@@ -32,7 +32,12 @@ struct LinearInit {
   double bias_value = 0.0;
   static LinearInit torch_default() { return {}; }
   static LinearInit uniform(double bound) { return {Kind::kUniform, bound, false, 0.0}; }
-  LinearInit with_constant_bias(double v) const { LinearInit i = *this; i.constant_bias = true; i.bias_value = v; return i; }
+  LinearInit with_constant_bias(double v) const {
+    LinearInit i = *this;
+    i.constant_bias = true;
+    i.bias_value = v;
+    return i;
+  }
 };
 
 /// y = W x + b for `members` independent copies stacked along the rows (members = 1: plain layer).

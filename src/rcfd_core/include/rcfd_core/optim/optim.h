@@ -1,9 +1,9 @@
 // rcfd_core: optimisers, gradient clipping, learning-rate schedules and target-network updates.
 #pragma once
 
-#include "rcfd_core/nn/layers.h"
-
 #include <vector>
+
+#include "rcfd_core/nn/layers.h"
 
 namespace rcfd {
 

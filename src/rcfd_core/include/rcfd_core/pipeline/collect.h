@@ -2,13 +2,13 @@
 // (D4RL's "medium-replay" recipe: the replay buffer of an agent trained to medium performance).
 #pragma once
 
-#include "rcfd_core/data/dataset.h"
-#include "rcfd_core/env/env.h"
-#include "rcfd_core/algorithms/sac.h"
-
 #include <atomic>
 #include <functional>
 #include <memory>
+
+#include "rcfd_core/algorithms/sac.h"
+#include "rcfd_core/data/dataset.h"
+#include "rcfd_core/env/env.h"
 
 namespace rcfd {
 
@@ -22,7 +22,7 @@ struct CollectConfig {
   int64_t eval_every = 5000;
   int eval_episodes = 5;
   uint64_t seed = 0;
-  SacConfig sac;  // obs_dim/act_dim are filled from the environment
+  SacConfig sac;                            // obs_dim/act_dim are filled from the environment
   const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT): finish now, keep what was collected
 };
 

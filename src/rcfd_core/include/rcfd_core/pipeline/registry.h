@@ -3,12 +3,12 @@
 // how to build it (with an optional data stage, RCFD's diagnosis and repair of the log).
 #pragma once
 
-#include "rcfd_core/algorithms/offline.h"
-#include "rcfd_core/data/dataset.h"
-
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/algorithms/offline.h"
+#include "rcfd_core/data/dataset.h"
 
 namespace rcfd {
 

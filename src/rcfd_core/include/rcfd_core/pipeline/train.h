@@ -2,20 +2,20 @@
 // in-process evaluation, a CSV log, checkpoints and exact resume.
 #pragma once
 
+#include <atomic>
+#include <functional>
+#include <limits>
+#include <map>
+#include <string>
+
 #include "rcfd_core/algorithms/bc.h"
 #include "rcfd_core/algorithms/cql.h"
 #include "rcfd_core/algorithms/edac.h"
 #include "rcfd_core/algorithms/iql.h"
 #include "rcfd_core/data/corrupt.h"
 #include "rcfd_core/data/dataset.h"
-#include "rcfd_core/rcfd/rcfd.h"
 #include "rcfd_core/rcfd/gcan_training.h"
-
-#include <atomic>
-#include <functional>
-#include <limits>
-#include <map>
-#include <string>
+#include "rcfd_core/rcfd/rcfd.h"
 
 namespace rcfd {
 
@@ -27,22 +27,22 @@ struct TrainOptions {
   bool normalize_obs = false;
   int64_t eval_every = 10000;  // 0 = only at the end
   int eval_episodes = 10;
-  uint64_t eval_seed = 42;     // every evaluation starts from the same initial states
+  uint64_t eval_seed = 42;  // every evaluation starts from the same initial states
   int64_t checkpoint_every = 10000;
   int64_t log_every = 1000;
-  std::string run_dir;         // resolved config, log.csv, checkpoint.rcfd
+  std::string run_dir;  // resolved config, log.csv, checkpoint.rcfd
   bool resume = false;
-  IqlConfig iql;               // iql and riql (obs/act dims filled from the data)
+  IqlConfig iql;  // iql and riql (obs/act dims filled from the data)
   BcConfig bc;
   EdacConfig edac;
   CqlConfig cql;
-  RcfdConfig rcfd;             // rcfd (its iql part is the value learning)
+  RcfdConfig rcfd;  // rcfd (its iql part is the value learning)
   /// rcfd: ground truth of the corruption (from the bag's CorruptionRecords), for the repair
   /// report only; never used in training
   const std::vector<CorruptionEntry>* truth = nullptr;
   std::function<void(const std::string&)> message;  // stage notes (GCAN training, repair)
-  std::string config_text;     // the resolved configuration, written to run_dir/config.yaml
-  const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT): checkpoint now and return
+  std::string config_text;                          // the resolved configuration, written to run_dir/config.yaml
+  const std::atomic<bool>* stop = nullptr;          // set (e.g. by SIGINT): checkpoint now and return
 };
 
 /// Reads `config/<robot>.yaml`: the `train` section and the section named after the algorithm.
@@ -62,7 +62,7 @@ struct TrainResult {
   double seconds = 0, steps_per_s = 0;
   double final_return = 0, final_normalized = 0;  // RCFD: as served, through the runtime's repair
   double final_unrepaired_normalized = std::numeric_limits<double>::quiet_NaN();  // RCFD with GCAN: repair off
-  std::vector<std::pair<int64_t, double>> eval_curve;  // (step, normalised score)
+  std::vector<std::pair<int64_t, double>> eval_curve;                             // (step, normalised score)
   int64_t resumed_from = 0;
   bool interrupted = false;  // stopped early; the checkpoint holds the last step (resume with --resume)
   std::string repair_json;   // rcfd with GCAN: what the offline repair found and changed

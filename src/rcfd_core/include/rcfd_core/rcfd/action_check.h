@@ -14,10 +14,10 @@
 // recall minus false-alarm rate is used.
 #pragma once
 
-#include "rcfd_core/data/dataset.h"
-
 #include <cstdint>
 #include <vector>
+
+#include "rcfd_core/data/dataset.h"
 
 namespace rcfd {
 
@@ -25,12 +25,12 @@ class EpisodeIndex;
 class Gcan;
 
 struct ActionCheck {
-  VecF s_mean, s_std, d_std;     // per observation channel
-  MatF weights;                  // features x act_dim
-  VecF a_lo, a_hi;               // per action channel: the log's range (repairs are clipped to it)
-  VecF median, threshold, low;   // per action channel, on |a^ - a|
+  VecF s_mean, s_std, d_std;    // per observation channel
+  MatF weights;                 // features x act_dim
+  VecF a_lo, a_hi;              // per action channel: the log's range (repairs are clipped to it)
+  VecF median, threshold, low;  // per action channel, on |a^ - a|
   double check_recall = 0, check_false_alarm = 0, gcan_recall = 0, gcan_false_alarm = 0;  // held-out
-  bool used = false;             // replaces the GCAN's action diagnosis offline
+  bool used = false;  // replaces the GCAN's action diagnosis offline
   bool empty() const { return weights.size() == 0; }
   int obs_dim() const { return static_cast<int>(s_mean.size()); }
   static int feature_count(int obs_dim) { return 1 + 2 * obs_dim + obs_dim * (2 * obs_dim + 1); }
@@ -38,7 +38,8 @@ struct ActionCheck {
   void predict(const float* s, const float* s_next, VecF& f, VecF& a_hat) const;
   /// Flags (0/1 per action channel) of a transition with logged action a; returns whether any
   /// channel is over its threshold; a_hat and the per-channel repair flags are left for the caller.
-  bool check(const float* s, const float* s_next, const float* a, VecF& f, VecF& a_hat, std::vector<uint8_t>& repair) const;
+  bool check(const float* s, const float* s_next, const float* a, VecF& f, VecF& a_hat,
+             std::vector<uint8_t>& repair) const;
 };
 
 /// Fits g.action_check on the training transitions fit_idx and calibrates it on the held-out ones,

@@ -10,9 +10,9 @@
 // from the lower half only, which corruption (always in the upper tail) barely moves.
 #pragma once
 
-#include "rcfd_core/data/dataset.h"
-
 #include <vector>
+
+#include "rcfd_core/data/dataset.h"
 
 namespace rcfd {
 

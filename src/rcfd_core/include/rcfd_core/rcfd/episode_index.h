@@ -7,10 +7,10 @@
 // two copies differ, so copies that agree bit for bit certify the state clean.
 #pragma once
 
-#include "rcfd_core/data/dataset.h"
-
 #include <cstdint>
 #include <vector>
+
+#include "rcfd_core/data/dataset.h"
 
 namespace rcfd {
 

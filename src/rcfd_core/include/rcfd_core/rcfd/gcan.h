@@ -40,24 +40,24 @@
 // of one of its transitions (transition_graph.h); the constants in constants.h.
 #pragma once
 
-#include "rcfd_core/nn/layers.h"
-#include "rcfd_core/rcfd/action_check.h"
-#include "rcfd_core/rcfd/constants.h"
-
 #include <map>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/nn/layers.h"
+#include "rcfd_core/rcfd/action_check.h"
+#include "rcfd_core/rcfd/constants.h"
 
 namespace rcfd {
 
 class Bundle;
 
 struct GcanConfig {
-  int window = 3;       // values per node: now and window - 1 previous steps
-  int embed = 32;       // node embedding size
+  int window = 3;  // values per node: now and window - 1 previous steps
+  int embed = 32;  // node embedding size
   int heads = 2;
   int key_dim = 8;
-  int hidden = 64;      // hidden units of the output MLP
+  int hidden = 64;  // hidden units of the output MLP
   double lr = 1e-3;
   int64_t steps = 4000;
   int batch = 128;
@@ -66,10 +66,10 @@ struct GcanConfig {
   double lambda_sparse = 1e-3;
   double lambda_prior = 1e-2;
   double prior_alpha = 4.0, prior_beta = 1.0;  // Beta prior on the edges known to exist
-  double sender_drop = 0.6;   // probability that a training sample hides observation senders
-  double edge_weight = 0.5;   // weight of the attention-deviation score
-  double false_alarm = 0.02;  // per observation, on clean held-out data
-  double holdout = 0.1;       // fraction of episodes held out for statistics and calibration
+  double sender_drop = 0.6;                    // probability that a training sample hides observation senders
+  double edge_weight = 0.5;                    // weight of the attention-deviation score
+  double false_alarm = 0.02;                   // per observation, on clean held-out data
+  double holdout = 0.1;                        // fraction of episodes held out for statistics and calibration
 };
 
 /// One channel's calibration.

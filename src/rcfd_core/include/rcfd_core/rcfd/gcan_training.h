@@ -8,15 +8,14 @@
 // repair (gcan.h).
 #pragma once
 
-#include "rcfd_core/rcfd/gcan.h"
-
-#include "rcfd_core/data/dataset.h"
-
 #include <atomic>
 #include <cstdint>
 #include <functional>
 #include <utility>
 #include <vector>
+
+#include "rcfd_core/data/dataset.h"
+#include "rcfd_core/rcfd/gcan.h"
 
 namespace rcfd {
 
@@ -24,17 +23,16 @@ struct GcanTrainReport {
   int64_t steps = 0;
   double seconds = 0, final_loss = 0, final_pred_loss = 0, dag = 0;
   size_t calibration_samples = 0;
-  size_t train_certified = 0;  // > 0: trained on this many transitions certified clean by duplicates
-  bool calibration_clean = false;  // calibrated on transitions whose two copies of the state agree
-  double action_check_r2 = 0;      // held-out R^2 of the inverse-dynamics prediction, mean over channels
+  size_t train_certified = 0;                     // > 0: trained on this many transitions certified clean by duplicates
+  bool calibration_clean = false;                 // calibrated on transitions whose two copies of the state agree
+  double action_check_r2 = 0;                     // held-out R^2 of the inverse-dynamics prediction, mean over channels
   std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
 };
 
 /// Trains a GCAN on a dataset (its own robust per-channel normalisation), then computes its
 /// held-out statistics, thresholds and repair weights. progress(step, loss) is called every 100
 /// steps and at the last; a set *stop ends training early (the calibration still runs).
-Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed,
-                GcanTrainReport* report = nullptr, const std::function<void(int64_t, double)>& progress = {},
-                const std::atomic<bool>* stop = nullptr);
+Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrainReport* report = nullptr,
+                const std::function<void(int64_t, double)>& progress = {}, const std::atomic<bool>* stop = nullptr);
 
 }  // namespace rcfd

@@ -28,16 +28,16 @@
 // perturbation = false (l_cause = l_contrastive = 0), gcan = false (no diagnosis or repair).
 #pragma once
 
-#include "rcfd_core/rcfd/gcan.h"
-#include "rcfd_core/algorithms/iql.h"
-
 #include <memory>
+
+#include "rcfd_core/algorithms/iql.h"
+#include "rcfd_core/rcfd/gcan.h"
 
 namespace rcfd {
 
 struct RcfdConfig {
-  IqlConfig iql;  // value learning (its actor is not trained)
-  int latent = 8;                       // size of c and of n
+  IqlConfig iql;   // value learning (its actor is not trained)
+  int latent = 8;  // size of c and of n
   std::vector<int> encoder_hidden = {128, 128};
   std::vector<int> decoder_hidden = {128, 128};
   std::vector<int> actor_hidden = {256, 256};
@@ -46,9 +46,9 @@ struct RcfdConfig {
   double kl_weight = 0.1;
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
-  bool duplicates = true;  // offline repair uses the two logged copies of each state (gcan.h)
+  bool duplicates = true;    // offline repair uses the two logged copies of each state (gcan.h)
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
-  GcanConfig gcan_cfg;  // includes lambda_consistency
+  GcanConfig gcan_cfg;       // includes lambda_consistency
 };
 
 /// The CausalVAE encoder, SCM layer and decoder.
@@ -95,7 +95,7 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   const char* name() const override { return "rcfd"; }
   std::map<std::string, double> update(const Batch& b) override;
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
-  ParamList actor_params() override;   // encoder, SCM, decoder and actor
+  ParamList actor_params() override;  // encoder, SCM, decoder and actor
   ParamList state_params() override;
   std::vector<Adam*> optimizers() override;
   int64_t steps() const override { return iql_.steps(); }

@@ -3,16 +3,17 @@
 // report in repair_metrics.h.
 #pragma once
 
+#include <vector>
+
 #include "rcfd_core/data/corrupt.h"
 #include "rcfd_core/data/dataset.h"
 #include "rcfd_core/rcfd/gcan.h"
 #include "rcfd_core/rcfd/repair_metrics.h"
 
-#include <vector>
-
 namespace rcfd {
 
-/// Diagnoses and repairs a dataset in episode order, returning the repaired copy. With `truth`, fills precision/recall/F1 and repair errors.
+/// Diagnoses and repairs a dataset in episode order, returning the repaired copy. With `truth`, fills
+/// precision/recall/F1 and repair errors.
 ///
 /// duplicates: a transition log stores every state twice, as one transition's next observation
 /// and the next transition's observation. Two copies that agree bit for bit are clean (random or

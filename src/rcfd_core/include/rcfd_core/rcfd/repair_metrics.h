@@ -3,12 +3,12 @@
 // F1 and its repair error.
 #pragma once
 
-#include "rcfd_core/data/corrupt.h"
-#include "rcfd_core/data/dataset.h"
-
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/data/corrupt.h"
+#include "rcfd_core/data/dataset.h"
 
 namespace rcfd {
 
@@ -16,7 +16,7 @@ class Gcan;
 
 /// What a diagnosis pass found and changed, per element.
 struct DetectionCounts {
-  std::string element;      // observation, next_observation, action, reward
+  std::string element;  // observation, next_observation, action, reward
   size_t checked = 0, flagged = 0, channels_repaired = 0;
   // with ground truth
   bool has_truth = false;

@@ -15,15 +15,15 @@
 // channel that is NaN or infinite is always flagged and replaced by its prediction.
 #pragma once
 
-#include "rcfd_core/rcfd/gcan.h"
-#include "rcfd_core/data/policy_bundle.h"
-#include "rcfd_core/rcfd/rcfd.h"
-
 #include <algorithm>
-#include <memory>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/data/policy_bundle.h"
+#include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/rcfd/rcfd.h"
 
 namespace rcfd {
 
@@ -35,11 +35,11 @@ struct RuntimeState {
   // many past rows still hold a repair
   MatF past_rep;
   int past_repaired = 0;
-  int filled = 0;  // steps seen since reset
+  int filled = 0;            // steps seen since reset
   int last_action_step = 0;  // the step whose action is past_act's newest row
   MatF feats, mask;
   GcanWorkspace ws;
-  MatF feats_alt;      // the diagnosis against the repaired past (see RcfdRuntime::step)
+  MatF feats_alt;  // the diagnosis against the repaired past (see RcfdRuntime::step)
   GcanWorkspace ws_alt;
   // the last observation as received and, per channel, how many messages in a row repeated it
   // bit for bit (stuck-channel check)
@@ -56,13 +56,13 @@ struct RuntimeState {
 };
 
 struct RuntimeOutput {
-  VecF action;         // act_dim, in [-1, 1]
-  VecF scores;         // obs_dim anomaly scores (robust units; compare with thresholds)
-  VecF thresholds;     // obs_dim
+  VecF action;                 // act_dim, in [-1, 1]
+  VecF scores;                 // obs_dim anomaly scores (robust units; compare with thresholds)
+  VecF thresholds;             // obs_dim
   std::vector<uint8_t> flags;  // obs_dim, 1 = corrupted and repaired
   int flagged = 0;
-  VecF repaired;       // obs_dim, raw units
-  VecF causal;         // latent (or obs_dim without disentanglement): phi(s)
+  VecF repaired;  // obs_dim, raw units
+  VecF causal;    // latent (or obs_dim without disentanglement): phi(s)
 };
 
 /// An RCFD model bundle: encoder, SCM, decoder and policy, the GCAN with its calibration when

@@ -3,10 +3,10 @@
 // clipped to kFeatureClip.
 #pragma once
 
+#include <algorithm>
+
 #include "rcfd_core/rcfd/episode_index.h"
 #include "rcfd_core/rcfd/gcan.h"
-
-#include <algorithm>
 
 namespace rcfd {
 
@@ -26,7 +26,7 @@ inline float raw_of(const Gcan& g, int j, float v) { return v * g.scale_std(j) +
 /// row r holds the state before (obs column c_{r-1}) and the action and reward before that (column
 /// c_r), c_0 = k, c_r = idx.prev(c_{r-1}); the last row marks every current value known but the
 /// action before an episode's first state (k < 0).
-void fill_graph(const Gcan& g, const MatF& now_obs, Eigen::Index now_i, Eigen::Index k, const MatF& obs, const MatF& act,
-                const MatF& rew, const EpisodeIndex& idx, Eigen::Ref<MatF> out);
+void fill_graph(const Gcan& g, const MatF& now_obs, Eigen::Index now_i, Eigen::Index k, const MatF& obs,
+                const MatF& act, const MatF& rew, const EpisodeIndex& idx, Eigen::Ref<MatF> out);
 
 }  // namespace rcfd

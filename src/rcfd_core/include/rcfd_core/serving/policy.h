@@ -3,13 +3,13 @@
 // evaluation alike).
 #pragma once
 
-#include "rcfd_core/data/policy_bundle.h"
-#include "rcfd_core/nn/layers.h"
-#include "rcfd_core/rcfd/runtime.h"
-
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "rcfd_core/data/policy_bundle.h"
+#include "rcfd_core/nn/layers.h"
+#include "rcfd_core/rcfd/runtime.h"
 
 namespace rcfd {
 
@@ -67,9 +67,9 @@ struct CommandRules {
 };
 
 enum class CommandSource {
-  kPolicy,            // the policy's action, clipped to [-1, 1]
-  kTooManyRepaired,   // the safe command: more than max_repaired channels flagged
-  kNonFinite,         // the safe command: the policy produced NaN or Inf
+  kPolicy,           // the policy's action, clipped to [-1, 1]
+  kTooManyRepaired,  // the safe command: more than max_repaired channels flagged
+  kNonFinite,        // the safe command: the policy produced NaN or Inf
 };
 
 /// Acts on `obs` and writes the command to send into `command` (act_dim values in [-1, 1],
