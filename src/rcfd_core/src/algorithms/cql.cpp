@@ -6,15 +6,12 @@
 namespace rcfd {
 
 Cql::Cql(const CqlConfig& cfg, uint64_t seed)
-    : cfg_(cfg),
-      rng_(seed),
-      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.actor_lr, cfg.alpha_lr, cfg.target_entropy, 0.0, rng_),
-      critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, 2) {
+    : OfflineSoftActorCritic({cfg.obs_dim, cfg.act_dim, cfg.hidden, 2, cfg.actor_lr, cfg.alpha_lr, cfg.target_entropy},
+                             seed),
+      cfg_(cfg) {
   if (cfg.n_actions < 1) throw std::invalid_argument("CQL: n_actions must be >= 1");
   critics_.init(rng_, cfg.critic_lr);
 }
-
-ParamList Cql::state_params() { return soft_actor_critic_state(actor_, critics_); }
 
 std::map<std::string, double> Cql::update(const Batch& b) {
   const Eigen::Index B = b.size();
@@ -91,8 +88,6 @@ std::map<std::string, double> Cql::update(const Batch& b) {
           {"actor", t.scalar(loss_pi)},
           {"alpha", actor_.alpha()}};
 }
-
-void Cql::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
 
 MatF Cql::q_values(const MatF& obs, const MatF& act) {
   TapeF t;

@@ -9,15 +9,12 @@
 namespace rcfd {
 
 Edac::Edac(const EdacConfig& cfg, uint64_t seed)
-    : cfg_(cfg),
-      rng_(seed),
-      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, 0.0, rng_),
-      critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.num_critics) {
+    : OfflineSoftActorCritic(
+          {cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.num_critics, cfg.lr, cfg.lr, cfg.target_entropy}, seed),
+      cfg_(cfg) {
   if (cfg.num_critics < 2) throw std::invalid_argument("EDAC: num_critics must be >= 2");
   critics_.init(rng_, cfg.lr, /*edac_init=*/true);
 }
-
-ParamList Edac::state_params() { return soft_actor_critic_state(actor_, critics_); }
 
 // g_k = d Q_k / d a for every critic k, as tape ops on the weights: going down the layers,
 // g <- relu'(pre_l) . (W_{l+1}^T g), ending with the action columns of the first weight.
@@ -91,8 +88,6 @@ std::map<std::string, double> Edac::update(const Batch& b) {
           {"alpha", actor_.alpha()},
           {"entropy", -mean_logp}};
 }
-
-void Edac::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
 
 double Edac::diversity(const MatF& obs, const MatF& act, bool backward) {
   TapeF t;

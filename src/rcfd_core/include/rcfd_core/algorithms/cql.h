@@ -20,30 +20,18 @@ struct CqlConfig {
   double target_entropy = 0.0;  // 0 = -act_dim
 };
 
-class Cql : public OfflineAlgorithm {
+class Cql : public OfflineSoftActorCritic {
  public:
   Cql(const CqlConfig& cfg, uint64_t seed);
   const char* name() const override { return "cql"; }
   std::map<std::string, double> update(const Batch& b) override;
-  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
-  ParamList actor_params() override { return actor_.params(); }
-  ParamList state_params() override;
-  std::vector<Adam*> optimizers() override { return {&critics_.opt, actor_.actor_opt(), actor_.alpha_opt()}; }
-  int64_t steps() const override { return steps_; }
-  void set_steps(int64_t s) override { steps_ = s; }
-  const char* policy_kind() const override { return "tanh_gaussian"; }
-  std::vector<int> actor_hidden() const override { return cfg_.hidden; }
   /// min over the twin critics of Q(s, a), for tests
   MatF q_values(const MatF& obs, const MatF& act);
 
  private:
   CqlConfig cfg_;
-  Rng rng_;
-  SoftActor actor_;
-  SoftCritics critics_;
   TapeF tape_;
   MatF eps_next_, eps_, y_, obs_rep_, next_rep_, a_rand_, eps_cur_, eps_nxt_;
-  int64_t steps_ = 0;
 };
 
 }  // namespace rcfd

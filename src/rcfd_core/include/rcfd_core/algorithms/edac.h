@@ -22,38 +22,24 @@ struct EdacConfig {
   double target_entropy = 0.0;  // 0 = -act_dim
 };
 
-class Edac : public OfflineAlgorithm {
+class Edac : public OfflineSoftActorCritic {
  public:
   Edac(const EdacConfig& cfg, uint64_t seed);
   const char* name() const override { return "edac"; }
   std::map<std::string, double> update(const Batch& b) override;
-  /// deterministic action tanh(mean)
-  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override;
-  ParamList actor_params() override { return actor_.params(); }
-  ParamList state_params() override;
-  std::vector<Adam*> optimizers() override { return {&critics_.opt, actor_.actor_opt(), actor_.alpha_opt()}; }
-  int64_t steps() const override { return steps_; }
-  void set_steps(int64_t s) override { steps_ = s; }
-  const char* policy_kind() const override { return "tanh_gaussian"; }
-  std::vector<int> actor_hidden() const override { return cfg_.hidden; }
   /// the actor and the critics: an EDAC bundle can serve as the adversarial attacker
   Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) override;
   /// diversity term alone; with backward, its gradient is left in the critics' Param::grad
   double diversity(const MatF& obs, const MatF& act, bool backward = false);
-  SoftActor& actor() { return actor_; }
   Mlp& critics() { return critics_.q; }
   const EdacConfig& config() const { return cfg_; }
 
  private:
   Var action_gradients(TapeF& t, const std::vector<Var>& pre);
   EdacConfig cfg_;
-  Rng rng_;
-  SoftActor actor_;
-  SoftCritics critics_;
   TapeF tape_;
   MatF eps_next_, eps_, y_;
   std::vector<MatF> masks_;
-  int64_t steps_ = 0;
 };
 
 /// An EDAC agent (actor and critics) from a bundle written by `rcfd train --algo edac`.

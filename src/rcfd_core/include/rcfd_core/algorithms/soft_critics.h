@@ -4,6 +4,7 @@
 
 #include <vector>
 
+#include "rcfd_core/algorithms/offline.h"
 #include "rcfd_core/algorithms/soft_actor.h"
 #include "rcfd_core/nn/layers.h"
 #include "rcfd_core/optim/optim.h"
@@ -25,5 +26,40 @@ struct SoftCritics {
 
 /// What a soft actor-critic checkpoints: the actor, the critics, their targets and the temperature.
 ParamList soft_actor_critic_state(SoftActor& actor, SoftCritics& critics);
+
+/// The offline soft actor-critics (CQL, EDAC): a SoftActor and SoftCritics drawing from one
+/// generator, served as a tanh-Gaussian policy acting with tanh(mean). The derived class
+/// initialises the critics (critics_.init) in its constructor and writes update().
+class OfflineSoftActorCritic : public OfflineAlgorithm {
+ public:
+  struct Shape {
+    int obs_dim, act_dim;
+    std::vector<int> hidden;
+    int critics;
+    double actor_lr, alpha_lr, target_entropy;
+  };
+  OfflineSoftActorCritic(const Shape& s, uint64_t seed)
+      : rng_(seed),
+        actor_(s.obs_dim, s.act_dim, s.hidden, s.actor_lr, s.alpha_lr, s.target_entropy, 0.0, rng_),
+        critics_(s.obs_dim, s.act_dim, s.hidden, s.critics),
+        hidden_(s.hidden) {}
+  /// deterministic action tanh(mean)
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const override { actor_.act(obs, action); }
+  ParamList actor_params() override { return actor_.params(); }
+  ParamList state_params() override { return soft_actor_critic_state(actor_, critics_); }
+  std::vector<Adam*> optimizers() override { return {&critics_.opt, actor_.actor_opt(), actor_.alpha_opt()}; }
+  int64_t steps() const override { return steps_; }
+  void set_steps(int64_t s) override { steps_ = s; }
+  const char* policy_kind() const override { return "tanh_gaussian"; }
+  std::vector<int> actor_hidden() const override { return hidden_; }
+  SoftActor& actor() { return actor_; }
+
+ protected:
+  Rng rng_;
+  SoftActor actor_;
+  SoftCritics critics_;
+  std::vector<int> hidden_;
+  int64_t steps_ = 0;
+};
 
 }  // namespace rcfd
