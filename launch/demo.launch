@@ -19,7 +19,7 @@
   <arg name="fault_start" default="0" doc="s of message time before the fault starts"/>
   <arg name="fault_duration" default="0" doc="s the fault lasts (0 = forever)"/>
   <arg name="stuck_after" default="3" doc="a channel repeating its value bit for bit over this many messages is stuck (0: off)"/>
-  <arg name="latch_offsets" default="false" doc="latch persistent offsets (biased sensors; see README)"/>
+  <arg name="latch_offsets" default="false" doc="latch persistent offsets (biased sensors; see docs/ros.md)"/>
   <arg name="max_repaired" default="11" doc="more channels flagged at once gives the safe command (11 = never for Hopper: the random attack hits every channel, as rcfd eval --obs-noise does)"/>
   <arg name="output" default="" doc="JSON summary file written at the end (empty: none)"/>
   <arg name="label" default="$(eval 'repair on' if repair else 'repair off')" doc="label of the monitor's lines"/>

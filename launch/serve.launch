@@ -9,7 +9,7 @@
   <arg name="max_repaired" default="3" doc="RCFD models: more channels flagged at once gives the safe command"/>
   <arg name="repair" default="true" doc="RCFD models: false = diagnose only and act on the received values"/>
   <arg name="stuck_after" default="3" doc="RCFD models: a channel repeating its value bit for bit over this many messages is stuck (0: off)"/>
-  <arg name="latch_offsets" default="false" doc="RCFD models: latch persistent offsets (biased sensors; see README)"/>
+  <arg name="latch_offsets" default="false" doc="RCFD models: latch persistent offsets (biased sensors; see docs/ros.md)"/>
   <arg name="fault" default="none" doc="fault_injector_node between sim and policy: none (no injector), random, noise, bias, stuck, dropout, spike, delay"/>
   <arg name="fault_channels" default="[all]" doc="observation channels the fault hits, e.g. [thigh_joint/velocity], or [all]"/>
   <arg name="fault_magnitude" default="1.0" doc="in units of the channel's std (from the model); delay: messages"/>

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The corruption grid (README): for each shipped log and algorithm, the normalised score on the
+"""The corruption grid (docs/results/corruption.md): for each shipped log and algorithm, the normalised score on the
 clean log (bench/baselines.sh) and on the log corrupted one element at a time in each mode
 (bench/corruption.sh), at the same budget and training seeds, with the mean drop per mode.
 Lines that are not JSON (an interrupted run's message) are skipped; the latest run of each

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The RCFD results table (README) from bench/corruption.sh's results.jsonl: one row per robot and
+"""The RCFD results table (docs/results/rcfd.md) from bench/corruption.sh's results.jsonl: one row per robot and
 corrupted element, one column per algorithm, final normalised score (mean over seeds; the latest
 run of each robot/element/algorithm/seed counts), plus the mean row as in the paper's Table 1.
 RCFD is scored as served (through its runtime's diagnosis and repair); runs that also report the

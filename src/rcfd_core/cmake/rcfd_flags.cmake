@@ -1,5 +1,5 @@
 # Compiler flags shared by every rcfd target (also exported to rcfd_ros through CFG_EXTRAS).
-# Chosen by measurement on the 2-core AVX-512 build machine (README, "Engine speed"):
+# Chosen by measurement on the 2-core AVX-512 build machine (docs/engine.md, docs/results/engine-speed.md):
 #  -O3 -march=native: Eigen sgemm 256^3 goes from 25 GFLOP/s (SSE2 default) to 93 GFLOP/s;
 #  OpenMP on both cores: 231 GFLOP/s, on par with OpenBLAS (223), so no BLAS dependency.
 # RCFD_NATIVE=OFF builds portable x86-64 binaries (slower); RCFD_SANITIZE=ON adds ASan+UBSan;

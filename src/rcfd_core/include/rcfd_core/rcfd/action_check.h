@@ -4,7 +4,7 @@
 // The GCAN predicts an action from per-channel embeddings summed over the graph, which cannot form
 // the products of state variables that inverse dynamics needs: on the HalfCheetah log its action
 // detection reached F1 0.30 where least squares on quadratic features of (s, s' - s) reaches about
-// 0.85 (README). a_k is predicted by least squares (ridge) on [1, z, upper triangle of z z^T],
+// 0.85 (docs/rcfd.md). a_k is predicted by least squares (ridge) on [1, z, upper triangle of z z^T],
 // z = ((s_k - mean) / std, (s_{k+1} - s_k) / std_delta), fitted on the training transitions; a
 // channel is flagged when |a^ - a| exceeds a fence on the held-out residuals of certified states
 // (as the GCAN's, the spread comes from the lower half, which corruption barely moves; with a

@@ -147,7 +147,7 @@ constexpr double kActionCheckNoise = 1.0;
 /// bundle under the paper's random attack, 39 % of the clean states right after a corrupted one
 /// were flagged against 0.6 % elsewhere. Such a state is judged with its element and channel
 /// thresholds scaled by this factor (the runtime's default, RcfdRuntime::set_after_repair_factor,
-/// and the GCAN-alone offline repair); chosen on `rcfd eval --obs-noise` runs (README).
+/// and the GCAN-alone offline repair); chosen on `rcfd eval --obs-noise` runs (docs/rcfd.md).
 constexpr float kAfterRepairThresholdFactor = 2.0f;
 
 /// The smallest threshold factor RcfdRuntime::set_after_repair_factor accepts.
