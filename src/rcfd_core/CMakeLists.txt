@@ -50,6 +50,7 @@ add_library(rcfd_core
   src/env/eval.cpp
   # algorithms: offline and online RL
   src/algorithms/iql.cpp
+  src/algorithms/offline.cpp
   src/algorithms/bc.cpp
   src/algorithms/sac.cpp
   src/algorithms/soft_actor.cpp

@@ -12,27 +12,6 @@ namespace rcfd {
 
 namespace {
 
-// a uniform minibatch of everything recorded so far
-void sample_minibatch(const Dataset& D, Rng& rng, Batch& b) {
-  const auto n = static_cast<uint64_t>(D.size());
-  for (Eigen::Index j = 0; j < b.size(); ++j) {
-    const auto i = static_cast<Eigen::Index>(rng.index(n));
-    b.obs.col(j) = D.obs.col(i);
-    b.next_obs.col(j) = D.next_obs.col(i);
-    b.act.col(j) = D.act.col(i);
-    b.rew(0, j) = D.rew(0, i);
-    b.done(0, j) = D.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
-  }
-}
-
-void size_batch(Batch& b, int obs_dim, int act_dim, int batch) {
-  b.obs.resize(obs_dim, batch);
-  b.next_obs.resize(obs_dim, batch);
-  b.act.resize(act_dim, batch);
-  b.rew.resize(1, batch);
-  b.done.resize(1, batch);
-}
-
 // the deterministic policy's mean return
 double evaluate_agent(MujocoEnv& eval_env, const Sac& sac, const CollectConfig& cfg) {
   const EvalResult er = evaluate(
@@ -78,7 +57,7 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
   double ep_ret = 0;
   std::deque<double> recent;
   Batch b;
-  size_batch(b, env.obs_dim(), env.act_dim(), cfg.batch);
+  b.resize(env.obs_dim(), env.act_dim(), cfg.batch);
   CollectProgress pg;
   pg.max_steps = cfg.max_steps;
   const auto t0 = std::chrono::steady_clock::now();
@@ -110,7 +89,7 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
     }
     // one gradient step per environment step on a uniform minibatch of everything seen so far
     if (t >= cfg.update_after) {
-      sample_minibatch(D, rng, b);
+      sample_batch(D.obs, D.next_obs, D, rng, b);  // everything seen so far
       pg.losses = sac.update(b);
     }
     const bool eval_now = cfg.eval_every > 0 && t % cfg.eval_every == 0 && t > cfg.start_steps;

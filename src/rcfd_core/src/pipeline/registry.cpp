@@ -44,17 +44,20 @@ void iql_keys(ConfigSection& s, IqlConfig& c, const char* lr_key) {
 
 void no_defaults(TrainOptions&) {}
 
+// an algorithm whose config only needs the log's dimensions filled in
+template <typename Algo, typename Config>
+AlgorithmSetup make_sized(Config c, const Dataset& d, const TrainOptions& o) {
+  c.obs_dim = d.obs_dim();
+  c.act_dim = d.act_dim();
+  return {std::make_unique<Algo>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
+}
+
 // ---- bc ----
 void bc_section(ConfigSection& s, TrainOptions& o) {
   s.key("hidden", o.bc.hidden);
   s.key("lr", o.bc.lr);
 }
-AlgorithmSetup bc_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
-  BcConfig c = o.bc;
-  c.obs_dim = d.obs_dim();
-  c.act_dim = d.act_dim();
-  return {std::make_unique<Bc>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
-}
+AlgorithmSetup bc_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return make_sized<Bc>(o.bc, d, o); }
 
 // ---- iql, riql ----
 void iql_section(ConfigSection& s, TrainOptions& o) { iql_keys(s, o.iql, "lr"); }
@@ -88,12 +91,7 @@ void cql_section(ConfigSection& s, TrainOptions& o) {
   s.key("n_actions", o.cql.n_actions);
   s.key("temperature", o.cql.temperature);
 }
-AlgorithmSetup cql_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
-  CqlConfig c = o.cql;
-  c.obs_dim = d.obs_dim();
-  c.act_dim = d.act_dim();
-  return {std::make_unique<Cql>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
-}
+AlgorithmSetup cql_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return make_sized<Cql>(o.cql, d, o); }
 
 // ---- edac ----
 void edac_section(ConfigSection& s, TrainOptions& o) {
@@ -103,10 +101,7 @@ void edac_section(ConfigSection& s, TrainOptions& o) {
   s.key("eta", o.edac.eta);
 }
 AlgorithmSetup edac_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
-  EdacConfig c = o.edac;
-  c.obs_dim = d.obs_dim();
-  c.act_dim = d.act_dim();
-  return {std::make_unique<Edac>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm)), nullptr};
+  return make_sized<Edac>(o.edac, d, o);
 }
 
 // ---- rcfd ----

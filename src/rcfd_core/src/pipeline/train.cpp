@@ -143,7 +143,6 @@ class Run {
  private:
   const Dataset& data() const { return prepared_ ? *prepared_ : log_; }
   void resume();
-  void fill_batch(Batch& b);
   EvalResult evaluate_now(int64_t step);
   void log_row(const TrainProgress& pg, double secs);
   void checkpoint(int64_t step) {
@@ -170,19 +169,6 @@ void Run::resume() {
   start_ = load_checkpoint(ckpt_, *algo_, rng_);
   res_.resumed_from = start_;
   kept_rows_ = log_rows_until(csv_path_, start_);
-}
-
-void Run::fill_batch(Batch& b) {
-  const Dataset& d = data();
-  const auto n = static_cast<uint64_t>(log_.size());
-  for (Eigen::Index j = 0; j < b.size(); ++j) {
-    const auto i = static_cast<Eigen::Index>(rng_.index(n));
-    b.obs.col(j) = obs_n_.col(i);
-    b.next_obs.col(j) = next_n_.col(i);
-    b.act.col(j) = d.act.col(i);
-    b.rew(0, j) = d.rew(0, i);
-    b.done(0, j) = log_.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
-  }
 }
 
 // Every algorithm is scored as it is served. With a diagnoser the policy is also scored on the
@@ -236,17 +222,13 @@ void Run::log_row(const TrainProgress& pg, double secs) {
 TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress) {
   resume();
   Batch b;
-  b.obs.resize(log_.obs_dim(), opt_.batch);
-  b.next_obs.resize(log_.obs_dim(), opt_.batch);
-  b.act.resize(log_.act_dim(), opt_.batch);
-  b.rew.resize(1, opt_.batch);
-  b.done.resize(1, opt_.batch);
+  b.resize(log_.obs_dim(), log_.act_dim(), opt_.batch);
   const auto t0 = std::chrono::steady_clock::now();
   auto last_report = t0;
   TrainProgress pg;
   pg.steps = opt_.steps;
   for (int64_t step = start_ + 1; step <= opt_.steps; ++step) {
-    fill_batch(b);
+    sample_batch(obs_n_, next_n_, data(), rng_, b);
     pg.losses = algo_->update(b);
     for (const auto& [k, v] : pg.losses)
       if (!std::isfinite(v))

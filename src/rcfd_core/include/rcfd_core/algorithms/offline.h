@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "rcfd_core/data/dataset.h"
 #include "rcfd_core/data/policy_bundle.h"
 #include "rcfd_core/optim/optim.h"
 
@@ -18,7 +19,18 @@ struct Batch {
   MatF next_obs;  // obs_dim x B
   MatF done;      // 1 x B, 1 = MDP terminal (not a time-limit truncation)
   Eigen::Index size() const { return obs.cols(); }
+  void resize(int obs_dim, int act_dim, Eigen::Index batch) {
+    obs.resize(obs_dim, batch);
+    next_obs.resize(obs_dim, batch);
+    act.resize(act_dim, batch);
+    rew.resize(1, batch);
+    done.resize(1, batch);
+  }
 };
+
+/// Fills b with b.size() transitions drawn uniformly (one rng.index per column): observations from
+/// obs / next_obs (the dataset's own, or a normalised copy of them), the rest from d.
+void sample_batch(const MatF& obs, const MatF& next_obs, const Dataset& d, Rng& rng, Batch& b);
 
 class OfflineAlgorithm {
  public:
