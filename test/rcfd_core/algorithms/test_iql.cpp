@@ -1,10 +1,12 @@
-// IQL: learning on a contextual bandit with a known optimal policy; bit-identical reproducibility.
+// IQL and RIQL: learning on a contextual bandit with a known optimal policy and on a chain MDP
+// whose in-sample values are known (bootstrapping); bit-identical reproducibility.
 #include <gtest/gtest.h>
 #include <rcfd_core/algorithms/iql.h>
 
 #include <cstring>
 
 #include "bandit.h"
+#include "chain.h"
 
 using namespace rcfd;
 
@@ -26,6 +28,72 @@ TEST(Iql, LearnsTheBestActionOfABandit) {
   EXPECT_LT(err, 0.08) << "mean |pi(s) - 0.5 s| over a grid";
   // Q fits the reward (terminal: no bootstrap), so its loss approaches 0
   EXPECT_LT(l.q, 5e-3);
+}
+
+namespace {
+using rcfd_test::kChainLeft;
+using rcfd_test::kChainRight;
+using rcfd_test::kChainStates;
+
+IqlConfig chain_config(double gamma) {
+  IqlConfig cfg;
+  cfg.obs_dim = rcfd_test::kChainObs;
+  cfg.act_dim = 1;
+  cfg.hidden = {64, 64};
+  cfg.gamma = gamma;
+  cfg.beta = 10.0;
+  cfg.lr = 1e-3;
+  cfg.actor_lr_steps = 4000;
+  return cfg;
+}
+
+// trains on the chain, then checks the action at every state and Q and V against the fixed point
+// of IQL's expectile backup (chain.h)
+// (value_tol: how far V may sit from the fixed point, which assumes Q a perfect step at a = 0)
+void expect_chain_learned(const IqlConfig& cfg, uint64_t seed, double value_tol = 0.05) {
+  Iql iql(cfg, seed);
+  Rng rng(seed + 100);
+  for (int i = 0; i < 4000; ++i) iql.update(rcfd_test::chain_batch(rng, 256));
+  const auto want = rcfd_test::chain_values(cfg.gamma, cfg.expectile);
+  VecF a(1);
+  for (int k = 0; k < kChainStates; ++k) {
+    const MatF o = rcfd_test::chain_obs(k);
+    iql.act(o.col(0), a);
+    const bool right = want.q_right[k] > want.q_left[k];
+    EXPECT_GT(right ? a(0) : -a(0), 0.1f) << "state " << k << ": pi = " << a(0);
+    const double q_r = iql.q_values(o, MatF::Constant(1, 1, kChainRight))(0, 0);
+    const double q_l = iql.q_values(o, MatF::Constant(1, 1, kChainLeft))(0, 0);
+    EXPECT_NEAR(q_r, want.q_right[k], 0.05) << "Q(" << k << ", right)";
+    EXPECT_NEAR(q_l, want.q_left[k], 0.05) << "Q(" << k << ", left)";
+    EXPECT_NEAR(iql.values(o)(0, 0), want.v[k], value_tol) << "V(" << k << ")";
+  }
+}
+}  // namespace
+
+TEST(Iql, BootstrapsTheChainToItsExpectileValues) {
+  // gamma = 0.7: moving right pays off two steps later, and Q, V reach the backup's fixed point
+  expect_chain_learned(chain_config(0.7), 0);
+}
+
+TEST(Iql, WithoutDiscountedFutureTheChainsBestActionFlips) {
+  // gamma = 0: only the immediate cost of moving right counts, so left wins at states 0 and 1
+  const auto want = rcfd_test::chain_values(0.0, 0.7);
+  ASSERT_LT(want.q_right[0], want.q_left[0]);
+  // V(2) is the expectile of rewards 1 and 0 either side of a = 0, where the network's Q blurs
+  // the step (measured 0.650 against 0.7)
+  expect_chain_learned(chain_config(0.0), 1, 0.08);
+}
+
+TEST(Riql, BootstrapsTheChainToItsExpectileValues) {
+  // RIQL's value learning (5 critics, Huber TD loss, quantile 0.25 of the ensemble, clipped
+  // targets): on clean data its fixed point is IQL's
+  IqlConfig cfg = chain_config(0.7);
+  cfg.num_critics = 5;
+  cfg.huber_sigma = 1.0;
+  cfg.quantile = 0.25;
+  cfg.clip_target = true;
+  cfg.edac_init = true;
+  expect_chain_learned(cfg, 2);
 }
 
 TEST(Iql, SameSeedIsBitIdentical) {

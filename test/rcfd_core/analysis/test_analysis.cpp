@@ -24,3 +24,60 @@ TEST(Analysis, KdeMutualInformationOfKnownGaussians) {
   EXPECT_LT(std::abs(ind.mi), 0.08);
   EXPECT_LT(ind.mi, dep.mi - 0.3);
 }
+
+namespace {
+// N samples of d independent pairs (x_k, y_k), each a standard bivariate Gaussian with correlation
+// rho: I(x; y) = -0.5 d log(1 - rho^2)
+void correlated_pairs(int d, int N, double rho, uint64_t seed, MatD& x, MatD& y) {
+  Rng rng(seed);
+  x.resize(d, N);
+  y.resize(d, N);
+  for (int i = 0; i < N; ++i)
+    for (int k = 0; k < d; ++k) {
+      x(k, i) = rng.normal();
+      y(k, i) = rho * x(k, i) + std::sqrt(1 - rho * rho) * rng.normal();
+    }
+}
+double gaussian_mi(int d, double rho) { return -0.5 * d * std::log(1 - rho * rho); }
+}  // namespace
+
+TEST(Analysis, KdeAtThePapersSampleSizeSeparatesDependenceFromIndependence) {
+  // the paper's setting: N = 100 pairs, 500 bootstrap resamples; in one dimension the estimate
+  // lies near the truth, and the CI of independent features covers 0
+  MatD x, y;
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    correlated_pairs(1, 100, 0.0, seed, x, y);
+    const auto ind = kde_mutual_information(x, y, 500, seed);
+    EXPECT_LT(std::abs(ind.mi), 0.1) << "seed " << seed;
+    EXPECT_LT(ind.ci_low, 0.05) << "seed " << seed;
+    correlated_pairs(1, 100, 0.8, seed, x, y);
+    const auto dep = kde_mutual_information(x, y, 500, seed);
+    EXPECT_NEAR(dep.mi, gaussian_mi(1, 0.8), 0.2) << "seed " << seed;
+    EXPECT_GT(dep.ci_low, ind.ci_high) << "seed " << seed;
+  }
+}
+
+TEST(Analysis, KsgRecoversTheMutualInformationOfCorrelatedGaussians) {
+  MatD x, y;
+  correlated_pairs(1, 500, 0.0, 7, x, y);
+  EXPECT_LT(std::abs(ksg_mutual_information(x, y)), 0.05);
+  correlated_pairs(1, 500, 0.8, 7, x, y);
+  EXPECT_NEAR(ksg_mutual_information(x, y), gaussian_mi(1, 0.8), 0.08);
+  // two independent pairs, each with rho = 0.6: I = 2 x 0.223 nats
+  correlated_pairs(2, 2000, 0.6, 8, x, y);
+  EXPECT_NEAR(ksg_mutual_information(x, y), gaussian_mi(2, 0.6), 0.05);
+  // four pairs (8 joint dimensions): biased low, as Kraskov et al. report for growing dimension
+  // (0.65 of 0.89 nats at N = 500, 0.76 at N = 2000), but well clear of independence
+  correlated_pairs(4, 500, 0.6, 8, x, y);
+  const double four = ksg_mutual_information(x, y);
+  EXPECT_GT(four, 0.6 * gaussian_mi(4, 0.6));
+  EXPECT_LT(four, gaussian_mi(4, 0.6) + 0.05);
+  correlated_pairs(4, 500, 0.0, 8, x, y);
+  EXPECT_LT(std::abs(ksg_mutual_information(x, y)), 0.08);
+  // invariant to a monotone rescaling of either variable (it ranks neighbours)
+  correlated_pairs(1, 300, 0.8, 9, x, y);
+  const double base = ksg_mutual_information(x, y);
+  EXPECT_NEAR(ksg_mutual_information(3.0 * x, y), base, 1e-6);
+  EXPECT_THROW(ksg_mutual_information(x, y, 300), std::invalid_argument);
+  EXPECT_THROW(ksg_mutual_information(x, MatD(1, 10)), std::invalid_argument);
+}

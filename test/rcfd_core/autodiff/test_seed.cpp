@@ -29,7 +29,9 @@ TEST(DeriveSeed, TheStreamsOfOneRunAreDistinct) {
   expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kCollectAgent, SeedPurpose::kCollectEpisodes,
                    SeedPurpose::kCollectEvaluation},
                   "collection");
-  expect_distinct({SeedPurpose::kAnalyzeStates, SeedPurpose::kAnalyzeBootstrap, SeedPurpose::kAnalyzeTsne}, "analysis");
+  expect_distinct({SeedPurpose::kAnalyzeStates, SeedPurpose::kAnalyzeBootstrap, SeedPurpose::kAnalyzeTsne,
+                   SeedPurpose::kAnalyzeKsgStates},
+                  "analysis");
 }
 
 TEST(DeriveSeed, IsAFunctionOfTheRunSeed) {

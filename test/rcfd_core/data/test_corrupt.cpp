@@ -140,3 +140,76 @@ TEST(Corrupt, AdversarialStaysInTheBoxAndLowersTheAttackersQ) {
   EXPECT_THROW(corrupt_dataset(clean, o, nullptr), std::invalid_argument);
   EXPECT_THROW(parse_elements("obs,velocity"), std::invalid_argument);
 }
+
+namespace {
+// a log whose transitions chain as a robot's do: next_obs[i] is obs[i + 1] within an episode of 50
+Dataset chained(int n, uint64_t seed) {
+  Dataset d;
+  d.info.env = "hopper";
+  Rng rng(seed);
+  VecF o(4), a(2), o2(4);
+  rng.fill_normal(o, 0, 2);
+  for (int i = 0; i < n; ++i) {
+    rng.fill_uniform(a, -1, 1);
+    rng.fill_normal(o2, 0, 2);
+    const bool last = i % 50 == 49;
+    d.push(o, a, static_cast<float>(rng.normal()), o2, false, last, static_cast<uint32_t>(i / 50),
+           static_cast<uint32_t>(i % 50));
+    if (last)
+      rng.fill_normal(o, 0, 2);  // a new episode starts elsewhere
+    else
+      o = o2;
+  }
+  d.shrink();
+  return d;
+}
+}  // namespace
+
+TEST(Corrupt, SensorProtocolCorruptsEachReadingWhereverTheLogHoldsIt) {
+  const int n = 5000;
+  const Dataset clean = chained(n, 3);
+  for (const char* elements : {"obs", "dyn"}) {
+    SCOPED_TRACE(elements);
+    CorruptionOptions o;
+    o.elements = parse_elements(elements);
+    o.rate = 0.3;
+    o.seed = 11;
+    const CorruptionResult riql = corrupt_dataset(clean, o);
+    o.protocol = CorruptProtocol::kSensor;
+    const CorruptionResult sensor = corrupt_dataset(clean, o);
+    // the same selection and noise; RIQL's leaves every copy clean
+    ASSERT_EQ(riql.summary[0].corrupted, sensor.summary[0].corrupted);
+    EXPECT_EQ(riql.summary[0].twins, 0u);
+    const bool obs = std::string(elements) == "obs";
+    size_t expect_twins = 0, riql_mismatch = 0;
+    for (int i = 0; i + 1 < n; ++i) {
+      if (i % 50 == 49) {
+        // across an episode boundary nothing is copied
+        EXPECT_TRUE(sensor.data.obs.col(i + 1) == riql.data.obs.col(i + 1));
+        EXPECT_TRUE(sensor.data.next_obs.col(i) == riql.data.next_obs.col(i));
+        continue;
+      }
+      // within an episode the two copies of a reading always agree under the sensor protocol
+      EXPECT_TRUE(sensor.data.next_obs.col(i) == sensor.data.obs.col(i + 1)) << "transition " << i;
+      riql_mismatch += riql.data.next_obs.col(i) != riql.data.obs.col(i + 1);
+      expect_twins += obs ? sensor.data.obs.col(i + 1) != clean.obs.col(i + 1)
+                          : sensor.data.next_obs.col(i) != clean.next_obs.col(i);
+    }
+    EXPECT_EQ(sensor.summary[0].twins, expect_twins);
+    EXPECT_NEAR(static_cast<double>(expect_twins), 0.3 * n * 49 / 50, 4 * std::sqrt(n * 0.21));
+    EXPECT_EQ(riql_mismatch, expect_twins) << "RIQL's protocol leaves each corrupted reading a clean copy";
+    // one record per changed field, each matching the data
+    EXPECT_EQ(sensor.records.size(), sensor.summary[0].corrupted + sensor.summary[0].twins);
+    for (const auto& rec : sensor.records) {
+      const MatF& f = field_of(sensor.data, rec.field);
+      const MatF& c = field_of(clean, rec.field);
+      for (size_t k = 0; k < rec.dims.size(); ++k) {
+        EXPECT_EQ(f(rec.dims[k], rec.index), rec.corrupted[k]);
+        EXPECT_EQ(c(rec.dims[k], rec.index), rec.clean[k]);
+      }
+    }
+  }
+  EXPECT_EQ(parse_protocol("sensor"), CorruptProtocol::kSensor);
+  EXPECT_STREQ(protocol_name(parse_protocol("riql")), "riql");
+  EXPECT_THROW(parse_protocol("twin"), std::invalid_argument);
+}

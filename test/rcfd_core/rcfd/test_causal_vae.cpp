@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "bandit.h"
+#include "chain.h"
 
 using namespace rcfd;
 
@@ -37,17 +38,66 @@ TEST(CausalVae, DagPenaltyIsZeroExactlyForAcyclicGraphs) {
   EXPECT_GT(t.scalar(vae.dag_penalty(t)), 0.01);
 }
 
-TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
+namespace {
+// the networks of the learning tests: one action, small encoder and decoder
+RcfdConfig learning_config(int obs_dim, int latent, int64_t steps) {
   RcfdConfig cfg;
-  cfg.iql.obs_dim = 1;
+  cfg.iql.obs_dim = obs_dim;
   cfg.iql.act_dim = 1;
   cfg.iql.hidden = {64, 64};
-  cfg.iql.actor_lr_steps = 3000;
-  cfg.latent = 2;
+  cfg.iql.actor_lr_steps = steps;
+  cfg.latent = latent;
   cfg.encoder_hidden = {32};
   cfg.decoder_hidden = {32};
   cfg.actor_hidden = {64, 64};
-  RcfdAlgorithm algo(cfg, 3);
+  return cfg;
+}
+}  // namespace
+
+TEST(Rcfd, CauseLossMatchesItsHandComputedValue) {
+  // 1 - cos per column: (1, 0) vs (1, 1) gives 1 - 1/sqrt(2), (0, 2) vs (0, -3) gives 2
+  TapeF t;
+  MatF phi(2, 2), cf(2, 2);
+  phi << 1, 0, 0, 2;
+  cf << 1, 0, 1, -3;
+  EXPECT_NEAR(t.scalar(cause_loss(t, t.constant(phi), t.constant(cf))), 1.1464466, 1e-5);
+}
+
+TEST(Rcfd, InfoNceMatchesItsHandComputedValue) {
+  // anchors (1, 0), (0, 2); positives (1, 1), (0, -3); dataset negatives (2, 0), (0, 1), (-1, 0);
+  // tau = 0.5. Normalised, anchor 1 meets its positive at 1/sqrt(2) and the negatives at 1, 0, -1;
+  // anchor 2 its positive at -1 and the negatives at 0, 1, 0.
+  TapeF t;
+  MatF a(2, 2), p(2, 2), n(2, 3);
+  a << 1, 0, 0, 2;
+  p << 1, 0, 1, -3;
+  n << 2, 0, -1, 0, 1, 0;
+  // every negative in each denominator:
+  // (-log(e^1.414/(e^1.414 + e^2 + 1 + e^-2)) - log(e^-2/(e^-2 + 1 + e^2 + 1))) / 2
+  EXPECT_NEAR(t.scalar(info_nce(t, t.constant(a), t.constant(p), t.constant(n), MatF(), 0.5)), 2.6881611, 1e-4);
+  // the anchor's own copy left out: negative 1 for anchor 1, negative 2 for anchor 2
+  t.reset();
+  const MatF self = info_nce_self_exclusion(3, 2);
+  EXPECT_EQ(self(0, 0), kInfoNceExcluded);
+  EXPECT_EQ(self(1, 1), kInfoNceExcluded);
+  EXPECT_EQ(self(2, 0), 0);
+  EXPECT_NEAR(t.scalar(info_nce(t, t.constant(a), t.constant(p), t.constant(n), self, 0.5)), 1.5011844, 1e-4);
+  // a positive equal to its anchor, negatives orthogonal to it: the loss falls with the temperature
+  t.reset();
+  MatF a1(2, 1), n1(2, 2);
+  a1 << 1, 0;
+  n1 << 0, 0, 1, -1;
+  const double warm = t.scalar(info_nce(t, t.constant(a1), t.constant(a1), t.constant(n1), MatF(), 1.0));
+  EXPECT_NEAR(warm, -std::log(std::exp(1.0) / (std::exp(1.0) + 2.0)), 1e-5);
+  t.reset();
+  EXPECT_LT(t.scalar(info_nce(t, t.constant(a1), t.constant(a1), t.constant(n1), MatF(), 0.1)), warm);
+  t.reset();
+  EXPECT_THROW(info_nce(t, t.constant(a), t.constant(p), t.constant(n), MatF::Zero(2, 2), 0.5), std::invalid_argument);
+  EXPECT_THROW(info_nce(t, t.constant(a), t.constant(p), t.constant(n), MatF(), 0.0), std::invalid_argument);
+}
+
+TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
+  RcfdAlgorithm algo(learning_config(1, 2, 3000), 3);
   Rng rng(11);
   std::map<std::string, double> l;
   for (int i = 0; i < 3000; ++i) l = algo.update(rcfd_test::bandit_batch(rng, 256));
@@ -58,6 +108,29 @@ TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
     EXPECT_TRUE(std::isfinite(l[k])) << k;
   }
   EXPECT_LT(l["cause"], 0.2) << "counterfactual states keep their causal features";
+}
+
+TEST(Rcfd, BootstrapsTheChainThroughCausalFeatures) {
+  // the IQL value learning reaches its expectile fixed point on a chain MDP (chain.h), and the
+  // policy on phi(s), weighted by its advantages, moves right at every state
+  RcfdConfig cfg = learning_config(rcfd_test::kChainObs, 4, 4000);
+  cfg.iql.gamma = 0.7;
+  cfg.iql.beta = 10.0;
+  cfg.iql.lr = 1e-3;
+  cfg.lr = 1e-3;
+  RcfdAlgorithm algo(cfg, 6);
+  Rng rng(7);
+  for (int i = 0; i < 4000; ++i) algo.update(rcfd_test::chain_batch(rng, 256));
+  const auto want = rcfd_test::chain_values(cfg.iql.gamma, cfg.iql.expectile);
+  VecF a(1);
+  for (int k = 0; k < rcfd_test::kChainStates; ++k) {
+    const MatF o = rcfd_test::chain_obs(k);
+    algo.act(o.col(0), a);
+    EXPECT_GT(a(0), 0.1f) << "state " << k << ": pi = " << a(0);
+    const double q_r = algo.value_learner().q_values(o, MatF::Constant(1, 1, rcfd_test::kChainRight))(0, 0);
+    EXPECT_NEAR(q_r, want.q_right[k], 0.05) << "Q(" << k << ", right)";
+    EXPECT_NEAR(algo.value_learner().values(o)(0, 0), want.v[k], 0.05) << "V(" << k << ")";
+  }
 }
 
 TEST(Rcfd, AblationsTrainWithoutTheirParts) {

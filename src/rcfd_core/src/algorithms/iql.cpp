@@ -58,6 +58,22 @@ ParamList Iql::params() {
   return all;
 }
 
+MatF Iql::q_values(const MatF& obs, const MatF& act) {
+  if (obs.rows() != cfg_.obs_dim || act.rows() != cfg_.act_dim || obs.cols() != act.cols())
+    shape_error("IQL q_values obs/act", shape_str(cfg_.obs_dim + cfg_.act_dim, obs.cols()), obs.rows() + act.rows(),
+                act.cols());
+  TapeF t;
+  return t.value(t.quantile(q_.forward(t, t.concat_rows({t.constant(obs), t.constant(act)}), /*frozen=*/true),
+                            static_cast<Real>(cfg_.quantile)));
+}
+
+MatF Iql::values(const MatF& obs) {
+  if (obs.rows() != cfg_.obs_dim)
+    shape_error("IQL values obs", std::to_string(cfg_.obs_dim) + " rows", obs.rows(), obs.cols());
+  TapeF t;
+  return t.value(v_.forward(t, t.constant(obs), /*frozen=*/true));
+}
+
 void Iql::check_batch(const Batch& b) const {
   const Eigen::Index B = b.size();
   if (b.obs.rows() != cfg_.obs_dim)

@@ -1,4 +1,4 @@
-// rcfd_core: KDE mutual information (see analysis.h).
+// rcfd_core: KDE and KSG mutual information (see analysis.h).
 #include "rcfd_core/analysis/analysis.h"
 
 #include <algorithm>
@@ -95,6 +95,46 @@ MiResult kde_mutual_information(const MatD& c, const MatD& n, int bootstrap, uin
     r.boot_sd = std::sqrt(var / static_cast<double>(means.size()));
   }
   return r;
+}
+
+namespace {
+// psi(n) = -gamma + sum_{j < n} 1 / j for integer n >= 1
+double digamma_int(long n) {
+  double s = -0.57721566490153286;
+  for (long j = 1; j < n; ++j) s += 1.0 / static_cast<double>(j);
+  return s;
+}
+}  // namespace
+
+double ksg_mutual_information(const MatD& x, const MatD& y, int k) {
+  const Eigen::Index N = x.cols();
+  if (y.cols() != N) throw std::invalid_argument("KSG: x and y need the same number of samples");
+  if (k < 1 || N <= k) throw std::invalid_argument("KSG: need k >= 1 and more than k samples");
+  const MatD xs = standardise(x), ys = standardise(y);
+  // max-norm distances in x and in y, each pair once
+  MatD dx(N, N), dy(N, N);
+  for (Eigen::Index i = 0; i < N; ++i)
+    for (Eigen::Index j = i; j < N; ++j) {
+      dx(i, j) = dx(j, i) = (xs.col(i) - xs.col(j)).cwiseAbs().maxCoeff();
+      dy(i, j) = dy(j, i) = (ys.col(i) - ys.col(j)).cwiseAbs().maxCoeff();
+    }
+  std::vector<double> dz(static_cast<size_t>(N - 1));
+  double acc = 0;
+  for (Eigen::Index i = 0; i < N; ++i) {
+    size_t m = 0;
+    for (Eigen::Index j = 0; j < N; ++j)
+      if (j != i) dz[m++] = std::max(dx(i, j), dy(i, j));
+    std::nth_element(dz.begin(), dz.begin() + (k - 1), dz.end());
+    const double eps = dz[static_cast<size_t>(k - 1)];
+    long nx = 0, ny = 0;
+    for (Eigen::Index j = 0; j < N; ++j) {
+      if (j == i) continue;
+      nx += dx(i, j) < eps;
+      ny += dy(i, j) < eps;
+    }
+    acc += digamma_int(nx + 1) + digamma_int(ny + 1);
+  }
+  return digamma_int(k) + digamma_int(static_cast<long>(N)) - acc / static_cast<double>(N);
 }
 
 }  // namespace rcfd

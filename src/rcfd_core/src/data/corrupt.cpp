@@ -45,6 +45,14 @@ std::vector<CorruptElement> parse_elements(const std::string& list) {
   return out;
 }
 
+const char* protocol_name(CorruptProtocol p) { return p == CorruptProtocol::kSensor ? "sensor" : "riql"; }
+
+CorruptProtocol parse_protocol(const std::string& name) {
+  if (name == "riql") return CorruptProtocol::kRiql;
+  if (name == "sensor") return CorruptProtocol::kSensor;
+  throw std::invalid_argument("--protocol '" + name + "': expected riql or sensor");
+}
+
 namespace {
 const char* field_name(CorruptElement e) {
   switch (e) {
@@ -156,6 +164,34 @@ void apply_delta(MatF& field, const MatF& delta, const VecF& sd, const std::vect
   }
   if (!sel.empty()) sum.mean_abs_delta_std = abs_sum / static_cast<double>(sel.size() * static_cast<size_t>(dims));
 }
+
+// sensor protocol: the corrupted readings of obs (dyn) copied into next_obs of the transition
+// before (obs of the one after), where that transition is of the same episode and its clean copy
+// equals the clean reading; each copy recorded
+void corrupt_twins(const Dataset& clean, Dataset& d, CorruptElement e, const std::vector<uint32_t>& sel,
+                   const std::string& mode, CorruptionResult& res, ElementSummary& sum) {
+  const bool obs = e == CorruptElement::kObs;
+  const MatF& src = obs ? d.obs : d.next_obs;
+  MatF& dst = obs ? d.next_obs : d.obs;
+  const MatF& src_clean = obs ? clean.obs : clean.next_obs;
+  const MatF& dst_clean = obs ? clean.next_obs : clean.obs;
+  const auto n = static_cast<int64_t>(d.size());
+  for (uint32_t i : sel) {
+    const int64_t j = obs ? static_cast<int64_t>(i) - 1 : static_cast<int64_t>(i) + 1;
+    if (j < 0 || j >= n || d.episode[static_cast<size_t>(j)] != d.episode[i]) continue;
+    const auto ji = static_cast<Eigen::Index>(j), ii = static_cast<Eigen::Index>(i);
+    if (dst_clean.col(ji) != src_clean.col(ii)) continue;  // not the same reading
+    CorruptionEntry rec{static_cast<uint32_t>(j), obs ? "next_observation" : "observation", mode, {}, {}, {}};
+    for (Eigen::Index k = 0; k < dst.rows(); ++k) {
+      rec.dims.push_back(static_cast<uint32_t>(k));
+      rec.clean.push_back(dst_clean(k, ji));
+      rec.corrupted.push_back(src(k, ii));
+      dst(k, ji) = src(k, ii);
+    }
+    res.records.push_back(std::move(rec));
+    ++sum.twins;
+  }
+}
 }  // namespace
 
 CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& opt, Edac* attacker) {
@@ -198,6 +234,8 @@ CorruptionResult corrupt_dataset(const Dataset& clean, const CorruptionOptions& 
       delta = adversarial_delta(d, e, sel, sd, opt, *attacker, rng, sum);
     }
     apply_delta(field, delta, sd, sel, e, mode, res, sum);
+    if (opt.protocol == CorruptProtocol::kSensor && e != CorruptElement::kAct)
+      corrupt_twins(clean, d, e, sel, mode, res, sum);
     res.summary.push_back(sum);
   }
   return res;

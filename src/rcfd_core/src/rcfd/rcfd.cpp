@@ -1,6 +1,7 @@
 // rcfd_core: CausalVAE and the RCFD training step (see rcfd.h).
 #include "rcfd_core/rcfd/rcfd.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "rcfd_core/autodiff/seed.h"
@@ -71,6 +72,34 @@ void CausalVae::features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c, Ei
   enc_.infer(s, enc_out_);
   c.noalias() = inv_ * enc_out_.head(m_);
   n = enc_out_.segment(2 * m_, m_);
+}
+
+Var cause_loss(TapeF& t, Var phi, Var phi_cf) {
+  return t.mean(t.add_scalar(t.scale(t.cosine_similarity(phi, phi_cf), Real(-1)), Real(1)));
+}
+
+Var info_nce(TapeF& t, Var anchors, Var positives, Var negatives, const MatF& exclude, double temperature) {
+  const auto& a = t.value(anchors);
+  const auto& p = t.value(positives);
+  const auto& n = t.value(negatives);
+  if (p.rows() != a.rows() || p.cols() != a.cols() || n.rows() != a.rows())
+    shape_error("InfoNCE positives/negatives",
+                shape_str(a.rows(), a.cols()) + " and " + std::to_string(a.rows()) + " rows", n.rows(), n.cols());
+  if (exclude.size() != 0 && (exclude.rows() != n.cols() || exclude.cols() != a.cols()))
+    shape_error("InfoNCE exclude", shape_str(n.cols(), a.cols()), exclude.rows(), exclude.cols());
+  if (!(temperature > 0)) throw std::invalid_argument("InfoNCE: temperature must be positive");
+  Var za = t.l2_normalize(anchors), zp = t.l2_normalize(positives), zn = t.l2_normalize(negatives);
+  Var pos = t.colwise_sum(t.mul(za, zp));   // 1 x P
+  Var neg = t.matmul(t.transpose(zn), za);  // K x P
+  if (exclude.size() != 0) neg = t.add(neg, t.constant(exclude));
+  Var logits = t.scale(t.concat_rows({pos, neg}), static_cast<Real>(1.0 / temperature));
+  return t.scale(t.mean(t.slice_rows(t.log_softmax(logits), 0, 1)), Real(-1));
+}
+
+MatF info_nce_self_exclusion(Eigen::Index K, Eigen::Index P) {
+  MatF m = MatF::Zero(K, P);
+  for (Eigen::Index j = 0; j < std::min(K, P); ++j) m(j, j) = kInfoNceExcluded;
+  return m;
 }
 
 namespace {
@@ -169,12 +198,10 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
       Var s_t = vae_.decode(t, t.slice_cols(c, 0, P), n_t);
       Var phi_t = vae_.encode(t, s_t).phi;
       Var phi_s = t.slice_cols(enc.phi, 0, P);
-      l_cause = t.mean(t.add_scalar(t.scale(t.cosine_similarity(phi_s, phi_t), Real(-1)), Real(1)));
-      // InfoNCE: column j is anchor s_j, rows are the counterfactuals s~_k
-      Var z1 = t.l2_normalize(phi_s), z2 = t.l2_normalize(phi_t);
-      Var logits = t.scale(t.matmul(t.transpose(z2), z1), static_cast<Real>(1.0 / cfg_.temperature));
-      if (eye_p_.rows() != P) eye_p_ = MatF::Identity(P, P);
-      l_con = t.scale(t.mean(t.colwise_sum(t.mul(t.log_softmax(logits), t.constant(eye_p_)))), Real(-1));
+      l_cause = cause_loss(t, phi_s, phi_t);
+      // negatives: every state of the batch but the anchor itself
+      if (self_mask_.rows() != B || self_mask_.cols() != P) self_mask_ = info_nce_self_exclusion(B, P);
+      l_con = info_nce(t, phi_s, phi_t, enc.phi, self_mask_, cfg_.temperature);
       total = t.add(total, t.add(t.scale(l_cause, static_cast<Real>(cfg_.lambda_cause)),
                                  t.scale(l_con, static_cast<Real>(cfg_.lambda_contrastive))));
     }

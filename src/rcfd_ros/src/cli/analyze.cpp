@@ -66,6 +66,16 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
                              {"samples", mi.samples},
                              {"bootstrap", mi.bootstrap},
                              {"bandwidth", {{"joint", mi.h_joint}, {"c", mi.h_c}, {"n", mi.h_n}}}};
+  // the KSG estimator beside it: on the same pairs, and on ten times as many (its bias is small
+  // where the KDE's grows with the dimension)
+  rcfd::MatD c_big, n_big;
+  const int big = 10 * a.samples;
+  sample_features(rt, d, big, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeKsgStates), c_big, n_big);
+  const double ksg = rcfd::ksg_mutual_information(c, n), ksg_big = rcfd::ksg_mutual_information(c_big, n_big);
+  std::printf("mutual information I(c; n), KSG (k = 3): %.3f nats on the same %d pairs, %.3f on %d pairs\n", ksg,
+              a.samples, ksg_big, big);
+  j["mutual_information"]["ksg"] = {{"k", 3}, {"nats", ksg}, {"samples", a.samples}};
+  j["mutual_information"]["ksg_large"] = {{"k", 3}, {"nats", ksg_big}, {"samples", big}};
 }
 
 void action_check(const rcfd::ActionCheck& ac, json& j) {

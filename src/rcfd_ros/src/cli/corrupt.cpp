@@ -16,7 +16,7 @@ namespace rcfd_cli {
 namespace {
 
 struct CorruptArgs {
-  std::string in, out, elements, mode = "random", attacker, config;
+  std::string in, out, elements, mode = "random", protocol = "riql", attacker, config;
   double rate = 0.3, scale = 1.0;
   uint64_t seed = 0;
   int64_t attacker_steps = 20000;
@@ -33,6 +33,7 @@ rcfd::CorruptionOptions corruption_options(const CorruptArgs& a) {
   rcfd::CorruptionOptions opt;
   opt.elements = rcfd::parse_elements(a.elements);
   opt.adversarial = a.mode == "adversarial";
+  opt.protocol = rcfd::parse_protocol(a.protocol);
   opt.rate = a.rate;
   opt.scale = a.scale;
   opt.seed = a.seed;
@@ -66,9 +67,11 @@ void report(const rcfd::CorruptionResult& r, bool adversarial, json& j) {
   for (const auto& s : r.summary) {
     std::printf("%s: %zu transitions corrupted", s.element.c_str(), s.corrupted);
     if (s.element != "rew") std::printf(", mean |delta| %.3f std", s.mean_abs_delta_std);
+    if (s.twins > 0) std::printf(", %zu copies in the neighbouring transition with them", s.twins);
     if (adversarial && s.element != "rew") std::printf(", attacker mean Q %.2f -> %.2f", s.q_before, s.q_after);
     std::printf("\n");
-    j["elements"][s.element] = {{"corrupted", s.corrupted}, {"mean_abs_delta_std", s.mean_abs_delta_std}};
+    j["elements"][s.element] = {
+        {"corrupted", s.corrupted}, {"twins", s.twins}, {"mean_abs_delta_std", s.mean_abs_delta_std}};
     if (adversarial && s.element != "rew") {
       j["elements"][s.element]["q_before"] = s.q_before;
       j["elements"][s.element]["q_after"] = s.q_after;
@@ -93,14 +96,16 @@ int run_corrupt(const CorruptArgs& a, const std::string& cmdline) {
     if (!fs::exists(attacker_path)) train_attacker(a, clean, attacker_path, cmdline);
     attacker = rcfd::load_edac(attacker_path);
   }
-  std::fprintf(stderr, "[corrupt] %s %s corruption of %s, rate %.2f, scale %.2f, seed %llu\n", a.mode.c_str(),
-               a.elements.c_str(), a.in.c_str(), a.rate, a.scale, static_cast<unsigned long long>(a.seed));
+  std::fprintf(stderr, "[corrupt] %s %s corruption of %s (%s protocol), rate %.2f, scale %.2f, seed %llu\n",
+               a.mode.c_str(), a.elements.c_str(), a.in.c_str(), a.protocol.c_str(), a.rate, a.scale,
+               static_cast<unsigned long long>(a.seed));
   rcfd::CorruptionResult r = rcfd::corrupt_dataset(clean, opt, attacker.get());
   r.data.info.producer = clean.info.producer + " | " + cmdline;
   rcfd::MujocoEnv env(clean.info.env);
   rcfd_ros::write_transition_bag(a.out, r.data, env.dt(), "bz2", &r.records);
-  json j = {{"in", a.in},       {"out", a.out},   {"transitions", clean.size()}, {"mode", a.mode}, {"rate", a.rate},
-            {"scale", a.scale}, {"seed", a.seed}, {"records", r.records.size()}};
+  json j = {{"in", a.in},       {"out", a.out},           {"transitions", clean.size()},
+            {"mode", a.mode},   {"protocol", a.protocol}, {"rate", a.rate},
+            {"scale", a.scale}, {"seed", a.seed},         {"records", r.records.size()}};
   report(r, opt.adversarial, j);
   if (needs_attacker) j["attacker"] = attacker_path;
   std::printf("wrote %s (%zu CorruptionRecords)\n", a.out.c_str(), r.records.size());
@@ -117,6 +122,10 @@ void add_corrupt(CLI::App& app, Commands& commands) {
   cmd->add_option("--out", a->out, "corrupted bag (with CorruptionRecords)")->required();
   cmd->add_option("--element", a->elements, "obs, act, rew, dyn, comma-separated")->required();
   cmd->add_option("--mode", a->mode, "random or adversarial")->capture_default_str();
+  cmd->add_option("--protocol", a->protocol,
+                  "riql: obs and next_obs corrupted independently (RIQL's reference); sensor: a corrupted reading is "
+                  "corrupted wherever the log holds it (obs[i] and next_obs[i-1])")
+      ->capture_default_str();
   cmd->add_option("--rate", a->rate, "probability that a transition is corrupted, per element")->capture_default_str();
   cmd->add_option("--scale", a->scale, "epsilon, in units of the per-dimension std")->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed of the selection and the noise")->capture_default_str();

@@ -56,6 +56,10 @@ class Iql {
   void set_steps(int64_t s) { steps_ = s; }
   /// the advantage weights min(exp(beta adv), max_weight) of the last update (1 x B)
   const MatF& advantage_weights() const { return adv_weight_; }
+  /// the ensemble's value quantile (cfg.quantile; 0 = min) of Q(s, a) for columns of obs and act,
+  /// and V(s): what the value learning has reached (tests, analysis; allocates)
+  MatF q_values(const MatF& obs, const MatF& act);
+  MatF values(const MatF& obs);
 
  private:
   void check_batch(const Batch& b) const;

@@ -1,6 +1,7 @@
 // rcfd_core: disentanglement metrics for `rcfd analyze`: mutual information between the causal
 // features c and the non-causal features n by Gaussian kernel density estimation (RCFD section
-// 4.1: 100 state pairs, bandwidth by cross-validation, a 500-fold bootstrap confidence interval).
+// 4.1: 100 state pairs, bandwidth by cross-validation, a 500-fold bootstrap confidence interval),
+// and by the Kraskov-Stoegbauer-Grassberger k-nearest-neighbour estimator beside it.
 #pragma once
 
 #include <vector>
@@ -26,5 +27,12 @@ double kde_cv_bandwidth(const MatD& x);
 /// product-Gaussian KDE on standardised features with its own cross-validated bandwidth. The
 /// bootstrap resamples the per-pair terms (the densities stay fixed), `bootstrap` times.
 MiResult kde_mutual_information(const MatD& c, const MatD& n, int bootstrap, uint64_t seed);
+
+/// The k-nearest-neighbour estimator of Kraskov, Stoegbauer and Grassberger (2004, their first):
+/// I(x; y) = psi(k) + psi(N) - mean_i [psi(n_x(i) + 1) + psi(n_y(i) + 1)], with eps_i the max-norm
+/// distance of sample i to its k-th neighbour in the joint space and n_x(i), n_y(i) the samples
+/// strictly closer than eps_i in x and in y alone; on standardised features, in nats. Unlike the
+/// KDE it needs no bandwidth and its bias stays small as the dimension grows. N > k required.
+double ksg_mutual_information(const MatD& x, const MatD& y, int k = 3);
 
 }  // namespace rcfd

@@ -28,6 +28,7 @@ enum class SeedPurpose {
   kAnalyzeStates,         // `rcfd analyze`: the state sample
   kAnalyzeBootstrap,      // `rcfd analyze`: bootstrap resamples of the mutual information
   kAnalyzeTsne,           // `rcfd analyze`: the t-SNE export's states
+  kAnalyzeKsgStates,      // `rcfd analyze`: the larger state sample of the KSG estimate
 };
 
 inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
@@ -59,6 +60,8 @@ inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
       return seed + 1;
     case SeedPurpose::kAnalyzeTsne:
       return seed + 2;
+    case SeedPurpose::kAnalyzeKsgStates:
+      return seed + 3;
   }
   return seed;
 }

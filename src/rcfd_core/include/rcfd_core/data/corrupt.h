@@ -10,6 +10,12 @@
 // perturbation p in std units clamped to [-eps, eps], minimising the attacker's mean Q:
 // Q(s + p.std, a) for obs, Q(s, a + p.std) for act, Q(s' + p.std, pi(s' + p.std)) for dyn;
 // rew: r <- -eps r.
+// Protocols: RIQL's (kRiql) corrupts the obs and next_obs fields independently, so a corrupted
+// state usually keeps a clean copy in the neighbouring transition (obs[i] is next_obs[i - 1]).
+// The sensor-consistent protocol (kSensor) corrupts a reading wherever the log holds it: the
+// change made to obs[i] is made to next_obs[i - 1] too (dyn: next_obs[i] and obs[i + 1]), where
+// that transition is of the same episode and held the same clean values, as a faulty sensor
+// corrupts a robot's own log.
 #pragma once
 
 #include <string>
@@ -26,9 +32,15 @@ const char* element_name(CorruptElement e);
 /// "obs,act,rew,dyn" -> elements (order of application is always obs, act, rew, dyn)
 std::vector<CorruptElement> parse_elements(const std::string& list);
 
+enum class CorruptProtocol { kRiql, kSensor };
+const char* protocol_name(CorruptProtocol p);
+/// "riql" or "sensor"
+CorruptProtocol parse_protocol(const std::string& name);
+
 struct CorruptionOptions {
   std::vector<CorruptElement> elements;
   bool adversarial = false;
+  CorruptProtocol protocol = CorruptProtocol::kRiql;
   double rate = 0.3;   // probability that a transition is selected, per element
   double scale = 1.0;  // epsilon
   uint64_t seed = 0;
@@ -48,6 +60,7 @@ struct CorruptionEntry {
 struct ElementSummary {
   std::string element;
   size_t corrupted = 0;
+  size_t twins = 0;                  // sensor protocol: copies in the neighbouring transition changed too
   double mean_abs_delta_std = 0;     // mean |delta_j| / std_j over corrupted entries (obs/act/dyn)
   double q_before = 0, q_after = 0;  // adversarial: attacker's mean Q over the selected transitions
 };

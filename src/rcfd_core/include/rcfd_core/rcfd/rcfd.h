@@ -11,10 +11,11 @@
 // 3 h(A) + 0.5 h(A)^2, h(A) = tr((I + A.A/m)^m) - m (the fact sheet's code weights).
 // phi(s), the causal feature the policy and the losses use, is (I - A^T)^-1 mean(eps | s).
 //
-// Perturbation (4.2). For the first round(p B) samples of each (random) batch:
-// n~ = n + N(0, sigma^2 I), s~ = g(c, n~); L_cause = mean(1 - cos(phi(s), phi(s~)));
-// L_contrastive = InfoNCE over that sub-batch with temperature tau: the positive of s is its own
-// s~, the negatives the other counterfactual states.
+// Perturbation (4.2). For the first P = round(p B) samples of each (random) batch:
+// n~ = n + N(0, sigma^2 I), s~ = g(c, n~); L_cause = mean(1 - cos(phi(s), phi(s~))) (cause_loss);
+// L_contrastive = InfoNCE with temperature tau (info_nce): the positive of s_t is its own s~_t,
+// the negatives the batch's other states s_k, k != t, which are draws from the dataset as the
+// paper's negative set N is.
 //
 // Objective (4.4). J = L_BC + l_cause L_cause + l_contrastive L_contrastive + l_vae L_VAE, and the
 // GCAN's l_consistency L_consistency, which shares no parameter with the rest and is optimised
@@ -89,6 +90,21 @@ class CausalVae {
   mutable VecF enc_out_;
 };
 
+/// L_cause of section 4.2: mean over columns of 1 - cos(phi_j, phi_cf_j), phi and phi_cf m x P.
+Var cause_loss(TapeF& t, Var phi, Var phi_cf);
+
+/// InfoNCE of section 4.2 on L2-normalised features z = phi / ||phi||:
+///   -mean_j log( exp(z_j . z~_j / tau) / (exp(z_j . z~_j / tau) + sum_k exp(z_j . zn_k / tau)) )
+/// anchors phi(s_j) and positives phi(s~_j) m x P, negatives phi(s_k) m x K. The denominator
+/// holds the positive beside the K negatives (Oord et al.'s form, a (K + 1)-way classification,
+/// never below 0; the paper's formula writes the negatives only). exclude (K x P, or empty) is
+/// added to the negatives' similarities: 0 keeps negative k for anchor j, kInfoNceExcluded leaves
+/// it out (info_nce_self_exclusion: the anchor itself).
+Var info_nce(TapeF& t, Var anchors, Var positives, Var negatives, const MatF& exclude, double temperature);
+constexpr Real kInfoNceExcluded = Real(-1e4);  // far below any |z . z'| <= 1: exp() of it is 0
+/// K x P: kInfoNceExcluded at (j, j), 0 elsewhere (negatives are the batch, anchors its first P)
+MatF info_nce_self_exclusion(Eigen::Index K, Eigen::Index P);
+
 class RcfdAlgorithm : public OfflineAlgorithm {
  public:
   RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed);
@@ -113,6 +129,8 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) override;
   const RcfdConfig& config() const { return cfg_; }
   CausalVae& vae() { return vae_; }
+  /// the IQL value learning whose advantages weight L_BC
+  Iql& value_learner() { return iql_; }
   /// call after loading parameters (refreshes the SCM inverse)
   void refresh() { vae_.refresh(); }
 
@@ -126,7 +144,7 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   ParamList rep_params_;
   Adam opt_;
   TapeF tape_;
-  MatF xi_eps_, xi_n_, xi_pert_, eye_p_;
+  MatF xi_eps_, xi_n_, xi_pert_, self_mask_;
   mutable VecF c_;
   std::shared_ptr<const Gcan> gcan_;
 };
