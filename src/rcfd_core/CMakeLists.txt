@@ -58,6 +58,7 @@ add_library(rcfd_core
   src/algorithms/edac.cpp
   src/algorithms/cql.cpp
   # rcfd: the paper's method (CausalVAE, perturbation, GCAN, runtime)
+  src/rcfd/dag.cpp
   src/rcfd/gcan.cpp
   src/rcfd/episode_index.cpp
   src/rcfd/transition_graph.cpp
@@ -93,7 +94,7 @@ if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
   # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
   foreach(t autodiff/tape_grad autodiff/seed autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
-            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/gcan rcfd/episode_index
+            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/dag rcfd/gcan rcfd/episode_index
             rcfd/runtime serving/policy pipeline/train pipeline/collect analysis/analysis)
     get_filename_component(dir ${t} DIRECTORY)
     get_filename_component(name ${t} NAME)

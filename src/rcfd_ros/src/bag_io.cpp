@@ -71,8 +71,18 @@ void write_transition_bag(const std::string& path, const rcfd::Dataset& d, doubl
       bag.write(kTransitionTopic, t, m);
     }
     if (records) {
+      // in stamp order (a stable sort keeps each transition's records in the caller's order):
+      // rosbag reads a topic in time order, and records written out of it make every read
+      // decompress another chunk (minutes for the sensor protocol's two interleaved sequences)
+      std::vector<const rcfd::CorruptionEntry*> order;
+      order.reserve(records->size());
+      for (const auto& e : *records) order.push_back(&e);
+      std::stable_sort(order.begin(), order.end(), [](const rcfd::CorruptionEntry* a, const rcfd::CorruptionEntry* b) {
+        return a->index < b->index;
+      });
       rcfd_msgs::CorruptionRecord r;
-      for (const auto& e : *records) {
+      for (const rcfd::CorruptionEntry* ep : order) {
+        const rcfd::CorruptionEntry& e = *ep;
         if (e.index >= static_cast<uint32_t>(d.size()))
           throw std::invalid_argument("corruption record for transition " + std::to_string(e.index) + " of " +
                                       std::to_string(d.size()));

@@ -1,6 +1,7 @@
 // RCFD's CausalVAE and learning: the SCM layer and DAG penalty, RCFD learning a bandit through
 // causal features, and the ablations training without their parts.
 #include <gtest/gtest.h>
+#include <rcfd_core/rcfd/dag.h>
 #include <rcfd_core/rcfd/rcfd.h>
 
 #include <cmath>
@@ -19,7 +20,9 @@ TEST(CausalVae, ScmLayerSolvesTheLinearSem) {
   rng.fill_normal(eps);
   TapeF t;
   Var c = vae.scm(t, t.constant(eps));
-  const MatF A = vae.adjacency().value;
+  // the SCM's graph has no self-loops: the adjacency's diagonal is masked
+  ASSERT_GT(vae.adjacency().value.diagonal().cwiseAbs().maxCoeff(), 0.0f);
+  const MatF A = vae.adjacency().value.cwiseProduct(off_diagonal(4));
   const MatF expect = (MatF::Identity(4, 4) - A.transpose()).inverse() * eps;
   EXPECT_LT((t.value(c) - expect).cwiseAbs().maxCoeff(), 1e-5);
   // c = A^T c + eps holds
@@ -96,6 +99,39 @@ TEST(Rcfd, InfoNceMatchesItsHandComputedValue) {
   EXPECT_THROW(info_nce(t, t.constant(a), t.constant(p), t.constant(n), MatF(), 0.0), std::invalid_argument);
 }
 
+TEST(Rcfd, HsicSeparatesDependenceAndItsGradientRemovesIt) {
+  const int N = 128;
+  Rng rng(4);
+  MatF x(2, N), u(2, N);
+  rng.fill_normal(x);
+  rng.fill_normal(u);
+  const MatF centre = MatF::Identity(N, N) - MatF::Constant(N, N, 1.0f / N);
+  TapeF t;
+  const double ind = t.scalar(hsic(t, t.constant(x), t.constant(u), centre));
+  t.reset();
+  const MatF y = x.array().square().matrix() + 0.1f * u;  // dependent, yet uncorrelated
+  const double dep = t.scalar(hsic(t, t.constant(x), t.constant(y), centre));
+  EXPECT_GT(dep, 3 * ind);
+  EXPECT_GT(ind, 0.0);
+  // y = W x + u with W trained on HSIC alone: the dependence, and with it W, shrinks towards 0
+  ParamF w("w", 2, 2);
+  w.value << 1.0f, 0.5f, -0.8f, 1.2f;
+  Adam opt(ParamList{&w}, AdamConfig{0.01});
+  double first = 0, last = 0;
+  for (int s = 0; s < 1000; ++s) {
+    t.reset();
+    Var h = hsic(t, t.constant(x), t.add(t.matmul(t.param(w), t.constant(x)), t.constant(u)), centre);
+    (s == 0 ? first : last) = t.scalar(h);
+    t.backward(h);
+    opt.step();
+  }
+  EXPECT_LT(last, 0.1 * first);
+  // from |W| up to 1.2 to the level of the sample's own chance dependence (128 samples: 0.16)
+  EXPECT_LT(w.value.cwiseAbs().maxCoeff(), 0.25f) << w.value;
+  t.reset();
+  EXPECT_THROW(hsic(t, t.constant(x), t.constant(MatF::Zero(2, 3)), centre), std::invalid_argument);
+}
+
 TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
   RcfdAlgorithm algo(learning_config(1, 2, 3000), 3);
   Rng rng(11);
@@ -152,4 +188,17 @@ TEST(Rcfd, AblationsTrainWithoutTheirParts) {
   l = b.update(rcfd_test::bandit_batch(rng, 64));
   EXPECT_FALSE(l.count("recon"));
   EXPECT_TRUE(l.count("actor"));
+  EXPECT_FALSE(l.count("independence"));
+  // the terms beyond the paper, when weighted: the dynamics head is trained state, not served
+  cfg.disentangle = true;
+  cfg.lambda_independence = 1.0;
+  cfg.lambda_dynamics = 1.0;
+  cfg.hsic_samples = 32;
+  RcfdAlgorithm c(cfg, 1);
+  l = c.update(rcfd_test::bandit_batch(rng, 64));
+  for (const char* k : {"independence", "dynamics"}) {
+    ASSERT_TRUE(l.count(k)) << k;
+    EXPECT_TRUE(std::isfinite(l[k])) << k;
+  }
+  EXPECT_GT(c.state_params().size(), c.actor_params().size() + a.state_params().size() - a.actor_params().size());
 }

@@ -27,8 +27,11 @@ inline std::filesystem::path tmp(const std::string& name) {
   return p;
 }
 
+/// the GCAN of the tests below: trained on and calibrated with the transitions the duplicate
+/// copies certify clean (the RIQL protocol's logs, which these tests use)
 inline rcfd::GcanConfig small_gcan() {
   rcfd::GcanConfig g;
+  g.duplicates = true;
   g.embed = 32;
   g.hidden = 64;
   g.steps = 12000;

@@ -137,4 +137,20 @@ double ksg_mutual_information(const MatD& x, const MatD& y, int k) {
   return digamma_int(k) + digamma_int(static_cast<long>(N)) - acc / static_cast<double>(N);
 }
 
+double roc_auc(const std::vector<double>& scores, const std::vector<int>& labels) {
+  if (scores.size() != labels.size()) throw std::invalid_argument("ROC AUC: scores and labels differ in length");
+  double pos = 0, neg = 0, wins = 0;
+  for (size_t i = 0; i < scores.size(); ++i) {
+    if (!labels[i]) continue;
+    pos += 1;
+    for (size_t j = 0; j < scores.size(); ++j) {
+      if (labels[j]) continue;
+      wins += scores[i] > scores[j] ? 1.0 : scores[i] == scores[j] ? 0.5 : 0.0;
+    }
+  }
+  for (int l : labels) neg += l ? 0 : 1;
+  if (pos == 0 || neg == 0) throw std::invalid_argument("ROC AUC: needs a positive and a negative label");
+  return wins / (pos * neg);
+}
+
 }  // namespace rcfd

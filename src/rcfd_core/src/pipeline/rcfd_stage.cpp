@@ -16,16 +16,16 @@ namespace rcfd {
 namespace {
 
 // the run folder's gcan.rcfd when resuming, else a GCAN trained on the log (and saved there)
-Gcan trained_gcan(const Dataset& log, const TrainOptions& o, TrainResult& res) {
+Gcan trained_gcan(const Dataset& log, const GcanConfig& cfg, const TrainOptions& o, TrainResult& res) {
   const std::string path = (fs::path(o.run_dir) / "gcan.rcfd").string();
   if (o.resume && fs::exists(path)) {
     Gcan g = Gcan::load(Bundle::load(path));
     if (o.message) o.message("GCAN: loaded " + path);
     return g;
   }
-  if (o.message) o.message("GCAN: training the diagnoser for " + std::to_string(o.rcfd.gcan_cfg.steps) + " steps");
+  if (o.message) o.message("GCAN: training the diagnoser for " + std::to_string(cfg.steps) + " steps");
   Gcan g = train_gcan(
-      log, o.rcfd.gcan_cfg, o.seed, &res.gcan,
+      log, cfg, o.seed, &res.gcan,
       [&](int64_t st, double l) {
         if (o.message && st % 1000 == 0) {
           char buf[96];
@@ -66,7 +66,10 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
   if (!o.rcfd.gcan) return {std::move(algo), nullptr};
   // RCFD with a GCAN: train the diagnoser, then learn from the data it repaired
   fs::create_directories(o.run_dir);
-  auto gcan = std::make_shared<Gcan>(trained_gcan(log, o, res));
+  // one switch for every use of the duplicate copies: training set, calibration and repair
+  GcanConfig gc = o.rcfd.gcan_cfg;
+  gc.duplicates = o.rcfd.duplicates;
+  auto gcan = std::make_shared<Gcan>(trained_gcan(log, gc, o, res));
   report_action_check(*gcan, o);
   RepairReport rr;
   auto repaired =

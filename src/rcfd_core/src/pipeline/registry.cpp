@@ -122,6 +122,7 @@ void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
   s.key("gcan_lambda_prior", g.lambda_prior);
   s.key("gcan_edge_weight", g.edge_weight);
   s.key("gcan_false_alarm", g.false_alarm);
+  s.key("gcan_trim", g.trim);
 }
 
 void rcfd_section(ConfigSection& s, TrainOptions& o) {
@@ -139,6 +140,10 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("lambda_contrastive", r.lambda_contrastive);
   s.key("lambda_vae", r.lambda_vae);
   s.key("kl_weight", r.kl_weight);
+  s.key("lambda_independence", r.lambda_independence);
+  s.key("lambda_dynamics", r.lambda_dynamics);
+  s.key("hsic_samples", r.hsic_samples);
+  s.key("dynamics_hidden", r.dynamics_hidden);
   s.key("intervention_prob", r.intervention_prob);
   s.key("intervention_noise", r.intervention_noise);
   s.key("temperature", r.temperature);
@@ -152,6 +157,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   if (r.latent < 1) s.error("rcfd.latent must be positive");
   if (r.gcan_cfg.false_alarm <= 0 || r.gcan_cfg.false_alarm >= 1) s.error("rcfd.gcan_false_alarm must be in (0, 1)");
   if (r.gcan_cfg.window < 2) s.error("rcfd.gcan_window must be at least 2");
+  if (r.gcan_cfg.trim < 0 || r.gcan_cfg.trim >= 1) s.error("rcfd.gcan_trim must be in [0, 1)");
 }
 
 const std::vector<AlgorithmEntry>& table() {

@@ -11,6 +11,7 @@
 
 #include "rcfd_core/autodiff/seed.h"
 #include "rcfd_core/data/bundle.h"
+#include "rcfd_core/rcfd/dag.h"
 
 namespace rcfd {
 
@@ -78,6 +79,7 @@ void Gcan::build(uint64_t seed) {
   prior_am1_ = prior_a.array() - 1.0f;
   prior_bm1_ = prior_b.array() - 1.0f;
   eye_ = MatF::Identity(n_, n_);
+  dag_mask_ = edge_mask();
   scale_mean = VecF::Zero(n_);
   scale_std = VecF::Ones(n_);
   edge_mean = MatF::Zero(n_, n_);
@@ -136,9 +138,31 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   Var a = t.mul(t.mul(t.matmul(a0, T), e), t.constant(mask));
   Var z = t.graph_aggregate(t.matmul(t.param(wv_), h), a, n_);
   Var pred = out_.forward(t, t.concat_rows({z, p}));
-  Var lp = t.mean(t.smooth_l1(t.sub(pred, t.constant(target)), Real(1)));
-  const auto m = static_cast<Real>(n_);
-  Var dag = t.add_scalar(t.trace(t.matpow(t.add(t.constant(eye_), t.scale(t.square(a0), Real(1) / m)), n_)), -m);
+  Var sl = t.smooth_l1(t.sub(pred, t.constant(target)), Real(1));
+  Var lp;
+  if (cfg_.trim > 0) {
+    // per sample (n_ consecutive columns) its summed loss; keep the best-fitting ones
+    const MatF& v = t.value(sl);
+    const Eigen::Index B = C / n_;
+    trim_loss_.resize(static_cast<size_t>(B));
+    for (Eigen::Index b = 0; b < B; ++b) trim_loss_[static_cast<size_t>(b)] = v.middleCols(b * n_, n_).sum();
+    const auto keep = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(std::lround((1.0 - cfg_.trim) * B)));
+    std::vector<float> sorted = trim_loss_;
+    std::nth_element(sorted.begin(), sorted.begin() + (keep - 1), sorted.end());
+    const float cut = sorted[static_cast<size_t>(keep - 1)];
+    trim_keep_.setZero(1, C);
+    Eigen::Index kept = 0;
+    for (Eigen::Index b = 0; b < B && kept < keep; ++b)
+      if (trim_loss_[static_cast<size_t>(b)] <= cut) {
+        trim_keep_.middleCols(b * n_, n_).setOnes();
+        ++kept;
+      }
+    lp = t.scale(t.sum(t.mul(sl, t.constant(trim_keep_))), static_cast<Real>(1.0 / static_cast<double>(kept * n_)));
+  } else {
+    lp = t.mean(sl);
+  }
+  // acyclicity over the edges the graph may have (no self-loops, the reward never sends)
+  Var dag = dag_penalty(t, a0, dag_mask_, eye_);
   Var sparse = t.mean(a0);
   Var prior = t.scale(t.mean(t.add(t.mul(t.constant(prior_am1_), t.log(t.add_scalar(a0, Real(kPriorLogEpsilon)))),
                                    t.mul(t.constant(prior_bm1_),

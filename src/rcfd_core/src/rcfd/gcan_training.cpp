@@ -120,19 +120,23 @@ Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrai
   split_holdout(d, cfg.holdout, train_idx, hold_idx);
   GcanTrainReport rep;
   robust_scale(g, d, train_idx);
-  // train on the transitions certified clean by their duplicates when there are enough of them
-  std::vector<Eigen::Index> certified = idx.certified_among(d, train_idx);
-  if (certified.size() * kCertifiedShareDivisor >= train_idx.size()) {
-    rep.train_certified = certified.size();
-    train_idx = std::move(certified);
+  // with cfg.duplicates: train on the transitions certified clean by their duplicates when there
+  // are enough of them
+  if (cfg.duplicates) {
+    std::vector<Eigen::Index> certified = idx.certified_among(d, train_idx);
+    if (certified.size() * kCertifiedShareDivisor >= train_idx.size()) {
+      rep.train_certified = certified.size();
+      train_idx = std::move(certified);
+    }
   }
   Rng rng(derive_seed(seed, SeedPurpose::kGcanTraining));
   const auto t0 = std::chrono::steady_clock::now();
   fit_network(g, d, idx, train_idx, rng, rep, progress, stop);
-  // calibration on the held-out transitions whose whole context is certified clean, when there
-  // are enough of them
-  const std::vector<Eigen::Index> clean = idx.certified_among(d, hold_idx);
-  rep.calibration_clean = clean.size() >= kMinCleanCalibration;
+  // calibration on the held-out transitions whose whole context is certified clean, when
+  // cfg.duplicates and there are enough of them; else on all held-out transitions
+  const std::vector<Eigen::Index> clean =
+      cfg.duplicates ? idx.certified_among(d, hold_idx) : std::vector<Eigen::Index>{};
+  rep.calibration_clean = cfg.duplicates && clean.size() >= kMinCleanCalibration;
   const std::vector<Eigen::Index>& calib = rep.calibration_clean ? clean : hold_idx;
   rep.calibration_samples = calib.size();
   calibrate_scores(g, d, idx, hold_idx, calib, rep.calibration_clean);

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "rcfd_core/autodiff/seed.h"
+#include "rcfd_core/rcfd/dag.h"
 #include "rcfd_core/rcfd/runtime.h"
 
 namespace rcfd {
@@ -17,6 +18,7 @@ CausalVae::CausalVae(int obs_dim, int latent, const std::vector<int>& enc_hidden
       a_("vae.scm_adjacency", latent, latent) {
   if (obs_dim <= 0 || latent <= 0) throw std::invalid_argument("CausalVAE: obs_dim and latent must be positive");
   eye_ = MatF::Identity(latent, latent);
+  offdiag_ = off_diagonal(latent);
   inv_ = eye_;
   enc_out_.resize(4 * latent);
 }
@@ -46,20 +48,16 @@ CausalVae::Encoded CausalVae::encode(TapeF& t, Var s) {
 }
 
 Var CausalVae::scm(TapeF& t, Var eps) {
-  // c = (I - A^T)^-1 eps
-  return t.solve(t.sub(t.constant(eye_), t.transpose(t.param(a_))), eps);
+  // c = (I - A^T)^-1 eps, A without self-loops
+  return t.solve(t.sub(t.constant(eye_), t.transpose(t.mul(t.param(a_), t.constant(offdiag_)))), eps);
 }
 
 Var CausalVae::decode(TapeF& t, Var c, Var n) { return dec_.forward(t, t.concat_rows({c, n})); }
 
-Var CausalVae::dag_penalty(TapeF& t) {
-  const auto m = static_cast<Real>(m_);
-  Var a = t.param(a_);
-  return t.add_scalar(t.trace(t.matpow(t.add(t.constant(eye_), t.scale(t.square(a), Real(1) / m)), m_)), -m);
-}
+Var CausalVae::dag_penalty(TapeF& t) { return rcfd::dag_penalty(t, t.param(a_), offdiag_, eye_); }
 
 void CausalVae::refresh() {
-  const MatF M = eye_ - a_.value.transpose();
+  const MatF M = eye_ - a_.value.cwiseProduct(offdiag_).transpose();
   inv_ = M.inverse();
 }
 
@@ -96,6 +94,37 @@ Var info_nce(TapeF& t, Var anchors, Var positives, Var negatives, const MatF& ex
   return t.scale(t.mean(t.slice_rows(t.log_softmax(logits), 0, 1)), Real(-1));
 }
 
+namespace {
+// Gaussian kernel matrix of the columns of x, bandwidth from the median squared distance
+Var rbf_kernel(TapeF& t, Var x) {
+  const MatF& xv = t.value(x);
+  const Eigen::Index N = xv.cols();
+  Var sq = t.colwise_sum(t.square(x));                 // 1 x N
+  Var rows = t.matmul(t.input(MatF::Ones(N, 1)), sq);  // N x N, entry (i, j) = |x_j|^2 (input: copied)
+  Var gram = t.matmul(t.transpose(x), x);              // x_i . x_j
+  Var d2 = t.sub(t.add(rows, t.transpose(rows)), t.scale(gram, Real(2)));
+  // the median of the off-diagonal squared distances, as a constant
+  const MatF& dv = t.value(d2);
+  std::vector<Real> off;
+  off.reserve(static_cast<size_t>(N * (N - 1) / 2));
+  for (Eigen::Index j = 0; j < N; ++j)
+    for (Eigen::Index i = 0; i < j; ++i) off.push_back(std::max(dv(i, j), Real(0)));
+  std::nth_element(off.begin(), off.begin() + static_cast<std::ptrdiff_t>(off.size() / 2), off.end());
+  const Real h2 = std::max(off[off.size() / 2], Real(1e-6));
+  return t.exp(t.scale(t.relu(d2), Real(-0.5) / h2));  // relu: rounding can make d2 slightly negative
+}
+}  // namespace
+
+Var hsic(TapeF& t, Var x, Var y, const MatF& centre) {
+  const Eigen::Index N = t.value(x).cols();
+  if (t.value(y).cols() != N || centre.rows() != N || centre.cols() != N || N < 2)
+    shape_error("HSIC samples", shape_str(N, N) + " centring", centre.rows(), centre.cols());
+  Var k = rbf_kernel(t, x), l = rbf_kernel(t, y);
+  Var hc = t.constant(centre);
+  Var khh = t.matmul(hc, t.matmul(k, hc));
+  return t.scale(t.sum(t.mul(khh, l)), static_cast<Real>(1.0 / (static_cast<double>(N) * static_cast<double>(N))));
+}
+
 MatF info_nce_self_exclusion(Eigen::Index K, Eigen::Index P) {
   MatF m = MatF::Zero(K, P);
   for (Eigen::Index j = 0; j < std::min(K, P); ++j) m(j, j) = kInfoNceExcluded;
@@ -115,14 +144,23 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
       rng_(derive_seed(seed, SeedPurpose::kRcfdModel)),
       iql_(value_only(cfg.iql), derive_seed(seed, SeedPurpose::kAlgorithm)),
       vae_(cfg.iql.obs_dim, cfg.latent, cfg.encoder_hidden, cfg.decoder_hidden),
+      dynamics_("vae.dynamics", MlpConfig{cfg.latent + cfg.iql.act_dim, cfg.dynamics_hidden, cfg.iql.obs_dim + 1,
+                                          Activation::kRelu, Activation::kNone, false, 1}),
       actor_("policy", cfg.disentangle ? cfg.latent : cfg.iql.obs_dim, cfg.iql.act_dim, cfg.actor_hidden,
              static_cast<Real>(cfg.iql.max_action)) {
   if (cfg.intervention_prob < 0 || cfg.intervention_prob > 1)
     throw std::invalid_argument("RCFD: intervention_prob must be in [0, 1]");
   if (cfg.temperature <= 0) throw std::invalid_argument("RCFD: temperature must be positive");
+  if (cfg.hsic_samples < 2) throw std::invalid_argument("RCFD: hsic_samples must be at least 2");
   vae_.init(rng_);
   actor_.init(rng_);
   if (cfg.disentangle) vae_.collect(rep_params_);
+  if (cfg.disentangle && cfg.lambda_dynamics > 0) {
+    // drawn after the rest, from its own stream: runs without the head initialise as before
+    Rng dyn_rng(derive_seed(seed, SeedPurpose::kRcfdModel) ^ 0x1f83d9abfb41bd6bULL);
+    dynamics_.init(dyn_rng);
+    dynamics_.collect(rep_params_);
+  }
   actor_.collect(rep_params_);
   opt_ = Adam(rep_params_, AdamConfig{cfg.lr});
   c_.resize(cfg.disentangle ? cfg.latent : cfg.iql.obs_dim);
@@ -138,6 +176,7 @@ ParamList RcfdAlgorithm::actor_params() {
 ParamList RcfdAlgorithm::state_params() {
   ParamList p = iql_.params();  // critics, targets, value (and IQL's untrained actor)
   for (ParamF* q : actor_params()) p.push_back(q);
+  if (cfg_.disentangle && cfg_.lambda_dynamics > 0) dynamics_.collect(p);
   return p;
 }
 
@@ -167,7 +206,7 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
   Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
   std::map<std::string, double> out = {{"q", il.q}, {"value", il.value}, {"mean_adv", il.mean_adv}};
   Var feat = s, total{};
-  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{};
+  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{};
   if (cfg_.disentangle) {
     const auto enc = vae_.encode(t, s);
     xi_eps_.resize(m, B);
@@ -205,6 +244,21 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
       total = t.add(total, t.add(t.scale(l_cause, static_cast<Real>(cfg_.lambda_cause)),
                                  t.scale(l_con, static_cast<Real>(cfg_.lambda_contrastive))));
     }
+    if (cfg_.lambda_independence > 0) {
+      const int H = static_cast<int>(std::min<Eigen::Index>(cfg_.hsic_samples, B));
+      if (hsic_centre_.rows() != H) hsic_centre_ = MatF::Identity(H, H) - MatF::Constant(H, H, Real(1) / H);
+      l_ind = hsic(t, t.slice_cols(enc.phi, 0, H), t.slice_cols(enc.mu_n, 0, H), hsic_centre_);
+      total = t.add(total, t.scale(l_ind, static_cast<Real>(cfg_.lambda_independence)));
+    }
+    if (cfg_.lambda_dynamics > 0) {
+      // f(phi(s), a) predicts the (normalised) next state and the reward
+      dyn_target_.resize(cfg_.iql.obs_dim + 1, B);
+      dyn_target_.topRows(cfg_.iql.obs_dim) = b.next_obs;
+      dyn_target_.bottomRows(1) = b.rew;
+      Var pred = dynamics_.forward(t, t.concat_rows({enc.phi, t.constant(b.act)}));
+      l_dyn = t.mean(t.colwise_sum(t.square(t.sub(pred, t.constant(dyn_target_)))));
+      total = t.add(total, t.scale(l_dyn, static_cast<Real>(cfg_.lambda_dynamics)));
+    }
     feat = enc.phi;
   }
   Var bc = t.colwise_sum(t.square(t.sub(actor_.forward(t, feat), t.constant(b.act))));
@@ -223,6 +277,8 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
       out["cause"] = t.scalar(l_cause);
       out["contrastive"] = t.scalar(l_con);
     }
+    if (l_ind.id >= 0) out["independence"] = t.scalar(l_ind);
+    if (l_dyn.id >= 0) out["dynamics"] = t.scalar(l_dyn);
   }
   return out;
 }

@@ -62,6 +62,12 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
     vae_.collect(p);
     actor_.collect(p);
     b.get(p);
+    // the SCM has no self-loops: a bundle whose adjacency has a diagonal was trained by an rcfd
+    // whose SCM layer used it, and would be served differently from how it was trained
+    if (disentangle_ && vae_.adjacency().value.diagonal().cwiseAbs().maxCoeff() != 0.0f)
+      throw std::runtime_error(
+          "vae.scm_adjacency has a non-zero diagonal (trained with self-loops in the SCM, by an earlier rcfd): "
+          "retrain the model");
     vae_.refresh();
     if (has_gcan_) {
       gcan_ = Gcan::load(b);

@@ -35,4 +35,8 @@ MiResult kde_mutual_information(const MatD& c, const MatD& n, int bootstrap, uin
 /// KDE it needs no bandwidth and its bias stays small as the dimension grows. N > k required.
 double ksg_mutual_information(const MatD& x, const MatD& y, int k = 3);
 
+/// Area under the ROC curve of `scores` against 0/1 `labels` (the probability that a random
+/// positive outscores a random negative, ties counting half). Needs a positive and a negative.
+double roc_auc(const std::vector<double>& scores, const std::vector<int>& labels);
+
 }  // namespace rcfd

@@ -19,12 +19,12 @@
 // others' current values and everyone's past.
 //
 // L_consistency = mean smooth_l1(x^ - x) + lambda_dag h(A0) + lambda_sparse mean(A0)
+//                 (the mean over the best-fitting 1 - trim of each batch's samples)
 //                 + lambda_prior (- mean log Beta(A0; alpha, beta)),
-// h(A) = tr((I + A.A/m)^m) - m. The squared error of the paper becomes quadratic-then-linear
-// (smooth L1, beta 1) because the training log itself is corrupted: a reward replaced by
-// U[-30, 30] would otherwise dominate the gradient. The prior term is the negative log density of
-// the Beta priors at A0 (the MAP form of KL(A || A0) for a point estimate); Beta(1, 1) entries
-// contribute nothing.
+// h(A) = tr((I + A.A/m)^m) - m over the edges the mask allows (dag.h). The squared error of the paper becomes
+// quadratic-then-linear (smooth L1, beta 1) because the training log itself is corrupted: a reward replaced by U[-30,
+// 30] would otherwise dominate the gradient. The prior term is the negative log density of the Beta priors at A0 (the
+// MAP form of KL(A || A0) for a point estimate); Beta(1, 1) entries contribute nothing.
 //
 // Detection, per channel j: a_j = (|x^_j - x_j| - median_j) / (IQR_j + 0.01) (GDN's robust
 // normalisation, statistics from held-out data) plus edge_weight times the same normalisation of
@@ -70,6 +70,14 @@ struct GcanConfig {
   double edge_weight = 0.5;                    // weight of the attention-deviation score
   double false_alarm = 0.02;                   // per observation, on clean held-out data
   double holdout = 0.1;                        // fraction of episodes held out for statistics and calibration
+  // train on, and calibrate with, the transitions whose states agree with their duplicate copies
+  // in the neighbouring transitions (the RIQL protocol leaves them; a faulty sensor does not)
+  bool duplicates = false;
+  // trimmed loss (Shen and Sanghavi, "Learning with Bad Training Data via Iterative Trimmed Loss
+  // Minimization", ICML 2019): in each batch the prediction loss counts only the 1 - trim
+  // fraction of samples that fit best, so corrupted transitions the log holds (unknown to
+  // training) do not teach the GCAN that corruption is normal; 0 = every sample
+  double trim = 0.0;
 };
 
 /// One channel's calibration.
@@ -193,7 +201,9 @@ class Gcan {
   bool frozen_ = false;
   MatF queries_, prior_edges_;  // when frozen
   Mlp out_;
-  MatF tile_, eye_, prior_am1_, prior_bm1_;  // constants for the batch graph
+  MatF tile_, eye_, dag_mask_, prior_am1_, prior_bm1_;  // constants for the batch graph
+  MatF trim_keep_;                                      // per column: 1 for the samples the trimmed loss keeps
+  std::vector<float> trim_loss_;
 };
 
 }  // namespace rcfd

@@ -25,6 +25,10 @@
 // ELBO term, yet section 4.1 trains the encoder by the ELBO: l_vae (default 1) makes that
 // explicit.
 //
+// Beyond the paper, both off by default: l_independence HSIC(phi(s), mean n) and
+// l_dynamics ||f(phi(s), a) - (s', r)||^2 (the dynamics head is trained with the rest and is not
+// part of the served bundle).
+//
 // Ablations (Figure 3): disentangle = false (the policy acts on s; no VAE, no perturbation),
 // perturbation = false (l_cause = l_contrastive = 0), gcan = false (no diagnosis or repair).
 #pragma once
@@ -45,9 +49,18 @@ struct RcfdConfig {
   double lr = 3e-4;
   double lambda_cause = 0.5, lambda_contrastive = 0.5, lambda_vae = 1.0;
   double kl_weight = 0.1;
+  // disentanglement terms beyond the paper's (measured in docs/results/rcfd.md): the
+  // Hilbert-Schmidt independence criterion between phi(s) and the mean of n over the batch's
+  // first `hsic_samples` states, and a dynamics head f(phi(s), a) -> (s', r) that ties c to the
+  // dynamics; 0 = off
+  double lambda_independence = 0.0;
+  double lambda_dynamics = 0.0;
+  int hsic_samples = 128;
+  std::vector<int> dynamics_hidden = {128};
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
-  bool duplicates = true;    // offline repair uses the two logged copies of each state (gcan.h)
+  bool duplicates = false;   // the GCAN's training set, calibration and offline repair use the two
+                             // logged copies of each state (gcan.h); off: nothing does
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
   GcanConfig gcan_cfg;       // includes lambda_consistency
 };
@@ -69,7 +82,7 @@ class CausalVae {
   /// c from eps through the SCM layer
   Var scm(TapeF& t, Var eps);
   Var decode(TapeF& t, Var c, Var n);
-  /// h(A) = tr((I + A.A/m)^m) - m
+  /// h(A) = tr((I + A.A/m)^m) - m over A's off-diagonal entries (dag.h)
   Var dag_penalty(TapeF& t);
   /// phi(s) for one normalised observation (allocation-free after the first call; uses the
   /// inverse cached by refresh())
@@ -86,7 +99,7 @@ class CausalVae {
   int obs_dim_ = 0, m_ = 0;
   Mlp enc_, dec_;
   ParamF a_;
-  MatF eye_, inv_;
+  MatF eye_, offdiag_, inv_;
   mutable VecF enc_out_;
 };
 
@@ -101,6 +114,12 @@ Var cause_loss(TapeF& t, Var phi, Var phi_cf);
 /// added to the negatives' similarities: 0 keeps negative k for anchor j, kInfoNceExcluded leaves
 /// it out (info_nce_self_exclusion: the anchor itself).
 Var info_nce(TapeF& t, Var anchors, Var positives, Var negatives, const MatF& exclude, double temperature);
+
+/// HSIC(x, y) = tr(K H L H) / N^2 (Gretton et al., 2005, the biased estimator) for the columns
+/// of x and y (N samples each), Gaussian kernels exp(-d^2 / (2 h^2)) with h^2 the median squared
+/// distance (computed from the values, no gradient through it). 0 when x and y are independent
+/// (in the limit); differentiable in x and y. `centre` is the N x N matrix I - 1/N (caller kept).
+Var hsic(TapeF& t, Var x, Var y, const MatF& centre);
 constexpr Real kInfoNceExcluded = Real(-1e4);  // far below any |z . z'| <= 1: exp() of it is 0
 /// K x P: kInfoNceExcluded at (j, j), 0 elsewhere (negatives are the batch, anchors its first P)
 MatF info_nce_self_exclusion(Eigen::Index K, Eigen::Index P);
@@ -144,7 +163,8 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   ParamList rep_params_;
   Adam opt_;
   TapeF tape_;
-  MatF xi_eps_, xi_n_, xi_pert_, self_mask_;
+  Mlp dynamics_;  // f(phi(s), a) -> (s', r), training only (not in the bundle)
+  MatF xi_eps_, xi_n_, xi_pert_, self_mask_, hsic_centre_, dyn_target_;
   mutable VecF c_;
   std::shared_ptr<const Gcan> gcan_;
 };
