@@ -86,7 +86,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   lambda_consistency: 0.7  # [0.7]
   lambda_vae: 1.0          # weight of the negative ELBO (+ CausalVAE's DAG terms) [1.0]
   kl_weight: 0.1           # beta of the KL term [0.1]
-  lambda_independence: 0.0 # weight of HSIC(phi(s), mean n), not in the paper [0.0]
+  lambda_independence: 0.0 # weight of HSIC(phi(s), mean n), not in the paper (docs/results/rcfd.md) [0.0]
   lambda_dynamics: 0.0     # weight of the dynamics head f(phi(s), a) -> (s', r), not in the paper [0.0]
   hsic_samples: 128        # states of each batch in the HSIC term [128]
   dynamics_hidden: [128]   # the dynamics head's hidden layers [128]

@@ -110,6 +110,7 @@ TEST(Train, RcfdIsScoredAsServedAndItsBundleScoresTheSame) {
   o.rcfd.gcan_cfg.embed = 8;
   o.rcfd.gcan_cfg.hidden = 16;
   o.rcfd.gcan_cfg.holdout = 0.2;
+  o.rcfd.gcan_cfg.false_alarm = 0.2;  // so that the tiny GCAN flags some clean states in evaluation
   const TrainResult r = train_offline(d, o, out.string(), "test");
   ASSERT_EQ(r.eval_curve.size(), 2u);
   ASSERT_FALSE(std::isnan(r.final_unrepaired_normalized));

@@ -29,7 +29,7 @@ TEST(Dag, PenaltyIsZeroExactlyForAcyclicGraphsWhateverTheDiagonal) {
   t.backward(dag_penalty(t, t.param(p), mask, eye));
   EXPECT_GT(std::abs(p.grad(2, 0)), 1e-3);
   EXPECT_GT(std::abs(p.grad(0, 2)), 1e-3);
-  EXPECT_EQ(p.grad(0, 0), 0.0f);  // masked
+  EXPECT_EQ(p.grad(0, 0), 0.0f);          // masked
   EXPECT_NEAR(p.grad(1, 2), 0.0f, 1e-6);  // 1 -> 2 lies on no cycle
   EXPECT_THROW(dag_penalty(t, t.constant(MatF::Zero(2, 3)), mask, eye), std::invalid_argument);
 }

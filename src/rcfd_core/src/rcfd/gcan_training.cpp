@@ -114,21 +114,26 @@ Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrai
                 const std::function<void(int64_t, double)>& progress, const std::atomic<bool>* stop) {
   if (d.size() < 10) throw std::invalid_argument("GCAN: the dataset has fewer than 10 transitions");
   if (cfg.holdout <= 0 || cfg.holdout >= 1) throw std::invalid_argument("GCAN: holdout must be in (0, 1)");
-  Gcan g(cfg, d.obs_dim(), d.act_dim(), d.info.observation_names, seed);
   const EpisodeIndex idx(d);
   std::vector<Eigen::Index> train_idx, hold_idx;
   split_holdout(d, cfg.holdout, train_idx, hold_idx);
   GcanTrainReport rep;
-  robust_scale(g, d, train_idx);
+  // the channels' scale from every training transition
+  const std::vector<Eigen::Index> all_train = train_idx;
   // with cfg.duplicates: train on the transitions certified clean by their duplicates when there
-  // are enough of them
+  // are enough of them; the trimmed loss is for a training set nothing certified (on certified
+  // clean data it would only drop the hard, legitimate samples: the regimes that hide channels)
+  GcanConfig gc = cfg;
   if (cfg.duplicates) {
     std::vector<Eigen::Index> certified = idx.certified_among(d, train_idx);
     if (certified.size() * kCertifiedShareDivisor >= train_idx.size()) {
       rep.train_certified = certified.size();
       train_idx = std::move(certified);
+      gc.trim = 0;
     }
   }
+  Gcan g(gc, d.obs_dim(), d.act_dim(), d.info.observation_names, seed);
+  robust_scale(g, d, all_train);
   Rng rng(derive_seed(seed, SeedPurpose::kGcanTraining));
   const auto t0 = std::chrono::steady_clock::now();
   fit_network(g, d, idx, train_idx, rng, rep, progress, stop);

@@ -74,6 +74,18 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
   const double ksg = rcfd::ksg_mutual_information(c, n), ksg_big = rcfd::ksg_mutual_information(c_big, n_big);
   std::printf("mutual information I(c; n), KSG (k = 3): %.3f nats on the same %d pairs, %.3f on %d pairs\n", ksg,
               a.samples, ksg_big, big);
+  // the spread of each component: a collapsed n (spread near 0) makes any estimate small for the
+  // trivial reason that n holds nothing
+  auto spread = [](const rcfd::MatD& x) {
+    const Eigen::VectorXd m = x.rowwise().mean();
+    return Eigen::VectorXd(((x.colwise() - m).array().square().rowwise().mean()).sqrt());
+  };
+  const Eigen::VectorXd sc = spread(c_big), sn = spread(n_big);
+  std::printf("feature spread (std of each component, %d states): c %.3f .. %.3f, n %.3f .. %.3f\n", big, sc.minCoeff(),
+              sc.maxCoeff(), sn.minCoeff(), sn.maxCoeff());
+  j["feature_spread"] = {{"c", std::vector<double>(sc.data(), sc.data() + sc.size())},
+                         {"n", std::vector<double>(sn.data(), sn.data() + sn.size())},
+                         {"samples", big}};
   j["mutual_information"]["ksg"] = {{"k", 3}, {"nats", ksg}, {"samples", a.samples}};
   j["mutual_information"]["ksg_large"] = {{"k", 3}, {"nats", ksg_big}, {"samples", big}};
 }

@@ -76,7 +76,8 @@ struct GcanConfig {
   // trimmed loss (Shen and Sanghavi, "Learning with Bad Training Data via Iterative Trimmed Loss
   // Minimization", ICML 2019): in each batch the prediction loss counts only the 1 - trim
   // fraction of samples that fit best, so corrupted transitions the log holds (unknown to
-  // training) do not teach the GCAN that corruption is normal; 0 = every sample
+  // training) do not teach the GCAN that corruption is normal; 0 = every sample. Not applied
+  // when the training set is certified clean by duplicates.
   double trim = 0.0;
 };
 
