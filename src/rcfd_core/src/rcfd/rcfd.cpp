@@ -144,10 +144,10 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
       rng_(derive_seed(seed, SeedPurpose::kRcfdModel)),
       iql_(value_only(cfg.iql), derive_seed(seed, SeedPurpose::kAlgorithm)),
       vae_(cfg.iql.obs_dim, cfg.latent, cfg.encoder_hidden, cfg.decoder_hidden),
-      dynamics_("vae.dynamics", MlpConfig{cfg.latent + cfg.iql.act_dim, cfg.dynamics_hidden, cfg.iql.obs_dim + 1,
-                                          Activation::kRelu, Activation::kNone, false, 1}),
       actor_("policy", cfg.disentangle ? cfg.latent : cfg.iql.obs_dim, cfg.iql.act_dim, cfg.actor_hidden,
-             static_cast<Real>(cfg.iql.max_action)) {
+             static_cast<Real>(cfg.iql.max_action)),
+      dynamics_("vae.dynamics", MlpConfig{cfg.latent + cfg.iql.act_dim, cfg.dynamics_hidden, cfg.iql.obs_dim + 1,
+                                          Activation::kRelu, Activation::kNone, false, 1}) {
   if (cfg.intervention_prob < 0 || cfg.intervention_prob > 1)
     throw std::invalid_argument("RCFD: intervention_prob must be in [0, 1]");
   if (cfg.temperature <= 0) throw std::invalid_argument("RCFD: temperature must be positive");
