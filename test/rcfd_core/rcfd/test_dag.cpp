@@ -70,7 +70,9 @@ TEST(Dag, NotearsRecoversTheEdgesOfALinearScm) {
       // where the graph is found exactly, the weights come back too (less the L1 shrinkage)
       for (int i = 0; i < d; ++i)
         for (int j = 0; j < d; ++j)
-          if (w_true(i, j) != 0) EXPECT_NEAR(dag.w(i, j), w_true(i, j), 0.25) << i << " -> " << j;
+          if (w_true(i, j) != 0) {
+            EXPECT_NEAR(dag.w(i, j), w_true(i, j), 0.25) << i << " -> " << j;
+          }
     }
   }
   std::vector<double> sorted = aucs;
