@@ -156,8 +156,8 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
   actor_.init(rng_);
   if (cfg.disentangle) vae_.collect(rep_params_);
   if (cfg.disentangle && cfg.lambda_dynamics > 0) {
-    // drawn after the rest, from its own stream: runs without the head initialise as before
-    Rng dyn_rng(derive_seed(seed, SeedPurpose::kRcfdModel) ^ 0x1f83d9abfb41bd6bULL);
+    // its own stream: runs without the head initialise as before
+    Rng dyn_rng(derive_seed(seed, SeedPurpose::kRcfdDynamics));
     dynamics_.init(dyn_rng);
     dynamics_.collect(rep_params_);
   }

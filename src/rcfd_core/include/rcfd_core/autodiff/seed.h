@@ -18,6 +18,7 @@ enum class SeedPurpose {
   kAlgorithm,             // an algorithm's own generator (initialisation, sampled actions, noise)
   kMinibatch,             // the offline training loop's minibatch indices
   kRcfdModel,             // RCFD's encoder, SCM, decoder and policy (initialisation, perturbation)
+  kRcfdDynamics,          // RCFD's dynamics head (lambda_dynamics > 0): its initialisation
   kGcanModel,             // the GCAN's initialisation
   kGcanTraining,          // the GCAN's minibatches
   kActionCheck,           // synthetic corruption for judging the inverse-dynamics action check
@@ -40,6 +41,8 @@ inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
       return seed * kGolden + 1;
     case SeedPurpose::kRcfdModel:
       return seed ^ 0x510e527fade682d1ULL;
+    case SeedPurpose::kRcfdDynamics:
+      return seed ^ 0x1f83d9abfb41bd6bULL;
     case SeedPurpose::kGcanModel:
       return seed;  // = kAlgorithm: see above
     case SeedPurpose::kGcanTraining:
