@@ -144,6 +144,31 @@ TEST(Rcfd, LearnsTheBanditThroughCausalFeatures) {
     EXPECT_TRUE(std::isfinite(l[k])) << k;
   }
   EXPECT_LT(l["cause"], 0.2) << "counterfactual states keep their causal features";
+  // and the decoder uses n: were it to ignore n, a counterfactual would be the state itself and
+  // L_cause would hold for nothing (measured 0.210 here; 0.049 with lambda_dynamics 1 and
+  // lambda_independence 100, which collapse n)
+  MatF states(1, 21);
+  for (int k = 0; k < 21; ++k) states(0, k) = -1.0f + 0.1f * static_cast<float>(k);
+  const double uses_n = algo.vae().decoder_sensitivity_to_n(states);
+  std::printf("decoder sensitivity to n: %.4f\n", uses_n);
+  EXPECT_GT(uses_n, 0.1);
+}
+
+TEST(CausalVae, DecoderSensitivityToNIsZeroExactlyWhenTheDecoderIgnoresN) {
+  CausalVae vae(3, 2, {8}, {8});
+  Rng rng(3);
+  vae.init(rng);
+  MatF states(3, 10);
+  rng.fill_normal(states);
+  EXPECT_GT(vae.decoder_sensitivity_to_n(states), 1e-3);
+  // zero the first layer's weights from n (inputs latent .. 2 latent - 1)
+  ParamList p;
+  vae.decoder().collect(p);
+  ASSERT_FALSE(p.empty());
+  ASSERT_EQ(p[0]->value.cols(), 4) << p[0]->name;  // first layer weight: hidden x (c, n)
+  p[0]->value.rightCols(2).setZero();
+  EXPECT_EQ(vae.decoder_sensitivity_to_n(states), 0.0);
+  EXPECT_THROW(vae.decoder_sensitivity_to_n(MatF::Zero(2, 4)), std::invalid_argument);
 }
 
 TEST(Rcfd, BootstrapsTheChainThroughCausalFeatures) {

@@ -72,6 +72,25 @@ void CausalVae::features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c, Ei
   n = enc_out_.segment(2 * m_, m_);
 }
 
+double CausalVae::decoder_sensitivity_to_n(const MatF& states, double delta) const {
+  if (states.rows() != obs_dim_ || states.cols() == 0)
+    shape_error("decoder sensitivity states", std::to_string(obs_dim_) + " rows", states.rows(), states.cols());
+  VecF c(m_), n(m_), in(2 * m_), base(obs_dim_), moved(obs_dim_);
+  double acc = 0;
+  for (Eigen::Index i = 0; i < states.cols(); ++i) {
+    features(states.col(i), c, n);
+    in << c, n;
+    dec_.infer(in, base);
+    for (int k = 0; k < m_; ++k) {
+      in(m_ + k) += static_cast<Real>(delta);
+      dec_.infer(in, moved);
+      in(m_ + k) = n(k);
+      acc += (moved - base).norm() / delta;
+    }
+  }
+  return acc / static_cast<double>(states.cols() * m_);
+}
+
 Var cause_loss(TapeF& t, Var phi, Var phi_cf) {
   return t.mean(t.add_scalar(t.scale(t.cosine_similarity(phi, phi_cf), Real(-1)), Real(1)));
 }

@@ -91,6 +91,11 @@ class CausalVae {
   void features(const Eigen::Ref<const VecF>& s, Eigen::Ref<VecF> c, Eigen::Ref<VecF> n) const;
   /// recomputes (I - A^T)^-1 after A changed
   void refresh();
+  /// How much the decoder's output moves with n: the mean over the columns s of `states` and over
+  /// the latent directions k of ||g(c, n + delta e_k) - g(c, n)|| / delta, at the encoder's means.
+  /// 0 when the decoder ignores n (then counterfactual states equal the state, and L_cause and
+  /// InfoNCE are met for nothing).
+  double decoder_sensitivity_to_n(const MatF& states, double delta = 0.1) const;
   ParamF& adjacency() { return a_; }
   Mlp& encoder() { return enc_; }
   Mlp& decoder() { return dec_; }
