@@ -98,11 +98,12 @@ MiResult kde_mutual_information(const MatD& c, const MatD& n, int bootstrap, uin
 }
 
 namespace {
-// psi(n) = -gamma + sum_{j < n} 1 / j for integer n >= 1
-double digamma_int(long n) {
-  double s = -0.57721566490153286;
-  for (long j = 1; j < n; ++j) s += 1.0 / static_cast<double>(j);
-  return s;
+// psi(n) for n = 0 .. N (entry 0 unused): psi(1) = -gamma, psi(n + 1) = psi(n) + 1 / n
+std::vector<double> digamma_table(Eigen::Index N) {
+  std::vector<double> psi(static_cast<size_t>(N + 1), 0.0);
+  if (N >= 1) psi[1] = -0.57721566490153286;
+  for (size_t n = 1; n + 1 < psi.size(); ++n) psi[n + 1] = psi[n] + 1.0 / static_cast<double>(n);
+  return psi;
 }
 }  // namespace
 
@@ -118,6 +119,7 @@ double ksg_mutual_information(const MatD& x, const MatD& y, int k) {
       dx(i, j) = dx(j, i) = (xs.col(i) - xs.col(j)).cwiseAbs().maxCoeff();
       dy(i, j) = dy(j, i) = (ys.col(i) - ys.col(j)).cwiseAbs().maxCoeff();
     }
+  const std::vector<double> psi = digamma_table(N);
   std::vector<double> dz(static_cast<size_t>(N - 1));
   double acc = 0;
   for (Eigen::Index i = 0; i < N; ++i) {
@@ -126,15 +128,15 @@ double ksg_mutual_information(const MatD& x, const MatD& y, int k) {
       if (j != i) dz[m++] = std::max(dx(i, j), dy(i, j));
     std::nth_element(dz.begin(), dz.begin() + (k - 1), dz.end());
     const double eps = dz[static_cast<size_t>(k - 1)];
-    long nx = 0, ny = 0;
+    size_t nx = 0, ny = 0;
     for (Eigen::Index j = 0; j < N; ++j) {
       if (j == i) continue;
       nx += dx(i, j) < eps;
       ny += dy(i, j) < eps;
     }
-    acc += digamma_int(nx + 1) + digamma_int(ny + 1);
+    acc += psi[nx + 1] + psi[ny + 1];  // nx, ny <= N - 1
   }
-  return digamma_int(k) + digamma_int(static_cast<long>(N)) - acc / static_cast<double>(N);
+  return psi[static_cast<size_t>(k)] + psi[static_cast<size_t>(N)] - acc / static_cast<double>(N);
 }
 
 double roc_auc(const std::vector<double>& scores, const std::vector<int>& labels) {

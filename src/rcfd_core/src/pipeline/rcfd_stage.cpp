@@ -66,14 +66,14 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
   if (!o.rcfd.gcan) return {std::move(algo), nullptr};
   // RCFD with a GCAN: train the diagnoser, then learn from the data it repaired
   fs::create_directories(o.run_dir);
-  // one switch for every use of the duplicate copies: training set, calibration and repair
-  GcanConfig gc = o.rcfd.gcan_cfg;
-  gc.duplicates = o.rcfd.duplicates;
+  // gcan_cfg.duplicates: one switch for every use of the duplicate copies (training set,
+  // calibration and repair)
+  const GcanConfig& gc = o.rcfd.gcan_cfg;
   auto gcan = std::make_shared<Gcan>(trained_gcan(log, gc, o, res));
   report_action_check(*gcan, o);
   RepairReport rr;
   auto repaired =
-      std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, o.rcfd.duplicates, o.rcfd.action_check));
+      std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, gc.duplicates, o.rcfd.action_check));
   res.repair_json = rr.json();
   write_file_atomic((fs::path(o.run_dir) / "repair.json").string(), res.repair_json + "\n");
   if (o.message) o.message("GCAN: repair " + res.repair_json);

@@ -151,7 +151,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("perturbation", r.perturbation);
   s.key("gcan", r.gcan);
   s.key("awr", r.awr);
-  s.key("duplicates", r.duplicates);
+  s.key("duplicates", r.gcan_cfg.duplicates);
   s.key("action_check", r.action_check);
   rcfd_gcan_keys(s, r.gcan_cfg);
   if (r.latent < 1) s.error("rcfd.latent must be positive");

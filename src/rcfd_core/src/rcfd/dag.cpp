@@ -51,8 +51,7 @@ LinearDag learn_linear_dag(const MatF& x, const LinearDagConfig& cfg) {
       Var l1 = t.scale(t.sum(t.abs(wv)), static_cast<Real>(cfg.lambda_l1));
       Var aug = t.add(t.scale(hv, static_cast<Real>(alpha)), t.scale(t.square(hv), static_cast<Real>(0.5 * rho)));
       t.backward(t.add(t.add(fit, l1), aug));
-      opt.step();
-      w.value = w.value.cwiseProduct(mask);
+      opt.step();  // the diagonal gets no gradient through the mask, so it stays 0
     }
     t.reset();
     return static_cast<double>(t.scalar(dag_penalty(t, t.constant(w.value), mask, eye)));

@@ -147,9 +147,9 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
     trim_loss_.resize(static_cast<size_t>(B));
     for (Eigen::Index b = 0; b < B; ++b) trim_loss_[static_cast<size_t>(b)] = v.middleCols(b * n_, n_).sum();
     const auto keep = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(std::lround((1.0 - cfg_.trim) * B)));
-    std::vector<float> sorted = trim_loss_;
-    std::nth_element(sorted.begin(), sorted.begin() + (keep - 1), sorted.end());
-    const float cut = sorted[static_cast<size_t>(keep - 1)];
+    trim_sorted_ = trim_loss_;
+    std::nth_element(trim_sorted_.begin(), trim_sorted_.begin() + (keep - 1), trim_sorted_.end());
+    const float cut = trim_sorted_[static_cast<size_t>(keep - 1)];
     trim_keep_.setZero(1, C);
     Eigen::Index kept = 0;
     for (Eigen::Index b = 0; b < B && kept < keep; ++b)

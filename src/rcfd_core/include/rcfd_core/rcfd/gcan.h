@@ -204,7 +204,7 @@ class Gcan {
   Mlp out_;
   MatF tile_, eye_, dag_mask_, prior_am1_, prior_bm1_;  // constants for the batch graph
   MatF trim_keep_;                                      // per column: 1 for the samples the trimmed loss keeps
-  std::vector<float> trim_loss_;
+  std::vector<float> trim_loss_, trim_sorted_;          // per sample; a copy for the selection
 };
 
 }  // namespace rcfd

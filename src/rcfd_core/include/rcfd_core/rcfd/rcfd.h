@@ -59,10 +59,10 @@ struct RcfdConfig {
   std::vector<int> dynamics_hidden = {128};
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
-  bool duplicates = false;   // the GCAN's training set, calibration and offline repair use the two
-                             // logged copies of each state (gcan.h); off: nothing does
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
-  GcanConfig gcan_cfg;       // includes lambda_consistency
+  GcanConfig gcan_cfg;       // includes lambda_consistency, and `duplicates`: whether the GCAN's
+                             // training set, calibration and the offline repair use the two
+                             // logged copies of each state (off: nothing does)
 };
 
 /// The CausalVAE encoder, SCM layer and decoder.
