@@ -68,6 +68,7 @@ add_library(rcfd_core
   src/rcfd/gcan_training.cpp
   src/rcfd/repair.cpp
   src/rcfd/repair_metrics.cpp
+  src/rcfd/joint.cpp
   src/rcfd/rcfd.cpp
   src/rcfd/runtime.cpp
   # serving: policies loaded from bundles
@@ -94,7 +95,7 @@ if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
   # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
   foreach(t autodiff/tape_grad autodiff/seed autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
-            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/dag rcfd/gcan rcfd/episode_index
+            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/dag rcfd/gcan rcfd/joint rcfd/episode_index
             rcfd/runtime serving/policy pipeline/train pipeline/collect analysis/analysis)
     get_filename_component(dir ${t} DIRECTORY)
     get_filename_component(name ${t} NAME)

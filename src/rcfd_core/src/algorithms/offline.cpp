@@ -12,6 +12,7 @@ void sample_batch(const MatF& obs, const MatF& next_obs, const Dataset& d, Rng& 
     b.act.col(j) = d.act.col(i);
     b.rew(0, j) = d.rew(0, i);
     b.done(0, j) = d.terminal[static_cast<size_t>(i)] ? 1.0f : 0.0f;
+    b.index[static_cast<size_t>(j)] = i;
   }
 }
 

@@ -64,8 +64,27 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
   if (c.iql.actor_lr_steps <= 0) c.iql.actor_lr_steps = o.steps;
   auto algo = std::make_unique<RcfdAlgorithm>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm));
   if (!o.rcfd.gcan) return {std::move(algo), nullptr};
-  // RCFD with a GCAN: train the diagnoser, then learn from the data it repaired
   fs::create_directories(o.run_dir);
+  if (o.rcfd.joint) {
+    // the GCAN trains inside J on the logged transitions; the algorithm repairs the log as it goes
+    VecF mean = VecF::Zero(log.obs_dim()), sd = VecF::Ones(log.obs_dim());
+    if (o.normalize_obs) obs_stats(log, mean, sd);  // as the training loop normalises the log
+    auto shared_log = std::shared_ptr<const Dataset>(&log, [](const Dataset*) {});  // outlives the run
+    auto joint = std::make_shared<JointGcan>(shared_log, o.rcfd.gcan_cfg, o.seed, mean, sd, o.truth,
+                                             o.rcfd.action_check, o.run_dir);
+    joint->on_repair = [&res, &o](int64_t step, const std::string& json, const GcanTrainReport& rep) {
+      res.repair_json = json;
+      res.gcan = rep;
+      if (o.message) o.message("GCAN: repair at step " + std::to_string(step) + " " + json);
+    };
+    if (o.message)
+      o.message("GCAN: trained inside the objective (schedule: joint); the log is repaired after " +
+                std::to_string(o.rcfd.gcan_cfg.steps) + " steps, then every " +
+                std::to_string(o.rcfd.joint_repair_every));
+    algo->set_joint(joint);
+    return {std::move(algo), nullptr};
+  }
+  // RCFD with a GCAN, staged: train the diagnoser, then learn from the data it repaired
   // gcan_cfg.duplicates: one switch for every use of the duplicate copies (training set,
   // calibration and repair)
   const GcanConfig& gc = o.rcfd.gcan_cfg;

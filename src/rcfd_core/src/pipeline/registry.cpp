@@ -153,6 +153,13 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("awr", r.awr);
   s.key("duplicates", r.gcan_cfg.duplicates);
   s.key("action_check", r.action_check);
+  std::string schedule = r.joint ? "joint" : "staged";
+  s.key("schedule", schedule);
+  if (schedule != "joint" && schedule != "staged")
+    s.error("rcfd.schedule: '" + schedule + "', expected joint or staged");
+  r.joint = schedule == "joint";
+  s.key("joint_repair_every", r.joint_repair_every);
+  if (r.joint_repair_every < 1) s.error("rcfd.joint_repair_every must be positive");
   rcfd_gcan_keys(s, r.gcan_cfg);
   if (r.latent < 1) s.error("rcfd.latent must be positive");
   if (r.gcan_cfg.false_alarm <= 0 || r.gcan_cfg.false_alarm >= 1) s.error("rcfd.gcan_false_alarm must be in (0, 1)");

@@ -106,20 +106,17 @@ MatF Gcan::edge_mask() const {
   return m;
 }
 
-Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Var* pred_out,
-               std::map<std::string, Var>* parts) {
+Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out) {
   const Eigen::Index C = X.cols();
   if (X.rows() != cfg_.window + 1 || C % n_ != 0)
     shape_error("GCAN features", std::to_string(cfg_.window + 1) + " x (B*" + std::to_string(n_) + ")", X.rows(), C);
-  if (target.rows() != 1 || target.cols() != C)
-    shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
   if (mask.rows() != n_ || mask.cols() != C) shape_error("GCAN mask", shape_str(n_, C), mask.rows(), mask.cols());
   if (tile_.cols() != C) {
     tile_.setZero(n_, C);
     for (Eigen::Index c = 0; c < C; ++c) tile_(c % n_, c) = 1.0f;
   }
   const int dk = cfg_.key_dim;
-  Var T = t.constant(tile_);
+  Var T = t.input(tile_);  // copied: one tape may hold forwards of several sizes
   Var id = t.param(id_);
   Var idt = t.matmul(id, T);
   Var x = t.constant(X);
@@ -137,7 +134,17 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   Var a0 = t.sigmoid(t.param(theta_));
   Var a = t.mul(t.mul(t.matmul(a0, T), e), t.constant(mask));
   Var z = t.graph_aggregate(t.matmul(t.param(wv_), h), a, n_);
-  Var pred = out_.forward(t, t.concat_rows({z, p}));
+  if (a0_out) *a0_out = a0;
+  return out_.forward(t, t.concat_rows({z, p}));
+}
+
+Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Var* pred_out,
+               std::map<std::string, Var>* parts) {
+  const Eigen::Index C = X.cols();
+  if (target.rows() != 1 || target.cols() != C)
+    shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
+  Var a0{};
+  Var pred = forward(t, X, mask, &a0);
   Var sl = t.smooth_l1(t.sub(pred, t.constant(target)), Real(1));
   Var lp;
   if (cfg_.trim > 0) {

@@ -18,11 +18,9 @@
 namespace rcfd {
 
 namespace {
-
 constexpr int64_t kCurveEvery = 100;  // steps between points of the loss curve (and progress calls)
+}  // namespace
 
-// the training and held-out transitions: every k-th episode by rank is held out (deterministic),
-// or with too few episodes every k-th transition
 void split_holdout(const Dataset& d, double holdout, std::vector<Eigen::Index>& train_idx,
                    std::vector<Eigen::Index>& hold_idx) {
   std::vector<uint32_t> eps(d.episode.begin(), d.episode.end());
@@ -41,11 +39,6 @@ void split_holdout(const Dataset& d, double holdout, std::vector<Eigen::Index>& 
   }
 }
 
-// One training sample: the graph of transition i into blk, its target (the current values) and
-// its edge mask, with current values hidden in one of the regimes of diagnosis and repair (their
-// past stays): all known; the whole observation hidden (a flagged observation is predicted from
-// the past and the action); a random subset hidden (single flagged channels); the action hidden
-// (an episode's first state).
 void sample_graph(const Gcan& g, const Dataset& d, const EpisodeIndex& idx, Eigen::Index i, Rng& rng,
                   Eigen::Ref<MatF> blk, Eigen::Ref<MatF> target, Eigen::Ref<MatF> mask) {
   const GcanConfig& cfg = g.config();
@@ -68,6 +61,8 @@ void sample_graph(const Gcan& g, const Dataset& d, const EpisodeIndex& idx, Eige
   if (rng.uniform() < kHideActionRate)
     for (int j = od; j < n - 1; ++j) hide(j);
 }
+
+namespace {
 
 // minimises L_consistency on random batches of train_idx for cfg.steps steps (or until *stop)
 void fit_network(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::vector<Eigen::Index>& train_idx,
@@ -110,6 +105,23 @@ void fit_network(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::
 
 }  // namespace
 
+void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::vector<Eigen::Index>& train_idx,
+                    const std::vector<Eigen::Index>& hold_idx, bool duplicates, Rng& rng, uint64_t seed,
+                    GcanTrainReport& rep) {
+  // calibration on the held-out transitions whose whole context is certified clean, when
+  // duplicates and there are enough of them; else on all held-out transitions
+  const std::vector<Eigen::Index> clean =
+      duplicates ? idx.certified_among(d, hold_idx) : std::vector<Eigen::Index>{};
+  rep.calibration_clean = duplicates && clean.size() >= kMinCleanCalibration;
+  const std::vector<Eigen::Index>& calib = rep.calibration_clean ? clean : hold_idx;
+  rep.calibration_samples = calib.size();
+  calibrate_scores(g, d, idx, hold_idx, calib, rep.calibration_clean);
+  fit_repair_weights(g, d, idx, calib, rng);  // the training's generator, continued
+  // calibrated where the held-out states are certified clean (a corrupted state would make its
+  // clean action look inconsistent)
+  rep.action_check_r2 = fit_action_check(g, d, train_idx, calib, idx, seed);
+}
+
 Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrainReport* report,
                 const std::function<void(int64_t, double)>& progress, const std::atomic<bool>* stop) {
   if (d.size() < 10) throw std::invalid_argument("GCAN: the dataset has fewer than 10 transitions");
@@ -137,18 +149,7 @@ Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrai
   Rng rng(derive_seed(seed, SeedPurpose::kGcanTraining));
   const auto t0 = std::chrono::steady_clock::now();
   fit_network(g, d, idx, train_idx, rng, rep, progress, stop);
-  // calibration on the held-out transitions whose whole context is certified clean, when
-  // cfg.duplicates and there are enough of them; else on all held-out transitions
-  const std::vector<Eigen::Index> clean =
-      cfg.duplicates ? idx.certified_among(d, hold_idx) : std::vector<Eigen::Index>{};
-  rep.calibration_clean = cfg.duplicates && clean.size() >= kMinCleanCalibration;
-  const std::vector<Eigen::Index>& calib = rep.calibration_clean ? clean : hold_idx;
-  rep.calibration_samples = calib.size();
-  calibrate_scores(g, d, idx, hold_idx, calib, rep.calibration_clean);
-  fit_repair_weights(g, d, idx, calib, rng);  // the training's generator, continued
-  // calibrated where the held-out states are certified clean (a corrupted state would make its
-  // clean action look inconsistent)
-  rep.action_check_r2 = fit_action_check(g, d, train_idx, calib, idx, seed);
+  calibrate_gcan(g, d, idx, train_idx, hold_idx, cfg.duplicates, rng, seed, rep);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (report) *report = rep;
   return g;

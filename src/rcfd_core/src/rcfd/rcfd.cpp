@@ -185,6 +185,26 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
   c_.resize(cfg.disentangle ? cfg.latent : cfg.iql.obs_dim);
 }
 
+void RcfdAlgorithm::set_joint(std::shared_ptr<JointGcan> j) {
+  joint_ = std::move(j);
+  gcan_ = joint_ ? joint_->shared() : nullptr;
+}
+
+bool RcfdAlgorithm::repair_due(int64_t done) const {
+  const int64_t first = cfg_.gcan_cfg.steps;
+  return joint_ && done >= first && (done - first) % std::max<int64_t>(cfg_.joint_repair_every, 1) == 0;
+}
+
+void RcfdAlgorithm::set_steps(int64_t s) {
+  iql_.set_steps(s);
+  vae_.refresh();
+  if (joint_) {
+    joint_->touched();
+    // the repair the uninterrupted run last made, with the GCAN as loaded (unless the next update makes one)
+    if (s >= cfg_.gcan_cfg.steps && !repair_due(s)) joint_->repair(s);
+  }
+}
+
 ParamList RcfdAlgorithm::actor_params() {
   ParamList p;
   vae_.collect(p);
@@ -196,12 +216,15 @@ ParamList RcfdAlgorithm::state_params() {
   ParamList p = iql_.params();  // critics, targets, value (and IQL's untrained actor)
   for (ParamF* q : actor_params()) p.push_back(q);
   if (cfg_.disentangle && cfg_.lambda_dynamics > 0) dynamics_.collect(p);
+  if (joint_)
+    for (ParamF* q : joint_->params()) p.push_back(q);
   return p;
 }
 
 std::vector<Adam*> RcfdAlgorithm::optimizers() {
   auto o = iql_.optimizers();
   o.push_back(&opt_);
+  if (joint_) o.push_back(&joint_->optimizer());
   return o;
 }
 
@@ -216,12 +239,22 @@ void RcfdAlgorithm::act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> acti
 
 std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
   rng_.seed((seed_ ^ 0x510e527fade682d1ULL) + 0x9e3779b97f4a7c15ULL * static_cast<uint64_t>(iql_.steps() + 1));
-  const IqlLosses il = iql_.update(b);
+  // the joint schedule: the log repaired by the current GCAN after gcan_cfg.steps steps, then
+  // every joint_repair_every; the critics and the behaviour targets learn from the repaired log
+  if (repair_due(iql_.steps())) joint_->repair(iql_.steps());
+  const Batch* data = &b;
+  if (joint_) {
+    joint_->repaired_batch(b, joint_batch_);
+    data = &joint_batch_;
+  }
+  const Batch& rb = *data;
+  const IqlLosses il = iql_.update(rb);
   const Eigen::Index B = b.size();
   const int m = cfg_.latent;
   TapeF& t = tape_;
   t.reset();
-  Var s = t.constant(b.obs);
+  // the encoder's input: in the joint schedule the logged states, repaired through the GCAN
+  Var s = joint_ ? joint_->repaired_input(t, b) : t.constant(b.obs);
   Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
   std::map<std::string, double> out = {{"q", il.q}, {"value", il.value}, {"mean_adv", il.mean_adv}};
   Var feat = s, total{};
@@ -272,19 +305,30 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     if (cfg_.lambda_dynamics > 0) {
       // f(phi(s), a) predicts the (normalised) next state and the reward
       dyn_target_.resize(cfg_.iql.obs_dim + 1, B);
-      dyn_target_.topRows(cfg_.iql.obs_dim) = b.next_obs;
-      dyn_target_.bottomRows(1) = b.rew;
-      Var pred = dynamics_.forward(t, t.concat_rows({enc.phi, t.constant(b.act)}));
+      dyn_target_.topRows(cfg_.iql.obs_dim) = rb.next_obs;
+      dyn_target_.bottomRows(1) = rb.rew;
+      Var pred = dynamics_.forward(t, t.concat_rows({enc.phi, t.constant(rb.act)}));
       l_dyn = t.mean(t.colwise_sum(t.square(t.sub(pred, t.constant(dyn_target_)))));
       total = t.add(total, t.scale(l_dyn, static_cast<Real>(cfg_.lambda_dynamics)));
     }
     feat = enc.phi;
   }
-  Var bc = t.colwise_sum(t.square(t.sub(actor_.forward(t, feat), t.constant(b.act))));
+  Var bc = t.colwise_sum(t.square(t.sub(actor_.forward(t, feat), t.constant(rb.act))));
   Var l_bc = t.mean(t.mul(bc, w));
   total = cfg_.disentangle ? t.add(total, l_bc) : l_bc;
+  Var l_cons{};
+  if (joint_) {
+    l_cons = joint_->consistency(t, rng_);
+    total = t.add(total, t.scale(l_cons, static_cast<Real>(cfg_.gcan_cfg.lambda_consistency)));
+  }
   t.backward(total);
   opt_.step(cosine_lr(cfg_.lr, iql_.steps() - 1, cfg_.iql.actor_lr_steps));
+  if (joint_) {
+    // the GCAN's own step on the same gradient (its learning rate and clip, as when trained alone)
+    clip_grad_norm(joint_->params(), kGcanGradClip);
+    joint_->optimizer().step();
+    joint_->touched();
+  }
   if (cfg_.disentangle) vae_.refresh();
   out["actor"] = t.scalar(l_bc);
   out["total"] = t.scalar(total);
@@ -299,10 +343,12 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     if (l_ind.id >= 0) out["independence"] = t.scalar(l_ind);
     if (l_dyn.id >= 0) out["dynamics"] = t.scalar(l_dyn);
   }
+  if (joint_) out["consistency"] = t.scalar(l_cons);
   return out;
 }
 
 Bundle RcfdAlgorithm::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
+  if (joint_) joint_->ensure_calibrated(iql_.steps());
   return make_rcfd_bundle(meta, *this, gcan_.get(), extra);
 }
 

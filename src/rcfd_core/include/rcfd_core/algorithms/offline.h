@@ -18,6 +18,7 @@ struct Batch {
   MatF rew;       // 1 x B
   MatF next_obs;  // obs_dim x B
   MatF done;      // 1 x B, 1 = MDP terminal (not a time-limit truncation)
+  std::vector<Eigen::Index> index;  // each column's transition in the dataset (sample_batch)
   Eigen::Index size() const { return obs.cols(); }
   void resize(int obs_dim, int act_dim, Eigen::Index batch) {
     obs.resize(obs_dim, batch);
@@ -25,6 +26,7 @@ struct Batch {
     act.resize(act_dim, batch);
     rew.resize(1, batch);
     done.resize(1, batch);
+    index.assign(static_cast<size_t>(batch), 0);
   }
 };
 

@@ -125,6 +125,10 @@ class Gcan {
   Var loss(TapeF& t, const MatF& feats, const MatF& target, const MatF& mask, Var* pred = nullptr,
            std::map<std::string, Var>* parts = nullptr);
 
+  /// The prediction of every channel of a batch of graphs (feats and mask as for loss), 1 x
+  /// (B*nodes); a0_out, if given, receives the prior edges sigmoid(theta).
+  Var forward(TapeF& t, const MatF& feats, const MatF& mask, Var* a0_out = nullptr);
+
   /// Predicts every channel of one sample (feats: (window + 1) x nodes, mask: nodes x nodes) into
   /// ws.pred, and the per-channel deviation of outgoing edges from edge_mean into ws.dev.
   void predict(const MatF& feats, const MatF& mask, GcanWorkspace& ws) const;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "rcfd_core/data/dataset.h"
+#include "rcfd_core/rcfd/episode_index.h"
 #include "rcfd_core/rcfd/gcan.h"
 
 namespace rcfd {
@@ -28,6 +29,26 @@ struct GcanTrainReport {
   double action_check_r2 = 0;                     // held-out R^2 of the inverse-dynamics prediction, mean over channels
   std::vector<std::pair<int64_t, double>> curve;  // (step, loss)
 };
+
+/// The training and held-out transitions of d: every k-th episode by rank is held out
+/// (deterministic, k = 1 / holdout), or with too few episodes every k-th transition.
+void split_holdout(const Dataset& d, double holdout, std::vector<Eigen::Index>& train_idx,
+                   std::vector<Eigen::Index>& hold_idx);
+
+/// One training sample: the graph of transition i into blk, its target (the current values) and
+/// its edge mask, with current values hidden in one of the regimes of diagnosis and repair (their
+/// past stays): all known; the whole observation hidden (a flagged observation is predicted from
+/// the past and the action); a random subset hidden (single flagged channels); the action hidden
+/// (an episode's first state).
+void sample_graph(const Gcan& g, const Dataset& d, const EpisodeIndex& idx, Eigen::Index i, Rng& rng,
+                  Eigen::Ref<MatF> blk, Eigen::Ref<MatF> target, Eigen::Ref<MatF> mask);
+
+/// Everything after a GCAN's network is trained: its scores calibrated on held-out transitions
+/// (with duplicates, those certified clean when there are enough), its repair weights, and its
+/// inverse-dynamics action check; fills rep's calibration fields.
+void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::vector<Eigen::Index>& train_idx,
+                    const std::vector<Eigen::Index>& hold_idx, bool duplicates, Rng& rng, uint64_t seed,
+                    GcanTrainReport& rep);
 
 /// Trains a GCAN on a dataset (its own robust per-channel normalisation), then computes its
 /// held-out statistics, thresholds and repair weights. progress(step, loss) is called every 100

@@ -17,9 +17,12 @@
 // the negatives the batch's other states s_k, k != t, which are draws from the dataset as the
 // paper's negative set N is.
 //
-// Objective (4.4). J = L_BC + l_cause L_cause + l_contrastive L_contrastive + l_vae L_VAE, and the
-// GCAN's l_consistency L_consistency, which shares no parameter with the rest and is optimised
-// first (it repairs the data the rest learns from). L_BC is IQL's advantage-weighted behaviour
+// Objective (4.4). J = L_BC + l_cause L_cause + l_contrastive L_contrastive + l_vae L_VAE
+// + l_consistency L_consistency. Two schedules: `joint` (joint.h) trains the GCAN inside J, its
+// repair of each batch's states differentiable into the encoder's input, so every term reaches
+// the GCAN and l_consistency weighs them; `staged` trains the GCAN alone first (its loss then
+// shares no parameter with the rest, and Adam cancels l_consistency), repairs the log once, and
+// trains the rest on the repaired log. L_BC is IQL's advantage-weighted behaviour
 // cloning of the policy pi(phi(s)), the weights from IQL value learning on the repaired states
 // (the paper builds on the IQL code; plain BC is the option `awr: false`). The paper's J has no
 // ELBO term, yet section 4.1 trains the encoder by the ELBO: l_vae (default 1) makes that
@@ -37,6 +40,7 @@
 
 #include "rcfd_core/algorithms/iql.h"
 #include "rcfd_core/rcfd/gcan.h"
+#include "rcfd_core/rcfd/joint.h"
 
 namespace rcfd {
 
@@ -60,6 +64,10 @@ struct RcfdConfig {
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
+  // the schedule of the GCAN (joint.h): inside J (true) or trained alone first (false); joint
+  // repairs the log after gcan_cfg.steps steps and then every joint_repair_every steps
+  bool joint = false;
+  int64_t joint_repair_every = 4000;
   GcanConfig gcan_cfg;       // includes lambda_consistency, and `duplicates`: whether the GCAN's
                              // training set, calibration and the offline repair use the two
                              // logged copies of each state (off: nothing does)
@@ -140,14 +148,15 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   std::vector<Adam*> optimizers() override;
   int64_t steps() const override { return iql_.steps(); }
   /// also refreshes the SCM inverse (called after a checkpoint is loaded)
-  void set_steps(int64_t s) override {
-    iql_.set_steps(s);
-    vae_.refresh();
-  }
+  /// (and, in the joint schedule, repairs the log again with the loaded GCAN)
+  void set_steps(int64_t s) override;
   const char* policy_kind() const override { return "rcfd"; }
   std::vector<int> actor_hidden() const override { return cfg_.actor_hidden; }
   /// the GCAN that diagnoses and repairs the served policy's observations (none: no repair)
   void set_diagnoser(std::shared_ptr<const Gcan> gcan) { gcan_ = std::move(gcan); }
+  /// the joint schedule: the GCAN trained inside J (also the served diagnoser)
+  void set_joint(std::shared_ptr<JointGcan> j);
+  JointGcan* joint() { return joint_.get(); }
   bool has_diagnoser() const override { return gcan_ != nullptr; }
   /// encoder, SCM, decoder, policy and the GCAN with its calibration (make_rcfd_bundle)
   Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) override;
@@ -172,6 +181,10 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   MatF xi_eps_, xi_n_, xi_pert_, self_mask_, hsic_centre_, dyn_target_;
   mutable VecF c_;
   std::shared_ptr<const Gcan> gcan_;
+  std::shared_ptr<JointGcan> joint_;
+  // whether the joint schedule repairs the log before the update that follows `done` updates
+  bool repair_due(int64_t done) const;
+  Batch joint_batch_;  // the batch as the latest repair has it (the critics' data)
 };
 
 }  // namespace rcfd
