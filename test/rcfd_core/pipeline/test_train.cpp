@@ -148,6 +148,64 @@ TEST(Train, RcfdIsScoredAsServedAndItsBundleScoresTheSame) {
   EXPECT_NE(header.find(",eval_return,eval_normalized,eval_unrepaired_normalized"), std::string::npos) << header;
 }
 
+TEST(Train, JointRcfdRepairsTheLogAsItTrainsAndResumes) {
+  // schedule: joint trains the GCAN inside J: the log is repaired at steps 20 and 40, the served
+  // bundle carries the calibrated GCAN, and a resumed run repairs again with the loaded GCAN
+  const Dataset d = random_hopper_data(600);
+  TrainOptions o = small("rcfd", tmp("run_joint"));
+  o.rcfd.iql.hidden = {32, 32};
+  o.rcfd.iql.actor_lr_steps = 1000;
+  o.rcfd.encoder_hidden = o.rcfd.decoder_hidden = o.rcfd.actor_hidden = {32};
+  o.rcfd.latent = 4;
+  o.rcfd.joint = true;
+  o.rcfd.joint_repair_every = 20;
+  o.rcfd.gcan_cfg.steps = 20;
+  o.rcfd.gcan_cfg.embed = 8;
+  o.rcfd.gcan_cfg.hidden = 16;
+  o.rcfd.gcan_cfg.batch = 32;
+  o.rcfd.gcan_cfg.holdout = 0.2;
+  std::vector<std::string> messages;
+  o.message = [&](const std::string& m) { messages.push_back(m); };
+  const TrainResult r = train_offline(d, o, tmp("joint.rcfd").string(), "test");
+  EXPECT_FALSE(r.repair_json.empty());
+  EXPECT_TRUE(fs::exists(tmp("run_joint") / "repair.json"));
+  size_t repairs = 0;
+  for (const auto& m : messages) repairs += m.rfind("GCAN: repair at step", 0) == 0;
+  EXPECT_EQ(repairs, 2u);  // after 20 and 40 steps
+  EXPECT_EQ(Bundle::load(tmp("joint.rcfd").string()).meta("rcfd.repair"), r.repair_json);
+  MujocoEnv env("hopper");
+  LoadedPolicy p(tmp("joint.rcfd").string(), env.obs_names());
+  ASSERT_NE(p.runtime(), nullptr);
+  EXPECT_TRUE(p.runtime()->has_gcan());
+  // killed after the checkpoint at step 30, resumed: the GCAN's parameters and Adam state come
+  // back from the checkpoint, and the log is repaired with them before training goes on
+  TrainOptions first = o;
+  first.run_dir = tmp("run_joint_resumed").string();
+  first.steps = 30;
+  train_offline(d, first, tmp("joint_partial.rcfd").string(), "test");
+  TrainOptions rest = o;
+  rest.run_dir = first.run_dir;
+  rest.resume = true;
+  messages.clear();
+  const TrainResult rr = train_offline(d, rest, tmp("joint_resumed.rcfd").string(), "test");
+  EXPECT_EQ(rr.resumed_from, 30);
+  repairs = 0;
+  for (const auto& m : messages) repairs += m.rfind("GCAN: repair at step", 0) == 0;
+  EXPECT_EQ(repairs, 2u);  // at the resume (step 30) and after 40 steps
+  const fs::path bad = tmp("bad_schedule.yaml");
+  std::ofstream(bad) << "rcfd:\n  schedule: sideways\n";
+  try {
+    load_train_options(bad.string(), "rcfd");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("rcfd.schedule"), std::string::npos) << e.what();
+  }
+  std::ofstream(bad) << "rcfd:\n  schedule: joint\n  joint_repair_every: 500\n";
+  const TrainOptions j = load_train_options(bad.string(), "rcfd");
+  EXPECT_TRUE(j.rcfd.joint);
+  EXPECT_EQ(j.rcfd.joint_repair_every, 500);
+}
+
 TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const Dataset d = random_hopper_data(500);
   const TrainOptions full = small("iql", tmp("run_full"));

@@ -67,8 +67,8 @@ struct JointRun {
       : JointRun(d, joint_config(d, lambda_consistency), seed) {}
   JointRun(const Dataset& d, const RcfdConfig& cfg, uint64_t seed)
       : data(d), norm(normalise(d)), algo(cfg, seed), rng(seed + 1) {
-    joint = std::make_shared<JointGcan>(borrowed(d), algo.config().gcan_cfg, seed, norm.mean, norm.sd, nullptr,
-                                        false, "");
+    joint =
+        std::make_shared<JointGcan>(borrowed(d), algo.config().gcan_cfg, seed, norm.mean, norm.sd, nullptr, false, "");
     algo.set_joint(joint);
     b.resize(d.obs_dim(), d.act_dim(), 128);
   }
@@ -177,6 +177,7 @@ TEST(JointObjective, LambdaConsistencyChangesTheGcansStep) {
   const MatF half = first_step(0.5), one = first_step(1.0);
   EXPECT_GT(half.cwiseAbs().maxCoeff(), 1e-4f);
   const Eigen::Index turned = ((half - one).array().abs() > 1e-3f).count();
-  std::printf("joint: %ld of %ld GCAN parameters took another step\n", static_cast<long>(turned), static_cast<long>(half.size()));
+  std::printf("joint: %ld of %ld GCAN parameters took another step\n", static_cast<long>(turned),
+              static_cast<long>(half.size()));
   EXPECT_GT(turned, half.size() / 100) << turned << " of " << half.size() << " GCAN parameters moved differently";
 }

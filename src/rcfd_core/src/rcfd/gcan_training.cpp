@@ -110,8 +110,7 @@ void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const st
                     GcanTrainReport& rep) {
   // calibration on the held-out transitions whose whole context is certified clean, when
   // duplicates and there are enough of them; else on all held-out transitions
-  const std::vector<Eigen::Index> clean =
-      duplicates ? idx.certified_among(d, hold_idx) : std::vector<Eigen::Index>{};
+  const std::vector<Eigen::Index> clean = duplicates ? idx.certified_among(d, hold_idx) : std::vector<Eigen::Index>{};
   rep.calibration_clean = duplicates && clean.size() >= kMinCleanCalibration;
   const std::vector<Eigen::Index>& calib = rep.calibration_clean ? clean : hold_idx;
   rep.calibration_samples = calib.size();

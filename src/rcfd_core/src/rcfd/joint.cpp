@@ -134,7 +134,8 @@ Var JointGcan::repaired_input(TapeF& t, const Batch& b) {
   Var corr = t.mul(t.sub(xn, t.constant(rp_base_)), t.constant(rp_coef_));
   Var padded = t.concat_cols({corr, t.input(MatF::Zero(od, 1))});
   rp_scatter_.assign(static_cast<size_t>(B), static_cast<int>(K));
-  for (Eigen::Index k = 0; k < K; ++k) rp_scatter_[static_cast<size_t>(rp_cols_[static_cast<size_t>(k)])] = static_cast<int>(k);
+  for (Eigen::Index k = 0; k < K; ++k)
+    rp_scatter_[static_cast<size_t>(rp_cols_[static_cast<size_t>(k)])] = static_cast<int>(k);
   return t.add(s, t.gather_cols(padded, rp_scatter_));
 }
 

@@ -13,11 +13,11 @@ namespace rcfd {
 
 /// One minibatch, one transition per column.
 struct Batch {
-  MatF obs;       // obs_dim x B
-  MatF act;       // act_dim x B
-  MatF rew;       // 1 x B
-  MatF next_obs;  // obs_dim x B
-  MatF done;      // 1 x B, 1 = MDP terminal (not a time-limit truncation)
+  MatF obs;                         // obs_dim x B
+  MatF act;                         // act_dim x B
+  MatF rew;                         // 1 x B
+  MatF next_obs;                    // obs_dim x B
+  MatF done;                        // 1 x B, 1 = MDP terminal (not a time-limit truncation)
   std::vector<Eigen::Index> index;  // each column's transition in the dataset (sample_batch)
   Eigen::Index size() const { return obs.cols(); }
   void resize(int obs_dim, int act_dim, Eigen::Index batch) {

@@ -68,9 +68,9 @@ struct RcfdConfig {
   // repairs the log after gcan_cfg.steps steps and then every joint_repair_every steps
   bool joint = false;
   int64_t joint_repair_every = 4000;
-  GcanConfig gcan_cfg;       // includes lambda_consistency, and `duplicates`: whether the GCAN's
-                             // training set, calibration and the offline repair use the two
-                             // logged copies of each state (off: nothing does)
+  GcanConfig gcan_cfg;  // includes lambda_consistency, and `duplicates`: whether the GCAN's
+                        // training set, calibration and the offline repair use the two
+                        // logged copies of each state (off: nothing does)
 };
 
 /// The CausalVAE encoder, SCM layer and decoder.
