@@ -33,7 +33,9 @@ run() {  # schedule cause contrastive consistency seed
     printf 'rcfd:\n  schedule: %s\n  lambda_cause: %s\n  lambda_contrastive: %s\n  lambda_consistency: %s\n' \
       "$1" "$2" "$3" "$4"; } > "$cfg"
   line=$("$RCFD" train --algo rcfd --bag "$BAG" --config "$cfg" --steps "$STEPS" --seed "$5" --eval-every 0 \
-    --eval-episodes 10 --out "$OUT/$name.rcfd" --run-dir "$OUT/$name" --json 2> "$OUT/$name.err" | tail -n 1)
+    --eval-episodes 10 --out "$OUT/$name.rcfd" --run-dir "$OUT/$name" --json 2> "$OUT/$name.err" | tail -n 1) || true
+  # a failed or interrupted run records nothing (its .err says why); the next call runs it again
+  [ "${line:0:1}" = "{" ] || { echo "run $name failed: see $OUT/$name.err" >&2; return 0; }
   printf '{"name":"%s","robot":"%s","element":"%s","schedule":"%s","lambda_cause":%s,"lambda_contrastive":%s,"lambda_consistency":%s,"cpu":"%s",%s\n' \
     "$name" "$ROBOT" "$EL" "$1" "$2" "$3" "$4" "$(lscpu | sed -n 's/^Model name: *//p' | head -n 1)" "${line#\{}" \
     >> "$OUT/results.jsonl"

@@ -21,7 +21,8 @@ def main(path):
     cells = defaultdict(list)
     for r in rows:
         off = [k for k in DEFAULT if abs(r[k] - DEFAULT[k]) > 1e-9]
-        keys = off if off else list(DEFAULT)  # the default point belongs to every sweep
+        # the default point belongs to every sweep of its schedule; the staged schedule's once
+        keys = off if off else (list(DEFAULT) if r["schedule"] == "joint" else ["lambda_consistency"])
         for k in keys:
             cells[(r["schedule"], k, r[k])].append(r)
     print("| schedule | lambda | value | seeds | normalised score (mean ± std) | obs F1 of the last repair | steps/s |")
