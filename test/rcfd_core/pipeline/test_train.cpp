@@ -166,12 +166,15 @@ TEST(Train, JointRcfdRepairsTheLogAsItTrainsAndResumes) {
   o.rcfd.gcan_cfg.holdout = 0.2;
   std::vector<std::string> messages;
   o.message = [&](const std::string& m) { messages.push_back(m); };
+  auto repairs_reported = [&] {
+    size_t n = 0;
+    for (const auto& m : messages) n += m.rfind("GCAN: repair at step", 0) == 0;
+    return n;
+  };
   const TrainResult r = train_offline(d, o, tmp("joint.rcfd").string(), "test");
   EXPECT_FALSE(r.repair_json.empty());
   EXPECT_TRUE(fs::exists(tmp("run_joint") / "repair.json"));
-  size_t repairs = 0;
-  for (const auto& m : messages) repairs += m.rfind("GCAN: repair at step", 0) == 0;
-  EXPECT_EQ(repairs, 2u);  // after 20 and 40 steps
+  EXPECT_EQ(repairs_reported(), 2u);  // after 20 and 40 steps
   EXPECT_EQ(Bundle::load(tmp("joint.rcfd").string()).meta("rcfd.repair"), r.repair_json);
   MujocoEnv env("hopper");
   LoadedPolicy p(tmp("joint.rcfd").string(), env.obs_names());
@@ -189,9 +192,7 @@ TEST(Train, JointRcfdRepairsTheLogAsItTrainsAndResumes) {
   messages.clear();
   const TrainResult rr = train_offline(d, rest, tmp("joint_resumed.rcfd").string(), "test");
   EXPECT_EQ(rr.resumed_from, 30);
-  repairs = 0;
-  for (const auto& m : messages) repairs += m.rfind("GCAN: repair at step", 0) == 0;
-  EXPECT_EQ(repairs, 2u);  // at the resume (step 30) and after 40 steps
+  EXPECT_EQ(repairs_reported(), 2u);  // at the resume (step 30) and after 40 steps
   const fs::path bad = tmp("bad_schedule.yaml");
   std::ofstream(bad) << "rcfd:\n  schedule: sideways\n";
   try {

@@ -105,6 +105,23 @@ void fit_network(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::
 
 }  // namespace
 
+GcanConfig select_training_set(const GcanConfig& cfg, const Dataset& d, const EpisodeIndex& idx,
+                               std::vector<Eigen::Index>& train_idx, size_t& certified_count) {
+  // the trimmed loss is for a training set nothing certified (on certified clean data it would
+  // only drop the hard, legitimate samples: the regimes that hide channels)
+  GcanConfig gc = cfg;
+  certified_count = 0;
+  if (cfg.duplicates) {
+    std::vector<Eigen::Index> certified = idx.certified_among(d, train_idx);
+    if (certified.size() * kCertifiedShareDivisor >= train_idx.size()) {
+      certified_count = certified.size();
+      train_idx = std::move(certified);
+      gc.trim = 0;
+    }
+  }
+  return gc;
+}
+
 void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::vector<Eigen::Index>& train_idx,
                     const std::vector<Eigen::Index>& hold_idx, bool duplicates, Rng& rng, uint64_t seed,
                     GcanTrainReport& rep) {
@@ -131,18 +148,7 @@ Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrai
   GcanTrainReport rep;
   // the channels' scale from every training transition
   const std::vector<Eigen::Index> all_train = train_idx;
-  // with cfg.duplicates: train on the transitions certified clean by their duplicates when there
-  // are enough of them; the trimmed loss is for a training set nothing certified (on certified
-  // clean data it would only drop the hard, legitimate samples: the regimes that hide channels)
-  GcanConfig gc = cfg;
-  if (cfg.duplicates) {
-    std::vector<Eigen::Index> certified = idx.certified_among(d, train_idx);
-    if (certified.size() * kCertifiedShareDivisor >= train_idx.size()) {
-      rep.train_certified = certified.size();
-      train_idx = std::move(certified);
-      gc.trim = 0;
-    }
-  }
+  const GcanConfig gc = select_training_set(cfg, d, idx, train_idx, rep.train_certified);
   Gcan g(gc, d.obs_dim(), d.act_dim(), d.info.observation_names, seed);
   robust_scale(g, d, all_train);
   Rng rng(derive_seed(seed, SeedPurpose::kGcanTraining));

@@ -14,24 +14,6 @@ namespace fs = std::filesystem;
 
 namespace rcfd {
 
-namespace {
-// the GCAN's training set: with duplicates, the transitions they certify clean (when enough)
-GcanConfig joint_config(const GcanConfig& cfg, const Dataset& d, const EpisodeIndex& idx,
-                        std::vector<Eigen::Index>& train_idx, size_t& certified_count) {
-  GcanConfig gc = cfg;
-  certified_count = 0;
-  if (cfg.duplicates) {
-    std::vector<Eigen::Index> certified = idx.certified_among(d, train_idx);
-    if (certified.size() * kCertifiedShareDivisor >= train_idx.size()) {
-      certified_count = certified.size();
-      train_idx = std::move(certified);
-      gc.trim = 0;  // as train_gcan: the trimmed loss is for a training set nothing certified
-    }
-  }
-  return gc;
-}
-}  // namespace
-
 JointGcan::JointGcan(std::shared_ptr<const Dataset> log, const GcanConfig& cfg, uint64_t seed, const VecF& obs_mean,
                      const VecF& obs_std, const std::vector<CorruptionEntry>* truth, bool action_check,
                      std::string run_dir)
@@ -52,12 +34,18 @@ JointGcan::JointGcan(std::shared_ptr<const Dataset> log, const GcanConfig& cfg, 
                 sd_.size());
   split_holdout(d, cfg.holdout, train_idx_, hold_idx_);
   const std::vector<Eigen::Index> all_train = train_idx_;
-  size_t certified = 0;
-  const GcanConfig gc = joint_config(cfg, d, idx_, train_idx_, certified);
+  const GcanConfig gc = select_training_set(cfg, d, idx_, train_idx_, rep_.train_certified);
   g_ = std::make_shared<Gcan>(gc, d.obs_dim(), d.act_dim(), d.info.observation_names, seed);
   robust_scale(*g_, d, all_train);
-  rep_.train_certified = certified;
-  opt_ = Adam(g_->params(), AdamConfig{cfg.lr});
+  params_ = g_->params();
+  opt_ = Adam(params_, AdamConfig{cfg.lr});
+  // the GCAN's features into the batches' normalisation: x = (v std_g + mean_g - mean) / sd
+  chan_scale_.resize(d.obs_dim());
+  chan_shift_.resize(d.obs_dim());
+  for (int j = 0; j < d.obs_dim(); ++j) {
+    chan_scale_(j) = g_->scale_std(j) / sd_(j);
+    chan_shift_(j) = (g_->scale_mean(j) - mean_(j)) / sd_(j);
+  }
 }
 
 Var JointGcan::consistency(TapeF& t, Rng& rng) {
@@ -114,20 +102,16 @@ Var JointGcan::repaired_input(TapeF& t, const Batch& b) {
   rows.reserve(static_cast<size_t>(od));
   for (int j = 0; j < od; ++j) rows.push_back(t.slice_cols(pc, static_cast<int>(j * K), static_cast<int>(K)));
   Var xh = t.concat_rows(rows);  // GCAN feature units
-  // into the batch's normalisation: (x^ std_g + mean_g - mean) / sd
-  rp_scale_.resize(od, K);
-  rp_shift_.resize(od, K);
+  // into the batch's normalisation
+  rp_scale_ = chan_scale_.replicate(1, K);
+  rp_shift_ = chan_shift_.replicate(1, K);
   rp_coef_.resize(od, K);
   rp_base_.resize(od, K);
   for (Eigen::Index k = 0; k < K; ++k) {
     const auto c = rp_cols_[static_cast<size_t>(k)];
     const auto i = b.index[static_cast<size_t>(c)];
-    for (int j = 0; j < od; ++j) {
-      rp_scale_(j, k) = g_->scale_std(j) / sd_(j);
-      rp_shift_(j, k) = (g_->scale_mean(j) - mean_(j)) / sd_(j);
-      rp_coef_(j, k) = flags_(j, i) ? g_->stats[static_cast<size_t>(j)].alpha : 0.0f;
-      rp_base_(j, k) = b.obs(j, c);
-    }
+    for (int j = 0; j < od; ++j) rp_coef_(j, k) = flags_(j, i) ? g_->stats[static_cast<size_t>(j)].alpha : 0.0f;
+    rp_base_.col(k) = b.obs.col(c);
   }
   Var xn = t.add(t.mul(xh, t.constant(rp_scale_)), t.constant(rp_shift_));
   // alpha F (x^ - s), then a zero column for the states nothing flagged

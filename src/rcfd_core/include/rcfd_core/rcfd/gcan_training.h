@@ -43,6 +43,13 @@ void split_holdout(const Dataset& d, double holdout, std::vector<Eigen::Index>& 
 void sample_graph(const Gcan& g, const Dataset& d, const EpisodeIndex& idx, Eigen::Index i, Rng& rng,
                   Eigen::Ref<MatF> blk, Eigen::Ref<MatF> target, Eigen::Ref<MatF> mask);
 
+/// The GCAN's training set among train_idx: with cfg.duplicates, the transitions their duplicate
+/// copies certify clean when there are enough of them (train_idx becomes those, certified_count
+/// their number, and the returned configuration has the trimmed loss off); otherwise train_idx
+/// as it is and cfg.
+GcanConfig select_training_set(const GcanConfig& cfg, const Dataset& d, const EpisodeIndex& idx,
+                               std::vector<Eigen::Index>& train_idx, size_t& certified_count);
+
 /// Everything after a GCAN's network is trained: its scores calibrated on held-out transitions
 /// (with duplicates, those certified clean when there are enough), its repair weights, and its
 /// inverse-dynamics action check; fills rep's calibration fields.

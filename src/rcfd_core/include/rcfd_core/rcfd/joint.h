@@ -43,7 +43,7 @@ class JointGcan {
 
   Gcan& gcan() { return *g_; }
   std::shared_ptr<Gcan> shared() const { return g_; }
-  ParamList params() { return g_->params(); }
+  const ParamList& params() const { return params_; }
   Adam& optimizer() { return opt_; }
   /// L_consistency (without l_consistency) on cfg.batch graphs of the training transitions
   Var consistency(TapeF& t, Rng& rng);
@@ -81,7 +81,9 @@ class JointGcan {
   EpisodeIndex idx_;
   std::vector<Eigen::Index> train_idx_, hold_idx_;
   std::shared_ptr<Gcan> g_;
+  ParamList params_;
   Adam opt_;
+  VecF chan_scale_, chan_shift_;  // per observation channel: GCAN features to the batches' units
   bool calibrated_ = false;
   GcanTrainReport rep_;
   std::string report_json_;
