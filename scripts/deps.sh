@@ -10,7 +10,11 @@ pkgs=(
   libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest clang-format
+  parallel python3-matplotlib
+  slurm-wlm munge
 )
+# rcfd sweep: GNU parallel runs grids locally, matplotlib draws the reports' plots; Slurm and munge
+# are for the test that submits a sweep to a single-node Slurm cluster started on localhost
 # the demo's plots (returns, t-SNE of c and n): RCFD_DEMO_DEPS=1 (make demo sets it)
 if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-matplotlib python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1

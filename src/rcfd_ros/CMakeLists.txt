@@ -4,6 +4,7 @@ project(rcfd_ros CXX)
 find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
+find_package(yaml-cpp REQUIRED)
 
 catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
 
@@ -43,16 +44,24 @@ target_link_libraries(rcfd_ros_io ${catkin_LIBRARIES})
 add_dependencies(rcfd_ros_io ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd_ros_io)
 
+# experiment grids (rcfd sweep): specs, ids, the results file, report tables
+add_library(rcfd_sweep src/sweep/sweep.cpp)
+target_include_directories(rcfd_sweep PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(rcfd_sweep ${catkin_LIBRARIES} nlohmann_json::nlohmann_json yaml-cpp)
+target_compile_definitions(rcfd_sweep PRIVATE RCFD_VERSION="${rcfd_ros_VERSION}")
+rcfd_apply_flags(rcfd_sweep)
+
 # one file per subcommand (src/cli/); rospack finds the package's scripts (rcfd analyze --plot)
 find_package(rospack REQUIRED)
 add_executable(rcfd src/cli/main.cpp src/cli/common.cpp src/cli/bench.cpp src/cli/train.cpp src/cli/eval.cpp
-  src/cli/collect.cpp src/cli/corrupt.cpp src/cli/inspect.cpp src/cli/import.cpp src/cli/subsample.cpp src/cli/analyze.cpp)
+  src/cli/collect.cpp src/cli/corrupt.cpp src/cli/inspect.cpp src/cli/import.cpp src/cli/subsample.cpp src/cli/analyze.cpp
+  src/cli/sweep.cpp)
 target_include_directories(rcfd PRIVATE include ${catkin_INCLUDE_DIRS} ${rospack_INCLUDE_DIRS})
-target_link_libraries(rcfd rcfd_ros_io ${catkin_LIBRARIES} ${rospack_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(rcfd rcfd_ros_io rcfd_sweep ${catkin_LIBRARIES} ${rospack_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}" RCFD_ROS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd)
-install(PROGRAMS scripts/plot_tsne.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
+install(PROGRAMS scripts/plot_tsne.py scripts/plot_sweep.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
 
 add_executable(transition_recorder src/transition_recorder.cpp src/transition_recorder_main.cpp)
 target_include_directories(transition_recorder PRIVATE include ${catkin_INCLUDE_DIRS})
@@ -60,7 +69,7 @@ target_link_libraries(transition_recorder rcfd_ros_io ${catkin_LIBRARIES})
 add_dependencies(transition_recorder ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(transition_recorder)
 
-install(TARGETS rcfd rcfd_ros_io transition_recorder RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(TARGETS rcfd rcfd_ros_io rcfd_sweep transition_recorder RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${RCFD_WORKSPACE_DIR}/test/rcfd_ros)
@@ -172,6 +181,17 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_ros_joint_state_map ${RCFD_TEST_DIR}/test_joint_state_map.cpp)
   target_link_libraries(test_ros_joint_state_map rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
   rcfd_apply_flags(test_ros_joint_state_map)
+  catkin_add_gtest(test_ros_sweep ${RCFD_TEST_DIR}/test_sweep.cpp)
+  target_link_libraries(test_ros_sweep rcfd_sweep ${catkin_LIBRARIES} gtest_main)
+  target_compile_definitions(test_ros_sweep PRIVATE RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config")
+  rcfd_apply_flags(test_ros_sweep)
+  # rcfd sweep as a user runs it: GNU parallel, a stop at any moment, a single-node Slurm cluster
+  catkin_add_gtest(test_ros_sweep_cli ${RCFD_TEST_DIR}/test_sweep_cli.cpp TIMEOUT 600)
+  target_link_libraries(test_ros_sweep_cli ${catkin_LIBRARIES} gtest_main)
+  target_compile_definitions(test_ros_sweep_cli PRIVATE RCFD_BIN="$<TARGET_FILE:rcfd>" RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}"
+                             RCFD_SLURM_SCRIPT="${RCFD_TEST_DIR}/slurm_local.sh")
+  add_dependencies(test_ros_sweep_cli rcfd)
+  rcfd_apply_flags(test_ros_sweep_cli)
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
   rcfd_apply_flags(test_ros_bag_io)

@@ -1,0 +1,49 @@
+#!/usr/bin/env python3
+"""Learning curves of a sweep (the data `rcfd sweep report` writes for each of a spec's plots):
+one panel per value of the plot's `panels` axes, one line per value of its `series` axis, the mean
+over seeds with a band of one standard deviation.
+
+usage: plot_sweep.py curves.json out.png
+Needs Debian's python3-matplotlib."""
+import json
+import math
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def main():
+    if len(sys.argv) != 3:
+        sys.exit(__doc__)
+    with open(sys.argv[1]) as f:
+        data = json.load(f)
+    panels = data.get("panels", [])
+    if not panels:
+        sys.exit(f"{sys.argv[1]}: no results with learning curves yet")
+    cols = min(3, len(panels))
+    rows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    for ax, panel in zip(axes.flat, panels):
+        for s in panel["series"]:
+            lo = [m - d for m, d in zip(s["mean"], s["std"])]
+            hi = [m + d for m, d in zip(s["mean"], s["std"])]
+            (line,) = ax.plot(s["step"], s["mean"], marker="o", ms=3, label=f"{s['name']} (n={max(s['n'])})")
+            ax.fill_between(s["step"], lo, hi, color=line.get_color(), alpha=0.2)
+        ax.set_title(panel["title"], fontsize=9)
+        ax.set_xlabel("gradient steps")
+        ax.set_ylabel(data.get("ylabel", ""))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
+    if data.get("title"):
+        fig.suptitle(data["title"])
+    fig.tight_layout()
+    fig.savefig(sys.argv[2], dpi=110)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,271 @@
+// rcfd sweep's pieces: spec expansion and its errors, stable ids, the results file under concurrent
+// writers, locks, and the report's tables and curves.
+#include <gtest/gtest.h>
+#include <rcfd_ros/sweep.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace rcfd_sweep;
+
+namespace {
+
+// a folder with a fake "log" per robot (the plan only checksums logs) and the spec written there
+struct Fixture {
+  fs::path dir;
+  explicit Fixture(const std::string& name) : dir(fs::temp_directory_path() / ("rcfd_sweep_" + name + "_" + std::to_string(::getpid()))) {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    log("hopper", "bytes of a hopper log");
+    log("walker2d", "bytes of a walker2d log");
+  }
+  ~Fixture() { fs::remove_all(dir); }
+  void log(const std::string& robot, const std::string& bytes) const {
+    std::ofstream(dir / (robot + "-small.bag")) << bytes;
+  }
+  std::string spec(const std::string& body, const std::string& file = "spec.yaml") const {
+    const fs::path p = dir / file;
+    std::ofstream(p) << "name: t\nwork: " << (dir / "work").string() << "\nshared: " << (dir / "shared").string()
+                     << "\nlog_path: " << (dir / "{robot}-{log}.bag").string() << "\nconfig_path: " << RCFD_CONFIG_DIR
+                     << "/{robot}.yaml\n"
+                     << body;
+    return p.string();
+  }
+};
+
+std::string error_of(const std::string& path) {
+  try {
+    plan(load_spec(path));
+  } catch (const SweepError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Sweep, ExpandsTheProductOfItsAxesAndDropsCorruptionAxesOfCleanRuns) {
+  Fixture f("expand");
+  const Spec s = load_spec(f.spec(
+      "variants: {a: {}, b: {iql: {expectile: 0.9}}}\n"
+      "axes: {robot: [hopper, walker2d], log: small, algo: [iql], element: [none, obs], rate: [0.1, 0.3], seed: [0, 1], "
+      "steps: 100}\n"));
+  // clean runs ignore rate, so they collapse: 2 robots x (1 clean + 2 rates) x 2 variants x 2 seeds
+  EXPECT_EQ(s.points.size(), 2u * 3u * 2u * 2u);
+  int clean = 0;
+  for (const json& p : s.points) {
+    if (p["element"] == "none") {
+      ++clean;
+      EXPECT_FALSE(p.contains("rate"));
+      EXPECT_FALSE(p.contains("mode"));
+    } else {
+      EXPECT_EQ(p["mode"], "random");  // the axis' default
+      EXPECT_EQ(p["protocol"], "riql");
+    }
+  }
+  EXPECT_EQ(clean, 8);
+  const std::vector<rcfd_sweep::Run> runs = plan(s);
+  ASSERT_EQ(runs.size(), s.points.size());
+  std::set<std::string> ids, logs;
+  for (const rcfd_sweep::Run& r : runs) {
+    ids.insert(r.id);
+    if (!r.clean()) logs.insert(r.log);
+    EXPECT_TRUE(fs::exists(r.config)) << r.config;
+  }
+  EXPECT_EQ(ids.size(), runs.size());
+  EXPECT_EQ(logs.size(), 4u);  // one corrupted log per robot and rate, shared by variants and seeds
+  // grids: several products, each changing some axes of `axes`; repeats appear once
+  const Spec g = load_spec(f.spec(
+      "axes: {robot: hopper, log: small, algo: iql, steps: 100}\n"
+      "grids: [{seed: [0, 1]}, {seed: [1, 2], algo: [iql, bc]}]\n",
+      "grids.yaml"));
+  EXPECT_EQ(g.points.size(), 2u + 4u - 1u);
+}
+
+TEST(Sweep, IdsAreStableAndChangeWithEveryInputThatDecidesARun) {
+  Fixture f("ids");
+  const std::string body = "axes: {robot: hopper, log: small, algo: iql, element: obs, seed: 3, steps: 100}\n";
+  const std::string id = plan(load_spec(f.spec(body)))[0].id;
+  EXPECT_EQ(plan(load_spec(f.spec(body)))[0].id, id);  // planned again: the same id
+  EXPECT_EQ(id.rfind("iql-hopper-small-obs-random-riql-r0.3-e1-c0-default-s3-n100-", 0), 0u) << id;
+  std::set<std::string> ids = {id};
+  auto differs = [&](const std::string& b, const std::string& what) {
+    const std::string other = plan(load_spec(f.spec(b, "other.yaml")))[0].id;
+    EXPECT_TRUE(ids.insert(other).second) << what << " did not change the id " << other;
+  };
+  differs("axes: {robot: hopper, log: small, algo: iql, element: obs, seed: 4, steps: 100}\n", "the seed");
+  differs("axes: {robot: hopper, log: small, algo: iql, element: obs, seed: 3, steps: 101}\n", "the steps");
+  differs("axes: {robot: hopper, log: small, algo: iql, element: obs, scale: 0.5, seed: 3, steps: 100}\n", "the scale");
+  differs("axes: {robot: hopper, log: small, algo: iql, element: obs, seed: 3, steps: 100}\ncode_version: 2\n",
+          "code_version");
+  differs("run: {eval_episodes: 3}\naxes: {robot: hopper, log: small, algo: iql, element: obs, seed: 3, steps: 100}\n",
+          "eval_episodes");
+  // a variant that changes the resolved configuration changes the id
+  differs("variants: {default: {iql: {expectile: 0.8}}}\n" + body, "a config override");
+  f.log("hopper", "other bytes");
+  differs(body, "the log's bytes");
+}
+
+TEST(Sweep, SpecErrorsNameTheFileAndTheKey) {
+  Fixture f("errors");
+  auto expect = [&](const std::string& body, const std::string& needle) {
+    const std::string path = f.spec(body, "bad.yaml");
+    const std::string e = error_of(path);
+    EXPECT_NE(e.find(path), std::string::npos) << e;
+    EXPECT_NE(e.find(needle), std::string::npos) << "wanted `" << needle << "` in: " << e;
+  };
+  expect("axes: {robot: hopper, log: small, algo: iql, steps: 100}\nfrobs: 1\n", "unknown key `frobs`");
+  expect("axes: {robot: hopper, log: small, algo: iql, steps: 100, speed: 2}\n", "unknown axis `speed`");
+  expect("axes: {robot: hopper, log: small, algo: iql}\n", "`steps` is required");
+  expect("axes: {robot: hopper, log: small, algo: sarsa, steps: 100}\n", "algo");
+  expect("axes: {robot: hopper, log: small, algo: iql, steps: -5}\n", "steps must be a positive integer");
+  expect("axes: {robot: hopper, log: small, algo: iql, element: obs, mode: gentle, steps: 100}\n",
+         "mode must be random or adversarial");
+  expect("axes: {robot: hopper, log: small, algo: iql, element: obs, rate: 1.5, steps: 100}\n", "rate must be in (0, 1]");
+  expect("axes: {robot: hopper, log: missing, algo: iql, steps: 100}\n", "missing.bag");
+  expect("axes: {robot: hopper, log: small, algo: iql, steps: 100, variant: x}\n", "variant `x` is not in `variants`");
+  expect("variants: {v: {iql: {frobnicate: 1}}}\naxes: {robot: hopper, log: small, algo: iql, steps: 100}\n",
+         "frobnicate");
+  expect("run: {evals: 3}\naxes: {robot: hopper, log: small, algo: iql, steps: 100}\n", "run: unknown key `evals`");
+}
+
+TEST(Sweep, ConcurrentWritersLoseAndTearNoLines) {
+  const fs::path file = fs::temp_directory_path() / ("rcfd_sweep_append_" + std::to_string(::getpid()) + ".jsonl");
+  fs::remove(file);
+  const int writers = 8, lines = 150;
+  // lines longer than a pipe buffer and than one page, so a torn write would show
+  const std::string pad(9000, 'x');
+  std::vector<pid_t> pids;
+  for (int w = 0; w < writers; ++w) {
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      for (int i = 0; i < lines; ++i) append_line(file.string(), json{{"w", w}, {"i", i}, {"pad", pad}}.dump());
+      _exit(0);
+    }
+    pids.push_back(pid);
+  }
+  for (pid_t p : pids) {
+    int st = 0;
+    ::waitpid(p, &st, 0);
+    ASSERT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+  }
+  int bad = -1;
+  const std::vector<json> rs = read_results(file.string(), &bad);
+  EXPECT_EQ(bad, 0);
+  ASSERT_EQ(rs.size(), static_cast<size_t>(writers * lines));
+  std::set<std::pair<int, int>> seen;
+  for (const json& r : rs) {
+    EXPECT_EQ(r["pad"].get<std::string>().size(), pad.size());
+    seen.insert({r["w"].get<int>(), r["i"].get<int>()});
+  }
+  EXPECT_EQ(seen.size(), rs.size());
+  // a torn line (as a crash of a naive writer leaves) is counted and named, the rest still read
+  { std::ofstream(file, std::ios::app) << "{\"w\": 1, \"i\"\n"; }
+  std::string first;
+  EXPECT_EQ(read_results(file.string(), &bad, &first).size(), rs.size());
+  EXPECT_EQ(bad, 1);
+  EXPECT_EQ(first, file.string() + ":" + std::to_string(writers * lines + 1));
+  fs::remove(file);
+}
+
+TEST(Sweep, LocksExcludeOtherProcessesAndDieWithTheirHolder) {
+  const std::string path = (fs::temp_directory_path() / ("rcfd_sweep_lock_" + std::to_string(::getpid()))).string();
+  EXPECT_FALSE(FileLock::held(path));
+  int to_child[2], to_parent[2];
+  ASSERT_EQ(::pipe(to_child), 0);
+  ASSERT_EQ(::pipe(to_parent), 0);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    FileLock l;
+    const char ok = l.try_lock(path) ? 'y' : 'n';
+    (void)!::write(to_parent[1], &ok, 1);
+    char c;
+    (void)!::read(to_child[0], &c, 1);  // hold it until told
+    _exit(0);
+  }
+  char c = 0;
+  ASSERT_EQ(::read(to_parent[0], &c, 1), 1);
+  EXPECT_EQ(c, 'y');
+  EXPECT_TRUE(FileLock::held(path));
+  FileLock mine;
+  EXPECT_FALSE(mine.try_lock(path));
+  ::kill(pid, SIGKILL);  // the holder dies without unlocking
+  ::waitpid(pid, nullptr, 0);
+  EXPECT_FALSE(FileLock::held(path));
+  EXPECT_TRUE(mine.try_lock(path));
+  fs::remove(path);
+}
+
+TEST(Sweep, WriteAtomicLeavesTheOldFileOrTheNewOne) {
+  const std::string path = (fs::temp_directory_path() / ("rcfd_sweep_atomic_" + std::to_string(::getpid()))).string();
+  write_atomic(path, "old\n");
+  write_atomic(path, "new\n");
+  std::ifstream f(path);
+  std::string s;
+  std::getline(f, s);
+  EXPECT_EQ(s, "new");
+  for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
+    EXPECT_EQ(e.path().string().find(path + ".tmp"), std::string::npos) << "left behind: " << e.path();
+  fs::remove(path);
+}
+
+TEST(Sweep, TablesAreMeanAndStdOverSeedsInTheAxesOrder) {
+  auto r = [](const std::string& robot, const std::string& algo, int seed, double score, double f1) {
+    json j = {{"inputs", {{"robot", robot}, {"algo", algo}, {"seed", seed}}}, {"final_normalized", score}};
+    if (f1 >= 0) j["detection"]["observation"]["f1"] = f1;
+    return j;
+  };
+  const std::vector<json> rs = {r("walker2d", "iql", 0, 10, -1), r("hopper", "iql", 0, 1, -1), r("hopper", "iql", 1, 3, -1),
+                                r("hopper", "rcfd", 0, 2, 0.5), r("hopper", "rcfd", 1, 6, 0.7), r("hopper", "iql", 2, 5, -1)};
+  const std::string t = markdown_table(rs, {{"rows", {"robot"}}, {"columns", "algo"}, {"metric", "final_normalized"}},
+                                       "test");
+  // hopper/iql: 1, 3, 5 -> 3.0 ± 2.0 (sample std); hopper/rcfd: 2, 6 -> 4.0 ± 2.8; walker2d/iql: 10. Every count
+  // occurs once, so the header states the smallest and each other cell gets its (n); a missing cell is –
+  EXPECT_NE(t.find("| robot | algo iql | algo rcfd |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| hopper | 3.0 ± 2.0 (3) | 4.0 ± 2.8 (2) |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| walker2d | 10.0 | – |"), std::string::npos) << t;
+  EXPECT_NE(t.find("mean ± std over 1 seed; (n) where a cell has another count"), std::string::npos) << t;
+  EXPECT_LT(t.find("| hopper"), t.find("| walker2d"));
+  // a nested metric, a filter and an explicit order
+  const std::string d = markdown_table(
+      rs, {{"rows", {"algo"}}, {"metric", "detection.observation.f1"}, {"digits", 2}, {"filter", {{"robot", "hopper"}}}},
+      "test");
+  EXPECT_NE(d.find("| rcfd | 0.60 ± 0.14 |"), std::string::npos) << d;
+  EXPECT_EQ(d.find("| iql"), std::string::npos) << d;  // no detection metric: no row
+  const std::string o = markdown_table(
+      rs, {{"rows", {"robot"}}, {"metric", "final_normalized"}, {"order", {{"robot", {"walker2d", "hopper"}}}}}, "test");
+  EXPECT_LT(o.find("| walker2d"), o.find("| hopper")) << o;
+  EXPECT_EQ(metric(rs[3], "detection.observation.f1").value(), 0.5);
+  EXPECT_FALSE(metric(rs[0], "detection.observation.f1").has_value());
+  EXPECT_FALSE(metric(rs[0], "inputs.robot").has_value());  // not a number
+}
+
+TEST(Sweep, CurvesAverageTheEvaluationsOfEachStepOverSeeds) {
+  auto r = [](int seed, const std::string& v, json curve) {
+    return json{{"inputs", {{"robot", "hopper"}, {"variant", v}, {"seed", seed}}}, {"eval_curve", curve}};
+  };
+  const std::vector<json> rs = {r(0, "full", {{100, 1.0}, {200, 3.0}}), r(1, "full", {{100, 3.0}, {200, 5.0}}),
+                                r(0, "no_gcan", {{100, 2.0}})};
+  const json c = curve_data(rs, {{"file", "x.png"}, {"panels", {"robot"}}, {"series", "variant"}});
+  ASSERT_EQ(c["panels"].size(), 1u);
+  EXPECT_EQ(c["panels"][0]["title"], "robot hopper");
+  const json& full = c["panels"][0]["series"][0];
+  EXPECT_EQ(full["name"], "variant full");
+  EXPECT_EQ(full["step"], json({100.0, 200.0}));
+  EXPECT_EQ(full["mean"], json({2.0, 4.0}));
+  EXPECT_NEAR(full["std"][0].get<double>(), std::sqrt(2.0), 1e-12);
+  EXPECT_EQ(c["panels"][0]["series"][1]["n"], json({1}));
+}
+
+TEST(Sweep, HashIsFnv1a128) {
+  // the FNV-1a 128-bit reference values of "" and "a"
+  EXPECT_EQ(hash_hex(""), "6c62272e07bb014262b821756295c58d");
+  EXPECT_EQ(hash_hex("a"), "d228cb696f1a8caf78912b704e4a8964");
+}

@@ -1,0 +1,304 @@
+// rcfd sweep as a user runs it: a grid through GNU parallel stopped at any moment (SIGKILL, then
+// Ctrl-C) and started again until every run is done exactly once; a failing run; the report; and
+// the same grid submitted as Slurm job arrays to a real single-node Slurm cluster on localhost.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <thread>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+struct Result {
+  int rc;
+  std::string out;
+};
+
+Result sh(const std::string& cmd) {
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
+  const int st = ::pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+Result rcfd(const std::string& args) { return sh(std::string(RCFD_BIN) + " " + args); }
+
+std::string last_line(const std::string& s) {
+  auto e = s.find_last_not_of('\n');
+  auto b = s.rfind('\n', e);
+  return s.substr(b == std::string::npos ? 0 : b + 1, e - (b == std::string::npos ? 0 : b + 1) + 1);
+}
+
+// `rcfd args` in a session of its own (as a terminal would run it), output to a file
+pid_t start(const std::string& args, const std::string& log) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::setsid();
+    const std::string cmd = std::string("exec ") + RCFD_BIN + " " + args + " > '" + log + "' 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return pid;
+}
+
+int wait_exit(pid_t pid) {
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+template <class F>
+bool wait_for(F cond, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (cond()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return cond();
+}
+
+std::vector<json> results(const fs::path& file) {
+  std::vector<json> out;
+  std::ifstream f(file);
+  std::string line;
+  while (std::getline(f, line))
+    if (!line.empty()) out.push_back(json::parse(line));
+  return out;
+}
+
+std::set<std::string> planned_ids(const std::string& spec) {
+  const Result r = rcfd("sweep plan " + spec + " --list");
+  std::set<std::string> ids;
+  std::istringstream in(r.out);
+  std::string state, id;
+  while (in >> state) {
+    if (state == "pending" || state == "done" || state == "partial" || state == "failed" || state == "running") {
+      in >> id;
+      ids.insert(id);
+    }
+    std::getline(in, id);
+  }
+  return ids;
+}
+
+bool any_checkpoint(const fs::path& runs) {
+  if (!fs::exists(runs)) return false;
+  for (const auto& d : fs::directory_iterator(runs))
+    if (fs::exists(d.path() / "checkpoint.rcfd")) return true;
+  return false;
+}
+
+// no process holds a run's lock any more (every worker of a stopped sweep has exited)
+bool no_worker(const fs::path& runs) {
+  const Result r = sh("for f in '" + runs.string() + "'/*/lock; do flock -n \"$f\" true || echo busy; done");
+  return r.out.find("busy") == std::string::npos;
+}
+
+class SweepCli : public ::testing::Test {
+ protected:
+  static fs::path dir;
+  static void SetUpTestSuite() {
+    dir = fs::temp_directory_path() / ("rcfd_sweep_cli_" + std::to_string(::getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const Result r = rcfd(std::string("subsample ") + RCFD_WORKSPACE_DIR + "/bags/hopper-medium-replay.bag --out " +
+                          (dir / "hopper-tiny.bag").string() + " --max-transitions 3000");
+    ASSERT_EQ(r.rc, 0) << r.out;
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir); }
+
+  // a spec in dir/<name>.yaml over the tiny hopper log
+  static std::string spec(const std::string& name, const std::string& body) {
+    const fs::path p = dir / (name + ".yaml");
+    std::ofstream(p) << "name: " << name << "\nwork: " << (dir / name).string() << "\nshared: "
+                     << (dir / (name + "-shared")).string() << "\nlog_path: " << (dir / "hopper-{log}.bag").string()
+                     << "\nconfig_path: " << RCFD_WORKSPACE_DIR << "/config/{robot}.yaml\n"
+                     << body;
+    return p.string();
+  }
+};
+fs::path SweepCli::dir;
+
+}  // namespace
+
+TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
+  const std::string s = spec("grid",
+                             "run: {eval_every: 0, eval_episodes: 1}\n"
+                             "variants: {ck: {train: {checkpoint_every: 200}}}\n"
+                             "axes: {robot: hopper, log: tiny, algo: iql, element: [none, obs], seed: [0, 1], steps: 1500}\n"
+                             "report:\n  out: " +
+                                 (dir / "report").string() +
+                                 "\n  tables: [{rows: [element], columns: seed, metric: final_normalized}]\n"
+                                 "  plots: [{file: curves.png, panels: [element], series: seed}]\n");
+  const fs::path work = dir / "grid", runs = work / "runs", res = work / "results.jsonl";
+  const std::set<std::string> ids = planned_ids(s);
+  ASSERT_EQ(ids.size(), 4u);
+  Result r = rcfd("sweep plan " + s + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(json::parse(last_line(r.out))["runs"], 4);
+
+  // 1. killed outright once a checkpoint exists: the workers stop with it (they checkpoint)
+  pid_t pid = start("sweep run " + s + " --jobs 2", (dir / "run1.log").string());
+  ASSERT_TRUE(wait_for([&] { return any_checkpoint(runs); }, 120)) << "no checkpoint within 120 s";
+  ::kill(-pid, SIGKILL);
+  wait_exit(pid);
+  ASSERT_TRUE(wait_for([&] { return no_worker(runs); }, 30)) << "workers outlived a killed sweep";
+  r = rcfd("sweep status " + s + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  json st = json::parse(last_line(r.out));
+  EXPECT_LT(st["done"].get<int>(), 4) << r.out;
+  EXPECT_GE(st["partial"].get<int>(), 1) << r.out;
+
+  // 2. started again and interrupted as Ctrl-C does, once a run has finished
+  pid = start("sweep run " + s + " --jobs 2", (dir / "run2.log").string());
+  ASSERT_TRUE(wait_for([&] { return fs::exists(res) && !results(res).empty(); }, 180)) << "no run finished";
+  ::kill(-pid, SIGINT);
+  wait_exit(pid);
+  ASSERT_TRUE(wait_for([&] { return no_worker(runs); }, 30));
+
+  // 3. started again to the end
+  r = rcfd("sweep run " + s + " --jobs 2");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  const std::vector<json> rs = results(res);
+  std::multiset<std::string> got;
+  bool resumed = false;
+  for (const json& x : rs) {
+    got.insert(x["id"].get<std::string>());
+    resumed = resumed || x["resumed_from"].get<long>() > 0;
+    EXPECT_EQ(x["inputs"]["steps"], 1500);
+    EXPECT_TRUE(x.contains("final_normalized") && x.contains("steps_per_s") && x.contains("cpu")) << x.dump();
+  }
+  EXPECT_EQ(std::set<std::string>(got.begin(), got.end()), ids);
+  EXPECT_EQ(got.size(), ids.size()) << "a run was recorded twice";
+  EXPECT_TRUE(resumed) << "no run resumed from its checkpoint";
+  // the corrupted log was built once and shared by both seeds
+  int bags = 0;
+  for (const auto& e : fs::directory_iterator(dir / "grid-shared")) bags += e.path().extension() == ".bag";
+  EXPECT_EQ(bags, 1);
+  r = rcfd("sweep status " + s + " --json");
+  st = json::parse(last_line(r.out));
+  EXPECT_EQ(st["done"], 4);
+  EXPECT_EQ(st["pending"], 0);
+  EXPECT_EQ(st["core_hours_left"], 0.0);
+
+  // 4. a finished grid runs nothing again
+  r = rcfd("sweep run " + s);
+  EXPECT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(results(res).size(), 4u);
+
+  // 5. the report: the table from the results, the plot drawn
+  r = rcfd("sweep report " + s);
+  ASSERT_EQ(r.rc, 0) << r.out;
+  std::ifstream md(dir / "report" / "grid.md");
+  std::stringstream text;
+  text << md.rdbuf();
+  EXPECT_NE(text.str().find("4 of 4 planned runs finished"), std::string::npos) << text.str();
+  EXPECT_NE(text.str().find("| element | seed 0 | seed 1 |"), std::string::npos) << text.str();
+  EXPECT_NE(text.str().find("| obs |"), std::string::npos) << text.str();
+  EXPECT_GT(fs::file_size(dir / "report" / "curves.png"), 1000u);
+}
+
+TEST_F(SweepCli, AFailingRunIsReportedAndRetried) {
+  std::ofstream(dir / "hopper-broken.bag") << "not a bag";
+  const std::string s = spec("broken", "axes: {robot: hopper, log: [tiny, broken], algo: bc, steps: 50}\n");
+  Result r = rcfd("sweep run " + s);
+  EXPECT_NE(r.rc, 0) << r.out;
+  r = rcfd("sweep status " + s + " --json");
+  const json st = json::parse(last_line(r.out));
+  EXPECT_EQ(st["done"], 1);
+  EXPECT_EQ(st["failed"], 1);
+  EXPECT_NE(r.out.find("failed: bc-hopper-broken"), std::string::npos) << r.out;
+  // the failure names the stage and keeps the log's tail
+  bool found = false;
+  for (const auto& d : fs::directory_iterator(dir / "broken" / "runs"))
+    if (fs::exists(d.path() / "failed.json")) {
+      std::ifstream f(d.path() / "failed.json");
+      const json j = json::parse(f);
+      EXPECT_EQ(j["stage"], "train");
+      EXPECT_NE(j["tail"].get<std::string>().find("hopper-broken.bag"), std::string::npos) << j.dump();
+      found = true;
+    }
+  EXPECT_TRUE(found);
+  // fixed, and run again: only the failed run runs
+  fs::copy_file(dir / "hopper-tiny.bag", dir / "hopper-broken.bag", fs::copy_options::overwrite_existing);
+  // the log's bytes are part of the id: the fixed log is a new run, the old id leaves the plan
+  r = rcfd("sweep run " + s);
+  EXPECT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(json::parse(last_line(rcfd("sweep status " + s + " --json").out))["done"], 2);
+}
+
+TEST_F(SweepCli, BadInputsExitNonZeroNamingWhatIsWrong) {
+  Result r = rcfd("sweep plan /nonexistent/spec.yaml");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("/nonexistent/spec.yaml: no such file"), std::string::npos) << r.out;
+  const std::string s = spec("bad", "axes: {robot: hopper, log: tiny, algo: bc, steps: 50}\n");
+  r = rcfd("sweep exec " + s + " bc-nothing-like-this");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("run bc-nothing-like-this is not in " + s), std::string::npos) << r.out;
+  r = rcfd("sweep run " + s + " --threads 0");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("--threads"), std::string::npos) << r.out;
+}
+
+TEST_F(SweepCli, SubmitsTheGridAsSlurmArraysAndCollectsTheResults) {
+  const fs::path cluster = dir / "slurm";
+  Result up = sh(std::string("bash ") + RCFD_SLURM_SCRIPT + " start " + cluster.string());
+  if (up.rc == 77) GTEST_SKIP() << "no single-node Slurm here: " << up.out;
+  ASSERT_EQ(up.rc, 0) << up.out;
+  struct Down {
+    fs::path c;
+    ~Down() { sh(std::string("bash ") + RCFD_SLURM_SCRIPT + " stop " + c.string()); }
+  } down{cluster};
+  const std::string env = "SLURM_CONF=" + (cluster / "slurm.conf").string() + " ";
+  const std::string s = spec("slurm",
+                             "run: {eval_every: 0, eval_episodes: 1}\n"
+                             "slurm: {cpus: {default: 1}, time: '00:10:00'}\n"
+                             "axes: {robot: hopper, log: tiny, algo: [bc, iql], element: [none, obs], seed: [0, 1], "
+                             "steps: 100}\n");
+  Result r = sh(env + RCFD_BIN + " sweep submit " + s);
+  ASSERT_EQ(r.rc, 0) << r.out;
+  // two arrays (one per algorithm), four tasks each
+  std::vector<std::string> jobs;
+  std::ifstream jl(dir / "slurm" / "slurm" / "jobs.jsonl");
+  std::string line;
+  while (std::getline(jl, line)) {
+    const json j = json::parse(line);
+    EXPECT_EQ(j["runs"], 4);
+    jobs.push_back(j["job"]);
+  }
+  ASSERT_EQ(jobs.size(), 2u) << r.out;
+  const bool finished = wait_for(
+      [&] {
+        const Result q = sh(env + "squeue -h -j " + jobs[0] + "," + jobs[1]);
+        return q.rc == 0 && q.out.find_first_not_of(" \n") == std::string::npos;
+      },
+      240);
+  ASSERT_TRUE(finished) << sh(env + "squeue").out;
+  const std::vector<json> rs = results(dir / "slurm" / "results.jsonl");
+  std::set<std::string> got;
+  for (const json& x : rs) got.insert(x["id"].get<std::string>());
+  EXPECT_EQ(rs.size(), 8u) << sh("cat " + (dir / "slurm" / "slurm" / "logs").string() + "/*").out;
+  EXPECT_EQ(got, planned_ids(s));
+  // every task wrote its log; nothing is left to submit
+  int logs = 0;
+  for (const auto& e : fs::directory_iterator(dir / "slurm" / "slurm" / "logs")) logs += e.path().extension() == ".out";
+  EXPECT_EQ(logs, 8);
+  r = sh(env + RCFD_BIN + " sweep submit " + s);
+  EXPECT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("nothing to submit"), std::string::npos) << r.out;
+}
