@@ -28,7 +28,7 @@ CATKIN := catkin_make --directory $(CURDIR) --build $(BUILD_DIR) -DCATKIN_DEVEL_
 export ROS_HOME := $(CURDIR)/$(BUILD_DIR)/ros_home
 RCFD := $(CURDIR)/$(DEVEL_DIR)/lib/rcfd_ros/rcfd
 
-.PHONY: all deps build test demo bench clean
+.PHONY: all deps build test demo bench report clean
 all: build
 
 deps:
@@ -64,6 +64,10 @@ demo: build
 bench: build
 	RCFD_BENCH_DEPS=1 bash scripts/deps.sh
 	$(RCFD) bench engine
+
+# every table and plot of docs/results/sweeps from the committed results of sweeps/*.yaml
+report: build
+	$(RCFD) sweep report sweeps/*.yaml
 
 clean:
 	rm -rf build devel build-asan devel-asan

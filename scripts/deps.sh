@@ -15,8 +15,8 @@ pkgs=(
 )
 # rcfd sweep: GNU parallel runs grids locally, matplotlib draws the reports' plots; Slurm and munge
 # are for the test that submits a sweep to a single-node Slurm cluster started on localhost
-# the demo's plots (returns, t-SNE of c and n): RCFD_DEMO_DEPS=1 (make demo sets it)
-if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-matplotlib python3-sklearn); fi
+# the demo's t-SNE plot of c and n: RCFD_DEMO_DEPS=1 (make demo sets it)
+if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1
 if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib python3-sklearn); fi
 missing=()

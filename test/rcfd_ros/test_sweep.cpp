@@ -19,7 +19,8 @@ namespace {
 // a folder with a fake "log" per robot (the plan only checksums logs) and the spec written there
 struct Fixture {
   fs::path dir;
-  explicit Fixture(const std::string& name) : dir(fs::temp_directory_path() / ("rcfd_sweep_" + name + "_" + std::to_string(::getpid()))) {
+  explicit Fixture(const std::string& name)
+      : dir(fs::temp_directory_path() / ("rcfd_sweep_" + name + "_" + std::to_string(::getpid()))) {
     fs::remove_all(dir);
     fs::create_directories(dir);
     log("hopper", "bytes of a hopper log");
@@ -52,10 +53,11 @@ std::string error_of(const std::string& path) {
 
 TEST(Sweep, ExpandsTheProductOfItsAxesAndDropsCorruptionAxesOfCleanRuns) {
   Fixture f("expand");
-  const Spec s = load_spec(f.spec(
-      "variants: {a: {}, b: {iql: {expectile: 0.9}}}\n"
-      "axes: {robot: [hopper, walker2d], log: small, algo: [iql], element: [none, obs], rate: [0.1, 0.3], seed: [0, 1], "
-      "steps: 100}\n"));
+  const Spec s =
+      load_spec(f.spec("variants: {a: {}, b: {iql: {expectile: 0.9}}}\n"
+                       "axes: {robot: [hopper, walker2d], log: small, algo: [iql], element: [none, obs], rate: [0.1, "
+                       "0.3], seed: [0, 1], "
+                       "steps: 100}\n"));
   // clean runs ignore rate, so they collapse: 2 robots x (1 clean + 2 rates) x 2 variants x 2 seeds
   EXPECT_EQ(s.points.size(), 2u * 3u * 2u * 2u);
   int clean = 0;
@@ -81,10 +83,10 @@ TEST(Sweep, ExpandsTheProductOfItsAxesAndDropsCorruptionAxesOfCleanRuns) {
   EXPECT_EQ(ids.size(), runs.size());
   EXPECT_EQ(logs.size(), 4u);  // one corrupted log per robot and rate, shared by variants and seeds
   // grids: several products, each changing some axes of `axes`; repeats appear once
-  const Spec g = load_spec(f.spec(
-      "axes: {robot: hopper, log: small, algo: iql, steps: 100}\n"
-      "grids: [{seed: [0, 1]}, {seed: [1, 2], algo: [iql, bc]}]\n",
-      "grids.yaml"));
+  const Spec g =
+      load_spec(f.spec("axes: {robot: hopper, log: small, algo: iql, steps: 100}\n"
+                       "grids: [{seed: [0, 1]}, {seed: [1, 2], algo: [iql, bc]}]\n",
+                       "grids.yaml"));
   EXPECT_EQ(g.points.size(), 2u + 4u - 1u);
 }
 
@@ -127,7 +129,8 @@ TEST(Sweep, SpecErrorsNameTheFileAndTheKey) {
   expect("axes: {robot: hopper, log: small, algo: iql, steps: -5}\n", "steps must be a positive integer");
   expect("axes: {robot: hopper, log: small, algo: iql, element: obs, mode: gentle, steps: 100}\n",
          "mode must be random or adversarial");
-  expect("axes: {robot: hopper, log: small, algo: iql, element: obs, rate: 1.5, steps: 100}\n", "rate must be in (0, 1]");
+  expect("axes: {robot: hopper, log: small, algo: iql, element: obs, rate: 1.5, steps: 100}\n",
+         "rate must be in (0, 1]");
   expect("axes: {robot: hopper, log: missing, algo: iql, steps: 100}\n", "missing.bag");
   expect("axes: {robot: hopper, log: small, algo: iql, steps: 100, variant: x}\n", "variant `x` is not in `variants`");
   expect("variants: {v: {iql: {frobnicate: 1}}}\naxes: {robot: hopper, log: small, algo: iql, steps: 100}\n",
@@ -222,25 +225,28 @@ TEST(Sweep, TablesAreMeanAndStdOverSeedsInTheAxesOrder) {
     if (f1 >= 0) j["detection"]["observation"]["f1"] = f1;
     return j;
   };
-  const std::vector<json> rs = {r("walker2d", "iql", 0, 10, -1), r("hopper", "iql", 0, 1, -1), r("hopper", "iql", 1, 3, -1),
-                                r("hopper", "rcfd", 0, 2, 0.5), r("hopper", "rcfd", 1, 6, 0.7), r("hopper", "iql", 2, 5, -1)};
-  const std::string t = markdown_table(rs, {{"rows", {"robot"}}, {"columns", "algo"}, {"metric", "final_normalized"}},
-                                       "test");
+  const std::vector<json> rs = {r("walker2d", "iql", 0, 10, -1), r("hopper", "iql", 0, 1, -1),
+                                r("hopper", "iql", 1, 3, -1),    r("hopper", "rcfd", 0, 2, 0.5),
+                                r("hopper", "rcfd", 1, 6, 0.7),  r("hopper", "iql", 2, 5, -1)};
+  const std::string t =
+      markdown_table(rs, {{"rows", {"robot"}}, {"columns", "algo"}, {"metric", "final_normalized"}}, "test");
   // hopper/iql: 1, 3, 5 -> 3.0 ± 2.0 (sample std); hopper/rcfd: 2, 6 -> 4.0 ± 2.8; walker2d/iql: 10. Every count
   // occurs once, so the header states the smallest and each other cell gets its (n); a missing cell is –
   EXPECT_NE(t.find("| robot | algo iql | algo rcfd |"), std::string::npos) << t;
   EXPECT_NE(t.find("| hopper | 3.0 ± 2.0 (3) | 4.0 ± 2.8 (2) |"), std::string::npos) << t;
   EXPECT_NE(t.find("| walker2d | 10.0 | – |"), std::string::npos) << t;
-  EXPECT_NE(t.find("mean ± std over 1 seed; (n) where a cell has another count"), std::string::npos) << t;
+  EXPECT_NE(t.find("one seed; (n) where a cell has another count"), std::string::npos) << t;
   EXPECT_LT(t.find("| hopper"), t.find("| walker2d"));
   // a nested metric, a filter and an explicit order
   const std::string d = markdown_table(
-      rs, {{"rows", {"algo"}}, {"metric", "detection.observation.f1"}, {"digits", 2}, {"filter", {{"robot", "hopper"}}}},
+      rs,
+      {{"rows", {"algo"}}, {"metric", "detection.observation.f1"}, {"digits", 2}, {"filter", {{"robot", "hopper"}}}},
       "test");
   EXPECT_NE(d.find("| rcfd | 0.60 ± 0.14 |"), std::string::npos) << d;
   EXPECT_EQ(d.find("| iql"), std::string::npos) << d;  // no detection metric: no row
   const std::string o = markdown_table(
-      rs, {{"rows", {"robot"}}, {"metric", "final_normalized"}, {"order", {{"robot", {"walker2d", "hopper"}}}}}, "test");
+      rs, {{"rows", {"robot"}}, {"metric", "final_normalized"}, {"order", {{"robot", {"walker2d", "hopper"}}}}},
+      "test");
   EXPECT_LT(o.find("| walker2d"), o.find("| hopper")) << o;
   EXPECT_EQ(metric(rs[3], "detection.observation.f1").value(), 0.5);
   EXPECT_FALSE(metric(rs[0], "detection.observation.f1").has_value());

@@ -125,9 +125,10 @@ class SweepCli : public ::testing::Test {
   // a spec in dir/<name>.yaml over the tiny hopper log
   static std::string spec(const std::string& name, const std::string& body) {
     const fs::path p = dir / (name + ".yaml");
-    std::ofstream(p) << "name: " << name << "\nwork: " << (dir / name).string() << "\nshared: "
-                     << (dir / (name + "-shared")).string() << "\nlog_path: " << (dir / "hopper-{log}.bag").string()
-                     << "\nconfig_path: " << RCFD_WORKSPACE_DIR << "/config/{robot}.yaml\n"
+    std::ofstream(p) << "name: " << name << "\nwork: " << (dir / name).string()
+                     << "\nshared: " << (dir / (name + "-shared")).string()
+                     << "\nlog_path: " << (dir / "hopper-{log}.bag").string() << "\nconfig_path: " << RCFD_WORKSPACE_DIR
+                     << "/config/{robot}.yaml\n"
                      << body;
     return p.string();
   }
@@ -137,14 +138,15 @@ fs::path SweepCli::dir;
 }  // namespace
 
 TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
-  const std::string s = spec("grid",
-                             "run: {eval_every: 0, eval_episodes: 1}\n"
-                             "variants: {ck: {train: {checkpoint_every: 200}}}\n"
-                             "axes: {robot: hopper, log: tiny, algo: iql, element: [none, obs], seed: [0, 1], steps: 1500}\n"
-                             "report:\n  out: " +
-                                 (dir / "report").string() +
-                                 "\n  tables: [{rows: [element], columns: seed, metric: final_normalized}]\n"
-                                 "  plots: [{file: curves.png, panels: [element], series: seed}]\n");
+  const std::string s =
+      spec("grid",
+           "run: {eval_every: 0, eval_episodes: 1}\n"
+           "variants: {ck: {train: {checkpoint_every: 200}}}\n"
+           "axes: {robot: hopper, log: tiny, algo: iql, element: [none, obs], seed: [0, 1], steps: 1500}\n"
+           "report:\n  out: " +
+               (dir / "report").string() +
+               "\n  tables: [{rows: [element], columns: seed, metric: final_normalized}]\n"
+               "  plots: [{file: curves.png, panels: [element], series: seed}]\n");
   const fs::path work = dir / "grid", runs = work / "runs", res = work / "results.jsonl";
   const std::set<std::string> ids = planned_ids(s);
   ASSERT_EQ(ids.size(), 4u);

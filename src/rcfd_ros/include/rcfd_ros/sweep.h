@@ -27,17 +27,17 @@ struct SweepError : std::runtime_error {
 const std::vector<std::string>& axis_names();
 
 struct Spec {
-  std::string path;      // the spec file
-  std::string name;      // the sweep's name (results lines carry it)
-  std::string results;   // the results file (JSON lines; committed)
-  std::string work;      // run folders, resolved configs, manifests, logs (not committed)
-  std::string shared;    // corrupted logs and attackers, shared by every sweep that names the folder
+  std::string path;     // the spec file
+  std::string name;     // the sweep's name (results lines carry it)
+  std::string results;  // the results file (JSON lines; committed)
+  std::string work;     // run folders, resolved configs, manifests, logs (not committed)
+  std::string shared;   // corrupted logs and attackers, shared by every sweep that names the folder
   std::string log_path = "bags/{robot}-{log}.bag";  // where a (clean) log is, from the axes
   std::string config_path = "config/{robot}.yaml";  // the robot's configuration, from the axes
   std::string code_version;                         // part of every id: change it to rerun a grid
-  json run;     // eval_every, eval_episodes, analyze {samples, bootstrap}, attacker_steps
-  json slurm;   // partition, cpus / time / mem per algorithm (key "default" for the rest)
-  json report;  // tables and plots (see docs/sweeps.md)
+  json run;                              // eval_every, eval_episodes, analyze {samples, bootstrap}, attacker_steps
+  json slurm;                            // partition, cpus / time / mem per algorithm (key "default" for the rest)
+  json report;                           // tables and plots (see docs/sweeps.md)
   std::map<std::string, json> variants;  // name -> config overrides (merged over the robot's file)
   std::vector<json> points;              // the grid, one object per run: every axis' value
 };
@@ -47,10 +47,10 @@ Spec load_spec(const std::string& path);
 
 /// One run of the grid, resolved.
 struct Run {
-  std::string id;          // "<algo>-<robot>-<log>-<corruption>-<variant>-s<seed>-<hash>"
-  json inputs;             // the point: every axis' value
-  std::string source_log;  // the clean log
-  std::string log;         // the log the run trains on (source_log when clean, else in shared/)
+  std::string id;            // "<algo>-<robot>-<log>-<corruption>-<variant>-s<seed>-<hash>"
+  json inputs;               // the point: every axis' value
+  std::string source_log;    // the clean log
+  std::string log;           // the log the run trains on (source_log when clean, else in shared/)
   std::string log_checksum;  // of source_log
   std::string corruption;    // "" when clean, else "<element>-<mode>-<protocol>-r<rate>-e<scale>-c<seed>"
   std::string robot_config;  // the robot's configuration (config_path), without the variant

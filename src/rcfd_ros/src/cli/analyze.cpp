@@ -7,7 +7,6 @@
 #include <rcfd_core/rcfd/gcan.h>
 #include <rcfd_core/rcfd/repair.h>
 #include <rcfd_core/rcfd/runtime.h>
-#include <rospack/rospack.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -156,27 +155,10 @@ void export_tsne(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const rcfd::
   j["tsne_export"] = a.tsne_out;
 }
 
-// plot_tsne.py of the rcfd_ros package found on ROS_PACKAGE_PATH, else of the source tree this
-// binary was built from. rospack is asked quietly (ros::package::getPath prints rospack's errors
-// when the package is not on the path, as when the workspace's setup.bash was not sourced).
-std::string plot_script() {
-  rospack::Rospack rp;
-  rp.setQuiet(true);
-  std::vector<std::string> search_path;
-  std::string pkg;
-  if (rp.getSearchPathFromEnv(search_path)) {
-    rp.crawl(search_path, false);
-    if (rp.find("rcfd_ros", pkg)) {
-      const fs::path p = fs::path(pkg) / "scripts" / "plot_tsne.py";
-      if (fs::exists(p)) return p.string();
-    }
-  }
-  return std::string(RCFD_ROS_SOURCE_DIR) + "/scripts/plot_tsne.py";
-}
-
 // --plot: the t-SNE plot of the export
 void plot_tsne(const AnalyzeArgs& a, json& j) {
-  const std::string cmd = "/usr/bin/python3 '" + plot_script() + "' '" + a.tsne_out + "' '" + a.plot + "'";
+  const std::string cmd =
+      "/usr/bin/python3 '" + package_script("plot_tsne.py") + "' '" + a.tsne_out + "' '" + a.plot + "'";
   const int rc = std::system(cmd.c_str());
   if (rc != 0) throw UserError("t-SNE plot failed (" + cmd + "); needs python3-sklearn and python3-matplotlib");
   j["tsne_plot"] = a.plot;

@@ -3,6 +3,7 @@
 
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_ros/bag_io.h>
+#include <rospack/rospack.h>
 #include <sys/wait.h>
 
 #include <cmath>
@@ -28,6 +29,23 @@ void drop_roslaunch_args(int& argc, char** argv) {
   for (int i = 1; i < argc; ++i)
     if (!(argv[i][0] == '_' && argv[i][1] == '_' && std::strstr(argv[i], ":="))) argv[kept++] = argv[i];
   argc = kept;
+}
+
+// rospack is asked quietly (ros::package::getPath prints rospack's errors when the package is not
+// on the path, as when the workspace's setup.bash was not sourced)
+std::string package_script(const std::string& file) {
+  rospack::Rospack rp;
+  rp.setQuiet(true);
+  std::vector<std::string> search_path;
+  std::string pkg;
+  if (rp.getSearchPathFromEnv(search_path)) {
+    rp.crawl(search_path, false);
+    if (rp.find("rcfd_ros", pkg)) {
+      const fs::path p = fs::path(pkg) / "scripts" / file;
+      if (fs::exists(p)) return p.string();
+    }
+  }
+  return std::string(RCFD_ROS_SOURCE_DIR) + "/scripts/" + file;
 }
 
 std::string command_line(int argc, char** argv) {

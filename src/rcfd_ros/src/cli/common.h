@@ -56,6 +56,9 @@ extern std::atomic<bool> g_stop;
 void install_stop_handlers();
 /// Started by roslaunch (train.launch): drops the __name:= / __log:= remapping arguments it appends.
 void drop_roslaunch_args(int& argc, char** argv);
+/// A script of the rcfd_ros package (scripts/<file>) found on ROS_PACKAGE_PATH, else in the source
+/// tree this binary was built from.
+std::string package_script(const std::string& file);
 /// "rcfd <arguments>"
 std::string command_line(int argc, char** argv);
 

@@ -12,9 +12,8 @@ int main(int argc, char** argv) {
   CLI::App app{"rcfd: robust offline policy learning and serving (RCFD, Electronics 2025, 14, 4064)", "rcfd"};
   app.require_subcommand(1);
   Commands commands;
-  for (auto add :
-       {add_bench, add_subsample, add_corrupt, add_train, add_analyze, add_inspect, add_import, add_eval, add_collect,
-        add_sweep})
+  for (auto add : {add_bench, add_subsample, add_corrupt, add_train, add_analyze, add_inspect, add_import, add_eval,
+                   add_collect, add_sweep})
     add(app, commands);
   try {
     app.parse(argc, argv);

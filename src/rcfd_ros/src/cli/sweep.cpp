@@ -7,7 +7,6 @@
 //   report  the spec's Markdown tables and PNG plots from the results file
 #include <fcntl.h>
 #include <rcfd_ros/sweep.h>
-#include <rospack/rospack.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -131,7 +130,8 @@ std::set<std::string> done_ids(const Spec& spec) {
   std::set<std::string> ids;
   for (const json& r : rcfd_sweep::read_results(spec.results, &bad, &first))
     if (r.contains("id") && r["id"].is_string()) ids.insert(r["id"].get<std::string>());
-  if (bad > 0) std::fprintf(stderr, "[sweep] %s: %d line(s) are not JSON (first: %s)\n", spec.results.c_str(), bad, first.c_str());
+  if (bad > 0)
+    std::fprintf(stderr, "[sweep] %s: %d line(s) are not JSON (first: %s)\n", spec.results.c_str(), bad, first.c_str());
   return ids;
 }
 
@@ -144,32 +144,37 @@ void ensure_log(const Spec& spec, const Run& r) {
   lock.lock(r.log + ".lock");
   if (fs::exists(r.log)) return;
   const json& p = r.inputs;
-  const std::string tmp = (fs::path(r.log).parent_path() / (fs::path(r.log).stem().string() + ".tmp" +
-                                                             std::to_string(::getpid()) + ".bag"))
-                              .string();
-  std::vector<std::string> argv = {self_exe(), "corrupt", "--in", r.source_log, "--out", tmp,
-                                   "--element", p["element"].get<std::string>(), "--mode", p["mode"].get<std::string>(),
-                                   "--protocol", p["protocol"].get<std::string>(), "--rate", num(p["rate"]),
-                                   "--scale", num(p["scale"]), "--seed", num(p["corruption_seed"]), "--json"};
+  const std::string tmp =
+      (fs::path(r.log).parent_path() / (fs::path(r.log).stem().string() + ".tmp" + std::to_string(::getpid()) + ".bag"))
+          .string();
+  std::vector<std::string> argv = {self_exe(),   "corrupt",
+                                   "--in",       r.source_log,
+                                   "--out",      tmp,
+                                   "--element",  p["element"].get<std::string>(),
+                                   "--mode",     p["mode"].get<std::string>(),
+                                   "--protocol", p["protocol"].get<std::string>(),
+                                   "--rate",     num(p["rate"]),
+                                   "--scale",    num(p["scale"]),
+                                   "--seed",     num(p["corruption_seed"]),
+                                   "--json"};
   rcfd_sweep::FileLock attacker_lock;
   if (p["mode"] == "adversarial") {
     // one attacker per clean log, shared by every element and sweep that corrupts it
-    const std::string attacker = (fs::path(spec.shared) / (p["robot"].get<std::string>() + "-" +
-                                                           p["log"].get<std::string>() + "-" +
-                                                           r.log_checksum.substr(0, 8) + ".edac.rcfd"))
-                                     .string();
+    const std::string attacker =
+        (fs::path(spec.shared) / (p["robot"].get<std::string>() + "-" + p["log"].get<std::string>() + "-" +
+                                  r.log_checksum.substr(0, 8) + ".edac.rcfd"))
+            .string();
     attacker_lock.lock(attacker + ".lock");
-    argv.insert(argv.end(), {"--attacker", attacker, "--attacker-steps",
-                             num(spec.run.value("attacker_steps", 20000)), "--config",
-                             r.robot_config});
+    argv.insert(argv.end(), {"--attacker", attacker, "--attacker-steps", num(spec.run.value("attacker_steps", 20000)),
+                             "--config", r.robot_config});
   }
   const std::string log = r.log + ".log";
   std::fprintf(stderr, "[sweep] %s: building %s\n", r.id.c_str(), r.log.c_str());
   const int rc = spawn(argv, r.log + ".out", log);
   if (rc != 0 || !fs::exists(tmp)) {
     fs::remove(tmp);
-    throw UserError("building the corrupted log " + r.log + " failed (exit " + std::to_string(rc) + "; " + log + "):\n" +
-                    tail(log, 8));
+    throw UserError("building the corrupted log " + r.log + " failed (exit " + std::to_string(rc) + "; " + log +
+                    "):\n" + tail(log, 8));
   }
   fs::rename(tmp, r.log);
 }
@@ -192,8 +197,8 @@ struct ExecArgs {
 };
 
 int fail_run(const Run& r, const std::string& stage, int rc, const std::string& log, const std::string& what = "") {
-  const json f = {{"id", r.id}, {"stage", stage}, {"exit", rc}, {"log", log}, {"at", now_iso()},
-                  {"error", what}, {"tail", tail(log, 12)}};
+  const json f = {{"id", r.id},      {"stage", stage}, {"exit", rc},           {"log", log},
+                  {"at", now_iso()}, {"error", what},  {"tail", tail(log, 12)}};
   rcfd_sweep::write_atomic(r.run_dir + "/failed.json", f.dump(1) + "\n");
   std::fprintf(stderr, "[sweep] %s: %s failed (exit %d); log %s\n%s", r.id.c_str(), stage.c_str(), rc, log.c_str(),
                tail(log, 12).c_str());
@@ -228,9 +233,15 @@ int run_exec(const ExecArgs& a) {
   }
   if (g_signalled) return 130;
   const json& p = r.inputs;
-  std::vector<std::string> argv = {self_exe(), "train", "--algo", p["algo"].get<std::string>(), "--bag", r.log,
-                                   "--config", r.config, "--steps", num(p["steps"]), "--seed", num(p["seed"]),
-                                   "--out", r.run_dir + "/model.rcfd", "--run-dir", r.run_dir, "--resume", "--json"};
+  std::vector<std::string> argv = {self_exe(),  "train",
+                                   "--algo",    p["algo"].get<std::string>(),
+                                   "--bag",     r.log,
+                                   "--config",  r.config,
+                                   "--steps",   num(p["steps"]),
+                                   "--seed",    num(p["seed"]),
+                                   "--out",     r.run_dir + "/model.rcfd",
+                                   "--run-dir", r.run_dir,
+                                   "--resume",  "--json"};
   if (spec.run.contains("eval_every")) argv.insert(argv.end(), {"--eval-every", num(spec.run["eval_every"])});
   if (spec.run.contains("eval_episodes")) argv.insert(argv.end(), {"--eval-episodes", num(spec.run["eval_episodes"])});
   const std::string log = r.run_dir + "/train.log";
@@ -251,8 +262,8 @@ int run_exec(const ExecArgs& a) {
   json analysis;
   if (p["algo"] == "rcfd" && spec.run.contains("analyze")) {
     const json& an = spec.run["analyze"];
-    std::vector<std::string> av = {self_exe(), "analyze", "--model", r.run_dir + "/model.rcfd", "--bag", r.log,
-                                   "--seed", num(p["seed"]), "--json"};
+    std::vector<std::string> av = {self_exe(), "analyze",      "--model", r.run_dir + "/model.rcfd", "--bag", r.log,
+                                   "--seed",   num(p["seed"]), "--json"};
     if (an.is_object() && an.contains("samples")) av.insert(av.end(), {"--samples", num(an["samples"])});
     if (an.is_object() && an.contains("bootstrap")) av.insert(av.end(), {"--bootstrap", num(an["bootstrap"])});
     const std::string alog = r.run_dir + "/analyze.log";
@@ -304,30 +315,58 @@ State state_of(const Run& r, const std::set<std::string>& done) {
 
 const char* state_name(State s) {
   switch (s) {
-    case State::kDone: return "done";
-    case State::kRunning: return "running";
-    case State::kFailed: return "failed";
-    case State::kPartial: return "partial";
-    default: return "pending";
+    case State::kDone:
+      return "done";
+    case State::kRunning:
+      return "running";
+    case State::kFailed:
+      return "failed";
+    case State::kPartial:
+      return "partial";
+    default:
+      return "pending";
   }
 }
 
-// seconds x threads of one run, from the measured steps/s of finished runs of the same algorithm
-// (same robot preferred); negative when nothing has been measured
+// core-seconds of one run, from finished runs of the same algorithm (same robot preferred): its
+// steps at their steps/s plus their fixed cost (reading the log, RCFD's GCAN stage, evaluations:
+// wall time not spent in gradient steps), times their threads; negative when nothing is measured
 double core_seconds(const Run& r, const std::vector<json>& results) {
-  double sum = 0, any_sum = 0;
-  int n = 0, any_n = 0;
+  // the step time weighted by steps (a 10-step run says little about a step's cost), the fixed cost per run
+  double step_s[2] = {0, 0}, steps_sum[2] = {0, 0}, fixed[2] = {0, 0};
+  int n[2] = {0, 0};
   for (const json& x : results) {
-    if (!x.contains("inputs") || x["inputs"].value("algo", "") != r.inputs["algo"] || !x.contains("steps_per_s"))
+    if (!x.contains("inputs") || x["inputs"].value("algo", "") != r.inputs["algo"] || !x.contains("steps_per_s") ||
+        !x.contains("wall_s"))
       continue;
-    const double cs = x.value("threads", 1) / std::max(1e-9, x["steps_per_s"].get<double>());
-    any_sum += cs;
-    ++any_n;
-    if (x["inputs"].value("robot", "") == r.inputs["robot"]) sum += cs, ++n;
+    const double sps = std::max(1e-9, x["steps_per_s"].get<double>()), threads = x.value("threads", 1);
+    const double steps = std::max(1.0, x["inputs"].value("steps", 0.0) - x.value("resumed_from", 0.0));
+    for (int k = 0; k < 2; ++k) {
+      if (k == 0 && x["inputs"].value("robot", "") != r.inputs["robot"]) continue;
+      step_s[k] += threads * steps / sps;
+      steps_sum[k] += steps;
+      fixed[k] += threads * std::max(0.0, x["wall_s"].get<double>() - steps / sps);
+      ++n[k];
+    }
   }
-  if (n == 0 && any_n == 0) return -1;
-  const double per_step = n > 0 ? sum / n : any_sum / any_n;
-  return per_step * r.inputs["steps"].get<double>();
+  const int k = n[0] > 0 ? 0 : 1;
+  if (n[k] == 0) return -1;
+  return step_s[k] / steps_sum[k] * r.inputs["steps"].get<double>() + fixed[k] / n[k];
+}
+
+// this sweep's results, then those of the other sweeps whose results lie beside them (for the
+// estimate of algorithms this sweep has not finished yet)
+std::vector<json> results_for_estimate(const Spec& spec) {
+  std::vector<json> all = rcfd_sweep::read_results(spec.results);
+  const fs::path dir = fs::path(spec.results).parent_path();
+  std::error_code ec;
+  if (!dir.empty() && fs::is_directory(dir))
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().extension() == ".jsonl" && !fs::equivalent(e.path(), spec.results, ec)) {
+        auto more = rcfd_sweep::read_results(e.path().string());
+        all.insert(all.end(), more.begin(), more.end());
+      }
+  return all;
 }
 
 struct Counts {
@@ -338,7 +377,7 @@ struct Counts {
 
 Counts count(const Spec& spec, const std::vector<Run>& runs, std::vector<State>* states) {
   const std::set<std::string> done = done_ids(spec);
-  const std::vector<json> results = rcfd_sweep::read_results(spec.results);
+  const std::vector<json> results = results_for_estimate(spec);
   Counts c;
   for (const Run& r : runs) {
     const State s = state_of(r, done);
@@ -363,9 +402,9 @@ struct PlanArgs {
 void write_manifest(const Spec& spec, const std::vector<Run>& runs) {
   std::string text;
   for (const Run& r : runs)
-    text += json{{"id", r.id}, {"inputs", r.inputs}, {"log", r.log}, {"config", r.config}, {"run_dir", r.run_dir}}
-                .dump() +
-            "\n";
+    text +=
+        json{{"id", r.id}, {"inputs", r.inputs}, {"log", r.log}, {"config", r.config}, {"run_dir", r.run_dir}}.dump() +
+        "\n";
   rcfd_sweep::write_atomic(spec.work + "/manifest.jsonl", text);
 }
 
@@ -442,15 +481,27 @@ int run_local(const LocalArgs& a) {
   const std::string ids_file = spec.work + "/ids-" + tag + ".txt", joblog = spec.work + "/joblog-" + tag + ".txt";
   rcfd_sweep::write_atomic(ids_file, ids);
   const std::set<std::string> done = done_ids(spec);
-  std::printf("[sweep] %s: %zu runs, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n",
-              spec.path.c_str(), runs.size(), done.size(), jobs, a.threads, joblog.c_str());
+  std::printf("[sweep] %s: %zu runs, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n", spec.path.c_str(),
+              runs.size(), done.size(), jobs, a.threads, joblog.c_str());
   std::fflush(stdout);
   ::setenv("OMP_NUM_THREADS", std::to_string(a.threads).c_str(), 1);
   ::setenv("OMP_WAIT_POLICY", "passive", 1);
-  const std::vector<std::string> argv = {"/usr/bin/parallel", "--will-cite", "--jobs", std::to_string(jobs),
-                                         "--joblog", joblog, "--resume-failed", "--line-buffer", "--quote",
-                                         self_exe(), "sweep", "exec", fs::absolute(a.spec).string(), "{}",
-                                         "::::", ids_file};
+  const std::vector<std::string> argv = {"/usr/bin/parallel",
+                                         "--will-cite",
+                                         "--jobs",
+                                         std::to_string(jobs),
+                                         "--joblog",
+                                         joblog,
+                                         "--resume-failed",
+                                         "--line-buffer",
+                                         "--quote",
+                                         self_exe(),
+                                         "sweep",
+                                         "exec",
+                                         fs::absolute(a.spec).string(),
+                                         "{}",
+                                         "::::",
+                                         ids_file};
   std::signal(SIGINT, forward_signal);
   std::signal(SIGTERM, forward_signal);
   const pid_t pid = ::fork();
@@ -543,41 +594,31 @@ int run_submit(const SubmitArgs& a) {
     const auto [out, rc] = run_capture("'" + a.sbatch + "' --parsable '" + script + "' 2>&1");
     if (rc != 0) throw UserError("sbatch " + script + " failed (exit " + std::to_string(rc) + "): " + out);
     const std::string job = last_line(out);
-    rcfd_sweep::append_line(dir + "/jobs.jsonl",
-                            json{{"job", job}, {"algo", algo}, {"runs", ids.size()}, {"ids", ids_file},
-                                 {"script", script}, {"submitted", now_iso()}}
-                                .dump());
+    rcfd_sweep::append_line(dir + "/jobs.jsonl", json{{"job", job},
+                                                      {"algo", algo},
+                                                      {"runs", ids.size()},
+                                                      {"ids", ids_file},
+                                                      {"script", script},
+                                                      {"submitted", now_iso()}}
+                                                     .dump());
     std::printf("[sweep] submitted %zu %s runs as Slurm array job %s (%s cpus each; logs %s/logs)\n", ids.size(),
                 algo.c_str(), job.c_str(), cpus.c_str(), dir.c_str());
     submitted += static_cast<int>(ids.size());
   }
-  if (!a.dry_run) std::printf("[sweep] %d runs submitted; follow with rcfd sweep status %s\n", submitted, a.spec.c_str());
+  if (!a.dry_run)
+    std::printf("[sweep] %d runs submitted; follow with rcfd sweep status %s\n", submitted, a.spec.c_str());
   return 0;
 }
 
 // ---- report --------------------------------------------------------------------------------
 
 struct ReportArgs {
+  std::vector<std::string> specs;
   std::string spec, out;
   bool no_plots = false;
 };
 
-std::string plot_script() {
-  rospack::Rospack rp;
-  rp.setQuiet(true);
-  std::vector<std::string> sp;
-  if (rp.getSearchPathFromEnv(sp)) {
-    rp.crawl(sp, false);
-    std::string pkg;
-    if (rp.find("rcfd_ros", pkg)) {
-      const fs::path p = fs::path(pkg) / "scripts" / "plot_sweep.py";
-      if (fs::exists(p)) return p.string();
-    }
-  }
-  return std::string(RCFD_ROS_SOURCE_DIR) + "/scripts/plot_sweep.py";
-}
-
-int run_report(const ReportArgs& a) {
+int run_report_one(const ReportArgs& a) {
   const Spec spec = rcfd_sweep::load_spec(a.spec);
   const std::vector<Run> runs = rcfd_sweep::plan(spec);
   std::set<std::string> planned;
@@ -593,7 +634,8 @@ int run_report(const ReportArgs& a) {
     cpus.insert(r.value("cpu", "?"));
     if (!r.value("commit", "").empty()) commits.insert(r.value("commit", ""));
   }
-  if (bad > 0) std::fprintf(stderr, "[sweep] %s: %d line(s) are not JSON (first: %s)\n", spec.results.c_str(), bad, first.c_str());
+  if (bad > 0)
+    std::fprintf(stderr, "[sweep] %s: %d line(s) are not JSON (first: %s)\n", spec.results.c_str(), bad, first.c_str());
   const json& rep = spec.report;
   const std::string out = !a.out.empty() ? a.out : rep.value("out", std::string("docs/results/sweeps"));
   const std::string md = (fs::path(out) / rep.value("markdown", spec.name + ".md")).string();
@@ -622,7 +664,8 @@ int run_report(const ReportArgs& a) {
     const std::string data = spec.work + "/plots/" + fs::path(png).stem().string() + ".json";
     rcfd_sweep::write_atomic(data, rcfd_sweep::curve_data(results, p).dump() + "\n");
     fs::create_directories(fs::path(png).parent_path());
-    const auto [msg, rc] = run_capture("/usr/bin/python3 '" + plot_script() + "' '" + data + "' '" + png + "' 2>&1");
+    const auto [msg, rc] =
+        run_capture("/usr/bin/python3 '" + package_script("plot_sweep.py") + "' '" + data + "' '" + png + "' 2>&1");
     if (rc != 0) {
       std::fprintf(stderr, "[sweep] plot %s failed: %s", png.c_str(), msg.c_str());
       plotted = false;
@@ -635,14 +678,27 @@ int run_report(const ReportArgs& a) {
   return plotted ? 0 : 1;
 }
 
+// every spec named, each into its own Markdown (and PNGs)
+int run_report(const ReportArgs& a) {
+  int rc = 0;
+  for (const auto& s : a.specs) {
+    ReportArgs one = a;
+    one.spec = s;
+    rc = std::max(rc, run_report_one(one));
+  }
+  return rc;
+}
+
 }  // namespace
 
 void add_sweep(CLI::App& app, Commands& commands) {
-  auto* sweep = app.add_subcommand("sweep", "experiment grids: plan, run (GNU parallel), submit (Slurm), status, report");
+  auto* sweep =
+      app.add_subcommand("sweep", "experiment grids: plan, run (GNU parallel), submit (Slurm), status, report");
   sweep->require_subcommand(1);
   {
     auto a = std::make_shared<PlanArgs>();
-    auto* cmd = sweep->add_subcommand("plan", "expand a sweep spec: runs, which are done, core-hours left; writes the manifest");
+    auto* cmd = sweep->add_subcommand(
+        "plan", "expand a sweep spec: runs, which are done, core-hours left; writes the manifest");
     cmd->add_option("spec", a->spec, "sweep spec (YAML), e.g. sweeps/ablation.yaml")->required();
     cmd->add_flag("--list", a->list, "list every run with its state");
     cmd->add_option("--workers", a->workers, "cores the estimate assumes (default: this machine's)");
@@ -651,7 +707,8 @@ void add_sweep(CLI::App& app, Commands& commands) {
   }
   {
     auto a = std::make_shared<PlanArgs>();
-    auto* cmd = sweep->add_subcommand("status", "done / running / failed / partial / pending, a progress bar and the ETA");
+    auto* cmd =
+        sweep->add_subcommand("status", "done / running / failed / partial / pending, a progress bar and the ETA");
     cmd->add_option("spec", a->spec, "sweep spec (YAML)")->required();
     cmd->add_flag("--list", a->list, "list every run, done ones too");
     cmd->add_option("--workers", a->workers, "cores the ETA assumes (default: this machine's)");
@@ -660,14 +717,16 @@ void add_sweep(CLI::App& app, Commands& commands) {
   }
   {
     auto a = std::make_shared<ExecArgs>();
-    auto* cmd = sweep->add_subcommand("exec", "one run of the grid by id: corrupt its log if needed, train (resuming), analyse, record");
+    auto* cmd = sweep->add_subcommand(
+        "exec", "one run of the grid by id: corrupt its log if needed, train (resuming), analyse, record");
     cmd->add_option("spec", a->spec, "sweep spec (YAML)")->required();
     cmd->add_option("id", a->id, "run id (rcfd sweep plan --list)")->required();
     commands.push_back({cmd, [a](const std::string&) { return run_exec(*a); }});
   }
   {
     auto a = std::make_shared<LocalArgs>();
-    auto* cmd = sweep->add_subcommand("run", "run the grid here through GNU parallel; stop it any time, run it again to finish");
+    auto* cmd = sweep->add_subcommand(
+        "run", "run the grid here through GNU parallel; stop it any time, run it again to finish");
     cmd->add_option("spec", a->spec, "sweep spec (YAML)")->required();
     cmd->add_option("-j,--jobs", a->jobs, "runs at once (default: cores / threads)");
     cmd->add_option("--threads", a->threads, "threads per run (OMP_NUM_THREADS)")->capture_default_str();
@@ -685,8 +744,8 @@ void add_sweep(CLI::App& app, Commands& commands) {
   }
   {
     auto a = std::make_shared<ReportArgs>();
-    auto* cmd = sweep->add_subcommand("report", "the spec's Markdown tables and PNG plots from its results file");
-    cmd->add_option("spec", a->spec, "sweep spec (YAML)")->required();
+    auto* cmd = sweep->add_subcommand("report", "the specs' Markdown tables and PNG plots from their results files");
+    cmd->add_option("spec", a->specs, "sweep specs (YAML), e.g. sweeps/*.yaml")->required();
     cmd->add_option("--out", a->out, "folder of the Markdown and PNGs (default: the spec's report.out)");
     cmd->add_flag("--no-plots", a->no_plots, "tables only");
     commands.push_back({cmd, [a](const std::string&) { return run_report(*a); }});

@@ -2,6 +2,9 @@
 #include "rcfd_ros/sweep.h"
 
 #include <fcntl.h>
+#include <rcfd_core/data/corrupt.h>
+#include <rcfd_core/pipeline/registry.h>
+#include <rcfd_core/pipeline/train.h>
 #include <sys/file.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
@@ -13,9 +16,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <rcfd_core/data/corrupt.h>
-#include <rcfd_core/pipeline/registry.h>
-#include <rcfd_core/pipeline/train.h>
 #include <set>
 #include <sstream>
 
@@ -90,15 +90,15 @@ void deep_merge(YAML::Node base, const json& over) {
   }
 }
 
-const std::set<std::string> kTopKeys = {"name",        "results", "work",   "shared", "log_path",
-                                        "config_path", "code_version", "run", "slurm", "report",
-                                        "variants",    "axes",    "grids"};
+const std::set<std::string> kTopKeys = {"name",        "results",      "work", "shared", "log_path",
+                                        "config_path", "code_version", "run",  "slurm",  "report",
+                                        "variants",    "axes",         "grids"};
 const std::set<std::string> kRunKeys = {"eval_every", "eval_episodes", "analyze", "attacker_steps"};
 
 json axis_defaults() {
-  return {{"log", {"medium-replay"}},   {"element", {"none"}}, {"mode", {"random"}}, {"protocol", {"riql"}},
-          {"rate", {0.3}},              {"scale", {1.0}},      {"corruption_seed", {0}},
-          {"seed", {0}}};
+  return {{"log", {"medium-replay"}}, {"element", {"none"}}, {"mode", {"random"}},
+          {"protocol", {"riql"}},     {"rate", {0.3}},       {"scale", {1.0}},
+          {"corruption_seed", {0}},   {"seed", {0}}};
 }
 
 std::string num(double v) {
@@ -184,9 +184,9 @@ std::string slug(std::string s) {
 }  // namespace
 
 const std::vector<std::string>& axis_names() {
-  static const std::vector<std::string> names = {"robot", "log",     "element", "mode", "protocol",
-                                                 "rate",  "scale",   "corruption_seed", "algo",
-                                                 "variant", "seed",  "steps"};
+  static const std::vector<std::string> names = {"robot",    "log",     "element", "mode",
+                                                 "protocol", "rate",    "scale",   "corruption_seed",
+                                                 "algo",     "variant", "seed",    "steps"};
   return names;
 }
 
@@ -406,8 +406,8 @@ std::vector<Run> plan(const Spec& spec) {
     const std::string robot = p["robot"], algo = p["algo"], variant = p["variant"];
     r.source_log = substitute(spec.log_path, p, spec.path + ": log_path");
     if (!fs::exists(r.source_log))
-      fail(spec.path, "log " + r.source_log + " (robot " + robot + ", log " + p["log"].get<std::string>() +
-                          "): no such file");
+      fail(spec.path,
+           "log " + r.source_log + " (robot " + robot + ", log " + p["log"].get<std::string>() + "): no such file");
     auto cs = checksums.find(r.source_log);
     if (cs == checksums.end()) cs = checksums.emplace(r.source_log, file_hash(r.source_log)).first;
     r.log_checksum = cs->second;
@@ -418,9 +418,8 @@ std::vector<Run> plan(const Spec& spec) {
                      num(p["corruption_seed"]);
       json what = {{"source", r.log_checksum}, {"corruption", r.corruption}, {"rcfd", RCFD_VERSION}};
       if (p["mode"] == "adversarial") what["attacker_steps"] = spec.run.value("attacker_steps", 20000);
-      r.log = (fs::path(spec.shared) /
-               (robot + "-" + p["log"].get<std::string>() + "-" + r.corruption + "-" + hash_hex(what.dump()).substr(0, 8) +
-                ".bag"))
+      r.log = (fs::path(spec.shared) / (robot + "-" + p["log"].get<std::string>() + "-" + r.corruption + "-" +
+                                        hash_hex(what.dump()).substr(0, 8) + ".bag"))
                   .string();
     }
     // the robot's configuration with the variant's overrides, its defaults file made absolute
@@ -436,13 +435,14 @@ std::vector<Run> plan(const Spec& spec) {
         fail(cfg_src, e.what());
       }
       if (root["defaults"])
-        root["defaults"] =
-            fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>()).lexically_normal().string();
+        root["defaults"] = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
+                               .lexically_normal()
+                               .string();
       if (spec.variants.count(variant)) deep_merge(root, spec.variants.at(variant));
       YAML::Emitter em;
       em << root;
-      const std::string text = std::string("# ") + cfg_src + " with variant " + variant + " of " + spec.path + "\n" +
-                               em.c_str() + "\n";
+      const std::string text =
+          std::string("# ") + cfg_src + " with variant " + variant + " of " + spec.path + "\n" + em.c_str() + "\n";
       const std::string file = (fs::path(spec.work) / "configs" / (hash_hex(text).substr(0, 16) + ".yaml")).string();
       if (!fs::exists(file)) write_atomic(file, text);
       std::string resolved;
@@ -456,15 +456,16 @@ std::vector<Run> plan(const Spec& spec) {
     r.robot_config = cfg_src;
     r.config = c->second.first;
     r.config_hash = c->second.second;
-    json what = {{"inputs", p},
-                 {"log", r.log_checksum},
-                 {"config", r.config_hash},
-                 {"rcfd", RCFD_VERSION},
-                 {"code_version", spec.code_version},
-                 {"eval_every", spec.run.value("eval_every", json())},
-                 {"eval_episodes", spec.run.value("eval_episodes", json())},
-                 {"analyze", algo == "rcfd" ? spec.run.value("analyze", json()) : json()},
-                 {"attacker_steps", p.value("mode", "") == "adversarial" ? spec.run.value("attacker_steps", 20000) : 0}};
+    json what = {
+        {"inputs", p},
+        {"log", r.log_checksum},
+        {"config", r.config_hash},
+        {"rcfd", RCFD_VERSION},
+        {"code_version", spec.code_version},
+        {"eval_every", spec.run.value("eval_every", json())},
+        {"eval_episodes", spec.run.value("eval_episodes", json())},
+        {"analyze", algo == "rcfd" ? spec.run.value("analyze", json()) : json()},
+        {"attacker_steps", p.value("mode", "") == "adversarial" ? spec.run.value("attacker_steps", 20000) : 0}};
     r.id = algo + "-" + robot + "-" + slug(p["log"].get<std::string>()) + "-" +
            (r.clean() ? std::string("clean") : r.corruption) + "-" + variant + "-s" + num(p["seed"]) + "-n" +
            num(p["steps"]) + "-" + hash_hex(what.dump()).substr(0, 12);
@@ -610,7 +611,7 @@ std::string markdown_table(const std::vector<json>& results, const json& table, 
   std::ostringstream o;
   if (table.contains("title")) o << "**" << table["title"].get<std::string>() << "**";
   o << (table.contains("title") ? " — " : "") << m << " (" << (scale != 1.0 ? "x" + num(scale) + ", " : "")
-    << "mean ± std over " << common << " seed" << (common == 1 ? "" : "s")
+    << (common == 1 ? std::string("one seed") : "mean ± std over " + std::to_string(common) + " seeds")
     << (ns.size() > 1 ? "; (n) where a cell has another count" : "") << ")\n\n|";
   for (const auto& a : rows) o << " " << a << " |";
   if (col.empty()) {
@@ -675,8 +676,11 @@ json curve_data(const std::vector<json>& results, const json& plot) {
     for (const auto& [sk, steps] : g[pk]) names.push_back(sk);
     sort_values(names, plot.value("order", json()));
     for (const auto& sk : names) {
-      json s = {{"name", series.empty() ? sk : series + " " + sk}, {"step", json::array()}, {"mean", json::array()},
-                {"std", json::array()}, {"n", json::array()}};
+      json s = {{"name", series.empty() ? sk : series + " " + sk},
+                {"step", json::array()},
+                {"mean", json::array()},
+                {"std", json::array()},
+                {"n", json::array()}};
       for (const auto& [step, vals] : g[pk][sk]) {
         const Stat st = stat(vals);
         s["step"].push_back(step);

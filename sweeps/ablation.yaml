@@ -1,0 +1,56 @@
+# The paper's Figure 3: RCFD without disentanglement, without perturbation and without the GCAN,
+# next to full RCFD and IQL, on the hopper log with 30 % of its observations corrupted at random
+# (scale 1.0, RIQL's protocol), 100k gradient steps, three seeds.
+#   rcfd sweep run sweeps/ablation.yaml        (stop any time; run again to continue)
+#   rcfd sweep report sweeps/ablation.yaml     (docs/results/sweeps/ablation.md)
+name: ablation
+results: docs/results/sweeps/ablation.jsonl
+work: runs/sweeps/ablation
+run: {eval_every: 25000, eval_episodes: 10}
+slurm: {cpus: 1, time: {default: "02:00:00", iql: "01:00:00"}}
+variants:
+  full: {}
+  no_disentangle: {rcfd: {disentangle: false}}
+  no_perturbation: {rcfd: {perturbation: false}}
+  no_gcan: {rcfd: {gcan: false}}
+axes:
+  robot: hopper
+  log: medium-replay
+  element: obs
+  mode: random
+  rate: 0.3
+  scale: 1.0
+  algo: rcfd
+  steps: 100000
+# seed by seed, so a grid stopped half-way holds every variant of its first seeds
+grids:
+  - {seed: 0}
+  - {seed: 0, algo: iql, variant: full}
+  - {seed: 1}
+  - {seed: 1, algo: iql, variant: full}
+  - {seed: 2}
+  - {seed: 2, algo: iql, variant: full}
+report:
+  out: docs/results/sweeps
+  title: "RCFD ablations (the paper's Figure 3)"
+  description: >-
+    Hopper medium-replay, 30 % of the observations corrupted at random (scale 1.0, RIQL's
+    protocol, corruption seed 0); 100,000 gradient steps; evaluation every 25,000 steps over 10
+    episodes; normalised score of the final evaluation (RCFD as served, with the runtime's repair).
+    `variant` is the RCFD switch turned off; IQL is the reference without any robustness.
+  tables:
+    - title: Normalised score
+      rows: [algo, variant]
+      metric: final_normalized
+      order: {variant: [full, no_disentangle, no_perturbation, no_gcan]}
+    - title: Observation detection of the offline repair
+      rows: [algo, variant]
+      metric: detection.observation.f1
+      digits: 3
+      order: {variant: [full, no_disentangle, no_perturbation, no_gcan]}
+    - title: Training speed (steps/s, one thread)
+      rows: [algo, variant]
+      metric: steps_per_s
+      digits: 0
+  plots:
+    - {file: ablation-curves.png, title: "Figure 3: learning curves", panels: [robot], series: variant}

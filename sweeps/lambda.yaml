@@ -1,0 +1,55 @@
+# The paper's Figure 5: each of lambda_cause, lambda_contrastive and lambda_consistency over
+# {0, 0.3, 0.5, 0.7, 1.0} with the other two at Table A2's values (0.5, 0.5, 0.7), RCFD trained
+# with the joint objective (rcfd.schedule: joint, where lambda_consistency weighs the GCAN against
+# the rest of J); the default point also with the staged schedule. Hopper, 30 % of observations
+# corrupted at random, 10k gradient steps.
+#   rcfd sweep run sweeps/lambda.yaml; rcfd sweep report sweeps/lambda.yaml
+name: lambda
+results: docs/results/sweeps/lambda.jsonl
+work: runs/sweeps/lambda
+run: {eval_every: 0, eval_episodes: 10}
+slurm: {cpus: 1, time: "00:30:00"}
+variants:
+  joint: {rcfd: {schedule: joint}}
+  staged: {rcfd: {schedule: staged}}
+  cause_0: {rcfd: {schedule: joint, lambda_cause: 0.0}}
+  cause_0.3: {rcfd: {schedule: joint, lambda_cause: 0.3}}
+  cause_0.7: {rcfd: {schedule: joint, lambda_cause: 0.7}}
+  cause_1.0: {rcfd: {schedule: joint, lambda_cause: 1.0}}
+  contrastive_0: {rcfd: {schedule: joint, lambda_contrastive: 0.0}}
+  contrastive_0.3: {rcfd: {schedule: joint, lambda_contrastive: 0.3}}
+  contrastive_0.7: {rcfd: {schedule: joint, lambda_contrastive: 0.7}}
+  contrastive_1.0: {rcfd: {schedule: joint, lambda_contrastive: 1.0}}
+  consistency_0: {rcfd: {schedule: joint, lambda_consistency: 0.0}}
+  consistency_0.3: {rcfd: {schedule: joint, lambda_consistency: 0.3}}
+  consistency_0.5: {rcfd: {schedule: joint, lambda_consistency: 0.5}}
+  consistency_1.0: {rcfd: {schedule: joint, lambda_consistency: 1.0}}
+axes:
+  robot: hopper
+  element: obs
+  algo: rcfd
+  steps: 10000
+grids:
+  - {seed: 0}
+  - {seed: 1}
+  - {seed: 2}
+report:
+  out: docs/results/sweeps
+  title: "Loss weights (the paper's Figure 5), joint objective"
+  description: >-
+    Hopper medium-replay, 30 % of the observations corrupted at random (scale 1.0, RIQL's
+    protocol); 10,000 gradient steps; 10 evaluation episodes at the end. `joint` is Table A2's
+    point (0.5, 0.5, 0.7); each other variant changes one weight. Detection is the observation F1
+    of the last repair of the log by the GCAN trained inside J.
+  tables:
+    - title: Normalised score
+      rows: [variant]
+      columns: seed
+      metric: final_normalized
+    - title: Normalised score over seeds
+      rows: [variant]
+      metric: final_normalized
+    - title: Observation F1 of the GCAN's last repair
+      rows: [variant]
+      metric: detection.observation.f1
+      digits: 3
