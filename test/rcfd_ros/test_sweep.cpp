@@ -251,6 +251,9 @@ TEST(Sweep, TablesAreMeanAndStdOverSeedsInTheAxesOrder) {
   EXPECT_EQ(metric(rs[3], "detection.observation.f1").value(), 0.5);
   EXPECT_FALSE(metric(rs[0], "detection.observation.f1").has_value());
   EXPECT_FALSE(metric(rs[0], "inputs.robot").has_value());  // not a number
+  const json ci = {{"mi", {{"ci95", {0.19, 0.28}}}}};
+  EXPECT_EQ(metric(ci, "mi.ci95.1").value(), 0.28);  // an array element by index
+  EXPECT_FALSE(metric(ci, "mi.ci95.2").has_value());
 }
 
 TEST(Sweep, CurvesAverageTheEvaluationsOfEachStepOverSeeds) {

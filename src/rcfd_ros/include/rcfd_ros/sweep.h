@@ -97,7 +97,8 @@ class FileLock {
 };
 
 /// A value in a results line by dotted path ("final_normalized", "detection.observation.f1",
-/// "inputs.seed"); nullopt when absent or not a number.
+/// "inputs.seed", "analysis.mutual_information.ci95.0" for an array's element); nullopt when absent
+/// or not a number.
 std::optional<double> metric(const json& result, const std::string& path);
 
 /// The Markdown of one table of the report (see docs/sweeps.md for its keys): rows are the

@@ -481,8 +481,15 @@ std::optional<double> metric(const json& result, const std::string& path) {
   while (true) {
     const size_t dot = path.find('.', start);
     const std::string key = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
-    if (!cur->is_object() || !cur->contains(key)) return std::nullopt;
-    cur = &(*cur)[key];
+    if (cur->is_array()) {  // an index: "ci95.0"
+      char* end = nullptr;
+      const long i = std::strtol(key.c_str(), &end, 10);
+      if (key.empty() || *end != '\0' || i < 0 || static_cast<size_t>(i) >= cur->size()) return std::nullopt;
+      cur = &(*cur)[static_cast<size_t>(i)];
+    } else {
+      if (!cur->is_object() || !cur->contains(key)) return std::nullopt;
+      cur = &(*cur)[key];
+    }
     if (dot == std::string::npos) break;
     start = dot + 1;
   }

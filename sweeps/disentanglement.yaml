@@ -1,0 +1,30 @@
+# I(c; n) of RCFD's causal and non-causal features on every robot's corrupted log, measured the
+# paper's way (KDE on 100 state pairs, cross-validated bandwidths, 500 bootstrap resamples) with
+# the KSG estimator beside it, after 10k steps.
+#   rcfd sweep run sweeps/disentanglement.yaml; rcfd sweep report sweeps/disentanglement.yaml
+name: disentanglement
+results: docs/results/sweeps/disentanglement.jsonl
+work: runs/sweeps/disentanglement
+run: {eval_every: 0, eval_episodes: 10, analyze: {samples: 100, bootstrap: 500}}
+slurm: {cpus: 1, time: "01:00:00"}
+axes:
+  robot: [hopper, walker2d, halfcheetah]
+  element: obs
+  algo: rcfd
+  steps: 10000
+  seed: 0
+report:
+  out: docs/results/sweeps
+  title: "Disentanglement: I(c; n) on every robot"
+  description: >-
+    RCFD with its default configuration, trained 10,000 steps on each robot's medium-replay log
+    with 30 % of the observations corrupted at random (scale 1.0, RIQL's protocol), then
+    `rcfd analyze` on the same log. The paper reports 0.23 nats [0.19, 0.28].
+  tables:
+    - {title: "I(c; n), KDE (nats)", rows: [robot], metric: analysis.mutual_information.nats, digits: 3}
+    - {title: "KDE 95 % CI, low", rows: [robot], metric: analysis.mutual_information.ci95.0, digits: 3}
+    - {title: "KDE 95 % CI, high", rows: [robot], metric: analysis.mutual_information.ci95.1, digits: 3}
+    - {title: "I(c; n), KSG k = 3 on 100 pairs", rows: [robot], metric: analysis.mutual_information.ksg.nats, digits: 3}
+    - {title: "I(c; n), KSG k = 3 on 1,000 pairs", rows: [robot], metric: analysis.mutual_information.ksg_large.nats,
+       digits: 3}
+    - {title: "Normalised score", rows: [robot], metric: final_normalized}
