@@ -115,3 +115,5 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   gcan_edge_weight: 0.5    # weight of the attention-deviation score [0.5]
   gcan_false_alarm: 0.02   # target rate of flagged clean observations [0.02]
   gcan_trim: 0.3           # trimmed loss: each batch counts only its best-fitting 1 - trim of samples [0.3]
+  gcan_queries: identity   # attention queries from the node's learned identity (identity) or its receiver features, the paper's q_i = W_Q x_i without the node's current value (features) [identity]
+  gcan_detection: score    # channel score: GDN's prediction error + edge_weight x attention-edge deviation (score), or the edge deviation alone, the paper's delta_ij > tau (edges) [score]

@@ -114,6 +114,25 @@ TEST(Sweep, IdsAreStableAndChangeWithEveryInputThatDecidesARun) {
   differs(body, "the log's bytes");
 }
 
+TEST(Sweep, IdsFollowTheRobotsFileNotItsCommentsNorTheCodesDefaults) {
+  Fixture f("config");
+  const fs::path cfg = f.dir / "config";
+  fs::create_directories(cfg);
+  fs::copy_file(fs::path(RCFD_CONFIG_DIR) / "defaults.yaml", cfg / "defaults.yaml");
+  fs::copy_file(fs::path(RCFD_CONFIG_DIR) / "hopper.yaml", cfg / "hopper.yaml");
+  const std::string body = "config_path: " + (cfg / "{robot}.yaml").string() +
+                           "\naxes: {robot: hopper, log: small, algo: iql, seed: 0, steps: 100}\n";
+  auto id = [&] { return plan(load_spec(f.spec(body, "c.yaml")))[0].id; };
+  const std::string first = id();
+  { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "# a comment changes nothing\n"; }
+  EXPECT_EQ(id(), first);
+  // the defaults are the code's: a key added there (with the value the code had) leaves the id
+  { std::ofstream(cfg / "defaults.yaml", std::ios::app) << "# another comment\n"; }
+  EXPECT_EQ(id(), first);
+  { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "iql:\n  expectile: 0.8\n"; }
+  EXPECT_NE(id(), first) << "a value of the robot's file must change the id";
+}
+
 TEST(Sweep, SpecErrorsNameTheFileAndTheKey) {
   Fixture f("errors");
   auto expect = [&](const std::string& body, const std::string& needle) {

@@ -97,6 +97,8 @@ GRAD_TEST(MatMulTransposeTrace) {
   // three graphs of four nodes, two feature rows
   check_grad("graph_aggregate", {rnd(2, 12, 5), rnd(4, 12, 6)},
              [](TapeD& t, auto& v) { return t.graph_aggregate(v[0], v[1], 4); });
+  check_grad("graph_scores", {rnd(3, 12, 7), rnd(3, 12, 8)},
+             [](TapeD& t, auto& v) { return t.graph_scores(v[0], v[1], 4); });
 }
 
 GRAD_TEST(Linear) {

@@ -205,6 +205,21 @@ TEST(Train, JointRcfdRepairsTheLogAsItTrainsAndResumes) {
   const TrainOptions j = load_train_options(bad.string(), "rcfd");
   EXPECT_TRUE(j.rcfd.joint);
   EXPECT_EQ(j.rcfd.joint_repair_every, 500);
+  // the GCAN's paper-form options: read, and a wrong value names its key and the choices
+  std::ofstream(bad) << "rcfd:\n  gcan_queries: features\n  gcan_detection: edges\n";
+  const TrainOptions g = load_train_options(bad.string(), "rcfd");
+  EXPECT_EQ(g.rcfd.gcan_cfg.queries, GcanConfig::Queries::kFeatures);
+  EXPECT_EQ(g.rcfd.gcan_cfg.detection, GcanConfig::Detection::kEdges);
+  for (const char* key : {"gcan_queries", "gcan_detection"}) {
+    std::ofstream(bad) << "rcfd:\n  " << key << ": sideways\n";
+    try {
+      load_train_options(bad.string(), "rcfd");
+      FAIL() << key;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("rcfd.") + key + ": 'sideways', expected"), std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {

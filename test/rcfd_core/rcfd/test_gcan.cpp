@@ -3,7 +3,9 @@
 // trips, replaced rewards, the inverse-dynamics action check; the repair's metrics on a hand-made
 // case.
 #include <gtest/gtest.h>
+#include <rcfd_core/analysis/analysis.h>
 #include <rcfd_core/rcfd/repair.h>
+#include <rcfd_core/rcfd/transition_graph.h>
 
 #include <cstdio>
 
@@ -84,6 +86,61 @@ TEST(Gcan, FindsSensorConsistentCorruptionWithoutTwinsThroughTheTrimmedLoss) {
   }
 }
 
+namespace {
+// The mean attention edge A_ij = A0_ij * e_ij over a clean log's transitions (all current values
+// known) and the ROC AUC with which it ranks the linear system's true observation-action edges
+// above the absent ones. A graph's "now" row is a transition's next state s' with the action a that
+// led to it, and each sender carries its window (transition_graph.h). So a_j = tanh(-p_j - 0.5 v_j)
+// depends on joint j's position and velocity nodes (their windows hold the state it was chosen
+// in), v_j' = 0.9 v_j + 0.5 a_j depends on a_j, and p_j' = p_j + dt v_j is its own window's, not
+// the action's; nothing links an action to the other joint. The Beta prior of A0 covers
+// observation pairs only, so these edges are learned from the data alone.
+double action_edge_auc(const Gcan& g, const Dataset& d, MatF* mean_edges) {
+  const EpisodeIndex idx(d);
+  const int n = g.nodes();
+  MatF feats(g.config().window + 1, n), full = g.edge_mask();
+  GcanWorkspace ws;
+  MatF a = MatF::Zero(n, n);
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    fill_graph(g, d.next_obs, i, i, d.obs, d.act, d.rew, idx, feats);
+    g.predict(feats, full, ws);
+    a += ws.a;
+  }
+  a /= static_cast<float>(d.size());
+  std::vector<double> scores;
+  std::vector<int> labels;
+  for (int act = 0; act < 2; ++act)
+    for (int obs = 0; obs < 4; ++obs) {
+      const bool same_joint = obs / 2 == act, velocity = obs % 2 == 1;
+      scores.push_back(a(4 + act, obs));  // obs -> action
+      labels.push_back(same_joint);
+      scores.push_back(a(obs, 4 + act));  // action -> obs
+      labels.push_back(same_joint && velocity);
+    }
+  if (mean_edges) *mean_edges = a;
+  return roc_auc(scores, labels);
+}
+}  // namespace
+
+TEST(Gcan, AttentionGraphFindsTheLinearSystemsDependencies) {
+  const Dataset clean = rcfd_test::linear_system_log(60, 100, 11);
+  for (const auto q : {GcanConfig::Queries::kFeatures, GcanConfig::Queries::kIdentity}) {
+    GcanConfig cfg = small_gcan();
+    cfg.duplicates = false;
+    cfg.queries = q;
+    const Gcan g = train_gcan(clean, cfg, 6);
+    MatF a;
+    const double auc = action_edge_auc(g, clean, &a);
+    std::printf("queries %s: observation-action edge AUC %.3f; mean A (rows receive, columns send):\n",
+                gcan_queries_name(q), auc);
+    for (int i = 0; i < g.nodes(); ++i) {
+      for (int j = 0; j < g.nodes(); ++j) std::printf(" %.3f", a(i, j));
+      std::printf("\n");
+    }
+    EXPECT_GE(auc, 0.9) << gcan_queries_name(q);
+  }
+}
+
 TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
   const Dataset clean = rcfd_test::linear_system_log(40, 100, 9);
   GcanConfig cfg = small_gcan();
@@ -109,6 +166,39 @@ TEST(Gcan, BundleRoundTripPredictsIdentically) {
     EXPECT_EQ(g.stats[j].alpha, h.stats[j].alpha);
   }
   EXPECT_EQ(g.group_threshold[0], h.group_threshold[0]);
+}
+
+TEST(Gcan, PaperFormQueriesAndEdgeDetectionFindCorruptedObservationsAndRoundTrip) {
+  // queries from the node features and detection on the attention edges alone (section 4.3)
+  const auto& c = corrupted_obs();
+  GcanConfig cfg = small_gcan();
+  cfg.queries = GcanConfig::Queries::kFeatures;
+  cfg.detection = GcanConfig::Detection::kEdges;
+  const Gcan g = train_gcan(c.data, cfg, 5);
+  RepairReport r;
+  repair_dataset(g, c.data, &r, &c.truth, /*duplicates=*/false);
+  const auto& o = element(r, "observation");
+  // measured: P 0.602 R 0.031 F1 0.058, against F1 0.9+ of the default score: the attention
+  // pattern alone says little about which observation is corrupted (docs/rcfd.md)
+  std::printf("features + edges: P %.3f R %.3f F1 %.3f\n", o.precision, o.recall, o.f1);
+  EXPECT_GT(o.truth, 1000u);
+  // the options travel with the bundle, and the reloaded GCAN predicts and scores identically
+  const Gcan h = round_trip(g, "gcan_paper.rcfd");
+  EXPECT_EQ(h.config().queries, GcanConfig::Queries::kFeatures);
+  EXPECT_EQ(h.config().detection, GcanConfig::Detection::kEdges);
+  MatF feats = MatF::Random(g.config().window + 1, g.nodes()), mask = g.edge_mask();
+  GcanWorkspace w1, w2;
+  g.predict(feats, mask, w1);
+  h.predict(feats, mask, w2);
+  g.score(feats, w1);
+  h.score(feats, w2);
+  EXPECT_EQ((w1.pred - w2.pred).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ((w1.scores - w2.scores).cwiseAbs().maxCoeff(), 0.0f);
+  // the score is the normalised edge deviation alone, whatever the prediction error
+  for (int j = 0; j < g.nodes(); ++j) {
+    const auto& st = g.stats[static_cast<size_t>(j)];
+    EXPECT_FLOAT_EQ(w1.scores(j), (w1.dev(j) - st.edge_median) / (st.edge_iqr + kIqrEpsilon)) << j;
+  }
 }
 
 TEST(Gcan, FindsReplacedRewards) {

@@ -25,7 +25,7 @@ constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
     "colwise_sum",  "rowwise_sum",   "slice_rows",      "slice_cols",  "concat_rows", "concat_cols",
     "transpose",    "gather_cols",   "softmax",         "log_softmax", "logsumexp",   "layer_norm",
     "l2_normalize", "smooth_l1",     "inverse",         "solve",       "matpow",      "trace",
-    "quantile",     "stop_gradient", "graph_aggregate", "linear_relu"};
+    "quantile",     "stop_gradient", "graph_aggregate", "linear_relu", "graph_scores"};
 static_assert(kOpNames.size() == static_cast<size_t>(Op::kCount), "op name table out of sync");
 static_assert(kOpNames.back() != nullptr, "op name table has a hole");
 
@@ -267,6 +267,21 @@ Var Tape<T>::graph_aggregate(Var v, Var a, int nodes) {
   n.own_val.resize(V.rows(), V.cols());
   for (Eigen::Index c = 0; c < V.cols(); c += nodes)
     n.own_val.middleCols(c, nodes).noalias() = V.middleCols(c, nodes) * A.middleCols(c, nodes).transpose();
+  return finish(n);
+}
+
+template <typename T>
+Var Tape<T>::graph_scores(Var q, Var k, int nodes) {
+  const Matrix &Q = value(q), &K = value(k);
+  if (nodes < 1 || Q.cols() % nodes != 0)
+    shape_error("graph_scores queries", "a multiple of " + std::to_string(nodes) + " columns", Q.rows(), Q.cols());
+  if (K.rows() != Q.rows() || K.cols() != Q.cols())
+    shape_error("graph_scores keys", shape_str(Q.rows(), Q.cols()), K.rows(), K.cols());
+  Node& n = push(Op::kGraphScores, q.id, k.id);
+  n.i0 = nodes;
+  n.own_val.resize(nodes, Q.cols());
+  for (Eigen::Index c = 0; c < Q.cols(); c += nodes)
+    n.own_val.middleCols(c, nodes).noalias() = Q.middleCols(c, nodes).transpose() * K.middleCols(c, nodes);
   return finish(n);
 }
 

@@ -375,6 +375,20 @@ void Tape<T>::backward_node(Node& n) {
       accumulate(n.b, n.aux2);
       break;
     }
+    case Op::kGraphScores: {
+      const Matrix &Q = *nodes_[n.a]->val, &K = *nodes_[n.b]->val;
+      const int k = n.i0;
+      // per graph: dQ = K dY^T, dK = Q dY
+      n.aux.resize(Q.rows(), Q.cols());
+      n.aux2.resize(K.rows(), K.cols());
+      for (Eigen::Index c = 0; c < Q.cols(); c += k) {
+        n.aux.middleCols(c, k).noalias() = K.middleCols(c, k) * dY.middleCols(c, k).transpose();
+        n.aux2.middleCols(c, k).noalias() = Q.middleCols(c, k) * dY.middleCols(c, k);
+      }
+      accumulate(n.a, n.aux);
+      accumulate(n.b, n.aux2);
+      break;
+    }
     case Op::kTrace: {
       const Matrix& A = *nodes_[n.a]->val;
       accumulate(n.a, Matrix::Identity(A.rows(), A.cols()) * dY(0, 0));

@@ -123,6 +123,19 @@ void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
   s.key("gcan_edge_weight", g.edge_weight);
   s.key("gcan_false_alarm", g.false_alarm);
   s.key("gcan_trim", g.trim);
+  std::string queries = gcan_queries_name(g.queries), detection = gcan_detection_name(g.detection);
+  s.key("gcan_queries", queries);
+  s.key("gcan_detection", detection);
+  try {
+    g.queries = parse_gcan_queries(queries);
+  } catch (const std::invalid_argument& e) {
+    s.error(std::string("rcfd.gcan_queries: ") + e.what());
+  }
+  try {
+    g.detection = parse_gcan_detection(detection);
+  } catch (const std::invalid_argument& e) {
+    s.error(std::string("rcfd.gcan_detection: ") + e.what());
+  }
 }
 
 void rcfd_section(ConfigSection& s, TrainOptions& o) {

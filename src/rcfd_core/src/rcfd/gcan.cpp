@@ -19,6 +19,23 @@ namespace {
 std::string joint_of(const std::string& name) { return name.substr(0, name.find('/')); }
 }  // namespace
 
+const char* gcan_queries_name(GcanConfig::Queries q) {
+  return q == GcanConfig::Queries::kFeatures ? "features" : "identity";
+}
+GcanConfig::Queries parse_gcan_queries(const std::string& name) {
+  if (name == "identity") return GcanConfig::Queries::kIdentity;
+  if (name == "features") return GcanConfig::Queries::kFeatures;
+  throw std::invalid_argument("'" + name + "', expected identity or features");
+}
+const char* gcan_detection_name(GcanConfig::Detection d) {
+  return d == GcanConfig::Detection::kEdges ? "edges" : "score";
+}
+GcanConfig::Detection parse_gcan_detection(const std::string& name) {
+  if (name == "score") return GcanConfig::Detection::kScore;
+  if (name == "edges") return GcanConfig::Detection::kEdges;
+  throw std::invalid_argument("'" + name + "', expected score or edges");
+}
+
 Gcan::Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<std::string>& obs_names, uint64_t seed)
     : cfg_(cfg), obs_dim_(obs_dim), act_dim_(act_dim), n_(obs_dim + act_dim + 1), obs_names_(obs_names) {
   if (obs_dim <= 0 || act_dim <= 0) throw std::invalid_argument("GCAN: obs_dim and act_dim must be positive");
@@ -122,11 +139,13 @@ Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out) {
   Var x = t.constant(X);
   Var h = t.relu(t.add(t.linear(t.param(ws_), x, t.param(bs_)), idt));
   Var p = t.relu(t.add(t.linear(t.param(wr_), t.slice_rows(x, 1, cfg_.window - 1), t.param(br_)), idt));
-  Var q = t.matmul(t.param(wq_), id);
+  const bool from_features = cfg_.queries == GcanConfig::Queries::kFeatures;
+  Var q = t.matmul(t.param(wq_), from_features ? p : id);
   Var k = t.matmul(t.param(wk_), h);
   Var e{};
   for (int hh = 0; hh < cfg_.heads; ++hh) {
-    Var s = t.sigmoid(t.scale(t.matmul(t.transpose(t.slice_rows(q, hh * dk, dk)), t.slice_rows(k, hh * dk, dk)),
+    Var qh = t.slice_rows(q, hh * dk, dk), kh = t.slice_rows(k, hh * dk, dk);
+    Var s = t.sigmoid(t.scale(from_features ? t.graph_scores(qh, kh, n_) : t.matmul(t.transpose(qh), kh),
                               static_cast<Real>(1.0 / std::sqrt(static_cast<double>(dk)))));
     e = hh == 0 ? s : t.add(e, s);
   }
@@ -200,11 +219,12 @@ void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const 
   w.p.noalias() = wr_.value * feats.middleRows(1, cfg_.window - 1);
   w.p.colwise() += br_.value.col(0);
   w.p = (w.p + id_.value).cwiseMax(0.0f);
-  if (!frozen_) {
+  const bool from_features = cfg_.queries == GcanConfig::Queries::kFeatures;
+  if (!frozen_ || from_features) {
     w.id_plus.resize(H * dk, n_);
-    w.id_plus.noalias() = wq_.value * id_.value;  // queries
+    w.id_plus.noalias() = wq_.value * (from_features ? w.p : id_.value);  // queries
   }
-  const MatF& queries = frozen_ ? queries_ : w.id_plus;
+  const MatF& queries = frozen_ && !from_features ? queries_ : w.id_plus;
   w.k.resize(H * dk, n_);
   w.k.noalias() = wk_.value * w.h;
   w.e.setZero(n_, n_);
@@ -272,6 +292,8 @@ void Gcan::save(Bundle& b) const {
                       {"act_dim", act_dim_},
                       {"edge_weight", cfg_.edge_weight},
                       {"false_alarm", cfg_.false_alarm},
+                      {"queries", gcan_queries_name(cfg_.queries)},
+                      {"detection", gcan_detection_name(cfg_.detection)},
                       {"obs_names", obs_names_}};
   b.metadata["rcfd.gcan.config"] = c.dump();
   if (!action_check.empty()) {
@@ -307,6 +329,9 @@ Gcan Gcan::load(const Bundle& b) {
   cfg.hidden = c.at("hidden");
   cfg.edge_weight = c.at("edge_weight");
   cfg.false_alarm = c.at("false_alarm");
+  // bundles written before these options existed used identity queries and the GDN score
+  cfg.queries = parse_gcan_queries(c.value("queries", std::string("identity")));
+  cfg.detection = parse_gcan_detection(c.value("detection", std::string("score")));
   Gcan g(cfg, c.at("obs_dim").get<int>(), c.at("act_dim").get<int>(), c.at("obs_names").get<std::vector<std::string>>(),
          0);
   b.get(g.params());

@@ -55,7 +55,7 @@ struct Run {
   std::string corruption;    // "" when clean, else "<element>-<mode>-<protocol>-r<rate>-e<scale>-c<seed>"
   std::string robot_config;  // the robot's configuration (config_path), without the variant
   std::string config;        // resolved config file (work/configs/<hash>.yaml)
-  std::string config_hash;   // of the resolved configuration text
+  std::string config_hash;   // of the robot's file with the variant merged in (parsed)
   std::string run_dir;       // work/runs/<id>
   bool clean() const { return corruption.empty(); }
 };

@@ -55,9 +55,13 @@ std::string now_iso() {
   return buf;
 }
 
+// the commit the run's code is at, "-dirty" when tracked files other than results (JSON lines)
+// differ from it; "" outside a git checkout
 std::string git_commit() {
   const auto [out, rc] = run_capture("git rev-parse --short=12 HEAD 2>/dev/null");
-  return rc == 0 ? last_line(out) : "";
+  if (rc != 0) return "";
+  const auto [diff, drc] = run_capture("git diff --quiet HEAD -- . ':(exclude)*.jsonl' 2>/dev/null");
+  return last_line(out) + (drc == 1 ? "-dirty" : "");
 }
 
 std::string read_file(const std::string& path) {

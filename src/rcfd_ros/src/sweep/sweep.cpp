@@ -434,24 +434,30 @@ std::vector<Run> plan(const Spec& spec) {
       } catch (const YAML::Exception& e) {
         fail(cfg_src, e.what());
       }
+      if (spec.variants.count(variant)) deep_merge(root, spec.variants.at(variant));
+      // the id covers the robot's file with the variant merged in (parsed: comments and layout
+      // do not count) and the name of the defaults file it names, not that file's content: the
+      // defaults are part of the code, like the code covered by code_version, so adding a key
+      // with the value the code had before leaves every id as it was
+      YAML::Emitter canonical;
+      canonical << root;
+      const std::string config_hash = hash_hex(canonical.c_str());
       if (root["defaults"])
         root["defaults"] = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
                                .lexically_normal()
                                .string();
-      if (spec.variants.count(variant)) deep_merge(root, spec.variants.at(variant));
       YAML::Emitter em;
       em << root;
       const std::string text =
           std::string("# ") + cfg_src + " with variant " + variant + " of " + spec.path + "\n" + em.c_str() + "\n";
       const std::string file = (fs::path(spec.work) / "configs" / (hash_hex(text).substr(0, 16) + ".yaml")).string();
       if (!fs::exists(file)) write_atomic(file, text);
-      std::string resolved;
       try {
-        resolved = rcfd::load_train_options(file, algo).config_text;
+        rcfd::load_train_options(file, algo);  // refused here, before anything runs, as rcfd train would
       } catch (const std::exception& e) {
         fail(spec.path, "variant " + variant + " on " + cfg_src + " for " + algo + ": " + e.what());
       }
-      c = configs.emplace(key, std::make_pair(file, hash_hex(resolved))).first;
+      c = configs.emplace(key, std::make_pair(file, config_hash)).first;
     }
     r.robot_config = cfg_src;
     r.config = c->second.first;

@@ -84,7 +84,8 @@ enum class Op : uint8_t {
   kQuantile,
   kStopGradient,
   kGraphAggregate,
-  kLinearRelu,  // relu(linear(...)) as one record, see Tape::linear_relu
+  kLinearRelu,   // relu(linear(...)) as one record, see Tape::linear_relu
+  kGraphScores,  // pairwise scores inside each graph of a batch, see Tape::graph_scores
   kCount
 };
 const char* op_name(Op op);
@@ -138,6 +139,10 @@ class Tape {
   /// with a.block(b)(i, j) the weight of edge j -> i in graph b; y.block(b) = v.block(b) a.block(b)^T,
   /// i.e. y_i = sum_j a_ij v_j in every graph.
   Var graph_aggregate(Var v, Var a, int nodes);
+  /// Pairwise scores inside each graph of a batch: q and k are r x (B*nodes) (a query and a key
+  /// per node), y is nodes x (B*nodes) with y.block(b) = q.block(b)^T k.block(b), i.e.
+  /// y_ij = q_i . k_j in every graph (the layout graph_aggregate takes as its adjacency).
+  Var graph_scores(Var q, Var k, int nodes);
 
   // ---- elementwise (binary ops broadcast b, see top) ----
   Var add(Var a, Var b);

@@ -10,7 +10,8 @@
 //            known, 0 when hidden (flagged, or not yet observed)
 //   receiver p_i = relu(W_r [x_i(t-1), ...] + b_r + v_i)        (never sees x_i(t))
 //   edges    A_ij = A0_ij * mean_h sigmoid(q_i^h . k_j^h / sqrt(d_k)) * mask_ij,
-//            q = W_Q v (from the identities), k = W_K h (from the data), A0 = sigmoid(theta)
+//            k = W_K h (from the data), A0 = sigmoid(theta), q = W_Q v (from the identities; by
+//            default) or q = W_Q p (from the receiver features: queries: features)
 //   predict  x^_i(t) = MLP([sum_j A_ij W_V h_j ; p_i])
 //
 // The mask removes self-loops and the reward's edges (the runtime never knows rewards). Training
@@ -28,7 +29,8 @@
 //
 // Detection, per channel j: a_j = (|x^_j - x_j| - median_j) / (IQR_j + 0.01) (GDN's robust
 // normalisation, statistics from held-out data) plus edge_weight times the same normalisation of
-// the deviation of j's outgoing attention edges from their clean-data mean; flagged when above
+// the deviation of j's outgoing attention edges from their clean-data mean (detection: edges
+// keeps the edge term alone, the paper's delta_ij > tau); flagged when above
 // threshold_j, calibrated on held-out data so that a clean observation is flagged with
 // probability `false_alarm`. Repair: flagged channels are predicted again from the unflagged
 // ones only, and x_j <- x_j + alpha_j (x^_j - x_j), alpha_j fitted by least squares on held-out
@@ -79,7 +81,22 @@ struct GcanConfig {
   // training) do not teach the GCAN that corruption is normal; 0 = every sample. Not applied
   // when the training set is certified clean by duplicates.
   double trim = 0.0;
+  // where the attention queries come from: kIdentity, q_i = W_Q v_i (the node's learned identity);
+  // kFeatures, q_i = W_Q p_i (the node's receiver features: its past values and identity, as the
+  // paper's q_i = W_Q x_i, without the node's current value, which the prediction of x_i must not see)
+  enum class Queries { kIdentity, kFeatures } queries = Queries::kIdentity;
+  // the channel score detection thresholds: kScore, GDN's prediction-error score plus edge_weight
+  // times the attention-edge deviation; kEdges, the attention-edge deviation alone (the paper's
+  // delta_ij > tau on channel j's outgoing edges, tau calibrated per channel like the score's)
+  enum class Detection { kScore, kEdges } detection = Detection::kScore;
 };
+
+/// "identity" / "features", "score" / "edges" (for config files and bundles); parse_* throw
+/// std::invalid_argument naming the expected values
+const char* gcan_queries_name(GcanConfig::Queries q);
+GcanConfig::Queries parse_gcan_queries(const std::string& name);
+const char* gcan_detection_name(GcanConfig::Detection d);
+GcanConfig::Detection parse_gcan_detection(const std::string& name);
 
 /// One channel's calibration.
 struct GcanChannelStats {
@@ -135,8 +152,9 @@ class Gcan {
   /// GDN's robust score of channel j for a prediction error and an edge deviation.
   float channel_score(int j, float err, float dev) const {
     const auto& s = stats[static_cast<size_t>(j)];
-    return (err - s.err_median) / (s.err_iqr + kIqrEpsilon) +
-           static_cast<float>(cfg_.edge_weight) * (dev - s.edge_median) / (s.edge_iqr + kIqrEpsilon);
+    const float edge = (dev - s.edge_median) / (s.edge_iqr + kIqrEpsilon);
+    if (cfg_.detection == GcanConfig::Detection::kEdges) return edge;
+    return (err - s.err_median) / (s.err_iqr + kIqrEpsilon) + static_cast<float>(cfg_.edge_weight) * edge;
   }
   /// Edges kept at diagnosis: no self-loops, and the reward never sends (the runtime does not
   /// know rewards).
