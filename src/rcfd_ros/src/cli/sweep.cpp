@@ -55,12 +55,13 @@ std::string now_iso() {
   return buf;
 }
 
-// the commit the run's code is at, "-dirty" when tracked files other than results (JSON lines)
-// differ from it; "" outside a git checkout
+// the commit the run's code is at, "-dirty" when tracked files other than results and documents
+// (JSON lines, Markdown, PNG) differ from it; "" outside a git checkout
 std::string git_commit() {
   const auto [out, rc] = run_capture("git rev-parse --short=12 HEAD 2>/dev/null");
   if (rc != 0) return "";
-  const auto [diff, drc] = run_capture("git diff --quiet HEAD -- . ':(exclude)*.jsonl' 2>/dev/null");
+  const auto [diff, drc] =
+      run_capture("git diff --quiet HEAD -- . ':(exclude)*.jsonl' ':(exclude)*.md' ':(exclude)*.png' 2>/dev/null");
   return last_line(out) + (drc == 1 ? "-dirty" : "");
 }
 
@@ -227,6 +228,7 @@ int run_exec(const ExecArgs& a) {
   }
   if (done_ids(spec).count(r.id)) return 0;  // finished while this worker waited
   fs::remove(r.run_dir + "/failed.json");
+  const std::string commit = git_commit();  // at the start: the tree the binary was started from
   std::signal(SIGINT, forward_signal);
   std::signal(SIGTERM, forward_signal);
   const auto t0 = std::chrono::steady_clock::now();
@@ -288,7 +290,7 @@ int run_exec(const ExecArgs& a) {
               {"log_checksum", r.log_checksum},
               {"config_hash", r.config_hash},
               {"code_version", spec.code_version},
-              {"commit", git_commit()},
+              {"commit", commit},
               {"cpu", cpu_model()},
               {"threads", threads_per_run()},
               {"wall_s", wall},
