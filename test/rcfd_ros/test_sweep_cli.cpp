@@ -187,7 +187,9 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
   }
   EXPECT_EQ(std::set<std::string>(got.begin(), got.end()), ids);
   EXPECT_EQ(got.size(), ids.size()) << "a run was recorded twice";
-  EXPECT_TRUE(resumed) << "no run resumed from its checkpoint";
+  EXPECT_TRUE(resumed)
+      << "no run resumed from its checkpoint; the sweep's logs:\n"
+      << sh("tail -n 20 '" + (dir / "run1.log").string() + "' '" + (dir / "run2.log").string() + "'").out;
   // the corrupted log was built once and shared by both seeds
   int bags = 0;
   for (const auto& e : fs::directory_iterator(dir / "grid-shared")) bags += e.path().extension() == ".bag";

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <ctime>
@@ -210,9 +211,37 @@ int fail_run(const Run& r, const std::string& stage, int rc, const std::string& 
   return 1;
 }
 
+// Stops the worker when the local sweep that started it is gone (killed outright): GNU parallel
+// may run a job through a shell, so the worker's own parent can outlive the sweep.
+class SweepWatch {
+ public:
+  SweepWatch() {
+    const char* p = std::getenv("RCFD_SWEEP_PID");
+    const pid_t pid = p ? static_cast<pid_t>(std::atol(p)) : 0;
+    if (pid <= 0) return;
+    thread_ = std::thread([this, pid] {
+      bool gone = false;
+      while (!done_) {
+        gone = gone || (::kill(pid, 0) != 0 && errno == ESRCH);
+        if (gone) forward_signal(SIGTERM);  // again and again: also reaches a child started after
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      }
+    });
+  }
+  ~SweepWatch() {
+    done_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::atomic<bool> done_{false};
+  std::thread thread_;
+};
+
 int run_exec(const ExecArgs& a) {
   // stopped with the backend that started it (GNU parallel, a Slurm step) even when that is killed
   ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+  const SweepWatch watch;
   const Spec spec = rcfd_sweep::load_spec(a.spec);
   const std::vector<Run> runs = rcfd_sweep::plan(spec);
   const Run& r = find_run(runs, a.id, spec);
@@ -492,6 +521,8 @@ int run_local(const LocalArgs& a) {
   std::fflush(stdout);
   ::setenv("OMP_NUM_THREADS", std::to_string(a.threads).c_str(), 1);
   ::setenv("OMP_WAIT_POLICY", "passive", 1);
+  ::setenv("RCFD_SWEEP_PID", std::to_string(::getpid()).c_str(), 1);  // the workers watch this process
+  ::setenv("PARALLEL_SHELL", "/bin/bash", 1);  // bash execs a job's one command: the worker is parallel's child
   const std::vector<std::string> argv = {"/usr/bin/parallel",
                                          "--will-cite",
                                          "--jobs",
