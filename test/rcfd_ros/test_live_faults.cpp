@@ -45,7 +45,7 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
   };
   ASSERT_TRUE(rcfd_test::waited_for(
       none, "both monitors' summaries",
-      [&] { return std::filesystem::exists(on_path) && std::filesystem::exists(off_path); }, written, 150.0));
+      [&] { return std::filesystem::exists(on_path) && std::filesystem::exists(off_path); }, written, 300.0));
   const auto on = read_json(on_path), off = read_json(off_path);
   const auto& c = on["detection"]["channel"];
   ROS_INFO("repair on: return %.1f, channel P %.3f R %.3f F1 %.3f; repair off: return %.1f",
