@@ -53,4 +53,5 @@ report:
       metric: steps_per_s
       digits: 0
   plots:
-    - {file: ablation-curves.png, title: "Figure 3: learning curves", panels: [robot], series: variant}
+    - {file: ablation-curves.png, title: "Figure 3: RCFD learning curves", panels: [robot], series: variant,
+       filter: {algo: rcfd}, order: [full, no_disentangle, no_perturbation, no_gcan]}
