@@ -92,17 +92,20 @@ void forward_signal(int sig) {
   if (g_child > 0) ::kill(g_child, sig);
 }
 
-// runs argv with stdout to out_file (truncated) and stderr appended to err_file; the exit status
+// runs argv with stdout to out_file (truncated) and stderr appended to err_file (both inherited
+// when out_file is empty); the exit status, 128 + the signal when one ended it
 int spawn(const std::vector<std::string>& argv, const std::string& out_file, const std::string& err_file) {
   const pid_t pid = ::fork();
   if (pid < 0) throw UserError(std::string("fork failed: ") + std::strerror(errno));
   if (pid == 0) {
-    ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // a worker killed outright takes its child along (it checkpoints)
-    const int o = ::open(out_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int e = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    if (o < 0 || e < 0) _exit(127);
-    ::dup2(o, 1);
-    ::dup2(e, 2);
+    if (!out_file.empty()) {
+      ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // a worker killed outright takes its child along (it checkpoints)
+      const int o = ::open(out_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      const int e = ::open(err_file.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (o < 0 || e < 0) _exit(127);
+      ::dup2(o, 1);
+      ::dup2(e, 2);
+    }
     std::vector<char*> args;
     for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
@@ -541,20 +544,7 @@ int run_local(const LocalArgs& a) {
                                          ids_file};
   std::signal(SIGINT, forward_signal);
   std::signal(SIGTERM, forward_signal);
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    std::vector<char*> args;
-    for (const auto& s : argv) args.push_back(const_cast<char*>(s.c_str()));
-    args.push_back(nullptr);
-    ::execv(args[0], args.data());
-    _exit(127);
-  }
-  g_child = pid;
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  g_child = 0;
-  const int rc = WIFEXITED(status) ? WEXITSTATUS(status) : 1;
+  const int rc = spawn(argv, "", "");  // GNU parallel on this terminal
   PlanArgs pa;
   pa.spec = a.spec;
   pa.workers = jobs * a.threads;
