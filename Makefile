@@ -28,7 +28,7 @@ CATKIN := catkin_make --directory $(CURDIR) --build $(BUILD_DIR) -DCATKIN_DEVEL_
 export ROS_HOME := $(CURDIR)/$(BUILD_DIR)/ros_home
 RCFD := $(CURDIR)/$(DEVEL_DIR)/lib/rcfd_ros/rcfd
 
-.PHONY: all deps build test demo bench report clean
+.PHONY: all deps build test demo bench report fuzz clean
 all: build
 
 deps:
@@ -65,9 +65,20 @@ bench: build
 	RCFD_BENCH_DEPS=1 bash scripts/deps.sh
 	$(RCFD) bench engine
 
+# libFuzzer with ASan and UBSan on every reader of outside input (test/fuzz/README.md):
+# FUZZ_SECONDS per target (default 600), FUZZ_TARGETS to choose; report in build-fuzz/fuzz-report.md
+FUZZ_SECONDS ?= 600
+FUZZ_TARGETS ?= transition_bag raw_log bundle config joint_state
+fuzz: build
+	@RCFD_FUZZ_DEPS=1 bash scripts/deps.sh
+	@cmake -S test/fuzz -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DRCFD_DEVEL_DIR=$(CURDIR)/$(DEVEL_DIR) \
+	  -DCMAKE_PREFIX_PATH="$(CURDIR)/$(DEVEL_DIR);/usr" > build-fuzz.log 2>&1 || { tail -n 30 build-fuzz.log; exit 1; }
+	@cmake --build build-fuzz -j$(JOBS) >> build-fuzz.log 2>&1 || { tail -n 30 build-fuzz.log; exit 1; }
+	@bash scripts/fuzz.sh build-fuzz $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+
 # every table and plot of docs/results/sweeps from the committed results of sweeps/*.yaml
 report: build
 	$(RCFD) sweep report sweeps/*.yaml
 
 clean:
-	rm -rf build devel build-asan devel-asan
+	rm -rf build devel build-asan devel-asan build-fuzz build-fuzz.log

@@ -8,6 +8,7 @@ pkgs=(
   ros-message-generation ros-message-runtime python3-catkin-pkg
   libdiagnostic-updater-dev libdiagnostic-msgs-dev python3-diagnostic-msgs libstd-srvs-dev libros-rosgraph-msgs-dev
   libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
+  libbz2-dev libroslz4-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest clang-format
   parallel python3-matplotlib
@@ -19,6 +20,8 @@ pkgs=(
 if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1
 if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib python3-sklearn); fi
+# make fuzz: clang's libFuzzer, its sanitizer runtimes and OpenMP runtime: RCFD_FUZZ_DEPS=1
+if [ "${RCFD_FUZZ_DEPS:-0}" = 1 ]; then pkgs+=(clang libfuzzer-14-dev libclang-rt-14-dev libomp-dev); fi
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")

@@ -5,6 +5,8 @@ find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_ms
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(yaml-cpp REQUIRED)
+find_package(BZip2 REQUIRED)
+find_library(ROSLZ4_LIBRARY roslz4 REQUIRED)
 
 catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
 
@@ -38,9 +40,9 @@ install(TARGETS rcfd_nodes rcfd_nodelets sim_node policy_node fault_injector_nod
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
-add_library(rcfd_ros_io src/bag_io.cpp src/transition_assembler.cpp src/joint_state_map.cpp)
+add_library(rcfd_ros_io src/bag_io.cpp src/bag_check.cpp src/transition_assembler.cpp src/joint_state_map.cpp)
 target_include_directories(rcfd_ros_io PUBLIC include ${catkin_INCLUDE_DIRS})
-target_link_libraries(rcfd_ros_io ${catkin_LIBRARIES})
+target_link_libraries(rcfd_ros_io ${catkin_LIBRARIES} BZip2::BZip2 ${ROSLZ4_LIBRARY})
 add_dependencies(rcfd_ros_io ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd_ros_io)
 
@@ -195,4 +197,19 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
   rcfd_apply_flags(test_ros_bag_io)
+  # the fuzz targets (test/fuzz): their smoke run over the seeds, the regression inputs and fixed
+  # mutations; the coverage-guided, sanitized run is make fuzz (test/fuzz/CMakeLists.txt, clang)
+  set(RCFD_FUZZ_DIR ${RCFD_WORKSPACE_DIR}/test/fuzz)
+  set(RCFD_FUZZ_PATHS RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config" RCFD_SHIPPED_BUNDLE="${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd")
+  catkin_add_gtest(test_ros_fuzz_smoke ${RCFD_FUZZ_DIR}/test_fuzz_smoke.cpp ${RCFD_FUZZ_DIR}/fuzz_targets.cpp)
+  target_include_directories(test_ros_fuzz_smoke PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_ros_fuzz_smoke rcfd_ros_io ${catkin_LIBRARIES} nlohmann_json::nlohmann_json gtest_main)
+  target_compile_definitions(test_ros_fuzz_smoke PRIVATE ${RCFD_FUZZ_PATHS} RCFD_FUZZ_DIR="${RCFD_FUZZ_DIR}")
+  rcfd_apply_flags(test_ros_fuzz_smoke)
+  # writes the seed corpus: fuzz_corpus test/fuzz/corpus
+  add_executable(fuzz_corpus ${RCFD_FUZZ_DIR}/make_corpus.cpp)
+  target_include_directories(fuzz_corpus PRIVATE include ${catkin_INCLUDE_DIRS})
+  target_link_libraries(fuzz_corpus rcfd_ros_io ${catkin_LIBRARIES})
+  target_compile_definitions(fuzz_corpus PRIVATE ${RCFD_FUZZ_PATHS})
+  rcfd_apply_flags(fuzz_corpus)
 endif()

@@ -149,11 +149,13 @@ std::vector<rcfd::CorruptionEntry> read_corruption_records(rosbag::Bag& bag, con
 
 }  // namespace
 
-rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report,
+namespace {
+rcfd::Dataset transition_bag_body(const std::string& path, BagReport* report,
                                   std::vector<rcfd::CorruptionEntry>* records) {
   BagReport local;
   BagReport& rep = report ? *report : local;
   rep = BagReport{};
+  check_bag_structure(path);
   rosbag::Bag bag;
   try {
     bag.open(path, rosbag::bagmode::Read);
@@ -230,12 +232,13 @@ rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report,
   return d;
 }
 
-rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_name, const RawLogTopics& topics,
+rcfd::Dataset raw_log_bag_body(const std::string& path, const std::string& env_name, const RawLogTopics& topics,
                                BagReport* report) {
   BagReport local;
   BagReport& rep = report ? *report : local;
   rep = BagReport{};
   TransitionAssembler as(env_name);
+  check_bag_structure(path);
   rosbag::Bag bag;
   try {
     bag.open(path, rosbag::bagmode::Read);
@@ -294,6 +297,31 @@ rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_n
                     std::to_string(s.skipped_steps) + " steps skipped, " + std::to_string(s.duplicate_states) +
                     " republished states)";
   return d;
+}
+
+// What the rosbag library throws while reading (a broken chunk or index, a compressed stream that
+// fails its check, a message that does not deserialise), and an allocation a corrupted length asks
+// for, say nothing of the file: the message names it
+template <class Body>
+rcfd::Dataset naming_the_file(const std::string& path, Body&& body) {
+  try {
+    return body();
+  } catch (const std::exception& e) {
+    const std::string what = e.what(), ours = "bag " + path + ": ";
+    if (what.compare(0, ours.size(), ours) == 0) throw;
+    fail(path, "cannot read: " + what);
+  }
+}
+}  // namespace
+
+rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report,
+                                  std::vector<rcfd::CorruptionEntry>* records) {
+  return naming_the_file(path, [&] { return transition_bag_body(path, report, records); });
+}
+
+rcfd::Dataset read_raw_log_bag(const std::string& path, const std::string& env_name, const RawLogTopics& topics,
+                               BagReport* report) {
+  return naming_the_file(path, [&] { return raw_log_bag_body(path, env_name, topics, report); });
 }
 
 }  // namespace rcfd_ros

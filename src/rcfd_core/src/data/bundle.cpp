@@ -28,13 +28,16 @@ uint32_t crc(uint32_t c, const std::string& s) {
 }
 
 std::string checksum_of(const std::string& data, const json& header_without_checksum) {
-  uint32_t c = crc(0, data);
-  c = crc(c, header_without_checksum.dump());
+  return bundle_checksum(data, header_without_checksum.dump());
+}
+}  // namespace
+
+std::string bundle_checksum(const std::string& data, const std::string& header_json) {
+  const uint32_t c = crc(crc(0, data), header_json);
   char buf[16];
   std::snprintf(buf, sizeof buf, "%08x", c);
   return std::string("crc32:") + buf;
 }
-}  // namespace
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
@@ -139,12 +142,24 @@ Bundle Bundle::load(const std::string& path) {
     if (it.key() == "__metadata__") continue;
     const json& t = it.value();
     const std::string where = "tensor '" + it.key() + "'";
-    if (!t.is_object() || t.value("dtype", "") != "F32") fail(path, where + ": expected dtype F32");
-    const auto shape = t.at("shape").get<std::vector<int64_t>>();
-    const auto off = t.at("data_offsets").get<std::vector<uint64_t>>();
+    if (!t.is_object() || !t.contains("dtype") || !t["dtype"].is_string() || t["dtype"] != "F32")
+      fail(path, where + ": expected dtype F32");
+    std::vector<int64_t> shape;
+    std::vector<uint64_t> off;
+    try {
+      shape = t.at("shape").get<std::vector<int64_t>>();
+      off = t.at("data_offsets").get<std::vector<uint64_t>>();
+    } catch (const std::exception& e) {
+      fail(path, where + ": expected a shape and data offsets, lists of integers (" + e.what() + ")");
+    }
     if (shape.size() > 2 || off.size() != 2) fail(path, where + ": expected a 1-D or 2-D shape and two data offsets");
     const int64_t rows = shape.empty() ? 1 : shape[0], cols = shape.size() == 2 ? shape[1] : 1;
     if (rows < 0 || cols < 0) fail(path, where + ": negative shape");
+    // the product of the shape must fit the data (checked before it is computed: it may overflow)
+    const uint64_t max_values = data.size() / sizeof(float);
+    if (cols > 0 && static_cast<uint64_t>(rows) > max_values / static_cast<uint64_t>(cols))
+      fail(path, where + ": shape " + shape_str(rows, cols) + " holds more values than the " +
+                     std::to_string(data.size()) + " data bytes");
     if (off[1] < off[0] || off[1] > data.size() ||
         off[1] - off[0] != static_cast<uint64_t>(rows * cols) * sizeof(float))
       fail(path, where + ": data offsets [" + std::to_string(off[0]) + ", " + std::to_string(off[1]) +

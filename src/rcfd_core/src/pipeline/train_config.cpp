@@ -63,11 +63,14 @@ void read_train_section(const YAML::Node& t, const std::string& path, TrainOptio
   s.refuse_unknown();
 }
 
-}  // namespace
-
-TrainOptions load_train_options(const std::string& path, const std::string& algo) {
+TrainOptions options_of(const std::string& path, const std::string& algo) {
   const AlgorithmEntry& entry = find_algorithm(algo);
-  const YAML::Node root = with_defaults(load_yaml(path, ""), path);
+  const YAML::Node file = load_yaml(path, "");
+  if (!file.IsMap() && !file.IsNull())
+    config_error(path, "expected a mapping of sections (env, train, <algorithm>...)");
+  if (file.IsMap() && file["defaults"] && !file["defaults"].IsScalar())
+    config_error(path, "defaults: expected the name of a defaults file");
+  const YAML::Node root = with_defaults(file, path);
   TrainOptions o;
   o.algo = algo;
   entry.defaults(o);
@@ -86,6 +89,20 @@ TrainOptions load_train_options(const std::string& path, const std::string& algo
   ss << root;
   o.config_text = ss.str();
   return o;
+}
+
+}  // namespace
+
+TrainOptions load_train_options(const std::string& path, const std::string& algo) {
+  // what yaml-cpp throws for a node of the wrong kind (a section that is a list, a key that is a
+  // map) says nothing of the file: the message names it
+  try {
+    return options_of(path, algo);
+  } catch (const std::invalid_argument&) {
+    throw;  // config_error's, naming the file; find_algorithm's, naming the algorithm
+  } catch (const std::exception& e) {
+    config_error(path, e.what());
+  }
 }
 
 }  // namespace rcfd

@@ -48,6 +48,15 @@ struct BagReport {
 rcfd::Dataset read_transition_bag(const std::string& path, BagReport* report = nullptr,
                                   std::vector<rcfd::CorruptionEntry>* records = nullptr);
 
+/// Checks that a file is a well-formed ROS bag (format 2.0) before the rosbag library reads it
+/// (both readers below call it): every record's lengths inside the file, header fields well formed,
+/// every chunk decompressing (none, bz2, lz4) to its stated size into whole records, every index
+/// entry, chunk position and index position landing on a record of the kind rosbag expects there,
+/// every connection referenced having its record. rosbag trusts all of these and reads out of bounds
+/// when a corrupted or hostile file lies. Reads the file once, whole. Throws std::runtime_error
+/// naming the file, the record's byte offset and what is wrong.
+void check_bag_structure(const std::string& path);
+
 /// Where a raw robot log keeps its streams (remappable).
 struct RawLogTopics {
   std::string joint_states = "joint_states";  // sensor_msgs/JointState, mapped by joint name

@@ -53,6 +53,11 @@ class Bundle {
   void get(const ParamList& params) const;
 };
 
+/// The value stored under rcfd.checksum: "crc32:<8 hex digits>" over `data` (the data section)
+/// followed by `header_json` (the header without that key, serialised with sorted keys and no
+/// whitespace, as nlohmann::json::dump() writes it). For tools that rewrite a header.
+std::string bundle_checksum(const std::string& data, const std::string& header_json);
+
 /// Writes `bytes` to `path` atomically (temporary file + fsync + rename).
 void write_file_atomic(const std::string& path, const std::string& bytes);
 

@@ -1,0 +1,7 @@
+# rcfd configuration for walker2d (gym v2 / D4RL). Read by `rcfd train --config`.
+# Every training key and its default is in defaults.yaml; set a key here (in its section) to
+# override it for walker2d, e.g.
+#   iql:
+#     beta: 10.0
+defaults: defaults.yaml
+env: walker2d                # environment the policy is evaluated in (must match the bag)

@@ -1,0 +1,2 @@
+defaults: {file: defaults.yaml}
+env: hopper

@@ -1,0 +1,4 @@
+defaults: defaults.yaml
+env: hopper
+train: [1, 2]
+iql: 3
