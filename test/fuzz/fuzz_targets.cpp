@@ -60,8 +60,7 @@ std::string scratch_file(const char* name, const uint8_t* data, size_t size) {
 void check_refusal(const char* target, const std::exception& e, const std::string& names) {
   if (dynamic_cast<const Violation*>(&e)) throw;
   const std::string what = e.what();
-  if (what.find(names) == std::string::npos)
-    violation(target, "a refusal that does not name '" + names + "': " + what);
+  if (what.find(names) == std::string::npos) violation(target, "a refusal that does not name '" + names + "': " + what);
 }
 
 void check_dataset(const char* target, const rcfd::Dataset& d, bool clean) {
@@ -93,8 +92,8 @@ void transition_bag(const uint8_t* data, size_t size) {
     check_dataset("transition_bag", d, report.ok());
     for (const auto& r : records)
       if (r.index >= static_cast<size_t>(d.size()))
-        violation("transition_bag", "a corruption record for transition " + std::to_string(r.index) + " of " +
-                                        std::to_string(d.size()));
+        violation("transition_bag",
+                  "a corruption record for transition " + std::to_string(r.index) + " of " + std::to_string(d.size()));
   } catch (const std::exception& e) {
     check_refusal("transition_bag", e, path);
   }

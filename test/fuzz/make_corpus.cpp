@@ -51,9 +51,7 @@ rcfd::Dataset rollout(rcfd::MujocoEnv& env, int n, uint64_t seed) {
   return d;
 }
 
-void write_bytes(const fs::path& p, const std::string& bytes) {
-  std::ofstream(p, std::ios::binary) << bytes;
-}
+void write_bytes(const fs::path& p, const std::string& bytes) { std::ofstream(p, std::ios::binary) << bytes; }
 
 }  // namespace
 

@@ -117,7 +117,8 @@ class Checker {
       if (want) std::memcpy(&out[0], data, want);
     } else if (compression == "bz2") {
       unsigned int got = want;
-      const int rc = BZ2_bzBuffToBuffDecompress(out.empty() ? nullptr : &out[0], &got, const_cast<char*>(data), size, 0, 0);
+      const int rc =
+          BZ2_bzBuffToBuffDecompress(out.empty() ? nullptr : &out[0], &got, const_cast<char*>(data), size, 0, 0);
       if (rc != BZ_OK || got != want)
         fail(where, "bz2 data does not decompress to the stated " + std::to_string(want) + " bytes (bzip2 status " +
                         std::to_string(rc) + ")");
@@ -176,7 +177,8 @@ class Checker {
             field(ir, "time", 8, cw);
           } else if (ir.op == kConnection) {
             connections.insert(u32(field(ir, "conn", 4, cw).data()));
-            record_header(data.data() + ir.data_at, ir.data_size, cw + ", connection record at byte " + std::to_string(ir.at));
+            record_header(data.data() + ir.data_at, ir.data_size,
+                          cw + ", connection record at byte " + std::to_string(ir.at));
           } else {
             fail(cw + ", record at byte " + std::to_string(ir.at), "op " + std::to_string(ir.op) + " inside a chunk");
           }
@@ -224,12 +226,12 @@ class Checker {
     size_t i = start->second;
     for (uint32_t c = 0; c < conn_count; ++c, ++i)
       if (i >= top.size() || top[i].op != kConnection)
-        fail("index section", "expected " + std::to_string(conn_count) + " connection records at index_pos, found " +
-                                  std::to_string(c));
+        fail("index section",
+             "expected " + std::to_string(conn_count) + " connection records at index_pos, found " + std::to_string(c));
     for (uint32_t c = 0; c < chunk_count; ++c, ++i) {
       if (i >= top.size() || top[i].op != kChunkInfo)
-        fail("index section", "expected " + std::to_string(chunk_count) + " chunk info records, found " +
-                                  std::to_string(c));
+        fail("index section",
+             "expected " + std::to_string(chunk_count) + " chunk info records, found " + std::to_string(c));
       const Record& ci = top[i];
       const std::string cw = "chunk info at byte " + std::to_string(ci.at);
       if (u32(field(ci, "ver", 4, "file").data()) != 1) fail(cw, "chunk info version is not 1");
