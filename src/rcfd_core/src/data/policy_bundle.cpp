@@ -64,8 +64,9 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
   if (meta_.obs_mean.size() != od || meta_.obs_std.size() != od)
     throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " +
                              std::to_string(meta_.obs_mean.size()) + " values, expected " + std::to_string(od));
-  if ((meta_.obs_std.array() <= 0).any())
-    throw std::runtime_error("model bundle " + path + ": obs_std must be positive");
+  if (!(meta_.obs_std.array() > 0).all() || !meta_.obs_std.allFinite())
+    throw std::runtime_error("model bundle " + path + ": obs_std must be positive and finite");
+  if (!meta_.obs_mean.allFinite()) throw std::runtime_error("model bundle " + path + ": obs_mean must be finite");
   return meta_;
 }
 

@@ -71,11 +71,19 @@ LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::strin
 
 LoadedPolicy::LoadedPolicy(Bundle bundle, const std::string& path, const std::vector<std::string>& expected)
     : bundle_(std::move(bundle)) {
-  meta_ = read_policy_meta(bundle_, path, expected);
-  if (meta_.kind == "rcfd")
-    impl_ = std::make_unique<RcfdPolicy>(bundle_, path, expected);
-  else
-    impl_ = std::make_unique<ActorPolicy>(bundle_, path, meta_);
+  // every refusal names the file: the bundle's own lookups (a missing tensor or metadata key) and
+  // the JSON library's type errors do not
+  try {
+    meta_ = read_policy_meta(bundle_, path, expected);
+    if (meta_.kind == "rcfd")
+      impl_ = std::make_unique<RcfdPolicy>(bundle_, path, expected);
+    else
+      impl_ = std::make_unique<ActorPolicy>(bundle_, path, meta_);
+  } catch (const std::exception& e) {
+    const std::string what = e.what(), ours = "model bundle " + path;
+    if (what.compare(0, ours.size(), ours) == 0) throw;
+    throw std::runtime_error(ours + ": " + what);
+  }
 }
 
 CommandSource serve_command(Policy& policy, const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> command,
