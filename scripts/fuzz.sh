@@ -4,7 +4,8 @@
 # Each target starts from its seed corpus (test/fuzz/corpus/<target>) and the inputs it found in
 # earlier runs (BUILD_DIR/corpus/<target>); a crash is kept in BUILD_DIR/crashes/<target>/ (copy
 # it to test/fuzz/regressions/<target>/ once fixed: the smoke test replays it in make test).
-# The report (executions, coverage, corpus, crashes per target) is BUILD_DIR/fuzz-report.md.
+# The report (executions, coverage, corpus, crashes found by this run per target) is
+# BUILD_DIR/fuzz-report.md.
 set -uo pipefail
 build=$1; seconds=$2; shift 2
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -20,6 +21,7 @@ for t in "$@"; do
   [ -x "$bin" ] || { echo "[fuzz] no binary $bin" >&2; exit 2; }
   mkdir -p "$build/corpus/$t" "$build/crashes/$t"
   log=$build/fuzz-$t.log
+  stamp=$build/crashes/$t/.started; touch "$stamp"  # crashes of this run: the files newer than this
   echo "[fuzz] $t for ${seconds} s (log: $log)"
   # -rss_limit_mb: a reader that allocates what a length field claims is a finding, not an OOM of
   # the machine; -timeout: an input that takes 10 s is a hang
@@ -31,7 +33,7 @@ for t in "$@"; do
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
   cov=$(grep -oE 'cov: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+')
   corpus=$(find "$build/corpus/$t" -type f | wc -l)
-  crashes=$(find "$build/crashes/$t" -type f | wc -l)
+  crashes=$(find "$build/crashes/$t" -type f -newer "$stamp" | wc -l)
   total_crashes=$((total_crashes + crashes))
   echo "| $t | $seconds | ${execs:-?} | ${rate:-?} | ${cov:-?} | $corpus | $crashes |" >> "$report.tmp"
   if [ "$rc" -ne 0 ]; then

@@ -123,6 +123,8 @@ if(CATKIN_ENABLE_TESTING)
     "test_serve_rcfd|serve_rcfd.test.in|test_serve_rcfd.cpp|"
     # fault_injector_node through a real roscore: every fault kind, schedules, ground truth
     "test_fault_injector|fault_injector.test|test_fault_injector.cpp|"
+    # every node as a process of its own: a clean exit within a second of SIGINT or SIGTERM
+    "test_node_signals|node_signals.test|test_node_signals.cpp|"
     # test_serve's checks with sim_node and policy_node as nodelets in one manager
     "serve_nodelet|serve_nodelet.test.in||"
     # transition_recorder live and on `rosbag play` of a raw log, in both sim modes
@@ -176,6 +178,10 @@ if(CATKIN_ENABLE_TESTING)
     endif()
   endforeach()
 
+  target_compile_definitions(test_node_signals PRIVATE RCFD_SIM_NODE="$<TARGET_FILE:sim_node>"
+    RCFD_POLICY_NODE="$<TARGET_FILE:policy_node>" RCFD_FAULT_NODE="$<TARGET_FILE:fault_injector_node>"
+    RCFD_MONITOR_NODE="$<TARGET_FILE:episode_monitor>" RCFD_RECORDER_NODE="$<TARGET_FILE:transition_recorder>"
+    RCFD_TEST_POLICY="${RCFD_TEST_POLICY}")
   catkin_add_gtest(test_ros_inline_queue ${RCFD_TEST_DIR}/test_inline_queue.cpp)
   target_include_directories(test_ros_inline_queue PRIVATE include ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_ros_inline_queue ${catkin_LIBRARIES} gtest_main)

@@ -12,7 +12,7 @@ endif()
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 if(NOT CMAKE_BUILD_TYPE)
-  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+  set(CMAKE_BUILD_TYPE None)
 endif()
 set(RCFD_DEVEL_DIR "" CACHE PATH "the catkin devel space (rcfd_msgs' headers)")
 if(NOT EXISTS ${RCFD_DEVEL_DIR}/include/rcfd_msgs/Transition.h)
@@ -38,18 +38,38 @@ add_custom_command(OUTPUT ${GEN_DIR}/rcfd_mjcf_models.h
   DEPENDS ${ROOT}/config/mjcf/hopper.xml ${ROOT}/config/mjcf/walker2d.xml ${ROOT}/config/mjcf/halfcheetah.xml)
 
 set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+# Instrumented (coverage and sanitizers): the readers and what they call on outside input (bundles,
+# datasets, the robot models, configs, the serving path, the RCFD runtime, the bag readers).
+# The learning code behind the registry (autodiff, layers, optimisers, algorithms, the RCFD
+# training stages, analysis) is linked, not fuzzed: plain -O2, which keeps the build short.
+set(READERS data/bundle data/policy_bundle data/dataset data/corrupt env/env serving/policy rcfd/runtime
+    pipeline/train_config pipeline/registry)
+set(FUZZED ${ROOT}/src/rcfd_ros/src/bag_io.cpp ${ROOT}/src/rcfd_ros/src/bag_check.cpp
+  ${ROOT}/src/rcfd_ros/src/transition_assembler.cpp ${ROOT}/src/rcfd_ros/src/joint_state_map.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_targets.cpp)
+foreach(r ${READERS})
+  list(APPEND FUZZED ${ROOT}/src/rcfd_core/src/${r}.cpp)
+endforeach()
 file(GLOB CORE_SOURCES ${ROOT}/src/rcfd_core/src/*/*.cpp)
-add_library(rcfd_fuzz_lib STATIC ${CORE_SOURCES}
-  ${ROOT}/src/rcfd_ros/src/bag_io.cpp ${ROOT}/src/rcfd_ros/src/bag_check.cpp ${ROOT}/src/rcfd_ros/src/transition_assembler.cpp
-  ${ROOT}/src/rcfd_ros/src/joint_state_map.cpp ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_targets.cpp
-  ${GEN_DIR}/rcfd_mjcf_models.h)
-target_include_directories(rcfd_fuzz_lib PUBLIC ${ROOT}/src/rcfd_core/include ${ROOT}/src/rcfd_ros/include
-  ${RCFD_DEVEL_DIR}/include ${catkin_INCLUDE_DIRS} PRIVATE ${GEN_DIR})
-target_compile_definitions(rcfd_fuzz_lib PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=2097152
-  PRIVATE RCFD_CONFIG_DIR="${ROOT}/config" RCFD_SHIPPED_BUNDLE="${ROOT}/bags/hopper-rcfd.rcfd")
-target_compile_options(rcfd_fuzz_lib PUBLIC ${SANITIZE} -march=native PRIVATE -fsanitize=fuzzer-no-link -w)
-target_link_libraries(rcfd_fuzz_lib PUBLIC ${catkin_LIBRARIES} Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
-  ZLIB::ZLIB mujoco::mujoco yaml-cpp BZip2::BZip2 ${ROSLZ4_LIBRARY})
+set(LINKED ${CORE_SOURCES})
+list(REMOVE_ITEM LINKED ${FUZZED})
+
+add_library(rcfd_fuzz_linked STATIC ${LINKED} ${GEN_DIR}/rcfd_mjcf_models.h)
+add_library(rcfd_fuzz_lib STATIC ${FUZZED} ${GEN_DIR}/rcfd_mjcf_models.h)
+foreach(lib rcfd_fuzz_linked rcfd_fuzz_lib)
+  target_include_directories(${lib} PUBLIC ${ROOT}/src/rcfd_core/include ${ROOT}/src/rcfd_ros/include
+    ${RCFD_DEVEL_DIR}/include ${catkin_INCLUDE_DIRS} PRIVATE ${GEN_DIR})
+  target_compile_definitions(${lib} PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=2097152
+    PRIVATE RCFD_CONFIG_DIR="${ROOT}/config" RCFD_SHIPPED_BUNDLE="${ROOT}/bags/hopper-rcfd.rcfd")
+  target_compile_options(${lib} PRIVATE -march=native -w)
+endforeach()
+target_compile_options(rcfd_fuzz_linked PRIVATE -O2 -g0)
+target_compile_options(rcfd_fuzz_lib PRIVATE -O1 -gline-tables-only ${SANITIZE} -fsanitize=fuzzer-no-link)
+target_link_libraries(rcfd_fuzz_linked PUBLIC ${catkin_LIBRARIES} Eigen3::Eigen OpenMP::OpenMP_CXX
+  nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco yaml-cpp BZip2::BZip2 ${ROSLZ4_LIBRARY})
+target_link_libraries(rcfd_fuzz_lib PUBLIC rcfd_fuzz_linked)
+# the two libraries call each other: link the pair twice
+target_link_libraries(rcfd_fuzz_linked PUBLIC rcfd_fuzz_lib)
 
 foreach(t transition_bag raw_log bundle config joint_state)
   add_executable(fuzz_${t} fuzz_main.cpp)

@@ -14,8 +14,8 @@
 // rosbag trusts the lengths and positions: an index entry's offset, a chunk position or a header
 // length that lies makes it read out of bounds (a segmentation fault found by the fuzz target
 // transition_bag). This walks every record of the file and of every chunk, decompressed, with
-// bounds checks, and checks that every position rosbag follows lands on a record of the kind it
-// expects.
+// bounds checks, checks that every position rosbag follows lands on a record of the kind it
+// expects, and walks every message against its connection's definition (Schema, below).
 #include <bzlib.h>
 #include <roslz4/lz4s.h>
 
@@ -23,6 +23,7 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -45,6 +46,136 @@ struct Record {
   uint64_t data_at = 0;
   uint32_t data_size = 0;
   uint64_t end = 0;  // offset just past it
+};
+
+// A message type from a connection's message_definition (the text rosbag stores with each
+// connection: the root type's fields, then "MSG: pkg/Type" sections for the nested types), and a
+// walk of a serialised message against it. ROS deserialisation resizes an array to the length the
+// bytes claim before reading it: a corrupted length asks for gigabytes (found by the fuzz target
+// transition_bag). The walk checks that every length fits in the bytes that remain.
+class Schema {
+ public:
+  struct Field {
+    std::string name, type;
+    bool array = false;
+    uint64_t fixed = 0;  // an array of fixed length (no length prefix); 0: variable
+  };
+
+  // "" when the definition parses, else what is wrong
+  std::string parse(const std::string& root, const std::string& text) {
+    root_ = root;
+    std::string type = root, line;
+    std::istringstream in(text);
+    types_[type];
+    while (std::getline(in, line)) {
+      if (const auto hash = line.find('#'); hash != std::string::npos) line.erase(hash);
+      std::istringstream ls(line);
+      std::string t, name;
+      if (!(ls >> t)) continue;
+      if (t.find_first_not_of('=') == std::string::npos) continue;  // a section separator
+      if (t == "MSG:") {
+        if (!(ls >> type)) return "a MSG: line without a type";
+        types_[type];
+        continue;
+      }
+      if (!(ls >> name)) return "field type '" + t + "' without a name";
+      if (line.find('=') != std::string::npos) continue;  // a constant
+      Field f;
+      f.name = name;
+      if (const auto br = t.find('['); br != std::string::npos) {
+        if (t.back() != ']') return "bad array type '" + t + "'";
+        const std::string n = t.substr(br + 1, t.size() - br - 2);
+        f.array = true;
+        if (!n.empty()) {
+          if (n.find_first_not_of("0123456789") != std::string::npos || n.size() > 9)
+            return "bad array length in '" + t + "'";
+          f.fixed = std::stoull(n);
+        }
+        t.erase(br);
+      }
+      f.type = resolve(t, type);
+      types_[type].push_back(f);
+    }
+    for (const auto& [tn, fields] : types_)
+      for (const Field& f : fields)
+        if (!builtin_size(f.type) && f.type != "string" && !types_.count(f.type))
+          return "field '" + f.name + "' of " + tn + " has type " + f.type + ", which the definition does not define";
+    return "";
+  }
+
+  // "" when `n` bytes are one message of the root type, else what is wrong
+  std::string check(const char* p, uint64_t n) const {
+    uint64_t at = 0;
+    std::string why = walk(root_, p, n, at, 0);
+    if (why.empty() && at != n)
+      why = "the message holds " + std::to_string(n) + " bytes, its fields " + std::to_string(at);
+    return why;
+  }
+
+ private:
+  static uint64_t builtin_size(const std::string& t) {
+    static const std::map<std::string, uint64_t> sizes = {{"bool", 1},    {"int8", 1},    {"uint8", 1},   {"byte", 1},
+                                                          {"char", 1},    {"int16", 2},   {"uint16", 2},  {"int32", 4},
+                                                          {"uint32", 4},  {"float32", 4}, {"int64", 8},   {"uint64", 8},
+                                                          {"float64", 8}, {"time", 8},    {"duration", 8}};
+    const auto it = sizes.find(t);
+    return it == sizes.end() ? 0 : it->second;
+  }
+  static std::string resolve(const std::string& t, const std::string& in_type) {
+    if (builtin_size(t) || t == "string" || t.find('/') != std::string::npos) return t;
+    if (t == "Header") return "std_msgs/Header";
+    const auto slash = in_type.find('/');
+    return slash == std::string::npos ? t : in_type.substr(0, slash) + "/" + t;
+  }
+
+  std::string walk(const std::string& type, const char* p, uint64_t n, uint64_t& at, int depth) const {
+    if (depth > 32) return "message types nested more than 32 deep";
+    for (const Field& f : types_.at(type)) {
+      uint64_t count = 1;
+      if (f.array && f.fixed) {
+        count = f.fixed;
+      } else if (f.array) {
+        if (n - at < 4) return "field '" + f.name + "': its length is cut off";
+        uint32_t c;
+        std::memcpy(&c, p + at, 4);
+        at += 4;
+        count = c;
+      }
+      const uint64_t left = n - at;
+      if (const uint64_t size = builtin_size(f.type)) {
+        if (count > left / size)
+          return "field '" + f.name + "' claims " + std::to_string(count) + " values of " + std::to_string(size) +
+                 " bytes in " + std::to_string(left) + " remaining bytes";
+        at += count * size;
+      } else if (f.type == "string") {
+        if (count > left / 4)
+          return "field '" + f.name + "' claims " + std::to_string(count) + " strings in " + std::to_string(left) +
+                 " remaining bytes";
+        for (uint64_t i = 0; i < count; ++i) {
+          if (n - at < 4) return "field '" + f.name + "': a string's length is cut off";
+          uint32_t len;
+          std::memcpy(&len, p + at, 4);
+          at += 4;
+          if (len > n - at)
+            return "field '" + f.name + "': a string of " + std::to_string(len) + " bytes in " +
+                   std::to_string(n - at) + " remaining bytes";
+          at += len;
+        }
+      } else {
+        if (count > left + 1)
+          return "field '" + f.name + "' claims " + std::to_string(count) + " messages in " + std::to_string(left) +
+                 " remaining bytes";
+        for (uint64_t i = 0; i < count; ++i) {
+          const std::string why = walk(f.type, p, n, at, depth + 1);
+          if (!why.empty()) return f.name + "." + why;
+        }
+      }
+    }
+    return "";
+  }
+
+  std::string root_;
+  std::map<std::string, std::vector<Field>> types_;
 };
 
 class Checker {
@@ -155,13 +286,20 @@ class Checker {
     for (size_t i = 0; i < top.size(); ++i) at_record[top[i].at] = i;
     std::set<uint32_t> connections;
     std::map<uint64_t, size_t> chunk_index_records;  // chunk position -> index records after it
+    // the connections of the index section first: the message types every chunk's messages follow
+    for (size_t i = 1; i < top.size(); ++i) {
+      const Record& r = top[i];
+      if (r.op != kConnection) continue;
+      const uint32_t conn = u32(field(r, "conn", 4, "file").data());
+      connections.insert(conn);
+      field(r, "topic", 0, "file");
+      record_header(buf + r.data_at, r.data_size, "connection record at byte " + std::to_string(r.at), conn);
+    }
     for (size_t i = 1; i < top.size(); ++i) {
       const Record& r = top[i];
       const std::string where = "file";
       if (r.op == kConnection) {
-        connections.insert(u32(field(r, "conn", 4, where).data()));
-        field(r, "topic", 0, where);
-        record_header(buf + r.data_at, r.data_size, "connection record at byte " + std::to_string(r.at));
+        // read above
       } else if (r.op == kChunk) {
         const std::string cw = "chunk at byte " + std::to_string(r.at);
         const std::string data = decompress(field(r, "compression", 0, where), buf + r.data_at, r.data_size,
@@ -173,12 +311,20 @@ class Checker {
           inner.push_back(record(data.data(), data.size(), p, cw));
           const Record& ir = inner.back();
           if (ir.op == kMessage) {
-            field(ir, "conn", 4, cw);
+            const uint32_t conn = u32(field(ir, "conn", 4, cw).data());
             field(ir, "time", 8, cw);
+            const auto sc = schemas_.find(conn);
+            if (sc == schemas_.end())
+              fail(cw + ", record at byte " + std::to_string(ir.at),
+                   "a message of connection " + std::to_string(conn) + ", which has no connection record before it");
+            const std::string why = sc->second.check(data.data() + ir.data_at, ir.data_size);
+            if (!why.empty())
+              fail(cw + ", message at byte " + std::to_string(ir.at) + " on topic " + topics_[conn], why);
           } else if (ir.op == kConnection) {
-            connections.insert(u32(field(ir, "conn", 4, cw).data()));
+            const uint32_t conn = u32(field(ir, "conn", 4, cw).data());
+            connections.insert(conn);
             record_header(data.data() + ir.data_at, ir.data_size,
-                          cw + ", connection record at byte " + std::to_string(ir.at));
+                          cw + ", connection record at byte " + std::to_string(ir.at), conn);
           } else {
             fail(cw + ", record at byte " + std::to_string(ir.at), "op " + std::to_string(ir.op) + " inside a chunk");
           }
@@ -253,21 +399,36 @@ class Checker {
       if (!connections.count(c)) fail("index", "connection " + std::to_string(c) + " has no connection record");
   }
 
-  // a connection record's data is a header of its own (topic, type, md5sum, definition)
-  void record_header(const char* p, uint32_t n, const std::string& where) const {
+  // a connection record's data is a header of its own (topic, type, md5sum, message_definition):
+  // the message type of the connection is read from it
+  void record_header(const char* p, uint32_t n, const std::string& where, uint32_t conn) {
+    std::map<std::string, std::string> f;
     for (uint32_t q = 0; q < n;) {
       if (n - q < 4) fail(where, "a connection header field's length is cut off");
       const uint32_t flen = u32(p + q);
       q += 4;
       if (flen > n - q) fail(where, "connection header field length " + std::to_string(flen) + " runs past its end");
-      if (!std::memchr(p + q, '=', flen)) fail(where, "a connection header field without '='");
+      const void* eq = std::memchr(p + q, '=', flen);
+      if (!eq) fail(where, "a connection header field without '='");
+      const size_t name_len = static_cast<size_t>(static_cast<const char*>(eq) - (p + q));
+      f[std::string(p + q, name_len)] = std::string(p + q + name_len + 1, flen - name_len - 1);
       q += flen;
     }
+    if (schemas_.count(conn)) return;
+    if (!f.count("type") || !f.count("message_definition"))
+      fail(where, "no type or message_definition for connection " + std::to_string(conn));
+    Schema sc;
+    const std::string why = sc.parse(f["type"], f["message_definition"]);
+    if (!why.empty()) fail(where, "the message definition of " + f["type"] + ": " + why);
+    schemas_.emplace(conn, std::move(sc));
+    topics_[conn] = f.count("topic") ? f["topic"] : "";
   }
 
  private:
   std::string path_;
   std::set<uint32_t> pending_connections_;
+  std::map<uint32_t, Schema> schemas_;
+  std::map<uint32_t, std::string> topics_;
 };
 
 }  // namespace

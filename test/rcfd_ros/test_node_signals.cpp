@@ -1,0 +1,160 @@
+// Every node stops cleanly on SIGINT and on SIGTERM (what roslaunch, `kill`, systemd and docker
+// send): exit status 0 within a second, and transition_recorder's bag closed, indexed and
+// readable with every transition it recorded. The nodes run as processes of their own beside a
+// live chain: sim_node (realtime) -> fault_injector_node -> policy_node, with episode_monitor and
+// transition_recorder listening.
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <sensor_msgs/JointState.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rcfd_ros/bag_io.h"
+
+namespace {
+
+struct Child {
+  std::string name;
+  pid_t pid = -1;
+};
+
+Child spawn(const std::string& bin, const std::string& name, std::vector<std::string> args) {
+  args.insert(args.begin(), "__name:=" + name);
+  args.insert(args.begin(), bin);
+  Child c{name, ::fork()};
+  if (c.pid == 0) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(bin.c_str(), argv.data());
+    std::perror(("exec " + bin).c_str());
+    ::_exit(127);
+  }
+  return c;
+}
+
+// waits for a condition, up to `limit`; false when it never held
+template <class F>
+bool wait_for(F&& ok, std::chrono::seconds limit) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    if (ok()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return ok();
+}
+
+bool registered(const std::string& name) {
+  std::vector<std::string> nodes;
+  if (!ros::master::getNodes(nodes)) return false;
+  for (const auto& n : nodes)
+    if (n == "/" + name) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
+  const std::string dir = ::testing::TempDir();
+  const std::string bag = dir + "/signals_recorder_" + std::to_string(::getpid()) + ".bag";
+  const std::string summary = dir + "/signals_monitor_" + std::to_string(::getpid()) + ".json";
+  std::remove(bag.c_str());
+  // which signal each node gets: both kinds over the set, SIGTERM for the recorder (the one that
+  // must save a file on its way out)
+  struct Plan {
+    Child child;
+    int signal;
+  };
+  std::vector<Plan> plan;
+  // whatever happens to the test, no node outlives it
+  struct Reaper {
+    std::vector<Plan>& plan;
+    ~Reaper() {
+      for (const auto& p : plan)
+        if (p.child.pid > 0 && ::waitpid(p.child.pid, nullptr, WNOHANG) == 0) {
+          ::kill(p.child.pid, SIGKILL);
+          ::waitpid(p.child.pid, nullptr, 0);
+        }
+    }
+  } reaper{plan};
+  plan = {
+      {spawn(RCFD_SIM_NODE, "sig_sim", {"_robot:=hopper", "_mode:=realtime", "_seed:=2", "joint_states:=sig/raw"}),
+       SIGINT},
+      {spawn(RCFD_FAULT_NODE, "sig_faults",
+             {"_kind:=random", "_rate:=0.2", "_magnitude:=1.0", "joint_states_in:=sig/raw", "joint_states:=sig/states"}),
+       SIGTERM},
+      {spawn(RCFD_POLICY_NODE, "sig_policy", {"_model:=" RCFD_TEST_POLICY, "joint_states:=sig/states"}), SIGTERM},
+      {spawn(RCFD_MONITOR_NODE, "sig_monitor", {"_robot:=hopper", "_output:=" + summary, "joint_states:=sig/raw"}),
+       SIGINT},
+      {spawn(RCFD_RECORDER_NODE, "sig_recorder", {"_robot:=hopper", "_output:=" + bag, "joint_states:=sig/raw"}),
+       SIGTERM},
+  };
+  for (const auto& p : plan)
+    ASSERT_TRUE(wait_for([&] { return registered(p.child.name); }, std::chrono::seconds(60)))
+        << p.child.name << " never registered with the master";
+
+  // the chain runs: states reach the policy's input, commands come back
+  ros::NodeHandle nh;
+  std::atomic<int> states{0};
+  ros::Subscriber sub = nh.subscribe<sensor_msgs::JointState>(
+      "sig/states", 100, [&](const sensor_msgs::JointState::ConstPtr&) { ++states; });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+  ASSERT_TRUE(wait_for([&] { return states.load() >= 200; }, std::chrono::seconds(60)))
+      << "waited for 200 states on sig/states, saw " << states.load();
+
+  for (auto& p : plan) {
+    int early = 0;
+    if (::waitpid(p.child.pid, &early, WNOHANG) == p.child.pid) {
+      p.child.pid = -1;
+      ADD_FAILURE() << p.child.name << " exited before the signal, with "
+                    << (WIFEXITED(early) ? "status " : "signal ")
+                    << (WIFEXITED(early) ? WEXITSTATUS(early) : WTERMSIG(early));
+      continue;
+    }
+    const pid_t pid = p.child.pid;
+    const auto t0 = std::chrono::steady_clock::now();
+    ASSERT_EQ(::kill(pid, p.signal), 0) << p.child.name;
+    int status = 0;
+    // a second to stop; then up to 10 s more, to tell a slow exit from a hang in the failure
+    const bool exited = wait_for([&] { return ::waitpid(pid, &status, WNOHANG) == pid; }, std::chrono::seconds(11));
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!exited) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      p.child.pid = -1;
+      ADD_FAILURE() << p.child.name << " still running 11 s after " << (p.signal == SIGINT ? "SIGINT" : "SIGTERM");
+      continue;
+    }
+    p.child.pid = -1;
+    EXPECT_LE(s, 1.0) << p.child.name << " took " << s << " s to exit after "
+                      << (p.signal == SIGINT ? "SIGINT" : "SIGTERM");
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+        << p.child.name << " ended with " << (WIFEXITED(status) ? "status " : "signal ")
+        << (WIFEXITED(status) ? WEXITSTATUS(status) : WTERMSIG(status));
+  }
+
+  // the recorder's bag: closed, indexed, every transition readable
+  rcfd_ros::BagReport report;
+  rcfd::Dataset d;
+  ASSERT_NO_THROW(d = rcfd_ros::read_transition_bag(bag, &report)) << bag;
+  EXPECT_TRUE(report.ok());
+  EXPECT_GT(d.size(), 50) << "transitions in the recorder's bag";
+  std::remove(bag.c_str());
+  std::remove(summary.c_str());
+}
+
+int main(int argc, char** argv) {
+  ::testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_node_signals");
+  return RUN_ALL_TESTS();
+}
