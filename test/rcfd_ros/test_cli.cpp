@@ -1,15 +1,23 @@
 // The rcfd tool as a user runs it: a real process, exit codes and messages.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <rcfd_core/data/bundle.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <sstream>
+#include <thread>
+#include <vector>
 
 namespace fs = std::filesystem;
 
@@ -268,5 +276,97 @@ TEST(Cli, AnalyzeExportsAndPlotsFromAnotherDirectory) {
   EXPECT_EQ(j["tsne_plot"], "x.png");
   ASSERT_TRUE(fs::exists(dir / "x.png"));
   EXPECT_GT(fs::file_size(dir / "x.png"), 1000u);
+  fs::remove_all(dir);
+}
+
+// `rcfd train --resume` after SIGKILL at random moments (loading the log, training, writing a
+// checkpoint): every checkpoint left behind is readable, and the run ends with the policy of an
+// uninterrupted run, bit for bit
+TEST(Cli, TrainKilledAtRandomMomentsResumesToTheSamePolicy) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_kill_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string ws = RCFD_WORKSPACE_DIR;
+  const std::string cfg = (dir / "hopper.yaml").string();
+  std::ofstream(cfg) << "defaults: " << ws << "/config/defaults.yaml\nenv: hopper\n"
+                     << "train: {checkpoint_every: 100, eval_every: 1500, eval_episodes: 1, log_every: 100}\n";
+  auto args = [&](const std::string& name) {
+    return std::vector<std::string>{RCFD_BIN,
+                                    "train",
+                                    "--algo",
+                                    "iql",
+                                    "--bag",
+                                    ws + "/bags/hopper-medium-replay.bag",
+                                    "--config",
+                                    cfg,
+                                    "--steps",
+                                    "1500",
+                                    "--seed",
+                                    "3",
+                                    "--matmul",
+                                    "fp32",
+                                    "--resume",
+                                    "--out",
+                                    (dir / (name + ".rcfd")).string(),
+                                    "--run-dir",
+                                    (dir / name).string()};
+  };
+  auto spawn = [](std::vector<std::string> a) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const int null = ::open("/dev/null", O_WRONLY);
+      ::dup2(null, 1);
+      ::dup2(null, 2);
+      std::vector<char*> argv;
+      for (auto& s : a) argv.push_back(s.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    return pid;
+  };
+  auto finish = [](pid_t pid) {
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  };
+  ASSERT_EQ(finish(spawn(args("whole"))), 0);
+
+  // the first kill while the log loads or training starts; the others at a random moment after
+  // the run's newest checkpoint appeared (so the run resumes from one, and a kill may land during
+  // a checkpoint's write)
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> delay_ms(0, 800);
+  const fs::path ckpt = dir / "killed" / "checkpoint.rcfd";
+  int killed = 0, with_checkpoint = 0;
+  for (int k = 0; k < 5; ++k) {
+    const auto before = fs::exists(ckpt) ? fs::last_write_time(ckpt) : fs::file_time_type::min();
+    const pid_t pid = spawn(args("killed"));
+    if (k == 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(300 + delay_ms(rng)));
+    } else {
+      const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+      while (std::chrono::steady_clock::now() < end && !(fs::exists(ckpt) && fs::last_write_time(ckpt) > before))
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    }
+    if (::kill(pid, SIGKILL) == 0) ++killed;
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    if (fs::exists(ckpt)) {
+      ++with_checkpoint;
+      EXPECT_NO_THROW(rcfd::Bundle::load(ckpt.string())) << "the checkpoint after kill " << k;
+    }
+    if (fs::exists(dir / "killed.rcfd")) break;  // it finished before the signal
+  }
+  EXPECT_GE(killed, 3);
+  EXPECT_GE(with_checkpoint, 3) << "kills after a checkpoint";
+  ASSERT_EQ(finish(spawn(args("killed"))), 0);
+  const rcfd::Bundle a = rcfd::Bundle::load((dir / "whole.rcfd").string());
+  const rcfd::Bundle b = rcfd::Bundle::load((dir / "killed.rcfd").string());
+  ASSERT_EQ(a.tensors.size(), b.tensors.size());
+  for (const auto& [name, t] : a.tensors) {
+    ASSERT_TRUE(b.tensors.count(name)) << name;
+    EXPECT_TRUE((t.array() == b.tensors.at(name).array()).all()) << name << " differs after the killed run resumed";
+  }
   fs::remove_all(dir);
 }

@@ -89,8 +89,9 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
   plan = {
       {spawn(RCFD_SIM_NODE, "sig_sim", {"_robot:=hopper", "_mode:=realtime", "_seed:=2", "joint_states:=sig/raw"}),
        SIGINT},
-      {spawn(RCFD_FAULT_NODE, "sig_faults",
-             {"_kind:=random", "_rate:=0.2", "_magnitude:=1.0", "joint_states_in:=sig/raw", "joint_states:=sig/states"}),
+      {spawn(
+           RCFD_FAULT_NODE, "sig_faults",
+           {"_kind:=random", "_rate:=0.2", "_magnitude:=1.0", "joint_states_in:=sig/raw", "joint_states:=sig/states"}),
        SIGTERM},
       {spawn(RCFD_POLICY_NODE, "sig_policy", {"_model:=" RCFD_TEST_POLICY, "joint_states:=sig/states"}), SIGTERM},
       {spawn(RCFD_MONITOR_NODE, "sig_monitor", {"_robot:=hopper", "_output:=" + summary, "joint_states:=sig/raw"}),
@@ -116,8 +117,7 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
     int early = 0;
     if (::waitpid(p.child.pid, &early, WNOHANG) == p.child.pid) {
       p.child.pid = -1;
-      ADD_FAILURE() << p.child.name << " exited before the signal, with "
-                    << (WIFEXITED(early) ? "status " : "signal ")
+      ADD_FAILURE() << p.child.name << " exited before the signal, with " << (WIFEXITED(early) ? "status " : "signal ")
                     << (WIFEXITED(early) ? WEXITSTATUS(early) : WTERMSIG(early));
       continue;
     }

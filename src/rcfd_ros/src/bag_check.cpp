@@ -19,6 +19,7 @@
 #include <bzlib.h>
 #include <roslz4/lz4s.h>
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -240,28 +241,52 @@ class Checker {
     return it->second;
   }
 
+  // The chunk's records, decompressed. Memory follows what the data really holds, not the size the
+  // header states (a corrupted size asked this check for 4 GB, found by the fuzz target).
   std::string decompress(const std::string& compression, const char* data, uint32_t size, uint32_t want,
                          const std::string& where) const {
-    std::string out(want, '\0');
+    auto wrong = [&](const std::string& how) {
+      fail(where,
+           compression + " data does not decompress to the stated " + std::to_string(want) + " bytes (" + how + ")");
+    };
     if (compression == "none") {
       if (size != want) fail(where, "stored size " + std::to_string(size) + ", header says " + std::to_string(want));
-      if (want) std::memcpy(&out[0], data, want);
-    } else if (compression == "bz2") {
-      unsigned int got = want;
-      const int rc =
-          BZ2_bzBuffToBuffDecompress(out.empty() ? nullptr : &out[0], &got, const_cast<char*>(data), size, 0, 0);
-      if (rc != BZ_OK || got != want)
-        fail(where, "bz2 data does not decompress to the stated " + std::to_string(want) + " bytes (bzip2 status " +
-                        std::to_string(rc) + ")");
-    } else if (compression == "lz4") {
+      return std::string(data, size);
+    }
+    if (compression == "lz4") {
+      // LZ4 expands at most 255-fold
+      if (want / 255 > size + 64) wrong("more than lz4 can expand " + std::to_string(size) + " bytes to");
+      std::string out(want, '\0');
       unsigned int got = want;
       const int rc = roslz4_buffToBuffDecompress(const_cast<char*>(data), size, out.empty() ? nullptr : &out[0], &got);
-      if (rc != ROSLZ4_OK || got != want)
-        fail(where, "lz4 data does not decompress to the stated " + std::to_string(want) + " bytes (roslz4 status " +
-                        std::to_string(rc) + ")");
-    } else {
-      fail(where, "compression '" + compression + "', expected none, bz2 or lz4");
+      if (rc != ROSLZ4_OK || got != want) wrong("roslz4 status " + std::to_string(rc));
+      return out;
     }
+    if (compression != "bz2") fail(where, "compression '" + compression + "', expected none, bz2 or lz4");
+    // bzip2 may expand far more: the output grows as it is produced, up to one byte past the
+    // stated size (which shows a stream longer than stated)
+    bz_stream s = {};
+    if (BZ2_bzDecompressInit(&s, 0, 0) != BZ_OK) wrong("bzip2 cannot start");
+    s.next_in = const_cast<char*>(data);
+    s.avail_in = size;
+    std::string out(std::min<uint64_t>(static_cast<uint64_t>(want) + 1, 1u << 20), '\0');
+    size_t produced = 0;
+    int rc = BZ_OK;
+    while (rc == BZ_OK) {
+      if (produced == out.size()) {
+        if (out.size() > want) break;
+        out.resize(std::min<uint64_t>(static_cast<uint64_t>(want) + 1, 2 * out.size()));
+      }
+      s.next_out = &out[produced];
+      s.avail_out = static_cast<unsigned int>(out.size() - produced);
+      rc = BZ2_bzDecompress(&s);
+      produced = out.size() - s.avail_out;
+      if (rc == BZ_OK && s.avail_in == 0 && s.avail_out > 0) break;  // input used up before the stream's end
+    }
+    BZ2_bzDecompressEnd(&s);
+    if (rc != BZ_STREAM_END || produced != want)
+      wrong(rc == BZ_STREAM_END ? std::to_string(produced) + " bytes" : "bzip2 status " + std::to_string(rc));
+    out.resize(want);
     return out;
   }
 
