@@ -305,7 +305,8 @@ class Checker {
     const uint64_t index_pos = u64(field(h, "index_pos", 8, "file").data());
     const uint32_t conn_count = u32(field(h, "conn_count", 4, "file").data());
     const uint32_t chunk_count = u32(field(h, "chunk_count", 4, "file").data());
-    if (index_pos == 0) fail("bag header", "the bag is not indexed (index_pos 0: a recording that did not close)");
+    if (index_pos == 0)
+      fail("bag header", "the bag is not indexed (index_pos 0: a recording that did not close; run rosbag reindex)");
 
     std::map<uint64_t, size_t> at_record;  // file offset -> index in top
     for (size_t i = 0; i < top.size(); ++i) at_record[top[i].at] = i;
