@@ -136,6 +136,8 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
       continue;
     }
     p.child.pid = -1;
+    std::printf("[signals] %s exited %.3f s after %s\n", p.child.name.c_str(), s,
+                p.signal == SIGINT ? "SIGINT" : "SIGTERM");
     EXPECT_LE(s, 1.0) << p.child.name << " took " << s << " s to exit after "
                       << (p.signal == SIGINT ? "SIGINT" : "SIGTERM");
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
