@@ -174,6 +174,29 @@ Bundle Bundle::load(const std::string& path) {
   return b;
 }
 
+uint64_t Bundle::num_values() const {
+  uint64_t n = 0;
+  for (const auto& [name, t] : tensors) n += static_cast<uint64_t>(t.size());
+  return n;
+}
+
+void Bundle::check_layer_sizes(const std::string& what, const std::vector<int64_t>& layers) const {
+  auto list = [&] {
+    std::string l;
+    for (int64_t w : layers) l += (l.empty() ? "" : ", ") + std::to_string(w);
+    return "[" + l + "]";
+  };
+  if (layers.size() > 64) throw std::runtime_error(what + ": " + std::to_string(layers.size()) + " layers, at most 64");
+  for (int64_t w : layers)
+    if (w < 1 || w > (int64_t{1} << 24)) throw std::runtime_error(what + ": sizes " + list() + " outside [1, 2^24]");
+  const uint64_t have = num_values();
+  for (size_t i = 0; i + 1 < layers.size(); ++i)
+    if (static_cast<uint64_t>(layers[i]) * static_cast<uint64_t>(layers[i + 1]) > have)
+      throw std::runtime_error(what + ": sizes " + list() + " need a " + std::to_string(layers[i]) + " x " +
+                               std::to_string(layers[i + 1]) + " weight, more values than the bundle's " +
+                               std::to_string(have));
+}
+
 const MatF& Bundle::tensor(const std::string& name) const {
   auto it = tensors.find(name);
   if (it == tensors.end()) throw std::runtime_error("model bundle: missing tensor '" + name + "'");

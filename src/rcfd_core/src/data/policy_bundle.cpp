@@ -59,8 +59,14 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
     throw std::runtime_error("model bundle " + path + " does not match the robot's observation channels:" + diff);
   }
   const int od = static_cast<int>(meta_.obs_names.size());
-  meta_.obs_mean = bundle_.tensor("obs_mean");
-  meta_.obs_std = bundle_.tensor("obs_std");
+  for (const char* name : {"obs_mean", "obs_std"}) {
+    const MatF& t = bundle_.tensor(name);
+    if (t.cols() != 1 || t.rows() != od)
+      throw std::runtime_error("model bundle " + path + ": " + name + " has shape " + shape_str(t.rows(), t.cols()) +
+                               ", expected " + shape_str(od, 1) + " (one value per observation channel)");
+  }
+  meta_.obs_mean = bundle_.tensor("obs_mean").col(0);
+  meta_.obs_std = bundle_.tensor("obs_std").col(0);
   if (meta_.obs_mean.size() != od || meta_.obs_std.size() != od)
     throw std::runtime_error("model bundle " + path + ": obs_mean/obs_std have " +
                              std::to_string(meta_.obs_mean.size()) + " values, expected " + std::to_string(od));

@@ -15,7 +15,8 @@ namespace rcfd {
 namespace {
 
 YAML::Node load_yaml(const std::string& path, const std::string& referrer) {
-  if (!referrer.empty() && !fs::exists(path)) config_error(referrer, "defaults " + path + ": no such file");
+  if (!referrer.empty() && !fs::is_regular_file(path))
+    config_error(referrer, "defaults " + path + (fs::exists(path) ? ": not a file" : ": no such file"));
   try {
     return YAML::LoadFile(path);
   } catch (const std::exception& e) {

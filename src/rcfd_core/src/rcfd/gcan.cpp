@@ -332,8 +332,12 @@ Gcan Gcan::load(const Bundle& b) {
   // bundles written before these options existed used identity queries and the GDN score
   cfg.queries = parse_gcan_queries(c.value("queries", std::string("identity")));
   cfg.detection = parse_gcan_detection(c.value("detection", std::string("score")));
-  Gcan g(cfg, c.at("obs_dim").get<int>(), c.at("act_dim").get<int>(), c.at("obs_names").get<std::vector<std::string>>(),
-         0);
+  const int od = c.at("obs_dim").get<int>(), ad = c.at("act_dim").get<int>();
+  const int64_t nodes = int64_t{od} + ad + 1;
+  b.check_layer_sizes("rcfd.gcan.config embed, hidden", {cfg.window + 1, cfg.embed, cfg.hidden, cfg.embed});
+  b.check_layer_sizes("rcfd.gcan.config heads x key_dim", {cfg.embed, int64_t{cfg.heads} * cfg.key_dim});
+  b.check_layer_sizes("rcfd.gcan.config obs_dim, act_dim", {nodes, nodes});
+  Gcan g(cfg, od, ad, c.at("obs_names").get<std::vector<std::string>>(), 0);
   b.get(g.params());
   auto take = [&](const char* name, MatF& dst, Eigen::Index r, Eigen::Index cc) {
     const MatF& m = b.tensor(name);

@@ -54,10 +54,20 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
     disentangle_ = c.at("disentangle");
     has_gcan_ = c.at("gcan");
     const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
-    vae_ = CausalVae(od, latent_, c.at("encoder_hidden").get<std::vector<int>>(),
-                     c.at("decoder_hidden").get<std::vector<int>>());
-    actor_ = DeterministicTanhPolicy("policy", disentangle_ ? latent_ : od, ad,
-                                     c.at("actor_hidden").get<std::vector<int>>());
+    const auto enc = c.at("encoder_hidden").get<std::vector<int>>(),
+               dec = c.at("decoder_hidden").get<std::vector<int>>(), act = c.at("actor_hidden").get<std::vector<int>>();
+    auto layers = [](int64_t in, const std::vector<int>& hidden, int64_t out) {
+      std::vector<int64_t> l{in};
+      l.insert(l.end(), hidden.begin(), hidden.end());
+      l.push_back(out);
+      return l;
+    };
+    b.check_layer_sizes("rcfd.rcfd latent", {latent_, latent_});
+    b.check_layer_sizes("rcfd.rcfd encoder_hidden", layers(od, enc, 4 * int64_t{latent_}));
+    b.check_layer_sizes("rcfd.rcfd decoder_hidden", layers(2 * int64_t{latent_}, dec, od));
+    b.check_layer_sizes("rcfd.rcfd actor_hidden", layers(disentangle_ ? latent_ : od, act, ad));
+    vae_ = CausalVae(od, latent_, enc, dec);
+    actor_ = DeterministicTanhPolicy("policy", disentangle_ ? latent_ : od, ad, act);
     ParamList p;
     vae_.collect(p);
     actor_.collect(p);

@@ -12,6 +12,10 @@ class ActorPolicy : public Policy {
     meta_ = std::move(meta);
     const int od = static_cast<int>(meta_.obs_names.size()), ad = static_cast<int>(meta_.act_names.size());
     gaussian_ = meta_.kind == "tanh_gaussian";
+    std::vector<int64_t> layers{od};
+    for (int h : meta_.hidden) layers.push_back(h);
+    layers.push_back(gaussian_ ? 2 * ad : ad);
+    b.check_layer_sizes("model bundle " + path + ": the actor's layers (rcfd.hidden)", layers);
     mlp_ = Mlp("actor", MlpConfig{od, meta_.hidden, gaussian_ ? 2 * ad : ad, Activation::kRelu,
                                   gaussian_ ? Activation::kNone : Activation::kTanh, false, 1});
     ParamList p;

@@ -23,8 +23,10 @@
 // Writes are atomic: a temporary file in the same directory, fsync, then rename.
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "rcfd_core/nn/layers.h"
 
@@ -46,6 +48,15 @@ class Bundle {
   const MatF& tensor(const std::string& name) const;
   const std::string& meta(const std::string& key) const;
   bool has_meta(const std::string& key) const { return metadata.count(key) > 0; }
+
+  /// Refuses network sizes read from metadata before anything is allocated with them: each size
+  /// must be in [1, 2^24], and `layers` (the widths of consecutive layers, input first) may not
+  /// need a weight matrix larger than the values this bundle holds (a corrupted width would
+  /// otherwise allocate gigabytes before the tensors are compared). Throws std::runtime_error
+  /// naming `what` and the sizes.
+  void check_layer_sizes(const std::string& what, const std::vector<int64_t>& layers) const;
+  /// the number of float values in all tensors
+  uint64_t num_values() const;
 
   /// Stores every parameter under its name (names must be unique).
   void put(const ParamList& params);
