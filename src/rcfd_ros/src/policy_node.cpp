@@ -92,6 +92,17 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       publish_command(last_cmd_);
       return;
     }
+    if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_ && ros::Time::now() < last_stamp_) {
+      // the clock itself went back (a restarted simulator's /clock, a log replayed again): a new
+      // time base, not an out-of-order message; the diagnoser's window starts again
+      ++clock_resets_;
+      ROS_WARN("policy_node: the clock went back (a state stamped %.3f s after %.3f s, now %.3f s): a new time base",
+               msg->header.stamp.toSec(), last_stamp_.toSec(), ros::Time::now().toSec());
+      last_stamp_ = ros::Time();
+      have_last_cmd_ = false;
+      policy_->reset();
+      reset_pending_ = false;
+    }
     if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_) {
       ++stale_;
       ROS_WARN_THROTTLE(1.0, "policy_node: dropped an out-of-order JointState (stamp %.3f after %.3f)",
@@ -253,6 +264,7 @@ void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("stale or out-of-order inputs", stale_);
   stat.add("safe commands", safe_);
   stat.add("episode resets", episode_resets_);
+  stat.add("clock resets", clock_resets_);
   stat.add("repeated states answered again", repeats_);
   if (rcfd_) {
     stat.add("fallbacks (too many corrupted channels)", fallbacks_);

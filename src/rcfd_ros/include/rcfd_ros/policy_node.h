@@ -14,7 +14,9 @@
 // (rcfd_msgs/EpisodeStats, stamped like the episode's last state) resets the runtime's window at the first JointState
 // stamped after it, so the diagnoser never compares states across a reset. A JointState with the
 // stamp of the last one answered (sim_node's republish of a state whose answer was lost) gets the
-// same command again.
+// same command again. A state stamped before the last one while the clock itself went back (a
+// restarted sim_node's /clock, a log played again) starts a new time base and a new window
+// instead of being dropped as out of order, so serving resumes after a restart of the simulator.
 #pragma once
 
 #include <diagnostic_updater/diagnostic_updater.h>
@@ -84,7 +86,7 @@ class PolicyNode {
   rcfd::VecF obs_, act_;
   ros::Time last_stamp_, episode_end_;
   bool reset_pending_ = false;
-  uint64_t episode_resets_ = 0, repeats_ = 0;
+  uint64_t episode_resets_ = 0, repeats_ = 0, clock_resets_ = 0;
   std_msgs::Float64MultiArray last_cmd_;  // answer to the state with stamp last_stamp_
   bool have_last_cmd_ = false;
   bool bad_input_ = false;
