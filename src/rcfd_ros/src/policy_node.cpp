@@ -92,9 +92,15 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
       publish_command(last_cmd_);
       return;
     }
-    if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_ && ros::Time::now() < last_stamp_) {
-      // the clock itself went back (a restarted simulator's /clock, a log replayed again): a new
-      // time base, not an out-of-order message; the diagnoser's window starts again
+    // the clock itself went back (a restarted simulator's /clock, a log replayed again): a state
+    // stamped before the last one is then a new time base, not an out-of-order message, and the
+    // diagnoser's window starts again. (A state may arrive before the /clock tick of its step, so
+    // the test is the clock against its own latest reading, not against the last stamp.)
+    const ros::Time now = ros::Time::now();
+    const bool clock_back = !clock_high_.isZero() && now < clock_high_;
+    if (now > clock_high_) clock_high_ = now;
+    if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_ && clock_back) {
+      clock_high_ = now;
       ++clock_resets_;
       ROS_WARN("policy_node: the clock went back (a state stamped %.3f s after %.3f s, now %.3f s): a new time base",
                msg->header.stamp.toSec(), last_stamp_.toSec(), ros::Time::now().toSec());

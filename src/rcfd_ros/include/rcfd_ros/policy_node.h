@@ -87,6 +87,7 @@ class PolicyNode {
   ros::Time last_stamp_, episode_end_;
   bool reset_pending_ = false;
   uint64_t episode_resets_ = 0, repeats_ = 0, clock_resets_ = 0;
+  ros::Time clock_high_;  // the latest ROS time seen at a JointState (the clock going back below it: a restart)
   std_msgs::Float64MultiArray last_cmd_;  // answer to the state with stamp last_stamp_
   bool have_last_cmd_ = false;
   bool bad_input_ = false;
