@@ -236,6 +236,52 @@ TEST(NodeRestarts, PolicyNodeServesARestartedSimulator) {
   EXPECT_EQ(::waitpid(kids[0].pid, nullptr, WNOHANG), 0) << "policy_node did not survive the restart";
 }
 
+// policy_node started long after a lockstep sim_node (a loaded machine, a model slow to load): the
+// simulator's first state, republished with its stamp until answered, is stale by then; the node
+// answers it with the safe command, so the simulator steps and serving starts (before, neither
+// moved: the state was dropped, and the watchdog is armed only by a valid state)
+TEST(NodeRestarts, PolicyNodeStartedLateServesALockstepSimulator) {
+  ros::param::set("/use_sim_time", false);
+  std::vector<Child> kids;
+  struct Reaper {
+    std::vector<Child>& kids;
+    ~Reaper() {
+      for (const auto& c : kids)
+        if (c.pid > 0 && ::waitpid(c.pid, nullptr, WNOHANG) == 0) {
+          ::kill(c.pid, SIGKILL);
+          ::waitpid(c.pid, nullptr, 0);
+        }
+    }
+  } reaper{kids};
+  ros::NodeHandle nh;
+  std::mutex mu;
+  ros::Time last_stamp;
+  int fresh_states = 0;
+  ros::Subscriber js =
+      nh.subscribe<sensor_msgs::JointState>("late/states", 1000, [&](const sensor_msgs::JointState::ConstPtr& m) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (m->header.stamp != last_stamp) ++fresh_states;
+        last_stamp = m->header.stamp;
+      });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+  auto fresh = [&] {
+    std::lock_guard<std::mutex> lock(mu);
+    return fresh_states;
+  };
+  kids.push_back(
+      spawn(RCFD_SIM_NODE, "late_sim",
+            {"_robot:=hopper", "_mode:=lockstep", "joint_states:=late/states", "rcfd/command:=late/command"}));
+  ASSERT_TRUE(wait_for([&] { return fresh() >= 1; }, std::chrono::seconds(60))) << "the simulator's first state";
+  // later than ~max_stamp_age (1 s) after that state: the point of the test
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  EXPECT_EQ(fresh(), 1) << "a lockstep simulator steps only when answered";
+  kids.push_back(spawn(RCFD_POLICY_NODE, "late_policy",
+                       {"_model:=" RCFD_TEST_POLICY, "joint_states:=late/states", "rcfd/command:=late/command"}));
+  EXPECT_TRUE(wait_for([&] { return fresh() >= 101; }, std::chrono::seconds(60)))
+      << "the simulator stepped " << fresh() - 1 << " times after policy_node started late";
+}
+
 int main(int argc, char** argv) {
   ::testing::InitGoogleTest(&argc, argv);
   ros::init(argc, argv, "test_node_signals");

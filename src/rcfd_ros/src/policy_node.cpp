@@ -119,8 +119,13 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
     }
     const double age = (ros::Time::now() - msg->header.stamp).toSec();
     if (age > p_.max_stamp_age) {
+      // too old to act on: the safe command. It is also the answer a lockstep simulator waits for:
+      // its first state, republished with its stamp until answered, is stale when this node comes
+      // up more than ~max_stamp_age after it, and before the first valid state the watchdog is
+      // not armed; without an answer both would wait for each other for good
       ++stale_;
-      ROS_WARN_THROTTLE(1.0, "policy_node: dropped a stale JointState (%.3f s old)", age);
+      ROS_WARN_THROTTLE(1.0, "policy_node: a stale JointState (%.3f s old): safe command", age);
+      publish_safe("stale stamp");
       flag_bad_input("stale", "stale stamp (" + std::to_string(age) + " s old)");
       return;
     }
