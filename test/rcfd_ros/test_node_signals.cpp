@@ -15,6 +15,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <string>
@@ -44,6 +45,18 @@ Child spawn(const std::string& bin, const std::string& name, std::vector<std::st
   }
   return c;
 }
+
+// whatever happens to a test, no node it started outlives it: SIGKILL to each child still running
+struct Reaper {
+  std::function<std::vector<Child>()> children;
+  ~Reaper() {
+    for (const auto& c : children())
+      if (c.pid > 0 && ::waitpid(c.pid, nullptr, WNOHANG) == 0) {
+        ::kill(c.pid, SIGKILL);
+        ::waitpid(c.pid, nullptr, 0);
+      }
+  }
+};
 
 // waits for a condition, up to `limit`; false when it never held
 template <class F>
@@ -79,17 +92,11 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
     int signal;
   };
   std::vector<Plan> plan;
-  // whatever happens to the test, no node outlives it
-  struct Reaper {
-    std::vector<Plan>& plan;
-    ~Reaper() {
-      for (const auto& p : plan)
-        if (p.child.pid > 0 && ::waitpid(p.child.pid, nullptr, WNOHANG) == 0) {
-          ::kill(p.child.pid, SIGKILL);
-          ::waitpid(p.child.pid, nullptr, 0);
-        }
-    }
-  } reaper{plan};
+  const Reaper reaper{[&] {
+    std::vector<Child> c;
+    for (const auto& p : plan) c.push_back(p.child);
+    return c;
+  }};
   plan = {
       {spawn(RCFD_SIM_NODE, "sig_sim", {"_robot:=hopper", "_mode:=realtime", "_seed:=2", "joint_states:=sig/raw"}),
        SIGINT},
@@ -168,16 +175,7 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
 TEST(NodeRestarts, PolicyNodeServesARestartedSimulator) {
   ros::param::set("/use_sim_time", true);
   std::vector<Child> kids;
-  struct Reaper {
-    std::vector<Child>& kids;
-    ~Reaper() {
-      for (const auto& c : kids)
-        if (c.pid > 0 && ::waitpid(c.pid, nullptr, WNOHANG) == 0) {
-          ::kill(c.pid, SIGKILL);
-          ::waitpid(c.pid, nullptr, 0);
-        }
-    }
-  } reaper{kids};
+  const Reaper reaper{[&] { return kids; }};
   ros::NodeHandle nh;
   std::mutex mu;
   ros::Time last_stamp;
@@ -243,16 +241,7 @@ TEST(NodeRestarts, PolicyNodeServesARestartedSimulator) {
 TEST(NodeRestarts, PolicyNodeStartedLateServesALockstepSimulator) {
   ros::param::set("/use_sim_time", false);
   std::vector<Child> kids;
-  struct Reaper {
-    std::vector<Child>& kids;
-    ~Reaper() {
-      for (const auto& c : kids)
-        if (c.pid > 0 && ::waitpid(c.pid, nullptr, WNOHANG) == 0) {
-          ::kill(c.pid, SIGKILL);
-          ::waitpid(c.pid, nullptr, 0);
-        }
-    }
-  } reaper{kids};
+  const Reaper reaper{[&] { return kids; }};
   ros::NodeHandle nh;
   std::mutex mu;
   ros::Time last_stamp;
