@@ -28,7 +28,7 @@ CATKIN := catkin_make --directory $(CURDIR) --build $(BUILD_DIR) -DCATKIN_DEVEL_
 export ROS_HOME := $(CURDIR)/$(BUILD_DIR)/ros_home
 RCFD := $(CURDIR)/$(DEVEL_DIR)/lib/rcfd_ros/rcfd
 
-.PHONY: all deps build test demo bench report fuzz clean
+.PHONY: all deps build test demo bench report fuzz stress clean
 all: build
 
 deps:
@@ -75,6 +75,13 @@ fuzz: build
 	  -DCMAKE_PREFIX_PATH="$(CURDIR)/$(DEVEL_DIR);/usr" > build-fuzz.log 2>&1 || { tail -n 30 build-fuzz.log; exit 1; }
 	@cmake --build build-fuzz -j$(JOBS) >> build-fuzz.log 2>&1 || { tail -n 30 build-fuzz.log; exit 1; }
 	@bash scripts/fuzz.sh build-fuzz $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+
+# make test STRESS_ROUNDS times in a row beside STRESS_JOBS training jobs (scripts/stress_test.sh);
+# report in build/stress/stress-report.md
+STRESS_ROUNDS ?= 5
+STRESS_JOBS ?= 2
+stress:
+	@bash scripts/stress_test.sh $(STRESS_ROUNDS) $(STRESS_JOBS)
 
 # every table and plot of docs/results/sweeps from the committed results of sweeps/*.yaml
 report: build
