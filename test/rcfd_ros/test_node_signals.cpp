@@ -3,7 +3,9 @@
 // send): exit status 0 within a second (1.5 s allowed under load), and transition_recorder's bag closed, indexed and
 // readable with every transition it recorded. The nodes run as processes of their own beside a
 // live chain: sim_node (realtime) -> fault_injector_node -> policy_node, with episode_monitor and
-// transition_recorder listening.
+// transition_recorder listening. Restarts: policy_node through a restart of sim_node (lockstep)
+// and a late start; sim_node (realtime) through a restart of policy_node.
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
@@ -12,6 +14,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -269,6 +272,132 @@ TEST(NodeRestarts, PolicyNodeStartedLateServesALockstepSimulator) {
                        {"_model:=" RCFD_TEST_POLICY, "joint_states:=late/states", "rcfd/command:=late/command"}));
   EXPECT_TRUE(wait_for([&] { return fresh() >= 101; }, std::chrono::seconds(60)))
       << "the simulator stepped " << fresh() - 1 << " times after policy_node started late";
+}
+
+// sim_node in realtime mode keeps stepping through a restart of policy_node: while no command
+// comes it holds the last one (the effort it publishes stays that command's), counts the gap in
+// its diagnostics, and follows the restarted policy's commands at once
+TEST(NodeRestarts, RealtimeSimulatorHoldsTheLastCommandThroughAPolicyNodeRestart) {
+  ros::param::set("/use_sim_time", false);
+  std::vector<Child> kids;
+  const Reaper reaper{[&] { return kids; }};
+  ros::NodeHandle nh;
+  std::mutex mu;
+  int states = 0, commands = 0;
+  std::vector<double> effort;  // of the latest state
+  std::vector<std::vector<double>> gap_efforts;
+  bool in_gap = false;
+  std::map<std::string, std::string> diag;  // the simulator's latest diagnostics
+  ros::Subscriber js =
+      nh.subscribe<sensor_msgs::JointState>("rt/states", 1000, [&](const sensor_msgs::JointState::ConstPtr& m) {
+        std::lock_guard<std::mutex> lock(mu);
+        ++states;
+        effort = m->effort;
+        if (in_gap) gap_efforts.push_back(m->effort);
+      });
+  ros::Subscriber cmd =
+      nh.subscribe<std_msgs::Float64MultiArray>("rt/command", 1000, [&](const std_msgs::Float64MultiArray::ConstPtr&) {
+        std::lock_guard<std::mutex> lock(mu);
+        ++commands;
+      });
+  ros::Subscriber dg = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 100, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
+        for (const auto& st : m->status) {
+          if (st.name.find("rt_sim") == std::string::npos) continue;
+          std::lock_guard<std::mutex> lock(mu);
+          for (const auto& kv : st.values) diag[kv.key] = kv.value;
+        }
+      });
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  auto count = [&](const int& what) {
+    std::lock_guard<std::mutex> lock(mu);
+    return what;
+  };
+  auto diag_value = [&](const std::string& key) {
+    std::lock_guard<std::mutex> lock(mu);
+    const auto it = diag.find(key);
+    return it == diag.end() ? -1.0 : std::stod(it->second);
+  };
+  const std::vector<std::string> policy_args = {"_model:=" RCFD_TEST_POLICY, "joint_states:=rt/states",
+                                                "rcfd/command:=rt/command"};
+  kids.push_back(
+      spawn(RCFD_SIM_NODE, "rt_sim",
+            {"_robot:=hopper", "_mode:=realtime", "_seed:=7", "joint_states:=rt/states", "rcfd/command:=rt/command"}));
+  kids.push_back(spawn(RCFD_POLICY_NODE, "rt_policy", policy_args));
+  for (const auto& c : kids)
+    ASSERT_TRUE(wait_for([&] { return registered(c.name); }, std::chrono::seconds(60)))
+        << c.name << " never registered";
+  ASSERT_TRUE(wait_for([&] { return count(commands) >= 200; }, std::chrono::seconds(60)))
+      << "waited for 200 commands of the first policy_node, saw " << count(commands);
+
+  // policy_node goes away
+  ASSERT_EQ(::kill(kids[1].pid, SIGTERM), 0);
+  ASSERT_TRUE(
+      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)));
+  kids[1].pid = -1;
+  // a command still in flight may land: start watching once none came for 50 ms
+  int last = count(commands);
+  ASSERT_TRUE(wait_for(
+      [&] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        const int now = count(commands);
+        const bool quiet = now == last;
+        last = now;
+        return quiet;
+      },
+      std::chrono::seconds(5)))
+      << "commands kept coming after policy_node exited";
+  std::vector<double> held;  // the effort of the last command, applied in the last state before the gap
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    gap_efforts.clear();
+    in_gap = true;
+    held = effort;
+  }
+  ASSERT_FALSE(held.empty());
+  EXPECT_TRUE(std::any_of(held.begin(), held.end(), [](double e) { return e != 0.0; }))
+      << "the last command before the gap was all zeros: the test could not tell holding from zeroing";
+  const int states_at_exit = count(states);
+  const auto gap_start = std::chrono::steady_clock::now();
+  // the simulator steps on its own clock meanwhile: 2 s at 125 Hz is 250 states (half of them
+  // asked for on a loaded machine)
+  EXPECT_TRUE(wait_for([&] { return count(states) >= states_at_exit + 125; }, std::chrono::seconds(10)))
+      << "the simulator published " << count(states) - states_at_exit << " states in 10 s without a policy";
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000) - std::chrono::duration_cast<std::chrono::milliseconds>(
+                                                                    std::chrono::steady_clock::now() - gap_start));
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    in_gap = false;
+    ASSERT_GE(gap_efforts.size(), 2U);
+    // the held command: every state of the gap reports the effort of the last command
+    for (size_t i = 0; i < gap_efforts.size(); ++i)
+      ASSERT_EQ(gap_efforts[i], held) << "state " << i << " of the gap applied another effort than the last command's";
+  }
+  EXPECT_TRUE(wait_for([&] { return diag_value("current command gap (s)") >= 1.0; }, std::chrono::seconds(10)))
+      << "the simulator's diagnostics never showed the gap: current command gap (s) = "
+      << diag_value("current command gap (s)");
+  EXPECT_EQ(count(commands), last) << "commands without a policy_node";
+
+  // a new policy_node: the simulator follows its commands
+  const int commands_before = count(commands);
+  kids.push_back(spawn(RCFD_POLICY_NODE, "rt_policy", policy_args));
+  ASSERT_TRUE(wait_for([&] { return registered("rt_policy"); }, std::chrono::seconds(60)));
+  const auto t0 = std::chrono::steady_clock::now();
+  const bool resumed = wait_for([&] { return count(commands) >= commands_before + 100; }, std::chrono::seconds(30));
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_TRUE(resumed) << "the restarted policy_node sent " << count(commands) - commands_before << " commands in 30 s";
+  std::printf("[restart] 100 commands of the restarted policy_node %.3f s after it registered\n", s);
+  EXPECT_TRUE(wait_for([&] { return diag_value("current command gap (s)") == 0.0; }, std::chrono::seconds(10)))
+      << "the simulator still counts a gap: " << diag_value("current command gap (s)") << " s";
+  EXPECT_GE(diag_value("longest command gap (s)"), 1.5) << "the gap of the restart";
+  EXPECT_GE(diag_value("command gaps"), 1.0);
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    EXPECT_NE(effort, gap_efforts.empty() ? std::vector<double>{} : gap_efforts.back())
+        << "the simulator still applies the held command";
+  }
+  EXPECT_EQ(::waitpid(kids[0].pid, nullptr, WNOHANG), 0) << "sim_node did not survive the restart";
 }
 
 int main(int argc, char** argv) {

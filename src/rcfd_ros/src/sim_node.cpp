@@ -71,9 +71,22 @@ void SimNode::start() {
         nh_.createWallTimer(ros::WallDuration(env_->dt() / p_.real_time_factor), [this](const ros::WallTimerEvent&) {
           std::lock_guard<std::mutex> lock(mu_);
           if (paused_) return;
-          if (!have_command_) ++late_;  // no fresh command for this control period: hold the last one
+          if (!have_command_) {  // no fresh command for this control period: hold the last one
+            ++late_;
+            if (++gap_ == gap_report_periods()) {
+              ++gaps_;
+              ROS_WARN("sim_node: no command for %.2f s; holding the last one", gap_ * env_->dt());
+            }
+            longest_gap_ = std::max(longest_gap_, gap_);
+          } else if (gap_ > 0) {
+            if (gap_ >= gap_report_periods())
+              ROS_WARN("sim_node: commands resumed after a %.2f s gap (%llu control periods on the last command)",
+                       gap_ * env_->dt(), static_cast<unsigned long long>(gap_));
+            gap_ = 0;
+          }
           have_command_ = false;
           step_once(action_);
+          diag_.update();
         });
   } else {
     // lockstep: resend the state when nobody answered (a policy that joined late)
@@ -83,6 +96,12 @@ void SimNode::start() {
       diag_.update();
     });
   }
+}
+
+// a gap worth a warning and a count: a quarter of a second of simulated time (a policy that
+// stopped or restarted, not one late answer)
+uint64_t SimNode::gap_report_periods() const {
+  return std::max<uint64_t>(2, static_cast<uint64_t>(std::ceil(0.25 / env_->dt())));
 }
 
 void SimNode::new_episode(uint64_t seed) {
@@ -217,6 +236,11 @@ void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("command rate (Hz)", wall > 0 ? commands_ / wall : 0.0);
   stat.add("rejected commands", rejected_);
   stat.add("late or missing commands", late_);
+  if (p_.mode == "realtime") {
+    stat.add("command gaps", gaps_);
+    stat.add("longest command gap (s)", longest_gap_ * env_->dt());
+    stat.add("current command gap (s)", gap_ * env_->dt());
+  }
   stat.add("episode", episode_);
   stat.add("mujoco warnings", env_->warning_count());
 }

@@ -79,6 +79,10 @@ class SimNode {
   bool paused_ = false, have_command_ = false;
   bool pending_reset_ = false;  // lockstep: the terminal state was published; its answer is discarded
   uint64_t commands_ = 0, rejected_ = 0, late_ = 0, steps_total_ = 0;
+  // realtime: control periods in a row without a fresh command (the gap now), the longest such
+  // run, and how many runs of at least gap_report_periods() there were (a policy that stopped)
+  uint64_t gap_ = 0, longest_gap_ = 0, gaps_ = 0;
+  uint64_t gap_report_periods() const;
   ros::WallTime last_publish_, started_;
 };
 
