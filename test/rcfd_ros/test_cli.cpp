@@ -42,6 +42,16 @@ std::string last_line(const std::string& s) {
   auto b = s.rfind('\n', e);
   return s.substr(b == std::string::npos ? 0 : b + 1, e - (b == std::string::npos ? 0 : b + 1) + 1);
 }
+// every tensor of bundle `b` equals bundle `a`'s, bit for bit
+void expect_same_policy(const std::string& a_path, const std::string& b_path, const std::string& what) {
+  const rcfd::Bundle a = rcfd::Bundle::load(a_path);
+  const rcfd::Bundle b = rcfd::Bundle::load(b_path);
+  ASSERT_EQ(a.tensors.size(), b.tensors.size()) << what;
+  for (const auto& [name, t] : a.tensors) {
+    ASSERT_TRUE(b.tensors.count(name)) << name;
+    EXPECT_TRUE((t.array() == b.tensors.at(name).array()).all()) << name << " differs " << what;
+  }
+}
 }  // namespace
 
 TEST(Cli, InspectModelBundleJson) {
@@ -361,12 +371,75 @@ TEST(Cli, TrainKilledAtRandomMomentsResumesToTheSamePolicy) {
   EXPECT_GE(killed, 3);
   EXPECT_GE(with_checkpoint, 3) << "kills after a checkpoint";
   ASSERT_EQ(finish(spawn(args("killed"))), 0);
-  const rcfd::Bundle a = rcfd::Bundle::load((dir / "whole.rcfd").string());
-  const rcfd::Bundle b = rcfd::Bundle::load((dir / "killed.rcfd").string());
-  ASSERT_EQ(a.tensors.size(), b.tensors.size());
-  for (const auto& [name, t] : a.tensors) {
-    ASSERT_TRUE(b.tensors.count(name)) << name;
-    EXPECT_TRUE((t.array() == b.tensors.at(name).array()).all()) << name << " differs after the killed run resumed";
-  }
+  expect_same_policy((dir / "whole.rcfd").string(), (dir / "killed.rcfd").string(), "after the killed run resumed");
+  fs::remove_all(dir);
+}
+
+// The disk fills up during a checkpoint's write (a real full filesystem: a tmpfs the size of one
+// and a half checkpoints, mounted in a mount namespace of its own): training stops with an error
+// that names the checkpoint and the cause, the previous checkpoint stays whole and no temporary
+// file is left, and `--resume` from it on a disk with room ends with the uninterrupted run's policy.
+TEST(Cli, TrainOnAFullDiskKeepsThePreviousCheckpointAndResumes) {
+  const std::string unshare =
+      ::geteuid() == 0 ? "unshare --mount --propagation private" : "unshare --user --map-root-user --mount";
+  if (std::system((unshare + " true > /dev/null 2>&1").c_str()) != 0)
+    GTEST_SKIP() << "no mount namespace here (`" << unshare << " true` failed): cannot mount a small filesystem";
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_full_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "full");
+  const std::string ws = RCFD_WORKSPACE_DIR;
+  const std::string cfg = (dir / "hopper.yaml").string();
+  std::ofstream(cfg) << "defaults: " << ws << "/config/defaults.yaml\nenv: hopper\n"
+                     << "train: {checkpoint_every: 100, eval_every: 600, eval_episodes: 1, log_every: 50}\n";
+  auto train = [&](const fs::path& run_dir, const fs::path& out) {
+    return "train --algo iql --bag " + ws + "/bags/hopper-medium-replay.bag --config " + cfg +
+           " --steps 600 --seed 3 --matmul fp32 --resume --out " + out.string() + " --run-dir " + run_dir.string();
+  };
+  const Result whole = run(train(dir / "whole", dir / "whole.rcfd"));
+  ASSERT_EQ(whole.rc, 0) << whole.out;
+  const auto ckpt_size = fs::file_size(dir / "whole" / "checkpoint.rcfd");
+
+  // room for the config, the log and one checkpoint, not for a second one beside it
+  const auto room = ckpt_size + ckpt_size / 2;
+  const std::string script =
+      "mount -t tmpfs -o size=" + std::to_string(room) + " rcfd_full " + (dir / "full").string() + " || exit 90; " +
+      RCFD_BIN + " " + train(dir / "full" / "run", dir / "full.rcfd") + " > " + (dir / "full.txt").string() +
+      " 2>&1; echo $? > " + (dir / "full.rc").string() + "; df -B1 " + (dir / "full").string() + " >> " +
+      (dir / "full.txt").string() + "; cp -a " + (dir / "full" / "run").string() + " " + (dir / "kept").string();
+  const int ns = std::system((unshare + " sh -c '" + script + "'").c_str());
+  ASSERT_TRUE(WIFEXITED(ns) && WEXITSTATUS(ns) == 0) << "the mount namespace's script: " << ns;
+  std::ifstream rc_in(dir / "full.rc");
+  int rc = -1;
+  rc_in >> rc;
+  std::stringstream msg;
+  msg << std::ifstream(dir / "full.txt").rdbuf();
+  const std::string ckpt = (dir / "full" / "run" / "checkpoint.rcfd").string();
+  EXPECT_NE(rc, 0) << "training on a full disk exited 0:\n" << msg.str();
+  EXPECT_NE(msg.str().find("cannot write " + ckpt), std::string::npos) << "the error names the checkpoint:\n"
+                                                                       << msg.str();
+  EXPECT_NE(msg.str().find("No space left on device"), std::string::npos) << "the error names the cause:\n"
+                                                                          << msg.str();
+  EXPECT_FALSE(fs::exists(dir / "full.rcfd")) << "a model from a run that failed";
+
+  // what the full disk kept: the previous checkpoint, whole; no temporary file
+  for (const auto& e : fs::directory_iterator(dir / "kept"))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << "left behind: " << e.path();
+  rcfd::Bundle kept;
+  ASSERT_NO_THROW(kept = rcfd::Bundle::load((dir / "kept" / "checkpoint.rcfd").string()));
+  EXPECT_EQ(kept.meta("rcfd.checkpoint_step"), "100") << "the checkpoint the full disk kept";
+
+  // --resume from it with room: the uninterrupted run's policy
+  const Result resumed = run(train(dir / "kept", dir / "kept.rcfd"));
+  ASSERT_EQ(resumed.rc, 0) << resumed.out;
+  expect_same_policy((dir / "whole.rcfd").string(), (dir / "kept.rcfd").string(), "after the resume");
+  // the log of the resumed run has every row once, in order
+  std::ifstream csv(dir / "kept" / "log.csv");
+  std::string line;
+  std::vector<long> steps;
+  while (std::getline(csv, line))
+    if (!line.empty() && line.rfind("step,", 0) != 0) steps.push_back(std::stol(line.substr(0, line.find(','))));
+  ASSERT_FALSE(steps.empty());
+  for (size_t i = 1; i < steps.size(); ++i) EXPECT_LT(steps[i - 1], steps[i]) << "log.csv row " << i;
+  EXPECT_EQ(steps.back(), 600);
   fs::remove_all(dir);
 }

@@ -145,9 +145,11 @@ class Run {
   void resume();
   EvalResult evaluate_now(int64_t step);
   void log_row(const TrainProgress& pg, double secs);
+  // the log first: a log ahead of its checkpoint is cut back to it on --resume, while a checkpoint
+  // ahead of its log (the log's write failed, the disk is full) would lose the rows between
   void checkpoint(int64_t step) {
+    write_file_atomic(csv_path_, csv_);
     save_checkpoint(ckpt_, *algo_, rng_, step);
-    write_file_atomic(csv_path_, csv_);  // the log and the checkpoint always agree
   }
 
   const Dataset& log_;
