@@ -2,7 +2,9 @@
 # The node suite's speed through ROS on Hopper (issue 7), on loopback with a private roscore:
 #   1. baseline: a bare roscpp JointState -> Float64MultiArray ping-pong (ros_bench echo)
 #   2. policy_node serving MODEL: callback-to-publish round trip p50/p99 and its compute time
-#   3. policy_node under sustained HZ JointState input for SECONDS: dropped messages
+#   3. policy_node under sustained HZ JointState input for SECONDS: dropped messages and latency
+#      (callback to publish, and the state's age when its diagnosis is back: p50, p99, max); the
+#      same with a second subscriber on every topic (3b) and with `rosbag record -a` running (3c)
 #   4. sim_node + policy_node in lockstep: environment steps per second through ROS, and the
 #      ratio to the ping-pong of step 1
 #   5. the same loop with both as nodelets in one manager (intra-process, no TCP between them)
@@ -21,10 +23,11 @@ PORT=$((12400 + $$ % 500))
 export ROS_MASTER_URI=http://localhost:$PORT
 mkdir -p runs/bench
 OUT=runs/bench/ros.jsonl
+TMPD=$(mktemp -d)
 : > "$OUT"
 roscore -p "$PORT" > /tmp/rcfd_ros_bench_core.log 2>&1 &
 CORE=$!
-trap 'kill $(jobs -p) 2>/dev/null || true; wait 2>/dev/null || true' EXIT
+trap 'kill $(jobs -p) 2>/dev/null || true; wait 2>/dev/null || true; rm -rf "$TMPD"' EXIT
 until rosparam list > /dev/null 2>&1; do sleep 0.2; done
 rosparam set /use_sim_time false
 B=devel/lib/rcfd_ros
@@ -43,6 +46,25 @@ $B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy.l
 run policy_rtt $B/ros_bench rtt 5000
 echo "== 3. policy_node at $HZ Hz for $SECONDS_FLOOD s =="
 run policy_flood $B/ros_bench flood "$HZ" "$SECONDS_FLOOD"
+echo "== 3b. the same with a second subscriber on every topic (ros_bench listen) =="
+$B/ros_bench listen __name:=ros_bench_listener > "$TMPD/listen.txt" 2>/dev/null & LST=$!
+until rosnode list 2>/dev/null | grep -q ros_bench_listener; do sleep 0.2; done
+run policy_flood_listener $B/ros_bench flood "$HZ" "$SECONDS_FLOOD"
+kill -INT $LST; wait $LST 2>/dev/null || true
+echo "{\"label\":\"listener_counts\",$(tail -n 1 "$TMPD/listen.txt" | sed 's/^{//')" | tee -a "$OUT"
+echo "== 3c. the same with rosbag record -a =="
+rosbag record -a -O "$TMPD/flood.bag" __name:=ros_bench_record > "$TMPD/record.log" 2>&1 & REC=$!
+until rosnode list 2>/dev/null | grep -q ros_bench_record; do sleep 0.2; done
+sleep 1  # rosbag record subscribes to the topics it finds on its first poll of the master
+run policy_flood_rosbag $B/ros_bench flood "$HZ" "$SECONDS_FLOOD"
+kill -INT $REC; wait $REC 2>/dev/null || true
+echo "{\"label\":\"rosbag_counts\",$(/usr/bin/python3 - "$TMPD/flood.bag" <<'PY'
+import sys, rosbag
+b = rosbag.Bag(sys.argv[1])
+t = b.get_type_and_topic_info().topics
+print(",".join(f'"{k.strip("/")}":{v.message_count}' for k, v in sorted(t.items())) + "}")
+PY
+)" | tee -a "$OUT"
 kill $P; wait $P 2>/dev/null || true
 for sim_time in true false; do
   echo "== 4. lockstep sim_node + policy_node (/use_sim_time $sim_time) =="
@@ -66,10 +88,17 @@ kill $M; wait $M 2>/dev/null || true
 /usr/bin/python3 - "$OUT" <<'PY'
 import json, sys
 r = {j["label"]: j for j in map(json.loads, open(sys.argv[1]))}
-pp, rt, fl = r["pingpong"], r["policy_rtt"], r["policy_flood"]
+pp, rt = r["pingpong"], r["policy_rtt"]
 print(f"ping-pong: {pp['per_second']:.0f} round trips/s, p50 {pp['p50_us']:.0f} us, p99 {pp['p99_us']:.0f} us")
 print(f"policy_node round trip: p50 {rt['p50_us']:.0f} us, p99 {rt['p99_us']:.0f} us (compute p50 {rt['compute_p50_us']:.1f} us, p99 {rt['compute_p99_us']:.1f} us)")
-print(f"policy_node at {fl['hz']:.0f} Hz for {fl['seconds']:.0f} s: {fl['sent']} sent, {fl['diagnosed']} processed ({fl['dropped']} dropped), {fl['answered']} commands back")
+for lab, what in (("policy_flood", "alone"), ("policy_flood_listener", "with a second subscriber on every topic"), ("policy_flood_rosbag", "with rosbag record -a")):
+    fl = r[lab]
+    print(f"policy_node at {fl['hz']:.0f} Hz for {fl['seconds']:.0f} s, {what}: {fl['sent']} sent, {fl['diagnosed']} processed ({fl['dropped']} dropped), {fl['answered']} commands back; "
+          f"callback to publish p50 {fl['compute_p50_us']:.1f} us, p99 {fl['compute_p99_us']:.1f} us, max {fl['compute_max_us']:.0f} us; "
+          f"state to diagnosis back p50 {fl['age_p50_us']:.0f} us, p99 {fl['age_p99_us']:.0f} us, max {fl['age_max_us']:.0f} us")
+li, rb = r["listener_counts"], r["rosbag_counts"]
+print(f"second subscriber received: {li['joint_states']} joint_states, {li['commands']} commands, {li['diagnoses']} diagnoses")
+print(f"rosbag record -a kept: " + ", ".join(f"{k} {v}" for k, v in rb.items() if k != "label"))
 for st in ("true", "false"):
     ls = r[f"lockstep_sim_time_{st}"]
     print(f"lockstep through ROS (/use_sim_time {st}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")

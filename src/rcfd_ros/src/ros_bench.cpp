@@ -5,8 +5,14 @@
 //                                        rcfd/diagnosis when policy_node answers)
 //   ros_bench flood HZ SECONDS           JointState at HZ for SECONDS; counts rcfd/diagnosis (one
 //                                        per processed state: dropped = sent - diagnosed) and rcfd/command
+//                                        and the latencies per processed state: policy_node's
+//                                        callback-to-publish time and the state's age on arrival of
+//                                        its diagnosis (p50, p99, max)
 //   ros_bench lockstep SECONDS           steps/s of a running lockstep sim/policy loop (from rcfd/episode)
+//   ros_bench listen                     a second subscriber on joint_states, rcfd/command,
+//                                        rcfd/diagnosis and /diagnostics until SIGINT (counts)
 // Each prints one JSON line last.
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
@@ -120,13 +126,31 @@ int flood(double hz, double seconds) {
   ros::Subscriber csub = nh.subscribe<std_msgs::Float64MultiArray>(
       "rcfd/command", 10000, [&](const std_msgs::Float64MultiArray::ConstPtr&) { ++answered; }, ros::VoidConstPtr(),
       ros::TransportHints().tcpNoDelay());
+  // per processed state: policy_node's callback-to-publish time, and the state's age when its
+  // diagnosis arrives here (publish -> policy_node -> back: two loopback hops)
+  std::mutex mu;
+  std::vector<double> compute, age;
+  bool measuring = false;
   ros::Subscriber dsub = nh.subscribe<rcfd_msgs::Diagnosis>(
-      "rcfd/diagnosis", 10000, [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++diagnosed; });
+      "rcfd/diagnosis", 10000,
+      [&](const rcfd_msgs::Diagnosis::ConstPtr& d) {
+        ++diagnosed;
+        const double a = (ros::WallTime::now().toSec() - d->header.stamp.toSec()) * 1e6;
+        std::lock_guard<std::mutex> l(mu);
+        if (!measuring) return;
+        compute.push_back(d->compute_time_us);
+        age.push_back(a);
+      },
+      ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
   ros::AsyncSpinner spinner(1);
   spinner.start();
   while (pub.getNumSubscribers() == 0 || csub.getNumPublishers() == 0 || dsub.getNumPublishers() == 0)
     ros::WallDuration(0.01).sleep();
   ros::WallDuration(0.5).sleep();
+  {
+    std::lock_guard<std::mutex> l(mu);
+    measuring = true;
+  }
   const uint64_t base = answered, dbase = diagnosed;
   const auto states = hopper_states(1000);
   const auto period = std::chrono::nanoseconds(static_cast<int64_t>(1e9 / hz));
@@ -145,13 +169,36 @@ int flood(double hz, double seconds) {
   ros::WallDuration(0.3).sleep();  // the last answers (before policy_node's 0.5 s watchdog adds safe commands)
   const uint64_t got = answered - base, dgot = diagnosed - dbase;
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - 0.3;
+  std::lock_guard<std::mutex> l(mu);
+  measuring = false;
+  auto max_of = [](const std::vector<double>& v) { return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end()); };
   std::printf(
       "{\"mode\":\"flood\",\"hz\":%.0f,\"seconds\":%.1f,\"sent\":%llu,\"answered\":%llu,\"diagnosed\":%llu,\"dropped\":"
-      "%lld,"
-      "\"achieved_hz\":%.1f,\"send_late_p99_us\":%.1f}\n",
+      "%lld,\"achieved_hz\":%.1f,\"send_late_p99_us\":%.1f,\"compute_p50_us\":%.1f,\"compute_p99_us\":%.1f,"
+      "\"compute_max_us\":%.1f,\"age_p50_us\":%.1f,\"age_p99_us\":%.1f,\"age_max_us\":%.1f}\n",
       hz, seconds, static_cast<unsigned long long>(sent), static_cast<unsigned long long>(got),
       static_cast<unsigned long long>(dgot), static_cast<long long>(sent) - static_cast<long long>(dgot),
-      static_cast<double>(sent) / wall, pct(late, 0.99));
+      static_cast<double>(sent) / wall, pct(late, 0.99), pct(compute, 0.5), pct(compute, 0.99), max_of(compute),
+      pct(age, 0.5), pct(age, 0.99), max_of(age));
+  return 0;
+}
+
+// a second subscriber on every topic of the serving loop, counting what it receives until SIGINT
+int listen() {
+  ros::NodeHandle nh;
+  std::atomic<uint64_t> states{0}, commands{0}, diagnoses{0}, diagnostics{0};
+  ros::Subscriber a = nh.subscribe<sensor_msgs::JointState>(
+      "joint_states", 10000, [&](const sensor_msgs::JointState::ConstPtr&) { ++states; });
+  ros::Subscriber b = nh.subscribe<std_msgs::Float64MultiArray>(
+      "rcfd/command", 10000, [&](const std_msgs::Float64MultiArray::ConstPtr&) { ++commands; });
+  ros::Subscriber c = nh.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 10000,
+                                                         [&](const rcfd_msgs::Diagnosis::ConstPtr&) { ++diagnoses; });
+  ros::Subscriber d = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 1000, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr&) { ++diagnostics; });
+  ros::spin();
+  std::printf("{\"mode\":\"listen\",\"joint_states\":%llu,\"commands\":%llu,\"diagnoses\":%llu,\"diagnostics\":%llu}\n",
+              static_cast<unsigned long long>(states.load()), static_cast<unsigned long long>(commands.load()),
+              static_cast<unsigned long long>(diagnoses.load()), static_cast<unsigned long long>(diagnostics.load()));
   return 0;
 }
 
@@ -192,6 +239,7 @@ int main(int argc, char** argv) {
   if (mode == "rtt" && argc == 3) return rtt(std::stoi(argv[2]));
   if (mode == "flood" && argc == 4) return flood(std::stod(argv[2]), std::stod(argv[3]));
   if (mode == "lockstep" && argc == 3) return lockstep(std::stod(argv[2]));
-  std::fprintf(stderr, "usage: ros_bench echo | rtt N | flood HZ SECONDS | lockstep SECONDS\n");
+  if (mode == "listen") return listen();
+  std::fprintf(stderr, "usage: ros_bench echo | rtt N | flood HZ SECONDS | lockstep SECONDS | listen\n");
   return 2;
 }
