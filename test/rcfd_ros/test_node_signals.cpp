@@ -217,7 +217,8 @@ TEST(NodeRestarts, PolicyNodeServesARestartedSimulator) {
   // the simulator goes away: the policy falls back to the safe command
   ASSERT_EQ(::kill(kids[1].pid, SIGTERM), 0);
   ASSERT_TRUE(
-      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)));
+      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)))
+      << "waited 10 s for " << kids[1].name << " to exit after SIGTERM; it still runs";
   kids[1].pid = -1;
   const int safe_before = count(safe_commands);
   EXPECT_TRUE(wait_for([&] { return count(safe_commands) > safe_before; }, std::chrono::seconds(5)))
@@ -226,7 +227,8 @@ TEST(NodeRestarts, PolicyNodeServesARestartedSimulator) {
   // a new simulator, whose clock starts again: the policy serves it
   const int before = count(fresh_states);
   kids.push_back(spawn(RCFD_SIM_NODE, "rs_sim", sim_args));
-  ASSERT_TRUE(wait_for([&] { return registered("rs_sim"); }, std::chrono::seconds(60)));
+  ASSERT_TRUE(wait_for([&] { return registered("rs_sim"); }, std::chrono::seconds(60)))
+      << "waited 60 s for the restarted rs_sim to register with the master";
   const auto t0 = std::chrono::steady_clock::now();
   const bool resumed = wait_for([&] { return count(fresh_states) >= before + 100; }, std::chrono::seconds(30));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -334,7 +336,8 @@ TEST(NodeRestarts, RealtimeSimulatorHoldsTheLastCommandThroughAPolicyNodeRestart
   // policy_node goes away
   ASSERT_EQ(::kill(kids[1].pid, SIGTERM), 0);
   ASSERT_TRUE(
-      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)));
+      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)))
+      << "waited 10 s for " << kids[1].name << " to exit after SIGTERM; it still runs";
   kids[1].pid = -1;
   // a command still in flight may land: start watching once none came for 50 ms
   int last = count(commands);
@@ -382,7 +385,8 @@ TEST(NodeRestarts, RealtimeSimulatorHoldsTheLastCommandThroughAPolicyNodeRestart
   // a new policy_node: the simulator follows its commands
   const int commands_before = count(commands);
   kids.push_back(spawn(RCFD_POLICY_NODE, "rt_policy", policy_args));
-  ASSERT_TRUE(wait_for([&] { return registered("rt_policy"); }, std::chrono::seconds(60)));
+  ASSERT_TRUE(wait_for([&] { return registered("rt_policy"); }, std::chrono::seconds(60)))
+      << "waited 60 s for the restarted rt_policy to register with the master";
   const auto t0 = std::chrono::steady_clock::now();
   const bool resumed = wait_for([&] { return count(commands) >= commands_before + 100; }, std::chrono::seconds(30));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -171,7 +171,7 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
   ASSERT_TRUE(wait_for([&] { return fs::exists(res) && !results(res).empty(); }, 180)) << "no run finished";
   ::kill(-pid, SIGINT);
   wait_exit(pid);
-  ASSERT_TRUE(wait_for([&] { return no_worker(runs); }, 30));
+  ASSERT_TRUE(wait_for([&] { return no_worker(runs); }, 30)) << "waited 30 s for the workers to stop after SIGINT";
 
   // 3. started again to the end
   r = rcfd("sweep run " + s + " --jobs 2");
