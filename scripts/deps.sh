@@ -13,9 +13,11 @@ pkgs=(
   libgtest-dev googletest clang-format
   parallel python3-matplotlib
   slurm-wlm munge
+  python3-onnx python3-numpy
 )
 # rcfd sweep: GNU parallel runs grids locally, matplotlib draws the reports' plots; Slurm and munge
-# are for the test that submits a sweep to a single-node Slurm cluster started on localhost
+# are for the test that submits a sweep to a single-node Slurm cluster started on localhost; the
+# onnx package checks and runs the models of `rcfd export --onnx` (scripts/onnx_run.py)
 # the demo's t-SNE plot of c and n: RCFD_DEMO_DEPS=1 (make demo sets it)
 if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1

@@ -73,6 +73,7 @@ add_library(rcfd_core
   src/rcfd/runtime.cpp
   # serving: policies loaded from bundles
   src/serving/policy.cpp
+  src/serving/onnx.cpp
   # pipeline: training and collection runs
   src/pipeline/collect.cpp
   src/pipeline/registry.cpp

@@ -2,6 +2,7 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <rcfd_core/data/bundle.h>
+#include <rcfd_core/serving/policy.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
@@ -26,16 +28,19 @@ struct Result {
   int rc;
   std::string out;
 };
-// runs `rcfd args` (in `cwd` when given), stdout and stderr together
-Result run(const std::string& args, const std::string& cwd = "") {
-  const std::string cmd = (cwd.empty() ? "" : "cd '" + cwd + "' && ") + std::string(RCFD_BIN) + " " + args + " 2>&1";
-  FILE* p = ::popen(cmd.c_str(), "r");
+// runs a shell command, stdout and stderr together
+Result run_shell(const std::string& cmd) {
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
   std::string out;
   std::array<char, 4096> buf;
   size_t n;
   while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
   const int st = ::pclose(p);
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+// runs `rcfd args` (in `cwd` when given), stdout and stderr together
+Result run(const std::string& args, const std::string& cwd = "") {
+  return run_shell((cwd.empty() ? "" : "cd '" + cwd + "' && ") + std::string(RCFD_BIN) + " " + args);
 }
 std::string last_line(const std::string& s) {
   auto e = s.find_last_not_of('\n');
@@ -441,5 +446,71 @@ TEST(Cli, TrainOnAFullDiskKeepsThePreviousCheckpointAndResumes) {
   ASSERT_FALSE(steps.empty());
   for (size_t i = 1; i < steps.size(); ++i) EXPECT_LT(steps[i - 1], steps[i]) << "log.csv row " << i;
   EXPECT_EQ(steps.back(), 600);
+  fs::remove_all(dir);
+}
+
+// `rcfd export --onnx` for each kind of policy (BC: deterministic tanh; EDAC: tanh Gaussian;
+// the shipped RCFD bundle), run by an evaluator that is not our engine (scripts/onnx_run.py:
+// onnx's full checker, then numpy node by node) on 256 states around the log's: its actions
+// equal the served policy's (LoadedPolicy through serve_command; RCFD with repair off, as the
+// graph) to 1e-5.
+TEST(Cli, ExportedOnnxPoliciesActAsTheServedPolicies) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_onnx_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string ws = RCFD_WORKSPACE_DIR;
+  const std::string cfg = (dir / "hopper.yaml").string();
+  std::ofstream(cfg) << "defaults: " << ws << "/config/defaults.yaml\nenv: hopper\n"
+                     << "train: {eval_every: 100000, eval_episodes: 1}\n";
+  std::vector<std::string> bundles;
+  for (const std::string algo : {"bc", "edac"}) {
+    const std::string out = (dir / (algo + ".rcfd")).string();
+    const Result r = run("train --algo " + algo + " --bag " + ws + "/bags/hopper-medium-replay.bag --config " + cfg +
+                         " --steps 60 --out " + out + " --run-dir " + (dir / algo).string());
+    ASSERT_EQ(r.rc, 0) << r.out;
+    bundles.push_back(out);
+  }
+  bundles.push_back(RCFD_SHIPPED_BUNDLE);
+  const std::string runner = ws + "/src/rcfd_ros/scripts/onnx_run.py";
+  for (const auto& b : bundles) {
+    SCOPED_TRACE(b);
+    const std::string onnx = (dir / (fs::path(b).stem().string() + ".onnx")).string();
+    const Result e = run("export --model " + b + " --onnx " + onnx + " --json");
+    ASSERT_EQ(e.rc, 0) << e.out;
+    const auto j = nlohmann::json::parse(last_line(e.out));
+    rcfd::LoadedPolicy p(b);
+    p.set_repair(false);
+    EXPECT_EQ(j.at("obs_dim").get<size_t>(), p.meta().obs_names.size());
+    EXPECT_EQ(j.at("act_dim").get<size_t>(), p.meta().act_names.size());
+    std::mt19937 rng(5);
+    std::normal_distribution<float> z(0.0f, 2.0f);
+    std::ofstream states(dir / "states.csv"), actions(dir / "actions.csv");
+    rcfd::VecF s(p.meta().obs_mean.size()), cmd(static_cast<Eigen::Index>(p.meta().act_names.size()));
+    for (int i = 0; i < 256; ++i) {
+      for (Eigen::Index k = 0; k < s.size(); ++k) s(k) = p.meta().obs_mean(k) + p.meta().obs_std(k) * z(rng);
+      p.reset();
+      rcfd::serve_command(p, s, cmd);
+      for (Eigen::Index k = 0; k < s.size(); ++k) states << (k ? "," : "") << std::setprecision(9) << s(k);
+      for (Eigen::Index k = 0; k < cmd.size(); ++k) actions << (k ? "," : "") << std::setprecision(9) << cmd(k);
+      states << "\n";
+      actions << "\n";
+    }
+    states.close();
+    actions.close();
+    const std::string check = "/usr/bin/python3 " + runner + " " + onnx + " " + (dir / "states.csv").string() +
+                              " --compare " + (dir / "actions.csv").string() + " --tol 1e-5";
+    const Result c = run_shell(check);
+    ASSERT_EQ(c.rc, 0) << check << "\n" << c.out;
+    const auto o = nlohmann::json::parse(last_line(c.out));
+    std::printf("[onnx] %s: 256 states, largest difference %.3g\n", b.c_str(), o.at("max_abs_diff").get<double>());
+    EXPECT_LE(o.at("max_abs_diff").get<double>(), 1e-5);
+    EXPECT_EQ(o.at("metadata").at("rcfd.kind").get<std::string>(), p.meta().kind);
+  }
+  // a bundle that is not one, a missing output folder: clear errors
+  const Result bad = run("export --model " + (dir / "states.csv").string() + " --onnx " + (dir / "x.onnx").string());
+  EXPECT_EQ(bad.rc, 2);
+  EXPECT_NE(bad.out.find((dir / "states.csv").string()), std::string::npos) << bad.out;
+  const Result nodir = run("export --model " + bundles[0] + " --onnx " + (dir / "no" / "x.onnx").string());
+  EXPECT_EQ(nodir.rc, 2) << nodir.out;
   fs::remove_all(dir);
 }

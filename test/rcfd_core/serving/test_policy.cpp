@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
+#include <string>
 
 using namespace rcfd;
 
@@ -75,4 +77,70 @@ TEST(ServeCommand, AShippedBundleServesFiniteCommandsInRange) {
     EXPECT_TRUE(cmd.allFinite());
     EXPECT_LE(cmd.cwiseAbs().maxCoeff(), 1.0f);
   }
+}
+
+// The feed-forward form of a policy (what `rcfd export --onnx` writes) acts as the policy does:
+// for the two actor kinds and for RCFD acting on the observation as received.
+namespace {
+VecF random_state(const PolicyMeta& m, std::mt19937& rng) {
+  std::normal_distribution<float> z(0.0f, 2.0f);
+  VecF s(m.obs_mean.size());
+  for (Eigen::Index i = 0; i < s.size(); ++i) s(i) = m.obs_mean(i) + m.obs_std(i) * z(rng);
+  return s;
+}
+void expect_feed_forward_acts_as(Policy& p, int states) {
+  const FeedForward f = p.feed_forward();
+  std::mt19937 rng(11);
+  VecF cmd(static_cast<Eigen::Index>(p.meta().act_names.size()));
+  for (int i = 0; i < states; ++i) {
+    const VecF s = random_state(p.meta(), rng);
+    p.reset();
+    serve_command(p, s, cmd);
+    const VecF g = f(s);
+    ASSERT_EQ(g.size(), cmd.size());
+    EXPECT_LE((g - cmd).cwiseAbs().maxCoeff(), 1e-6f) << "state " << i;
+  }
+}
+Bundle random_actor_bundle(const std::string& kind) {
+  PolicyMeta m;
+  m.algo = kind == "tanh_gaussian" ? "edac" : "bc";
+  m.env = "hopper";
+  m.kind = kind;
+  m.obs_names = {"a", "b", "c", "d"};
+  m.act_names = {"x", "y"};
+  m.hidden = {16, 8};
+  m.obs_mean = VecF::LinSpaced(4, -1.0f, 2.0f);
+  m.obs_std = VecF::LinSpaced(4, 0.5f, 3.0f);
+  Mlp mlp("actor", MlpConfig{4, m.hidden, kind == "tanh_gaussian" ? 4 : 2, Activation::kRelu,
+                             kind == "tanh_gaussian" ? Activation::kNone : Activation::kTanh, false, 1});
+  Rng rng(3);
+  mlp.init(rng);
+  ParamList params;
+  mlp.collect(params);
+  return make_policy_bundle(m, params);
+}
+}  // namespace
+
+TEST(FeedForward, ActsAsEveryKindOfPolicy) {
+  for (const std::string kind : {"deterministic_tanh", "tanh_gaussian"}) {
+    SCOPED_TRACE(kind);
+    LoadedPolicy p(random_actor_bundle(kind), kind + " bundle");
+    const FeedForward f = p.feed_forward();
+    EXPECT_EQ(f.layers.size(), 3U);
+    EXPECT_EQ(f.layers.back().weight.rows(), 2);  // the Gaussian's mean only
+    EXPECT_EQ(f.layers.back().activation, Activation::kTanh);
+    EXPECT_TRUE(f.omitted.empty());
+    expect_feed_forward_acts_as(p, 100);
+  }
+  LoadedPolicy r(RCFD_SHIPPED_BUNDLE);
+  r.set_repair(false);
+  const FeedForward f = r.feed_forward();
+  EXPECT_NE(f.omitted.find("GCAN"), std::string::npos) << f.omitted;
+  EXPECT_EQ(f.layers.back().weight.rows(), static_cast<Eigen::Index>(r.meta().act_names.size()));
+  expect_feed_forward_acts_as(r, 100);
+}
+
+TEST(FeedForward, APolicyWithoutOneSaysSo) {
+  ScriptedPolicy p(false);
+  EXPECT_THROW(p.feed_forward(), std::invalid_argument);
 }

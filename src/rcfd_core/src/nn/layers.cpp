@@ -48,6 +48,8 @@ void activate_inplace(V&& v, Activation a) {
 }
 }  // namespace
 
+void activate(Eigen::Ref<VecF> v, Activation a) { activate_inplace(v, a); }
+
 // ---- Linear ----
 
 Linear::Linear(std::string name, int in, int out, int members)

@@ -22,6 +22,8 @@ using ParamList = std::vector<ParamF*>;
 
 enum class Activation { kNone, kRelu, kTanh, kElu, kLeakyRelu, kSigmoid };
 Var apply_activation(TapeF& t, Var x, Activation a);
+/// the activation applied in place, without the tape (as Mlp::infer applies it)
+void activate(Eigen::Ref<VecF> v, Activation a);
 
 /// Initialisation of a Linear layer, as in the reference implementations.
 struct LinearInit {
@@ -98,6 +100,7 @@ class Mlp {
   /// pre_activations, if given, receives each hidden layer's value before its activation.
   Var forward(TapeF& t, Var x, bool frozen = false, std::vector<Var>* pre_activations = nullptr);
   Linear& layer(size_t i) { return layers_.at(i); }
+  const Linear& layer(size_t i) const { return layers_.at(i); }
   size_t num_layers() const { return layers_.size(); }
   void collect(ParamList& out);
   const MlpConfig& config() const { return cfg_; }
@@ -141,6 +144,8 @@ class DeterministicTanhPolicy {
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const;
   void collect(ParamList& out) { mlp_.collect(out); }
   Mlp& mlp() { return mlp_; }
+  const Mlp& mlp() const { return mlp_; }
+  Real max_action() const { return max_action_; }
 
  private:
   Mlp mlp_;

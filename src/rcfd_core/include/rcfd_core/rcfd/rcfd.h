@@ -106,6 +106,9 @@ class CausalVae {
   double decoder_sensitivity_to_n(const MatF& states, double delta = 0.1) const;
   ParamF& adjacency() { return a_; }
   Mlp& encoder() { return enc_; }
+  const Mlp& encoder() const { return enc_; }
+  /// (I - A^T)^-1 of the SCM layer: c = scm_inverse() * eps
+  const MatF& scm_inverse() const { return inv_; }
   Mlp& decoder() { return dec_; }
 
  private:

@@ -127,6 +127,7 @@ class RcfdRuntime {
   bool disentangled() const { return disentangle_; }
   const Gcan& gcan() const { return gcan_; }
   const CausalVae& vae() const { return vae_; }
+  const DeterministicTanhPolicy& actor() const { return actor_; }
   int latent() const { return latent_; }
   /// the policy alone, on causal features (or normalised observations without disentanglement)
   void act_on_features(const Eigen::Ref<const VecF>& f, Eigen::Ref<VecF> action) const { actor_.act(f, action); }

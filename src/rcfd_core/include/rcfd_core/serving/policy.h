@@ -13,6 +13,26 @@
 
 namespace rcfd {
 
+/// A policy's deterministic action as a feed-forward graph, what an export writes: the input
+/// normalised as (obs - obs_mean) / obs_std, then each layer y = act(W x + b) in order, then the
+/// command rule's clip to [-1, 1]. For an RCFD policy: the encoder's causal head, the SCM's
+/// inverse and the actor, acting on the observation as received (the GCAN's diagnosis and repair
+/// keep a window of past states and are not part of it).
+struct FeedForward {
+  struct Layer {
+    MatF weight;  // out x in
+    VecF bias;    // out (empty: none)
+    Activation activation = Activation::kNone;
+    std::string name;
+  };
+  VecF obs_mean, obs_std;
+  std::vector<Layer> layers;
+  /// what the graph leaves out of the served policy (empty: nothing)
+  std::string omitted;
+  /// evaluates the graph on one observation (the reference for exports)
+  VecF operator()(const Eigen::Ref<const VecF>& obs) const;
+};
+
 /// A deployable policy. act() takes a raw observation (the policy normalises it itself); a policy
 /// may keep a window of past observations (RCFD), so reset() starts an episode and
 /// set_last_action() tells it the command actually sent.
@@ -31,6 +51,9 @@ class Policy {
   virtual void set_stuck_after(int n) {}
   /// RCFD: see RcfdRuntime::set_latch_offsets
   virtual void set_latch_offsets(bool on) {}
+  /// the deterministic action as a feed-forward graph (see FeedForward); throws for a policy that
+  /// has none
+  virtual FeedForward feed_forward() const;
   const PolicyMeta& meta() const { return meta_; }
 
  protected:
@@ -53,6 +76,7 @@ class LoadedPolicy : public Policy {
   void set_repair(bool on) override { impl_->set_repair(on); }
   void set_stuck_after(int n) override { impl_->set_stuck_after(n); }
   void set_latch_offsets(bool on) override { impl_->set_latch_offsets(on); }
+  FeedForward feed_forward() const override { return impl_->feed_forward(); }
   const Bundle& bundle() const { return bundle_; }
 
  private:
