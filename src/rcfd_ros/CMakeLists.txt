@@ -57,13 +57,14 @@ rcfd_apply_flags(rcfd_sweep)
 find_package(rospack REQUIRED)
 add_executable(rcfd src/cli/main.cpp src/cli/common.cpp src/cli/bench.cpp src/cli/train.cpp src/cli/eval.cpp
   src/cli/collect.cpp src/cli/corrupt.cpp src/cli/inspect.cpp src/cli/import.cpp src/cli/subsample.cpp src/cli/analyze.cpp
-  src/cli/sweep.cpp)
+  src/cli/sweep.cpp src/cli/export.cpp)
 target_include_directories(rcfd PRIVATE include ${catkin_INCLUDE_DIRS} ${rospack_INCLUDE_DIRS})
 target_link_libraries(rcfd rcfd_ros_io rcfd_sweep ${catkin_LIBRARIES} ${rospack_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}" RCFD_ROS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}" RCFD_ROS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                           RCFD_VERSION="${rcfd_ros_VERSION}")
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd)
-install(PROGRAMS scripts/plot_tsne.py scripts/plot_sweep.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
+install(PROGRAMS scripts/plot_tsne.py scripts/plot_sweep.py scripts/onnx_run.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
 
 add_executable(transition_recorder src/transition_recorder.cpp src/transition_recorder_main.cpp)
 target_include_directories(transition_recorder PRIVATE include ${catkin_INCLUDE_DIRS})
@@ -139,11 +140,11 @@ if(CATKIN_ENABLE_TESTING)
     # 0.07 RMS off the truth, yet the shipped bundle's return is lower with it (211 against 271
     # over five episodes), so no return gain is asked of it
     "live_faults_stuck|live_faults.test.in||episodes:=8 fault:=stuck fault_channel:=thigh_joint/velocity tag:=stuck min_f1:=0.5 return_gain:=false"
-    # a biased sensor (thigh velocity +3 std from 0.5 s of message time on, mid-way through the
+    # a biased sensor (thigh velocity +3 std from the 60th message on, about half-way through the
     # first episode, then for good) with ~latch_offsets: the offset is latched at its onset. An
     # episode's first state is not judged (no past), so a bias present from the first message on
     # shows no onset and is not caught
-    "live_faults_bias|live_faults.test.in||fault:=bias fault_channel:=thigh_joint/velocity fault_magnitude:=3 fault_start:=0.5 latch_offsets:=true tag:=bias min_f1:=0.5 return_gain:=true"
+    "live_faults_bias|live_faults.test.in||fault:=bias fault_channel:=thigh_joint/velocity fault_magnitude:=3 fault_start:=60 latch_offsets:=true tag:=bias min_f1:=0.5 return_gain:=true"
     # offline inspection: rosbag play --clock of a JointState log through policy_node
     "test_replay_diagnosis|replay_diagnosis.test.in|test_replay_diagnosis.cpp|"
     # realtime mode: rostest's hztest on rcfd/command and joint_states at Hopper's 125 Hz

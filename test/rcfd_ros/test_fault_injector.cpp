@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <mutex>
+#include <vector>
 
 #include "rcfd_ros/episode_monitor.h"
 #include "rcfd_ros/fault_injector.h"
@@ -95,6 +96,23 @@ TEST(FaultLogic, ScheduleAndDelay) {
     if (k >= 2) {
       EXPECT_DOUBLE_EQ(js.velocity[1], 0.2 + (k - 2)) << "the value of two messages before";
     }
+  }
+}
+
+// ~schedule messages: the window counts messages since the first, whatever their stamps say; a
+// republished state (the same stamp again) is not a new message
+TEST(FaultLogic, AMessageScheduleCountsMessagesNotTime) {
+  FaultParams p = params("bias", 1.0);
+  p.schedule = "messages";
+  p.start = 3;
+  p.duration = 2;
+  FaultInjector inj(p);
+  // stamps far apart and irregular (a loaded machine), message 2 republished twice
+  const std::vector<double> stamps = {1.0, 1.001, 7.5, 7.5, 7.5, 9.0, 9.25, 40.0, 41.0};
+  const std::vector<bool> on = {false, false, false, false, false, true, true, false, false};
+  for (size_t k = 0; k < stamps.size(); ++k) {
+    auto js = state(stamps[k], 0);
+    EXPECT_EQ(!inj.apply(js).channels.empty(), on[k]) << "message " << k << " at " << stamps[k] << " s";
   }
 }
 

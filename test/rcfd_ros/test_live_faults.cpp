@@ -33,10 +33,16 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
   ASSERT_TRUE(pnh.getParam("off_output", off_path));
   ASSERT_TRUE(pnh.getParam("min_f1", min_f1));
   ASSERT_TRUE(pnh.getParam("return_gain", return_gain));
-  // a summary left by an earlier run must not stand in for this one's (the monitors write theirs
-  // after their last episode, seconds after this node starts)
-  std::filesystem::remove(on_path);
-  std::filesystem::remove(off_path);
+  // the launch names the summaries after this run ($(anon run)): one left by an earlier run cannot
+  // stand in for this one's, and a monitor may write its summary before this node starts; they
+  // go when the test ends, however it ends
+  const struct Cleanup {
+    std::string a, b;
+    ~Cleanup() {
+      std::filesystem::remove(a);
+      std::filesystem::remove(b);
+    }
+  } cleanup{on_path, off_path};
   // each monitor writes its summary at once (a rename), after its last episode
   std::mutex none;  // the files are written by other processes: nothing to lock here
   auto written = [&] {

@@ -177,8 +177,10 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   const rcfd::Dataset live = rcfd_ros::read_transition_bag(live_path);
   EXPECT_EQ(compare(live, truth, "live"), 300u);
 
-  // replay the raw log to the second recorder (a delay so that its subscriptions connect)
-  const std::string cmd = "rosbag play -q -d 4 -r 0.5 --queue=100000 " + raw_path +
+  // replay the raw log to the second recorder, its only subscriber: rosbag play publishes once
+  // the recorder's subscriptions are connected (a fixed delay lost the first thousand states to a
+  // slow connection on a loaded machine)
+  const std::string cmd = "rosbag play -q --wait-for-subscribers -r 0.5 --queue=100000 " + raw_path +
                           " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // the replay recorder has every replayed message before it saves (under load it lags the play)

@@ -58,7 +58,8 @@ TEST(ReplayDiagnosis, RosbagPlayThroughPolicyNodeGivesOneDiagnosisPerState) {
       });
   ros::AsyncSpinner spinner(1);
   spinner.start();
-  const std::string cmd = "rosbag play -q --clock -d 2 " + log;
+  // published once policy_node is connected to joint_states (the delay: for /clock's subscribers)
+  const std::string cmd = "rosbag play -q --clock -d 2 --wait-for-subscribers " + log;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   // policy_node may still be working through its queue when the play ends (slow under load)
   auto count = [&] {

@@ -23,6 +23,7 @@ FaultParams FaultParams::load(ros::NodeHandle& pnh) {
   pnh.param("start", p.start, p.start);
   pnh.param("duration", p.duration, p.duration);
   pnh.param("period", p.period, p.period);
+  pnh.param("schedule", p.schedule, p.schedule);
   pnh.param("seed", p.seed, p.seed);
   pnh.param("model", p.model, p.model);
   if (std::find(kKinds.begin(), kKinds.end(), p.kind) == kKinds.end())
@@ -33,6 +34,8 @@ FaultParams FaultParams::load(ros::NodeHandle& pnh) {
   if (!(p.rate >= 0 && p.rate <= 1)) throw std::invalid_argument("~rate must be in [0, 1]");
   if (!(p.start >= 0 && p.duration >= 0 && p.period >= 0))
     throw std::invalid_argument("~start, ~duration, ~period must be >= 0");
+  if (p.schedule != "time" && p.schedule != "messages")
+    throw std::invalid_argument("~schedule '" + p.schedule + "': expected time or messages");
   if (p.period > 0 && p.duration > p.period) throw std::invalid_argument("~duration must not exceed ~period");
   if (p.kind == "delay" && (p.magnitude < 1 || std::floor(p.magnitude) != p.magnitude))
     throw std::invalid_argument("~magnitude of a delay is a whole number of messages >= 1");
@@ -82,13 +85,17 @@ rcfd_msgs::Fault FaultInjector::apply(sensor_msgs::JointState& js) {
   if (!have_t0_) {
     t0_ = t;
     have_t0_ = true;
+    last_stamp_ = js.header.stamp;
+  } else if (js.header.stamp != last_stamp_) {  // a republished state (same stamp) is the same message
+    ++messages_;
+    last_stamp_ = js.header.stamp;
   }
   const sensor_msgs::JointState original = js;
   rcfd_msgs::Fault f;
   f.header = js.header;
   f.kind = "none";
   f.magnitude = 0;
-  const bool on = active(t - t0_);
+  const bool on = active(p_.schedule == "messages" ? static_cast<double>(messages_) : t - t0_);
   const bool onset = on && !was_active_;
   was_active_ = on;
   // random and spike corrupt a message with probability rate (one draw per message, always made

@@ -67,27 +67,34 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
 
 void SimNode::start() {
   if (p_.mode == "realtime") {
-    timer_ =
-        nh_.createWallTimer(ros::WallDuration(env_->dt() / p_.real_time_factor), [this](const ros::WallTimerEvent&) {
-          std::lock_guard<std::mutex> lock(mu_);
-          if (paused_) return;
-          if (!have_command_) {  // no fresh command for this control period: hold the last one
-            ++late_;
-            if (++gap_ == gap_report_periods()) {
-              ++gaps_;
-              ROS_WARN("sim_node: no command for %.2f s; holding the last one", gap_ * env_->dt());
-            }
-            longest_gap_ = std::max(longest_gap_, gap_);
-          } else if (gap_ > 0) {
-            if (gap_ >= gap_report_periods())
-              ROS_WARN("sim_node: commands resumed after a %.2f s gap (%llu control periods on the last command)",
-                       gap_ * env_->dt(), static_cast<unsigned long long>(gap_));
-            gap_ = 0;
-          }
-          have_command_ = false;
-          step_once(action_);
-          diag_.update();
-        });
+    // simulated time follows the wall clock: a timer that fires late (a loaded machine) steps
+    // every control period that is due, up to kMaxCatchUp at once; beyond that the simulator
+    // falls behind and counts the periods it skipped
+    const double period = env_->dt() / p_.real_time_factor;
+    rt_base_ = ros::WallTime::now();
+    rt_steps_ = 0;
+    timer_ = nh_.createWallTimer(ros::WallDuration(period), [this, period](const ros::WallTimerEvent&) {
+      std::lock_guard<std::mutex> lock(mu_);
+      const ros::WallTime now = ros::WallTime::now();
+      if (paused_) {  // paused time is not owed
+        rt_base_ = now;
+        rt_steps_ = 0;
+        return;
+      }
+      const auto due = static_cast<uint64_t>(std::floor((now - rt_base_).toSec() / period));
+      if (due <= rt_steps_) return;
+      uint64_t todo = due - rt_steps_;
+      if (todo > kMaxCatchUp) {
+        skipped_ += todo - kMaxCatchUp;
+        rt_steps_ += todo - kMaxCatchUp;
+        todo = kMaxCatchUp;
+      }
+      for (uint64_t k = 0; k < todo; ++k) {
+        realtime_period();
+        ++rt_steps_;
+      }
+      diag_.update();
+    });
   } else {
     // lockstep: resend the state when nobody answered (a policy that joined late)
     timer_ = nh_.createWallTimer(ros::WallDuration(p_.republish_period), [this](const ros::WallTimerEvent&) {
@@ -96,6 +103,24 @@ void SimNode::start() {
       diag_.update();
     });
   }
+}
+
+void SimNode::realtime_period() {
+  if (!have_command_) {  // no fresh command for this control period: hold the last one
+    ++late_;
+    if (++gap_ == gap_report_periods()) {
+      ++gaps_;
+      ROS_WARN("sim_node: no command for %.2f s; holding the last one", gap_ * env_->dt());
+    }
+    longest_gap_ = std::max(longest_gap_, gap_);
+  } else if (gap_ > 0) {
+    if (gap_ >= gap_report_periods())
+      ROS_WARN("sim_node: commands resumed after a %.2f s gap (%llu control periods on the last command)",
+               gap_ * env_->dt(), static_cast<unsigned long long>(gap_));
+    gap_ = 0;
+  }
+  have_command_ = false;
+  step_once(action_);
 }
 
 // a gap worth a warning and a count: a quarter of a second of simulated time (a policy that
@@ -240,6 +265,7 @@ void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
     stat.add("command gaps", gaps_);
     stat.add("longest command gap (s)", longest_gap_ * env_->dt());
     stat.add("current command gap (s)", gap_ * env_->dt());
+    stat.add("skipped control periods", skipped_);
   }
   stat.add("episode", episode_);
   stat.add("mujoco warnings", env_->warning_count());

@@ -13,6 +13,9 @@
 //   ~start, ~duration, ~period   schedule in seconds of message time since the first message:
 //                active when t >= start and ((t - start) mod period) < duration (period 0: one
 //                window; duration 0: forever) [0, 0, 0]
+//   ~schedule    time: t in seconds of message time (stamps); messages: t counts the messages
+//                since the first (a republish with the same stamp is not counted), so a schedule
+//                hits the same states of a lockstep run whatever the machine's load [time]
 //   ~seed        [0]
 //   ~model       optional bundle whose obs_std scales the magnitude
 // Faults act on the values as received: a random/noise/bias/spike fault adds to them, stuck holds
@@ -37,6 +40,7 @@ struct FaultParams {
   std::string kind = "none";
   std::vector<std::string> channels = {"all"};
   double magnitude = 1.0, rate = 1.0, start = 0.0, duration = 0.0, period = 0.0;
+  std::string schedule = "time";
   int seed = 0;
   std::string model;
   static FaultParams load(ros::NodeHandle& pnh);
@@ -62,6 +66,8 @@ class FaultInjector {
   bool resolved_ = false;
   bool have_t0_ = false, was_active_ = false;
   double t0_ = 0;
+  uint64_t messages_ = 0;  // messages since the first (distinct stamps)
+  ros::Time last_stamp_;
   std::vector<double> held_;
   std::deque<sensor_msgs::JointState> history_;
   std::vector<std::string> std_names_;

@@ -83,6 +83,12 @@ class SimNode {
   // run, and how many runs of at least gap_report_periods() there were (a policy that stopped)
   uint64_t gap_ = 0, longest_gap_ = 0, gaps_ = 0;
   uint64_t gap_report_periods() const;
+  // realtime: one control period (the last command, held when none came) and the wall-clock
+  // schedule: periods stepped since rt_base_, periods skipped past the catch-up bound
+  void realtime_period();
+  static constexpr uint64_t kMaxCatchUp = 25;
+  ros::WallTime rt_base_;
+  uint64_t rt_steps_ = 0, skipped_ = 0;
   ros::WallTime last_publish_, started_;
 };
 
