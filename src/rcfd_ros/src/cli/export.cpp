@@ -25,9 +25,14 @@ int run_export(const ExportArgs& a) {
   if (!f.omitted.empty()) std::printf("not in the graph: %s\n", f.omitted.c_str());
   if (a.json) {
     json layers = json::array();
-    for (const auto& l : f.layers) layers.push_back({{"name", l.name}, {"in", l.weight.cols()}, {"out", l.weight.rows()}});
-    std::cout << json{{"onnx", a.onnx},          {"model", a.model},         {"opset", rcfd::kOnnxOpset},
-                      {"obs_dim", f.obs_mean.size()}, {"act_dim", last.weight.rows()}, {"layers", layers},
+    for (const auto& l : f.layers)
+      layers.push_back({{"name", l.name}, {"in", l.weight.cols()}, {"out", l.weight.rows()}});
+    std::cout << json{{"onnx", a.onnx},
+                      {"model", a.model},
+                      {"opset", rcfd::kOnnxOpset},
+                      {"obs_dim", f.obs_mean.size()},
+                      {"act_dim", last.weight.rows()},
+                      {"layers", layers},
                       {"omitted", f.omitted}}
                      .dump()
               << std::endl;
