@@ -38,11 +38,13 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   p_ = SimParams::load(pnh_, nh_);
   env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
   map_.emplace(*env_);
-  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
+  // outgoing queues deeper than a realtime catch-up burst (kMaxCatchUp states at once): a
+  // subscriber that the machine's load holds back for a moment loses none of them
+  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 100);
   tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 100);
   ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
   rew_pub_ = nh_.advertise<rcfd_msgs::StepReward>("rcfd/reward", 100);
-  if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 10);
+  if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 100);
   {
     ros::SubscribeOptions so = ros::SubscribeOptions::create<std_msgs::Float64MultiArray>(
         "rcfd/command", 10, [this](const std_msgs::Float64MultiArray::ConstPtr& m) { on_command(m); },
