@@ -182,7 +182,8 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_node_signals PRIVATE RCFD_SIM_NODE="$<TARGET_FILE:sim_node>"
     RCFD_POLICY_NODE="$<TARGET_FILE:policy_node>" RCFD_FAULT_NODE="$<TARGET_FILE:fault_injector_node>"
     RCFD_MONITOR_NODE="$<TARGET_FILE:episode_monitor>" RCFD_RECORDER_NODE="$<TARGET_FILE:transition_recorder>"
-    RCFD_TEST_POLICY="${RCFD_TEST_POLICY}")
+    RCFD_TEST_POLICY="${RCFD_TEST_POLICY}" RCFD_BARE_NODE="$<TARGET_FILE:ros_bench>")
+  add_dependencies(test_node_signals ros_bench)
   catkin_add_gtest(test_ros_inline_queue ${RCFD_TEST_DIR}/test_inline_queue.cpp)
   target_include_directories(test_ros_inline_queue PRIVATE include ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_ros_inline_queue ${catkin_LIBRARIES} gtest_main)
