@@ -5,6 +5,10 @@
 
 namespace rcfd_ros {
 
+namespace {
+constexpr uint32_t kQueue = 100000;  // per subscription
+}  // namespace
+
 TransitionRecorder::TransitionRecorder(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   pnh_.param("robot", robot_, robot_);
   if (!pnh_.getParam("output", output_) || output_.empty())
@@ -13,11 +17,13 @@ TransitionRecorder::TransitionRecorder(ros::NodeHandle nh, ros::NodeHandle pnh) 
   if (compression_ != "none" && compression_ != "lz4" && compression_ != "bz2")
     throw std::invalid_argument("~compression must be none, lz4 or bz2, got '" + compression_ + "'");
   as_ = std::make_unique<TransitionAssembler>(robot_);  // throws for an unknown robot
-  // deep queues: a bag replayed faster than real time must not drop messages
+  // deep queues: a bag replayed faster than real time to a recorder that the machine's load holds
+  // back for seconds must not drop messages (1000 lost the oldest under a two-job sweep); a
+  // JointState is about half a kilobyte
   js_sub_ =
-      nh_.subscribe("joint_states", 1000, &TransitionRecorder::on_state, this, ros::TransportHints().tcpNoDelay());
+      nh_.subscribe("joint_states", kQueue, &TransitionRecorder::on_state, this, ros::TransportHints().tcpNoDelay());
   rew_sub_ =
-      nh_.subscribe("rcfd/reward", 1000, &TransitionRecorder::on_reward, this, ros::TransportHints().tcpNoDelay());
+      nh_.subscribe("rcfd/reward", kQueue, &TransitionRecorder::on_reward, this, ros::TransportHints().tcpNoDelay());
   save_srv_ = pnh_.advertiseService("save", &TransitionRecorder::on_save, this);
   diag_.setHardwareID("recorder/" + robot_);
   diag_.add("recorder", this, &TransitionRecorder::diagnose);
