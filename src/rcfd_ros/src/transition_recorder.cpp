@@ -18,8 +18,7 @@ TransitionRecorder::TransitionRecorder(ros::NodeHandle nh, ros::NodeHandle pnh) 
     throw std::invalid_argument("~compression must be none, lz4 or bz2, got '" + compression_ + "'");
   as_ = std::make_unique<TransitionAssembler>(robot_);  // throws for an unknown robot
   // deep queues: a bag replayed faster than real time to a recorder that the machine's load holds
-  // back for seconds must not drop messages (1000 lost the oldest under a two-job sweep); a
-  // JointState is about half a kilobyte
+  // back for seconds must not drop messages (a JointState is about half a kilobyte)
   js_sub_ =
       nh_.subscribe("joint_states", kQueue, &TransitionRecorder::on_state, this, ros::TransportHints().tcpNoDelay());
   rew_sub_ =
