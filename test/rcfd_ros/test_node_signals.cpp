@@ -237,10 +237,9 @@ TEST(NodeRestarts, PolicyNodeServesARestartedSimulator) {
       << "waited for 200 states of the first simulator, saw " << count(fresh_states);
 
   // the simulator goes away: the policy falls back to the safe command
-  ASSERT_EQ(::kill(kids[1].pid, SIGTERM), 0);
-  ASSERT_TRUE(
-      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)))
-      << "waited 10 s for " << kids[1].name << " to exit after SIGTERM; it still runs";
+  int status = 0;
+  ASSERT_GE(stop_and_time(kids[1].pid, SIGTERM, status, std::chrono::seconds(10)), 0)
+      << "waited 10 s for " << kids[1].name << " to exit after SIGTERM; it still ran";
   kids[1].pid = -1;
   const int safe_before = count(safe_commands);
   EXPECT_TRUE(wait_for([&] { return count(safe_commands) > safe_before; }, std::chrono::seconds(5)))
@@ -356,10 +355,9 @@ TEST(NodeRestarts, RealtimeSimulatorHoldsTheLastCommandThroughAPolicyNodeRestart
       << "waited for 200 commands of the first policy_node, saw " << count(commands);
 
   // policy_node goes away
-  ASSERT_EQ(::kill(kids[1].pid, SIGTERM), 0);
-  ASSERT_TRUE(
-      wait_for([&] { return ::waitpid(kids[1].pid, nullptr, WNOHANG) == kids[1].pid; }, std::chrono::seconds(10)))
-      << "waited 10 s for " << kids[1].name << " to exit after SIGTERM; it still runs";
+  int status = 0;
+  ASSERT_GE(stop_and_time(kids[1].pid, SIGTERM, status, std::chrono::seconds(10)), 0)
+      << "waited 10 s for " << kids[1].name << " to exit after SIGTERM; it still ran";
   kids[1].pid = -1;
   // a command still in flight may land: start watching once none came for 50 ms
   int last = count(commands);
