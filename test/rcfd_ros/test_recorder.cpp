@@ -27,7 +27,10 @@ struct Recording {
   std::vector<rcfd_msgs::Transition> truth;
   rosbag::Bag raw;
   bool open = false;
-  uint64_t raw_states = 0, raw_rewards = 0;        // messages in the raw log
+  uint64_t raw_states = 0, raw_rewards = 0;  // messages in the raw log
+  uint64_t raw_gaps = 0;                     // rewards in it that do not follow the one before
+  bool have_reward = false;
+  uint32_t last_episode = 0, last_step = 0;
   ros::Time last_state, last_reward;               // and the newest stamps in it
   uint64_t replay_states = 0, replay_rewards = 0;  // what the replay recorder reports receiving
   uint64_t live_states = 0, live_rewards = 0;      // and the live recorder
@@ -83,11 +86,15 @@ size_t compare(const rcfd::Dataset& d, const std::vector<rcfd_msgs::Transition>&
 }
 
 // the raw log (what a `rosbag record joint_states rcfd/reward` would hold, in arrival order) and
-// the recorders' own counts of what they received (diagnostics, once a second)
+// the recorders' own counts of what they received (diagnostics, once a second). The raw log's
+// queues are as deep as the recorders': the lockstep loop publishes a few thousand messages a
+// second, and queues of 1000 lost states to a stall of this test on a loaded machine, which the
+// replay then lacked.
 std::vector<ros::Subscriber> subscribe(ros::NodeHandle& nh, Recording& rec) {
+  constexpr uint32_t kQueue = 100000;
   std::vector<ros::Subscriber> subs;
   auto wall = [] { return ros::Time(ros::WallTime::now().toSec()); };  // record time
-  subs.push_back(nh.subscribe<sensor_msgs::JointState>("joint_states", 1000,
+  subs.push_back(nh.subscribe<sensor_msgs::JointState>("joint_states", kQueue,
                                                        [&rec, wall](const sensor_msgs::JointState::ConstPtr& m) {
                                                          std::lock_guard<std::mutex> l(rec.mu);
                                                          if (!rec.open) return;
@@ -95,12 +102,17 @@ std::vector<ros::Subscriber> subscribe(ros::NodeHandle& nh, Recording& rec) {
                                                          ++rec.raw_states;
                                                          rec.last_state = std::max(rec.last_state, m->header.stamp);
                                                        }));
-  subs.push_back(
-      nh.subscribe<rcfd_msgs::StepReward>("rcfd/reward", 1000, [&rec, wall](const rcfd_msgs::StepReward::ConstPtr& m) {
+  subs.push_back(nh.subscribe<rcfd_msgs::StepReward>(
+      "rcfd/reward", kQueue, [&rec, wall](const rcfd_msgs::StepReward::ConstPtr& m) {
         std::lock_guard<std::mutex> l(rec.mu);
         if (!rec.open) return;
         rec.raw.write("rcfd/reward", wall(), *m);
         ++rec.raw_rewards;
+        const bool follows = m->step == 0 || (m->episode == rec.last_episode && m->step == rec.last_step + 1);
+        if (rec.have_reward && !follows) ++rec.raw_gaps;
+        rec.have_reward = true;
+        rec.last_episode = m->episode;
+        rec.last_step = m->step;
         rec.last_reward = std::max(rec.last_reward, m->header.stamp);
       }));
   subs.push_back(nh.subscribe<diagnostic_msgs::DiagnosticArray>(
@@ -144,7 +156,7 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
       },
       30.0));
   auto tr_sub =
-      nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 1000, [&](const rcfd_msgs::Transition::ConstPtr& m) {
+      nh.subscribe<rcfd_msgs::Transition>("rcfd/transitions", 100000, [&](const rcfd_msgs::Transition::ConstPtr& m) {
         std::lock_guard<std::mutex> l(rec.mu);
         if (rec.open) rec.truth.push_back(*m);
       });
@@ -176,6 +188,10 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
   ASSERT_TRUE(save("/recorder/save"));
   const rcfd::Dataset live = rcfd_ros::read_transition_bag(live_path);
   EXPECT_EQ(compare(live, truth, "live"), 300u);
+
+  // what is replayed must be complete for the replay to be compared with the truth
+  EXPECT_EQ(rec.raw_gaps, 0u) << "rewards in the raw log that do not follow the one before (this test's own "
+                                 "subscription lost messages)";
 
   // replay the raw log to the second recorder, its only subscriber: rosbag play publishes once
   // the recorder's subscriptions are connected (a fixed delay lost the first thousand states to a

@@ -78,22 +78,26 @@ EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh
     throw std::invalid_argument(
         "~truth_topic needs ~robot (hopper, walker2d or halfcheetah: the observation's velocity clip)");
   if (episodes_ < 0) throw std::invalid_argument("~episodes must be >= 0, got " + std::to_string(episodes_));
-  ep_sub_ = nh_.subscribe("rcfd/episode", 100, &EpisodeMonitor::on_episode, this);
+  // deep queues: a lockstep chain publishes thousands of messages a second, and a monitor that the
+  // machine's load holds back for a moment must score every one of them (with queues of 1000, a
+  // live-faults rostest beside the test suite scored 404 states of the 500 it needs)
+  constexpr uint32_t kQueue = 100000;
+  ep_sub_ = nh_.subscribe("rcfd/episode", 1000, &EpisodeMonitor::on_episode, this);
   dg_sub_ =
-      nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", 1000, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
+      nh_.subscribe<rcfd_msgs::Diagnosis>("rcfd/diagnosis", kQueue, [this](const rcfd_msgs::Diagnosis::ConstPtr& m) {
         std::lock_guard<std::mutex> l(mu_);
         diag_.emplace(m->header.stamp, *m);  // the first diagnosis of a stamp is the one acted on
       });
-  ft_sub_ = nh_.subscribe<rcfd_msgs::Fault>("rcfd/faults", 1000, [this](const rcfd_msgs::Fault::ConstPtr& m) {
+  ft_sub_ = nh_.subscribe<rcfd_msgs::Fault>("rcfd/faults", kQueue, [this](const rcfd_msgs::Fault::ConstPtr& m) {
     std::lock_guard<std::mutex> l(mu_);
     faults_.emplace(m->header.stamp, *m);
   });
   if (!truth_topic_.empty())
-    truth_sub_ =
-        nh_.subscribe<sensor_msgs::JointState>(truth_topic_, 1000, [this](const sensor_msgs::JointState::ConstPtr& m) {
-          std::lock_guard<std::mutex> l(mu_);
-          truth_.emplace(m->header.stamp, *m);
-        });
+    truth_sub_ = nh_.subscribe<sensor_msgs::JointState>(truth_topic_, kQueue,
+                                                        [this](const sensor_msgs::JointState::ConstPtr& m) {
+                                                          std::lock_guard<std::mutex> l(mu_);
+                                                          truth_.emplace(m->header.stamp, *m);
+                                                        });
   ROS_INFO("episode_monitor: %s%s", episodes_ ? (std::to_string(episodes_) + " episodes").c_str() : "until shutdown",
            output_.empty() ? "" : (", summary -> " + output_).c_str());
 }

@@ -154,10 +154,11 @@ FaultInjectorNode::FaultInjectorNode(ros::NodeHandle nh, ros::NodeHandle pnh)
         auto p = FaultParams::load(pnh);
         return p;
       }()) {
-  // as deep as sim_node's: a realtime catch-up burst passes through whole
-  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 100);
-  fault_pub_ = nh_.advertise<rcfd_msgs::Fault>("rcfd/faults", 100);
-  sub_ = nh_.subscribe("joint_states_in", 10, &FaultInjectorNode::on_joint_state, this,
+  // queues as deep as sim_node's: a realtime catch-up burst passes through whole, and a monitor
+  // that lags a lockstep chain for a moment loses no fault record
+  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 1000);
+  fault_pub_ = nh_.advertise<rcfd_msgs::Fault>("rcfd/faults", 1000);
+  sub_ = nh_.subscribe("joint_states_in", 1000, &FaultInjectorNode::on_joint_state, this,
                        ros::TransportHints().tcpNoDelay());
   ROS_INFO("fault_injector_node: ready (joint_states_in -> joint_states, ground truth on rcfd/faults)");
 }

@@ -38,12 +38,13 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   p_ = SimParams::load(pnh_, nh_);
   env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
   map_.emplace(*env_);
-  // outgoing queues deeper than a realtime catch-up burst (kMaxCatchUp states at once): a
-  // subscriber that the machine's load holds back for a moment loses none of them
-  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 100);
-  tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 100);
+  // outgoing queues far deeper than a realtime catch-up burst (kMaxCatchUp states at once) and
+  // than what a lockstep loop publishes in a tenth of a second: a subscriber that the machine's
+  // load holds back for a moment (a recorder, a monitor) loses none of them
+  js_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 1000);
+  tr_pub_ = nh_.advertise<rcfd_msgs::Transition>("rcfd/transitions", 1000);
   ep_pub_ = nh_.advertise<rcfd_msgs::EpisodeStats>("rcfd/episode", 10, /*latch=*/true);
-  rew_pub_ = nh_.advertise<rcfd_msgs::StepReward>("rcfd/reward", 100);
+  rew_pub_ = nh_.advertise<rcfd_msgs::StepReward>("rcfd/reward", 1000);
   if (p_.use_sim_time) clock_pub_ = nh_.advertise<rosgraph_msgs::Clock>("/clock", 100);
   {
     ros::SubscribeOptions so = ros::SubscribeOptions::create<std_msgs::Float64MultiArray>(
