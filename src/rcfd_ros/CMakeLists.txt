@@ -1,14 +1,17 @@
 cmake_minimum_required(VERSION 3.16)
 project(rcfd_ros CXX)
 
-find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
+find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib dynamic_reconfigure)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(BZip2 REQUIRED)
 find_library(ROSLZ4_LIBRARY roslz4 REQUIRED)
 
-catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib)
+# the nodes' live parameters (dynamic_reconfigure): rcfd_ros/<Name>Config.h in the devel space
+generate_dynamic_reconfigure_options(cfg/Policy.cfg cfg/FaultInjector.cfg cfg/Sim.cfg)
+
+catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib dynamic_reconfigure)
 
 set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
@@ -16,9 +19,9 @@ get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
 # nodes: a thin class per node (rcfd_nodes), a few-line main each (src/<node>_main.cpp); the
 # JointState mapping (joint_state_map.cpp) is in rcfd_ros_io, shared with the bag tools
 add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp src/fault_injector.cpp src/episode_monitor.cpp)
-target_include_directories(rcfd_nodes PUBLIC include ${catkin_INCLUDE_DIRS})
+target_include_directories(rcfd_nodes PUBLIC include ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION} ${catkin_INCLUDE_DIRS})
 target_link_libraries(rcfd_nodes rcfd_ros_io ${catkin_LIBRARIES} nlohmann_json::nlohmann_json)
-add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS})
+add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 rcfd_apply_flags(rcfd_nodes)
 foreach(node sim_node policy_node fault_injector_node episode_monitor)
   add_executable(${node} src/${node}_main.cpp)
@@ -124,6 +127,8 @@ if(CATKIN_ENABLE_TESTING)
     "test_serve_rcfd|serve_rcfd.test.in|test_serve_rcfd.cpp|"
     # fault_injector_node through a real roscore: every fault kind, schedules, ground truth
     "test_fault_injector|fault_injector.test|test_fault_injector.cpp|"
+    # live reconfiguration of policy_node, fault_injector_node and sim_node (dynamic_reconfigure)
+    "test_reconfigure|reconfigure.test.in|test_reconfigure.cpp|"
     # every node as a process of its own: a clean exit within a second of SIGINT or SIGTERM
     "test_node_signals|node_signals.test|test_node_signals.cpp|"
     # test_serve's checks with sim_node and policy_node as nodelets in one manager

@@ -18,6 +18,7 @@
   <depend>diagnostic_updater</depend>
   <depend>nodelet</depend>
   <depend>pluginlib</depend>
+  <depend>dynamic_reconfigure</depend>
   <depend>rospack</depend>
   <build_depend>cli11</build_depend>
   <build_depend>nlohmann-json-dev</build_depend>

@@ -7,10 +7,13 @@
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/Transition.h>
+#include <ros/master.h>
+#include <ros/network.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
+#include <xmlrpcpp/XmlRpcClient.h>
 
 #include <cmath>
 #include <cstdio>
@@ -192,10 +195,37 @@ inline void expect_returns_equal_rcfd_eval(ServeProbe& p, const std::string& rcf
   }
 }
 
-inline bool pause_sim(bool on) {
+inline bool pause_sim(bool on, const std::string& sim = "/sim") {
   std_srvs::SetBool s;
   s.request.data = on;
-  return ros::service::call("/sim/pause", s) && s.response.success;
+  return ros::service::call(sim + "/pause", s) && s.response.success;
+}
+
+/// The subscriber nodes that `publisher` (a node name) sends `topic` to now, from its own bus
+/// information (the slave API's getBusInfo): a subscriber is listed once the publisher has its
+/// connection, so everything published after that reaches it. Empty when the node is unknown.
+inline std::vector<std::string> served_subscribers(const std::string& publisher, const std::string& topic) {
+  XmlRpc::XmlRpcValue req, res, payload;
+  req[0] = ros::this_node::getName();
+  req[1] = publisher;
+  if (!ros::master::execute("lookupNode", req, res, payload, false)) return {};
+  std::string host;
+  uint32_t port = 0;
+  if (!ros::network::splitURI(static_cast<std::string>(payload), host, port)) return {};
+  XmlRpc::XmlRpcClient client(host.c_str(), static_cast<int>(port), "/");
+  XmlRpc::XmlRpcValue args, info;
+  args[0] = ros::this_node::getName();
+  if (!client.execute("getBusInfo", args, info) || info.getType() != XmlRpc::XmlRpcValue::TypeArray ||
+      info.size() < 3 || static_cast<int>(info[0]) != 1)
+    return {};
+  std::vector<std::string> out;
+  XmlRpc::XmlRpcValue& links = info[2];
+  for (int i = 0; i < links.size(); ++i) {
+    XmlRpc::XmlRpcValue& l = links[i];
+    if (l.size() >= 5 && static_cast<std::string>(l[2]) == "o" && static_cast<std::string>(l[4]) == topic)
+      out.push_back(static_cast<std::string>(l[1]));
+  }
+  return out;
 }
 
 }  // namespace rcfd_test

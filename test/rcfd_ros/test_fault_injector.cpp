@@ -99,6 +99,37 @@ TEST(FaultLogic, ScheduleAndDelay) {
   }
 }
 
+// a live change (dynamic_reconfigure) acts on the next message; a refused one changes nothing
+TEST(FaultLogic, ReconfigureActsOnTheNextMessageAndRefusesWhatItCannotUse) {
+  FaultInjector inj(params("bias", 2.0));
+  auto a = state(0.0, 0);
+  EXPECT_EQ(inj.apply(a).kind, "bias");
+  EXPECT_DOUBLE_EQ(a.velocity[1], 2.2);
+  // stuck on the other channel: held from the change, the old channel clean again
+  EXPECT_EQ(inj.reconfigure("stuck", {"thigh_joint/position"}, 1.0, 1.0), "");
+  for (int k = 1; k < 4; ++k) {
+    auto b = state(0.01 * k, 0.1 * k);
+    const auto f = inj.apply(b);
+    EXPECT_EQ(f.kind, "stuck");
+    EXPECT_EQ(f.channels, std::vector<std::string>{"thigh_joint/position"});
+    EXPECT_DOUBLE_EQ(b.position[1], -0.5 + 0.1);  // the value at the first message after the change
+    EXPECT_DOUBLE_EQ(b.velocity[1], 0.2 + 0.1 * k);
+  }
+  EXPECT_EQ(inj.reconfigure("stuck", {"knee_joint/position"}, 1.0, 1.0),
+            "~channels: no joint 'knee_joint' in the joint_states received (rootz, thigh_joint)");
+  EXPECT_EQ(inj.reconfigure("bias", {"thigh_joint/angle"}, 1.0, 1.0),
+            "~channels: 'thigh_joint/angle' is not <joint>/position or <joint>/velocity");
+  EXPECT_EQ(inj.reconfigure("delay", {"all"}, 1.5, 1.0), "~magnitude of a delay is a whole number of messages >= 1");
+  EXPECT_EQ(inj.reconfigure("glitch", {"all"}, 1.0, 1.0),
+            "~kind 'glitch': expected none, random, noise, bias, stuck, dropout, spike or delay");
+  EXPECT_EQ(inj.reconfigure("bias", {"all"}, 1.0, 2.0), "~rate must be in [0, 1]");
+  EXPECT_EQ(inj.params().kind, "stuck");
+  EXPECT_EQ(inj.params().channels, std::vector<std::string>{"thigh_joint/position"});
+  EXPECT_EQ(rcfd_ros::split_channels(" a/position, b/velocity ,,"),
+            (std::vector<std::string>{"a/position", "b/velocity"}));
+  EXPECT_EQ(rcfd_ros::join_channels({"a/position", "b/velocity"}), "a/position,b/velocity");
+}
+
 // ~schedule messages: the window counts messages since the first, whatever their stamps say; a
 // republished state (the same stamp again) is not a new message
 TEST(FaultLogic, AMessageScheduleCountsMessagesNotTime) {

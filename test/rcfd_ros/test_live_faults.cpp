@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -43,8 +44,29 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
       std::filesystem::remove(b);
     }
   } cleanup{on_path, off_path};
-  // each monitor writes its summary at once (a rename), after its last episode
+  // both simulators start paused; each runs once its monitor is connected to every topic it scores
+  // (a monitor that connected late under load scored too few states), as its publishers see it
   std::mutex none;  // the files are written by other processes: nothing to lock here
+  for (const std::string ns : {"/on", "/off"}) {
+    const std::vector<std::pair<std::string, std::string>> links = {{ns + "/sim", ns + "/rcfd/episode"},
+                                                                    {ns + "/sim", ns + "/joint_states_raw"},
+                                                                    {ns + "/injector", ns + "/rcfd/faults"},
+                                                                    {ns + "/policy", ns + "/rcfd/diagnosis"}};
+    std::string missing;
+    ASSERT_TRUE(rcfd_test::waited_for(
+        none, ns + "/monitor connected to its publishers",
+        [&] {
+          missing.clear();
+          for (const auto& [node, topic] : links) {
+            const auto subs = rcfd_test::served_subscribers(node, topic);
+            if (std::find(subs.begin(), subs.end(), ns + "/monitor") == subs.end()) missing += " " + topic;
+          }
+          return missing.empty();
+        },
+        [&] { return "not yet on" + missing; }, 120.0));
+  }
+  for (const std::string ns : {"/on", "/off"}) ASSERT_TRUE(rcfd_test::pause_sim(false, ns + "/sim")) << ns << "/sim";
+  // each monitor writes its summary at once (a rename), after its last episode
   auto written = [&] {
     return on_path + (std::filesystem::exists(on_path) ? " written, " : " not written, ") + off_path +
            (std::filesystem::exists(off_path) ? " written" : " not written");
@@ -54,9 +76,10 @@ TEST(LiveFaults, DetectionAboveTheBoundAndRepairBringsTheStateCloserToTheTruth) 
       [&] { return std::filesystem::exists(on_path) && std::filesystem::exists(off_path); }, written, 300.0));
   const auto on = read_json(on_path), off = read_json(off_path);
   const auto& c = on["detection"]["channel"];
-  ROS_INFO("repair on: return %.1f, channel P %.3f R %.3f F1 %.3f; repair off: return %.1f",
-           on["mean_return"].get<double>(), c["precision"].get<double>(), c["recall"].get<double>(),
-           c["f1"].get<double>(), off["mean_return"].get<double>());
+  ROS_INFO("repair on: return %.1f, %llu states scored, channel P %.3f R %.3f F1 %.3f; repair off: return %.1f",
+           on["mean_return"].get<double>(), static_cast<unsigned long long>(on["scored_states"].get<uint64_t>()),
+           c["precision"].get<double>(), c["recall"].get<double>(), c["f1"].get<double>(),
+           off["mean_return"].get<double>());
   ASSERT_GT(on["scored_states"].get<uint64_t>(), 500u) << "too few diagnoses matched to faults";
   EXPECT_GT(c["tp"].get<uint64_t>() + c["fn"].get<uint64_t>(), 0u) << "the injector corrupted nothing";
   EXPECT_GT(c["f1"].get<double>(), min_f1);

@@ -115,6 +115,7 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
     for (const auto& p : plan) c.push_back(p.child);
     return c;
   }};
+  std::vector<double> bare_seconds;
   plan = {
       {spawn(RCFD_SIM_NODE, "sig_sim", {"_robot:=hopper", "_mode:=realtime", "_seed:=2", "joint_states:=sig/raw"}),
        SIGINT},
@@ -128,15 +129,19 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
       {spawn(RCFD_RECORDER_NODE, "sig_recorder", {"_robot:=hopper", "_output:=" + bag, "joint_states:=sig/raw"}),
        SIGTERM},
   };
-  // the baseline: a bare roscpp node (four subscriptions, no work) beside them, whose exit after
-  // SIGINT shows what the machine's load and the master cost any node at this moment
-  Child bare = spawn(RCFD_BARE_NODE, "sig_bare", {"listen", "joint_states:=sig/raw"});
-  const Reaper bare_reaper{[&] { return std::vector<Child>{bare}; }};
+  // the baseline: per node a bare roscpp node (four subscriptions, no work) stopped with SIGINT at
+  // the same moment, whose exit shows what the machine's load and the master cost any node then
+  std::vector<Child> bare;
+  bare_seconds.assign(plan.size(), -1);
+  for (size_t i = 0; i < plan.size(); ++i)
+    bare.push_back(spawn(RCFD_BARE_NODE, "sig_bare" + std::to_string(i), {"listen", "joint_states:=sig/raw"}));
+  const Reaper bare_reaper{[&] { return bare; }};
   for (const auto& p : plan)
     ASSERT_TRUE(wait_for([&] { return registered(p.child.name); }, std::chrono::seconds(60)))
         << p.child.name << " never registered with the master";
-  ASSERT_TRUE(wait_for([&] { return registered("sig_bare", true); }, std::chrono::seconds(60)))
-      << "the bare roscpp node never registered with the master";
+  for (const auto& b : bare)
+    ASSERT_TRUE(wait_for([&] { return registered(b.name, true); }, std::chrono::seconds(60)))
+        << "the bare roscpp node " << b.name << " never registered with the master";
 
   // the chain runs: states reach the policy's input, commands come back
   ros::NodeHandle nh;
@@ -148,16 +153,8 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
   ASSERT_TRUE(wait_for([&] { return states.load() >= 200; }, std::chrono::seconds(60)))
       << "waited for 200 states on sig/states, saw " << states.load();
 
-  int bare_status = 0;
-  const double bare_s = stop_and_time(bare.pid, SIGINT, bare_status, std::chrono::seconds(11));
-  bare.pid = -1;
-  ASSERT_GE(bare_s, 0) << "the bare roscpp node still ran 11 s after SIGINT";
-  std::printf("[signals] a bare roscpp node exited %.3f s after SIGINT\n", bare_s);
-  // the goal is a second; on a machine so loaded that the bare node itself takes long, three times
-  // what it took (0.2-0.3 s measured on an idle machine, up to 0.8 s beside a two-job sweep and
-  // the test suite; one recorder exit took 1.6 s there)
-  const double bound = std::max(1.0, 3.0 * bare_s);
-  for (auto& p : plan) {
+  for (size_t i = 0; i < plan.size(); ++i) {
+    auto& p = plan[i];
     int early = 0;
     if (::waitpid(p.child.pid, &early, WNOHANG) == p.child.pid) {
       p.child.pid = -1;
@@ -165,19 +162,31 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
                     << (WIFEXITED(early) ? WEXITSTATUS(early) : WTERMSIG(early));
       continue;
     }
-    int status = 0;
-    // up to 11 s, to tell a slow exit from a hang in the failure
+    // the node and its bare twin signalled together, each timed until it exits (up to 11 s, to
+    // tell a slow exit from a hang in the failure)
+    int status = 0, bare_status = 0;
+    std::thread twin([&] {
+      const double b = stop_and_time(bare[i].pid, SIGINT, bare_status, std::chrono::seconds(11));
+      bare[i].pid = -1;
+      bare_seconds[i] = b;
+    });
     const double s = stop_and_time(p.child.pid, p.signal, status, std::chrono::seconds(11));
+    twin.join();
     p.child.pid = -1;
+    const double bare_s = bare_seconds[i];
     if (s < 0) {
       ADD_FAILURE() << p.child.name << " still running 11 s after " << (p.signal == SIGINT ? "SIGINT" : "SIGTERM");
       continue;
     }
-    std::printf("[signals] %s exited %.3f s after %s\n", p.child.name.c_str(), s,
-                p.signal == SIGINT ? "SIGINT" : "SIGTERM");
+    ASSERT_GE(bare_s, 0) << "the bare roscpp node still ran 11 s after SIGINT";
+    std::printf("[signals] %s exited %.3f s after %s, a bare roscpp node beside it %.3f s after SIGINT\n",
+                p.child.name.c_str(), s, p.signal == SIGINT ? "SIGINT" : "SIGTERM", bare_s);
+    // the goal is a second; on a machine so loaded that the bare node itself takes long, three
+    // times what it took (0.1-0.3 s measured on an idle machine)
+    const double bound = std::max(1.0, 3.0 * bare_s);
     EXPECT_LE(s, bound) << p.child.name << " took " << s << " s to exit after "
-                        << (p.signal == SIGINT ? "SIGINT" : "SIGTERM") << "; the bare roscpp node took " << bare_s
-                        << " s";
+                        << (p.signal == SIGINT ? "SIGINT" : "SIGTERM") << "; the bare roscpp node beside it took "
+                        << bare_s << " s";
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
         << p.child.name << " ended with " << (WIFEXITED(status) ? "status " : "signal ")
         << (WIFEXITED(status) ? WEXITSTATUS(status) : WTERMSIG(status));

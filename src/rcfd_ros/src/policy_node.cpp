@@ -68,6 +68,10 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   started_ = last_valid_ = ros::WallTime::now();
   watchdog_ =
       nh_.createWallTimer(ros::WallDuration(std::min(0.1, p_.input_timeout / 2)), &PolicyNode::on_watchdog, this);
+  // live parameters: the server starts from the values loaded above (it reads the same private
+  // parameters) and calls on_reconfigure once at once, which then changes nothing
+  reconfigure_ = std::make_unique<dynamic_reconfigure::Server<PolicyConfig>>(pnh_);
+  reconfigure_->setCallback([this](PolicyConfig& c, uint32_t level) { on_reconfigure(c, level); });
   ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions%s", p_.model.c_str(),
            m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size(),
            rcfd_ && !p_.repair ? ", repair off (diagnosis only)" : "");
@@ -255,6 +259,67 @@ void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
   diag_.update();
 }
 
+void PolicyNode::on_reconfigure(PolicyConfig& c, uint32_t) {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<std::string> applied, refused;
+  const auto& m = policy_->meta();
+  const std::string no_repair = "the " + m.algo + " bundle does not diagnose or repair (an RCFD bundle does)";
+  if (!rcfd_ && c.repair != p_.repair) refused.push_back("repair: " + no_repair);
+  if (!rcfd_ && c.stuck_after != p_.stuck_after) refused.push_back("stuck_after: " + no_repair);
+  if (!rcfd_ && c.latch_offsets != p_.latch_offsets) refused.push_back("latch_offsets: " + no_repair);
+  if (!rcfd_ && c.max_repaired != p_.max_repaired) refused.push_back("max_repaired: " + no_repair);
+  if (rcfd_ && c.max_repaired != p_.max_repaired && c.max_repaired > static_cast<int>(m.obs_names.size()))
+    refused.push_back("max_repaired " + std::to_string(c.max_repaired) + ": the model has " +
+                      std::to_string(m.obs_names.size()) + " observation channels");
+  if (!refused.empty()) {  // all or nothing: the values in force stay
+    c.repair = p_.repair;
+    c.max_repaired = p_.max_repaired;
+    c.stuck_after = p_.stuck_after;
+    c.latch_offsets = p_.latch_offsets;
+    c.input_timeout = p_.input_timeout;
+    std::string why;
+    for (const auto& r : refused) why += (why.empty() ? "" : "; ") + r;
+    last_reconfiguration_ = "refused: " + why;
+    ROS_WARN("policy_node: reconfiguration refused: %s", why.c_str());
+    diag_.force_update();
+    return;
+  }
+  auto note = [&applied](const std::string& name, const std::string& from, const std::string& to) {
+    applied.push_back(name + " " + from + " -> " + to);
+  };
+  auto b = [](bool v) { return std::string(v ? "true" : "false"); };
+  if (c.repair != p_.repair) {
+    note("repair", b(p_.repair), b(c.repair));
+    p_.repair = c.repair;
+    policy_->set_repair(p_.repair);
+  }
+  if (c.max_repaired != p_.max_repaired) {
+    note("max_repaired", std::to_string(p_.max_repaired), std::to_string(c.max_repaired));
+    p_.max_repaired = c.max_repaired;
+  }
+  if (c.stuck_after != p_.stuck_after) {
+    note("stuck_after", std::to_string(p_.stuck_after), std::to_string(c.stuck_after));
+    p_.stuck_after = c.stuck_after;
+    policy_->set_stuck_after(p_.stuck_after);
+  }
+  if (c.latch_offsets != p_.latch_offsets) {
+    note("latch_offsets", b(p_.latch_offsets), b(c.latch_offsets));
+    p_.latch_offsets = c.latch_offsets;
+    policy_->set_latch_offsets(p_.latch_offsets);
+  }
+  if (c.input_timeout != p_.input_timeout) {
+    note("input_timeout", std::to_string(p_.input_timeout), std::to_string(c.input_timeout));
+    p_.input_timeout = c.input_timeout;
+    watchdog_.setPeriod(ros::WallDuration(std::min(0.1, p_.input_timeout / 2)));
+  }
+  if (applied.empty()) return;  // the first call (the values loaded) or nothing new
+  std::string what;
+  for (const auto& a : applied) what += (what.empty() ? "" : ", ") + a;
+  last_reconfiguration_ = "applied: " + what;
+  ROS_INFO("policy_node: reconfigured: %s", what.c_str());
+  diag_.force_update();
+}
+
 void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   const double wall = (ros::WallTime::now() - started_).toSec();
   if (acted_ == 0)
@@ -268,6 +333,12 @@ void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   else
     stat.summary(diagnostic_msgs::DiagnosticStatus::OK, "acting");
   stat.add("model", p_.model);
+  stat.add("repair", p_.repair ? "true" : "false");
+  stat.add("max repaired", p_.max_repaired);
+  stat.add("stuck after", p_.stuck_after);
+  stat.add("latch offsets", p_.latch_offsets ? "true" : "false");
+  stat.add("input timeout (s)", p_.input_timeout);
+  stat.add("last reconfiguration", last_reconfiguration_);
   stat.add("input rate (Hz)", wall > 0 ? received_ / wall : 0.0);
   stat.add("stamp age (s)", last_age_);
   stat.add("actions", acted_);

@@ -25,6 +25,7 @@ SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
   pnh.param("real_time_factor", p.real_time_factor, p.real_time_factor);
   if (!(p.real_time_factor > 0)) throw std::invalid_argument("~real_time_factor must be > 0");
   pnh.param("republish_period", p.republish_period, p.republish_period);
+  pnh.param("start_paused", p.start_paused, p.start_paused);
   if (!ros::param::has("/use_sim_time"))
     throw std::invalid_argument(
         "/use_sim_time must be set explicitly (true: sim_node drives /clock; false: wall time)");
@@ -63,7 +64,12 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   sim_time_ = ros::Time(1.0);
   started_ = ros::WallTime::now();
   seeds_.seed(p_.seed);
+  paused_ = p_.start_paused;
   new_episode(seeds_.next());
+  // live parameters: the server starts from the value loaded and calls on_reconfigure once,
+  // which changes nothing
+  reconfigure_ = std::make_unique<dynamic_reconfigure::Server<SimConfig>>(pnh_);
+  reconfigure_->setCallback([this](SimConfig& c, uint32_t level) { on_reconfigure(c, level); });
   ROS_INFO("sim_node: %s, %s mode, seed %llu, dt %.3f s, use_sim_time %s", env_->name().c_str(), p_.mode.c_str(),
            static_cast<unsigned long long>(p_.seed), env_->dt(), p_.use_sim_time ? "true" : "false");
 }
@@ -73,10 +79,10 @@ void SimNode::start() {
     // simulated time follows the wall clock: a timer that fires late (a loaded machine) steps
     // every control period that is due, up to kMaxCatchUp at once; beyond that the simulator
     // falls behind and counts the periods it skipped
-    const double period = env_->dt() / p_.real_time_factor;
+    rt_period_ = env_->dt() / p_.real_time_factor;
     rt_base_ = ros::WallTime::now();
     rt_steps_ = 0;
-    timer_ = nh_.createWallTimer(ros::WallDuration(period), [this, period](const ros::WallTimerEvent&) {
+    timer_ = nh_.createWallTimer(ros::WallDuration(rt_period_), [this](const ros::WallTimerEvent&) {
       std::lock_guard<std::mutex> lock(mu_);
       const ros::WallTime now = ros::WallTime::now();
       if (paused_) {  // paused time is not owed
@@ -84,7 +90,7 @@ void SimNode::start() {
         rt_steps_ = 0;
         return;
       }
-      const auto due = static_cast<uint64_t>(std::floor((now - rt_base_).toSec() / period));
+      const auto due = static_cast<uint64_t>(std::floor((now - rt_base_).toSec() / rt_period_));
       if (due <= rt_steps_) return;
       uint64_t todo = due - rt_steps_;
       if (todo > kMaxCatchUp) {
@@ -252,6 +258,28 @@ bool SimNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Respo
   return true;
 }
 
+void SimNode::on_reconfigure(SimConfig& c, uint32_t) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (c.real_time_factor == p_.real_time_factor) return;  // the first call (the value loaded) or nothing new
+  if (p_.mode != "realtime") {
+    last_reconfiguration_ = "refused: real_time_factor applies in realtime mode; this sim_node runs in " + p_.mode +
+                            " mode (a step per command)";
+    c.real_time_factor = p_.real_time_factor;
+    ROS_WARN("sim_node: reconfiguration %s", last_reconfiguration_.c_str());
+  } else {
+    last_reconfiguration_ = "applied: real_time_factor " + std::to_string(p_.real_time_factor) + " -> " +
+                            std::to_string(c.real_time_factor);
+    p_.real_time_factor = c.real_time_factor;
+    // the new rate from now on: no periods owed from before the change
+    rt_period_ = env_->dt() / p_.real_time_factor;
+    rt_base_ = ros::WallTime::now();
+    rt_steps_ = 0;
+    if (timer_.isValid()) timer_.setPeriod(ros::WallDuration(rt_period_));
+    ROS_INFO("sim_node: reconfigured: %s", last_reconfiguration_.c_str() + 9);
+  }
+  diag_.force_update();
+}
+
 void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   const double wall = (ros::WallTime::now() - started_).toSec();
   const double rtf = wall > 0 ? steps_total_ * env_->dt() / wall : 0;
@@ -261,6 +289,8 @@ void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("robot", env_->name());
   stat.add("mode", p_.mode);
   stat.add("real-time factor", rtf);
+  if (p_.mode == "realtime") stat.add("real-time factor set", p_.real_time_factor);
+  stat.add("last reconfiguration", last_reconfiguration_);
   stat.add("command rate (Hz)", wall > 0 ? commands_ / wall : 0.0);
   stat.add("rejected commands", rejected_);
   stat.add("late or missing commands", late_);

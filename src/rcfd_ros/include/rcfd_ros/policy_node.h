@@ -17,13 +17,19 @@
 // same command again. A state stamped before the last one while the clock itself went back (a
 // restarted sim_node's /clock, a log played again) starts a new time base and a new window
 // instead of being dropped as out of order, so serving resumes after a restart of the simulator.
+// Live parameters (dynamic_reconfigure, cfg/Policy.cfg): ~repair, ~max_repaired, ~stuck_after,
+// ~latch_offsets, ~input_timeout take effect at the next JointState; a value the node cannot use
+// (repair settings for a bundle that does not repair, more repaired channels than the model has)
+// is refused with a reason, logged and shown in /diagnostics with the values in force.
 #pragma once
 
 #include <diagnostic_updater/diagnostic_updater.h>
+#include <dynamic_reconfigure/server.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_core/serving/policy.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_ros/PolicyConfig.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
@@ -68,6 +74,7 @@ class PolicyNode {
   void flag_bad_input(const std::string& kind, const std::string& why);
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);
   void on_watchdog(const ros::WallTimerEvent&);
+  void on_reconfigure(PolicyConfig& c, uint32_t level);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
   /// acts on obs_ through rcfd::serve_command and publishes its command (or the safe one)
   void act_on(const sensor_msgs::JointState& msg, std::chrono::steady_clock::time_point t0);
@@ -99,6 +106,9 @@ class PolicyNode {
   uint64_t received_ = 0, rejected_ = 0, stale_ = 0, safe_ = 0, acted_ = 0, fallbacks_ = 0;
   double last_compute_us_ = 0, max_compute_us_ = 0;
   std::string last_problem_;
+  std::string last_reconfiguration_ = "none";
+  // last: destroyed first, so no reconfiguration runs while the members it changes go
+  std::unique_ptr<dynamic_reconfigure::Server<PolicyConfig>> reconfigure_;
 };
 
 }  // namespace rcfd_ros

@@ -10,12 +10,16 @@
 // rcfd/command (std_msgs/Float64MultiArray, one value per actuator, ros_control JointGroupEffortController layout).
 // Services ~reset (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the
 // command, step: as fast as the policy answers, deterministic) and realtime (step at the control rate times the
-// real-time factor, holding the last command and counting late or missing ones).
+// real-time factor, holding the last command and counting late or missing ones). Live parameter
+// (dynamic_reconfigure, cfg/Sim.cfg): ~real_time_factor in realtime mode, from the next control
+// period on; a change in lockstep mode is refused with a reason.
 #pragma once
 
 #include <diagnostic_updater/diagnostic_updater.h>
+#include <dynamic_reconfigure/server.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Reset.h>
+#include <rcfd_ros/SimConfig.h>
 #include <ros/ros.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
@@ -35,6 +39,7 @@ struct SimParams {
   std::string mode = "lockstep";  // lockstep | realtime
   double real_time_factor = 1.0;  // realtime: simulated seconds per wall second
   double republish_period = 0.5;  // lockstep: wall seconds before the state is sent again unanswered
+  bool start_paused = false;      // as after ~pause true: nothing steps until ~pause false
   bool use_sim_time = false;      // from /use_sim_time, which must be set explicitly
   /// reads ~ parameters and /use_sim_time; throws std::invalid_argument naming the bad one
   static SimParams load(ros::NodeHandle& pnh, ros::NodeHandle& nh);
@@ -58,6 +63,7 @@ class SimNode {
   void publish_state(bool fresh = true);
   void new_episode(uint64_t seed);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
+  void on_reconfigure(SimConfig& c, uint32_t level);
 
   ros::NodeHandle nh_, pnh_;
   SimParams p_;
@@ -88,8 +94,12 @@ class SimNode {
   void realtime_period();
   static constexpr uint64_t kMaxCatchUp = 25;
   ros::WallTime rt_base_;
+  double rt_period_ = 0;  // wall seconds per control period: dt / real_time_factor
   uint64_t rt_steps_ = 0, skipped_ = 0;
   ros::WallTime last_publish_, started_;
+  std::string last_reconfiguration_ = "none";
+  // last: destroyed first, so no reconfiguration runs while the members it changes go
+  std::unique_ptr<dynamic_reconfigure::Server<SimConfig>> reconfigure_;
 };
 
 }  // namespace rcfd_ros
