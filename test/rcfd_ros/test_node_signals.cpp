@@ -115,7 +115,6 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
     for (const auto& p : plan) c.push_back(p.child);
     return c;
   }};
-  std::vector<double> bare_seconds;
   plan = {
       {spawn(RCFD_SIM_NODE, "sig_sim", {"_robot:=hopper", "_mode:=realtime", "_seed:=2", "joint_states:=sig/raw"}),
        SIGINT},
@@ -132,7 +131,6 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
   // the baseline: per node a bare roscpp node (four subscriptions, no work) stopped with SIGINT at
   // the same moment, whose exit shows what the machine's load and the master cost any node then
   std::vector<Child> bare;
-  bare_seconds.assign(plan.size(), -1);
   for (size_t i = 0; i < plan.size(); ++i)
     bare.push_back(spawn(RCFD_BARE_NODE, "sig_bare" + std::to_string(i), {"listen", "joint_states:=sig/raw"}));
   const Reaper bare_reaper{[&] { return bare; }};
@@ -165,15 +163,12 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
     // the node and its bare twin signalled together, each timed until it exits (up to 11 s, to
     // tell a slow exit from a hang in the failure)
     int status = 0, bare_status = 0;
-    std::thread twin([&] {
-      const double b = stop_and_time(bare[i].pid, SIGINT, bare_status, std::chrono::seconds(11));
-      bare[i].pid = -1;
-      bare_seconds[i] = b;
-    });
+    double bare_s = -1;
+    std::thread twin([&] { bare_s = stop_and_time(bare[i].pid, SIGINT, bare_status, std::chrono::seconds(11)); });
     const double s = stop_and_time(p.child.pid, p.signal, status, std::chrono::seconds(11));
     twin.join();
     p.child.pid = -1;
-    const double bare_s = bare_seconds[i];
+    bare[i].pid = -1;
     if (s < 0) {
       ADD_FAILURE() << p.child.name << " still running 11 s after " << (p.signal == SIGINT ? "SIGINT" : "SIGTERM");
       continue;

@@ -98,6 +98,7 @@ void FaultInjector::resolve(const sensor_msgs::JointState& js) {
     targets_.push_back(t);
   }
   held_.assign(targets_.size(), 0.0);
+  joints_ = js.name;  // what a live change of ~channels is checked against
   resolved_ = true;
 }
 
@@ -139,7 +140,6 @@ std::string FaultInjector::reconfigure(const std::string& kind, const std::vecto
 
 rcfd_msgs::Fault FaultInjector::apply(sensor_msgs::JointState& js) {
   if (!resolved_) resolve(js);
-  if (joints_ != js.name) joints_ = js.name;
   const double t = js.header.stamp.toSec();
   if (!have_t0_) {
     t0_ = t;

@@ -90,7 +90,7 @@ class FaultInjector {
   double t0_ = 0;
   uint64_t messages_ = 0;  // messages since the first (distinct stamps)
   uint64_t corrupted_messages_ = 0;
-  std::vector<std::string> joints_;  // the joint names of the last message
+  std::vector<std::string> joints_;  // the joint names of the message the targets were resolved on
   ros::Time last_stamp_;
   std::vector<double> held_;
   std::deque<sensor_msgs::JointState> history_;
