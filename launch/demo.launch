@@ -5,6 +5,7 @@
        defaults it starts at once on the shipped pretrained Hopper bundle:
          roslaunch launch/demo.launch                 (repair on)
          roslaunch launch/demo.launch repair:=false   (the same faults, repair off)
+         roslaunch launch/demo.launch rviz:=true      (the robot in rviz, in real time)
        It ends after `episodes` episodes. -->
   <arg name="model" default="$(dirname)/../bags/hopper-rcfd.rcfd" doc="RCFD bundle (default: the shipped pretrained Hopper bundle, see bags/README.md)"/>
   <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah (must match the model)"/>
@@ -21,13 +22,16 @@
   <arg name="stuck_after" default="3" doc="a channel repeating its value bit for bit over this many messages is stuck (0: off)"/>
   <arg name="latch_offsets" default="false" doc="latch persistent offsets (biased sensors; see docs/ros.md)"/>
   <arg name="max_repaired" default="11" doc="more channels flagged at once gives the safe command (11 = never for Hopper: the random attack hits every channel, as rcfd eval --obs-noise does)"/>
+  <arg name="rviz" default="false" doc="true: the robot in rviz with its diagnosis markers and repaired ghost (launch/view.launch)"/>
+  <arg name="mode" default="$(eval 'realtime' if rviz else 'lockstep')" doc="sim_node mode: lockstep (as fast as the policy answers) or realtime (at the robot's control rate; the default with rviz)"/>
   <arg name="output" default="" doc="JSON summary file written at the end (empty: none)"/>
   <arg name="label" default="$(eval 'repair on' if repair else 'repair off')" doc="label of the monitor's lines"/>
   <include file="$(dirname)/serve.launch">
     <arg name="model" value="$(arg model)"/>
     <arg name="robot" value="$(arg robot)"/>
     <arg name="seed" value="$(arg seed)"/>
-    <arg name="mode" value="lockstep"/>
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="rviz" value="$(arg rviz)"/>
     <arg name="max_repaired" value="$(arg max_repaired)"/>
     <arg name="repair" value="$(arg repair)"/>
     <arg name="fault" value="$(arg fault)"/>

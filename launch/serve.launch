@@ -18,6 +18,8 @@
   <arg name="fault_duration" default="0" doc="s the fault lasts (0 = forever)"/>
   <arg name="fault_period" default="0" doc="s between fault windows (0 = one window)"/>
   <arg name="fault_seed" default="0" doc="seed of the injector"/>
+  <arg name="rviz" default="false" doc="true: the robot in rviz with the diagnosis on it (launch/view.launch)"/>
+  <arg name="tf" default="true" doc="robot_description and /tf (robot_state_publisher)"/>
   <group if="$(eval fault != 'none')">
     <remap from="joint_states" to="joint_states_raw"/>
     <include file="$(dirname)/sim.launch">
@@ -25,6 +27,7 @@
       <arg name="seed" value="$(arg seed)"/>
       <arg name="mode" value="$(arg mode)"/>
       <arg name="use_sim_time" value="$(arg use_sim_time)"/>
+      <arg name="tf" value="$(eval tf or rviz)"/>
     </include>
   </group>
   <node if="$(eval fault != 'none')" pkg="rcfd_ros" type="fault_injector_node" name="injector" output="screen" required="true">
@@ -44,6 +47,7 @@
     <arg name="seed" value="$(arg seed)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="use_sim_time" value="$(arg use_sim_time)"/>
+    <arg name="tf" value="$(eval tf or rviz)"/>
   </include>
   <node pkg="rcfd_ros" type="policy_node" name="policy" output="screen" required="true">
     <param name="model" value="$(arg model)"/>
@@ -53,4 +57,8 @@
     <param name="stuck_after" value="$(arg stuck_after)"/>
     <param name="latch_offsets" value="$(arg latch_offsets)"/>
   </node>
+  <include if="$(arg rviz)" file="$(dirname)/view.launch">
+    <arg name="robot" value="$(arg robot)"/>
+    <arg name="truth" value="$(eval 'joint_states_raw' if fault != 'none' else 'joint_states')"/>
+  </include>
 </launch>

@@ -1,15 +1,21 @@
 <launch>
-  <!-- The MuJoCo robot on ROS topics: joint_states, rcfd/transitions, rcfd/episode, /clock. -->
+  <!-- The MuJoCo robot on ROS topics: joint_states, rcfd/transitions, rcfd/episode, /clock; with
+       tf (the default) also robot_description (config/urdf/<robot>.urdf, from `rcfd urdf`) and /tf:
+       odom -> torso from sim_node, the links below it from robot_state_publisher. -->
   <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah"/>
   <arg name="seed" default="0" doc="seed of the episode reset seeds, drawn as rcfd eval --seed draws them (the same episodes)"/>
   <arg name="mode" default="lockstep" doc="lockstep: step on each command (deterministic); realtime: step at the control rate"/>
   <arg name="real_time_factor" default="1.0" doc="realtime mode: simulated seconds per wall second"/>
   <arg name="use_sim_time" default="true" doc="true: sim_node publishes /clock and all stamps are simulated time"/>
+  <arg name="tf" default="true" doc="robot_description and /tf (robot_state_publisher) for rviz"/>
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
+  <param if="$(arg tf)" name="robot_description" textfile="$(dirname)/../config/urdf/$(arg robot).urdf"/>
+  <node if="$(arg tf)" pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"/>
   <node pkg="rcfd_ros" type="sim_node" name="sim" output="screen" required="true">
     <param name="robot" value="$(arg robot)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
+    <param name="publish_tf" value="$(arg tf)"/>
   </node>
 </launch>

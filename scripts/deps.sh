@@ -9,6 +9,7 @@ pkgs=(
   libdiagnostic-updater-dev libdiagnostic-msgs-dev python3-diagnostic-msgs libstd-srvs-dev libros-rosgraph-msgs-dev
   libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
+  liburdf-dev libtf2-ros-dev libvisualization-msgs-dev libgeometry-msgs-dev ros-robot-state-publisher
   libbz2-dev libroslz4-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest clang-format

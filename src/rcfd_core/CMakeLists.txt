@@ -48,6 +48,7 @@ add_library(rcfd_core
   # env: the MuJoCo robots and the evaluation loop
   src/env/env.cpp
   src/env/eval.cpp
+  src/env/urdf.cpp
   # algorithms: offline and online RL
   src/algorithms/iql.cpp
   src/algorithms/offline.cpp

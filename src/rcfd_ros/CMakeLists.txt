@@ -1,29 +1,31 @@
 cmake_minimum_required(VERSION 3.16)
 project(rcfd_ros CXX)
 
-find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib dynamic_reconfigure)
+find_package(catkin REQUIRED COMPONENTS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib dynamic_reconfigure tf2_ros urdf visualization_msgs geometry_msgs)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(BZip2 REQUIRED)
+find_package(mujoco 2.2 REQUIRED)
 find_library(ROSLZ4_LIBRARY roslz4 REQUIRED)
 
 # the nodes' live parameters (dynamic_reconfigure): rcfd_ros/<Name>Config.h in the devel space
 generate_dynamic_reconfigure_options(cfg/Policy.cfg cfg/FaultInjector.cfg cfg/Sim.cfg)
 
-catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib dynamic_reconfigure)
+catkin_package(CATKIN_DEPENDS rcfd_core rcfd_msgs roscpp rosbag std_msgs std_srvs sensor_msgs rosgraph_msgs diagnostic_updater nodelet pluginlib dynamic_reconfigure tf2_ros urdf visualization_msgs geometry_msgs)
 
 set(RCFD_WORKSPACE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 get_filename_component(RCFD_WORKSPACE_DIR ${RCFD_WORKSPACE_DIR} ABSOLUTE)
 
 # nodes: a thin class per node (rcfd_nodes), a few-line main each (src/<node>_main.cpp); the
 # JointState mapping (joint_state_map.cpp) is in rcfd_ros_io, shared with the bag tools
-add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp src/fault_injector.cpp src/episode_monitor.cpp)
+add_library(rcfd_nodes src/sim_node.cpp src/policy_node.cpp src/fault_injector.cpp src/episode_monitor.cpp
+  src/diagnosis_markers.cpp)
 target_include_directories(rcfd_nodes PUBLIC include ${CATKIN_DEVEL_PREFIX}/${CATKIN_GLOBAL_INCLUDE_DESTINATION} ${catkin_INCLUDE_DIRS})
-target_link_libraries(rcfd_nodes rcfd_ros_io ${catkin_LIBRARIES} nlohmann_json::nlohmann_json)
+target_link_libraries(rcfd_nodes rcfd_ros_io ${catkin_LIBRARIES} nlohmann_json::nlohmann_json mujoco::mujoco)
 add_dependencies(rcfd_nodes ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 rcfd_apply_flags(rcfd_nodes)
-foreach(node sim_node policy_node fault_injector_node episode_monitor)
+foreach(node sim_node policy_node fault_injector_node episode_monitor diagnosis_markers)
   add_executable(${node} src/${node}_main.cpp)
   target_link_libraries(${node} rcfd_nodes ${catkin_LIBRARIES})
   rcfd_apply_flags(${node})
@@ -39,7 +41,7 @@ target_include_directories(ros_bench PRIVATE include ${catkin_INCLUDE_DIRS})
 target_link_libraries(ros_bench rcfd_ros_io ${catkin_LIBRARIES})
 add_dependencies(ros_bench ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(ros_bench)
-install(TARGETS rcfd_nodes rcfd_nodelets sim_node policy_node fault_injector_node episode_monitor RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
+install(TARGETS rcfd_nodes rcfd_nodelets sim_node policy_node fault_injector_node episode_monitor diagnosis_markers RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # the `rcfd` command-line tool
@@ -60,7 +62,7 @@ rcfd_apply_flags(rcfd_sweep)
 find_package(rospack REQUIRED)
 add_executable(rcfd src/cli/main.cpp src/cli/common.cpp src/cli/bench.cpp src/cli/train.cpp src/cli/eval.cpp
   src/cli/collect.cpp src/cli/corrupt.cpp src/cli/inspect.cpp src/cli/import.cpp src/cli/subsample.cpp src/cli/analyze.cpp
-  src/cli/sweep.cpp src/cli/export.cpp)
+  src/cli/sweep.cpp src/cli/export.cpp src/cli/urdf.cpp)
 target_include_directories(rcfd PRIVATE include ${catkin_INCLUDE_DIRS} ${rospack_INCLUDE_DIRS})
 target_link_libraries(rcfd rcfd_ros_io rcfd_sweep ${catkin_LIBRARIES} ${rospack_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}" RCFD_ROS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
@@ -110,7 +112,7 @@ if(CATKIN_ENABLE_TESTING)
     set(RCFD_NODELET_ENV "<env name=\"LD_PRELOAD\" value=\"${RCFD_LIBASAN}\"/>")
   endif()
   # what every rostest may launch or run
-  set(RCFD_ROSTEST_DEPENDS rcfd sim_node policy_node fault_injector_node episode_monitor transition_recorder rcfd_nodelets
+  set(RCFD_ROSTEST_DEPENDS rcfd sim_node policy_node fault_injector_node episode_monitor diagnosis_markers transition_recorder rcfd_nodelets
       rcfd_test_policy rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
 
   # One entry per rostest: "<name>|<launch file in test/rcfd_ros>|<gtest source>|<roslaunch args>".
@@ -129,6 +131,8 @@ if(CATKIN_ENABLE_TESTING)
     "test_fault_injector|fault_injector.test|test_fault_injector.cpp|"
     # live reconfiguration of policy_node, fault_injector_node and sim_node (dynamic_reconfigure)
     "test_reconfigure|reconfigure.test.in|test_reconfigure.cpp|"
+    # the robot in rviz, headless: /tf of every link (truth and repaired ghost), the diagnosis markers
+    "test_view|view.test.in|test_view.cpp|"
     # every node as a process of its own: a clean exit within a second of SIGINT or SIGTERM
     "test_node_signals|node_signals.test|test_node_signals.cpp|"
     # test_serve's checks with sim_node and policy_node as nodelets in one manager
@@ -187,7 +191,8 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_node_signals PRIVATE RCFD_SIM_NODE="$<TARGET_FILE:sim_node>"
     RCFD_POLICY_NODE="$<TARGET_FILE:policy_node>" RCFD_FAULT_NODE="$<TARGET_FILE:fault_injector_node>"
     RCFD_MONITOR_NODE="$<TARGET_FILE:episode_monitor>" RCFD_RECORDER_NODE="$<TARGET_FILE:transition_recorder>"
-    RCFD_TEST_POLICY="${RCFD_TEST_POLICY}" RCFD_BARE_NODE="$<TARGET_FILE:ros_bench>")
+    RCFD_TEST_POLICY="${RCFD_TEST_POLICY}" RCFD_BARE_NODE="$<TARGET_FILE:ros_bench>"
+    RCFD_MARKERS_NODE="$<TARGET_FILE:diagnosis_markers>" RCFD_HOPPER_URDF="${RCFD_WORKSPACE_DIR}/config/urdf/hopper.urdf")
   add_dependencies(test_node_signals ros_bench)
   catkin_add_gtest(test_ros_inline_queue ${RCFD_TEST_DIR}/test_inline_queue.cpp)
   target_include_directories(test_ros_inline_queue PRIVATE include ${catkin_INCLUDE_DIRS})
@@ -207,6 +212,11 @@ if(CATKIN_ENABLE_TESTING)
                              RCFD_SLURM_SCRIPT="${RCFD_TEST_DIR}/slurm_local.sh")
   add_dependencies(test_ros_sweep_cli rcfd)
   rcfd_apply_flags(test_ros_sweep_cli)
+  # the URDFs against the MuJoCo models, and the diagnosis markers' layout on them
+  catkin_add_gtest(test_ros_urdf ${RCFD_TEST_DIR}/test_urdf.cpp)
+  target_link_libraries(test_ros_urdf rcfd_nodes ${catkin_LIBRARIES} mujoco::mujoco gtest_main)
+  target_compile_definitions(test_ros_urdf PRIVATE RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config")
+  rcfd_apply_flags(test_ros_urdf)
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
   rcfd_apply_flags(test_ros_bag_io)

@@ -20,6 +20,11 @@
   <depend>pluginlib</depend>
   <depend>dynamic_reconfigure</depend>
   <depend>rospack</depend>
+  <depend>tf2_ros</depend>
+  <depend>urdf</depend>
+  <depend>visualization_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <exec_depend>robot_state_publisher</exec_depend>
   <build_depend>cli11</build_depend>
   <build_depend>nlohmann-json-dev</build_depend>
   <test_depend>rostest</test_depend>

@@ -19,9 +19,11 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <mutex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -103,6 +105,13 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
   const std::string bag = dir + "/signals_recorder_" + std::to_string(::getpid()) + ".bag";
   const std::string summary = dir + "/signals_monitor_" + std::to_string(::getpid()) + ".json";
   std::remove(bag.c_str());
+  {  // diagnosis_markers draws on the robot's URDF
+    std::ifstream urdf(RCFD_HOPPER_URDF);
+    std::stringstream text;
+    text << urdf.rdbuf();
+    ASSERT_FALSE(text.str().empty()) << RCFD_HOPPER_URDF;
+    ros::param::set("/sig/robot_description", text.str());
+  }
   // which signal each node gets: both kinds over the set, SIGTERM for the recorder (the one that
   // must save a file on its way out)
   struct Plan {
@@ -127,6 +136,9 @@ TEST(NodeSignals, EveryNodeExitsCleanlyWithinASecondAndTheRecorderKeepsItsBag) {
        SIGINT},
       {spawn(RCFD_RECORDER_NODE, "sig_recorder", {"_robot:=hopper", "_output:=" + bag, "joint_states:=sig/raw"}),
        SIGTERM},
+      {spawn(RCFD_MARKERS_NODE, "sig_markers",
+             {"_robot:=hopper", "robot_description:=/sig/robot_description", "joint_states_truth:=sig/raw"}),
+       SIGINT},
   };
   // the baseline: per node a bare roscpp node (four subscriptions, no work) stopped with SIGINT at
   // the same moment, whose exit shows what the machine's load and the master cost any node then

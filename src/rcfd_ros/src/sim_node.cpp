@@ -1,6 +1,7 @@
 // rcfd_ros: sim_node.
 #include "rcfd_ros/sim_node.h"
 
+#include <mujoco/mujoco.h>
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/StepReward.h>
 #include <rcfd_msgs/Transition.h>
@@ -26,6 +27,10 @@ SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
   if (!(p.real_time_factor > 0)) throw std::invalid_argument("~real_time_factor must be > 0");
   pnh.param("republish_period", p.republish_period, p.republish_period);
   pnh.param("start_paused", p.start_paused, p.start_paused);
+  pnh.param("publish_tf", p.publish_tf, p.publish_tf);
+  pnh.param("odom_frame", p.odom_frame, p.odom_frame);
+  pnh.param("base_frame", p.base_frame, p.base_frame);
+  if (p.publish_tf && p.odom_frame.empty()) throw std::invalid_argument("~odom_frame must not be empty");
   if (!ros::param::has("/use_sim_time"))
     throw std::invalid_argument(
         "/use_sim_time must be set explicitly (true: sim_node drives /clock; false: wall time)");
@@ -39,6 +44,14 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   p_ = SimParams::load(pnh_, nh_);
   env_ = std::make_unique<rcfd::MujocoEnv>(p_.robot);
   map_.emplace(*env_);
+  if (p_.publish_tf) {
+    const mjModel* m = env_->model();
+    while (root_body_ < m->nbody && m->body_parentid[root_body_] != 0) ++root_body_;
+    if (p_.base_frame.empty()) p_.base_frame = mj_id2name(m, mjOBJ_BODY, root_body_);
+    if (p_.base_frame == p_.odom_frame)
+      throw std::invalid_argument("~base_frame and ~odom_frame are both '" + p_.odom_frame + "'");
+    tf_.emplace();
+  }
   // outgoing queues far deeper than a realtime catch-up burst (kMaxCatchUp states at once) and
   // than what a lockstep loop publishes in a tenth of a second: a subscriber that the machine's
   // load holds back for a moment (a recorder, a monitor) loses none of them
@@ -162,6 +175,30 @@ void SimNode::publish_state(bool fresh) {
     clock_pub_.publish(c);
   }
   last_publish_ = ros::WallTime::now();
+  if (tf_ && fresh) publish_base(stamp_);
+}
+
+geometry_msgs::TransformStamped body_transform(const mjData* d, int body, const ros::Time& stamp,
+                                               const std::string& parent_frame, const std::string& child_frame) {
+  const mjtNum* p = d->xpos + 3 * body;
+  const mjtNum* q = d->xquat + 4 * body;
+  geometry_msgs::TransformStamped t;
+  t.header.stamp = stamp;
+  t.header.frame_id = parent_frame;
+  t.child_frame_id = child_frame;
+  t.transform.translation.x = p[0];
+  t.transform.translation.y = p[1];
+  t.transform.translation.z = p[2];
+  t.transform.rotation.w = q[0];
+  t.transform.rotation.x = q[1];
+  t.transform.rotation.y = q[2];
+  t.transform.rotation.z = q[3];
+  return t;
+}
+
+void SimNode::publish_base(const ros::Time& stamp) {
+  mj_kinematics(env_->model(), env_->data());  // the poses of the state just set, not of the step's start
+  tf_->sendTransform(body_transform(env_->data(), root_body_, stamp, p_.odom_frame, p_.base_frame));
 }
 
 void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {

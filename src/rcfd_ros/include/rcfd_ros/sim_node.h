@@ -6,7 +6,9 @@
 // state is published first; in lockstep mode the answer to it is discarded and the reset state
 // follows, so every command acts on the state it was computed from. Per step the JointState of s'
 // goes out first (the policy's answer is the lockstep loop's critical path), then /clock, then the
-// transition and reward records; consumers align topics by header stamp, never by arrival order. Subscribes
+// transition and reward records; consumers align topics by header stamp, never by arrival order. Publishes
+// /tf: the floating base (~odom_frame -> the root body, e.g. odom -> torso) at every new state, for
+// robot_state_publisher's tree of the rest (docs/ros.md#the-robot-in-rviz). Subscribes
 // rcfd/command (std_msgs/Float64MultiArray, one value per actuator, ros_control JointGroupEffortController layout).
 // Services ~reset (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the
 // command, step: as fast as the policy answers, deterministic) and realtime (step at the control rate times the
@@ -17,12 +19,14 @@
 
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <dynamic_reconfigure/server.h>
+#include <geometry_msgs/TransformStamped.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_msgs/Reset.h>
 #include <rcfd_ros/SimConfig.h>
 #include <ros/ros.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
+#include <tf2_ros/transform_broadcaster.h>
 
 #include <memory>
 #include <mutex>
@@ -41,9 +45,17 @@ struct SimParams {
   double republish_period = 0.5;  // lockstep: wall seconds before the state is sent again unanswered
   bool start_paused = false;      // as after ~pause true: nothing steps until ~pause false
   bool use_sim_time = false;      // from /use_sim_time, which must be set explicitly
+  bool publish_tf = true;         // the floating base on /tf: odom_frame -> base_frame, per fresh state
+  std::string odom_frame = "odom";
+  std::string base_frame;  // empty: the name of the model's root body (the URDF's root link)
   /// reads ~ parameters and /use_sim_time; throws std::invalid_argument naming the bad one
   static SimParams load(ros::NodeHandle& pnh, ros::NodeHandle& nh);
 };
+
+/// The pose of MuJoCo body `body` (xpos, xquat of `d`: call mj_kinematics first) as the transform
+/// parent_frame -> child_frame at `stamp`.
+geometry_msgs::TransformStamped body_transform(const mjData_* d, int body, const ros::Time& stamp,
+                                               const std::string& parent_frame, const std::string& child_frame);
 
 class SimNode {
  public:
@@ -61,6 +73,8 @@ class SimNode {
   void step_once(const rcfd::VecD& action);
   /// fresh: a new state (new stamp); false: the same state again (same stamp)
   void publish_state(bool fresh = true);
+  /// odom_frame -> base_frame from MuJoCo's pose of the root body at the state stamped `stamp`
+  void publish_base(const ros::Time& stamp);
   void new_episode(uint64_t seed);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
   void on_reconfigure(SimConfig& c, uint32_t level);
@@ -71,6 +85,8 @@ class SimNode {
   std::optional<JointStateMap> map_;  // the robot's JointState
   ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_, rew_pub_;
   ros::Subscriber cmd_sub_;
+  std::optional<tf2_ros::TransformBroadcaster> tf_;
+  int root_body_ = 1;
   ros::ServiceServer reset_srv_, pause_srv_;
   ros::WallTimer timer_;
   diagnostic_updater::Updater diag_;

@@ -49,6 +49,7 @@ void add_import(CLI::App& app, Commands& commands);
 void add_eval(CLI::App& app, Commands& commands);
 void add_collect(CLI::App& app, Commands& commands);
 void add_export(CLI::App& app, Commands& commands);
+void add_urdf(CLI::App& app, Commands& commands);
 void add_sweep(CLI::App& app, Commands& commands);  // sweep plan, exec, run, submit, status, report
 
 /// Set by SIGINT/SIGTERM: long jobs finish cleanly (collect writes what it has, train checkpoints).

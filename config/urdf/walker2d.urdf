@@ -1,0 +1,291 @@
+<?xml version="1.0"?>
+<!-- generated from the MuJoCo model by `rcfd urdf`: do not edit (docs/ros.md#the-robot-in-rviz) -->
+<robot name="walker2d">
+  <material name="rgba_808080ff"><color rgba="0.5 0.5 0.5 1"/></material>
+  <link name="torso">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="3.53429174"/>
+      <inertia ixx="0.0618501054" ixy="0" ixz="0" iyy="0.0618501054" iyz="0" izz="0.00441786467"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.4"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.4"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 -0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0.2" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+  </link>
+  <link name="thigh">
+    <inertial>
+      <origin xyz="0 0 -0.225" rpy="0 0 0"/>
+      <mass value="3.92699082"/>
+      <inertia ixx="0.0842666779" ixy="0" ixz="0" iyy="0.0842666779" iyz="0" izz="0.00490873852"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.225" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.45"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.225" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.45"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 -0.45" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.45" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+  </link>
+  <link name="leg">
+    <inertial>
+      <origin xyz="0 0 -0.25" rpy="0 0 0"/>
+      <mass value="2.71433605"/>
+      <inertia ixx="0.0670441005" ixy="0" ixz="0" iyy="0.0670441005" iyz="0" izz="0.00217146884"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.25" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.5"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.25" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.5"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+    </collision>
+  </link>
+  <link name="foot">
+    <inertial>
+      <origin xyz="0.1 0 0" rpy="0 -1.570796327 0"/>
+      <mass value="2.94053072"/>
+      <inertia ixx="0.0192114674" ixy="0" ixz="0" iyy="0.0192114674" iyz="0" izz="0.0052929553"/>
+    </inertial>
+    <visual>
+      <origin xyz="0.1 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0.1 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.2 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0.2 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+  </link>
+  <link name="thigh_left">
+    <inertial>
+      <origin xyz="0 0 -0.225" rpy="0 0 0"/>
+      <mass value="3.92699082"/>
+      <inertia ixx="0.0842666779" ixy="0" ixz="0" iyy="0.0842666779" iyz="0" izz="0.00490873852"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.225" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.45"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.225" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.45"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 -0.45" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.45" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+  </link>
+  <link name="leg_left">
+    <inertial>
+      <origin xyz="0 0 -0.25" rpy="0 0 0"/>
+      <mass value="2.71433605"/>
+      <inertia ixx="0.0670441005" ixy="0" ixz="0" iyy="0.0670441005" iyz="0" izz="0.00217146884"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 -0.25" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.5"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.25" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.5"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.04"/></geometry>
+    </collision>
+  </link>
+  <link name="foot_left">
+    <inertial>
+      <origin xyz="0.1 0 0" rpy="0 -1.570796327 0"/>
+      <mass value="2.94053072"/>
+      <inertia ixx="0.0192114674" ixy="0" ixz="0" iyy="0.0192114674" iyz="0" izz="0.0052929553"/>
+    </inertial>
+    <visual>
+      <origin xyz="0.1 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0.1 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.2 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0.2 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="rgba_808080ff"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 -1.570796327 0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+  </link>
+  <joint name="thigh_joint" type="revolute">
+    <parent link="torso"/>
+    <child link="thigh"/>
+    <origin xyz="0 0 -0.2" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-2.61799" upper="0" effort="100" velocity="10"/>
+    <dynamics damping="0.1"/>
+  </joint>
+  <joint name="leg_joint" type="revolute">
+    <parent link="thigh"/>
+    <child link="leg"/>
+    <origin xyz="0 0 -0.45" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-2.61799" upper="0" effort="100" velocity="10"/>
+    <dynamics damping="0.1"/>
+  </joint>
+  <joint name="foot_joint" type="revolute">
+    <parent link="leg"/>
+    <child link="foot"/>
+    <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-0.785398" upper="0.785398" effort="100" velocity="10"/>
+    <dynamics damping="0.1"/>
+  </joint>
+  <joint name="thigh_left_joint" type="revolute">
+    <parent link="torso"/>
+    <child link="thigh_left"/>
+    <origin xyz="0 0 -0.2" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-2.61799" upper="0" effort="100" velocity="10"/>
+    <dynamics damping="0.1"/>
+  </joint>
+  <joint name="leg_left_joint" type="revolute">
+    <parent link="thigh_left"/>
+    <child link="leg_left"/>
+    <origin xyz="0 0 -0.45" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-2.61799" upper="0" effort="100" velocity="10"/>
+    <dynamics damping="0.1"/>
+  </joint>
+  <joint name="foot_left_joint" type="revolute">
+    <parent link="leg_left"/>
+    <child link="foot_left"/>
+    <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-0.785398" upper="0.785398" effort="100" velocity="10"/>
+    <dynamics damping="0.1"/>
+  </joint>
+</robot>
