@@ -10,6 +10,7 @@ pkgs=(
   libnodelet-dev libnodeletlib-dev libnodeletlib-tools pluginlib-dev
   libdynamic-reconfigure-config-init-mutex-dev python3-dynamic-reconfigure
   liburdf-dev libtf2-ros-dev libvisualization-msgs-dev libgeometry-msgs-dev ros-robot-state-publisher
+  libosmesa6-dev ffmpeg
   libbz2-dev libroslz4-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest clang-format
@@ -17,9 +18,13 @@ pkgs=(
   slurm-wlm munge
   python3-onnx python3-numpy
 )
+# the robot in rviz: the URDF reader, tf, markers and Debian's robot_state_publisher; rcfd render:
+# MuJoCo's renderer on OSMesa (headless, no GPU) and ffmpeg for the films and strips; rviz itself
+# is only for people looking (RCFD_VIEW_DEPS=1 adds it and Xvfb, for scripts/rviz_screenshot.sh)
 # rcfd sweep: GNU parallel runs grids locally, matplotlib draws the reports' plots; Slurm and munge
 # are for the test that submits a sweep to a single-node Slurm cluster started on localhost; the
 # onnx package checks and runs the models of `rcfd export --onnx` (scripts/onnx_run.py)
+if [ "${RCFD_VIEW_DEPS:-0}" = 1 ]; then pkgs+=(rviz xvfb); fi
 # the demo's t-SNE plot of c and n: RCFD_DEMO_DEPS=1 (make demo sets it)
 if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1

@@ -62,9 +62,12 @@ rcfd_apply_flags(rcfd_sweep)
 find_package(rospack REQUIRED)
 add_executable(rcfd src/cli/main.cpp src/cli/common.cpp src/cli/bench.cpp src/cli/train.cpp src/cli/eval.cpp
   src/cli/collect.cpp src/cli/corrupt.cpp src/cli/inspect.cpp src/cli/import.cpp src/cli/subsample.cpp src/cli/analyze.cpp
-  src/cli/sweep.cpp src/cli/export.cpp src/cli/urdf.cpp)
+  src/cli/sweep.cpp src/cli/export.cpp src/cli/urdf.cpp src/cli/render.cpp)
 target_include_directories(rcfd PRIVATE include ${catkin_INCLUDE_DIRS} ${rospack_INCLUDE_DIRS})
-target_link_libraries(rcfd rcfd_ros_io rcfd_sweep ${catkin_LIBRARIES} ${rospack_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json)
+# rcfd render: MuJoCo's renderer on an OSMesa context (headless, no GPU)
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+target_link_libraries(rcfd rcfd_ros_io rcfd_sweep ${catkin_LIBRARIES} ${rospack_LIBRARIES} CLI11::CLI11 nlohmann_json::nlohmann_json
+                      mujoco::mujoco ${OSMESA_LIBRARY})
 target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}" RCFD_ROS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
                            RCFD_VERSION="${rcfd_ros_VERSION}")
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS})

@@ -514,3 +514,85 @@ TEST(Cli, ExportedOnnxPoliciesActAsTheServedPolicies) {
   EXPECT_EQ(nodir.rc, 2) << nodir.out;
   fs::remove_all(dir);
 }
+
+// `rcfd render`: a strip and films of the shipped RCFD bundle, headless (OSMesa, ffmpeg). The
+// episode is `rcfd eval --episodes 1`'s (the same return for the same seed and corruption), the
+// strip is the frames side by side, the bodies of flagged channels are drawn red, and the films have
+// a frame per --every control steps.
+namespace {
+std::vector<uint8_t> rgb_pixels(const std::string& image, int& w, int& h) {
+  const Result probe =
+      run_shell("ffprobe -v error -select_streams v:0 -show_entries stream=width,height -of csv=p=0 '" + image + "'");
+  EXPECT_EQ(probe.rc, 0) << probe.out;
+  EXPECT_EQ(std::sscanf(probe.out.c_str(), "%d,%d", &w, &h), 2) << probe.out;
+  const std::string raw = image + ".rgb";
+  const Result conv =
+      run_shell("ffmpeg -loglevel error -y -i '" + image + "' -f rawvideo -pix_fmt rgb24 '" + raw + "'");
+  EXPECT_EQ(conv.rc, 0) << conv.out;
+  std::ifstream f(raw, std::ios::binary);
+  return std::vector<uint8_t>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+int video_frames(const std::string& film) {
+  const Result r = run_shell(
+      "ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames "
+      "-of csv=p=0 '" +
+      film + "'");
+  EXPECT_EQ(r.rc, 0) << r.out;
+  return std::atoi(r.out.c_str());
+}
+}  // namespace
+
+TEST(Cli, RenderMakesStripsAndFilmsOfTheEvaluatedEpisode) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("render_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string model = RCFD_SHIPPED_BUNDLE;
+  const std::string common = "--model " + model + " --env hopper --seed 42 --obs-noise 1.0 ";
+  // the strip: 5 frames of 128x96 (too small for the overlay texts), 4-pixel gaps
+  Result r = run("render " + common + "--out " + (dir / "strip.png").string() +
+                 " --steps 50 --frames 5 --width 128 --height 96 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  const auto j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_EQ(j["frames"], 5);
+  EXPECT_FALSE(fs::exists(dir / "strip.png.tmp"));
+  int w = 0, h = 0;
+  const std::vector<uint8_t> px = rgb_pixels((dir / "strip.png").string(), w, h);
+  EXPECT_EQ(w, 5 * 128 + 4 * 4);
+  EXPECT_EQ(h, 96);
+  ASSERT_EQ(px.size(), static_cast<size_t>(w * h * 3));
+  size_t red = 0, gap = 0, sky = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const uint8_t* p = &px[static_cast<size_t>((y * w + x) * 3)];
+      red += p[0] > 170 && p[1] < 90 && p[2] < 90;
+      gap += x >= 128 && x < 132 && p[0] == 255 && p[1] == 255 && p[2] == 255;
+      sky += y < 8 && p[2] > p[0] + 20;  // the sky's blue at the top of every frame
+    }
+  EXPECT_EQ(gap, static_cast<size_t>(4 * h)) << "the white gap between the first two frames";
+  EXPECT_GT(sky, static_cast<size_t>(w));
+  EXPECT_GT(j["flagged_steps"].get<int>(), 0);
+  EXPECT_GT(red, 0u) << "every observation corrupted, yet no body drawn red";
+  // the same episode as rcfd eval's
+  r = run("eval " + common + "--episodes 1 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  const auto e = nlohmann::json::parse(last_line(r.out));
+  EXPECT_DOUBLE_EQ(e["returns"][0].get<double>(), j["return"].get<double>());
+  EXPECT_EQ(e["lengths"][0].get<int>(), j["episode_length"].get<int>());
+  // films: a frame per step (.mp4), per 4 steps (.gif)
+  r = run("render " + common + "--out " + (dir / "film.mp4").string() + " --steps 20 --width 64 --height 48");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(video_frames((dir / "film.mp4").string()), 20);
+  r = run("render " + common + "--out " + (dir / "film.gif").string() + " --steps 20 --width 64 --height 48");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(video_frames((dir / "film.gif").string()), 5);
+  // mistakes
+  r = run("render " + common + "--out " + (dir / "film.avi").string());
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("film.avi: expected a .mp4 or .gif film or a .png strip"), std::string::npos) << r.out;
+  r = run("render " + common + "--out /nonexistent/dir/strip.png");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("/nonexistent/dir"), std::string::npos) << r.out;
+  r = run("render --model " + model + " --env hopper --out " + (dir / "s.png").string() + " --width 63");
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("--width/--height"), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}

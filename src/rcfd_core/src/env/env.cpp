@@ -42,6 +42,8 @@ mjModel* load_embedded(const std::string& file, const char* xml) {
 }
 }  // namespace
 
+mjModel* compile_mjcf(const std::string& file, const std::string& xml) { return load_embedded(file, xml.c_str()); }
+
 std::vector<std::string> MujocoEnv::names() { return {"hopper", "walker2d", "halfcheetah"}; }
 
 bool MujocoEnv::clips_velocity(const std::string& env) { return lower(env) != "halfcheetah"; }
@@ -72,6 +74,7 @@ MujocoEnv::MujocoEnv(const std::string& requested) {
     throw std::invalid_argument("unknown environment '" + requested + "': expected hopper, walker2d or halfcheetah");
   }
   name_ = n;
+  mjcf_ = xml;
   m_ = load_embedded(n + ".xml", xml);
   d_ = mj_makeData(m_);
   // observation: qpos[1:] then qvel[0:], named by joint

@@ -50,6 +50,7 @@ void add_eval(CLI::App& app, Commands& commands);
 void add_collect(CLI::App& app, Commands& commands);
 void add_export(CLI::App& app, Commands& commands);
 void add_urdf(CLI::App& app, Commands& commands);
+void add_render(CLI::App& app, Commands& commands);
 void add_sweep(CLI::App& app, Commands& commands);  // sweep plan, exec, run, submit, status, report
 
 /// Set by SIGINT/SIGTERM: long jobs finish cleanly (collect writes what it has, train checkpoints).

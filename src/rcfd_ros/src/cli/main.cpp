@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   Commands commands;
   for (auto add : {add_bench, add_subsample, add_corrupt, add_train, add_analyze, add_inspect, add_import, add_eval,
-                   add_collect, add_export, add_urdf, add_sweep})
+                   add_collect, add_export, add_urdf, add_render, add_sweep})
     add(app, commands);
   try {
     app.parse(argc, argv);

@@ -31,6 +31,10 @@ struct ReferenceScores {
   double random = 0, expert = 0;
 };
 
+/// Compiles MJCF text (named `file` in MuJoCo's messages); the caller owns the model
+/// (mj_deleteModel). Throws std::runtime_error with MuJoCo's error or warning.
+mjModel_* compile_mjcf(const std::string& file, const std::string& xml);
+
 class MujocoEnv {
  public:
   /// "hopper", "walker2d" or "halfcheetah" (case-insensitive; "Hopper-v2" style names accepted).
@@ -54,6 +58,8 @@ class MujocoEnv {
   VecD observation() const;
 
   const std::string& name() const { return name_; }
+  /// the MJCF text the model was compiled from (config/mjcf/<name>.xml)
+  const char* mjcf() const { return mjcf_; }
   int obs_dim() const { return static_cast<int>(obs_names_.size()); }
   int act_dim() const { return static_cast<int>(act_names_.size()); }
   /// "<joint>/position" and "<joint>/velocity", in observation order
@@ -85,6 +91,7 @@ class MujocoEnv {
   enum class Kind { kHopper, kWalker2d, kHalfCheetah } kind_;
   bool healthy() const;
   std::string name_;
+  const char* mjcf_ = nullptr;
   mjModel_* m_ = nullptr;
   mjData_* d_ = nullptr;
   int frame_skip_ = 4;
