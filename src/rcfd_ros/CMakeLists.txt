@@ -72,7 +72,7 @@ target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR
                            RCFD_VERSION="${rcfd_ros_VERSION}")
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS})
 rcfd_apply_flags(rcfd)
-install(PROGRAMS scripts/plot_tsne.py scripts/plot_sweep.py scripts/onnx_run.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
+install(PROGRAMS scripts/plot_tsne.py scripts/plot_sweep.py scripts/plot_trace.py scripts/onnx_run.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)
 
 add_executable(transition_recorder src/transition_recorder.cpp src/transition_recorder_main.cpp)
 target_include_directories(transition_recorder PRIVATE include ${catkin_INCLUDE_DIRS})

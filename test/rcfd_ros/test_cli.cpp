@@ -256,6 +256,18 @@ TEST(Cli, ShippedBundleDetectsLiveCorruptionWithFewFalseAlarms) {
   EXPECT_EQ(rows, d.at("steps").get<int>());
   EXPECT_EQ(flagged, rt.at("flagged_steps").get<int>());
   EXPECT_EQ(false_alarms, rt.at("false_alarms").get<int>());
+  // the trace's plot: detection over an episode against the truth (Debian's python3-matplotlib)
+  const std::string plot = std::string(RCFD_WORKSPACE_DIR) + "/src/rcfd_ros/scripts/plot_trace.py";
+  const fs::path png = fs::temp_directory_path() / ("rcfd_cli_trace_" + std::to_string(::getpid()) + ".png");
+  Result p = run_shell("/usr/bin/python3 " + plot + " " + trace.string() + " " + png.string() + " --episode 1");
+  ASSERT_EQ(p.rc, 0) << p.out;
+  EXPECT_NE(p.out.find("episode 1, "), std::string::npos) << p.out;
+  EXPECT_NE(p.out.find(" steps, 11 channels"), std::string::npos) << p.out;
+  EXPECT_GT(fs::file_size(png), 10000u);
+  p = run_shell("/usr/bin/python3 " + plot + " " + trace.string() + " " + png.string() + " --channels nope/position");
+  EXPECT_NE(p.rc, 0);
+  EXPECT_NE(p.out.find("has no channel nope/position"), std::string::npos) << p.out;
+  fs::remove(png);
   fs::remove(trace);
 }
 

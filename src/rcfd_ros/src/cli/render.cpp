@@ -72,8 +72,10 @@ class Renderer {
     mjr_makeContext(m_, &con_, h >= 400 ? mjFONTSCALE_150 : mjFONTSCALE_100);
     mjr_setBuffer(mjFB_OFFSCREEN, &con_);
     if (con_.currentBuffer != mjFB_OFFSCREEN) throw std::runtime_error("render: no offscreen buffer");
-    cam_.type = mjCAMERA_TRACKING;
-    cam_.trackbodyid = 1;
+    // a free camera aimed at the root body's x every frame (MuJoCo's tracking camera smooths, and
+    // lags behind a strip's far-apart frames), at a fixed height below the root's initial one
+    cam_.type = mjCAMERA_FREE;
+    look_z_ = 0.7 * env.model()->body_pos[5];
     cam_.distance = env.name() == "halfcheetah" ? 4.0 : 4.2;
     cam_.azimuth = 90;
     cam_.elevation = -8;
@@ -102,6 +104,9 @@ class Renderer {
     std::copy(qpos.data(), qpos.data() + m_->nq, d_->qpos);
     std::copy(qvel.data(), qvel.data() + m_->nv, d_->qvel);
     mj_forward(m_, d_);
+    cam_.lookat[0] = d_->xpos[3];  // body 1: the root
+    cam_.lookat[1] = 0;
+    cam_.lookat[2] = look_z_;
     std::copy(base_rgba_.begin(), base_rgba_.end(), m_->geom_rgba);
     for (int g = 0; g < m_->ngeom; ++g)
       if (red.count(m_->geom_bodyid[g])) {
@@ -135,6 +140,7 @@ class Renderer {
   mjvOption opt_;
   mjvCamera cam_;
   std::vector<float> base_rgba_;
+  double look_z_ = 0.8;
 };
 
 // ffmpeg reading raw RGB frames on its standard input, writing `out` (a temporary name, renamed
