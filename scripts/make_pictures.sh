@@ -33,3 +33,12 @@ trace=$(mktemp --suffix=.csv)
   > /dev/null
 /usr/bin/python3 "$root/src/rcfd_ros/scripts/plot_trace.py" "$trace" "$out/hopper-detection.png"
 rm -f "$trace"
+# the t-SNE of c and n on make demo's corrupted log (runs/demo/hopper-obs.bag; needs python3-sklearn)
+if [ -f "$root/runs/demo/hopper-obs.bag" ]; then
+  feats=$(mktemp --suffix=.csv)
+  PATH=/usr/bin:$PATH "$rcfd" analyze --model "$root/bags/hopper-rcfd.rcfd" --bag "$root/runs/demo/hopper-obs.bag" \
+    --tsne-out "$feats" --plot "$out/hopper-tsne.png" > /dev/null
+  rm -f "$feats"
+else
+  echo "make_pictures: no runs/demo/hopper-obs.bag (make demo makes it): the t-SNE picture is not redrawn" >&2
+fi
