@@ -11,10 +11,13 @@
 #include <ros/ros.h>
 #include <rosbag/bag.h>
 #include <sensor_msgs/JointState.h>
+#include <signal.h>
 #include <std_srvs/Trigger.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <mutex>
 #include <vector>
 
@@ -195,19 +198,35 @@ TEST(Recorder, LiveAndReplayedRawTopicsGiveTheSimsTransitions) {
 
   // replay the raw log to the second recorder, its only subscriber: rosbag play publishes once
   // the recorder's subscriptions are connected (a fixed delay lost the first thousand states to a
-  // slow connection on a loaded machine)
-  const std::string cmd = "rosbag play -q --wait-for-subscribers -r 0.5 --queue=100000 " + raw_path +
-                          " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward";
+  // slow connection on a loaded machine), and stays alive (-k) until the recorder has every message:
+  // a player that exits at the end of the bag takes what its connections have not yet sent with it
+  // (a loaded run lost the last 29 states that way)
+  const std::string pidfile = ::testing::TempDir() + "/recorder_play_" + std::to_string(::getpid()) + ".pid";
+  const std::string cmd = "rosbag play -q -k --wait-for-subscribers -r 0.5 --queue=100000 " + raw_path +
+                          " joint_states:=replay/joint_states rcfd/reward:=replay/rcfd/reward"
+                          " < /dev/null > /dev/null 2>&1 & echo $! > " +
+                          pidfile;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  pid_t player = 0;
+  {
+    std::ifstream f(pidfile);
+    f >> player;
+  }
+  std::remove(pidfile.c_str());
+  ASSERT_GT(player, 0) << "no pid of " << cmd;
   // the replay recorder has every replayed message before it saves (under load it lags the play)
-  EXPECT_TRUE(rcfd_test::waited_for(
+  const bool complete = rcfd_test::waited_for(
       rec.mu, "the replay recorder to receive every replayed message",
       [&] { return rec.replay_states >= rec.raw_states && rec.replay_rewards >= rec.raw_rewards; },
       [&] {
         return std::to_string(rec.replay_states) + " of " + std::to_string(rec.raw_states) + " joint_states and " +
                std::to_string(rec.replay_rewards) + " of " + std::to_string(rec.raw_rewards) + " rewards";
       },
-      30.0));
+      60.0);
+  ::kill(player, SIGINT);
+  for (int i = 0; i < 100 && ::kill(player, 0) == 0; ++i) ros::WallDuration(0.1).sleep();
+  if (::kill(player, 0) == 0) ::kill(player, SIGKILL);
+  ASSERT_TRUE(complete);
   ASSERT_TRUE(save("/replay_recorder/save"));
   const rcfd::Dataset replayed = rcfd_ros::read_transition_bag(replay_path);
   EXPECT_EQ(compare(replayed, truth, "replay"), 300u);
