@@ -12,6 +12,7 @@
   <arg name="seed" default="0" doc="live: seed of the sim's episodes"/>
   <arg name="mode" default="lockstep" doc="live: sim_node mode, lockstep or realtime"/>
   <arg name="compression" default="lz4" doc="output compression: none, lz4, bz2"/>
+  <arg name="rviz" default="false" doc="live: the robot in rviz (launch/view.launch)"/>
   <group if="$(eval raw_bag != '')">
     <param name="/use_sim_time" value="true"/>
     <!-- the recording ends when the replay does (required) -->
@@ -22,6 +23,7 @@
     <arg name="robot" value="$(arg robot)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="mode" value="$(arg mode)"/>
+    <arg name="rviz" value="$(arg rviz)"/>
   </include>
   <node pkg="rcfd_ros" type="transition_recorder" name="recorder" output="screen" required="true">
     <param name="robot" value="$(arg robot)"/>

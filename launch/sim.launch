@@ -8,14 +8,18 @@
   <arg name="real_time_factor" default="1.0" doc="realtime mode: simulated seconds per wall second"/>
   <arg name="use_sim_time" default="true" doc="true: sim_node publishes /clock and all stamps are simulated time"/>
   <arg name="tf" default="true" doc="robot_description and /tf (robot_state_publisher) for rviz"/>
+  <arg name="rviz" default="false" doc="true: the robot in rviz (launch/view.launch; implies tf)"/>
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
-  <param if="$(arg tf)" name="robot_description" textfile="$(dirname)/../config/urdf/$(arg robot).urdf"/>
-  <node if="$(arg tf)" pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"/>
+  <param if="$(eval tf or rviz)" name="robot_description" textfile="$(dirname)/../config/urdf/$(arg robot).urdf"/>
+  <node if="$(eval tf or rviz)" pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"/>
   <node pkg="rcfd_ros" type="sim_node" name="sim" output="screen" required="true">
     <param name="robot" value="$(arg robot)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
-    <param name="publish_tf" value="$(arg tf)"/>
+    <param name="publish_tf" value="$(eval tf or rviz)"/>
   </node>
+  <include if="$(arg rviz)" file="$(dirname)/view.launch">
+    <arg name="robot" value="$(arg robot)"/>
+  </include>
 </launch>
