@@ -118,9 +118,11 @@ TEST(View, FramesMarkersAndGhostFollowTheDiagnosis) {
       if (position) positions.insert(joint);
       repaired_values += c.corrupted && std::abs(c.repaired - c.observed) > 1e-6;
     }
-    for (size_t j = 0; j < t->second.name.size(); ++j)
-      if (!positions.count(t->second.name[j]))
+    for (size_t j = 0; j < t->second.name.size(); ++j) {
+      if (!positions.count(t->second.name[j])) {
         EXPECT_EQ(g->second.position[j], t->second.position[j]) << t->second.name[j];
+      }
+    }
   }
   EXPECT_GE(matched, 300u) << "marker arrays matched to a diagnosis";
   EXPECT_GT(red_thigh, matched / 2) << "the stuck thigh_joint/position: its link red in most states";
