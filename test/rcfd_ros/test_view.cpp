@@ -5,6 +5,7 @@
 // the repaired value of every channel and the truth of the rest.
 #include <gtest/gtest.h>
 #include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_ros/joint_state_map.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <tf2_ros/transform_listener.h>
@@ -25,11 +26,6 @@ struct Seen {
   std::map<ros::Time, visualization_msgs::MarkerArray> markers;
   std::map<ros::Time, sensor_msgs::JointState> ghost, truth;
 };
-
-long index_of(const sensor_msgs::JointState& js, const std::string& joint) {
-  const auto it = std::find(js.name.begin(), js.name.end(), joint);
-  return it == js.name.end() ? -1 : it - js.name.begin();
-}
 
 TEST(View, FramesMarkersAndGhostFollowTheDiagnosis) {
   ros::NodeHandle nh;
@@ -111,7 +107,7 @@ TEST(View, FramesMarkersAndGhostFollowTheDiagnosis) {
     for (const auto& c : d->second.channels) {
       const std::string joint = c.name.substr(0, c.name.rfind('/'));
       const bool position = c.name.substr(c.name.rfind('/') + 1) == "position";
-      const long j = index_of(g->second, joint);
+      const long j = rcfd_ros::joint_index(g->second, joint);
       ASSERT_GE(j, 0) << joint;
       const double v = (position ? g->second.position : g->second.velocity)[static_cast<size_t>(j)];
       EXPECT_NEAR(v, c.repaired, 1e-6) << c.name << " at " << stamp;

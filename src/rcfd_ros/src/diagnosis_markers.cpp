@@ -36,7 +36,7 @@ MarkerLayout MarkerLayout::make(const std::string& urdf_xml, const std::vector<s
 
 visualization_msgs::MarkerArray diagnosis_markers(const rcfd_msgs::Diagnosis& d, const MarkerLayout& layout,
                                                   std::vector<std::string>* unknown) {
-  std::map<std::string, std::vector<const rcfd_msgs::ChannelDiagnosis*>> flagged;  // link -> its flagged channels
+  std::set<std::string> red_links;  // links with a flagged channel
   for (const auto& c : d.channels) {
     JointChannel jc;
     const auto it = JointChannel::parse(c.name, jc) ? layout.link_of_joint.find(jc.joint) : layout.link_of_joint.end();
@@ -44,8 +44,7 @@ visualization_msgs::MarkerArray diagnosis_markers(const rcfd_msgs::Diagnosis& d,
       if (unknown) unknown->push_back(c.name);
       continue;
     }
-    auto& list = flagged[it->second];
-    if (c.corrupted) list.push_back(&c);
+    if (c.corrupted) red_links.insert(it->second);
   }
   visualization_msgs::MarkerArray out;
   for (size_t i = 0; i < layout.links.size(); ++i) {
@@ -59,8 +58,7 @@ visualization_msgs::MarkerArray diagnosis_markers(const rcfd_msgs::Diagnosis& d,
     m.pose.orientation.w = 1;
     m.scale.x = m.scale.y = m.scale.z = 0.12;
     m.frame_locked = true;
-    const auto f = flagged.find(layout.links[i]);
-    const bool red = f != flagged.end() && !f->second.empty();
+    const bool red = red_links.count(layout.links[i]) > 0;
     m.color.r = red ? 0.95f : 0.1f;
     m.color.g = red ? 0.1f : 0.8f;
     m.color.b = red ? 0.1f : 0.2f;
@@ -106,6 +104,7 @@ DiagnosisMarkers::DiagnosisMarkers(ros::NodeHandle nh, ros::NodeHandle pnh) : nh
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(nh_.resolveName("robot_description") + ": " + e.what());
   }
+  root_body_ = mj_name2id(env_->model(), mjOBJ_BODY, layout_.root_link.c_str());
   tf_.emplace();
   markers_pub_ = nh_.advertise<visualization_msgs::MarkerArray>("rcfd/diagnosis_markers", 100);
   ghost_pub_ = nh_.advertise<sensor_msgs::JointState>("rcfd/repaired_joint_states", 100);
@@ -153,9 +152,8 @@ void DiagnosisMarkers::on_diagnosis(const rcfd_msgs::Diagnosis::ConstPtr& d) {
     if (k >= 0) data->qpos[m->jnt_qposadr[j]] = ghost.position[static_cast<size_t>(k)];
   }
   mj_kinematics(m, data);
-  const int root = mj_name2id(m, mjOBJ_BODY, layout_.root_link.c_str());
-  if (root < 0) return;
-  tf_->sendTransform(body_transform(data, root, d->header.stamp, odom_frame_, ghost_prefix_ + layout_.root_link));
+  if (root_body_ < 0) return;
+  tf_->sendTransform(body_transform(data, root_body_, d->header.stamp, odom_frame_, ghost_prefix_ + layout_.root_link));
 }
 
 }  // namespace rcfd_ros

@@ -62,6 +62,7 @@ class DiagnosisMarkers {
   std::string odom_frame_ = "odom", ghost_prefix_ = "repaired/";
   std::unique_ptr<rcfd::MujocoEnv> env_;
   MarkerLayout layout_;
+  int root_body_ = -1;  // the MuJoCo body of the URDF's root link (-1: none: no ghost base)
   std::mutex mu_;
   std::deque<sensor_msgs::JointState::ConstPtr> truth_;  // the last kTruthKept, by arrival
   static constexpr size_t kTruthKept = 512;
