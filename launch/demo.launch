@@ -8,7 +8,7 @@
          roslaunch launch/demo.launch rviz:=true      (the robot in rviz, in real time)
        It ends after `episodes` episodes. -->
   <arg name="model" default="$(dirname)/../bags/hopper-rcfd.rcfd" doc="RCFD bundle (default: the shipped pretrained Hopper bundle, see bags/README.md)"/>
-  <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah (must match the model)"/>
+  <arg name="robot" default="hopper" doc="a built-in robot (hopper, walker2d, halfcheetah) or the absolute path of a robot spec file (must match the model)"/>
   <arg name="episodes" default="10" doc="episodes to run before the summary (0: run until Ctrl-C)"/>
   <arg name="seed" default="42" doc="episode seeds, as rcfd eval --seed draws them"/>
   <arg name="repair" default="true" doc="false: diagnose only and act on the received values"/>

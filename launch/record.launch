@@ -5,7 +5,7 @@
          roslaunch launch/record.launch raw_bag:=robot.bag output:=data.bag    (replay a raw log)
          roslaunch launch/record.launch model:=policy.rcfd output:=data.bag   (record the live sim) -->
   <arg name="output" doc="transition bag to write"/>
-  <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah"/>
+  <arg name="robot" default="hopper" doc="a built-in robot (hopper, walker2d, halfcheetah) or the absolute path of a robot spec file"/>
   <arg name="raw_bag" default="" doc="raw log to replay with rosbag play --clock (joint_states + rcfd/reward); empty: record the live sim"/>
   <arg name="rate" default="1.0" doc="rosbag play rate"/>
   <arg name="model" default="" doc="live: the policy bundle that drives the sim"/>

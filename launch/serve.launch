@@ -1,7 +1,7 @@
 <launch>
   <!-- Serve a model bundle on the MuJoCo robot: sim_node joint_states -> policy_node -> rcfd/command. -->
   <arg name="model" doc="model bundle (.rcfd) from rcfd train"/>
-  <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah (must match the model's channels)"/>
+  <arg name="robot" default="hopper" doc="a built-in robot (hopper, walker2d, halfcheetah) or the absolute path of a robot spec file (must match the model's channels)"/>
   <arg name="seed" default="0" doc="seed of the episode reset seeds (the episodes of rcfd eval --seed)"/>
   <arg name="mode" default="lockstep" doc="sim_node mode: lockstep or realtime"/>
   <arg name="input_timeout" default="0.5" doc="s without a valid JointState before policy_node sends the safe command"/>

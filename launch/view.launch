@@ -7,7 +7,7 @@
        channel of the joint is flagged) and the flagged channels as text over the torso, and feeds a
        second robot_state_publisher the repaired values: the translucent ghost (links repaired/*)
        shows the state the policy acted on. See docs/ros.md#the-robot-in-rviz. -->
-  <arg name="robot" default="hopper" doc="hopper, walker2d or halfcheetah (the served model's robot)"/>
+  <arg name="robot" default="hopper" doc="a built-in robot (hopper, walker2d, halfcheetah) or the absolute path of a robot spec file (the served model's robot)"/>
   <arg name="truth" default="joint_states" doc="the clean JointStates: joint_states_raw behind a fault injector"/>
   <arg name="rviz" default="true" doc="false: the markers and the ghost without rviz (headless)"/>
   <arg name="rviz_config" default="$(dirname)/../config/rviz/rcfd.rviz" doc="rviz display configuration"/>

@@ -21,15 +21,19 @@ catkin_package(
   CFG_EXTRAS rcfd_flags.cmake ${CMAKE_CURRENT_BINARY_DIR}/rcfd_core-abi.cmake
   DEPENDS EIGEN3 ZLIB)
 
-# the MJCF robot models, compiled into the library (config/mjcf/*.xml stay the source of truth)
-set(RCFD_MJCF_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../config/mjcf)
+# the built-in robots' specs and MJCF models, compiled into the library (config/robots/*.yaml and
+# config/mjcf/*.xml stay the source of truth)
+set(RCFD_CONFIG_SRC_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../config)
 set(RCFD_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
-set(RCFD_MJCF_HEADER ${RCFD_GEN_DIR}/rcfd_mjcf_models.h)
-add_custom_command(OUTPUT ${RCFD_MJCF_HEADER}
-  COMMAND ${CMAKE_COMMAND} -DMJCF_DIR=${RCFD_MJCF_DIR} -DOUT=${RCFD_MJCF_HEADER} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_mjcf.cmake
-  DEPENDS ${RCFD_MJCF_DIR}/hopper.xml ${RCFD_MJCF_DIR}/walker2d.xml ${RCFD_MJCF_DIR}/halfcheetah.xml
-          ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_mjcf.cmake
-  COMMENT "Embedding MJCF robot models")
+set(RCFD_EMBED_HEADER ${RCFD_GEN_DIR}/rcfd_embedded_config.h)
+set(RCFD_EMBEDDED)
+foreach(robot hopper walker2d halfcheetah)
+  list(APPEND RCFD_EMBEDDED ${RCFD_CONFIG_SRC_DIR}/robots/${robot}.yaml ${RCFD_CONFIG_SRC_DIR}/mjcf/${robot}.xml)
+endforeach()
+add_custom_command(OUTPUT ${RCFD_EMBED_HEADER}
+  COMMAND ${CMAKE_COMMAND} -DCONFIG_DIR=${RCFD_CONFIG_SRC_DIR} -DOUT=${RCFD_EMBED_HEADER} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_config.cmake
+  DEPENDS ${RCFD_EMBEDDED} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_config.cmake
+  COMMENT "Embedding the built-in robot specs and models")
 
 add_library(rcfd_core
   # autodiff: the tape, its ops and the matrix-product kernels
@@ -46,6 +50,7 @@ add_library(rcfd_core
   src/data/dataset.cpp
   src/data/corrupt.cpp
   # env: the MuJoCo robots and the evaluation loop
+  src/env/robot_spec.cpp
   src/env/env.cpp
   src/env/eval.cpp
   src/env/urdf.cpp
@@ -84,7 +89,7 @@ add_library(rcfd_core
   # analysis: metrics and benchmarks
   src/analysis/analysis.cpp
   src/analysis/bench.cpp
-  ${RCFD_MJCF_HEADER})
+  ${RCFD_EMBED_HEADER})
 target_include_directories(rcfd_core PUBLIC include PRIVATE ${RCFD_GEN_DIR})
 target_link_libraries(rcfd_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB mujoco::mujoco yaml-cpp)
 rcfd_apply_flags(rcfd_core)
@@ -96,7 +101,7 @@ install(DIRECTORY include/rcfd_core/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTIN
 if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
   # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
-  foreach(t autodiff/tape_grad autodiff/seed autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env
+  foreach(t autodiff/tape_grad autodiff/seed autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env env/robot_spec
             algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/dag rcfd/gcan rcfd/joint rcfd/episode_index
             rcfd/runtime serving/policy pipeline/train pipeline/collect analysis/analysis)
     get_filename_component(dir ${t} DIRECTORY)
@@ -107,6 +112,8 @@ if(CATKIN_ENABLE_TESTING)
     rcfd_apply_flags(test_core_${name})
   endforeach()
   target_compile_definitions(test_core_train PRIVATE RCFD_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../config")
+  target_compile_definitions(test_core_robot_spec PRIVATE RCFD_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../config")
+  target_link_libraries(test_core_robot_spec mujoco::mujoco)
   # rcfd_core used by another package: its test builds test/rcfd_core/package/dependent against the devel space
   catkin_add_gtest(test_core_dependent ${RCFD_TEST_DIR}/package/test_dependent.cpp)
   target_link_libraries(test_core_dependent gtest_main)

@@ -32,17 +32,21 @@ find_package(BZip2 REQUIRED)
 find_library(ROSLZ4_LIBRARY roslz4 REQUIRED)
 
 set(GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
-add_custom_command(OUTPUT ${GEN_DIR}/rcfd_mjcf_models.h
-  COMMAND ${CMAKE_COMMAND} -DMJCF_DIR=${ROOT}/config/mjcf -DOUT=${GEN_DIR}/rcfd_mjcf_models.h
-          -P ${ROOT}/src/rcfd_core/cmake/embed_mjcf.cmake
-  DEPENDS ${ROOT}/config/mjcf/hopper.xml ${ROOT}/config/mjcf/walker2d.xml ${ROOT}/config/mjcf/halfcheetah.xml)
+set(EMBEDDED)
+foreach(robot hopper walker2d halfcheetah)
+  list(APPEND EMBEDDED ${ROOT}/config/robots/${robot}.yaml ${ROOT}/config/mjcf/${robot}.xml)
+endforeach()
+add_custom_command(OUTPUT ${GEN_DIR}/rcfd_embedded_config.h
+  COMMAND ${CMAKE_COMMAND} -DCONFIG_DIR=${ROOT}/config -DOUT=${GEN_DIR}/rcfd_embedded_config.h
+          -P ${ROOT}/src/rcfd_core/cmake/embed_config.cmake
+  DEPENDS ${EMBEDDED} ${ROOT}/src/rcfd_core/cmake/embed_config.cmake)
 
 set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 # Instrumented (coverage and sanitizers): the readers and what they call on outside input (bundles,
 # datasets, the robot models, configs, the serving path, the RCFD runtime, the bag readers).
 # The learning code behind the registry (autodiff, layers, optimisers, algorithms, the RCFD
 # training stages, analysis) is linked, not fuzzed: plain -O2, which keeps the build short.
-set(READERS data/bundle data/policy_bundle data/dataset data/corrupt env/env serving/policy rcfd/runtime
+set(READERS data/bundle data/policy_bundle data/dataset data/corrupt env/robot_spec env/env serving/policy rcfd/runtime
     pipeline/train_config pipeline/registry)
 set(FUZZED ${ROOT}/src/rcfd_ros/src/bag_io.cpp ${ROOT}/src/rcfd_ros/src/bag_check.cpp
   ${ROOT}/src/rcfd_ros/src/transition_assembler.cpp ${ROOT}/src/rcfd_ros/src/joint_state_map.cpp
@@ -54,8 +58,8 @@ file(GLOB CORE_SOURCES ${ROOT}/src/rcfd_core/src/*/*.cpp)
 set(LINKED ${CORE_SOURCES})
 list(REMOVE_ITEM LINKED ${FUZZED})
 
-add_library(rcfd_fuzz_linked STATIC ${LINKED} ${GEN_DIR}/rcfd_mjcf_models.h)
-add_library(rcfd_fuzz_lib STATIC ${FUZZED} ${GEN_DIR}/rcfd_mjcf_models.h)
+add_library(rcfd_fuzz_linked STATIC ${LINKED} ${GEN_DIR}/rcfd_embedded_config.h)
+add_library(rcfd_fuzz_lib STATIC ${FUZZED} ${GEN_DIR}/rcfd_embedded_config.h)
 foreach(lib rcfd_fuzz_linked rcfd_fuzz_lib)
   target_include_directories(${lib} PUBLIC ${ROOT}/src/rcfd_core/include ${ROOT}/src/rcfd_ros/include
     ${RCFD_DEVEL_DIR}/include ${catkin_INCLUDE_DIRS} PRIVATE ${GEN_DIR})

@@ -221,12 +221,9 @@ void joint_state(const uint8_t* data, size_t size) {
     std::unique_ptr<rcfd_ros::JointStateMap> map;
     Served() {
       const auto& m = policy.meta();
-      const rcfd::MujocoEnv env(m.env);
-      std::vector<double> gear;
-      for (int a = 0; a < env.act_dim(); ++a) gear.push_back(env.gear(a));
-      joints = env.joint_names();
-      map = std::make_unique<rcfd_ros::JointStateMap>(m.obs_names, m.act_names, gear,
-                                                      rcfd::MujocoEnv::clips_velocity(m.env), "joint_states");
+      joints = rcfd::MujocoEnv(m.env).joint_names();
+      map =
+          std::make_unique<rcfd_ros::JointStateMap>(m.obs_names, m.act_names, m.gear, m.velocity_clip, "joint_states");
     }
   };
   static Served s;

@@ -201,7 +201,7 @@ TEST(Cli, CollectInspectSubsampleEval) {
   EXPECT_NE(r.out.find("/nonexistent/dir"), std::string::npos) << r.out;
   r = run("eval --env ant");
   EXPECT_NE(r.rc, 0);
-  EXPECT_NE(r.out.find("unknown environment 'ant'"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("unknown robot 'ant'"), std::string::npos) << r.out;
   fs::remove_all(dir);
 }
 

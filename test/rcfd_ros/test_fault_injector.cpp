@@ -193,7 +193,7 @@ TEST(Monitor, ScoresDetectionAndTheErrorOfWhatWasUsedAgainstTheTruth) {
     d.channels.push_back(c);
     diag[js.header.stamp] = d;
   }
-  const rcfd_ros::MonitorScores s = rcfd_ros::score({}, diag, faults, truth);
+  const rcfd_ros::MonitorScores s = rcfd_ros::score({}, diag, faults, truth, 10.0);
   EXPECT_EQ(s.scored_states, 2u);
   EXPECT_EQ(s.channel.tp, 1u);
   EXPECT_EQ(s.channel.fp, 1u);

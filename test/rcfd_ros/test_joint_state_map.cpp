@@ -60,11 +60,11 @@ TEST(JointStateMap, ClipsVelocitiesWhereTheEnvironmentDoes) {
     for (auto& q : js.position) q = 25.0;
     rcfd::VecF obs(map.obs_dim());
     ASSERT_EQ(map.observation(js, obs), "");
-    const bool clips = rcfd::MujocoEnv::clips_velocity(name);
-    EXPECT_EQ(map.clips_velocity(), clips);
+    const double clip = std::string(name) == "hopper" ? 10.0 : 0.0;  // gym v2: hopper clips, the cheetah does not
+    EXPECT_EQ(map.velocity_clip(), clip);
     for (int c = 0; c < map.obs_dim(); ++c) {
       const bool velocity = env.obs_names()[static_cast<size_t>(c)].find("/velocity") != std::string::npos;
-      EXPECT_EQ(obs(c), velocity && clips ? static_cast<float>(rcfd::MujocoEnv::kVelocityClip) : 25.0f)
+      EXPECT_EQ(obs(c), velocity && clip > 0 ? static_cast<float>(clip) : 25.0f)
           << name << " " << env.obs_names()[static_cast<size_t>(c)];
     }
   }
@@ -114,9 +114,9 @@ TEST(JointStateMap, ReportsWhatIsWrong) {
   ASSERT_TRUE(node.action_or_zero(bad_effort, act));
   EXPECT_EQ(act(0), 0.0f);
 
-  EXPECT_THROW(JointStateMap({"rootz/position", "thigh_joint/effort"}, {}, {}, false), std::invalid_argument);
+  EXPECT_THROW(JointStateMap({"rootz/position", "thigh_joint/effort"}, {}, {}, 0.0), std::invalid_argument);
   try {
-    JointStateMap({"rootz"}, {}, {}, false);
+    JointStateMap({"rootz"}, {}, {}, 0.0);
     FAIL() << "a channel without a field was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_STREQ(e.what(), "model channel 'rootz' is not <joint>/position|velocity");
@@ -134,12 +134,12 @@ TEST(JointChannel, ParsesAndReadsOneChannel) {
   js.name = {"x", "a/b"};
   js.velocity = {1.0};
   double v = 0;
-  EXPECT_FALSE(c.read(js, true, v)) << "the joint has no velocity value";
+  EXPECT_FALSE(c.read(js, 10.0, v)) << "the joint has no velocity value";
   js.velocity = {1.0, -30.0};
-  ASSERT_TRUE(c.read(js, true, v));
-  EXPECT_EQ(v, -rcfd::MujocoEnv::kVelocityClip);
-  ASSERT_TRUE(c.read(js, false, v));
+  ASSERT_TRUE(c.read(js, 10.0, v));
+  EXPECT_EQ(v, -10.0);
+  ASSERT_TRUE(c.read(js, 0.0, v));
   EXPECT_EQ(v, -30.0);
   ASSERT_TRUE(JointChannel::parse("x/position", c));
-  EXPECT_EQ(c.observed(30.0, true), 30.0);  // positions are never clipped
+  EXPECT_EQ(c.observed(30.0, 10.0), 30.0);  // positions are never clipped
 }

@@ -17,7 +17,7 @@ namespace rcfd_ros {
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
-                    const std::map<ros::Time, sensor_msgs::JointState>& truth, bool clip_velocity) {
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth, double velocity_clip) {
   MonitorScores s;
   s.episodes = episodes;
   for (const auto& [t, d] : diagnoses) {
@@ -34,7 +34,7 @@ MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
         // received value (a dropout) has no error to score
         JointChannel ch;
         double v = 0;
-        if (!JointChannel::parse(c.name, ch) || !ch.read(tr->second, clip_velocity, v) || !std::isfinite(c.observed) ||
+        if (!JointChannel::parse(c.name, ch) || !ch.read(tr->second, velocity_clip, v) || !std::isfinite(c.observed) ||
             !std::isfinite(c.repaired))
           continue;
         const double er = (c.observed - v) * (c.observed - v), eu = (c.repaired - v) * (c.repaired - v);
@@ -76,7 +76,8 @@ EpisodeMonitor::EpisodeMonitor(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh
   pnh_.param("robot", robot_, std::string());
   if (!truth_topic_.empty() && robot_.empty())
     throw std::invalid_argument(
-        "~truth_topic needs ~robot (hopper, walker2d or halfcheetah: the observation's velocity clip)");
+        "~truth_topic needs ~robot (a built-in robot or a robot spec file: the observation's velocity clip)");
+  if (!robot_.empty()) velocity_clip_ = rcfd::load_robot_spec(robot_).velocity_clip;
   if (episodes_ < 0) throw std::invalid_argument("~episodes must be >= 0, got " + std::to_string(episodes_));
   // deep queues: a lockstep chain publishes thousands of messages a second, and a monitor that the
   // machine's load holds back for a moment must score every one of them (with queues of 1000, a
@@ -122,7 +123,7 @@ std::string EpisodeMonitor::summary_json() { return summary().dump(); }
 
 nlohmann::json EpisodeMonitor::summary() {
   std::lock_guard<std::mutex> l(mu_);
-  const MonitorScores s = score(eps_, diag_, faults_, truth_, rcfd::MujocoEnv::clips_velocity(robot_));
+  const MonitorScores s = score(eps_, diag_, faults_, truth_, velocity_clip_);
   using nlohmann::json;
   json eps = json::array();
   double mr = 0, mn = 0, vr = 0, vn = 0;

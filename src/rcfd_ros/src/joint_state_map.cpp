@@ -22,22 +22,22 @@ bool JointChannel::parse(const std::string& name, JointChannel& out) {
   return true;
 }
 
-double JointChannel::observed(double raw, bool clip_velocity) const {
-  constexpr double kClip = rcfd::MujocoEnv::kVelocityClip;
-  return !position && clip_velocity ? std::clamp(raw, -kClip, kClip) : raw;
+double JointChannel::observed(double raw, double velocity_clip) const {
+  return !position && velocity_clip > 0 ? std::clamp(raw, -velocity_clip, velocity_clip) : raw;
 }
 
-bool JointChannel::read(const sensor_msgs::JointState& js, bool clip_velocity, double& v) const {
+bool JointChannel::read(const sensor_msgs::JointState& js, double velocity_clip, double& v) const {
   const long j = index(js);
   const auto& values = field(js);
   if (j < 0 || static_cast<size_t>(j) >= values.size()) return false;
-  v = observed(values[static_cast<size_t>(j)], clip_velocity);
+  v = observed(values[static_cast<size_t>(j)], velocity_clip);
   return true;
 }
 
 JointStateMap::JointStateMap(const std::vector<std::string>& obs_names, const std::vector<std::string>& act_names,
-                             std::vector<double> gear, bool clip_velocity, std::string topic)
-    : actuated_(act_names), gear_(std::move(gear)), clip_velocity_(clip_velocity), topic_(std::move(topic)) {
+                             std::vector<double> gear, double velocity_clip, std::string topic)
+    : actuated_(act_names), gear_(std::move(gear)), velocity_clip_(velocity_clip), topic_(std::move(topic)) {
+  if (!(velocity_clip >= 0)) throw std::invalid_argument("velocity_clip must be >= 0 (0: no clip)");
   for (const auto& n : obs_names) {
     JointChannel c;
     if (!JointChannel::parse(n, c))
@@ -58,8 +58,7 @@ std::vector<double> gears(const rcfd::MujocoEnv& env) {
 }  // namespace
 
 JointStateMap::JointStateMap(const rcfd::MujocoEnv& env, std::string topic)
-    : JointStateMap(env.obs_names(), env.act_names(), gears(env), rcfd::MujocoEnv::clips_velocity(env.name()),
-                    std::move(topic)) {}
+    : JointStateMap(env.obs_names(), env.act_names(), gears(env), env.velocity_clip(), std::move(topic)) {}
 
 std::string JointStateMap::check_sizes(const sensor_msgs::JointState& js) const {
   if (js.position.size() == js.name.size() && js.velocity.size() == js.name.size()) return "";
@@ -79,7 +78,7 @@ std::string JointStateMap::observation(const sensor_msgs::JointState& js, Eigen:
              std::to_string(js.name.size()) + " names";
     const double v = values[static_cast<size_t>(j)];
     if (!std::isfinite(v) && !allow_nonfinite) return "joint '" + ch.joint + "' " + ch.field_name() + " is not finite";
-    obs(static_cast<Eigen::Index>(c)) = static_cast<float>(ch.observed(v, clip_velocity_));
+    obs(static_cast<Eigen::Index>(c)) = static_cast<float>(ch.observed(v, velocity_clip_));
   }
   return "";
 }

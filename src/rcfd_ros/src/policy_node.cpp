@@ -1,7 +1,6 @@
 // rcfd_ros: policy_node.
 #include "rcfd_ros/policy_node.h"
 
-#include <rcfd_core/env/env.h>
 #include <std_msgs/Float64MultiArray.h>
 
 #include <algorithm>
@@ -35,12 +34,12 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   p_ = PolicyParams::load(pnh_);
   policy_ = std::make_unique<rcfd::LoadedPolicy>(p_.model);
   const auto& m = policy_->meta();
-  {
-    const rcfd::MujocoEnv env(m.env);
-    std::vector<double> gear;  // per action, for ~last_action_from_effort
-    for (int a = 0; a < env.act_dim(); ++a) gear.push_back(env.gear(a));
-    map_.emplace(m.obs_names, m.act_names, std::move(gear), rcfd::MujocoEnv::clips_velocity(m.env), "joint_states");
-  }
+  // the robot's channel contract comes from the bundle: no model of the robot is needed here
+  if (!m.has_robot_contract())
+    throw std::invalid_argument("~model " + p_.model + ": the bundle has no robot contract (rcfd.robot.gear, " +
+                                "rcfd.robot.velocity_clip) and robot '" + m.env +
+                                "' is not built in: retrain it with this rcfd");
+  map_.emplace(m.obs_names, m.act_names, m.gear, m.velocity_clip, "joint_states");
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
   if (rcfd_) {

@@ -46,7 +46,7 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   map_.emplace(*env_);
   if (p_.publish_tf) {
     const mjModel* m = env_->model();
-    while (root_body_ < m->nbody && m->body_parentid[root_body_] != 0) ++root_body_;
+    root_body_ = env_->root_body();  // the spec's root_body
     if (p_.base_frame.empty()) p_.base_frame = mj_id2name(m, mjOBJ_BODY, root_body_);
     if (p_.base_frame == p_.odom_frame)
       throw std::invalid_argument("~base_frame and ~odom_frame are both '" + p_.odom_frame + "'");

@@ -1,6 +1,7 @@
 // rcfd_core: the policy part of a model bundle.
 #include "rcfd_core/data/policy_bundle.h"
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 namespace rcfd {
@@ -21,6 +22,12 @@ Bundle make_policy_bundle(const PolicyMeta& m, const ParamList& actor_params,
   b.metadata["rcfd.act_names"] = json(m.act_names).dump();
   b.metadata["rcfd.hidden"] = json(m.hidden).dump();
   b.metadata["rcfd.producer"] = m.producer;
+  if (m.has_robot_contract()) {
+    b.metadata["rcfd.robot.gear"] = json(m.gear).dump();
+    b.metadata["rcfd.robot.velocity_clip"] = json(m.velocity_clip).dump();
+    b.metadata["rcfd.robot.spec_hash"] = m.robot_spec_hash;
+    b.metadata["rcfd.robot.spec"] = m.robot_spec;
+  }
   if (add) add(b);
   return b;
 }
@@ -49,6 +56,25 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
   meta_.act_names = parse("rcfd.act_names").get<std::vector<std::string>>();
   meta_.hidden = parse("rcfd.hidden").get<std::vector<int>>();
   meta_.producer = bundle_.has_meta("rcfd.producer") ? bundle_.meta("rcfd.producer") : "";
+  if (bundle_.has_meta("rcfd.robot.gear")) {
+    const json gear = parse("rcfd.robot.gear"), clip = parse("rcfd.robot.velocity_clip");
+    if (!gear.is_array() || !clip.is_number())
+      throw std::runtime_error(
+          "model bundle " + path +
+          ": metadata rcfd.robot.gear must be a list of numbers and rcfd.robot.velocity_clip a number");
+    meta_.gear = gear.get<std::vector<double>>();
+    meta_.velocity_clip = clip.get<double>();
+    if (meta_.gear.size() != meta_.act_names.size())
+      throw std::runtime_error("model bundle " + path + ": rcfd.robot.gear has " + std::to_string(meta_.gear.size()) +
+                               " values for " + std::to_string(meta_.act_names.size()) + " actions");
+    for (double g : meta_.gear)
+      if (!(g > 0) || !std::isfinite(g))
+        throw std::runtime_error("model bundle " + path + ": rcfd.robot.gear values must be finite and > 0");
+    if (!(meta_.velocity_clip >= 0) || !std::isfinite(meta_.velocity_clip))
+      throw std::runtime_error("model bundle " + path + ": rcfd.robot.velocity_clip must be finite and >= 0");
+    meta_.robot_spec_hash = bundle_.has_meta("rcfd.robot.spec_hash") ? bundle_.meta("rcfd.robot.spec_hash") : "";
+    meta_.robot_spec = bundle_.has_meta("rcfd.robot.spec") ? bundle_.meta("rcfd.robot.spec") : "";
+  }
   if (!expected.empty() && expected != meta_.obs_names) {
     std::string diff;
     for (size_t i = 0; i < std::max(expected.size(), meta_.obs_names.size()); ++i) {

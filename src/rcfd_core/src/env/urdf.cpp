@@ -183,7 +183,7 @@ std::string robot_urdf(const MujocoEnv& env, const std::string& link_prefix) {
   o.robot_name = env.name();
   o.link_prefix = link_prefix;
   // the observation's velocity clip is the only velocity bound the gym robots have
-  if (MujocoEnv::clips_velocity(env.name())) o.velocity_limit = MujocoEnv::kVelocityClip;
+  if (env.velocity_clip() > 0) o.velocity_limit = env.velocity_clip();
   return mujoco_to_urdf(env.model(), o);
 }
 

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "rcfd_core/autodiff/gemm.h"
@@ -108,10 +109,11 @@ EvalResult evaluate_served(MujocoEnv& env, Policy& p, const TrainOptions& opt) {
 class Run {
  public:
   Run(const Dataset& log, const TrainOptions& opt, const std::string& producer)
-      : log_(log), opt_(opt), env_(log.info.env), rng_(derive_seed(opt.seed, SeedPurpose::kMinibatch)) {
-    if (env_.obs_names() != log.info.observation_names)
-      throw std::invalid_argument("train: the dataset's observation channels do not match environment '" + env_.name() +
-                                  "'");
+      : log_(log),
+        opt_(opt),
+        spec_(load_robot_spec(opt.robot.empty() ? log.info.env : opt.robot)),
+        rng_(derive_seed(opt.seed, SeedPurpose::kMinibatch)) {
+    check_robot();
     fs::create_directories(opt.run_dir);
     AlgorithmSetup setup = find_algorithm(opt.algo).make(log, opt, res_);
     algo_ = std::move(setup.algo);
@@ -123,7 +125,7 @@ class Run {
     obs_n_ = (d.obs.colwise() - mean).array().colwise() / sd.array();
     next_n_ = (d.next_obs.colwise() - mean).array().colwise() / sd.array();
     meta_.algo = opt.algo;
-    meta_.env = env_.name();
+    meta_.env = spec_.name;
     meta_.kind = algo_->policy_kind();
     meta_.obs_names = log.info.observation_names;
     meta_.act_names = log.info.action_names;
@@ -131,6 +133,14 @@ class Run {
     meta_.obs_mean = mean;
     meta_.obs_std = sd;
     meta_.producer = producer;
+    meta_.velocity_clip = spec_.velocity_clip;
+    meta_.robot_spec_hash = spec_.hash_hex();
+    meta_.robot_spec = spec_.text;
+    if (env_) {
+      for (int a = 0; a < env_->act_dim(); ++a) meta_.gear.push_back(env_->gear(a));
+    } else {
+      for (const auto& a : spec_.actuators) meta_.gear.push_back(a.gear);
+    }
     ckpt_ = (fs::path(opt.run_dir) / "checkpoint.rcfd").string();
     csv_path_ = (fs::path(opt.run_dir) / "log.csv").string();
     write_file_atomic((fs::path(opt.run_dir) / "config.yaml").string(),
@@ -142,6 +152,7 @@ class Run {
 
  private:
   const Dataset& data() const { return prepared_ ? *prepared_ : log_; }
+  void check_robot();
   void resume();
   EvalResult evaluate_now(int64_t step);
   void log_row(const TrainProgress& pg, double secs);
@@ -154,7 +165,8 @@ class Run {
 
   const Dataset& log_;
   const TrainOptions& opt_;
-  MujocoEnv env_;
+  RobotSpec spec_;
+  std::unique_ptr<MujocoEnv> env_;  // null: the robot has no model (no evaluations)
   Rng rng_;
   TrainResult res_;
   std::unique_ptr<OfflineAlgorithm> algo_;
@@ -166,6 +178,45 @@ class Run {
   int64_t start_ = 0;
 };
 
+// The log, the robot spec and (when it has one) the model must agree on the channels.
+void Run::check_robot() {
+  const DatasetInfo& info = log_.info;
+  if (!info.env.empty() && info.env != spec_.name)
+    throw std::invalid_argument("train: the log comes from robot '" + info.env + "' but the robot spec " +
+                                spec_.source + " describes '" + spec_.name + "'");
+  auto differ = [&](const char* what, const std::vector<std::string>& log, const std::vector<std::string>& robot) {
+    std::string diff;
+    for (size_t i = 0; i < std::max(log.size(), robot.size()); ++i) {
+      const std::string a = i < log.size() ? log[i] : "(none)", b = i < robot.size() ? robot[i] : "(none)";
+      if (a != b)
+        diff += "\n  " + std::string(what) + " " + std::to_string(i) + ": log has '" + a + "', robot has '" + b + "'";
+    }
+    if (!diff.empty())
+      throw std::invalid_argument("train: the log's " + std::string(what) + " channels do not match robot " +
+                                  spec_.name + " (" + spec_.source + "):" + diff);
+  };
+  if (spec_.has_model()) {
+    env_ = std::make_unique<MujocoEnv>(spec_);
+    differ("observation", info.observation_names, env_->obs_names());
+    differ("action", info.action_names, env_->act_names());
+    return;
+  }
+  // a logged robot without a model: its gears come from the spec's actuators
+  std::vector<std::string> joints;
+  for (const auto& a : spec_.actuators) joints.push_back(a.joint);
+  if (joints.empty())
+    throw std::invalid_argument("train: robot spec " + spec_.source +
+                                " has neither a model nor actuators: list the actuated joints and their gears");
+  differ("action", info.action_names, joints);
+  for (const auto& n : info.observation_names)
+    for (const auto& j : spec_.omit_positions)
+      if (n == j + "/position")
+        throw std::invalid_argument("train: the log observes '" + n + "', which robot spec " + spec_.source +
+                                    " leaves out (observation.omit_positions)");
+  if (opt_.message)
+    opt_.message("robot " + spec_.name + " has no model: training without evaluations (" + spec_.source + ")");
+}
+
 void Run::resume() {
   if (!opt_.resume || !fs::exists(ckpt_)) return;
   start_ = load_checkpoint(ckpt_, *algo_, rng_);
@@ -176,11 +227,18 @@ void Run::resume() {
 // Every algorithm is scored as it is served. With a diagnoser the policy is also scored on the
 // observations as received (repair off): the part of the score that the runtime repair adds or costs.
 EvalResult Run::evaluate_now(int64_t step) {
+  if (!env_) {  // nothing to evaluate in
+    res_.final_return = res_.final_normalized = std::numeric_limits<double>::quiet_NaN();
+    if (algo_->has_diagnoser()) res_.final_unrepaired_normalized = res_.final_normalized;
+    EvalResult none;
+    none.mean_return = none.mean_normalized = res_.final_return;
+    return none;
+  }
   LoadedPolicy served(algo_->make_bundle(meta_, {}), "the model in training", log_.info.observation_names);
-  const EvalResult er = evaluate_served(env_, served, opt_);
+  const EvalResult er = evaluate_served(*env_, served, opt_);
   if (algo_->has_diagnoser()) {
     served.set_repair(false);
-    res_.final_unrepaired_normalized = evaluate_served(env_, served, opt_).mean_normalized;
+    res_.final_unrepaired_normalized = evaluate_served(*env_, served, opt_).mean_normalized;
   }
   res_.eval_curve.emplace_back(step, er.mean_normalized);
   res_.final_return = er.mean_return;
@@ -239,7 +297,7 @@ TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     pg.step = step;
     pg.steps_per_s = (step - start_) / std::max(secs, 1e-9);
-    pg.evaluated = (opt_.eval_every > 0 && step % opt_.eval_every == 0) || step == opt_.steps;
+    pg.evaluated = env_ && ((opt_.eval_every > 0 && step % opt_.eval_every == 0) || step == opt_.steps);
     if (pg.evaluated) {
       const EvalResult er = evaluate_now(step);
       pg.last_eval_return = er.mean_return;
@@ -262,7 +320,7 @@ TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress
   res_.steps = opt_.steps;
   res_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res_.steps_per_s = (opt_.steps - start_) / std::max(res_.seconds, 1e-9);
-  if (start_ >= opt_.steps) evaluate_now(opt_.steps);
+  if (start_ >= opt_.steps || !env_) evaluate_now(opt_.steps);
   return res_;
 }
 

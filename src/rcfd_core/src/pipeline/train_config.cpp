@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "config_section.h"
+#include "rcfd_core/env/robot_spec.h"
 #include "rcfd_core/pipeline/registry.h"
 #include "rcfd_core/pipeline/train.h"
 
@@ -75,6 +76,13 @@ TrainOptions options_of(const std::string& path, const std::string& algo) {
   TrainOptions o;
   o.algo = algo;
   entry.defaults(o);
+  if (const YAML::Node e = root["env"]) {
+    if (!e.IsScalar()) config_error(path, "env: expected a built-in robot's name or a robot spec file");
+    o.robot = e.as<std::string>();
+    // a spec file is named relative to the config file
+    if (!is_builtin_robot(o.robot) && fs::path(o.robot).is_relative())
+      o.robot = (fs::path(path).parent_path() / o.robot).lexically_normal().string();
+  }
   if (const YAML::Node t = root["train"]) read_train_section(t, path, o);
   if (const YAML::Node a = root[algo]) {
     ConfigSection s(a, path, algo);

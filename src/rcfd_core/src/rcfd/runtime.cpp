@@ -45,6 +45,7 @@ RcfdRuntime::RcfdRuntime(const Bundle& b, const std::string& path, const std::ve
 
 void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vector<std::string>& expected) {
   meta_ = read_policy_meta(b, path, expected);
+  complete_robot_contract(meta_);
   if (meta_.kind != "rcfd")
     throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind + "', expected rcfd");
   nlohmann::json c;
@@ -85,15 +86,15 @@ void RcfdRuntime::load(const Bundle& b, const std::string& path, const std::vect
       if (gcan_.obs_dim() != od || gcan_.act_dim() != ad)
         throw std::runtime_error("the GCAN's sizes differ from the policy's channels");
       mask_full_ = gcan_.edge_mask();
-      // a velocity the observation clips (hopper, walker2d: |qvel| <= MujocoEnv::kVelocityClip)
+      // a velocity the observation clips (the robot's velocity_clip; hopper, walker2d: |qvel| <= 10)
       // repeats at the bound legitimately: that is saturation, not a stuck sensor
       saturation_ = VecF::Constant(od, std::numeric_limits<float>::infinity());
       for (int j = 0; j < od; ++j) {
         const std::string& name = meta_.obs_names[static_cast<size_t>(j)];
         const std::string suffix = "/velocity";
-        if (MujocoEnv::clips_velocity(meta_.env) && name.size() > suffix.size() &&
+        if (meta_.velocity_clip > 0 && name.size() > suffix.size() &&
             name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-          saturation_(j) = static_cast<float>(MujocoEnv::kVelocityClip);
+          saturation_(j) = static_cast<float>(meta_.velocity_clip);
       }
     }
   } catch (const std::runtime_error& e) {

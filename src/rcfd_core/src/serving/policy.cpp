@@ -1,6 +1,8 @@
 // rcfd_core: policies loaded from bundles, and the command rule.
 #include "rcfd_core/serving/policy.h"
 
+#include "rcfd_core/env/env.h"
+
 namespace rcfd {
 
 namespace {
@@ -127,6 +129,7 @@ LoadedPolicy::LoadedPolicy(Bundle bundle, const std::string& path, const std::ve
   // the JSON library's type errors do not
   try {
     meta_ = read_policy_meta(bundle_, path, expected);
+    complete_robot_contract(meta_);
     if (meta_.kind == "rcfd")
       impl_ = std::make_unique<RcfdPolicy>(bundle_, path, expected);
     else

@@ -56,7 +56,7 @@ struct MonitorScores {
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
-                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {}, bool clip_velocity = true);
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {}, double velocity_clip = 0);
 
 class EpisodeMonitor {
  public:
@@ -79,6 +79,7 @@ class EpisodeMonitor {
   std::map<ros::Time, rcfd_msgs::Fault> faults_;
   std::map<ros::Time, sensor_msgs::JointState> truth_;
   std::string truth_topic_, robot_;
+  double velocity_clip_ = 0;  // the robot's, for the truth in observation units
   bool done_ = false;
 };
 

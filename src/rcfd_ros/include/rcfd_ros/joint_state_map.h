@@ -4,8 +4,8 @@
 //
 // An observation channel is "<joint>/position" or "<joint>/velocity": the joint is found in the
 // message by name (never by index), its value at that index of the position or velocity array.
-// Where the environment's observation clips joint velocities (gym v2 hopper and walker2d), a
-// velocity is clipped to +-rcfd::MujocoEnv::kVelocityClip. The applied action of an actuated
+// Where the robot's observation clips joint velocities (its spec's velocity_clip; gym v2 hopper and
+// walker2d: 10), a velocity is clipped to +-velocity_clip. The applied action of an actuated
 // joint is its effort divided by the actuator's gear, clipped to [-1, 1] (sim_node publishes
 // effort = gear * action).
 #pragma once
@@ -34,11 +34,11 @@ struct JointChannel {
   }
   std::vector<double>& field(sensor_msgs::JointState& js) const { return position ? js.position : js.velocity; }
   long index(const sensor_msgs::JointState& js) const { return joint_index(js, joint); }
-  /// a received value in observation units (a velocity clipped where `clip_velocity`)
-  double observed(double raw, bool clip_velocity) const;
+  /// a received value in observation units (a velocity clipped to +-velocity_clip where it is > 0)
+  double observed(double raw, double velocity_clip) const;
   /// the channel's value in js in observation units; false when the joint is missing or its field
   /// holds no value for it
-  bool read(const sensor_msgs::JointState& js, bool clip_velocity, double& v) const;
+  bool read(const sensor_msgs::JointState& js, double velocity_clip, double& v) const;
 };
 
 /// An observation layout (channel names) and an action layout (actuated joints and their gears).
@@ -46,16 +46,16 @@ class JointStateMap {
  public:
   /// obs_names: "<joint>/position" | "<joint>/velocity" (anything else throws
   /// std::invalid_argument); act_names and gear: the actuated joints in action order;
-  /// clip_velocity: the observation clips velocities. `topic` names the message's topic in the
+  /// velocity_clip > 0: the observation clips velocities to +-velocity_clip. `topic` names the message's topic in the
   /// report of a missing joint ("joint 'x' missing from <topic>"; empty: "joint 'x' missing").
   JointStateMap(const std::vector<std::string>& obs_names, const std::vector<std::string>& act_names,
-                std::vector<double> gear, bool clip_velocity, std::string topic = "");
+                std::vector<double> gear, double velocity_clip, std::string topic = "");
   /// the layouts of an environment
   explicit JointStateMap(const rcfd::MujocoEnv& env, std::string topic = "");
 
   int obs_dim() const { return static_cast<int>(channels_.size()); }
   int act_dim() const { return static_cast<int>(actuated_.size()); }
-  bool clips_velocity() const { return clip_velocity_; }
+  double velocity_clip() const { return velocity_clip_; }
 
   /// "" when position and velocity both hold one value per name, else what is wrong (for a
   /// consumer of the whole message; observation() checks only the arrays its channels read)
@@ -82,7 +82,7 @@ class JointStateMap {
   std::vector<JointChannel> channels_;
   std::vector<std::string> actuated_;
   std::vector<double> gear_;
-  bool clip_velocity_ = false;
+  double velocity_clip_ = 0;
   std::string topic_;
 };
 

@@ -6,7 +6,7 @@
 // counted). Writes ~output (a transition bag with its DatasetInfo, atomically: temporary file, then
 // rename) when the ~save service (std_srvs/Trigger) is called and at shutdown. So
 // `rosbag play --clock raw.bag` of a robot's log plus this node yields training data, as does
-// recording a live sim. Parameters: ~robot (hopper, walker2d, halfcheetah), ~output (required),
+// recording a live sim. Parameters: ~robot (a built-in robot or a robot spec file), ~output (required),
 // ~compression (none, lz4, bz2; default lz4). Diagnostics: states, republished states,
 // transitions, skipped steps.
 #pragma once

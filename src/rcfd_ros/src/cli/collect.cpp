@@ -93,7 +93,9 @@ void add_collect(CLI::App& app, Commands& commands) {
   rcfd::CollectConfig& c = a->cfg;
   auto* cmd =
       app.add_subcommand("collect", "train online SAC and write every transition it saw to a bag (medium-replay)");
-  cmd->add_option("--env", c.env, "hopper, walker2d or halfcheetah")->required();
+  cmd->add_option("--env", c.env,
+                  "a built-in robot (hopper, walker2d, halfcheetah) or a robot spec file (docs/robot_spec.md)")
+      ->required();
   cmd->add_option("--until-return", c.until_return, "stop when the deterministic evaluation return reaches this")
       ->capture_default_str();
   cmd->add_option("--max-steps", c.max_steps, "environment steps at most")->capture_default_str();

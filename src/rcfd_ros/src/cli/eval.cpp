@@ -119,7 +119,9 @@ int run_eval(const EvalArgs& a) {
 void add_eval(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<EvalArgs>();
   auto* cmd = app.add_subcommand("eval", "run a policy in the MuJoCo environment: returns and D4RL-normalised score");
-  cmd->add_option("--env", a->env, "hopper, walker2d or halfcheetah")->required();
+  cmd->add_option("--env", a->env,
+                  "a built-in robot (hopper, walker2d, halfcheetah) or a robot spec file (docs/robot_spec.md)")
+      ->required();
   cmd->add_option("--policy", a->policy, "policy to run: random")->capture_default_str();
   cmd->add_option("--model", a->model, "model bundle (.rcfd) to run instead");
   cmd->add_option("--episodes", a->episodes, "number of episodes")->capture_default_str();

@@ -52,7 +52,9 @@ void add_import(CLI::App& app, Commands& commands) {
       "import", "turn a raw robot log (JointState + StepReward, aligned by stamps) into a transition bag");
   cmd->add_option("raw", a->in, "raw log bag (e.g. rosbag record joint_states rcfd/reward)")->required();
   cmd->add_option("out", a->out, "transition bag to write")->required();
-  cmd->add_option("--robot", a->robot, "hopper, walker2d or halfcheetah")->required();
+  cmd->add_option("--robot", a->robot,
+                  "a built-in robot (hopper, walker2d, halfcheetah) or a robot spec file (docs/robot_spec.md)")
+      ->required();
   cmd->add_option("--joint-states", a->topics.joint_states, "JointState topic in the log")->capture_default_str();
   cmd->add_option("--reward", a->topics.reward, "StepReward topic in the log")->capture_default_str();
   cmd->add_option("--compression", a->compression, "bag compression: none, lz4, bz2")->capture_default_str();

@@ -75,8 +75,12 @@ class Renderer {
     // a free camera aimed at the root body's x every frame (MuJoCo's tracking camera smooths, and
     // lags behind a strip's far-apart frames), at a fixed height below the root's initial one
     cam_.type = mjCAMERA_FREE;
-    look_z_ = 0.7 * env.model()->body_pos[5];
-    cam_.distance = env.name() == "halfcheetah" ? 4.0 : 4.2;
+    root_ = env.root_body();
+    look_z_ = 0.7 * env.model()->body_pos[3 * root_ + 2];
+    // the gym robots' framing; any other robot: from the size of its model
+    cam_.distance = env.name() == "halfcheetah"          ? 4.0
+                    : rcfd::is_builtin_robot(env.name()) ? 4.2
+                                                         : std::max(1.0, 2.5 * env.model()->stat.extent);
     cam_.azimuth = 90;
     cam_.elevation = -8;
     base_rgba_.assign(m_->geom_rgba, m_->geom_rgba + 4 * m_->ngeom);
@@ -104,7 +108,7 @@ class Renderer {
     std::copy(qpos.data(), qpos.data() + m_->nq, d_->qpos);
     std::copy(qvel.data(), qvel.data() + m_->nv, d_->qvel);
     mj_forward(m_, d_);
-    cam_.lookat[0] = d_->xpos[3];  // body 1: the root
+    cam_.lookat[0] = d_->xpos[3 * root_];  // the root body (the spec's root_body)
     cam_.lookat[1] = 0;
     cam_.lookat[2] = look_z_;
     std::copy(base_rgba_.begin(), base_rgba_.end(), m_->geom_rgba);
@@ -140,6 +144,7 @@ class Renderer {
   mjvOption opt_;
   mjvCamera cam_;
   std::vector<float> base_rgba_;
+  int root_ = 1;
   double look_z_ = 0.8;
 };
 
@@ -307,7 +312,9 @@ void add_render(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<RenderArgs>();
   auto* cmd = app.add_subcommand("render", "film (.mp4) or strip (.png) of a policy in the MuJoCo robot, headless");
   cmd->add_option("--model", a->eval.model, "model bundle (.rcfd)")->required();
-  cmd->add_option("--env", a->env, "hopper, walker2d or halfcheetah")->required();
+  cmd->add_option("--env", a->env,
+                  "a built-in robot (hopper, walker2d, halfcheetah) or a robot spec file (docs/robot_spec.md)")
+      ->required();
   cmd->add_option("--out", a->out, "film.mp4 or film.gif (real time) or strip.png")->required();
   cmd->add_option("--every", a->every, "films: a frame every this many control steps (default 1 for .mp4, 4 for .gif)");
   cmd->add_option("--seed", a->eval.seed, "episode seed, as rcfd eval --seed")->capture_default_str();

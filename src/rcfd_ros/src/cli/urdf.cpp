@@ -32,7 +32,9 @@ int run_urdf(const UrdfArgs& a) {
 void add_urdf(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<UrdfArgs>();
   auto* cmd = app.add_subcommand("urdf", "write the URDF of a robot's MuJoCo model (robot_description)");
-  cmd->add_option("--robot", a->robot, "hopper, walker2d or halfcheetah")->required();
+  cmd->add_option("--robot", a->robot,
+                  "a built-in robot (hopper, walker2d, halfcheetah) or a robot spec file (docs/robot_spec.md)")
+      ->required();
   cmd->add_option("--prefix", a->prefix, "prefix of every link name (a second copy of the robot, e.g. repaired/)");
   cmd->add_option("--out", a->out, "file to write (default: standard output)");
   commands.push_back({cmd, [a](const std::string&) { return run_urdf(*a); }});

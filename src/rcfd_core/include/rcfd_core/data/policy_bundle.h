@@ -17,6 +17,14 @@ struct PolicyMeta {
   std::vector<int> hidden;
   VecF obs_mean, obs_std;  // the policy sees (obs - mean) / std
   std::string producer;
+  // the robot's channel contract (rcfd.robot.*): what a server needs besides the channel names.
+  // A bundle from before these keys holds none (gear empty, velocity_clip < 0): the built-in
+  // robot named by env supplies them (complete_robot_contract, env.h).
+  std::vector<double> gear;     // joint torque per unit of action, per action
+  double velocity_clip = -1;    // > 0: observed velocities are clipped to +-velocity_clip; 0: none
+  std::string robot_spec_hash;  // RobotSpec::hash_hex() of the robot the data came from
+  std::string robot_spec;       // that spec's YAML text (for the record)
+  bool has_robot_contract() const { return velocity_clip >= 0 && gear.size() == act_names.size(); }
 };
 
 /// The bundle of an actor with its normalisation and channel names (and extra metadata/tensors).

@@ -21,6 +21,10 @@ namespace rcfd {
 
 struct TrainOptions {
   std::string algo = "iql";  // a name of the registry (pipeline/registry.h): bc, iql, riql, cql, edac, rcfd
+  // the robot: a built-in name or a robot spec file (the config's `env`, resolved against its
+  // folder); empty: the robot the log names (DatasetInfo.env). A spec without a model (a logged
+  // real robot) trains without evaluations.
+  std::string robot;
   int64_t steps = 100000;
   uint64_t seed = 0;
   int batch = 256;
