@@ -15,3 +15,6 @@ reward:
 reset_noise:
   qpos: {distribution: uniform, scale: 0.5}
   qvel: {distribution: uniform, scale: 0.1}
+# measured: a uniform random policy, and the SAC policy that collected
+# bags/planar_arm-full-replay.bag (30,000 steps), 20 episodes each with rcfd eval --seed 0
+reference_scores: {random: -663.91, expert: -8.02}

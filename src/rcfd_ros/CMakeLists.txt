@@ -160,7 +160,9 @@ if(CATKIN_ENABLE_TESTING)
     # offline inspection: rosbag play --clock of a JointState log through policy_node
     "test_replay_diagnosis|replay_diagnosis.test.in|test_replay_diagnosis.cpp|"
     # realtime mode: rostest's hztest on rcfd/command and joint_states at Hopper's 125 Hz
-    "realtime_hz|realtime_hz.test.in||")
+    "realtime_hz|realtime_hz.test.in||"
+    # a robot that is not built in (the planar arm's URDF and spec): corrupt, train RCFD, serve under faults
+    "test_any_robot|any_robot.test|test_any_robot.cpp|")
   set(RCFD_ROSTEST_TARGETS "")
   foreach(entry IN LISTS RCFD_ROSTESTS)
     string(REPLACE "|" ";" fields "${entry}")
@@ -197,6 +199,8 @@ if(CATKIN_ENABLE_TESTING)
     RCFD_TEST_POLICY="${RCFD_TEST_POLICY}" RCFD_BARE_NODE="$<TARGET_FILE:ros_bench>"
     RCFD_MARKERS_NODE="$<TARGET_FILE:diagnosis_markers>" RCFD_HOPPER_URDF="${RCFD_WORKSPACE_DIR}/config/urdf/hopper.urdf")
   add_dependencies(test_node_signals ros_bench)
+  target_compile_definitions(test_any_robot PRIVATE RCFD_NODE_DIR="$<TARGET_FILE_DIR:sim_node>"
+    RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR}" RCFD_SHIPPED_BUNDLE="${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd")
   catkin_add_gtest(test_ros_inline_queue ${RCFD_TEST_DIR}/test_inline_queue.cpp)
   target_include_directories(test_ros_inline_queue PRIVATE include ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_ros_inline_queue ${catkin_LIBRARIES} gtest_main)
@@ -222,6 +226,7 @@ if(CATKIN_ENABLE_TESTING)
   rcfd_apply_flags(test_ros_urdf)
   catkin_add_gtest(test_ros_bag_io ${RCFD_TEST_DIR}/test_bag_io.cpp)
   target_link_libraries(test_ros_bag_io rcfd_ros_io ${catkin_LIBRARIES} gtest_main)
+  target_compile_definitions(test_ros_bag_io PRIVATE RCFD_CONFIG_DIR="${RCFD_WORKSPACE_DIR}/config")
   rcfd_apply_flags(test_ros_bag_io)
   # the fuzz targets (test/fuzz): their smoke run over the seeds, the regression inputs and fixed
   # mutations; the coverage-guided, sanitized run is make fuzz (test/fuzz/CMakeLists.txt, clang)

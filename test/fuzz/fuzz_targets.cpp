@@ -175,6 +175,14 @@ void config(const uint8_t* data, size_t size) {
         violation("config", "a refusal that names neither the file nor its defaults file: " + what);
     }
   }
+  // the same bytes as a robot spec: parsed, or refused naming the file
+  try {
+    const rcfd::RobotSpec spec = rcfd::load_robot_spec(path);
+    if (spec.name.empty()) violation("config", "a robot spec without a name was accepted");
+  } catch (const std::invalid_argument& e) {
+    if (std::string(e.what()).find("robot spec " + path) == std::string::npos)
+      violation("config", std::string("a robot spec refusal that does not name the file: ") + e.what());
+  }
 }
 
 // Bytes become values the way a fuzzer can steer: small numbers mostly, and NaN, infinities,

@@ -13,6 +13,7 @@
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
+#include <unistd.h>
 #include <xmlrpcpp/XmlRpcClient.h>
 
 #include <cmath>
@@ -193,6 +194,21 @@ inline void expect_returns_equal_rcfd_eval(ServeProbe& p, const std::string& rcf
     EXPECT_DOUBLE_EQ(eps[e].return_value, j["returns"][k + e].get<double>()) << "episode " << k + e;
     EXPECT_EQ(eps[e].length, j["lengths"][k + e].get<unsigned>()) << "episode " << k + e;
   }
+}
+
+/// Starts `bin` with `args` (argv[1...]) as a child process; its pid.
+inline pid_t spawn_process(const std::string& bin, std::vector<std::string> args) {
+  args.insert(args.begin(), bin);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(bin.c_str(), argv.data());
+    std::perror(("exec " + bin).c_str());
+    ::_exit(127);
+  }
+  return pid;
 }
 
 inline bool pause_sim(bool on, const std::string& sim = "/sim") {

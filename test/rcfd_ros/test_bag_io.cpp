@@ -214,6 +214,7 @@ sensor_msgs::JointState joint_state(const rcfd::MujocoEnv& env, const rcfd::VecD
 }
 
 struct RobotLogOptions {
+  std::string robot = "hopper";  // a built-in robot or a robot spec file
   int steps = 120;
   long lose_state = -1;  // index of a step whose s' JointState is not in the log
   bool float64_rewards = false;
@@ -224,12 +225,12 @@ struct RobotLogOptions {
 // produced), states are republished with their stamp while the robot waits, joint order varies.
 // Returns the transitions it should give (a lost state removes its step and the next one).
 rcfd::Dataset write_robot_log(const std::string& path, const RobotLogOptions& o = {}) {
-  rcfd::MujocoEnv env("hopper");
+  rcfd::MujocoEnv env(o.robot);
   rosbag::Bag bag(path, rosbag::bagmode::Write);
-  auto policy = rcfd::random_policy(3, 1);
+  auto policy = rcfd::random_policy(env.act_dim(), 1);
   rcfd::Dataset truth;
-  truth.reset(11, 3, 16);
-  rcfd::VecD obs = env.reset(5), next(11), a = rcfd::VecD::Zero(3);
+  truth.reset(env.obs_dim(), env.act_dim(), 16);
+  rcfd::VecD obs = env.reset(5), next(env.obs_dim()), a = rcfd::VecD::Zero(env.act_dim());
   double T = 10.0, S = 1.0;  // record time, stamp
   uint32_t ep = 0, st = 0, out_ep = 0, out_st = 0;
   bag.write("joint_states", ros::Time(T), joint_state(env, a, false, ros::Time(S)));
@@ -353,6 +354,36 @@ TEST(RawLog, TheAssemblerIsIndependentOfArrivalOrderAcrossTopics) {
   as.finish();
   expect_same(as.take(), truth);
   EXPECT_GT(as.stats().duplicate_states, 10u);
+  fs::remove_all(dir);
+}
+
+// a robot of one's own (a URDF and its spec): its raw log imports the same way, and a log of
+// another robot is refused naming the joint the spec expects
+TEST(RawLog, ImportsTheLogOfARobotFromItsSpec) {
+  const fs::path dir = tmp_dir();
+  const std::string spec = std::string(RCFD_CONFIG_DIR) + "/robots/planar_arm.yaml";
+  const std::string p = (dir / "arm_raw.bag").string();
+  RobotLogOptions o;
+  o.robot = spec;
+  o.steps = 450;  // two time limits (200 steps) inside
+  const rcfd::Dataset truth = write_robot_log(p, o);
+  rcfd_ros::BagReport rep;
+  const rcfd::Dataset d = rcfd_ros::read_raw_log_bag(p, spec, {}, &rep);
+  EXPECT_TRUE(rep.ok());
+  expect_same(d, truth);
+  EXPECT_EQ(d.info.env, "planar_arm");
+  EXPECT_EQ(d.info.observation_names,
+            (std::vector<std::string>{"shoulder/position", "elbow/position", "shoulder/velocity", "elbow/velocity"}));
+  EXPECT_EQ(std::count(d.timeout.begin(), d.timeout.end(), true), 2);
+  const std::string hopper = (dir / "hopper_raw.bag").string();
+  write_robot_log(hopper, {});
+  try {
+    rcfd_ros::read_raw_log_bag(hopper, spec);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("topic joint_states, message 0: joint 'shoulder' missing"), std::string::npos)
+        << e.what();
+  }
   fs::remove_all(dir);
 }
 

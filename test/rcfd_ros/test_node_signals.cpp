@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "rcfd_ros/bag_io.h"
+#include "serve_probe.h"
 
 namespace {
 
@@ -39,17 +40,7 @@ struct Child {
 
 Child spawn(const std::string& bin, const std::string& name, std::vector<std::string> args) {
   args.insert(args.begin(), "__name:=" + name);
-  args.insert(args.begin(), bin);
-  Child c{name, ::fork()};
-  if (c.pid == 0) {
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(bin.c_str(), argv.data());
-    std::perror(("exec " + bin).c_str());
-    ::_exit(127);
-  }
-  return c;
+  return Child{name, rcfd_test::spawn_process(bin, std::move(args))};
 }
 
 // whatever happens to a test, no node it started outlives it: SIGKILL to each child still running

@@ -172,7 +172,7 @@ rcfd::Dataset transition_bag_body(const std::string& path, BagReport* report,
   if (n == 0) fail(path, std::string("missing topic ") + kTransitionTopic + " (no rcfd_msgs/Transition messages)");
   d.reset(static_cast<int>(od), static_cast<int>(ad), static_cast<Eigen::Index>(n));
   size_t idx = 0;
-  ros::Time last_t;
+  ros::Time last_t, first_t;
   int64_t last_ep = -1, last_step = -1;
   bool last_ended = true;
   size_t nan_count = 0, time_back = 0, gaps = 0, unended = 0;
@@ -215,12 +215,16 @@ rcfd::Dataset transition_bag_body(const std::string& path, BagReport* report,
     last_ep = ep;
     last_step = st;
     last_ended = m->terminal || m->timeout;
-    if (idx == 0) rep.duration_s = 0;
+    if (idx == 0) {
+      rep.duration_s = 0;
+      first_t = m->header.stamp;
+    }
     rep.duration_s = (mi.getTime() - view.getBeginTime()).toSec();
     last_t = m->header.stamp;
     ++idx;
   }
   if (!last_ended) ++unended;
+  if (idx > 1) rep.dt = (last_t - first_t).toSec() / static_cast<double>(idx - 1);
   d.shrink();
   if (records) *records = read_corruption_records(bag, path, d.size());
   rep.messages = idx + 1;

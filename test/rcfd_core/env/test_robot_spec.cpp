@@ -264,7 +264,7 @@ TEST(RobotSpec, MistakesInASpecAreRefusedNamingTheFileFieldAndJoint) {
   expect_says(refused(base + "reset_noise: {qpos: {distribution: cauchy}}\n"), {"reset_noise.qpos.distribution"});
   expect_says(refused("model: slider.xml\n"), {"field 'name'"});
   expect_says(refused("name: a b\nmodel: slider.xml\n"), {"field 'name'", "letters, digits"});
-  expect_says(refused("name: slider\nmodel: missing.xml\n"), {"field 'model'", "cannot read the model file"});
+  expect_says(refused("name: slider\nmodel: missing.xml\n"), {"field 'model'", "missing.xml is not a file"});
   expect_says(refused(base + "actuators: [{joint: hinge, gear: 2}]\n"), {"already has 1 actuators"});
   expect_says(refused(base + "reward: {source: topic, control_cost: 1}\n"), {"no reward terms"});
   expect_says(refused("name: slider\nmodel: slider.xml\nobservation: [1, 2]\n"), {"field 'observation'"});

@@ -277,6 +277,9 @@ RobotSpec parse_robot_spec(const std::string& text, const std::string& source, c
       r.embedded = true;
     } else {
       r.model_file = (fs::path(dir) / model).lexically_normal().string();
+      std::error_code ec;
+      if (!fs::is_regular_file(r.model_file, ec)) top.fail("model", r.model_file + " is not a file");
+      if (fs::file_size(r.model_file, ec) > (64u << 20)) top.fail("model", r.model_file + " is larger than 64 MB");
       std::ifstream in(r.model_file, std::ios::binary);
       if (!in) top.fail("model", "cannot read the model file " + r.model_file);
       std::ostringstream ss;

@@ -34,6 +34,7 @@ struct BagReport {
   std::vector<BagFinding> findings;
   size_t messages = 0;
   double duration_s = 0;
+  double dt = 0;  // the control period the transitions' stamps imply (0 with fewer than two)
   bool ok() const {
     for (const auto& f : findings)
       if (f.severity == "error") return false;

@@ -7,6 +7,7 @@
 #include <signal.h>
 
 #include <atomic>
+#include <cstdio>
 #include <exception>
 #include <thread>
 
@@ -80,7 +81,12 @@ int node_main(int argc, char** argv, const char* name, Run&& run) {
   try {
     run();
   } catch (const std::exception& e) {
-    ROS_FATAL("%s: %s", name, e.what());
+    // a node that failed while being built has lost its last NodeHandle, and with it roscpp and
+    // rosconsole (ros::shutdown): then only stderr is left to say why
+    if (ros::isStarted())
+      ROS_FATAL("%s: %s", name, e.what());
+    else
+      std::fprintf(stderr, "[FATAL] %s: %s\n", name, e.what());
     return 1;
   }
   return 0;

@@ -1,6 +1,7 @@
 // rcfd: the command-line tool's shared pieces (common.h).
 #include "common.h"
 
+#include <rcfd_core/env/env.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_ros/bag_io.h>
 #include <rospack/rospack.h>
@@ -83,11 +84,20 @@ std::string fmt_duration(double s) {
   return buf;
 }
 
-rcfd::Dataset read_valid_bag(const std::string& path, std::vector<rcfd::CorruptionEntry>* records) {
+rcfd::Dataset read_valid_bag(const std::string& path, std::vector<rcfd::CorruptionEntry>* records, double* dt) {
   rcfd_ros::BagReport rep;
   rcfd::Dataset d = rcfd_ros::read_transition_bag(path, &rep, records);
   if (!rep.ok()) throw UserError(path + ": the bag has errors (see rcfd inspect " + path + ")");
+  if (dt) *dt = rep.dt;
   return d;
+}
+
+double control_period(const rcfd::Dataset& d, double bag_dt, const std::string& path) {
+  if (rcfd::is_builtin_robot(d.info.env)) return rcfd::MujocoEnv(d.info.env).dt();
+  if (!(bag_dt > 0) || !std::isfinite(bag_dt))
+    throw UserError(path + ": robot '" + d.info.env +
+                    "' is not built in and the bag's stamps give no control period (fewer than two transitions)");
+  return bag_dt;
 }
 
 void require_model_channels(const rcfd::Dataset& d, const std::string& bag, const rcfd::RcfdRuntime& rt) {

@@ -75,7 +75,12 @@ std::string last_line(const std::string& s);
 std::string fmt_duration(double s);
 
 /// Reads a transition bag, refusing one with errors (pointing at `rcfd inspect`).
-rcfd::Dataset read_valid_bag(const std::string& path, std::vector<rcfd::CorruptionEntry>* records = nullptr);
+rcfd::Dataset read_valid_bag(const std::string& path, std::vector<rcfd::CorruptionEntry>* records = nullptr,
+                             double* dt = nullptr);
+
+/// The control period to stamp a bag derived from `d` with: a built-in robot's own, else the one
+/// the source bag's stamps imply (`bag_dt`, from read_valid_bag); refuses a bag with no period.
+double control_period(const rcfd::Dataset& d, double bag_dt, const std::string& path);
 /// Refuses a bag whose observation channels are not the model's.
 void require_model_channels(const rcfd::Dataset& d, const std::string& bag, const rcfd::RcfdRuntime& rt);
 /// Refuses an output path whose directory does not exist (named `--out` in the message).

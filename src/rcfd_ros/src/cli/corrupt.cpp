@@ -82,7 +82,8 @@ void report(const rcfd::CorruptionResult& r, bool adversarial, json& j) {
 int run_corrupt(const CorruptArgs& a, const std::string& cmdline) {
   const rcfd::CorruptionOptions opt = corruption_options(a);
   std::vector<rcfd::CorruptionEntry> existing;
-  const rcfd::Dataset clean = read_valid_bag(a.in, &existing);
+  double bag_dt = 0;
+  const rcfd::Dataset clean = read_valid_bag(a.in, &existing, &bag_dt);
   if (!existing.empty())
     throw UserError(a.in + ": already corrupted (" + std::to_string(existing.size()) +
                     " CorruptionRecords); start from a clean log");
@@ -101,8 +102,7 @@ int run_corrupt(const CorruptArgs& a, const std::string& cmdline) {
                static_cast<unsigned long long>(a.seed));
   rcfd::CorruptionResult r = rcfd::corrupt_dataset(clean, opt, attacker.get());
   r.data.info.producer = clean.info.producer + " | " + cmdline;
-  rcfd::MujocoEnv env(clean.info.env);
-  rcfd_ros::write_transition_bag(a.out, r.data, env.dt(), "bz2", &r.records);
+  rcfd_ros::write_transition_bag(a.out, r.data, control_period(clean, bag_dt, a.in), "bz2", &r.records);
   json j = {{"in", a.in},       {"out", a.out},           {"transitions", clean.size()},
             {"mode", a.mode},   {"protocol", a.protocol}, {"rate", a.rate},
             {"scale", a.scale}, {"seed", a.seed},         {"records", r.records.size()}};

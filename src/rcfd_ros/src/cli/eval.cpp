@@ -105,9 +105,12 @@ int run_eval(const EvalArgs& a) {
     std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
     if (done == a.episodes) std::fprintf(stderr, "\n");
   });
-  std::printf("%s: return %.2f +- %.2f over %d episodes (mean length %.1f), D4RL normalised score %.2f +- %.2f\n",
-              env.name().c_str(), r.mean_return, r.std_return, a.episodes, r.mean_length, r.mean_normalized,
-              r.std_normalized);
+  // the built-in robots' references are D4RL's; another robot's are its spec's (or none)
+  const char* score = rcfd::is_builtin_robot(env.name()) ? "D4RL normalised score"
+                      : env.spec().has_reference         ? "normalised score"
+                                                         : "normalised score (no reference scores: the return)";
+  std::printf("%s: return %.2f +- %.2f over %d episodes (mean length %.1f), %s %.2f +- %.2f\n", env.name().c_str(),
+              r.mean_return, r.std_return, a.episodes, r.mean_length, score, r.mean_normalized, r.std_normalized);
   if (r.warnings > 0) std::printf("MuJoCo warnings: %s\n", env.warning_summary().c_str());
   print_detection(a, run.get());
   if (a.json) std::cout << eval_json(a, env, what, r, run.get()).dump() << std::endl;

@@ -55,15 +55,15 @@ std::vector<uint32_t> choose_episodes(const std::vector<uint32_t>& eps, const st
 int run_subsample(const SubsampleArgs& a, const std::string& cmdline) {
   if (a.max_transitions <= 0) throw UserError("--max-transitions must be positive");
   if (!fs::exists(a.in)) throw UserError(a.in + ": no such file");
-  const rcfd::Dataset d = read_valid_bag(a.in);
+  double bag_dt = 0;
+  const rcfd::Dataset d = read_valid_bag(a.in, nullptr, &bag_dt);
   std::vector<uint32_t> eps;
   std::vector<int64_t> len;
   episodes_of(d, eps, len);
   const std::vector<uint32_t> keep = choose_episodes(eps, len, a.max_transitions, a.seed);
   rcfd::Dataset sub = d.select_episodes(keep);
   sub.info.producer = d.info.producer + " | " + cmdline;
-  rcfd::MujocoEnv env(d.info.env);
-  rcfd_ros::write_transition_bag(a.out, sub, env.dt(), a.compression);
+  rcfd_ros::write_transition_bag(a.out, sub, control_period(d, bag_dt, a.in), a.compression);
   std::printf("kept %zu of %zu episodes, %lld of %lld transitions -> %s\n", keep.size(), eps.size(),
               static_cast<long long>(sub.size()), static_cast<long long>(d.size()), a.out.c_str());
   if (a.json)
