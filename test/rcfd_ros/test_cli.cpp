@@ -86,6 +86,43 @@ TEST(Cli, InspectModelBundleJson) {
   fs::remove_all(dir);
 }
 
+// A robot that is only logged (a spec without a model, its reward recorded): rcfd train needs no
+// simulation of it. It trains without evaluations and the bundle carries the spec's gears; a log
+// of another robot, or one whose actions differ from the spec's actuators, is refused.
+TEST(Cli, TrainsARobotThatHasNoModelWithoutEvaluations) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_nomodel_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string ws = RCFD_WORKSPACE_DIR, bag = ws + "/bags/planar_arm-full-replay.bag";
+  std::ofstream(dir / "arm.yaml")
+      << "name: planar_arm\nactuators: [{joint: shoulder, gear: 15}, {joint: elbow, gear: 8}]\n"
+      << "reward: {source: topic}\n";
+  std::ofstream(dir / "train.yaml") << "defaults: " << ws << "/config/defaults.yaml\nenv: arm.yaml\n";
+  const std::string out = (dir / "arm.rcfd").string();
+  Result r = run("train --algo iql --bag " + bag + " --config " + (dir / "train.yaml").string() + " --steps 50 --out " +
+                 out + " --run-dir " + (dir / "run").string() + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("has no model: training without evaluations"), std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(last_line(r.out));
+  EXPECT_TRUE(!j.contains("eval_curve") || j.at("eval_curve").empty()) << j.dump();
+  EXPECT_TRUE(j.at("final_normalized").is_null()) << "no evaluation, no score: " << j.dump();
+  const rcfd::LoadedPolicy p(out);
+  EXPECT_EQ(p.meta().env, "planar_arm");
+  EXPECT_EQ(p.meta().gear, (std::vector<double>{15, 8}));
+  EXPECT_EQ(p.meta().velocity_clip, 0.0);
+  // the hopper's log is not this robot's; nor is a spec whose actuators differ from the log's actions
+  r = run("train --algo iql --bag " + ws + "/bags/hopper-medium-replay.bag --config " + (dir / "train.yaml").string() +
+          " --steps 50 --out " + out + " --run-dir " + (dir / "run2").string());
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("the log comes from robot 'hopper' but the robot spec"), std::string::npos) << r.out;
+  std::ofstream(dir / "arm.yaml")
+      << "name: planar_arm\nactuators: [{joint: shoulder, gear: 15}]\nreward: {source: topic}\n";
+  r = run("train --algo iql --bag " + bag + " --config " + (dir / "train.yaml").string() + " --steps 50 --out " + out +
+          " --run-dir " + (dir / "run3").string());
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("action 1: log has 'elbow', robot has '(none)'"), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}
+
 TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   Result r = run("inspect /nonexistent/file.rcfd");
   EXPECT_NE(r.rc, 0);

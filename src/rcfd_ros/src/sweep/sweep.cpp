@@ -3,6 +3,7 @@
 
 #include <fcntl.h>
 #include <rcfd_core/data/corrupt.h>
+#include <rcfd_core/env/robot_spec.h>
 #include <rcfd_core/pipeline/registry.h>
 #include <rcfd_core/pipeline/train.h>
 #include <sys/file.h>
@@ -446,6 +447,11 @@ std::vector<Run> plan(const Spec& spec) {
         root["defaults"] = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
                                .lexically_normal()
                                .string();
+      // a robot spec file named relative to the robot's config, likewise
+      if (root["env"] && root["env"].IsScalar() && !rcfd::is_builtin_robot(root["env"].as<std::string>()) &&
+          fs::path(root["env"].as<std::string>()).is_relative())
+        root["env"] =
+            fs::absolute(fs::path(cfg_src).parent_path() / root["env"].as<std::string>()).lexically_normal().string();
       YAML::Emitter em;
       em << root;
       const std::string text =
