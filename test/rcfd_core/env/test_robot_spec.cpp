@@ -220,6 +220,17 @@ TEST(RobotSpec, AUrdfRobotGetsTheSpecsMotors) {
   EXPECT_DOUBLE_EQ(env.dt(), 0.02);
   EXPECT_EQ(std::string(mj_id2name(env.model(), mjOBJ_BODY, env.root_body())), "base");
   EXPECT_NE(env.mjcf().find("<motor name=\"shoulder\""), std::string::npos) << "the compiled MJCF holds the motors";
+  // without the spec's motors the URDF still yields MuJoCo's MJCF of it (not the URDF's text),
+  // and a model without actuators is refused
+  RobotSpec bare = load_robot_spec(spec);
+  bare.actuators.clear();
+  std::string bare_mjcf;
+  mjModel* m0 = compile_robot_model(bare, &bare_mjcf);
+  EXPECT_EQ(m0->nu, 0);
+  mj_deleteModel(m0);
+  EXPECT_NE(bare_mjcf.find("<mujoco"), std::string::npos);
+  EXPECT_EQ(bare_mjcf.find("<robot"), std::string::npos);
+  EXPECT_THROW(MujocoEnv{bare}, std::invalid_argument);
   // the model recompiles from its MJCF (rcfd render does this)
   mjModel* again = compile_mjcf("arm.xml", env.mjcf());
   EXPECT_EQ(again->nu, 2);

@@ -89,8 +89,9 @@ mjModel* compile_robot_model(const RobotSpec& spec, std::string* mjcf_out) {
   } catch (const std::runtime_error& e) {
     throw std::invalid_argument(what + ": " + e.what());
   }
-  const bool urdf =
-      spec.model_text.find("<robot") != std::string::npos && spec.model_text.find("<mujoco") == std::string::npos;
+  // a URDF's root element is <robot> (it may hold a <mujoco> extension element after it)
+  const auto robot_tag = spec.model_text.find("<robot"), mujoco_tag = spec.model_text.find("<mujoco");
+  const bool urdf = robot_tag != std::string::npos && (mujoco_tag == std::string::npos || robot_tag < mujoco_tag);
   if (spec.actuators.empty()) {
     if (mjcf_out) *mjcf_out = urdf ? last_model_mjcf(m, what) : spec.model_text;
     return m;
