@@ -27,10 +27,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-pid_t spawn(const std::string& bin, std::vector<std::string> args) {
-  return rcfd_test::spawn_process(bin, std::move(args));
-}
-
 // whatever happens to the test, no node it started outlives it
 struct Children {
   std::vector<pid_t> pids;
@@ -77,18 +73,21 @@ TEST(AnyRobot, ThePlanarArmFromItsLogToAServedRcfdPolicyUnderFaults) {
 
   Children nodes;
   const std::string bin = RCFD_NODE_DIR;
-  nodes.pids.push_back(spawn(bin + "/sim_node", {"__name:=sim", "joint_states:=joint_states_raw", "_robot:=" + spec,
-                                                 "_mode:=lockstep", "_seed:=3", "_start_paused:=true"}));
-  nodes.pids.push_back(spawn(bin + "/fault_injector_node",
-                             {"__name:=injector", "joint_states_in:=joint_states_raw", "_kind:=random",
-                              "_magnitude:=1.0", "_rate:=0.3", "_schedule:=messages", "_seed:=0", "_model:=" + model}));
-  nodes.pids.push_back(spawn(bin + "/policy_node", {"__name:=policy", "_model:=" + model}));
   nodes.pids.push_back(
-      spawn(bin + "/episode_monitor", {"__name:=monitor", "_episodes:=2", "_label:=arm",
-                                       "_truth_topic:=joint_states_raw", "_robot:=" + spec, "_output:=" + summary}));
+      rcfd_test::spawn_process(bin + "/sim_node", {"__name:=sim", "joint_states:=joint_states_raw", "_robot:=" + spec,
+                                                   "_mode:=lockstep", "_seed:=3", "_start_paused:=true"}));
+  nodes.pids.push_back(rcfd_test::spawn_process(
+      bin + "/fault_injector_node",
+      {"__name:=injector", "joint_states_in:=joint_states_raw", "_kind:=random", "_magnitude:=1.0", "_rate:=0.3",
+       "_schedule:=messages", "_seed:=0", "_model:=" + model}));
+  nodes.pids.push_back(rcfd_test::spawn_process(bin + "/policy_node", {"__name:=policy", "_model:=" + model}));
+  nodes.pids.push_back(rcfd_test::spawn_process(
+      bin + "/episode_monitor", {"__name:=monitor", "_episodes:=2", "_label:=arm", "_truth_topic:=joint_states_raw",
+                                 "_robot:=" + spec, "_output:=" + summary}));
   // a bundle of another robot (the hopper) on the arm's joint_states: refused, not crashed
-  nodes.pids.push_back(spawn(bin + "/policy_node", {"__name:=hopper_policy", "__ns:=/other",
-                                                    "joint_states:=/joint_states", "_model:=" RCFD_SHIPPED_BUNDLE}));
+  nodes.pids.push_back(rcfd_test::spawn_process(
+      bin + "/policy_node",
+      {"__name:=hopper_policy", "__ns:=/other", "joint_states:=/joint_states", "_model:=" RCFD_SHIPPED_BUNDLE}));
 
   ros::NodeHandle nh;
   std::mutex mu;

@@ -49,16 +49,8 @@ JointStateMap::JointStateMap(const std::vector<std::string>& obs_names, const st
                                 std::to_string(gear_.size()) + " gears");
 }
 
-namespace {
-std::vector<double> gears(const rcfd::MujocoEnv& env) {
-  std::vector<double> g;
-  for (int a = 0; a < env.act_dim(); ++a) g.push_back(env.gear(a));
-  return g;
-}
-}  // namespace
-
 JointStateMap::JointStateMap(const rcfd::MujocoEnv& env, std::string topic)
-    : JointStateMap(env.obs_names(), env.act_names(), gears(env), env.velocity_clip(), std::move(topic)) {}
+    : JointStateMap(env.obs_names(), env.act_names(), env.gears(), env.velocity_clip(), std::move(topic)) {}
 
 std::string JointStateMap::check_sizes(const sensor_msgs::JointState& js) const {
   if (js.position.size() == js.name.size() && js.velocity.size() == js.name.size()) return "";

@@ -46,8 +46,7 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   map_.emplace(*env_);
   if (p_.publish_tf) {
     const mjModel* m = env_->model();
-    root_body_ = env_->root_body();  // the spec's root_body
-    if (p_.base_frame.empty()) p_.base_frame = mj_id2name(m, mjOBJ_BODY, root_body_);
+    if (p_.base_frame.empty()) p_.base_frame = mj_id2name(m, mjOBJ_BODY, env_->root_body());
     if (p_.base_frame == p_.odom_frame)
       throw std::invalid_argument("~base_frame and ~odom_frame are both '" + p_.odom_frame + "'");
     tf_.emplace();
@@ -198,7 +197,7 @@ geometry_msgs::TransformStamped body_transform(const mjData* d, int body, const 
 
 void SimNode::publish_base(const ros::Time& stamp) {
   mj_kinematics(env_->model(), env_->data());  // the poses of the state just set, not of the step's start
-  tf_->sendTransform(body_transform(env_->data(), root_body_, stamp, p_.odom_frame, p_.base_frame));
+  tf_->sendTransform(body_transform(env_->data(), env_->root_body(), stamp, p_.odom_frame, p_.base_frame));
 }
 
 void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {

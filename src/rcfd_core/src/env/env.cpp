@@ -20,6 +20,16 @@ namespace {
 std::once_flag g_warning_hook;
 void quiet_warning(const char*) {}
 
+// what mj_loadXML returned, or MuJoCo's error or warning about `what` as an exception
+mjModel* loaded(mjModel* m, const char* err, const std::string& what) {
+  if (!m) throw std::runtime_error("MuJoCo could not compile " + what + ": " + err);
+  if (err[0]) {
+    mj_deleteModel(m);
+    throw std::runtime_error("MuJoCo warning while compiling " + what + ": " + err);
+  }
+  return m;
+}
+
 mjModel* load_embedded(const std::string& file, const char* xml) {
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
@@ -30,12 +40,7 @@ mjModel* load_embedded(const std::string& file, const char* xml) {
   char err[1000] = "";
   mjModel* m = mj_loadXML(file.c_str(), vfs.get(), err, sizeof err);
   mj_deleteVFS(vfs.get());
-  if (!m) throw std::runtime_error("MuJoCo could not compile " + file + ": " + err);
-  if (err[0]) {
-    mj_deleteModel(m);
-    throw std::runtime_error("MuJoCo warning while compiling " + file + ": " + err);
-  }
-  return m;
+  return loaded(m, err, file);
 }
 
 // MuJoCo's MJCF of the model it compiled last (mj_saveLastXML writes a file)
@@ -79,12 +84,7 @@ mjModel* compile_robot_model(const RobotSpec& spec, std::string* mjcf_out) {
       m = load_embedded(std::filesystem::path(spec.model_file).filename().string(), spec.model_text.c_str());
     } else {
       char err[1000] = "";
-      m = mj_loadXML(spec.model_file.c_str(), nullptr, err, sizeof err);
-      if (!m) throw std::runtime_error(std::string("MuJoCo could not compile it: ") + err);
-      if (err[0]) {
-        mj_deleteModel(m);
-        throw std::runtime_error(std::string("MuJoCo warning while compiling it: ") + err);
-      }
+      m = loaded(mj_loadXML(spec.model_file.c_str(), nullptr, err, sizeof err), err, "it");
     }
   } catch (const std::runtime_error& e) {
     throw std::invalid_argument(what + ": " + e.what());
@@ -142,8 +142,7 @@ bool complete_robot_contract(PolicyMeta& meta) {
   if (!is_builtin_robot(meta.env)) return false;
   const MujocoEnv env(meta.env);
   if (env.act_names() != meta.act_names || env.obs_names() != meta.obs_names) return false;
-  meta.gear.clear();
-  for (int a = 0; a < env.act_dim(); ++a) meta.gear.push_back(env.gear(a));
+  meta.gear = env.gears();
   meta.velocity_clip = env.velocity_clip();
   meta.robot_spec_hash = env.spec().hash_hex();
   meta.robot_spec = env.spec().text;
@@ -165,9 +164,6 @@ MujocoEnv::MujocoEnv(RobotSpec spec) : spec_(std::move(spec)) {
   m_ = compile_robot_model(spec_, &mjcf_);
   try {
     const std::string where = "robot spec " + spec_.source + ": model " + spec_.model_file;
-    frame_skip_ = spec_.frame_skip;
-    ref_ = spec_.has_reference ? ReferenceScores{spec_.reference_random, spec_.reference_expert}
-                               : ReferenceScores{0.0, 100.0};
     // a JointState carries one position and one velocity per joint: hinges and slides only
     for (int j = 0; j < m_->njnt; ++j) {
       const char* n = mj_id2name(m_, mjOBJ_JOINT, j);
@@ -243,7 +239,13 @@ MujocoEnv::~MujocoEnv() {
   if (m_) mj_deleteModel(m_);
 }
 
-double MujocoEnv::dt() const { return m_->opt.timestep * frame_skip_; }
+double MujocoEnv::dt() const { return m_->opt.timestep * spec_.frame_skip; }
+
+std::vector<double> MujocoEnv::gears() const {
+  std::vector<double> g;
+  for (int a = 0; a < m_->nu; ++a) g.push_back(m_->actuator_gear[6 * a]);
+  return g;
+}
 
 double MujocoEnv::gear(int a) const {
   if (a < 0 || a >= m_->nu) throw std::out_of_range("actuator index " + std::to_string(a));
@@ -311,7 +313,7 @@ StepResult MujocoEnv::step(const Eigen::Ref<const VecD>& action, Eigen::Ref<VecD
     ctrl_sq += u * u;
   }
   const double x_before = forward_qpos_ >= 0 ? d_->qpos[forward_qpos_] : 0.0;
-  for (int k = 0; k < frame_skip_; ++k) mj_step(m_, d_);
+  for (int k = 0; k < spec_.frame_skip; ++k) mj_step(m_, d_);
   StepResult r;
   if (forward_qpos_ >= 0) r.x_velocity = (d_->qpos[forward_qpos_] - x_before) / dt();
   // hopper, walker: x_vel + 1 (alive bonus, paid on the terminating step too) - 1e-3 |a|^2;

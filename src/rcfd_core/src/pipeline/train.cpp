@@ -137,7 +137,7 @@ class Run {
     meta_.robot_spec_hash = spec_.hash_hex();
     meta_.robot_spec = spec_.text;
     if (env_) {
-      for (int a = 0; a < env_->act_dim(); ++a) meta_.gear.push_back(env_->gear(a));
+      meta_.gear = env_->gears();
     } else {
       for (const auto& a : spec_.actuators) meta_.gear.push_back(a.gear);
     }

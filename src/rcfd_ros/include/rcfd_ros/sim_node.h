@@ -86,7 +86,6 @@ class SimNode {
   ros::Publisher js_pub_, tr_pub_, ep_pub_, clock_pub_, rew_pub_;
   ros::Subscriber cmd_sub_;
   std::optional<tf2_ros::TransformBroadcaster> tf_;
-  int root_body_ = 1;
   ros::ServiceServer reset_srv_, pause_srv_;
   ros::WallTimer timer_;
   diagnostic_updater::Updater diag_;

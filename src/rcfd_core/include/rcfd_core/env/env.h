@@ -91,12 +91,14 @@ class MujocoEnv {
   double dt() const;  // control period, s
   /// joint torque per unit of action for actuator a (motor gear), N m
   double gear(int a) const;
+  /// every actuator's gear, in action order
+  std::vector<double> gears() const;
   int max_episode_steps() const { return spec_.max_episode_steps; }
   int elapsed_steps() const { return steps_; }
   /// the spec's reference scores; without them random 0 and expert 100: the normalised score is the return
-  ReferenceScores reference_scores() const { return ref_; }
+  ReferenceScores reference_scores() const { return {spec_.reference_random, spec_.reference_expert}; }
   double normalized_score(double episode_return) const {
-    return 100.0 * (episode_return - ref_.random) / (ref_.expert - ref_.random);
+    return 100.0 * (episode_return - spec_.reference_random) / (spec_.reference_expert - spec_.reference_random);
   }
   /// MuJoCo warnings raised since construction (mjData.warning counters summed).
   int warning_count() const;
@@ -115,7 +117,6 @@ class MujocoEnv {
   std::string mjcf_;
   mjModel_* m_ = nullptr;
   mjData_* d_ = nullptr;
-  int frame_skip_ = 1;
   int root_body_ = 1;
   int forward_qpos_ = -1;                                 // qpos address of the forward joint (-1: none)
   std::vector<int> obs_qpos_;                             // qpos address per observed position
@@ -123,7 +124,6 @@ class MujocoEnv {
   std::vector<int> limited_qpos_;                         // positions under the state limit
   std::vector<std::pair<int, double>> pose_;              // qpos address, target (the pose cost)
   std::vector<std::string> obs_names_, act_names_, joint_names_;
-  ReferenceScores ref_;
   Rng rng_;
   int steps_ = 0;
   std::array<int, 8> warnings_seen_{};  // counts from before the last mj_resetData
