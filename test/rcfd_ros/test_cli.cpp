@@ -1,6 +1,7 @@
 // The rcfd tool as a user runs it: a real process, exit codes and messages.
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/data/bundle.h>
 #include <rcfd_core/serving/policy.h>
 #include <signal.h>
@@ -140,7 +141,8 @@ TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   EXPECT_FALSE(fs::exists("/tmp/never.rcfd"));
 }
 
-// a short IQL run with bf16 products on the tile unit: it trains, says so, and repeats exactly
+// a short IQL run with bf16 products on the CPU's bf16 kernel: it trains, says which, records it in
+// the bundle, and repeats exactly
 TEST(Cli, TrainWithBf16Products) {
   const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_bf16_" + std::to_string(::getpid()));
   fs::create_directories(dir);
@@ -152,11 +154,15 @@ TEST(Cli, TrainWithBf16Products) {
                (dir / (name + ".rcfd")).string() + " --run-dir " + (dir / name).string() + " --json");
   };
   const Result a = train("a");
-  if (a.rc != 0 && a.out.find("offers no AMX-BF16") != std::string::npos) GTEST_SKIP() << "no AMX-BF16 here";
+  if (a.rc != 0 && a.out.find("offers neither the AMX-BF16 tile unit nor AVX512-BF16") != std::string::npos)
+    GTEST_SKIP() << "no bf16 kernel here";
   ASSERT_EQ(a.rc, 0) << a.out;
-  EXPECT_NE(a.out.find("bf16 products"), std::string::npos) << a.out;
+  const std::string kernel = rcfd::bf16_kernel_name(rcfd::best_bf16_kernel());
+  EXPECT_NE(a.out.find("bf16 (" + kernel + ") products"), std::string::npos) << a.out;
   const auto ja = nlohmann::json::parse(last_line(a.out));
   EXPECT_EQ(ja["matmul"], "bf16");
+  EXPECT_EQ(ja["matmul_kernel"], kernel);
+  EXPECT_EQ(rcfd::Bundle::load((dir / "a.rcfd").string()).meta("rcfd.matmul_kernel"), kernel);
   EXPECT_TRUE(std::isfinite(ja["final_return"].get<double>()));
   const Result b = train("b");
   ASSERT_EQ(b.rc, 0) << b.out;

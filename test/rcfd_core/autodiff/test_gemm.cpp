@@ -1,6 +1,7 @@
-// bf16 products on the AMX tile unit (gemm.h): every transpose combination and edge size against
-// a reference that rounds the operands to bf16 the same way and sums in double; the tape's
-// products in bf16 mode against float32; determinism. Skipped where the CPU offers no AMX-BF16.
+// bf16 products (gemm.h), on each kernel the CPU offers (the AMX tile unit, AVX512-BF16): every
+// transpose combination and edge size against a reference that rounds the operands to bf16 the
+// same way and sums in double; the tape's products in bf16 mode against float32; determinism; the
+// run-time choice of kernel. A kernel the CPU lacks is skipped, naming it.
 #include <gtest/gtest.h>
 #include <rcfd_core/algorithms/iql.h>
 #include <rcfd_core/autodiff/gemm.h>
@@ -37,10 +38,68 @@ struct PrecisionGuard {
   MatmulPrecision old;
 };
 
-#define REQUIRE_AMX() \
-  if (!amx_bf16_available()) GTEST_SKIP() << "no AMX-BF16 on this CPU or kernel"
+// selects a bf16 kernel for the tape for one scope
+struct KernelGuard {
+  explicit KernelGuard(Bf16Kernel k) { set_bf16_kernel(k); }
+  ~KernelGuard() { reset_bf16_kernel(); }
+};
+
+#define REQUIRE_KERNEL(k) \
+  if (!bf16_kernel_available(k)) GTEST_SKIP() << "this CPU or kernel offers no " << bf16_kernel_name(k)
+
+void gemm_on(Bf16Kernel k, bool ta, bool tb, int m, int n, int k_dim, const float* A, int lda, const float* B, int ldb,
+             float* C, int ldc, bool acc, const float* bias = nullptr, bool relu = false) {
+  if (k == Bf16Kernel::kAmx)
+    gemm_bf16_amx(ta, tb, m, n, k_dim, A, lda, B, ldb, C, ldc, acc, bias, relu);
+  else
+    gemm_bf16_avx512(ta, tb, m, n, k_dim, A, lda, B, ldb, C, ldc, acc, bias, relu);
+}
+
+const auto kKernels = ::testing::Values(Bf16Kernel::kAmx, Bf16Kernel::kAvx512Bf16);
+
+std::string kernel_param_name(const ::testing::TestParamInfo<Bf16Kernel>& info) {
+  return info.param == Bf16Kernel::kAmx ? "amx" : "avx512bf16";
+}
 
 }  // namespace
+
+// the kernel in use is the best the CPU offers unless one is chosen; a kernel the CPU lacks is
+// refused by name
+TEST(Gemm, ChoosesTheBestKernelAtRunTime) {
+  const Bf16Kernel best = best_bf16_kernel();
+  EXPECT_EQ(bf16_kernel(), best);
+  if (amx_bf16_available())
+    EXPECT_EQ(best, Bf16Kernel::kAmx);
+  else if (avx512_bf16_available())
+    EXPECT_EQ(best, Bf16Kernel::kAvx512Bf16);
+  else
+    EXPECT_EQ(best, Bf16Kernel::kNone);
+  for (Bf16Kernel k : {Bf16Kernel::kAmx, Bf16Kernel::kAvx512Bf16}) {
+    EXPECT_EQ(parse_bf16_kernel(bf16_kernel_name(k)), k);
+    if (bf16_kernel_available(k)) {
+      set_bf16_kernel(k);
+      EXPECT_EQ(bf16_kernel(), k);
+      reset_bf16_kernel();
+    } else {
+      try {
+        set_bf16_kernel(k);
+        FAIL() << bf16_kernel_name(k) << " chosen on a CPU without it";
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find(bf16_kernel_name(k)), std::string::npos) << e.what();
+      }
+    }
+  }
+  EXPECT_EQ(bf16_kernel(), best);
+  EXPECT_THROW(parse_bf16_kernel("avx2"), std::invalid_argument);
+  // without bf16 asked for, products are float32 on any CPU
+  EXPECT_EQ(effective_matmul_precision(), MatmulPrecision::kFloat32);
+  EXPECT_EQ(matmul_kernel_name().rfind("eigen-", 0), 0u) << matmul_kernel_name();
+  if (best != Bf16Kernel::kNone) {
+    PrecisionGuard g(MatmulPrecision::kBf16);
+    EXPECT_EQ(effective_matmul_precision(), MatmulPrecision::kBf16);
+    EXPECT_EQ(matmul_kernel_name(), bf16_kernel_name(best));
+  }
+}
 
 TEST(Gemm, ParsesPrecisionNames) {
   EXPECT_EQ(parse_matmul_precision("fp32"), MatmulPrecision::kFloat32);
@@ -54,18 +113,20 @@ TEST(Gemm, ParsesPrecisionNames) {
   }
 }
 
-class GemmShapes : public ::testing::TestWithParam<std::tuple<bool, bool, int, int, int, bool>> {};
+class GemmShapes
+    : public ::testing::TestWithParam<std::tuple<Bf16Kernel, std::tuple<bool, bool, int, int, int, bool>>> {};
 
 TEST_P(GemmShapes, MatchesBf16RoundedReference) {
-  REQUIRE_AMX();
-  const auto [ta, tb, m, n, k, acc] = GetParam();
+  const Bf16Kernel kernel = std::get<0>(GetParam());
+  REQUIRE_KERNEL(kernel);
+  const auto [ta, tb, m, n, k, acc] = std::get<1>(GetParam());
   // operands stored with a leading dimension larger than their rows (as blocks of a larger matrix)
   const MatF Abig = ta ? random_mat(k + 3, m, 1) : random_mat(m + 5, k, 1);
   const MatF Bbig = tb ? random_mat(n + 2, k, 2) : random_mat(k + 7, n, 2);
   MatF Cbig = random_mat(m + 4, n, 3);
   const MatF C0 = Cbig;
-  gemm_bf16_amx(ta, tb, m, n, k, Abig.data(), static_cast<int>(Abig.rows()), Bbig.data(), static_cast<int>(Bbig.rows()),
-                Cbig.data(), static_cast<int>(Cbig.rows()), acc);
+  gemm_on(kernel, ta, tb, m, n, k, Abig.data(), static_cast<int>(Abig.rows()), Bbig.data(),
+          static_cast<int>(Bbig.rows()), Cbig.data(), static_cast<int>(Cbig.rows()), acc);
   double worst = 0;
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < n; ++j) {
@@ -92,29 +153,36 @@ TEST_P(GemmShapes, MatchesBf16RoundedReference) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Shapes, GemmShapes,
-                         ::testing::Values(std::make_tuple(false, false, 256, 256, 256, false),
-                                           std::make_tuple(false, true, 256, 256, 256, true),
-                                           std::make_tuple(true, false, 256, 256, 256, true),
-                                           std::make_tuple(true, true, 64, 96, 128, false),
-                                           std::make_tuple(false, false, 33, 47, 65, true),
-                                           std::make_tuple(false, true, 50, 31, 77, false),
-                                           std::make_tuple(true, false, 45, 70, 33, true),
-                                           std::make_tuple(true, true, 17, 40, 15, true)));
+                         ::testing::Combine(kKernels,
+                                            ::testing::Values(std::make_tuple(false, false, 256, 256, 256, false),
+                                                              std::make_tuple(false, true, 256, 256, 256, true),
+                                                              std::make_tuple(true, false, 256, 256, 256, true),
+                                                              std::make_tuple(true, true, 64, 96, 128, false),
+                                                              std::make_tuple(false, false, 33, 47, 65, true),
+                                                              std::make_tuple(false, true, 50, 31, 77, false),
+                                                              std::make_tuple(true, false, 45, 70, 33, true),
+                                                              std::make_tuple(true, true, 17, 40, 15, true),
+                                                              std::make_tuple(false, false, 8, 9, 1, true),
+                                                              std::make_tuple(true, false, 100, 3, 300, false))));
 
 // the epilogue (bias per row of C, rectifier) gives exactly the product followed by a separate
 // pass, on full and partial blocks, with and without accumulation, and writes nothing outside C
-TEST(Gemm, BiasAndRectifierEpilogueEqualsASeparatePass) {
-  REQUIRE_AMX();
+class GemmKernel : public ::testing::TestWithParam<Bf16Kernel> {};
+INSTANTIATE_TEST_SUITE_P(Kernels, GemmKernel, kKernels, kernel_param_name);
+
+TEST_P(GemmKernel, BiasAndRectifierEpilogueEqualsASeparatePass) {
+  const Bf16Kernel kernel = GetParam();
+  REQUIRE_KERNEL(kernel);
   for (auto [m, n, k, acc] :
        {std::tuple{256, 256, 256, false}, std::tuple{45, 70, 33, true}, std::tuple{33, 17, 14, false}}) {
     const MatF A = random_mat(m, k, 6), B = random_mat(k, n, 7), bias = random_mat(m, 1, 8);
     MatF Cbig = random_mat(m + 3, n, 9);
     for (bool relu : {false, true}) {
       MatF plain = Cbig, fused = Cbig;
-      gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+      gemm_on(kernel, false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
       plain.topRows(m).colwise() += bias.col(0);
       if (relu) plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
-      gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, bias.data(), relu);
+      gemm_on(kernel, false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, bias.data(), relu);
       EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0)
           << m << "x" << n << "x" << k << (relu ? " relu" : "") << (acc ? " accumulate" : "");
       if (relu) {
@@ -123,26 +191,28 @@ TEST(Gemm, BiasAndRectifierEpilogueEqualsASeparatePass) {
     }
     // the rectifier alone
     MatF plain = Cbig, fused = Cbig;
-    gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+    gemm_on(kernel, false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
     plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
-    gemm_bf16_amx(false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, nullptr, true);
+    gemm_on(kernel, false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, nullptr, true);
     EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0) << "relu without bias";
   }
 }
 
-TEST(Gemm, IsDeterministic) {
-  REQUIRE_AMX();
+TEST_P(GemmKernel, IsDeterministic) {
+  const Bf16Kernel kernel = GetParam();
+  REQUIRE_KERNEL(kernel);
   const MatF A = random_mat(256, 256, 4), B = random_mat(256, 256, 5);
   MatF C1(256, 256), C2(256, 256);
-  gemm_bf16_amx(false, true, 256, 256, 256, A.data(), 256, B.data(), 256, C1.data(), 256, false);
-  gemm_bf16_amx(false, true, 256, 256, 256, A.data(), 256, B.data(), 256, C2.data(), 256, false);
+  gemm_on(kernel, false, true, 256, 256, 256, A.data(), 256, B.data(), 256, C1.data(), 256, false);
+  gemm_on(kernel, false, true, 256, 256, 256, A.data(), 256, B.data(), 256, C2.data(), 256, false);
   EXPECT_EQ(std::memcmp(C1.data(), C2.data(), sizeof(float) * C1.size()), 0);
 }
 
 // the tape's linear layers (shared and ensemble) and matmul, forward and backward, in bf16 mode
 // agree with float32 to bf16's precision, and small products stay exact float32
-TEST(Gemm, TapeProductsInBf16MatchFloat32) {
-  REQUIRE_AMX();
+TEST_P(GemmKernel, TapeProductsInBf16MatchFloat32) {
+  REQUIRE_KERNEL(GetParam());
+  KernelGuard kernel(GetParam());
   const MatF W = random_mat(2 * 64, 48, 6) * 0.2f, X = random_mat(2 * 48, 40, 7), Xs = random_mat(48, 40, 8);
   const MatF bias = random_mat(2 * 64, 1, 9), M = random_mat(40, 36, 10);
   auto run = [&](MatmulPrecision p, std::vector<MatF>& grads) {
@@ -170,13 +240,14 @@ TEST(Gemm, TapeProductsInBf16MatchFloat32) {
   std::vector<MatF> g32, g16;
   const float l32 = run(MatmulPrecision::kFloat32, g32)(0, 0), l16 = run(MatmulPrecision::kBf16, g16)(0, 0);
   EXPECT_NEAR(l16, l32, 1e-2 * std::abs(l32));
-  EXPECT_NE(l16, l32) << "bf16 mode did not reach the tile unit";
+  EXPECT_NE(l16, l32) << "bf16 mode did not reach the bf16 kernel";
   for (size_t i = 0; i < g32.size(); ++i) EXPECT_LT((g16[i] - g32[i]).norm() / g32[i].norm(), 2e-2) << "gradient " << i;
 }
 
 // a run in bf16 is bit-identical when repeated, and an IQL step stays close to float32's
-TEST(Gemm, IqlStepInBf16IsReproducibleAndCloseToFloat32) {
-  REQUIRE_AMX();
+TEST_P(GemmKernel, IqlStepInBf16IsReproducibleAndCloseToFloat32) {
+  REQUIRE_KERNEL(GetParam());
+  KernelGuard kernel(GetParam());
   IqlConfig cfg;
   cfg.obs_dim = 11;
   cfg.act_dim = 3;

@@ -122,9 +122,10 @@ TEST_P(NoAllocThreads, SteadyStateIqlStep) {
 
 INSTANTIATE_TEST_SUITE_P(Threads, NoAllocThreads, ::testing::Values(1, 2));
 
-// the same with the products on the AMX tile unit (packing buffers grow in the warm-up only)
+// the same with bf16 products on the CPU's best bf16 kernel (packing buffers grow in the warm-up
+// only)
 TEST_P(NoAllocThreads, SteadyStateIqlStepBf16) {
-  if (!amx_bf16_available()) GTEST_SKIP() << "no AMX-BF16 on this CPU or kernel";
+  if (best_bf16_kernel() == Bf16Kernel::kNone) GTEST_SKIP() << "no bf16 kernel (AMX-BF16 or AVX512-BF16) on this CPU";
   set_matmul_precision(MatmulPrecision::kBf16);
   const long allocs = steady_state_iql_allocs(GetParam());
   set_matmul_precision(MatmulPrecision::kFloat32);

@@ -73,7 +73,7 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
   const int saved_threads = Eigen::nbThreads();
   const MatmulPrecision saved_precision = matmul_precision();
   std::vector<MatmulPrecision> precisions = {MatmulPrecision::kFloat32};
-  if (opt.bf16 && amx_bf16_available()) precisions.push_back(MatmulPrecision::kBf16);
+  if (opt.bf16 && best_bf16_kernel() != Bf16Kernel::kNone) precisions.push_back(MatmulPrecision::kBf16);
   double best = 1e300;
   r.iql_step_ms_fp32 = 1e300;
   for (MatmulPrecision p : precisions) {

@@ -1,4 +1,4 @@
-// rcfd_core: bf16 matrix products on the AMX tile unit (see gemm.h).
+// rcfd_core: bf16 matrix products on the AMX tile unit or with AVX512-BF16 (see gemm.h).
 //
 // The column-major product C = op(A) op(B) is computed as its row-major transpose
 // C^T = op(B)^T op(A)^T: rows p of C^T are columns of C, so C's own memory takes the tile stores.
@@ -7,9 +7,14 @@
 // stored tile by tile (each 1 KB tile contiguous). One 32 x 32 block of C^T lives in four
 // accumulator tiles for the whole k loop.
 //
+// The AVX512-BF16 kernel reads the same packed factors: a pair word of R holds two consecutive k
+// of one row of C, and 16 of them (rows q..q+15) form one vector, so VDPBF16PS against a
+// broadcast pair of L (two k of one column of C) adds two products to 16 rows of a column at
+// once. A 32 x 8 block of C lives in 16 vector accumulators for the whole k loop.
+//
 // The AMX and AVX-512 code is enabled per function (target attributes), so a portable build
-// (RCFD_NATIVE=OFF) still runs on CPUs without them: gemm_bf16_amx is only called after
-// amx_bf16_available().
+// (RCFD_NATIVE=OFF) still runs on CPUs without them: each kernel is only called after its
+// feature check.
 #include "rcfd_core/autodiff/gemm.h"
 
 #include <cpuid.h>
@@ -47,7 +52,25 @@ bool detect_amx_bf16() {
 #endif
 }
 
+// AVX-512 F/BW/VL and AVX512-BF16 in CPUID, and the OS saving the vector state (XCR0: SSE, AVX,
+// opmask and both halves of the 512-bit registers)
+bool detect_avx512_bf16() {
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & (1u << 27))) return false;  // OSXSAVE
+  if (!__get_cpuid_count(7, 0, &a, &b, &c, &d)) return false;
+  const bool avx512f = b & (1u << 16), avx512bw = b & (1u << 30), avx512vl = b & (1u << 31);
+  if (!__get_cpuid_count(7, 1, &a, &b, &c, &d)) return false;
+  const bool avx512_bf16 = a & (1u << 5);
+  if (!(avx512f && avx512bw && avx512vl && avx512_bf16)) return false;
+  unsigned lo = 0, hi = 0;
+  __asm__ volatile("xgetbv" : "=a"(lo), "=d"(hi) : "c"(0));
+  return (lo & 0xE6u) == 0xE6u;
+}
+
+std::atomic<int> g_forced_kernel{-1};  // -1: the best available
+
 #define RCFD_AMX __attribute__((target("amx-tile,amx-bf16,avx512f,avx512bw,avx512bf16")))
+#define RCFD_AVX512BF16 __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16")))
 
 struct TileConfig {
   uint8_t palette = 1;
@@ -88,7 +111,7 @@ inline long left_tile(int p, int j, int kb) { return (static_cast<long>(p / 16) 
 inline long right_tile(int q, int j, int kb) { return (static_cast<long>(q / 16) * kb + j / 32) * 512; }
 
 // the 16 x 16 matrix of 32-bit words in r (row i in r[i]) transposed in place
-RCFD_AMX inline void transpose16(__m512i r[16]) {
+RCFD_AVX512BF16 inline void transpose16(__m512i r[16]) {
   __m512i t[16];
   for (int i = 0; i < 16; i += 2) {
     t[i] = _mm512_unpacklo_epi32(r[i], r[i + 1]);
@@ -112,7 +135,7 @@ RCFD_AMX inline void transpose16(__m512i r[16]) {
 }
 
 // [a0 .. a15 b0 .. b15] (16-bit) -> [a0 b0 a1 b1 ...]
-RCFD_AMX inline __m512i interleave_halves(__m512i v) {
+RCFD_AVX512BF16 inline __m512i interleave_halves(__m512i v) {
   const __m512i idx =
       _mm512_setr_epi32(0x00100000, 0x00110001, 0x00120002, 0x00130003, 0x00140004, 0x00150005, 0x00160006, 0x00170007,
                         0x00180008, 0x00190009, 0x001A000A, 0x001B000B, 0x001C000C, 0x001D000D, 0x001E000E, 0x001F000F);
@@ -120,7 +143,7 @@ RCFD_AMX inline __m512i interleave_halves(__m512i v) {
 }
 
 // L from the logical rows x k matrix with element (p, j) at src[p sp + j], k contiguous
-RCFD_AMX void pack_left(int rows, int rows_p, int k, int kp, const float* src, long sp, uint16_t* out) {
+RCFD_AVX512BF16 void pack_left(int rows, int rows_p, int k, int kp, const float* src, long sp, uint16_t* out) {
   const int kb = kp / 32;
   for (int p = 0; p < rows_p; ++p) {
     const float* s = src + p * sp;
@@ -134,7 +157,7 @@ RCFD_AMX void pack_left(int rows, int rows_p, int k, int kp, const float* src, l
 
 // L from the logical rows x k matrix with element (p, j) at src[p + j sk], rows contiguous:
 // 16 rows x 32 k at a time, as pair words, through one word transpose
-RCFD_AMX void pack_left_strided(int rows, int rows_p, int k, int kp, const float* src, long sk, uint16_t* out) {
+RCFD_AVX512BF16 void pack_left_strided(int rows, int rows_p, int k, int kp, const float* src, long sk, uint16_t* out) {
   const int kb = kp / 32;
   __m512i w[16];
   for (int p = 0; p < rows_p; p += 16) {
@@ -154,7 +177,7 @@ RCFD_AMX void pack_left_strided(int rows, int rows_p, int k, int kp, const float
 }
 
 // R from the logical k x cols matrix with element (i, q) at src[i sk + q], columns contiguous
-RCFD_AMX void pack_right(int k, int kp, int cols, int cols_p, const float* src, long sk, uint16_t* out) {
+RCFD_AVX512BF16 void pack_right(int k, int kp, int cols, int cols_p, const float* src, long sk, uint16_t* out) {
   const int kb = kp / 32;
   for (int j = 0; j < kp / 2; ++j) {
     const int i = 2 * j;
@@ -170,7 +193,7 @@ RCFD_AMX void pack_right(int k, int kp, int cols, int cols_p, const float* src, 
 
 // R from the logical k x cols matrix with element (i, q) at src[i + q sq], k contiguous: the pairs
 // are adjacent, 16 columns x 32 k at a time through one word transpose
-RCFD_AMX void pack_right_strided(int k, int kp, int cols, int cols_p, const float* src, long sq, uint16_t* out) {
+RCFD_AVX512BF16 void pack_right_strided(int k, int kp, int cols, int cols_p, const float* src, long sq, uint16_t* out) {
   const int kb = kp / 32;
   __m512i w[16];
   for (int q = 0; q < cols_p; q += 16) {
@@ -261,6 +284,55 @@ RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols,
   }
 }
 
+// the AVX512-BF16 kernel: out (m x n, column-major, ld) (+)= op(A) op(B) from the packed factors
+// R (op(A)^T, m padded to 32) and L (op(B)^T, n padded to 32), kq = ceil(k / 2) pairs; each 32 x 8
+// block of out in 16 accumulators, then its epilogue (accumulate, bias per row, rectifier) on the
+// way to memory
+RCFD_AVX512BF16 void multiply_avx512(const uint16_t* L, const uint16_t* R, int m, int n, int kp, int kq, float* out,
+                                     long ld, bool accumulate, const float* bias, bool relu) {
+  const int kb = kp / 32;
+  const __m512 zero = _mm512_setzero_ps();
+  for (int q = 0; q < m; q += 32) {
+    // rows q..q+15 and q+16..q+31: pair t at r0 + 32 t (the tiles of one row group are consecutive)
+    const uint16_t* r0 = R + right_tile(q, 0, kb);
+    const uint16_t* r1 = R + right_tile(q + 16, 0, kb);
+    const __mmask16 m0 = head_mask(m - q), m1 = head_mask(m - q - 16);
+    const __m512 b0 = bias ? _mm512_maskz_loadu_ps(m0, bias + q) : zero;
+    const __m512 b1 = bias && m1 ? _mm512_maskz_loadu_ps(m1, bias + q + 16) : zero;
+    for (int p = 0; p < n; p += 8) {
+      // column p + c: pair t at lrow + (t / 16) 512 + (c * 32) + 2 (t % 16)
+      const uint16_t* lrow = L + left_tile(p, 0, kb) + (p % 16) * 32;
+      __m512 acc[2][8];
+      for (int c = 0; c < 8; ++c) acc[0][c] = acc[1][c] = zero;
+      for (int t = 0; t < kq; ++t) {
+        const __m512bh a0 = (__m512bh)_mm512_loadu_si512(r0 + 32 * t);
+        const __m512bh a1 = (__m512bh)_mm512_loadu_si512(r1 + 32 * t);
+        const uint16_t* l = lrow + (t / 16) * 512 + 2 * (t % 16);
+        for (int c = 0; c < 8; ++c) {
+          uint32_t w;
+          std::memcpy(&w, l + c * 32, 4);
+          const __m512bh bc = (__m512bh)_mm512_set1_epi32(static_cast<int>(w));
+          acc[0][c] = _mm512_dpbf16_ps(acc[0][c], a0, bc);
+          acc[1][c] = _mm512_dpbf16_ps(acc[1][c], a1, bc);
+        }
+      }
+      const int cols = std::min(8, n - p);
+      for (int c = 0; c < cols; ++c) {
+        float* d = out + (p + c) * ld + q;
+        for (int h = 0; h < 2; ++h) {
+          const __mmask16 mk = h ? m1 : m0;
+          if (!mk) break;
+          __m512 v = acc[h][c];
+          if (accumulate) v = _mm512_add_ps(_mm512_maskz_loadu_ps(mk, d + 16 * h), v);
+          if (bias) v = _mm512_add_ps(v, h ? b1 : b0);
+          if (relu) v = _mm512_max_ps(v, zero);
+          _mm512_mask_storeu_ps(d + 16 * h, mk, v);
+        }
+      }
+    }
+  }
+}
+
 }  // namespace
 
 void set_matmul_precision(MatmulPrecision p) { g_precision.store(static_cast<int>(p), std::memory_order_relaxed); }
@@ -268,8 +340,8 @@ void set_matmul_precision(MatmulPrecision p) { g_precision.store(static_cast<int
 MatmulPrecision matmul_precision() { return static_cast<MatmulPrecision>(g_precision.load(std::memory_order_relaxed)); }
 
 MatmulPrecision effective_matmul_precision() {
-  return matmul_precision() == MatmulPrecision::kBf16 && amx_bf16_available() ? MatmulPrecision::kBf16
-                                                                              : MatmulPrecision::kFloat32;
+  return matmul_precision() == MatmulPrecision::kBf16 && bf16_kernel() != Bf16Kernel::kNone ? MatmulPrecision::kBf16
+                                                                                            : MatmulPrecision::kFloat32;
 }
 
 const char* matmul_precision_name(MatmulPrecision p) { return p == MatmulPrecision::kBf16 ? "bf16" : "fp32"; }
@@ -291,33 +363,104 @@ bool amx_bf16_available() {
   return ok;
 }
 
+bool avx512_bf16_available() {
+  static const bool ok = detect_avx512_bf16();
+  return ok;
+}
+
+bool bf16_kernel_available(Bf16Kernel k) {
+  switch (k) {
+    case Bf16Kernel::kAmx:
+      return amx_bf16_available();
+    case Bf16Kernel::kAvx512Bf16:
+      return avx512_bf16_available();
+    case Bf16Kernel::kNone:
+      return true;
+  }
+  return false;
+}
+
+Bf16Kernel best_bf16_kernel() {
+  if (amx_bf16_available()) return Bf16Kernel::kAmx;
+  if (avx512_bf16_available()) return Bf16Kernel::kAvx512Bf16;
+  return Bf16Kernel::kNone;
+}
+
+Bf16Kernel bf16_kernel() {
+  const int f = g_forced_kernel.load(std::memory_order_relaxed);
+  return f < 0 ? best_bf16_kernel() : static_cast<Bf16Kernel>(f);
+}
+
+void set_bf16_kernel(Bf16Kernel k) {
+  if (!bf16_kernel_available(k))
+    throw std::invalid_argument(std::string("bf16 kernel ") + bf16_kernel_name(k) + ": this CPU or kernel lacks it");
+  g_forced_kernel.store(static_cast<int>(k), std::memory_order_relaxed);
+}
+
+void reset_bf16_kernel() { g_forced_kernel.store(-1, std::memory_order_relaxed); }
+
+const char* bf16_kernel_name(Bf16Kernel k) {
+  switch (k) {
+    case Bf16Kernel::kAmx:
+      return "amx";
+    case Bf16Kernel::kAvx512Bf16:
+      return "avx512-bf16";
+    case Bf16Kernel::kNone:
+      return "none";
+  }
+  return "none";
+}
+
+Bf16Kernel parse_bf16_kernel(const std::string& s) {
+  if (s == "amx") return Bf16Kernel::kAmx;
+  if (s == "avx512-bf16") return Bf16Kernel::kAvx512Bf16;
+  if (s == "none") return Bf16Kernel::kNone;
+  throw std::invalid_argument("bf16 kernel: expected amx, avx512-bf16 or none, got '" + s + "'");
+}
+
+namespace {
+// the widest vector instructions this build compiled Eigen's float32 products for
+const char* eigen_simd() {
+#if defined(__AVX512F__)
+  return "avx512";
+#elif defined(__AVX2__) && defined(__FMA__)
+  return "avx2";
+#elif defined(__AVX__)
+  return "avx";
+#else
+  return "sse2";
+#endif
+}
+}  // namespace
+
+std::string matmul_kernel_name() {
+  if (effective_matmul_precision() == MatmulPrecision::kBf16) return bf16_kernel_name(bf16_kernel());
+  return std::string("eigen-") + eigen_simd();
+}
+
+std::string matmul_kernel_description() {
+  if (effective_matmul_precision() == MatmulPrecision::kBf16)
+    return std::string("bf16 (") + bf16_kernel_name(bf16_kernel()) + ")";
+  return std::string("fp32 (Eigen, ") + eigen_simd() + ")";
+}
+
 namespace {
 constexpr size_t kReservedPacking = 512 * 512;
 
+// the calling thread's packing buffers, reserved once; the tile configuration where AMX is usable
 Scratch& thread_scratch() {
   Scratch& s = t_scratch;
   if (!s.configured) {
-    configure_tiles();
+    if (amx_bf16_available()) configure_tiles();
     s.left.reserve(kReservedPacking);
     s.right.reserve(kReservedPacking);
     s.configured = true;
   }
   return s;
 }
-}  // namespace
 
-void prepare_gemm_threads(int threads) {
-  if (!amx_bf16_available()) return;
-#pragma omp parallel num_threads(threads)
-  thread_scratch();
-}
-
-void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
-                   int ldc, bool accumulate, const float* row_bias, bool relu) {
-  if (!amx_bf16_available()) throw std::logic_error("gemm_bf16_amx: this CPU or kernel offers no AMX-BF16");
-  if (m <= 0 || n <= 0) return;
-  Scratch& s = thread_scratch();
-  // C^T (n x m, row-major, ld ldc) = L R with L = op(B)^T (n x k) and R = op(A)^T (k x m)
+// packs L = op(B)^T and R = op(A)^T into the thread's buffers (both kernels read this layout)
+void pack(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, Scratch& s) {
   const int kp = round32(k), rows_p = round32(n), cols_p = round32(m);
   const size_t lsize = static_cast<size_t>(rows_p) * kp, rsize = static_cast<size_t>(kp) * cols_p;
   if (s.left.size() < lsize) s.left.resize(lsize);
@@ -332,7 +475,47 @@ void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int ld
     pack_right_strided(k, kp, m, cols_p, A, lda, s.right.data());
   else
     pack_right(k, kp, m, cols_p, A, lda, s.right.data());
-  multiply(s.left.data(), s.right.data(), n, m, kp, C, ldc, accumulate, s.block, row_bias, relu);
+}
+}  // namespace
+
+void prepare_gemm_threads(int threads) {
+  if (best_bf16_kernel() == Bf16Kernel::kNone) return;
+#pragma omp parallel num_threads(threads)
+  thread_scratch();
+}
+
+void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                   int ldc, bool accumulate, const float* row_bias, bool relu) {
+  if (!amx_bf16_available()) throw std::logic_error("gemm_bf16_amx: this CPU or kernel offers no AMX-BF16");
+  if (m <= 0 || n <= 0) return;
+  Scratch& s = thread_scratch();
+  // C^T (n x m, row-major, ld ldc) = L R with L = op(B)^T (n x k) and R = op(A)^T (k x m)
+  pack(ta, tb, m, n, k, A, lda, B, ldb, s);
+  multiply(s.left.data(), s.right.data(), n, m, round32(k), C, ldc, accumulate, s.block, row_bias, relu);
+}
+
+void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                      int ldc, bool accumulate, const float* row_bias, bool relu) {
+  if (!avx512_bf16_available()) throw std::logic_error("gemm_bf16_avx512: this CPU or OS offers no AVX512-BF16");
+  if (m <= 0 || n <= 0) return;
+  Scratch& s = thread_scratch();
+  pack(ta, tb, m, n, k, A, lda, B, ldb, s);
+  multiply_avx512(s.left.data(), s.right.data(), m, n, round32(k), (k + 1) / 2, C, ldc, accumulate, row_bias, relu);
+}
+
+void gemm_bf16(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+               int ldc, bool accumulate, const float* row_bias, bool relu) {
+  switch (bf16_kernel()) {
+    case Bf16Kernel::kAmx:
+      gemm_bf16_amx(ta, tb, m, n, k, A, lda, B, ldb, C, ldc, accumulate, row_bias, relu);
+      return;
+    case Bf16Kernel::kAvx512Bf16:
+      gemm_bf16_avx512(ta, tb, m, n, k, A, lda, B, ldb, C, ldc, accumulate, row_bias, relu);
+      return;
+    case Bf16Kernel::kNone:
+      break;
+  }
+  throw std::logic_error("gemm_bf16: this CPU offers no bf16 products");
 }
 
 }  // namespace rcfd

@@ -9,7 +9,7 @@
 
 namespace rcfd::tape_detail {
 
-// bf16 on the AMX tile unit applies to dst = op(a) op(b) when this is a float tape, bf16 products
+// a bf16 kernel applies to dst = op(a) op(b) when this is a float tape, bf16 products
 // were asked for and are available, and the product is large enough (gemm.h); otherwise Eigen
 // computes it (and reports any shape mismatch)
 template <typename T, typename MA, typename MB, typename MD>
@@ -28,10 +28,9 @@ bool bf16_fits(bool ta, const MA& a, bool tb, const MB& b, const MD& dst) {
 template <typename MA, typename MB, typename MD>
 void bf16_run(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const float* bias = nullptr,
               bool relu = false) {
-  gemm_bf16_amx(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()),
-                static_cast<int>(ta ? a.rows() : a.cols()), a.data(), static_cast<int>(a.outerStride()), b.data(),
-                static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate, bias,
-                relu);
+  gemm_bf16(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()),
+            static_cast<int>(ta ? a.rows() : a.cols()), a.data(), static_cast<int>(a.outerStride()), b.data(),
+            static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate, bias, relu);
 }
 
 // dst = op(a) op(b), or += when accumulate, in bf16 where it fits, then + bias per row of dst

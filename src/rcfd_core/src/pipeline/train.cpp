@@ -50,6 +50,7 @@ void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng, 
   b.metadata["rcfd.algo"] = algo.name();
   b.metadata["rcfd.rng"] = rng_state(rng);
   b.metadata["rcfd.matmul"] = matmul_precision_name(effective_matmul_precision());
+  b.metadata["rcfd.matmul_kernel"] = matmul_kernel_name();
   b.save(path);
 }
 
@@ -334,6 +335,8 @@ void Run::save(const std::string& out_path) {
     extra["rcfd.repair"] = res_.repair_json;
   }
   extra["rcfd.config"] = opt_.config_text;
+  extra["rcfd.matmul"] = matmul_precision_name(effective_matmul_precision());
+  extra["rcfd.matmul_kernel"] = matmul_kernel_name();
   algo_->make_bundle(meta_, extra).save(out_path);
 }
 

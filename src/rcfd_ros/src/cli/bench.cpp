@@ -38,7 +38,8 @@ json report_engine(const rcfd::EngineBenchResult& r) {
     j["iql_step_ms_by_threads"][std::to_string(th)] = ms;
   }
   for (const auto& [th, ms] : r.iql_step_ms_bf16_by_threads) {
-    std::printf("rcfd  IQL step, bf16 products, %d thread(s): %.3f ms\n", th, ms);
+    std::printf("rcfd  IQL step, bf16 products (%s), %d thread(s): %.3f ms\n",
+                rcfd::bf16_kernel_name(rcfd::best_bf16_kernel()), th, ms);
     j["iql_step_ms_bf16_by_threads"][std::to_string(th)] = ms;
   }
   const char* prec = rcfd::matmul_precision_name(r.best_precision);
@@ -98,10 +99,13 @@ int run_bench_engine(const BenchEngineArgs& a) {
   opt.steps = a.steps;
   opt.bf16 = a.bf16;
   std::cerr << "[bench engine] IQL update step, Hopper sizes (obs 11, act 3, hidden 256x256, batch 256), " << opt.steps
-            << " steps per thread setting, fp32" << (a.bf16 && rcfd::amx_bf16_available() ? " and bf16 (AMX)" : "")
+            << " steps per thread setting, fp32"
+            << (a.bf16 && rcfd::best_bf16_kernel() != rcfd::Bf16Kernel::kNone
+                    ? std::string(" and bf16 (") + rcfd::bf16_kernel_name(rcfd::best_bf16_kernel()) + ")"
+                    : std::string())
             << " products...\n";
-  if (a.bf16 && !rcfd::amx_bf16_available())
-    std::printf("bf16 products: not timed (this CPU or kernel offers no AMX-BF16)\n");
+  if (a.bf16 && rcfd::best_bf16_kernel() == rcfd::Bf16Kernel::kNone)
+    std::printf("bf16 products: not timed (this CPU or kernel offers neither AMX-BF16 nor AVX512-BF16)\n");
   const rcfd::EngineBenchResult r = rcfd::bench_engine(opt);
   json j = report_engine(r);
   if (a.torch) compare_with_torch(a, r, j);
@@ -237,7 +241,8 @@ void add_bench_engine(CLI::App* bench, Commands& commands) {
   cmd->add_flag("!--no-torch", a->torch, "skip the PyTorch reference");
   cmd->add_option("--torch-script", a->torch_script, "PyTorch reference script")->capture_default_str();
   cmd->add_option("--python", a->python, "Python interpreter with torch")->capture_default_str();
-  cmd->add_flag("!--no-bf16", a->bf16, "time float32 products only (by default bf16 products on AMX too)");
+  cmd->add_flag("!--no-bf16", a->bf16,
+                "time float32 products only (by default bf16 products too, on AMX or AVX512-BF16)");
   add_json_flag(cmd, a->json);
   commands.push_back({cmd, [a](const std::string&) { return run_bench_engine(*a); }});
 }

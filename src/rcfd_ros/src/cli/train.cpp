@@ -40,8 +40,9 @@ void set_matmul(const std::string& name) {
   } catch (const std::invalid_argument& e) {
     throw UserError(std::string("--matmul: ") + e.what());
   }
-  if (matmul == rcfd::MatmulPrecision::kBf16 && !rcfd::amx_bf16_available())
-    throw UserError("--matmul bf16: this CPU or kernel offers no AMX-BF16 tile unit (use --matmul fp32)");
+  if (matmul == rcfd::MatmulPrecision::kBf16 && rcfd::bf16_kernel() == rcfd::Bf16Kernel::kNone)
+    throw UserError(
+        "--matmul bf16: this CPU or kernel offers neither the AMX-BF16 tile unit nor AVX512-BF16 (use --matmul fp32)");
   rcfd::set_matmul_precision(matmul);
 }
 
@@ -112,7 +113,8 @@ json train_json(const TrainArgs& a, const rcfd::TrainOptions& opt, const rcfd::T
             {"resumed_from", r.resumed_from},
             {"transitions", transitions},
             {"seed", a.seed},
-            {"matmul", a.matmul}};
+            {"matmul", a.matmul},
+            {"matmul_kernel", rcfd::matmul_kernel_name()}};
   for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
   if (!std::isnan(r.final_unrepaired_normalized)) j["final_unrepaired_normalized"] = r.final_unrepaired_normalized;
   if (!r.repair_json.empty()) {
@@ -138,8 +140,8 @@ int run_train(const TrainArgs& a, const std::string& cmdline) {
   const rcfd::Dataset data = read_training_data(a.bags, truth);
   std::fprintf(stderr, "[train] %s on %lld transitions (%s), %lld steps, seed %llu, %s products, run folder %s%s\n",
                a.algo.c_str(), static_cast<long long>(data.size()), data.info.env.c_str(),
-               static_cast<long long>(a.steps), static_cast<unsigned long long>(a.seed), a.matmul.c_str(),
-               opt.run_dir.c_str(), a.resume ? " (resume)" : "");
+               static_cast<long long>(a.steps), static_cast<unsigned long long>(a.seed),
+               rcfd::matmul_kernel_description().c_str(), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
   const bool tty = ::isatty(2);
   // CorruptionRecords only score the offline repair (rcfd); training never reads them
   if (!truth.empty()) opt.truth = &truth;

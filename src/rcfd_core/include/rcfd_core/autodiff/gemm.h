@@ -1,12 +1,13 @@
 // rcfd_core: the precision of the engine's large matrix products.
 //
 // float32 (the default) runs every product through Eigen. bf16 runs the large float products of
-// the tape (linear layers and matmul, forward and backward; see bf16_worthwhile) on the
-// CPU's AMX tile unit: operands are rounded to bfloat16 (round to nearest even), products are
-// accumulated in float32 and the result is float32, the same arithmetic as PyTorch's CPU autocast
-// to bfloat16. Everything else (activations, losses, optimiser, parameters) stays float32, and
-// double tapes (gradient tests) never use it. Where the CPU lacks AMX-BF16 or the kernel refuses
-// tile data, bf16 falls back to float32 (amx_bf16_available() says which).
+// the tape (linear layers and matmul, forward and backward; see bf16_worthwhile) with bfloat16
+// operands: rounded to nearest even, products accumulated in float32, a float32 result, the same
+// arithmetic as PyTorch's CPU autocast to bfloat16. Two kernels, chosen at run time from the CPU's
+// features: the AMX tile unit (Intel Xeon 4th generation on), else AVX512-BF16's VDPBF16PS (AMD
+// Zen 4 and later, Intel Cooper Lake); without either, bf16 falls back to float32
+// (bf16_kernel() says which). Everything else (activations, losses, optimiser, parameters) stays
+// float32, and double tapes (gradient tests) never use it.
 #pragma once
 
 #include <string>
@@ -18,7 +19,8 @@ enum class MatmulPrecision { kFloat32, kBf16 };
 /// Process-wide; set it before training starts (not while a tape is recording on another thread).
 void set_matmul_precision(MatmulPrecision p);
 MatmulPrecision matmul_precision();
-/// The precision products actually run at: kBf16 only where it was requested and AMX is usable.
+/// The precision products actually run at: kBf16 only where it was requested and a bf16 kernel is
+/// usable.
 MatmulPrecision effective_matmul_precision();
 /// "fp32" / "bf16"; parse throws std::invalid_argument naming the accepted values.
 const char* matmul_precision_name(MatmulPrecision p);
@@ -27,11 +29,31 @@ MatmulPrecision parse_matmul_precision(const std::string& s);
 /// CPUID reports AMX-TILE and AMX-BF16 and the kernel granted this process tile data
 /// (arch_prctl ARCH_REQ_XCOMP_PERM). Checked once.
 bool amx_bf16_available();
+/// CPUID reports AVX-512 F, BW, VL and AVX512-BF16 and the OS saves the 512-bit state. Checked once.
+bool avx512_bf16_available();
 
-/// Whether an m x n x k product goes to the tile unit in bf16 mode: every dimension at least 8 and
+enum class Bf16Kernel { kNone, kAvx512Bf16, kAmx };
+/// The fastest kernel this CPU offers: AMX, else AVX512-BF16, else none.
+Bf16Kernel best_bf16_kernel();
+/// The kernel bf16 products use: best_bf16_kernel() unless set_bf16_kernel chose another.
+Bf16Kernel bf16_kernel();
+bool bf16_kernel_available(Bf16Kernel k);
+/// Process-wide, for tests and benchmarks (an AMX machine can then time and test AVX512-BF16);
+/// throws std::invalid_argument where the CPU lacks k. reset_bf16_kernel returns to the best.
+void set_bf16_kernel(Bf16Kernel k);
+void reset_bf16_kernel();
+/// "amx" / "avx512-bf16" / "none"; parse throws std::invalid_argument naming the accepted values.
+const char* bf16_kernel_name(Bf16Kernel k);
+Bf16Kernel parse_bf16_kernel(const std::string& s);
+/// What the products of a float tape run on now: "fp32 (Eigen, AVX-512)", "bf16 (avx512-bf16)"...
+/// (printed by every command that trains) and its short form, "eigen-avx512" / "avx512-bf16" /
+/// "amx" (recorded in checkpoints and bundles as rcfd.matmul_kernel).
+std::string matmul_kernel_description();
+std::string matmul_kernel_name();
+
+/// Whether an m x n x k product goes to a bf16 kernel in bf16 mode: every dimension at least 8 and
 /// the padding to whole tiles (multiples of 32) at most 4x the work, so an input layer of 11-17
-/// features qualifies (the tile unit is ~20x Eigen's float32 rate here) and a 1- or 3-output head
-/// stays on Eigen.
+/// features qualifies and a 1- or 3-output head stays on Eigen.
 bool bf16_worthwhile(long m, long n, long k);
 
 /// C (m x n, column-major, leading dimension ldc) = op(A) op(B), or += when accumulate; op(A) is
@@ -44,10 +66,17 @@ bool bf16_worthwhile(long m, long n, long k);
 /// operations as a separate pass.
 void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
                    int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
+/// The same product with AVX512-BF16 (requires avx512_bf16_available()); same contract, its own
+/// (deterministic) order of float32 sums.
+void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                      int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
+/// The same product on bf16_kernel() (which must not be kNone).
+void gemm_bf16(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+               int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
 
 /// Sets up the tile unit and the packing buffers (sized for products up to 512 x 512 x 512) on
 /// each of `threads` OpenMP threads, so that later products on them allocate nothing whichever
-/// thread a parallel section lands on. No-op without AMX-BF16.
+/// thread a parallel section lands on. No-op without a bf16 kernel.
 void prepare_gemm_threads(int threads);
 
 }  // namespace rcfd
