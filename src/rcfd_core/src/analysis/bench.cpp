@@ -3,12 +3,16 @@
 
 #include <mujoco/mujoco.h>
 
+#include <nlohmann/json.hpp>
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
 #include <vector>
 
 #include "rcfd_core/algorithms/sac.h"
+#include "rcfd_core/pipeline/registry.h"
+#include "rcfd_core/pipeline/train.h"
 #include "rcfd_core/env/eval.h"
 #include "rcfd_core/rcfd/runtime.h"
 
@@ -121,6 +125,190 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
   }
   r.policy_infer_us = seconds_since(t0) * 1e6 / opt.infer_reps;
   if (sink == 12345.678f) r.policy_infer_us += 0;  // keep the loop observable
+  return r;
+}
+
+namespace {
+// the median over `blocks` blocks of `steps` calls of f, in ms per call
+template <typename F>
+double median_block_ms(int steps, int blocks, F&& f) {
+  blocks = std::max(1, std::min(blocks, steps));
+  std::vector<double> block_ms;
+  for (int k = 0; k < blocks; ++k) {
+    const int n = steps / blocks + (k < steps % blocks ? 1 : 0);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < n; ++i) f();
+    block_ms.push_back(seconds_since(t0) * 1e3 / n);
+  }
+  std::sort(block_ms.begin(), block_ms.end());
+  return blocks % 2 ? block_ms[blocks / 2] : 0.5 * (block_ms[blocks / 2 - 1] + block_ms[blocks / 2]);
+}
+
+// a random log of the given sizes (episodes of 1,000 steps) to draw batches from
+Dataset random_log(int obs_dim, int act_dim, int n, uint64_t seed) {
+  Rng rng(seed);
+  Dataset d;
+  VecF o(obs_dim), a(act_dim), o2(obs_dim);
+  for (int i = 0; i < n; ++i) {
+    rng.fill_normal(o);
+    rng.fill_uniform(a, -1, 1);
+    rng.fill_normal(o2);
+    d.push(o, a, static_cast<float>(rng.uniform()), o2, rng.uniform() < 0.001, i % 1000 == 999,
+           static_cast<uint32_t>(i / 1000), static_cast<uint32_t>(i % 1000));
+  }
+  d.shrink();
+  return d;
+}
+
+// the settings bench/torch_train_step.py needs to do the same work as the algorithm
+std::string torch_settings(const TrainOptions& o, int obs_dim, int act_dim) {
+  nlohmann::json j = {{"obs", obs_dim}, {"act", act_dim}, {"batch", o.batch}};
+  auto iql = [&](const IqlConfig& c) {
+    j.update({{"hidden", c.hidden},
+              {"lr", c.lr},
+              {"gamma", c.gamma},
+              {"tau", c.tau},
+              {"num_critics", c.num_critics},
+              {"expectile", c.expectile},
+              {"beta", c.beta},
+              {"max_weight", c.max_weight},
+              {"quantile", c.quantile},
+              {"huber_sigma", c.huber_sigma},
+              {"clip_target", c.clip_target}});
+  };
+  if (o.algo == "bc") {
+    j.update({{"hidden", o.bc.hidden}, {"lr", o.bc.lr}});
+  } else if (o.algo == "iql" || o.algo == "riql") {
+    iql(o.iql);
+  } else if (o.algo == "cql") {
+    const CqlConfig& c = o.cql;
+    j.update({{"hidden", c.hidden},
+              {"gamma", c.gamma},
+              {"tau", c.tau},
+              {"critic_lr", c.critic_lr},
+              {"actor_lr", c.actor_lr},
+              {"alpha_lr", c.alpha_lr},
+              {"cql_alpha", c.cql_alpha},
+              {"n_actions", c.n_actions},
+              {"temperature", c.temperature}});
+  } else if (o.algo == "edac") {
+    const EdacConfig& c = o.edac;
+    j.update({{"hidden", c.hidden},
+              {"gamma", c.gamma},
+              {"tau", c.tau},
+              {"lr", c.lr},
+              {"num_critics", c.num_critics},
+              {"eta", c.eta}});
+  } else if (o.algo == "rcfd") {
+    const RcfdConfig& c = o.rcfd;
+    iql(c.iql);
+    j.update({{"latent", c.latent},
+              {"encoder_hidden", c.encoder_hidden},
+              {"decoder_hidden", c.decoder_hidden},
+              {"actor_hidden", c.actor_hidden},
+              {"rep_lr", c.lr},
+              {"kl_weight", c.kl_weight},
+              {"lambda_vae", c.lambda_vae},
+              {"lambda_cause", c.perturbation ? c.lambda_cause : 0.0},
+              {"lambda_contrastive", c.perturbation ? c.lambda_contrastive : 0.0},
+              {"intervention_prob", c.perturbation ? c.intervention_prob : 0.0},
+              {"intervention_noise", c.intervention_noise},
+              {"temperature", c.temperature}});
+  }
+  return j.dump();
+}
+}  // namespace
+
+double gemm_rate_gflops(int threads, bool bf16) {
+  constexpr int n = 256, reps = 20;
+  Rng rng(1);
+  MatF A(n, n), B(n, n);
+  rng.fill_normal(A);
+  rng.fill_normal(B);
+  const double flop = 2.0 * n * n * n;
+  double best = 1e300;
+  if (!bf16) {
+    const int saved = Eigen::nbThreads();
+    Eigen::setNbThreads(threads);
+    MatF C(n, n);
+    for (int round = 0; round < 5; ++round) {
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int r = 0; r < reps; ++r) C.noalias() = A * B;
+      best = std::min(best, seconds_since(t0) / reps);
+    }
+    Eigen::setNbThreads(saved);
+    if (!C.allFinite()) return 0;
+    return flop / best / 1e9;
+  }
+  if (bf16_kernel() == Bf16Kernel::kNone) return 0;
+  // one product per thread at once: the kernel runs a product on one thread
+  std::vector<MatF> C(static_cast<size_t>(threads), MatF(n, n));
+  prepare_gemm_threads(threads);
+  for (int round = 0; round < 5; ++round) {
+    const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+    for (int t = 0; t < threads; ++t)
+      for (int r = 0; r < reps; ++r)
+        gemm_bf16(false, false, n, n, n, A.data(), n, B.data(), n, C[static_cast<size_t>(t)].data(), n, false);
+    best = std::min(best, seconds_since(t0) / reps);
+  }
+  return threads * flop / best / 1e9;
+}
+
+TrainBenchResult bench_train(const TrainBenchOptions& opt) {
+  TrainOptions o;
+  if (opt.config.empty()) {
+    o.algo = opt.algo;
+    find_algorithm(opt.algo).defaults(o);
+  } else {
+    o = load_train_options(opt.config, opt.algo);
+  }
+  o.steps = 1000000;  // schedules as in a long run
+  o.seed = opt.seed;
+  o.rcfd.gcan = false;
+  const Dataset log = random_log(opt.obs_dim, opt.act_dim, 20000, opt.seed);
+  TrainBenchResult r;
+  r.algo = opt.algo;
+  r.batch = o.batch;
+  r.bf16_kernel = bf16_kernel_name(bf16_kernel());
+  r.settings_json = torch_settings(o, opt.obs_dim, opt.act_dim);
+  // a few batches, drawn once (drawing is not part of the update)
+  Rng rng(opt.seed + 1);
+  std::vector<Batch> batches(4);
+  for (Batch& b : batches) {
+    b.resize(opt.obs_dim, opt.act_dim, o.batch);
+    sample_batch(log.obs, log.next_obs, log, rng, b);
+  }
+  const int saved_threads = Eigen::nbThreads();
+  const MatmulPrecision saved_precision = matmul_precision();
+  std::vector<MatmulPrecision> precisions = {MatmulPrecision::kFloat32};
+  if (opt.bf16 && bf16_kernel() != Bf16Kernel::kNone) precisions.push_back(MatmulPrecision::kBf16);
+  for (MatmulPrecision p : precisions) {
+    set_matmul_precision(p);
+    for (int th : opt.threads) {
+      Eigen::setNbThreads(th);
+      TrainResult unused;
+      AlgorithmSetup setup = find_algorithm(opt.algo).make(log, o, unused);
+      OfflineAlgorithm& algo = *setup.algo;
+      size_t k = 0;
+      for (int i = 0; i < opt.warmup_steps; ++i) algo.update(batches[k++ % batches.size()]);
+      if (r.step_gflop == 0) {  // one counted, untimed step
+        reset_counted_product_flops();
+        set_product_flop_counting(true);
+        algo.update(batches[k++ % batches.size()]);
+        set_product_flop_counting(false);
+        r.step_gflop = static_cast<double>(counted_product_flops()) / 1e9;
+      }
+      const double ms = median_block_ms(opt.steps, opt.blocks, [&] { algo.update(batches[k++ % batches.size()]); });
+      (p == MatmulPrecision::kBf16 ? r.step_ms_bf16 : r.step_ms)[th] = ms;
+    }
+  }
+  set_matmul_precision(saved_precision);
+  Eigen::setNbThreads(saved_threads);
+  for (int th : opt.threads) {
+    r.sgemm_gflops[th] = gemm_rate_gflops(th, false);
+    if (precisions.size() > 1) r.bf16_gemm_gflops[th] = gemm_rate_gflops(th, true);
+  }
   return r;
 }
 

@@ -68,6 +68,8 @@ bool detect_avx512_bf16() {
 }
 
 std::atomic<int> g_forced_kernel{-1};  // -1: the best available
+std::atomic<bool> g_count_flops{false};
+std::atomic<uint64_t> g_flops{0};
 
 #define RCFD_AMX __attribute__((target("amx-tile,amx-bf16,avx512f,avx512bw,avx512bf16")))
 #define RCFD_AVX512BF16 __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16")))
@@ -477,6 +479,18 @@ void pack(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const 
     pack_right(k, kp, m, cols_p, A, lda, s.right.data());
 }
 }  // namespace
+
+void set_product_flop_counting(bool on) { g_count_flops.store(on, std::memory_order_relaxed); }
+
+void count_product_flops(long m, long n, long k) {
+  if (g_count_flops.load(std::memory_order_relaxed))
+    g_flops.fetch_add(2ull * static_cast<uint64_t>(m) * static_cast<uint64_t>(n) * static_cast<uint64_t>(k),
+                      std::memory_order_relaxed);
+}
+
+uint64_t counted_product_flops() { return g_flops.load(std::memory_order_relaxed); }
+
+void reset_counted_product_flops() { g_flops.store(0, std::memory_order_relaxed); }
 
 void prepare_gemm_threads(int threads) {
   if (best_bf16_kernel() == Bf16Kernel::kNone) return;

@@ -133,6 +133,7 @@ Var Tape<T>::matmul(Var a, Var b) {
   Node& n = push(Op::kMatMul, a.id, b.id);
   // c = a b
   n.own_val.resize(A.rows(), B.cols());
+  count_product_flops(A.rows(), B.cols(), A.cols());
   if (!bf16_product<T>(false, A, false, B, n.own_val, false)) n.own_val.noalias() = A * B;
   return finish(n);
 }
@@ -167,6 +168,7 @@ Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
   Y.resize(W.rows(), X.cols());
   // y_k = W_k x_k + b_k (the tile unit adds the bias and rectifies as it writes; Eigen: a pass)
   const bool relu = op == Op::kLinearRelu;
+  count_product_flops(W.rows(), X.cols(), in);  // every member: out x B x in
   bool done = true;
   if (shared) {
     if (!bf16_product<T>(false, W, false, X, Y, false, Bv.data(), relu)) {

@@ -73,6 +73,8 @@ void Tape<T>::backward_node(Node& n) {
     case Op::kMatMul: {
       const Matrix &A = *nodes_[n.a]->val, &B = *nodes_[n.b]->val;
       // da = dc b^T, db = a^T dc
+      if (nodes_[n.a]->requires_grad) count_product_flops(A.rows(), A.cols(), B.cols());
+      if (nodes_[n.b]->requires_grad) count_product_flops(B.rows(), B.cols(), A.rows());
       if (!accumulate_bf16(n.a, false, dY, true, B)) accumulate(n.a, dY * B.transpose());
       if (!accumulate_bf16(n.b, true, A, false, dY)) accumulate(n.b, A.transpose() * dY);
       break;
@@ -87,6 +89,8 @@ void Tape<T>::backward_node(Node& n) {
       const Matrix &W = *nodes_[n.a]->val, &X = *nodes_[n.b]->val;
       const int members = n.i0;
       const Eigen::Index out = W.rows() / members, in = W.cols();
+      if (nodes_[n.a]->requires_grad) count_product_flops(W.rows(), in, X.cols());  // dW, every member
+      if (nodes_[n.b]->requires_grad) count_product_flops(W.rows(), in, X.cols());  // dx, every member
       if (X.rows() == in) {
         // dW = dy x^T, dx = W^T dy
         if (!accumulate_bf16(n.a, false, dZ, true, X)) accumulate(n.a, dZ * X.transpose());

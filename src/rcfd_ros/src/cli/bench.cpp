@@ -1,9 +1,10 @@
-// rcfd bench engine | env | runtime: performance benchmarks, each against a baseline measured in
+// rcfd bench engine | train | env | runtime: performance benchmarks, each against a baseline measured in
 // the same run.
 #include <rcfd_core/analysis/bench.h>
 #include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_core/env/eval.h>
+#include <rcfd_core/pipeline/registry.h>
 #include <rcfd_core/rcfd/episode_index.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_ros/bag_io.h>
@@ -14,6 +15,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include "common.h"
 
@@ -24,11 +26,33 @@ namespace {
 struct BenchEngineArgs {
   int steps = 200;
   bool torch = true;
-  std::string torch_script = std::string(RCFD_WORKSPACE_DIR) + "/bench/torch_iql_step.py";
+  std::string torch_script = std::string(RCFD_WORKSPACE_DIR) + "/bench/torch_train_step.py";
   std::string python = "/usr/bin/python3";
   bool bf16 = true;
   bool json = false;
 };
+
+// runs the PyTorch reference script with `args` and returns its JSON last line (its other lines
+// printed); null with a message where it failed
+json run_torch_reference(const std::string& python, const std::string& script, const std::string& args) {
+  const auto [out, rc] = run_capture(python + " " + script + " " + args + " --json");
+  json tj;
+  if (rc == 0) {
+    try {
+      tj = json::parse(last_line(out));
+    } catch (const std::exception&) {
+      tj = nullptr;
+    }
+  }
+  if (rc != 0 || tj.is_null()) {
+    std::printf("torch reference failed (exit %d): install it with `RCFD_BENCH_DEPS=1 bash scripts/deps.sh`\n%s\n",
+                rc, out.c_str());
+    return nullptr;
+  }
+  std::fputs(out.substr(0, out.size() - last_line(out).size() - 1).c_str(), stdout);
+  std::fputs("\n", stdout);
+  return tj;
+}
 
 // the rcfd side: per-thread timings, the best setting, policy inference
 json report_engine(const rcfd::EngineBenchResult& r) {
@@ -61,26 +85,18 @@ json report_engine(const rcfd::EngineBenchResult& r) {
 // the PyTorch reference script's timings and the speed-ups over it, added to j
 void compare_with_torch(const BenchEngineArgs& a, const rcfd::EngineBenchResult& r, json& j) {
   std::cerr << "[bench engine] PyTorch reference (" << a.torch_script << ")...\n";
-  const auto [out, rc] = run_capture(a.python + " " + a.torch_script + " --json");
-  json tj;
-  bool ok = rc == 0;
-  if (ok) {
-    try {
-      tj = json::parse(last_line(out));
-    } catch (const std::exception&) {
-      ok = false;
-    }
-  }
-  if (!ok) {
-    std::printf("torch reference failed (exit %d): install it with `RCFD_BENCH_DEPS=1 bash scripts/deps.sh`\n", rc);
-    return;
-  }
-  std::fputs(out.substr(0, out.size() - last_line(out).size() - 1).c_str(), stdout);
-  std::fputs("\n", stdout);
-  for (auto it = tj.begin(); it != tj.end(); ++it) j[it.key()] = it.value();
+  const json tj = run_torch_reference(a.python, a.torch_script, "--algo iql --steps 100 --warmup 10 --infer-reps 20000");
+  if (tj.is_null()) return;
+  j["torch_iql_step_ms"] = tj["torch_step_ms"];
+  j["torch_best_threads"] = tj["torch_best_threads"];
+  j["torch_best_precision"] = tj["torch_best_precision"];
+  j["torch_iql_step_ms_by_threads"] = tj["torch_step_ms_by_threads"];
+  j["torch_iql_step_ms_bf16_by_threads"] = tj["torch_step_ms_bf16_by_threads"];
+  j["torch_policy_infer_us"] = tj["torch_policy_infer_us"];
+  j["torch_version"] = tj["torch_version"];
   // both sides at their best setting (threads, and precision where each offers bf16)
-  const double ratio = tj["torch_iql_step_ms"].get<double>() / r.iql_step_ms;
-  const double ratio32 = tj["torch_iql_step_ms"].get<double>() / r.iql_step_ms_fp32;
+  const double ratio = tj["torch_step_ms"].get<double>() / r.iql_step_ms;
+  const double ratio32 = tj["torch_step_ms"].get<double>() / r.iql_step_ms_fp32;
   const double iratio = tj["torch_policy_infer_us"].get<double>() / r.policy_infer_us;
   j["iql_speedup_vs_torch"] = ratio;
   j["iql_speedup_vs_torch_fp32_products"] = ratio32;
@@ -109,6 +125,131 @@ int run_bench_engine(const BenchEngineArgs& a) {
   const rcfd::EngineBenchResult r = rcfd::bench_engine(opt);
   json j = report_engine(r);
   if (a.torch) compare_with_torch(a, r, j);
+  if (a.json) std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+// ---- rcfd bench train ----
+struct BenchTrainArgs {
+  std::string algo = "all";
+  std::string config = std::string(RCFD_WORKSPACE_DIR) + "/config/hopper.yaml";
+  int steps = 30;
+  std::string threads = "1,2";
+  bool torch = true;
+  std::string torch_script = std::string(RCFD_WORKSPACE_DIR) + "/bench/torch_train_step.py";
+  std::string python = "/usr/bin/python3";
+  bool bf16 = true;
+  bool json = false;
+};
+
+std::vector<int> parse_threads(const std::string& s) {
+  std::vector<int> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    int v = 0;
+    try {
+      size_t used = 0;
+      v = std::stoi(item, &used);
+      if (used != item.size()) v = 0;
+    } catch (const std::exception&) {
+      v = 0;
+    }
+    if (v < 1 || v > 256) throw UserError("--threads: expected a comma-separated list of thread counts, got '" + s + "'");
+    out.push_back(v);
+  }
+  if (out.empty()) throw UserError("--threads: expected a comma-separated list of thread counts, got '" + s + "'");
+  return out;
+}
+
+template <typename M>
+json by_threads(const M& m) {
+  json j = json::object();
+  for (const auto& [th, v] : m) j[std::to_string(th)] = v;
+  return j;
+}
+
+// one algorithm: rcfd's step on each setting against the machine's product rate, then PyTorch's
+json bench_train_one(const BenchTrainArgs& a, const std::string& algo, const std::vector<int>& threads) {
+  rcfd::TrainBenchOptions opt;
+  opt.algo = algo;
+  opt.config = a.config;
+  opt.steps = a.steps;
+  opt.threads = threads;
+  opt.bf16 = a.bf16;
+  std::cerr << "[bench train] " << algo << ": " << opt.steps << " update steps per setting...\n";
+  const rcfd::TrainBenchResult r = rcfd::bench_train(opt);
+  json j = {{"algo", algo},
+            {"batch", r.batch},
+            {"step_gflop", r.step_gflop},
+            {"step_ms_by_threads", by_threads(r.step_ms)},
+            {"step_ms_bf16_by_threads", by_threads(r.step_ms_bf16)},
+            {"sgemm_gflops", by_threads(r.sgemm_gflops)},
+            {"bf16_gemm_gflops", by_threads(r.bf16_gemm_gflops)},
+            {"bf16_kernel", r.bf16_kernel}};
+  double best = 1e300, best32 = 1e300;
+  for (const auto& [th, ms] : r.step_ms) {
+    const double gf = r.step_gflop / (ms * 1e-3), peak = r.sgemm_gflops.at(th);
+    std::printf(
+        "rcfd  %-4s step, fp32, %d thread(s): %8.3f ms, %7.1f steps/s, %6.1f GFLOP/s = %3.0f %% of Eigen's sgemm "
+        "(%.1f GFLOP/s)\n",
+        algo.c_str(), th, ms, 1e3 / ms, gf, 100 * gf / peak, peak);
+    j["sgemm_fraction"][std::to_string(th)] = gf / peak;
+    best = std::min(best, ms);
+    best32 = std::min(best32, ms);
+  }
+  for (const auto& [th, ms] : r.step_ms_bf16) {
+    const double gf = r.step_gflop / (ms * 1e-3), peak = r.bf16_gemm_gflops.at(th);
+    std::printf(
+        "rcfd  %-4s step, bf16 (%s), %d thread(s): %8.3f ms, %7.1f steps/s, %6.1f GFLOP/s = %3.0f %% of the bf16 "
+        "kernel's 256^3 rate (%.1f GFLOP/s)\n",
+        algo.c_str(), r.bf16_kernel.c_str(), th, ms, 1e3 / ms, gf, 100 * gf / peak, peak);
+    j["bf16_gemm_fraction"][std::to_string(th)] = gf / peak;
+    best = std::min(best, ms);
+  }
+  std::printf("rcfd  %-4s step: %.4f GFLOP of matrix products per step (counted), batch %d\n", algo.c_str(),
+              r.step_gflop, r.batch);
+  j["step_ms"] = best;
+  j["step_ms_fp32"] = best32;
+  if (!a.torch) return j;
+  std::string th_list;
+  for (int th : threads) th_list += (th_list.empty() ? "" : ",") + std::to_string(th);
+  const json tj = run_torch_reference(a.python, a.torch_script,
+                                      "--algo " + algo + " --steps " + std::to_string(std::max(5, a.steps / 2)) +
+                                          " --warmup 3 --threads " + th_list + (a.bf16 ? "" : " --no-bf16") +
+                                          " --settings '" + r.settings_json + "'");
+  if (tj.is_null()) return j;
+  for (auto it = tj.begin(); it != tj.end(); ++it) j[it.key()] = it.value();
+  const double ratio = tj["torch_step_ms"].get<double>() / best;
+  const double ratio32 = tj["torch_step_ms_fp32"].get<double>() / best32;
+  j["speedup_vs_torch"] = ratio;
+  j["speedup_vs_torch_fp32"] = ratio32;
+  std::printf("speed-up over PyTorch (%s): %.2fx, best setting of each; %.2fx, float32 on both sides\n", algo.c_str(),
+              ratio, ratio32);
+  return j;
+}
+
+int run_bench_train(const BenchTrainArgs& a) {
+  if (a.steps <= 0) throw UserError("--steps must be positive, got " + std::to_string(a.steps));
+  if (!fs::exists(a.config)) throw UserError("--config " + a.config + ": no such file");
+  if (a.torch && !fs::exists(a.torch_script))
+    throw UserError("--torch-script " + a.torch_script + ": no such file (or pass --no-torch)");
+  const std::vector<int> threads = parse_threads(a.threads);
+  std::vector<std::string> algos;
+  if (a.algo == "all") {
+    algos = rcfd::algorithm_names();
+  } else {
+    try {
+      rcfd::find_algorithm(a.algo);
+    } catch (const std::invalid_argument& e) {
+      throw UserError(std::string("--algo: ") + e.what());
+    }
+    algos = {a.algo};
+  }
+  std::printf("products: fp32 on %s; bf16 kernel: %s\n", rcfd::matmul_kernel_description().c_str(),
+              rcfd::bf16_kernel_name(rcfd::bf16_kernel()));
+  json j = {{"algos", json::object()}, {"bf16_kernel", rcfd::bf16_kernel_name(rcfd::bf16_kernel())}};
+  for (const auto& algo : algos) j["algos"][algo] = bench_train_one(a, algo, threads);
   if (a.json) std::cout << j.dump() << std::endl;
   return 0;
 }
@@ -247,6 +388,23 @@ void add_bench_engine(CLI::App* bench, Commands& commands) {
   commands.push_back({cmd, [a](const std::string&) { return run_bench_engine(*a); }});
 }
 
+void add_bench_train(CLI::App* bench, Commands& commands) {
+  auto a = std::make_shared<BenchTrainArgs>();
+  auto* cmd = bench->add_subcommand(
+      "train", "every algorithm's update step vs the machine's matrix-product rate and vs PyTorch on the CPU");
+  cmd->add_option("--algo", a->algo, "an algorithm (bc, iql, riql, cql, edac, rcfd) or all")->capture_default_str();
+  cmd->add_option("--config", a->config, "training config whose settings the step uses")->capture_default_str();
+  cmd->add_option("--steps", a->steps, "timed update steps per setting (PyTorch: half as many)")
+      ->capture_default_str();
+  cmd->add_option("--threads", a->threads, "thread counts to time, comma-separated")->capture_default_str();
+  cmd->add_flag("!--no-torch", a->torch, "skip the PyTorch reference");
+  cmd->add_option("--torch-script", a->torch_script, "PyTorch reference script")->capture_default_str();
+  cmd->add_option("--python", a->python, "Python interpreter with torch")->capture_default_str();
+  cmd->add_flag("!--no-bf16", a->bf16, "time float32 products only (by default bf16 too, where the CPU has a kernel)");
+  add_json_flag(cmd, a->json);
+  commands.push_back({cmd, [a](const std::string&) { return run_bench_train(*a); }});
+}
+
 void add_bench_runtime(CLI::App* bench, Commands& commands) {
   auto a = std::make_shared<BenchRuntimeArgs>();
   auto* cmd =
@@ -278,6 +436,7 @@ void add_bench(CLI::App& app, Commands& commands) {
   auto* bench = app.add_subcommand("bench", "performance benchmarks, each against a baseline measured in the same run");
   bench->require_subcommand(1);
   add_bench_engine(bench, commands);
+  add_bench_train(bench, commands);
   add_bench_runtime(bench, commands);
   add_bench_env(bench, commands);
 }

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <map>
+#include <string>
 #include <vector>
 
 #include "rcfd_core/algorithms/iql.h"
@@ -40,6 +41,44 @@ struct EngineBenchResult {
 double iql_step_flop(const IqlConfig& cfg, int batch);
 
 EngineBenchResult bench_engine(const EngineBenchOptions& opt);
+
+struct TrainBenchOptions {
+  std::string algo = "iql";  // a name of the registry (pipeline/registry.h)
+  std::string config;        // a training config (load_train_options); empty: the built-in defaults
+  int obs_dim = 11;          // Hopper
+  int act_dim = 3;
+  int warmup_steps = 5;
+  int steps = 50;  // timed steps per setting
+  int blocks = 5;  // the step time is the median over blocks of steps
+  std::vector<int> threads = {1, 2};
+  bool bf16 = true;  // also time the step with bf16 products (where a bf16 kernel exists)
+  uint64_t seed = 0;
+};
+
+struct TrainBenchResult {
+  std::string algo;
+  int batch = 0;
+  double step_gflop = 0;                   // matrix-product work of one update, counted (GFLOP)
+  std::map<int, double> step_ms;           // float32 products, by threads
+  std::map<int, double> step_ms_bf16;      // bf16 products, by threads (empty where not timed)
+  std::map<int, double> sgemm_gflops;      // Eigen's float32 256^3 product, by threads, in the same run
+  std::map<int, double> bf16_gemm_gflops;  // the bf16 kernel's 256^3 product, by threads
+  std::string bf16_kernel;                 // "none" where the CPU has none
+  /// the algorithm's settings as a JSON object (sizes, ensembles, sampled actions, learning rates)
+  /// for bench/torch_train_step.py --settings, so that the reference does the same work
+  std::string settings_json;
+};
+
+/// One algorithm's update step as `rcfd train` runs it (the registry's algorithm with the config's
+/// settings, batches drawn from a random log of the given sizes), on each thread count and
+/// precision, with its product FLOPs counted on an untimed step and the machine's own product
+/// rates measured in the same run. RCFD is timed without its GCAN (the policy stage of its staged
+/// schedule, which is all of its training after the GCAN's steps).
+TrainBenchResult bench_train(const TrainBenchOptions& opt);
+
+/// The best rate of C = A B for 256 x 256 float matrices over a few repetitions: Eigen's float32
+/// product on `threads` threads, or (bf16) the bf16 kernel in use, one product per thread.
+double gemm_rate_gflops(int threads, bool bf16);
 
 struct EnvBenchResult {
   std::string env;

@@ -74,6 +74,14 @@ void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int
 void gemm_bf16(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
                int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
 
+/// Counting of the tapes' matrix-product FLOPs (linear layers and matmul, forward and backward,
+/// 2 m n k each; other ops are not counted), for benchmarks. Off by default: then one relaxed load
+/// per product. count_product_flops adds while counting is on (safe from several threads).
+void set_product_flop_counting(bool on);
+void count_product_flops(long m, long n, long k);
+uint64_t counted_product_flops();
+void reset_counted_product_flops();
+
 /// Sets up the tile unit and the packing buffers (sized for products up to 512 x 512 x 512) on
 /// each of `threads` OpenMP threads, so that later products on them allocate nothing whichever
 /// thread a parallel section lands on. No-op without a bf16 kernel.
