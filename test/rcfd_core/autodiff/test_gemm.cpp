@@ -208,6 +208,58 @@ TEST_P(GemmKernel, IsDeterministic) {
   EXPECT_EQ(std::memcmp(C1.data(), C2.data(), sizeof(float) * C1.size()), 0);
 }
 
+// a large product split over threads by columns (AVX512-BF16) gives the single-threaded result
+// bit for bit, for every transpose combination and ragged sizes
+TEST(Gemm, ThreadedAvx512ProductEqualsTheSingleThreadedOne) {
+  REQUIRE_KERNEL(Bf16Kernel::kAvx512Bf16);
+  const int saved = Eigen::nbThreads();
+  for (auto [ta, tb, m, n, k] : {std::tuple{false, false, 256, 1000, 14}, std::tuple{false, true, 100, 333, 257},
+                                 std::tuple{true, false, 130, 290, 200}, std::tuple{true, true, 64, 4100, 96}}) {
+    const MatF A = ta ? random_mat(k, m, 11) : random_mat(m, k, 11);
+    const MatF B = tb ? random_mat(n, k, 12) : random_mat(k, n, 12);
+    const MatF bias = random_mat(m, 1, 13);
+    MatF one = random_mat(m, n, 14), two = one;
+    Eigen::setNbThreads(1);
+    gemm_bf16_avx512(ta, tb, m, n, k, A.data(), static_cast<int>(A.rows()), B.data(), static_cast<int>(B.rows()),
+                     one.data(), m, true, bias.data(), true);
+    Eigen::setNbThreads(2);
+    gemm_bf16_avx512(ta, tb, m, n, k, A.data(), static_cast<int>(A.rows()), B.data(), static_cast<int>(B.rows()),
+                     two.data(), m, true, bias.data(), true);
+    EXPECT_EQ(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()), 0) << m << "x" << n << "x" << k;
+  }
+  Eigen::setNbThreads(saved);
+}
+
+// an ensemble layer's members run on two threads where Eigen has two: forward and backward equal
+// the single-threaded pass bit for bit, in float32 and (where the CPU has a kernel) bf16
+TEST(Gemm, EnsembleLayersOnTwoThreadsEqualOneThread) {
+  const int saved = Eigen::nbThreads();
+  const int members = 5, out = 96, in = 80, B = 130;
+  const MatF W = random_mat(members * out, in, 21) * 0.1f, X = random_mat(members * in, B, 22);
+  const MatF bias = random_mat(members * out, 1, 23);
+  auto pass = [&](int threads, MatmulPrecision p) {
+    PrecisionGuard guard(p);
+    Eigen::setNbThreads(threads);
+    Tape<float> t;
+    Param<float> w("w", W.rows(), W.cols()), b("b", bias.rows(), 1), x("x", X.rows(), X.cols());
+    w.value = W;
+    b.value = bias;
+    x.value = X;
+    const Var y = t.linear_relu(t.param(w), t.param(x), t.param(b), members);
+    t.backward(t.sum(t.square(y)));
+    return std::vector<MatF>{t.value(y), w.grad, x.grad};
+  };
+  std::vector<MatmulPrecision> precisions = {MatmulPrecision::kFloat32};
+  if (best_bf16_kernel() != Bf16Kernel::kNone) precisions.push_back(MatmulPrecision::kBf16);
+  for (MatmulPrecision p : precisions) {
+    const auto one = pass(1, p), two = pass(2, p);
+    for (size_t i = 0; i < one.size(); ++i)
+      EXPECT_EQ(std::memcmp(one[i].data(), two[i].data(), sizeof(float) * one[i].size()), 0)
+          << matmul_precision_name(p) << " output " << i;
+  }
+  Eigen::setNbThreads(saved);
+}
+
 // the tape's linear layers (shared and ensemble) and matmul, forward and backward, in bf16 mode
 // agree with float32 to bf16's precision, and small products stay exact float32
 TEST_P(GemmKernel, TapeProductsInBf16MatchFloat32) {

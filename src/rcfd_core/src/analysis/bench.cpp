@@ -3,17 +3,16 @@
 
 #include <mujoco/mujoco.h>
 
-#include <nlohmann/json.hpp>
-
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "rcfd_core/algorithms/sac.h"
+#include "rcfd_core/env/eval.h"
 #include "rcfd_core/pipeline/registry.h"
 #include "rcfd_core/pipeline/train.h"
-#include "rcfd_core/env/eval.h"
 #include "rcfd_core/rcfd/runtime.h"
 
 namespace rcfd {
@@ -241,7 +240,9 @@ double gemm_rate_gflops(int threads, bool bf16) {
     return flop / best / 1e9;
   }
   if (bf16_kernel() == Bf16Kernel::kNone) return 0;
-  // one product per thread at once: the kernel runs a product on one thread
+  // one single-threaded product per thread at once: the kernel's own rate on each core
+  const int saved = Eigen::nbThreads();
+  Eigen::setNbThreads(1);
   std::vector<MatF> C(static_cast<size_t>(threads), MatF(n, n));
   prepare_gemm_threads(threads);
   for (int round = 0; round < 5; ++round) {
@@ -252,6 +253,7 @@ double gemm_rate_gflops(int threads, bool bf16) {
         gemm_bf16(false, false, n, n, n, A.data(), n, B.data(), n, C[static_cast<size_t>(t)].data(), n, false);
     best = std::min(best, seconds_since(t0) / reps);
   }
+  Eigen::setNbThreads(saved);
   return threads * flop / best / 1e9;
 }
 

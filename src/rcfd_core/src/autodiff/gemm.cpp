@@ -19,9 +19,11 @@
 
 #include <cpuid.h>
 #include <immintrin.h>
+#include <omp.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
@@ -286,49 +288,54 @@ RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols,
   }
 }
 
-// the AVX512-BF16 kernel: out (m x n, column-major, ld) (+)= op(A) op(B) from the packed factors
-// R (op(A)^T, m padded to 32) and L (op(B)^T, n padded to 32), kq = ceil(k / 2) pairs; each 32 x 8
-// block of out in 16 accumulators, then its epilogue (accumulate, bias per row, rectifier) on the
-// way to memory
-RCFD_AVX512BF16 void multiply_avx512(const uint16_t* L, const uint16_t* R, int m, int n, int kp, int kq, float* out,
-                                     long ld, bool accumulate, const float* bias, bool relu) {
+// the AVX512-BF16 kernel: columns p0..n-1 (p0 a multiple of 8) of out (m x n, column-major, ld)
+// (+)= op(A) op(B) from the packed factors R (op(A)^T, m padded to 32) and L (op(B)^T, n padded to
+// 32), kq = ceil(k / 2) pairs; each 32 x 8 block of out in 16 accumulators, then its epilogue
+// (accumulate, bias per row, rectifier) on the way to memory
+RCFD_AVX512BF16 void multiply_avx512(const uint16_t* L, const uint16_t* R, int m, int p0, int n, int kp, int kq,
+                                     float* out, long ld, bool accumulate, const float* bias, bool relu) {
   const int kb = kp / 32;
   const __m512 zero = _mm512_setzero_ps();
-  for (int q = 0; q < m; q += 32) {
-    // rows q..q+15 and q+16..q+31: pair t at r0 + 32 t (the tiles of one row group are consecutive)
-    const uint16_t* r0 = R + right_tile(q, 0, kb);
-    const uint16_t* r1 = R + right_tile(q + 16, 0, kb);
-    const __mmask16 m0 = head_mask(m - q), m1 = head_mask(m - q - 16);
-    const __m512 b0 = bias ? _mm512_maskz_loadu_ps(m0, bias + q) : zero;
-    const __m512 b1 = bias && m1 ? _mm512_maskz_loadu_ps(m1, bias + q + 16) : zero;
-    for (int p = 0; p < n; p += 8) {
-      // column p + c: pair t at lrow + (t / 16) 512 + (c * 32) + 2 (t % 16)
-      const uint16_t* lrow = L + left_tile(p, 0, kb) + (p % 16) * 32;
-      __m512 acc[2][8];
-      for (int c = 0; c < 8; ++c) acc[0][c] = acc[1][c] = zero;
-      for (int t = 0; t < kq; ++t) {
-        const __m512bh a0 = (__m512bh)_mm512_loadu_si512(r0 + 32 * t);
-        const __m512bh a1 = (__m512bh)_mm512_loadu_si512(r1 + 32 * t);
-        const uint16_t* l = lrow + (t / 16) * 512 + 2 * (t % 16);
-        for (int c = 0; c < 8; ++c) {
-          uint32_t w;
-          std::memcpy(&w, l + c * 32, 4);
-          const __m512bh bc = (__m512bh)_mm512_set1_epi32(static_cast<int>(w));
-          acc[0][c] = _mm512_dpbf16_ps(acc[0][c], a0, bc);
-          acc[1][c] = _mm512_dpbf16_ps(acc[1][c], a1, bc);
+  // chunks of 128 columns (their part of L, 128 x k bf16, stays in L2 while every row block of R
+  // passes by), row blocks of 32, then blocks of 8 columns
+  for (int pc = p0; pc < n; pc += 128) {
+    const int pe = std::min(n, pc + 128);
+    for (int q = 0; q < m; q += 32) {
+      // rows q..q+15 and q+16..q+31: pair t at r0 + 32 t (the tiles of one row group are consecutive)
+      const uint16_t* r0 = R + right_tile(q, 0, kb);
+      const uint16_t* r1 = R + right_tile(q + 16, 0, kb);
+      const __mmask16 m0 = head_mask(m - q), m1 = head_mask(m - q - 16);
+      const __m512 b0 = bias ? _mm512_maskz_loadu_ps(m0, bias + q) : zero;
+      const __m512 b1 = bias && m1 ? _mm512_maskz_loadu_ps(m1, bias + q + 16) : zero;
+      for (int p = pc; p < pe; p += 8) {
+        // column p + c: pair t at lrow + (t / 16) 512 + (c * 32) + 2 (t % 16)
+        const uint16_t* lrow = L + left_tile(p, 0, kb) + (p % 16) * 32;
+        __m512 acc[2][8];
+        for (int c = 0; c < 8; ++c) acc[0][c] = acc[1][c] = zero;
+        for (int t = 0; t < kq; ++t) {
+          const __m512bh a0 = (__m512bh)_mm512_loadu_si512(r0 + 32 * t);
+          const __m512bh a1 = (__m512bh)_mm512_loadu_si512(r1 + 32 * t);
+          const uint16_t* l = lrow + (t / 16) * 512 + 2 * (t % 16);
+          for (int c = 0; c < 8; ++c) {
+            uint32_t w;
+            std::memcpy(&w, l + c * 32, 4);
+            const __m512bh bc = (__m512bh)_mm512_set1_epi32(static_cast<int>(w));
+            acc[0][c] = _mm512_dpbf16_ps(acc[0][c], a0, bc);
+            acc[1][c] = _mm512_dpbf16_ps(acc[1][c], a1, bc);
+          }
         }
-      }
-      const int cols = std::min(8, n - p);
-      for (int c = 0; c < cols; ++c) {
-        float* d = out + (p + c) * ld + q;
-        for (int h = 0; h < 2; ++h) {
-          const __mmask16 mk = h ? m1 : m0;
-          if (!mk) break;
-          __m512 v = acc[h][c];
-          if (accumulate) v = _mm512_add_ps(_mm512_maskz_loadu_ps(mk, d + 16 * h), v);
-          if (bias) v = _mm512_add_ps(v, h ? b1 : b0);
-          if (relu) v = _mm512_max_ps(v, zero);
-          _mm512_mask_storeu_ps(d + 16 * h, mk, v);
+        const int cols = std::min(8, pe - p);
+        for (int c = 0; c < cols; ++c) {
+          float* d = out + (p + c) * ld + q;
+          for (int h = 0; h < 2; ++h) {
+            const __mmask16 mk = h ? m1 : m0;
+            if (!mk) break;
+            __m512 v = acc[h][c];
+            if (accumulate) v = _mm512_add_ps(_mm512_maskz_loadu_ps(mk, d + 16 * h), v);
+            if (bias) v = _mm512_add_ps(v, h ? b1 : b0);
+            if (relu) v = _mm512_max_ps(v, zero);
+            _mm512_mask_storeu_ps(d + 16 * h, mk, v);
+          }
         }
       }
     }
@@ -508,13 +515,52 @@ void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int ld
   multiply(s.left.data(), s.right.data(), n, m, round32(k), C, ldc, accumulate, s.block, row_bias, relu);
 }
 
+int bf16_product_threads(long m, long n, long k) {
+  // outside a parallel region, with threads to spare, for a product worth a fork: at least 512
+  // columns (below that, packing R alone takes much of what a second thread saves) and the work of
+  // a 128^3 product
+  const int threads = Eigen::nbThreads();
+  if (threads < 2 || omp_in_parallel() || n < 512 || m * n * k < 128L * 128 * 128) return 1;
+  return threads;
+}
+
 void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
                       int ldc, bool accumulate, const float* row_bias, bool relu) {
   if (!avx512_bf16_available()) throw std::logic_error("gemm_bf16_avx512: this CPU or OS offers no AVX512-BF16");
   if (m <= 0 || n <= 0) return;
   Scratch& s = thread_scratch();
-  pack(ta, tb, m, n, k, A, lda, B, ldb, s);
-  multiply_avx512(s.left.data(), s.right.data(), m, n, round32(k), (k + 1) / 2, C, ldc, accumulate, row_bias, relu);
+  const int kp = round32(k), kq = (k + 1) / 2, kb = kp / 32;
+  const int rows_p = round32(n), cols_p = round32(m);
+  const size_t lsize = static_cast<size_t>(rows_p) * kp, rsize = static_cast<size_t>(kp) * cols_p;
+  if (s.left.size() < lsize) s.left.resize(lsize);
+  if (s.right.size() < rsize) s.right.resize(rsize);
+  // R = op(A)^T once; then C's columns in chunks of 128, each packing its part of L = op(B)^T and
+  // multiplying it while it is in cache, the chunks shared out over the threads. Every column's
+  // sums run in the same order whatever the threads, so the result does not depend on them.
+  if (ta)
+    pack_right_strided(k, kp, m, cols_p, A, lda, s.right.data());
+  else
+    pack_right(k, kp, m, cols_p, A, lda, s.right.data());
+  uint16_t* L = s.left.data();
+  const uint16_t* R = s.right.data();
+  const int chunks = (n + 127) / 128;
+  auto chunk = [&](int i) {
+    const int p0 = 128 * i, rows = std::min(n, p0 + 128) - p0;
+    uint16_t* Lp = L + left_tile(p0, 0, kb);
+    // L(p, j) = op(B)(j, p): column p of op(B) at B + p ldb, or with tb at B + p (rows strided)
+    if (tb)
+      pack_left_strided(rows, round32(rows), k, kp, B + p0, ldb, Lp);
+    else
+      pack_left(rows, round32(rows), k, kp, B + static_cast<long>(p0) * ldb, ldb, Lp);
+    multiply_avx512(L, R, m, p0, p0 + rows, kp, kq, C, ldc, accumulate, row_bias, relu);
+  };
+  const int threads = std::min(bf16_product_threads(m, n, k), chunks);
+  if (threads == 1) {
+    for (int i = 0; i < chunks; ++i) chunk(i);
+    return;
+  }
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int i = 0; i < chunks; ++i) chunk(i);
 }
 
 void gemm_bf16(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,

@@ -176,14 +176,15 @@ Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
       done = false;
     }
   } else {
-    for (int k = 0; k < members; ++k) {
+    // every member has the same sizes: all or none go to the bf16 kernel; members on several
+    // threads where Eigen has them (each writes its own rows of Y)
+    done = bf16_fits<T>(false, W.middleRows(0, out), false, X.middleRows(0, in), Y.middleRows(0, out));
+    for_members(members, member_threads(members, out, X.cols(), in), [&](int k) {
       const auto Wk = W.middleRows(k * out, out);
       const auto Xk = X.middleRows(k * in, in);
-      if (!bf16_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false, Bv.data() + k * out, relu)) {
+      if (!bf16_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false, Bv.data() + k * out, relu))
         Y.middleRows(k * out, out).noalias() = Wk * Xk;
-        done = false;  // (every member has the same sizes: all or none on the tile unit)
-      }
-    }
+    });
   }
   if (!done) {
     if (relu)

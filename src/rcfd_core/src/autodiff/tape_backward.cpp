@@ -102,7 +102,8 @@ void Tape<T>::backward_node(Node& n) {
                    w_fresh = nw.requires_grad && *nw.fresh;  // (and the weight's)
         if (nx.requires_grad) *nx.fresh = false;
         if (nw.requires_grad) *nw.fresh = false;
-        for (int k = 0; k < members; ++k) {
+        // members on several threads where Eigen has them (each writes its own rows)
+        for_members(members, member_threads(members, out, in, X.cols()), [&](int k) {
           const auto dYk = dZ.middleRows(k * out, out);
           if (nw.requires_grad) {
             auto g = nw.grad->middleRows(k * out, out);
@@ -124,7 +125,7 @@ void Tape<T>::backward_node(Node& n) {
                 g.noalias() += Wk.transpose() * dYk;
             }
           }
-        }
+        });
         if (nw.requires_grad && (nw.grad->rows() != W.rows() || nw.grad->cols() != W.cols()))
           shape_error("backward of linear (ensemble weight)", shape_str(W.rows(), W.cols()), nw.grad->rows(),
                       nw.grad->cols());

@@ -1,6 +1,9 @@
 // rcfd_core (private): helpers shared by the tape's forward ops and its backward pass.
 #pragma once
 
+#include <omp.h>
+
+#include <algorithm>
 #include <stdexcept>
 #include <type_traits>
 
@@ -41,6 +44,24 @@ bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool acc
   if (!bf16_fits<T>(ta, a, tb, b, dst)) return false;
   if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, dst, accumulate, bias, relu);
   return true;
+}
+
+// threads for a loop over `members` independent m x n x k products (an ensemble's layers): Eigen's
+// thread count outside a parallel region, for products worth a fork (64^3 and up); else 1
+inline int member_threads(int members, Eigen::Index m, Eigen::Index n, Eigen::Index k) {
+  if (members < 2 || m * n * k < 64 * 64 * 64 || omp_in_parallel()) return 1;
+  return std::min(members, Eigen::nbThreads());
+}
+
+// runs f(0) .. f(count - 1) on `threads` OpenMP threads (serially, without OpenMP, for one)
+template <typename F>
+void for_members(int count, int threads, F&& f) {
+  if (threads <= 1) {
+    for (int i = 0; i < count; ++i) f(i);
+    return;
+  }
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int i = 0; i < count; ++i) f(i);
 }
 
 enum Bcast : int { kSame = 0, kColVec = 1, kRowVec = 2, kScalar = 3 };

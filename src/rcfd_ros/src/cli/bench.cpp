@@ -45,8 +45,8 @@ json run_torch_reference(const std::string& python, const std::string& script, c
     }
   }
   if (rc != 0 || tj.is_null()) {
-    std::printf("torch reference failed (exit %d): install it with `RCFD_BENCH_DEPS=1 bash scripts/deps.sh`\n%s\n",
-                rc, out.c_str());
+    std::printf("torch reference failed (exit %d): install it with `RCFD_BENCH_DEPS=1 bash scripts/deps.sh`\n%s\n", rc,
+                out.c_str());
     return nullptr;
   }
   std::fputs(out.substr(0, out.size() - last_line(out).size() - 1).c_str(), stdout);
@@ -85,7 +85,8 @@ json report_engine(const rcfd::EngineBenchResult& r) {
 // the PyTorch reference script's timings and the speed-ups over it, added to j
 void compare_with_torch(const BenchEngineArgs& a, const rcfd::EngineBenchResult& r, json& j) {
   std::cerr << "[bench engine] PyTorch reference (" << a.torch_script << ")...\n";
-  const json tj = run_torch_reference(a.python, a.torch_script, "--algo iql --steps 100 --warmup 10 --infer-reps 20000");
+  const json tj =
+      run_torch_reference(a.python, a.torch_script, "--algo iql --steps 100 --warmup 10 --infer-reps 20000");
   if (tj.is_null()) return;
   j["torch_iql_step_ms"] = tj["torch_step_ms"];
   j["torch_best_threads"] = tj["torch_best_threads"];
@@ -155,7 +156,8 @@ std::vector<int> parse_threads(const std::string& s) {
     } catch (const std::exception&) {
       v = 0;
     }
-    if (v < 1 || v > 256) throw UserError("--threads: expected a comma-separated list of thread counts, got '" + s + "'");
+    if (v < 1 || v > 256)
+      throw UserError("--threads: expected a comma-separated list of thread counts, got '" + s + "'");
     out.push_back(v);
   }
   if (out.empty()) throw UserError("--threads: expected a comma-separated list of thread counts, got '" + s + "'");
@@ -394,8 +396,7 @@ void add_bench_train(CLI::App* bench, Commands& commands) {
       "train", "every algorithm's update step vs the machine's matrix-product rate and vs PyTorch on the CPU");
   cmd->add_option("--algo", a->algo, "an algorithm (bc, iql, riql, cql, edac, rcfd) or all")->capture_default_str();
   cmd->add_option("--config", a->config, "training config whose settings the step uses")->capture_default_str();
-  cmd->add_option("--steps", a->steps, "timed update steps per setting (PyTorch: half as many)")
-      ->capture_default_str();
+  cmd->add_option("--steps", a->steps, "timed update steps per setting (PyTorch: half as many)")->capture_default_str();
   cmd->add_option("--threads", a->threads, "thread counts to time, comma-separated")->capture_default_str();
   cmd->add_flag("!--no-torch", a->torch, "skip the PyTorch reference");
   cmd->add_option("--torch-script", a->torch_script, "PyTorch reference script")->capture_default_str();
