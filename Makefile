@@ -13,6 +13,11 @@ ifeq ($(SANITIZE),1)
   CMAKE_ARGS := -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRCFD_SANITIZE=ON
   export ASAN_OPTIONS := detect_leaks=1:abort_on_error=0:strict_string_checks=1
   export UBSAN_OPTIONS := print_stacktrace=1:halt_on_error=1
+else ifneq ($(ARCH),)
+  # another instruction set in its own build (make build ARCH=x86-64-v3: the AVX2 code)
+  BUILD_DIR := build-$(ARCH)
+  DEVEL_DIR := devel-$(ARCH)
+  CMAKE_ARGS := -DCMAKE_BUILD_TYPE=Release -DRCFD_ARCH=$(ARCH)
 else
   BUILD_DIR := build
   DEVEL_DIR := devel

@@ -5,6 +5,8 @@
 #include <rcfd_core/rcfd/rcfd.h>
 
 #include <cmath>
+#include <cstring>
+#include <memory>
 
 #include "bandit.h"
 #include "chain.h"
@@ -226,4 +228,29 @@ TEST(Rcfd, AblationsTrainWithoutTheirParts) {
     EXPECT_TRUE(std::isfinite(l[k])) << k;
   }
   EXPECT_GT(c.state_params().size(), c.actor_params().size() + a.state_params().size() - a.actor_params().size());
+}
+
+// the representation step runs beside the critics' backward pass on a second thread: the same
+// parameters bit for bit as on one thread, and as the representation step run after the value
+// learning (its losses are those of the serial order)
+TEST(Rcfd, TwoThreadsGiveTheSameStepsAsOne) {
+  auto run = [](int threads) {
+    const int saved = Eigen::nbThreads();
+    Eigen::setNbThreads(threads);
+    auto algo = std::make_unique<RcfdAlgorithm>(learning_config(1, 2, 50), 5);
+    Rng rng(7);
+    std::map<std::string, double> l;
+    for (int i = 0; i < 30; ++i) l = algo->update(rcfd_test::bandit_batch(rng, 128));
+    Eigen::setNbThreads(saved);
+    return std::make_pair(std::move(algo), l);
+  };
+  auto [a, la] = run(1);
+  auto [b, lb] = run(2);
+  EXPECT_EQ(la, lb);
+  ParamList pa = a->state_params(), pb = b->state_params();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t i = 0; i < pa.size(); ++i)
+    EXPECT_EQ(std::memcmp(pa[i]->value.data(), pb[i]->value.data(), pa[i]->value.size() * sizeof(float)), 0)
+        << pa[i]->name;
+  for (const char* k : {"q", "value", "actor", "recon", "cause"}) EXPECT_TRUE(la.count(k)) << k;
 }

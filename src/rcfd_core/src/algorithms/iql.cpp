@@ -86,7 +86,7 @@ void Iql::check_batch(const Batch& b) const {
     shape_error("IQL batch rew/done", shape_str(1, B), b.rew.rows(), b.rew.cols());
 }
 
-IqlLosses Iql::update(const Batch& b) {
+IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
   check_batch(b);
   const Eigen::Index B = b.size();
   sa_.resize(cfg_.obs_dim + cfg_.act_dim, B);
@@ -125,7 +125,10 @@ IqlLosses Iql::update(const Batch& b) {
   IqlLosses out;
   run_pair(
       parallel, [&] { loss_q = critic_backward(); },
-      [&] { out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi); });
+      [&] {
+        out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi);
+        if (beside) beside(ctx);
+      });
   // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread
   // (the critic half above does two networks' passes, the other half one and a half)
   q_opt_.begin_step();

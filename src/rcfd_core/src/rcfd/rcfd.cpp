@@ -248,7 +248,31 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     data = &joint_batch_;
   }
   const Batch& rb = *data;
-  const IqlLosses il = iql_.update(rb);
+  const int64_t step = iql_.steps();
+  std::map<std::string, double> out;
+  struct Ctx {
+    RcfdAlgorithm* self;
+    const Batch *b, *rb;
+    int64_t step;
+    std::map<std::string, double>* out;
+  } ctx{this, &b, &rb, step, &out};
+  // the representation step needs this step's advantage weights only: it runs beside the
+  // critics' backward pass (on the second thread where there are two)
+  const IqlLosses il = iql_.update(
+      rb,
+      [](void* p) {
+        auto* c = static_cast<Ctx*>(p);
+        c->self->representation_step(*c->b, *c->rb, c->step, *c->out);
+      },
+      &ctx);
+  out["q"] = il.q;
+  out["value"] = il.value;
+  out["mean_adv"] = il.mean_adv;
+  return out;
+}
+
+void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t step,
+                                        std::map<std::string, double>& out) {
   const Eigen::Index B = b.size();
   const int m = cfg_.latent;
   TapeF& t = tape_;
@@ -256,7 +280,6 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
   // the encoder's input: in the joint schedule the logged states, repaired through the GCAN
   Var s = joint_ ? joint_->repaired_input(t, b) : t.constant(b.obs);
   Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
-  std::map<std::string, double> out = {{"q", il.q}, {"value", il.value}, {"mean_adv", il.mean_adv}};
   Var feat = s, total{};
   Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{};
   if (cfg_.disentangle) {
@@ -322,7 +345,7 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     total = t.add(total, t.scale(l_cons, static_cast<Real>(cfg_.gcan_cfg.lambda_consistency)));
   }
   t.backward(total);
-  opt_.step(cosine_lr(cfg_.lr, iql_.steps() - 1, cfg_.iql.actor_lr_steps));
+  opt_.step(cosine_lr(cfg_.lr, step, cfg_.iql.actor_lr_steps));
   if (joint_) {
     // the GCAN's own step on the same gradient (its learning rate and clip, as when trained alone)
     clip_grad_norm(joint_->params(), kGcanGradClip);
@@ -344,7 +367,6 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
     if (l_dyn.id >= 0) out["dynamics"] = t.scalar(l_dyn);
   }
   if (joint_) out["consistency"] = t.scalar(l_cons);
-  return out;
 }
 
 Bundle RcfdAlgorithm::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {

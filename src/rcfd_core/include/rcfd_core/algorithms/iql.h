@@ -43,8 +43,11 @@ struct IqlLosses {
 class Iql {
  public:
   Iql(const IqlConfig& cfg, uint64_t seed);
-  /// One gradient step on all three networks, then the Polyak update of the Q target.
-  IqlLosses update(const Batch& batch);
+  /// One gradient step on all three networks, then the Polyak update of the Q target. `beside`
+  /// (with `ctx`), where given, runs on the value half's thread of the second phase, after the
+  /// value step, while the critics' backward pass runs on the other: work that needs this step's
+  /// advantage weights and shares no tensor with the critics (RCFD's representation step).
+  IqlLosses update(const Batch& batch, void (*beside)(void*) = nullptr, void* ctx = nullptr);
   /// Deterministic action for one observation (allocation-free).
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }
   ParamList params();  // every trainable and target tensor, with unique names

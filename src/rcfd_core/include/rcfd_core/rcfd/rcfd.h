@@ -187,6 +187,9 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   std::shared_ptr<JointGcan> joint_;
   // whether the joint schedule repairs the log before the update that follows `done` updates
   bool repair_due(int64_t done) const;
+  // the step of J on encoder, SCM, decoder, actor (and the joint GCAN) for batch b (rb: as the
+  // critics see it), update `step`; run beside the critics' backward pass (Iql::update)
+  void representation_step(const Batch& b, const Batch& rb, int64_t step, std::map<std::string, double>& out);
   Batch joint_batch_;  // the batch as the latest repair has it (the critics' data)
 };
 
