@@ -288,19 +288,20 @@ RCFD_AMX void multiply(const uint16_t* L, const uint16_t* R, int rows, int cols,
   }
 }
 
-// the AVX512-BF16 kernel: columns p0..n-1 (p0 a multiple of 8) of out (m x n, column-major, ld)
+// the AVX512-BF16 kernel: rows q0..q1-1 (q0 a multiple of 32) and columns p0..n-1 (p0 a multiple
+// of 8) of out (m x n, column-major, ld)
 // (+)= op(A) op(B) from the packed factors R (op(A)^T, m padded to 32) and L (op(B)^T, n padded to
 // 32), kq = ceil(k / 2) pairs; each 32 x 8 block of out in 16 accumulators, then its epilogue
 // (accumulate, bias per row, rectifier) on the way to memory
-RCFD_AVX512BF16 void multiply_avx512(const uint16_t* L, const uint16_t* R, int m, int p0, int n, int kp, int kq,
-                                     float* out, long ld, bool accumulate, const float* bias, bool relu) {
+RCFD_AVX512BF16 void multiply_avx512(const uint16_t* L, const uint16_t* R, int m, int q0, int q1, int p0, int n, int kp,
+                                     int kq, float* out, long ld, bool accumulate, const float* bias, bool relu) {
   const int kb = kp / 32;
   const __m512 zero = _mm512_setzero_ps();
   // chunks of 128 columns (their part of L, 128 x k bf16, stays in L2 while every row block of R
   // passes by), row blocks of 32, then blocks of 8 columns
   for (int pc = p0; pc < n; pc += 128) {
     const int pe = std::min(n, pc + 128);
-    for (int q = 0; q < m; q += 32) {
+    for (int q = q0; q < q1; q += 32) {
       // rows q..q+15 and q+16..q+31: pair t at r0 + 32 t (the tiles of one row group are consecutive)
       const uint16_t* r0 = R + right_tile(q, 0, kb);
       const uint16_t* r1 = R + right_tile(q + 16, 0, kb);
@@ -516,11 +517,10 @@ void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int ld
 }
 
 int bf16_product_threads(long m, long n, long k) {
-  // outside a parallel region, with threads to spare, for a product worth a fork: at least 512
-  // columns (below that, packing R alone takes much of what a second thread saves) and the work of
-  // a 128^3 product
+  // outside a parallel region, with threads to spare, for a product worth a fork (the work of a
+  // 128^3 product at least)
   const int threads = Eigen::nbThreads();
-  if (threads < 2 || omp_in_parallel() || n < 512 || m * n * k < 128L * 128 * 128) return 1;
+  if (threads < 2 || omp_in_parallel() || m * n * k < 128L * 128 * 128) return 1;
   return threads;
 }
 
@@ -534,33 +534,57 @@ void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int
   const size_t lsize = static_cast<size_t>(rows_p) * kp, rsize = static_cast<size_t>(kp) * cols_p;
   if (s.left.size() < lsize) s.left.resize(lsize);
   if (s.right.size() < rsize) s.right.resize(rsize);
-  // R = op(A)^T once; then C's columns in chunks of 128, each packing its part of L = op(B)^T and
-  // multiplying it while it is in cache, the chunks shared out over the threads. Every column's
-  // sums run in the same order whatever the threads, so the result does not depend on them.
-  if (ta)
-    pack_right_strided(k, kp, m, cols_p, A, lda, s.right.data());
-  else
-    pack_right(k, kp, m, cols_p, A, lda, s.right.data());
   uint16_t* L = s.left.data();
-  const uint16_t* R = s.right.data();
-  const int chunks = (n + 127) / 128;
-  auto chunk = [&](int i) {
-    const int p0 = 128 * i, rows = std::min(n, p0 + 128) - p0;
+  uint16_t* R = s.right.data();
+  // R = op(A)^T by groups of 32 rows of C, L = op(B)^T by chunks of 128 columns of C (each part
+  // lands where the whole packing would put it). R(i, q) = op(A)(q, i): A[q + i lda], or with ta
+  // A[i + q lda]; L(p, j) = op(B)(j, p): B[j + p ldb], or with tb B[p + j ldb]
+  auto pack_r = [&](int g) {
+    const int q0 = 32 * g, cols = std::min(m, q0 + 32) - q0;
+    uint16_t* Rp = R + right_tile(q0, 0, kb);
+    if (ta)
+      pack_right_strided(k, kp, cols, 32, A + static_cast<long>(q0) * lda, lda, Rp);
+    else
+      pack_right(k, kp, cols, 32, A + q0, lda, Rp);
+  };
+  auto pack_l = [&](int c) {
+    const int p0 = 128 * c, rows = std::min(n, p0 + 128) - p0;
     uint16_t* Lp = L + left_tile(p0, 0, kb);
-    // L(p, j) = op(B)(j, p): column p of op(B) at B + p ldb, or with tb at B + p (rows strided)
     if (tb)
       pack_left_strided(rows, round32(rows), k, kp, B + p0, ldb, Lp);
     else
       pack_left(rows, round32(rows), k, kp, B + static_cast<long>(p0) * ldb, ldb, Lp);
-    multiply_avx512(L, R, m, p0, p0 + rows, kp, kq, C, ldc, accumulate, row_bias, relu);
   };
-  const int threads = std::min(bf16_product_threads(m, n, k), chunks);
+  const int groups = cols_p / 32, chunks = (n + 127) / 128;
+  const int threads = bf16_product_threads(m, n, k);
   if (threads == 1) {
-    for (int i = 0; i < chunks; ++i) chunk(i);
+    // R once, then each chunk of L packed and multiplied while it is in cache
+    for (int g = 0; g < groups; ++g) pack_r(g);
+    for (int c = 0; c < chunks; ++c) {
+      pack_l(c);
+      multiply_avx512(L, R, m, 0, m, 128 * c, std::min(n, 128 * c + 128), kp, kq, C, ldc, accumulate, row_bias, relu);
+    }
     return;
   }
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (int i = 0; i < chunks; ++i) chunk(i);
+  // both factors packed by all threads, then C shared out by chunks of columns or, where it has
+  // more rows than columns, by groups of rows. Every entry's sum runs in the same order whatever
+  // the split, so the result does not depend on the thread count.
+#pragma omp parallel num_threads(threads)
+  {
+#pragma omp for schedule(static)
+    for (int g = 0; g < groups; ++g) pack_r(g);
+#pragma omp for schedule(static)
+    for (int c = 0; c < chunks; ++c) pack_l(c);
+    if (n >= m) {
+#pragma omp for schedule(static)
+      for (int c = 0; c < chunks; ++c)
+        multiply_avx512(L, R, m, 0, m, 128 * c, std::min(n, 128 * c + 128), kp, kq, C, ldc, accumulate, row_bias, relu);
+    } else {
+#pragma omp for schedule(static)
+      for (int g = 0; g < groups; ++g)
+        multiply_avx512(L, R, m, 32 * g, std::min(m, 32 * g + 32), 0, n, kp, kq, C, ldc, accumulate, row_bias, relu);
+    }
+  }
 }
 
 void gemm_bf16(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
