@@ -280,6 +280,7 @@ int run_exec(const ExecArgs& a) {
                                    "--out",     r.run_dir + "/model.rcfd",
                                    "--run-dir", r.run_dir,
                                    "--resume",  "--json"};
+  if (p.contains("matmul")) argv.insert(argv.end(), {"--matmul", p["matmul"].get<std::string>()});
   if (spec.run.contains("eval_every")) argv.insert(argv.end(), {"--eval-every", num(spec.run["eval_every"])});
   if (spec.run.contains("eval_episodes")) argv.insert(argv.end(), {"--eval-episodes", num(spec.run["eval_episodes"])});
   const std::string log = r.run_dir + "/train.log";
@@ -328,7 +329,7 @@ int run_exec(const ExecArgs& a) {
               {"wall_s", wall},
               {"finished", now_iso()}};
   for (const char* k : {"final_normalized", "final_return", "final_unrepaired_normalized", "steps_per_s", "seconds",
-                        "eval_curve", "resumed_from", "matmul", "transitions", "gcan"})
+                        "eval_curve", "resumed_from", "matmul", "matmul_kernel", "transitions", "gcan"})
     if (train.contains(k)) res[k] = train[k];
   if (train.contains("repair")) res["detection"] = detection(train);
   if (!analysis.is_null()) res["analysis"] = analysis;

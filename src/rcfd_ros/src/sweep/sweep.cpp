@@ -99,7 +99,7 @@ const std::set<std::string> kRunKeys = {"eval_every", "eval_episodes", "analyze"
 json axis_defaults() {
   return {{"log", {"medium-replay"}}, {"element", {"none"}}, {"mode", {"random"}},
           {"protocol", {"riql"}},     {"rate", {0.3}},       {"scale", {1.0}},
-          {"corruption_seed", {0}},   {"seed", {0}}};
+          {"corruption_seed", {0}},   {"seed", {0}},         {"matmul", {"fp32"}}};
 }
 
 std::string num(double v) {
@@ -126,6 +126,10 @@ json check_point(json p, const std::string& where) {
   if (!p["steps"].is_number_integer() || p["steps"].get<long long>() <= 0) fail(at, "steps must be a positive integer");
   if (!p["seed"].is_number_integer() || p["seed"].get<long long>() < 0) fail(at, "seed must be a non-negative integer");
   if (!p["element"].is_string()) fail(at, "element must be none or a list such as obs or obs,rew");
+  // products: float32 (the default, left out of the run's inputs, so that its id is the one it had
+  // before the axis existed) or bf16
+  if (p["matmul"] != "fp32" && p["matmul"] != "bf16") fail(at, "matmul must be fp32 or bf16");
+  if (p["matmul"] == "fp32") p.erase("matmul");
   if (p["element"] == "none") {
     for (const char* k : {"mode", "protocol", "rate", "scale", "corruption_seed"}) p.erase(k);
     return p;
@@ -187,7 +191,8 @@ std::string slug(std::string s) {
 const std::vector<std::string>& axis_names() {
   static const std::vector<std::string> names = {"robot",    "log",     "element", "mode",
                                                  "protocol", "rate",    "scale",   "corruption_seed",
-                                                 "algo",     "variant", "seed",    "steps"};
+                                                 "algo",     "variant", "seed",    "steps",
+                                                 "matmul"};
   return names;
 }
 
@@ -513,6 +518,7 @@ namespace {
 
 // an input's value as the table prints it; results of other sweeps' axes read "-"
 std::string input_text(const json& r, const std::string& axis) {
+  if (axis == "matmul" && r.contains("inputs") && !r["inputs"].contains(axis)) return "fp32";  // its default
   if (!r.contains("inputs") || !r["inputs"].contains(axis)) return "-";
   return text_of(r["inputs"][axis]);
 }
