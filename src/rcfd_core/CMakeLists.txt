@@ -41,6 +41,7 @@ add_library(rcfd_core
   src/autodiff/tape_shape_ops.cpp
   src/autodiff/tape_backward.cpp
   src/autodiff/gemm.cpp
+  src/autodiff/gemm_f32.cpp
   # nn, optim: layers and optimisers on the tape
   src/nn/layers.cpp
   src/optim/optim.cpp

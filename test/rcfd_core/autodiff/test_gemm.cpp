@@ -91,9 +91,15 @@ TEST(Gemm, ChoosesTheBestKernelAtRunTime) {
   }
   EXPECT_EQ(bf16_kernel(), best);
   EXPECT_THROW(parse_bf16_kernel("avx2"), std::invalid_argument);
-  // without bf16 asked for, products are float32 on any CPU
+  // without bf16 asked for, products are float32 on any CPU, on the best float32 kernel
   EXPECT_EQ(effective_matmul_precision(), MatmulPrecision::kFloat32);
+  if (best_f32_kernel() == F32Kernel::kEigen)
+    EXPECT_EQ(matmul_kernel_name().rfind("eigen-", 0), 0u) << matmul_kernel_name();
+  else
+    EXPECT_EQ(matmul_kernel_name(), f32_kernel_name(best_f32_kernel()));
+  set_f32_kernel(F32Kernel::kEigen);
   EXPECT_EQ(matmul_kernel_name().rfind("eigen-", 0), 0u) << matmul_kernel_name();
+  reset_f32_kernel();
   if (best != Bf16Kernel::kNone) {
     PrecisionGuard g(MatmulPrecision::kBf16);
     EXPECT_EQ(effective_matmul_precision(), MatmulPrecision::kBf16);
@@ -319,4 +325,144 @@ TEST_P(GemmKernel, IqlStepInBf16IsReproducibleAndCloseToFloat32) {
                             f = losses(MatmulPrecision::kFloat32);
   EXPECT_EQ(a, a2);
   for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], f[i], 0.02 * std::abs(f[i]) + 1e-4) << "loss " << i;
+}
+
+// ---- float32 kernels (AVX2 + FMA, AVX-512) ----
+namespace {
+struct F32Guard {
+  explicit F32Guard(F32Kernel k) { set_f32_kernel(k); }
+  ~F32Guard() { reset_f32_kernel(); }
+};
+
+void f32_on(F32Kernel k, bool ta, bool tb, int m, int n, int k_dim, const float* A, int lda, const float* B, int ldb,
+            float* C, int ldc, bool acc, const float* bias = nullptr, bool relu = false) {
+  if (k == F32Kernel::kAvx512)
+    gemm_f32_avx512(ta, tb, m, n, k_dim, A, lda, B, ldb, C, ldc, acc, bias, relu);
+  else
+    gemm_f32_avx2(ta, tb, m, n, k_dim, A, lda, B, ldb, C, ldc, acc, bias, relu);
+}
+
+#define REQUIRE_F32_KERNEL(k) \
+  if (!f32_kernel_available(k)) GTEST_SKIP() << "this CPU or OS offers no " << f32_kernel_name(k)
+}  // namespace
+
+class F32Shapes : public ::testing::TestWithParam<std::tuple<F32Kernel, std::tuple<bool, bool, int, int, int, bool>>> {
+};
+
+// every transpose combination, ragged and long-k sizes, strided blocks, against a double
+// reference; nothing written outside C; the result does not depend on the thread count
+TEST_P(F32Shapes, MatchesADoubleReference) {
+  const F32Kernel kernel = std::get<0>(GetParam());
+  REQUIRE_F32_KERNEL(kernel);
+  const auto [ta, tb, m, n, k, acc] = std::get<1>(GetParam());
+  const MatF Abig = ta ? random_mat(k + 3, m, 31) : random_mat(m + 5, k, 31);
+  const MatF Bbig = tb ? random_mat(n + 2, k, 32) : random_mat(k + 7, n, 32);
+  const MatF bias = random_mat(m, 1, 34);
+  MatF Cbig = random_mat(m + 4, n, 33);
+  const MatF C0 = Cbig;
+  const int saved = Eigen::nbThreads();
+  Eigen::setNbThreads(1);
+  f32_on(kernel, ta, tb, m, n, k, Abig.data(), static_cast<int>(Abig.rows()), Bbig.data(),
+         static_cast<int>(Bbig.rows()), Cbig.data(), static_cast<int>(Cbig.rows()), acc, bias.data(), false);
+  double worst = 0;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) {
+      double ref = (acc ? C0(i, j) : 0.0) + bias(i, 0), mag = std::abs(ref);
+      for (int l = 0; l < k; ++l) {
+        const double p =
+            static_cast<double>(ta ? Abig(l, i) : Abig(i, l)) * static_cast<double>(tb ? Bbig(j, l) : Bbig(l, j));
+        ref += p;
+        mag += std::abs(p);
+      }
+      worst = std::max(worst, std::abs(Cbig(i, j) - ref) / (mag + 1e-30));
+    }
+  EXPECT_LT(worst, 2e-6) << "ta " << ta << " tb " << tb << " " << m << "x" << n << "x" << k;
+  for (int j = 0; j < n; ++j)
+    for (int i = m; i < Cbig.rows(); ++i)
+      ASSERT_EQ(Cbig(i, j), C0(i, j)) << "wrote outside the block at " << i << "," << j;
+  MatF two = C0;
+  Eigen::setNbThreads(2);
+  f32_on(kernel, ta, tb, m, n, k, Abig.data(), static_cast<int>(Abig.rows()), Bbig.data(),
+         static_cast<int>(Bbig.rows()), two.data(), static_cast<int>(two.rows()), acc, bias.data(), false);
+  Eigen::setNbThreads(saved);
+  EXPECT_EQ(std::memcmp(two.data(), Cbig.data(), sizeof(float) * two.size()), 0) << "two threads differ";
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, F32Shapes,
+                         ::testing::Combine(::testing::Values(F32Kernel::kAvx2, F32Kernel::kAvx512),
+                                            ::testing::Values(std::make_tuple(false, false, 256, 256, 256, false),
+                                                              std::make_tuple(false, true, 256, 256, 256, true),
+                                                              std::make_tuple(true, false, 256, 256, 256, true),
+                                                              std::make_tuple(true, true, 64, 96, 128, false),
+                                                              std::make_tuple(false, false, 33, 47, 65, true),
+                                                              std::make_tuple(false, true, 50, 31, 77, false),
+                                                              std::make_tuple(true, false, 45, 70, 600, true),
+                                                              std::make_tuple(true, true, 17, 40, 15, true),
+                                                              std::make_tuple(false, false, 8, 9, 1, true),
+                                                              std::make_tuple(false, false, 300, 130, 520, false))));
+
+class F32Kernels : public ::testing::TestWithParam<F32Kernel> {};
+INSTANTIATE_TEST_SUITE_P(Kernels, F32Kernels, ::testing::Values(F32Kernel::kAvx2, F32Kernel::kAvx512),
+                         [](const ::testing::TestParamInfo<F32Kernel>& i) {
+                           return i.param == F32Kernel::kAvx2 ? std::string("avx2") : std::string("avx512");
+                         });
+
+// the epilogue gives exactly the product followed by a separate pass
+TEST_P(F32Kernels, BiasAndRectifierEpilogueEqualsASeparatePass) {
+  REQUIRE_F32_KERNEL(GetParam());
+  for (auto [m, n, k, acc] :
+       {std::tuple{256, 256, 256, false}, std::tuple{45, 70, 33, true}, std::tuple{33, 17, 14, false}}) {
+    const MatF A = random_mat(m, k, 36), B = random_mat(k, n, 37), bias = random_mat(m, 1, 38);
+    const MatF Cbig = random_mat(m + 3, n, 39);
+    for (bool relu : {false, true}) {
+      MatF plain = Cbig, fused = Cbig;
+      f32_on(GetParam(), false, false, m, n, k, A.data(), m, B.data(), k, plain.data(), m + 3, acc);
+      plain.topRows(m).colwise() += bias.col(0);
+      if (relu) plain.topRows(m) = plain.topRows(m).cwiseMax(0.0f);
+      f32_on(GetParam(), false, false, m, n, k, A.data(), m, B.data(), k, fused.data(), m + 3, acc, bias.data(), relu);
+      EXPECT_EQ(std::memcmp(plain.data(), fused.data(), sizeof(float) * plain.size()), 0)
+          << m << "x" << n << "x" << k << (relu ? " relu" : "") << (acc ? " accumulate" : "");
+    }
+  }
+}
+
+// the tape's layers on the kernel agree with Eigen's products to float32 rounding, and an IQL
+// step repeats bit for bit
+TEST_P(F32Kernels, TapeProductsMatchEigen) {
+  REQUIRE_F32_KERNEL(GetParam());
+  const MatF W = random_mat(2 * 64, 48, 6) * 0.2f, X = random_mat(2 * 48, 40, 7);
+  const MatF bias = random_mat(2 * 64, 1, 9);
+  auto run = [&](F32Kernel k, std::vector<MatF>& grads) {
+    F32Guard g(k);
+    Tape<float> t;
+    Param<float> w("w", W.rows(), W.cols()), b("b", bias.rows(), 1), x("x", X.rows(), X.cols());
+    w.value = W;
+    b.value = bias;
+    x.value = X;
+    const Var ens = t.linear_relu(t.param(w), t.param(x), t.param(b), 2);
+    const Var loss = t.sum(t.square(t.matmul(t.transpose(ens), ens)));
+    t.backward(loss);
+    grads = {w.grad, x.grad};
+    return t.scalar(loss);
+  };
+  std::vector<MatF> ge, gk;
+  const float le = run(F32Kernel::kEigen, ge), lk = run(GetParam(), gk);
+  EXPECT_NEAR(lk, le, 1e-5 * std::abs(le));
+  for (size_t i = 0; i < ge.size(); ++i) EXPECT_LT((gk[i] - ge[i]).norm() / ge[i].norm(), 1e-5) << "gradient " << i;
+  IqlConfig cfg;
+  cfg.obs_dim = 11;
+  cfg.act_dim = 3;
+  cfg.hidden = {64, 64};
+  const Batch bt = rcfd_test::make_batch(11, 3, 64, 1);
+  auto losses = [&] {
+    F32Guard g(GetParam());
+    Iql iql(cfg, 7);
+    std::vector<double> out;
+    for (int i = 0; i < 3; ++i) {
+      const IqlLosses s = iql.update(bt);
+      out.insert(out.end(), {s.q, s.value, s.actor});
+    }
+    return out;
+  };
+  EXPECT_EQ(losses(), losses());
 }

@@ -445,12 +445,14 @@ const char* eigen_simd() {
 
 std::string matmul_kernel_name() {
   if (effective_matmul_precision() == MatmulPrecision::kBf16) return bf16_kernel_name(bf16_kernel());
+  if (f32_kernel() != F32Kernel::kEigen) return f32_kernel_name(f32_kernel());
   return std::string("eigen-") + eigen_simd();
 }
 
 std::string matmul_kernel_description() {
   if (effective_matmul_precision() == MatmulPrecision::kBf16)
     return std::string("bf16 (") + bf16_kernel_name(bf16_kernel()) + ")";
+  if (f32_kernel() != F32Kernel::kEigen) return std::string("fp32 (") + f32_kernel_name(f32_kernel()) + ")";
   return std::string("fp32 (Eigen, ") + eigen_simd() + ")";
 }
 

@@ -134,7 +134,7 @@ Var Tape<T>::matmul(Var a, Var b) {
   // c = a b
   n.own_val.resize(A.rows(), B.cols());
   count_product_flops(A.rows(), B.cols(), A.cols());
-  if (!bf16_product<T>(false, A, false, B, n.own_val, false)) n.own_val.noalias() = A * B;
+  if (!fast_product<T>(false, A, false, B, n.own_val, false)) n.own_val.noalias() = A * B;
   return finish(n);
 }
 
@@ -171,18 +171,19 @@ Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
   count_product_flops(W.rows(), X.cols(), in);  // every member: out x B x in
   bool done = true;
   if (shared) {
-    if (!bf16_product<T>(false, W, false, X, Y, false, Bv.data(), relu)) {
+    if (!fast_product<T>(false, W, false, X, Y, false, Bv.data(), relu)) {
       Y.noalias() = W * X;
       done = false;
     }
   } else {
     // every member has the same sizes: all or none go to the bf16 kernel; members on several
     // threads where Eigen has them (each writes its own rows of Y)
-    done = bf16_fits<T>(false, W.middleRows(0, out), false, X.middleRows(0, in), Y.middleRows(0, out));
+    done =
+        fast_kind<T>(false, W.middleRows(0, out), false, X.middleRows(0, in), Y.middleRows(0, out)) != FastKind::kEigen;
     for_members(members, member_threads(members, out, X.cols(), in), [&](int k) {
       const auto Wk = W.middleRows(k * out, out);
       const auto Xk = X.middleRows(k * in, in);
-      if (!bf16_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false, Bv.data() + k * out, relu))
+      if (!fast_product<T>(false, Wk, false, Xk, Y.middleRows(k * out, out), false, Bv.data() + k * out, relu))
         Y.middleRows(k * out, out).noalias() = Wk * Xk;
     });
   }

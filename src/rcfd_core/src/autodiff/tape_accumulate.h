@@ -28,11 +28,12 @@ void Tape<T>::accumulate(int id, const E& e) {
 
 template <typename T>
 template <typename MA, typename MB>
-bool Tape<T>::accumulate_bf16(int id, bool ta, const MA& a, bool tb, const MB& b) {
+bool Tape<T>::accumulate_fast(int id, bool ta, const MA& a, bool tb, const MB& b) {
   Node& n = *nodes_[static_cast<size_t>(id)];
   if (!n.requires_grad) return true;
-  if (!tape_detail::bf16_fits<T>(ta, a, tb, b, *n.grad)) return false;
-  if constexpr (std::is_same_v<T, float>) tape_detail::bf16_run(ta, a, tb, b, *n.grad, !*n.fresh);
+  const tape_detail::FastKind kind = tape_detail::fast_kind<T>(ta, a, tb, b, *n.grad);
+  if (kind == tape_detail::FastKind::kEigen) return false;
+  if constexpr (std::is_same_v<T, float>) tape_detail::fast_run(kind, ta, a, tb, b, *n.grad, !*n.fresh);
   *n.fresh = false;
   return true;
 }

@@ -75,8 +75,8 @@ void Tape<T>::backward_node(Node& n) {
       // da = dc b^T, db = a^T dc
       if (nodes_[n.a]->requires_grad) count_product_flops(A.rows(), A.cols(), B.cols());
       if (nodes_[n.b]->requires_grad) count_product_flops(B.rows(), B.cols(), A.rows());
-      if (!accumulate_bf16(n.a, false, dY, true, B)) accumulate(n.a, dY * B.transpose());
-      if (!accumulate_bf16(n.b, true, A, false, dY)) accumulate(n.b, A.transpose() * dY);
+      if (!accumulate_fast(n.a, false, dY, true, B)) accumulate(n.a, dY * B.transpose());
+      if (!accumulate_fast(n.b, true, A, false, dY)) accumulate(n.b, A.transpose() * dY);
       break;
     }
     case Op::kLinearRelu:
@@ -93,8 +93,8 @@ void Tape<T>::backward_node(Node& n) {
       if (nodes_[n.b]->requires_grad) count_product_flops(W.rows(), in, X.cols());  // dx, every member
       if (X.rows() == in) {
         // dW = dy x^T, dx = W^T dy
-        if (!accumulate_bf16(n.a, false, dZ, true, X)) accumulate(n.a, dZ * X.transpose());
-        if (!accumulate_bf16(n.b, true, W, false, dZ)) accumulate(n.b, W.transpose() * dZ);
+        if (!accumulate_fast(n.a, false, dZ, true, X)) accumulate(n.a, dZ * X.transpose());
+        if (!accumulate_fast(n.b, true, W, false, dZ)) accumulate(n.b, W.transpose() * dZ);
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
         // the members' blocks tile the input gradient exactly: a fresh one is written, not added to
@@ -108,7 +108,7 @@ void Tape<T>::backward_node(Node& n) {
           if (nw.requires_grad) {
             auto g = nw.grad->middleRows(k * out, out);
             const auto Xk = X.middleRows(k * in, in);
-            if (!bf16_product<T>(false, dYk, true, Xk, g, !w_fresh)) {
+            if (!fast_product<T>(false, dYk, true, Xk, g, !w_fresh)) {
               if (w_fresh)
                 g.noalias() = dYk * Xk.transpose();
               else
@@ -118,7 +118,7 @@ void Tape<T>::backward_node(Node& n) {
           if (nx.requires_grad) {
             auto g = nx.grad->middleRows(k * in, in);
             const auto Wk = W.middleRows(k * out, out);
-            if (!bf16_product<T>(true, Wk, false, dYk, g, !x_fresh)) {
+            if (!fast_product<T>(true, Wk, false, dYk, g, !x_fresh)) {
               if (x_fresh)
                 g.noalias() = Wk.transpose() * dYk;
               else

@@ -12,37 +12,42 @@
 
 namespace rcfd::tape_detail {
 
-// a bf16 kernel applies to dst = op(a) op(b) when this is a float tape, bf16 products
-// were asked for and are available, and the product is large enough (gemm.h); otherwise Eigen
-// computes it (and reports any shape mismatch)
+// rcfd's own kernels take dst = op(a) op(b) on a float tape: a bf16 kernel where bf16 products
+// were asked for and the product is large enough (gemm.h), else the float32 kernel of the CPU
+// where it fits; otherwise Eigen computes it (and reports any shape mismatch)
+enum class FastKind { kEigen, kBf16, kF32 };
+
 template <typename T, typename MA, typename MB, typename MD>
-bool bf16_fits(bool ta, const MA& a, bool tb, const MB& b, const MD& dst) {
+FastKind fast_kind(bool ta, const MA& a, bool tb, const MB& b, const MD& dst) {
   if constexpr (!std::is_same_v<T, float>) {
-    return false;
+    return FastKind::kEigen;
   } else {
-    if (effective_matmul_precision() != MatmulPrecision::kBf16) return false;
     const Eigen::Index m = ta ? a.cols() : a.rows(), k = ta ? a.rows() : a.cols();
     const Eigen::Index kb = tb ? b.cols() : b.rows(), n = tb ? b.rows() : b.cols();
-    if (k != kb || dst.rows() != m || dst.cols() != n) return false;
-    return bf16_worthwhile(m, n, k);
+    if (k != kb || dst.rows() != m || dst.cols() != n) return FastKind::kEigen;
+    if (effective_matmul_precision() == MatmulPrecision::kBf16 && bf16_worthwhile(m, n, k)) return FastKind::kBf16;
+    if (f32_kernel() != F32Kernel::kEigen && f32_worthwhile(m, n, k)) return FastKind::kF32;
+    return FastKind::kEigen;
   }
 }
 
 template <typename MA, typename MB, typename MD>
-void bf16_run(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const float* bias = nullptr,
-              bool relu = false) {
-  gemm_bf16(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()),
-            static_cast<int>(ta ? a.rows() : a.cols()), a.data(), static_cast<int>(a.outerStride()), b.data(),
-            static_cast<int>(b.outerStride()), dst.data(), static_cast<int>(dst.outerStride()), accumulate, bias, relu);
+void fast_run(FastKind kind, bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate,
+              const float* bias = nullptr, bool relu = false) {
+  auto* f = kind == FastKind::kBf16 ? &gemm_bf16 : &gemm_f32;
+  f(ta, tb, static_cast<int>(dst.rows()), static_cast<int>(dst.cols()), static_cast<int>(ta ? a.rows() : a.cols()),
+    a.data(), static_cast<int>(a.outerStride()), b.data(), static_cast<int>(b.outerStride()), dst.data(),
+    static_cast<int>(dst.outerStride()), accumulate, bias, relu);
 }
 
-// dst = op(a) op(b), or += when accumulate, in bf16 where it fits, then + bias per row of dst
-// and the rectifier when asked; false: left to Eigen (and nothing done)
+// dst = op(a) op(b), or += when accumulate, on rcfd's kernels where it fits, then + bias per row
+// of dst and the rectifier when asked; false: left to Eigen (and nothing done)
 template <typename T, typename MA, typename MB, typename MD>
-bool bf16_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const T* bias = nullptr,
+bool fast_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool accumulate, const T* bias = nullptr,
                   bool relu = false) {
-  if (!bf16_fits<T>(ta, a, tb, b, dst)) return false;
-  if constexpr (std::is_same_v<T, float>) bf16_run(ta, a, tb, b, dst, accumulate, bias, relu);
+  const FastKind kind = fast_kind<T>(ta, a, tb, b, dst);
+  if (kind == FastKind::kEigen) return false;
+  if constexpr (std::is_same_v<T, float>) fast_run(kind, ta, a, tb, b, dst, accumulate, bias, relu);
   return true;
 }
 

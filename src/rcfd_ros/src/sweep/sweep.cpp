@@ -189,10 +189,9 @@ std::string slug(std::string s) {
 }  // namespace
 
 const std::vector<std::string>& axis_names() {
-  static const std::vector<std::string> names = {"robot",    "log",     "element", "mode",
-                                                 "protocol", "rate",    "scale",   "corruption_seed",
-                                                 "algo",     "variant", "seed",    "steps",
-                                                 "matmul"};
+  static const std::vector<std::string> names = {"robot", "log",   "element",         "mode", "protocol",
+                                                 "rate",  "scale", "corruption_seed", "algo", "variant",
+                                                 "seed",  "steps", "matmul"};
   return names;
 }
 

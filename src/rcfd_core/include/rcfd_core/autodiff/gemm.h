@@ -45,9 +45,10 @@ void reset_bf16_kernel();
 /// "amx" / "avx512-bf16" / "none"; parse throws std::invalid_argument naming the accepted values.
 const char* bf16_kernel_name(Bf16Kernel k);
 Bf16Kernel parse_bf16_kernel(const std::string& s);
-/// What the products of a float tape run on now: "fp32 (Eigen, AVX-512)", "bf16 (avx512-bf16)"...
-/// (printed by every command that trains) and its short form, "eigen-avx512" / "avx512-bf16" /
-/// "amx" (recorded in checkpoints and bundles as rcfd.matmul_kernel).
+/// What the products of a float tape run on now: "fp32 (avx512)", "fp32 (Eigen, avx2)",
+/// "bf16 (avx512-bf16)"... (printed by every command that trains) and its short form, "avx512" /
+/// "avx2-fma" / "eigen-avx512" / "avx512-bf16" / "amx" (recorded in checkpoints and bundles as
+/// rcfd.matmul_kernel).
 std::string matmul_kernel_description();
 std::string matmul_kernel_name();
 
@@ -73,6 +74,35 @@ void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int
 /// The same product on bf16_kernel() (which must not be kNone).
 void gemm_bf16(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
                int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
+
+/// float32 products on rcfd's own kernels, chosen at run time from the CPU's features whatever
+/// the build: AVX-512 (32 x 8 register blocks), else AVX2 with FMA (16 x 6), else Eigen. They
+/// run the float tapes' float32 products of at least 8 rows and 8 columns (f32_worthwhile; smaller
+/// ones and double tapes stay on Eigen): C (m x n, column-major, ldc) = op(A) op(B), or += when
+/// accumulate, then + row_bias per row and the rectifier, as gemm_bf16_amx. Float32 sums in a
+/// fixed order: deterministic, and the same on any thread count. Each requires its feature check.
+bool avx512f_available();
+bool avx2_fma_available();
+enum class F32Kernel { kEigen, kAvx2, kAvx512 };
+F32Kernel best_f32_kernel();
+/// The kernel float32 products use: best_f32_kernel() unless set_f32_kernel chose another
+/// (kEigen: Eigen for every product, as builds before these kernels did).
+F32Kernel f32_kernel();
+bool f32_kernel_available(F32Kernel k);
+/// Process-wide, for tests and benchmarks; throws std::invalid_argument where the CPU lacks k.
+void set_f32_kernel(F32Kernel k);
+void reset_f32_kernel();
+/// "eigen" / "avx2-fma" / "avx512"; parse throws std::invalid_argument naming the accepted values.
+const char* f32_kernel_name(F32Kernel k);
+F32Kernel parse_f32_kernel(const std::string& s);
+bool f32_worthwhile(long m, long n, long k);
+/// The same product on f32_kernel() (which must not be kEigen).
+void gemm_f32(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+              int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
+void gemm_f32_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                     int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
+void gemm_f32_avx2(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                   int ldc, bool accumulate, const float* row_bias = nullptr, bool relu = false);
 
 /// Counting of the tapes' matrix-product FLOPs (linear layers and matmul, forward and backward,
 /// 2 m n k each; other ops are not counted), for benchmarks. Off by default: then one relaxed load

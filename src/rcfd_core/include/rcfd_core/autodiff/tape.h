@@ -254,7 +254,7 @@ class Tape {
   Matrix& partial_grad(Node& n);
   // grad(id) (+)= op(a) op(b) in bf16 on AMX where gemm.h's conditions hold; false: not done
   template <typename MA, typename MB>
-  bool accumulate_bf16(int id, bool ta, const MA& a, bool tb, const MB& b);
+  bool accumulate_fast(int id, bool ta, const MA& a, bool tb, const MB& b);
   template <typename E>
   void accumulate_reduced(int id, int bcast, const E& e);
 
