@@ -140,6 +140,7 @@ struct BenchTrainArgs {
   std::string torch_script = std::string(RCFD_WORKSPACE_DIR) + "/bench/torch_train_step.py";
   std::string python = "/usr/bin/python3";
   bool bf16 = true;
+  std::string f32_kernel;  // empty: the best the CPU offers
   bool json = false;
 };
 
@@ -237,6 +238,13 @@ int run_bench_train(const BenchTrainArgs& a) {
   if (a.torch && !fs::exists(a.torch_script))
     throw UserError("--torch-script " + a.torch_script + ": no such file (or pass --no-torch)");
   const std::vector<int> threads = parse_threads(a.threads);
+  if (!a.f32_kernel.empty()) {
+    try {
+      rcfd::set_f32_kernel(rcfd::parse_f32_kernel(a.f32_kernel));
+    } catch (const std::invalid_argument& e) {
+      throw UserError(std::string("--f32-kernel: ") + e.what());
+    }
+  }
   std::vector<std::string> algos;
   if (a.algo == "all") {
     algos = rcfd::algorithm_names();
@@ -250,7 +258,9 @@ int run_bench_train(const BenchTrainArgs& a) {
   }
   std::printf("products: fp32 on %s; bf16 kernel: %s\n", rcfd::matmul_kernel_description().c_str(),
               rcfd::bf16_kernel_name(rcfd::bf16_kernel()));
-  json j = {{"algos", json::object()}, {"bf16_kernel", rcfd::bf16_kernel_name(rcfd::bf16_kernel())}};
+  json j = {{"algos", json::object()},
+            {"bf16_kernel", rcfd::bf16_kernel_name(rcfd::bf16_kernel())},
+            {"f32_kernel", rcfd::matmul_kernel_name()}};
   for (const auto& algo : algos) j["algos"][algo] = bench_train_one(a, algo, threads);
   if (a.json) std::cout << j.dump() << std::endl;
   return 0;
@@ -402,6 +412,8 @@ void add_bench_train(CLI::App* bench, Commands& commands) {
   cmd->add_option("--torch-script", a->torch_script, "PyTorch reference script")->capture_default_str();
   cmd->add_option("--python", a->python, "Python interpreter with torch")->capture_default_str();
   cmd->add_flag("!--no-bf16", a->bf16, "time float32 products only (by default bf16 too, where the CPU has a kernel)");
+  cmd->add_option("--f32-kernel", a->f32_kernel,
+                  "float32 products on avx512, avx2-fma or eigen (default: the best the CPU offers)");
   add_json_flag(cmd, a->json);
   commands.push_back({cmd, [a](const std::string&) { return run_bench_train(*a); }});
 }
