@@ -123,12 +123,25 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
   // phase 2: critics | value and actor, each half with its own backward pass (the value and
   // actor half also with its optimiser steps)
   IqlLosses out;
-  run_pair(
-      parallel, [&] { loss_q = critic_backward(); },
-      [&] {
-        out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi);
-        if (beside) beside(ctx);
-      });
+  if (beside && !cfg_.train_actor) {
+    // a beside job and no actor (RCFD's value learning): the advantage weights first, then the
+    // critics and the value step on one thread, the job on the other
+    advantage_weights_from(tv.value(v_pred));
+    run_pair(
+        parallel,
+        [&] {
+          loss_q = critic_backward();
+          out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi, /*weights_done=*/true);
+        },
+        [&] { beside(ctx); });
+  } else {
+    run_pair(
+        parallel, [&] { loss_q = critic_backward(); },
+        [&] {
+          out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi, /*weights_done=*/false);
+          if (beside) beside(ctx);
+        });
+  }
   // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread
   // (the critic half above does two networks' passes, the other half one and a half)
   q_opt_.begin_step();
@@ -160,7 +173,13 @@ Var Iql::critic_backward() {
   return loss_q;
 }
 
-double Iql::value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_pi) {
+void Iql::advantage_weights_from(const MatF& v_pred) {
+  adv_weight_.resize(1, v_pred.cols());
+  adv_weight_.array() =
+      (static_cast<Real>(cfg_.beta) * (q_min_ - v_pred).array()).exp().min(static_cast<Real>(cfg_.max_weight));
+}
+
+double Iql::value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_pi, bool weights_done) {
   TapeF& tv = tape_va_;
   const Eigen::Index B = b.size();
   // L_V = mean(|tau - 1[adv < 0]| adv^2), adv = min Q_target - V(s)
@@ -171,8 +190,7 @@ double Iql::value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_
   v_weight_.array() = tau + (Real(1) - 2 * tau) * (adv_val.array() < 0).cast<Real>();
   loss_v = tv.mean(tv.mul(tv.square(adv), tv.constant(v_weight_)));
   // L_pi = mean(min(exp(beta adv), max_weight) ||pi(s) - a||^2), adv from before the V step
-  adv_weight_.resize(1, B);
-  adv_weight_.array() = (static_cast<Real>(cfg_.beta) * adv_val.array()).exp().min(static_cast<Real>(cfg_.max_weight));
+  if (!weights_done) advantage_weights_from(tv.value(v_pred));
   if (!cfg_.train_actor) {
     loss_pi = loss_v;
     tv.backward(loss_v);

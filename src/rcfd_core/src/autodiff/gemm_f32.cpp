@@ -18,9 +18,9 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
-#include <string>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "rcfd_core/autodiff/gemm.h"
@@ -39,9 +39,9 @@ bool os_saves(unsigned mask) {
 
 bool detect_avx2_fma() {
   unsigned a = 0, b = 0, c = 0, d = 0;
-  if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & (1u << 12))) return false;  // FMA
+  if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & (1u << 12))) return false;          // FMA
   if (!__get_cpuid_count(7, 0, &a, &b, &c, &d) || !(b & (1u << 5))) return false;  // AVX2
-  return os_saves(0x6u);  // SSE and AVX state
+  return os_saves(0x6u);                                                           // SSE and AVX state
 }
 
 bool detect_avx512f() {
@@ -210,8 +210,8 @@ void run_blocks(bool ta, bool tb, int m, int n, int k, int mr, const float* A, i
 // A, lda, B, ldb, C, ldc, accumulate, bias, relu) runs one piece. Every entry's sum runs in the
 // same order whatever the split.
 template <typename Kernel>
-void chunked(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
-             int ldc, bool accumulate, const float* bias, bool relu, int mr, Kernel&& kernel) {
+void chunked(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C, int ldc,
+             bool accumulate, const float* bias, bool relu, int mr, Kernel&& kernel) {
   constexpr int kc = 256;
   auto piece = [&](int q0, int q1, int p0, int p1) {
     for (int l0 = 0; l0 < k || l0 == 0; l0 += kc) {

@@ -70,7 +70,9 @@ class Iql {
   Var critic_backward();
   /// phase 2, value and actor half: expectile and advantage-weighted losses, backward, their
   /// optimiser steps; returns the mean advantage
-  double value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_pi);
+  double value_actor_step(const Batch& b, Var v_pred, Var& loss_v, Var& loss_pi, bool weights_done);
+  // adv_weight_ = min(exp(beta (q_min_ - v_pred)), max_weight)
+  void advantage_weights_from(const MatF& v_pred);
   IqlConfig cfg_;
   Rng rng_;
   Mlp q_, q_target_, v_;
