@@ -144,3 +144,30 @@ TEST(Iql, RejectsMisshapenBatches) {
   b.done = MatF::Zero(1, 4);
   EXPECT_THROW(iql.update(b), std::invalid_argument);
 }
+
+// a job run beside the critics (RCFD's representation step) that throws: the exception reaches the
+// caller on one thread and on two (it must not escape the OpenMP region), with and without an actor
+TEST(Iql, AnExceptionBesideTheCriticsReachesTheCaller) {
+  const int saved = Eigen::nbThreads();
+  for (bool actor : {true, false})
+    for (int threads : {1, 2}) {
+      Eigen::setNbThreads(threads);
+      IqlConfig cfg;
+      cfg.obs_dim = 3;
+      cfg.act_dim = 1;
+      cfg.hidden = {8};
+      cfg.train_actor = actor;
+      Iql iql(cfg, 0);
+      Batch b;
+      b.obs = MatF::Ones(3, 4);
+      b.act = MatF::Zero(1, 4);
+      b.next_obs = MatF::Ones(3, 4);
+      b.rew = MatF::Zero(1, 4);
+      b.done = MatF::Zero(1, 4);
+      EXPECT_THROW(iql.update(
+                       b, [](void*) { throw std::runtime_error("beside"); }, nullptr),
+                   std::runtime_error)
+          << threads << " thread(s), actor " << actor;
+    }
+  Eigen::setNbThreads(saved);
+}

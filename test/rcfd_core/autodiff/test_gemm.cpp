@@ -7,7 +7,9 @@
 #include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/autodiff/tape.h>
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "random_batch.h"
 
@@ -465,4 +467,32 @@ TEST_P(F32Kernels, TapeProductsMatchEigen) {
     return out;
   };
   EXPECT_EQ(losses(), losses());
+}
+
+// a NaN reaching the fused rectifier stays NaN, as Eigen's cwiseMax(0) in the separate pass keeps
+// it (a diverged layer must not turn into zeros that hide it), on every kernel the CPU offers
+TEST(Gemm, FusedRectifierKeepsNaN) {
+  const int m = 40, n = 20, k = 16;
+  MatF A = random_mat(m, k, 41), B = random_mat(k, n, 42);
+  A(3, 5) = std::numeric_limits<float>::quiet_NaN();  // row 3 of C is NaN in every column
+  MatF plain = A * B;
+  plain = plain.cwiseMax(0.0f);
+  auto check = [&](const char* name, auto&& gemm) {
+    MatF fused(m, n);
+    gemm(fused);
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < n; ++j)
+        EXPECT_EQ(std::isnan(fused(i, j)), std::isnan(plain(i, j))) << name << " at " << i << "," << j;
+    EXPECT_TRUE(std::isnan(fused(3, 0))) << name;
+  };
+  for (F32Kernel kern : {F32Kernel::kAvx2, F32Kernel::kAvx512})
+    if (f32_kernel_available(kern))
+      check(f32_kernel_name(kern), [&](MatF& C) {
+        f32_on(kern, false, false, m, n, k, A.data(), m, B.data(), k, C.data(), m, false, nullptr, true);
+      });
+  for (Bf16Kernel kern : {Bf16Kernel::kAmx, Bf16Kernel::kAvx512Bf16})
+    if (bf16_kernel_available(kern))
+      check(bf16_kernel_name(kern), [&](MatF& C) {
+        gemm_on(kern, false, false, m, n, k, A.data(), m, B.data(), k, C.data(), m, false, nullptr, true);
+      });
 }

@@ -1,6 +1,8 @@
 // rcfd_core: IQL update step.
 #include "rcfd_core/algorithms/iql.h"
 
+#include <exception>
+
 #include "rcfd_core/autodiff/gemm.h"
 
 namespace rcfd {
@@ -15,13 +17,25 @@ void run_pair(bool parallel, A&& a, B&& b) {
     b();
     return;
   }
+  // an exception must not leave an OpenMP region: each is kept and rethrown after it
+  std::exception_ptr ea, eb;
 #pragma omp parallel sections num_threads(2)
   {
 #pragma omp section
-    a();
+    try {
+      a();
+    } catch (...) {
+      ea = std::current_exception();
+    }
 #pragma omp section
-    b();
+    try {
+      b();
+    } catch (...) {
+      eb = std::current_exception();
+    }
   }
+  if (ea) std::rethrow_exception(ea);
+  if (eb) std::rethrow_exception(eb);
 }
 }  // namespace
 

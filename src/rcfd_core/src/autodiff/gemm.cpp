@@ -229,7 +229,7 @@ RCFD_AMX inline void epilogue(float* dst, long dld, int valid_rows, int valid_co
     for (int r = 0; r < valid_rows; ++r) {
       float* d = dst + r * dld + h;
       __m512 v = _mm512_add_ps(_mm512_loadu_ps(d), b);
-      if (relu) v = _mm512_max_ps(v, zero);
+      if (relu) v = _mm512_max_ps(zero, v);  // NaN stays NaN, as Eigen's cwiseMax(0)
       _mm512_mask_storeu_ps(d, cm, v);
     }
   }
@@ -334,7 +334,7 @@ RCFD_AVX512BF16 void multiply_avx512(const uint16_t* L, const uint16_t* R, int m
             __m512 v = acc[h][c];
             if (accumulate) v = _mm512_add_ps(_mm512_maskz_loadu_ps(mk, d + 16 * h), v);
             if (bias) v = _mm512_add_ps(v, h ? b1 : b0);
-            if (relu) v = _mm512_max_ps(v, zero);
+            if (relu) v = _mm512_max_ps(zero, v);  // NaN stays NaN, as Eigen's cwiseMax(0)
             _mm512_mask_storeu_ps(d + 16 * h, mk, v);
           }
         }
@@ -518,6 +518,7 @@ void gemm_bf16_amx(bool ta, bool tb, int m, int n, int k, const float* A, int ld
   multiply(s.left.data(), s.right.data(), n, m, round32(k), C, ldc, accumulate, s.block, row_bias, relu);
 }
 
+namespace {
 int bf16_product_threads(long m, long n, long k) {
   // outside a parallel region, with threads to spare, for a product worth a fork (the work of a
   // 128^3 product at least)
@@ -525,6 +526,7 @@ int bf16_product_threads(long m, long n, long k) {
   if (threads < 2 || omp_in_parallel() || m * n * k < 128L * 128 * 128) return 1;
   return threads;
 }
+}  // namespace
 
 void gemm_bf16_avx512(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
                       int ldc, bool accumulate, const float* row_bias, bool relu) {

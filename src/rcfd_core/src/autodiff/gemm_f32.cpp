@@ -57,6 +57,9 @@ bool detect_avx512f() {
 // (zero past m); element (i, l) of op(A) is A[l + i lda]
 void pack_transposed(int m, int k, int mr, const float* A, int lda, std::vector<float>& out) {
   const int panels = (m + mr - 1) / mr;
+  // k is at most 256 here (chunked): room for 1,024 rows from the start, so that steady training
+  // steps do not grow it whichever thread a product lands on
+  if (out.capacity() == 0) out.reserve(static_cast<size_t>(1024) * 256);
   out.resize(static_cast<size_t>(panels) * k * mr);
   for (int p = 0; p < panels; ++p) {
     float* dst = out.data() + static_cast<size_t>(p) * k * mr;
@@ -115,8 +118,8 @@ RCFD_F32_AVX512 void block_avx512(const Operands& o, int k, __mmask16 m0, __mmas
       v1 = _mm512_add_ps(v1, bias1);
     }
     if (relu) {
-      v0 = _mm512_max_ps(v0, zero);
-      v1 = _mm512_max_ps(v1, zero);
+      v0 = _mm512_max_ps(zero, v0);  // NaN stays NaN, as Eigen's cwiseMax(0)
+      v1 = _mm512_max_ps(zero, v1);
     }
     _mm512_mask_storeu_ps(col, m0, v0);
     if (m1) _mm512_mask_storeu_ps(col + 16, m1, v1);
@@ -169,8 +172,8 @@ RCFD_F32_AVX2 void block_avx2(const Operands& o, int k, int rows, float* d, long
       v1 = _mm256_add_ps(v1, bias1);
     }
     if (relu) {
-      v0 = _mm256_max_ps(v0, zero);
-      v1 = _mm256_max_ps(v1, zero);
+      v0 = _mm256_max_ps(zero, v0);  // NaN stays NaN, as Eigen's cwiseMax(0)
+      v1 = _mm256_max_ps(zero, v1);
     }
     _mm256_maskstore_ps(col, k0, v0);
     if (rows > 8) _mm256_maskstore_ps(col + 8, k1, v1);

@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <exception>
 #include <stdexcept>
 #include <type_traits>
 
@@ -65,8 +66,18 @@ void for_members(int count, int threads, F&& f) {
     for (int i = 0; i < count; ++i) f(i);
     return;
   }
+  // an exception must not leave an OpenMP region: the first is kept and rethrown after it
+  std::exception_ptr first;
 #pragma omp parallel for num_threads(threads) schedule(static)
-  for (int i = 0; i < count; ++i) f(i);
+  for (int i = 0; i < count; ++i) {
+    try {
+      f(i);
+    } catch (...) {
+#pragma omp critical(rcfd_for_members)
+      if (!first) first = std::current_exception();
+    }
+  }
+  if (first) std::rethrow_exception(first);
 }
 
 enum Bcast : int { kSame = 0, kColVec = 1, kRowVec = 2, kScalar = 3 };

@@ -44,9 +44,11 @@ class Iql {
  public:
   Iql(const IqlConfig& cfg, uint64_t seed);
   /// One gradient step on all three networks, then the Polyak update of the Q target. `beside`
-  /// (with `ctx`), where given, runs on the value half's thread of the second phase, after the
-  /// value step, while the critics' backward pass runs on the other: work that needs this step's
-  /// advantage weights and shares no tensor with the critics (RCFD's representation step).
+  /// (with `ctx`), where given, runs during the second phase on one thread while the critics'
+  /// backward pass runs on the other: after the value step when IQL trains its actor, else beside
+  /// the critics and the value step (the advantage weights are computed before the fork). It may
+  /// read advantage_weights() and must share no tensor with the critics, the value network or
+  /// their tapes (RCFD's representation step). An exception it throws reaches the caller.
   IqlLosses update(const Batch& batch, void (*beside)(void*) = nullptr, void* ctx = nullptr);
   /// Deterministic action for one observation (allocation-free).
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) const { actor_.act(obs, action); }

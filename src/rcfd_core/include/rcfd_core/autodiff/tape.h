@@ -252,7 +252,8 @@ class Tape {
   void accumulate(int id, const E& e);
   // the gradient of n for a write to part of it (zeroed first where it is still fresh)
   Matrix& partial_grad(Node& n);
-  // grad(id) (+)= op(a) op(b) in bf16 on AMX where gemm.h's conditions hold; false: not done
+  // grad(id) (+)= op(a) op(b) on rcfd's bf16 or float32 kernels where gemm.h's conditions hold;
+  // false: not done (Eigen computes it)
   template <typename MA, typename MB>
   bool accumulate_fast(int id, bool ta, const MA& a, bool tb, const MB& b);
   template <typename E>
