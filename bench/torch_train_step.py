@@ -177,6 +177,24 @@ class Iql:
             self.pi_sched.step()
 
 
+def actor_and_temperature_step(agent, s):
+    """The soft actor's step (critics frozen) and the entropy temperature's, as CQL and EDAC take
+    them; returns the temperature the critics' target uses."""
+    alpha = agent.log_alpha.exp().detach()
+    a_pi, logp = agent.pi.sample(s)
+    with frozen(agent.q):
+        q_pi = agent.q(torch.cat([s, a_pi], 1)).min(0).values
+    pi_loss = (alpha * logp - q_pi).mean()
+    agent.pi_opt.zero_grad(set_to_none=True)
+    pi_loss.backward()
+    agent.pi_opt.step()
+    alpha_loss = -(agent.log_alpha * (logp.detach() + agent.target_entropy)).mean()
+    agent.alpha_opt.zero_grad(set_to_none=True)
+    alpha_loss.backward()
+    agent.alpha_opt.step()
+    return alpha
+
+
 class Cql:
     """CQL (CORL's continuous CQL without the Lagrange variant): two critics, n actions from each of
     U(-1, 1), pi(s) and pi(s') evaluated at s in one pass, automatic entropy temperature."""
@@ -195,19 +213,7 @@ class Cql:
 
     def update(self, s, a, r, s2, d):
         c, B, n, A = self.c, s.shape[0], self.c["n_actions"], a.shape[1]
-        alpha = self.log_alpha.exp().detach()
-        # actor and temperature, critics frozen
-        a_pi, logp = self.pi.sample(s)
-        with frozen(self.q):
-            q_pi = self.q(torch.cat([s, a_pi], 1)).min(0).values
-        pi_loss = (alpha * logp - q_pi).mean()
-        self.pi_opt.zero_grad(set_to_none=True)
-        pi_loss.backward()
-        self.pi_opt.step()
-        alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
+        alpha = actor_and_temperature_step(self, s)
         # critics: TD and the conservative term
         with torch.no_grad():
             a2, _ = self.pi.sample(s2)
@@ -249,18 +255,7 @@ class Edac:
 
     def update(self, s, a, r, s2, d):
         c, N, B = self.c, self.c["num_critics"], s.shape[0]
-        alpha = self.log_alpha.exp().detach()
-        a_pi, logp = self.pi.sample(s)
-        with frozen(self.q):
-            q_pi = self.q(torch.cat([s, a_pi], 1)).min(0).values
-        pi_loss = (alpha * logp - q_pi).mean()
-        self.pi_opt.zero_grad(set_to_none=True)
-        pi_loss.backward()
-        self.pi_opt.step()
-        alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
+        alpha = actor_and_temperature_step(self, s)
         with torch.no_grad():
             a2, lp2 = self.pi.sample(s2)
             y = r + c["gamma"] * (1 - d) * (self.q_t(torch.cat([s2, a2], 1)).min(0).values - alpha * lp2)

@@ -22,6 +22,21 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// the median over `blocks` blocks of `steps` calls of f, in ms per call
+template <typename F>
+double median_block_ms(int steps, int blocks, F&& f) {
+  blocks = std::max(1, std::min(blocks, steps));
+  std::vector<double> block_ms;
+  for (int k = 0; k < blocks; ++k) {
+    const int n = steps / blocks + (k < steps % blocks ? 1 : 0);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < n; ++i) f();
+    block_ms.push_back(seconds_since(t0) * 1e3 / n);
+  }
+  std::sort(block_ms.begin(), block_ms.end());
+  return blocks % 2 ? block_ms[blocks / 2] : 0.5 * (block_ms[blocks / 2 - 1] + block_ms[blocks / 2]);
+}
+
 // sum over layers of in*out, and the same without the first layer
 struct MlpWork {
   double all = 0, after_first = 0;
@@ -86,16 +101,7 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
       Iql iql(cfg, opt.seed);
       for (int i = 0; i < opt.warmup_steps; ++i) iql.update(b);
       // the median over blocks of steps: one slow stretch of this shared VM does not decide
-      const int blocks = std::max(1, std::min(opt.blocks, opt.steps));
-      std::vector<double> block_ms;
-      for (int k = 0; k < blocks; ++k) {
-        const int n = opt.steps / blocks + (k < opt.steps % blocks ? 1 : 0);
-        const auto t0 = std::chrono::steady_clock::now();
-        for (int i = 0; i < n; ++i) iql.update(b);
-        block_ms.push_back(seconds_since(t0) * 1e3 / n);
-      }
-      std::sort(block_ms.begin(), block_ms.end());
-      const double ms = blocks % 2 ? block_ms[blocks / 2] : 0.5 * (block_ms[blocks / 2 - 1] + block_ms[blocks / 2]);
+      const double ms = median_block_ms(opt.steps, opt.blocks, [&] { iql.update(b); });
       (p == MatmulPrecision::kBf16 ? r.iql_step_ms_bf16_by_threads : r.iql_step_ms_by_threads)[th] = ms;
       if (p == MatmulPrecision::kFloat32) r.iql_step_ms_fp32 = std::min(r.iql_step_ms_fp32, ms);
       if (ms < best) {
@@ -128,21 +134,6 @@ EngineBenchResult bench_engine(const EngineBenchOptions& opt) {
 }
 
 namespace {
-// the median over `blocks` blocks of `steps` calls of f, in ms per call
-template <typename F>
-double median_block_ms(int steps, int blocks, F&& f) {
-  blocks = std::max(1, std::min(blocks, steps));
-  std::vector<double> block_ms;
-  for (int k = 0; k < blocks; ++k) {
-    const int n = steps / blocks + (k < steps % blocks ? 1 : 0);
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < n; ++i) f();
-    block_ms.push_back(seconds_since(t0) * 1e3 / n);
-  }
-  std::sort(block_ms.begin(), block_ms.end());
-  return blocks % 2 ? block_ms[blocks / 2] : 0.5 * (block_ms[blocks / 2 - 1] + block_ms[blocks / 2]);
-}
-
 // a random log of the given sizes (episodes of 1,000 steps) to draw batches from
 Dataset random_log(int obs_dim, int act_dim, int n, uint64_t seed) {
   Rng rng(seed);

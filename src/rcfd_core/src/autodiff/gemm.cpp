@@ -31,6 +31,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "cpu_features.h"
+
 namespace rcfd {
 
 namespace {
@@ -58,15 +60,11 @@ bool detect_amx_bf16() {
 // opmask and both halves of the 512-bit registers)
 bool detect_avx512_bf16() {
   unsigned a = 0, b = 0, c = 0, d = 0;
-  if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & (1u << 27))) return false;  // OSXSAVE
   if (!__get_cpuid_count(7, 0, &a, &b, &c, &d)) return false;
   const bool avx512f = b & (1u << 16), avx512bw = b & (1u << 30), avx512vl = b & (1u << 31);
   if (!__get_cpuid_count(7, 1, &a, &b, &c, &d)) return false;
   const bool avx512_bf16 = a & (1u << 5);
-  if (!(avx512f && avx512bw && avx512vl && avx512_bf16)) return false;
-  unsigned lo = 0, hi = 0;
-  __asm__ volatile("xgetbv" : "=a"(lo), "=d"(hi) : "c"(0));
-  return (lo & 0xE6u) == 0xE6u;
+  return avx512f && avx512bw && avx512vl && avx512_bf16 && cpu_detail::os_saves(0xE6u);
 }
 
 std::atomic<int> g_forced_kernel{-1};  // -1: the best available

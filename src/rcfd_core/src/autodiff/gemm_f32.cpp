@@ -23,31 +23,24 @@
 #include <string>
 #include <vector>
 
+#include "cpu_features.h"
 #include "rcfd_core/autodiff/gemm.h"
 
 namespace rcfd {
 
 namespace {
 
-bool os_saves(unsigned mask) {
-  unsigned a = 0, b = 0, c = 0, d = 0;
-  if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & (1u << 27))) return false;  // OSXSAVE
-  unsigned lo = 0, hi = 0;
-  __asm__ volatile("xgetbv" : "=a"(lo), "=d"(hi) : "c"(0));
-  return (lo & mask) == mask;
-}
-
 bool detect_avx2_fma() {
   unsigned a = 0, b = 0, c = 0, d = 0;
   if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & (1u << 12))) return false;          // FMA
   if (!__get_cpuid_count(7, 0, &a, &b, &c, &d) || !(b & (1u << 5))) return false;  // AVX2
-  return os_saves(0x6u);                                                           // SSE and AVX state
+  return cpu_detail::os_saves(0x6u);                                               // SSE and AVX state
 }
 
 bool detect_avx512f() {
   unsigned a = 0, b = 0, c = 0, d = 0;
   if (!__get_cpuid_count(7, 0, &a, &b, &c, &d) || !(b & (1u << 16))) return false;  // AVX-512F
-  return os_saves(0xE6u);
+  return cpu_detail::os_saves(0xE6u);
 }
 
 #define RCFD_F32_AVX512 __attribute__((target("avx512f,fma")))
