@@ -44,6 +44,7 @@ add_library(rcfd_core
   src/autodiff/gemm_f32.cpp
   # nn, optim: layers and optimisers on the tape
   src/nn/layers.cpp
+  src/nn/transformer.cpp
   src/optim/optim.cpp
   # data: datasets, corruption, model bundles
   src/data/bundle.cpp
@@ -57,6 +58,7 @@ add_library(rcfd_core
   src/env/urdf.cpp
   # algorithms: offline and online RL
   src/algorithms/iql.cpp
+  src/algorithms/dt.cpp
   src/algorithms/offline.cpp
   src/algorithms/bc.cpp
   src/algorithms/sac.cpp
@@ -103,7 +105,7 @@ if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../../test/rcfd_core)
   # one gtest binary per module: test/rcfd_core/<layer>/test_<module>.cpp
   foreach(t autodiff/tape_grad autodiff/seed autodiff/gemm autodiff/no_alloc nn/layers optim/optim data/bundle data/corrupt env/env env/robot_spec
-            algorithms/iql algorithms/sac algorithms/edac algorithms/cql rcfd/causal_vae rcfd/dag rcfd/gcan rcfd/joint rcfd/episode_index
+            algorithms/iql algorithms/sac algorithms/edac algorithms/cql algorithms/dt rcfd/causal_vae rcfd/dag rcfd/gcan rcfd/joint rcfd/episode_index
             rcfd/runtime serving/policy pipeline/train pipeline/collect analysis/analysis)
     get_filename_component(dir ${t} DIRECTORY)
     get_filename_component(name ${t} NAME)

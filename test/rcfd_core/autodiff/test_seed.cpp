@@ -32,6 +32,8 @@ TEST(DeriveSeed, TheStreamsOfOneRunAreDistinct) {
   expect_distinct({SeedPurpose::kAnalyzeStates, SeedPurpose::kAnalyzeBootstrap, SeedPurpose::kAnalyzeTsne,
                    SeedPurpose::kAnalyzeKsgStates},
                   "analysis");
+  expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kMinibatch, SeedPurpose::kSequenceDropout},
+                  "training (DT, RDT)");
 }
 
 TEST(DeriveSeed, IsAFunctionOfTheRunSeed) {

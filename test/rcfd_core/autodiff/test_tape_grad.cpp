@@ -99,6 +99,12 @@ GRAD_TEST(MatMulTransposeTrace) {
              [](TapeD& t, auto& v) { return t.graph_aggregate(v[0], v[1], 4); });
   check_grad("graph_scores", {rnd(3, 12, 7), rnd(3, 12, 8)},
              [](TapeD& t, auto& v) { return t.graph_scores(v[0], v[1], 4); });
+  // three sequences of five tokens, four rows in two heads (and one head); scores spread wide
+  // enough that the softmax is far from uniform
+  check_grad("causal_attention", {rnd(4, 15, 9, -2, 2), rnd(4, 15, 10, -2, 2), rnd(4, 15, 11)},
+             [](TapeD& t, auto& v) { return t.causal_attention(v[0], v[1], v[2], 2, 5); });
+  check_grad("causal_attention one head, shared input", {rnd(3, 8, 12, -2, 2)},
+             [](TapeD& t, auto& v) { return t.causal_attention(v[0], t.tanh(v[0]), t.scale(v[0], 0.5), 1, 4); });
 }
 
 GRAD_TEST(Linear) {
@@ -201,6 +207,7 @@ GRAD_TEST(Elementwise) {
   check_grad("leaky_relu", {x}, [](TapeD& t, auto& v) { return t.leaky_relu(v[0], 0.1); });
   check_grad("elu", {x}, [](TapeD& t, auto& v) { return t.elu(v[0], 1.3); });
   check_grad("tanh", {x}, [](TapeD& t, auto& v) { return t.tanh(v[0]); });
+  check_grad("gelu", {rnd(3, 4, 15, -4, 4)}, [](TapeD& t, auto& v) { return t.gelu(v[0]); });
   check_grad("sigmoid", {x}, [](TapeD& t, auto& v) { return t.sigmoid(v[0]); });
   check_grad("softplus", {rnd(3, 4, 12, -30, 30)}, [](TapeD& t, auto& v) { return t.softplus(v[0]); });
   check_grad("exp", {x}, [](TapeD& t, auto& v) { return t.exp(v[0]); });
@@ -310,6 +317,49 @@ TEST(TapeForward, KnownValues) {
   Var sp = t.softplus(t.input(big));
   EXPECT_DOUBLE_EQ(t.value(sp)(0, 0), 100.0);
   EXPECT_NEAR(t.value(sp)(0, 1), std::exp(-100.0), 1e-50);
+}
+
+// causal attention against a direct evaluation of its definition: per sequence and head, token j
+// attends to tokens i <= j; a later token never changes an earlier output
+TEST(TapeForward, CausalAttentionMatchesItsDefinition) {
+  const int d = 6, heads = 3, len = 4, seqs = 2, dh = d / heads;
+  const MatD Q = rnd(d, seqs * len, 91, -2, 2), K = rnd(d, seqs * len, 92, -2, 2), V = rnd(d, seqs * len, 93);
+  TapeD t;
+  Var y = t.causal_attention(t.input(Q), t.input(K), t.input(V), heads, len);
+  for (int b = 0; b < seqs; ++b)
+    for (int h = 0; h < heads; ++h)
+      for (int j = 0; j < len; ++j) {
+        const int cj = b * len + j;
+        Eigen::VectorXd w(j + 1);
+        for (int i = 0; i <= j; ++i)
+          w(i) = std::exp(K.block(h * dh, b * len + i, dh, 1).col(0).dot(Q.block(h * dh, cj, dh, 1).col(0)) /
+                          std::sqrt(double(dh)));
+        w /= w.sum();
+        Eigen::VectorXd expect = Eigen::VectorXd::Zero(dh);
+        for (int i = 0; i <= j; ++i) expect += w(i) * V.block(h * dh, b * len + i, dh, 1).col(0);
+        EXPECT_TRUE(t.value(y).block(h * dh, cj, dh, 1).col(0).isApprox(expect, 1e-12)) << b << " " << h << " " << j;
+        EXPECT_NEAR(t.attention_weights(y).col((b * heads + h) * len + j).sum(), 1.0, 1e-12);
+      }
+  // the last token of each sequence changed: every other output stays
+  MatD K2 = K, V2 = V;
+  for (int b = 0; b < seqs; ++b) {
+    K2.col(b * len + len - 1).setConstant(5.0);
+    V2.col(b * len + len - 1).setConstant(-3.0);
+  }
+  TapeD t2;
+  Var y2 = t2.causal_attention(t2.input(Q), t2.input(K2), t2.input(V2), heads, len);
+  for (int b = 0; b < seqs; ++b)
+    EXPECT_TRUE(t2.value(y2).middleCols(b * len, len - 1).isApprox(t.value(y).middleCols(b * len, len - 1), 1e-14));
+  // GELU: x Phi(x)
+  MatD x(1, 3);
+  x << -1.0, 0.0, 2.0;
+  Var g = t.gelu(t.input(x));
+  EXPECT_NEAR(t.value(g)(0, 0), -0.15865525393145707, 1e-12);
+  EXPECT_EQ(t.value(g)(0, 1), 0.0);
+  EXPECT_NEAR(t.value(g)(0, 2), 1.9544997361036416, 1e-12);
+  // shapes are checked by name
+  EXPECT_THROW(t.causal_attention(t.input(Q), t.input(K), t.input(V), 4, len), std::invalid_argument);
+  EXPECT_THROW(t.causal_attention(t.input(Q), t.input(K), t.input(V), heads, 3), std::invalid_argument);
 }
 
 TEST(TapeErrors, ShapeMismatchesNameTheOp) {

@@ -247,6 +247,47 @@ TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {
   EXPECT_TRUE(fs::exists(tmp("run_resumed") / "config.yaml"));
 }
 
+// DT and RDT through the one training loop: evaluated as served in MuJoCo (the context and the
+// return-to-go counted down), checkpointed, and resumed bit for bit (dropout streams per step,
+// RDT's corrected data and error statistics in the checkpoint)
+TEST(Train, SequenceModelsTrainEvaluateAndResumeExactly) {
+  const Dataset d = random_hopper_data(400);
+  for (const std::string algo : {"dt", "rdt"}) {
+    SCOPED_TRACE(algo);
+    auto opts = [&](const std::string& run) {
+      TrainOptions o = small(algo, tmp(run));
+      find_algorithm(algo).defaults(o);
+      o.run_dir = tmp(run).string();
+      o.batch = 8;
+      o.eval_episodes = 1;
+      o.dt.net.embed = 16;
+      o.dt.net.layers = 1;
+      o.dt.net.context = 5;
+      o.dt.warmup_steps = 10;
+      if (algo == "rdt") o.dt.correct_start = 20;  // corrections before and after the checkpoint
+      return o;
+    };
+    const TrainOptions full = opts(algo + "_full");
+    const TrainResult rf = train_offline(d, full, tmp(algo + "_full.rcfd").string(), "test");
+    ASSERT_EQ(rf.eval_curve.size(), 2u);
+    EXPECT_TRUE(std::isfinite(rf.final_normalized));
+    TrainOptions first = opts(algo + "_resumed");
+    first.steps = 30;
+    train_offline(d, first, tmp(algo + "_partial.rcfd").string(), "test");
+    TrainOptions rest = opts(algo + "_resumed");
+    rest.resume = true;
+    const TrainResult rr = train_offline(d, rest, tmp(algo + "_resumed.rcfd").string(), "test");
+    EXPECT_EQ(rr.resumed_from, 30);
+    EXPECT_EQ(actor_values(tmp(algo + "_full.rcfd").string()), actor_values(tmp(algo + "_resumed.rcfd").string()));
+    EXPECT_DOUBLE_EQ(rr.final_return, rf.final_return);
+    // the bundle serves the same policy again
+    LoadedPolicy p(tmp(algo + "_full.rcfd").string(), d.info.observation_names);
+    EXPECT_EQ(p.meta().kind, "decision_transformer");
+    EXPECT_TRUE(p.needs_reward());
+    EXPECT_EQ(rr.report_json.empty(), algo == "dt");
+  }
+}
+
 TEST(Train, ConfigErrorsNameFileAndKey) {
   const fs::path p = tmp("bad.yaml");
   std::ofstream(p) << "env: hopper\niql:\n  expectile: 0.8\n  expectil: 0.9\n";
@@ -317,13 +358,13 @@ TEST(Train, RobotKeysOverrideTheDefaultsKeyByKey) {
 
 TEST(Registry, EveryAlgorithmIsFoundByNameAndUnknownOnesAreListed) {
   const std::vector<std::string> names = algorithm_names();
-  EXPECT_EQ(names, (std::vector<std::string>{"bc", "iql", "riql", "cql", "edac", "rcfd"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"bc", "iql", "riql", "cql", "edac", "rcfd", "dt", "rdt"}));
   for (const auto& n : names) EXPECT_EQ(find_algorithm(n).name, n);
   try {
     find_algorithm("dqn");
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_STREQ(e.what(), "unknown algorithm 'dqn': expected bc, iql, riql, cql, edac or rcfd");
+    EXPECT_STREQ(e.what(), "unknown algorithm 'dqn': expected bc, iql, riql, cql, edac, rcfd, dt or rdt");
   }
 }
 

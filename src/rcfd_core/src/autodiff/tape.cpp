@@ -17,15 +17,55 @@ using namespace tape_detail;
 
 namespace {
 
-constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {
-    "leaf",         "matmul",        "linear",          "add",         "sub",         "mul",
-    "div",          "scale",         "add_scalar",      "relu",        "leaky_relu",  "elu",
-    "tanh",         "sigmoid",       "softplus",        "exp",         "log",         "square",
-    "sqrt",         "abs",           "clamp",           "minimum",     "maximum",     "sum",
-    "colwise_sum",  "rowwise_sum",   "slice_rows",      "slice_cols",  "concat_rows", "concat_cols",
-    "transpose",    "gather_cols",   "softmax",         "log_softmax", "logsumexp",   "layer_norm",
-    "l2_normalize", "smooth_l1",     "inverse",         "solve",       "matpow",      "trace",
-    "quantile",     "stop_gradient", "graph_aggregate", "linear_relu", "graph_scores"};
+constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {"leaf",
+                                                                               "matmul",
+                                                                               "linear",
+                                                                               "add",
+                                                                               "sub",
+                                                                               "mul",
+                                                                               "div",
+                                                                               "scale",
+                                                                               "add_scalar",
+                                                                               "relu",
+                                                                               "leaky_relu",
+                                                                               "elu",
+                                                                               "tanh",
+                                                                               "sigmoid",
+                                                                               "softplus",
+                                                                               "exp",
+                                                                               "log",
+                                                                               "square",
+                                                                               "sqrt",
+                                                                               "abs",
+                                                                               "clamp",
+                                                                               "minimum",
+                                                                               "maximum",
+                                                                               "sum",
+                                                                               "colwise_sum",
+                                                                               "rowwise_sum",
+                                                                               "slice_rows",
+                                                                               "slice_cols",
+                                                                               "concat_rows",
+                                                                               "concat_cols",
+                                                                               "transpose",
+                                                                               "gather_cols",
+                                                                               "softmax",
+                                                                               "log_softmax",
+                                                                               "logsumexp",
+                                                                               "layer_norm",
+                                                                               "l2_normalize",
+                                                                               "smooth_l1",
+                                                                               "inverse",
+                                                                               "solve",
+                                                                               "matpow",
+                                                                               "trace",
+                                                                               "quantile",
+                                                                               "stop_gradient",
+                                                                               "graph_aggregate",
+                                                                               "linear_relu",
+                                                                               "graph_scores",
+                                                                               "gelu",
+                                                                               "causal_attention"};
 static_assert(kOpNames.size() == static_cast<size_t>(Op::kCount), "op name table out of sync");
 static_assert(kOpNames.back() != nullptr, "op name table has a hole");
 
@@ -290,6 +330,48 @@ Var Tape<T>::graph_scores(Var q, Var k, int nodes) {
 }
 
 template <typename T>
+Var Tape<T>::causal_attention(Var q, Var k, Var v, int heads, int len) {
+  const Matrix &Q = value(q), &K = value(k), &V = value(v);
+  if (len < 1 || Q.cols() % len != 0)
+    shape_error("causal_attention queries", "a multiple of " + std::to_string(len) + " columns", Q.rows(), Q.cols());
+  if (heads < 1 || Q.rows() % heads != 0)
+    shape_error("causal_attention queries", "rows a multiple of " + std::to_string(heads) + " heads", Q.rows(),
+                Q.cols());
+  if (K.rows() != Q.rows() || K.cols() != Q.cols())
+    shape_error("causal_attention keys", shape_str(Q.rows(), Q.cols()), K.rows(), K.cols());
+  if (V.rows() != Q.rows() || V.cols() != Q.cols())
+    shape_error("causal_attention values", shape_str(Q.rows(), Q.cols()), V.rows(), V.cols());
+  Node& n = push(Op::kCausalAttention, q.id, k.id);
+  n.inputs.assign({q.id, k.id, v.id});
+  n.requires_grad = n.requires_grad || node(v).requires_grad;
+  n.i0 = heads;
+  n.i1 = len;
+  const Eigen::Index dh = Q.rows() / heads, seqs = Q.cols() / len;
+  n.s0 = T(1) / std::sqrt(static_cast<T>(dh));
+  Matrix& W = n.aux;  // the weights, one len x len block per (sequence, head)
+  W.resize(len, heads * Q.cols());
+  n.own_val.resize(Q.rows(), Q.cols());
+  for (Eigen::Index b = 0; b < seqs; ++b)
+    for (Eigen::Index h = 0; h < heads; ++h) {
+      auto S = W.middleCols((b * heads + h) * len, len);
+      const Eigen::Index c = b * len;
+      S.noalias() = K.block(h * dh, c, dh, len).transpose() * Q.block(h * dh, c, dh, len);
+      for (Eigen::Index j = 0; j < len; ++j) {
+        // keys 0..j: softmax of the scaled scores; later keys: weight 0
+        auto col = S.col(j).head(j + 1).array();
+        col *= n.s0;
+        col = (col - col.maxCoeff()).exp();
+        col /= col.sum();
+        S.col(j).tail(len - j - 1).setZero();
+      }
+      n.own_val.block(h * dh, c, dh, len).noalias() = V.block(h * dh, c, dh, len) * S;
+    }
+  count_product_flops(len, Q.cols(), Q.rows());  // the scores, every sequence and head
+  count_product_flops(Q.rows(), Q.cols(), len);  // the weighted values
+  return finish(n);
+}
+
+template <typename T>
 Var Tape<T>::binary(Op op, Var a, Var b) {
   const Matrix &A = value(a), &B = value(b);
   const int mode = broadcast_mode(op_name(op), A, B);
@@ -376,6 +458,9 @@ Var Tape<T>::unary(Op op, Var a, T s0, T s1) {
     case Op::kTanh:
       Y = X.tanh();
       break;
+    case Op::kGelu:
+      Y = X.unaryExpr([](T x) { return T(0.5) * x * (T(1) + std::erf(x * T(M_SQRT1_2))); });
+      break;
     case Op::kSigmoid:
       Y = T(1) / (T(1) + (-X).exp());
       break;
@@ -433,6 +518,10 @@ Var Tape<T>::elu(Var a, T alpha) {
 template <typename T>
 Var Tape<T>::tanh(Var a) {
   return unary(Op::kTanh, a);
+}
+template <typename T>
+Var Tape<T>::gelu(Var a) {
+  return unary(Op::kGelu, a);
 }
 template <typename T>
 Var Tape<T>::sigmoid(Var a) {

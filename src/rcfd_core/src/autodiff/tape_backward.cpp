@@ -200,6 +200,15 @@ void Tape<T>::backward_node(Node& n) {
     case Op::kTanh:
       accumulate(n.a, (dY.array() * (T(1) - Y.array().square())).matrix());
       break;
+    case Op::kGelu: {
+      // d/dx x Phi(x) = Phi(x) + x phi(x)
+      const Matrix& X = *nodes_[n.a]->val;
+      accumulate(n.a, (dY.array() * X.array().unaryExpr([](T x) {
+                        return T(0.5) * (T(1) + std::erf(x * T(M_SQRT1_2))) +
+                               x * std::exp(T(-0.5) * x * x) * T(0.5 * M_2_SQRTPI * M_SQRT1_2);
+                      })).matrix());
+      break;
+    }
     case Op::kSigmoid:
       accumulate(n.a, (dY.array() * Y.array() * (T(1) - Y.array())).matrix());
       break;
@@ -392,6 +401,38 @@ void Tape<T>::backward_node(Node& n) {
       }
       accumulate(n.a, n.aux);
       accumulate(n.b, n.aux2);
+      break;
+    }
+    case Op::kCausalAttention: {
+      const int q = n.inputs[0], k = n.inputs[1], v = n.inputs[2];
+      const Matrix &Q = *nodes_[q]->val, &K = *nodes_[k]->val, &V = *nodes_[v]->val, &W = n.aux;
+      const Eigen::Index heads = n.i0, len = n.i1, dh = Q.rows() / heads, seqs = Q.cols() / len;
+      if (n.pows.size() != 4) n.pows.resize(4);
+      Matrix &dQ = n.pows[0], &dK = n.pows[1], &dV = n.pows[2], &dZ = n.pows[3];
+      dQ.resize(Q.rows(), Q.cols());
+      dK.resize(K.rows(), K.cols());
+      dV.resize(V.rows(), V.cols());
+      dZ.resize(len, len);
+      // per sequence and head, y = V w with w = softmax(s K^T Q) (masked): dV = dy w^T,
+      // dw = V^T dy, dz = w (dw - sum_i dw w) per query, dQ = s K dz, dK = s Q dz^T
+      for (Eigen::Index b = 0; b < seqs; ++b)
+        for (Eigen::Index h = 0; h < heads; ++h) {
+          const auto Wb = W.middleCols((b * heads + h) * len, len);
+          const Eigen::Index r = h * dh, c = b * len;
+          const auto dYb = dY.block(r, c, dh, len);
+          dV.block(r, c, dh, len).noalias() = dYb * Wb.transpose();
+          dZ.noalias() = V.block(r, c, dh, len).transpose() * dYb;
+          for (Eigen::Index j = 0; j < len; ++j) {
+            const T dot = dZ.col(j).dot(Wb.col(j));
+            dZ.col(j).array() = Wb.col(j).array() * (dZ.col(j).array() - dot) * n.s0;
+          }
+          dQ.block(r, c, dh, len).noalias() = K.block(r, c, dh, len) * dZ;
+          dK.block(r, c, dh, len).noalias() = Q.block(r, c, dh, len) * dZ.transpose();
+        }
+      count_product_flops(4 * Q.rows(), Q.cols(), len);  // dV, dw, dQ and dK
+      accumulate(q, dQ);
+      accumulate(k, dK);
+      accumulate(v, dV);
       break;
     }
     case Op::kTrace: {

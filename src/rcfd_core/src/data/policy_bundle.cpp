@@ -47,9 +47,10 @@ PolicyMeta read_policy_meta(const Bundle& bundle_, const std::string& path, cons
     }
   };
   meta_.kind = bundle_.meta("rcfd.policy");
-  if (meta_.kind != "deterministic_tanh" && meta_.kind != "tanh_gaussian" && meta_.kind != "rcfd")
+  if (meta_.kind != "deterministic_tanh" && meta_.kind != "tanh_gaussian" && meta_.kind != "rcfd" &&
+      meta_.kind != "decision_transformer")
     throw std::runtime_error("model bundle " + path + ": policy kind '" + meta_.kind +
-                             "', expected deterministic_tanh, tanh_gaussian or rcfd");
+                             "', expected deterministic_tanh, tanh_gaussian, rcfd or decision_transformer");
   meta_.algo = bundle_.meta("rcfd.algo");
   meta_.env = bundle_.meta("rcfd.env");
   meta_.obs_names = parse("rcfd.obs_names").get<std::vector<std::string>>();

@@ -7,7 +7,8 @@
 namespace rcfd {
 
 EvalResult evaluate(MujocoEnv& env, const PolicyFn& policy, int episodes, uint64_t seed,
-                    const std::function<void(int, const EpisodeResult&)>& progress) {
+                    const std::function<void(int, const EpisodeResult&)>& progress,
+                    const std::function<void(double)>& reward_seen) {
   if (episodes <= 0) throw std::invalid_argument("evaluate: episodes must be positive");
   EvalResult r;
   Rng seeds(seed);
@@ -20,6 +21,7 @@ EvalResult evaluate(MujocoEnv& env, const PolicyFn& policy, int episodes, uint64
       policy(obs, act);
       const StepResult s = env.step(act, next);
       ep.ret += s.reward;
+      if (reward_seen) reward_seen(s.reward);
       ++ep.length;
       obs = next;
       if (s.terminated || s.truncated) {

@@ -1,9 +1,12 @@
 // rcfd_core: the algorithm table of `rcfd train`.
 #include "rcfd_core/pipeline/registry.h"
 
+#include <algorithm>
+
 #include "config_section.h"
 #include "rcfd_core/algorithms/bc.h"
 #include "rcfd_core/algorithms/cql.h"
+#include "rcfd_core/algorithms/dt.h"
 #include "rcfd_core/algorithms/edac.h"
 #include "rcfd_core/algorithms/iql.h"
 #include "rcfd_core/autodiff/seed.h"
@@ -180,11 +183,102 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   if (r.gcan_cfg.trim < 0 || r.gcan_cfg.trim >= 1) s.error("rcfd.gcan_trim must be in [0, 1)");
 }
 
+// ---- dt, rdt ----
+// plain DT as RDT's own DT baseline (algos/DT.py): batch 64, lr 1e-4, no embedding dropout;
+// states normalised as every other algorithm here
+void dt_defaults(TrainOptions& o) {
+  o.normalize_obs = true;
+  o.batch = 64;
+  o.dt = DtConfig{};
+  o.dt.net.embedding_dropout = 0.0;
+}
+// RDT.py's defaults: embedding dropout 0.2, prediction dropout 0.1, a reward head, Gaussian
+// weights c = 1 on the action and reward losses, the reward loss at weight 1, corrections of
+// actions and rewards at z = 6 from half the run on, every step
+void rdt_defaults(TrainOptions& o) {
+  dt_defaults(o);
+  DtConfig& c = o.dt;
+  c.robust = true;
+  c.net.embedding_dropout = 0.2;
+  c.net.prediction_dropout = 0.1;
+  c.net.reward_head = true;
+  c.action_weight_coef = 1.0;
+  c.reward_weight_coef = 1.0;
+  c.reward_loss = 1.0;
+  c.correct_actions_z = 6.0;
+  c.correct_rewards_z = 6.0;
+  c.correct_start = -1;
+}
+void dt_section(ConfigSection& s, TrainOptions& o) {
+  DtConfig& c = o.dt;
+  s.key("batch_size", o.batch);
+  s.key("embed", c.net.embed);
+  s.key("layers", c.net.layers);
+  s.key("heads", c.net.heads);
+  s.key("context", c.net.context);
+  s.key("max_steps", c.net.max_steps);
+  s.key("embedding_dropout", c.net.embedding_dropout);
+  s.key("residual_dropout", c.net.residual_dropout);
+  s.key("prediction_dropout", c.net.prediction_dropout);
+  s.key("reward_head", c.net.reward_head);
+  s.key("lr", c.lr);
+  s.key("weight_decay", c.weight_decay);
+  s.key("warmup_steps", c.warmup_steps);
+  s.key("clip_grad", c.clip_grad);
+  s.key("reward_scale", c.reward_scale);
+  s.key("target_return", c.target_return);
+  s.key("action_weight_coef", c.action_weight_coef);
+  s.key("reward_weight_coef", c.reward_weight_coef);
+  s.key("reward_loss", c.reward_loss);
+  s.key("correct_actions_z", c.correct_actions_z);
+  s.key("correct_rewards_z", c.correct_rewards_z);
+  s.key("correct_start", c.correct_start);
+  s.key("correct_every", c.correct_every);
+  const std::string n = c.robust ? "rdt" : "dt";
+  if (c.net.embed < 1 || c.net.layers < 1 || c.net.context < 1 || c.net.max_steps < 1)
+    s.error(n + ": embed, layers, context and max_steps must be positive");
+  if (c.net.heads < 1 || c.net.embed % c.net.heads != 0) s.error(n + ".heads must divide " + n + ".embed");
+  for (double p : {c.net.embedding_dropout, c.net.residual_dropout, c.net.prediction_dropout})
+    if (p < 0 || p >= 1) s.error(n + ": dropout probabilities must be in [0, 1)");
+  if ((c.reward_loss > 0 || c.correct_rewards_z > 0) && !c.net.reward_head)
+    s.error(n + ": reward_loss and correct_rewards_z need reward_head: true");
+  if (c.correct_every < 1) s.error(n + ".correct_every must be positive");
+}
+// target_return 0: the first of the two targets CORL's and RDT's DT evaluate each gym robot with
+// (hopper 3600, walker2d 5000, halfcheetah 12000); for another robot, the best episode return
+// of its log
+double default_target_return(const Dataset& d, const TrainOptions& o) {
+  const std::string robot = o.robot.empty() ? d.info.env : o.robot;
+  if (robot == "hopper") return 3600;
+  if (robot == "walker2d") return 5000;
+  if (robot == "halfcheetah") return 12000;
+  const std::vector<double> r = d.episode_returns();
+  if (r.empty())
+    throw std::invalid_argument(o.algo + ": the log has no complete episode to take a target return from: set " +
+                                o.algo + ".target_return");
+  return *std::max_element(r.begin(), r.end());
+}
+AlgorithmSetup dt_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
+  DtConfig c = o.dt;
+  c.net.obs_dim = d.obs_dim();
+  c.net.act_dim = d.act_dim();
+  if (c.target_return == 0) c.target_return = default_target_return(d, o);
+  if (o.message)
+    o.message(o.algo + ": conditioned on return " + std::to_string(c.target_return) + " (" +
+              (o.dt.target_return == 0 ? "the robot's default" : "the config's") + ")");
+  if (c.correct_start < 0) c.correct_start = o.steps / 2;
+  VecF mean = VecF::Zero(d.obs_dim()), sd = VecF::Ones(d.obs_dim());
+  if (o.normalize_obs) obs_stats(d, mean, sd);  // as the training loop normalises (and the bundle)
+  return {std::make_unique<DecisionTransformer>(c, d, mean, sd, derive_seed(o.seed, SeedPurpose::kAlgorithm), o.truth),
+          nullptr};
+}
+
 const std::vector<AlgorithmEntry>& table() {
   static const std::vector<AlgorithmEntry> t = {
       {"bc", no_defaults, bc_section, bc_make},         {"iql", no_defaults, iql_section, iql_make},
       {"riql", riql_defaults, riql_section, riql_make}, {"cql", no_defaults, cql_section, cql_make},
       {"edac", no_defaults, edac_section, edac_make},   {"rcfd", rcfd_defaults, rcfd_section, make_rcfd_setup},
+      {"dt", dt_defaults, dt_section, dt_make},         {"rdt", rdt_defaults, dt_section, dt_make},
   };
   return t;
 }

@@ -103,7 +103,8 @@ EvalResult evaluate_served(MujocoEnv& env, Policy& p, const TrainOptions& opt) {
         serve_command(p, of, af);
         y = af.cast<double>();
       },
-      opt.eval_episodes, opt.eval_seed, [&](int, const EpisodeResult&) { p.reset(); });
+      opt.eval_episodes, opt.eval_seed, [&](int, const EpisodeResult&) { p.reset(); },
+      [&](double r) { p.set_last_reward(r); });
 }
 
 // The state of one training run: the algorithm, its (normalised) data and the CSV log.
@@ -322,6 +323,9 @@ TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress
   res_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res_.steps_per_s = (opt_.steps - start_) / std::max(res_.seconds, 1e-9);
   if (start_ >= opt_.steps || !env_) evaluate_now(opt_.steps);
+  res_.report_json = algo_->report_json();
+  if (!res_.report_json.empty())
+    write_file_atomic((fs::path(opt_.run_dir) / "report.json").string(), res_.report_json + "\n");
   return res_;
 }
 

@@ -1,7 +1,11 @@
 // rcfd_core: policies loaded from bundles, and the command rule.
 #include "rcfd_core/serving/policy.h"
 
+#include <cmath>
+#include <deque>
+
 #include "rcfd_core/env/env.h"
+#include "rcfd_core/nn/transformer.h"
 
 namespace rcfd {
 
@@ -118,6 +122,111 @@ class RcfdPolicy : public Policy {
   RuntimeOutput output_;
 };
 
+// decision_transformer: the network over a context of the last K steps (states, the commands
+// sent, returns-to-go counted down from the target by the rewards received, timesteps)
+class DtPolicy : public Policy {
+ public:
+  DtPolicy(const Bundle& b, const std::string& path, PolicyMeta meta) {
+    meta_ = std::move(meta);
+    auto num = [&](const char* key) {
+      const std::string& v = b.meta(key);
+      try {
+        size_t used = 0;
+        const double x = std::stod(v, &used);
+        if (used != v.size() || !std::isfinite(x)) throw std::invalid_argument(v);
+        return x;
+      } catch (const std::exception&) {
+        throw std::runtime_error("model bundle " + path + ": metadata " + key + " is '" + v + "', expected a number");
+      }
+    };
+    DecisionTransformerConfig c;
+    c.obs_dim = static_cast<int>(meta_.obs_names.size());
+    c.act_dim = static_cast<int>(meta_.act_names.size());
+    const double embed = num("rcfd.dt.embed"), layers = num("rcfd.dt.layers"), heads = num("rcfd.dt.heads"),
+                 context = num("rcfd.dt.context"), steps = num("rcfd.dt.max_steps");
+    for (double v : {embed, layers, heads, context, steps})
+      if (v < 1 || v > (1 << 24) || v != std::floor(v))
+        throw std::runtime_error("model bundle " + path + ": rcfd.dt sizes must be whole numbers in [1, 2^24]");
+    c.embed = static_cast<int>(embed);
+    c.layers = static_cast<int>(layers);
+    c.heads = static_cast<int>(heads);
+    c.context = static_cast<int>(context);
+    c.max_steps = static_cast<int>(steps);
+    if (c.embed % c.heads != 0)
+      throw std::runtime_error("model bundle " + path + ": rcfd.dt.heads does not divide rcfd.dt.embed");
+    // sizes against the values held before anything is allocated with them
+    if (12.0 * c.layers * c.embed * c.embed > static_cast<double>(b.num_values()))
+      throw std::runtime_error("model bundle " + path + ": " + std::to_string(c.layers) + " layers of width " +
+                               std::to_string(c.embed) + " need more values than the bundle's " +
+                               std::to_string(b.num_values()));
+    b.check_layer_sizes("model bundle " + path + ": the transformer's widths", {c.embed, 4 * int64_t{c.embed}});
+    b.check_layer_sizes("model bundle " + path + ": the timestep table", {c.embed, int64_t{c.max_steps} + c.context});
+    c.reward_head = b.meta("rcfd.dt.reward_head") == "true";
+    c.embedding_dropout = c.residual_dropout = c.prediction_dropout = 0;
+    scale_ = num("rcfd.dt.reward_scale");
+    target_ = num("rcfd.dt.target_return");
+    net_ = DecisionTransformerNet("dt", c);
+    ParamList p;
+    net_.collect(p);
+    try {
+      b.get(p);
+    } catch (const std::exception& e) {
+      throw std::runtime_error("model bundle " + path + ": " + e.what());
+    }
+    reset();
+  }
+  void reset() override {
+    steps_.clear();
+    rtg_ = target_ * scale_;
+    t_ = 0;
+  }
+  void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) override {
+    const int K = net_.config().context, od = net_.config().obs_dim, ad = net_.config().act_dim;
+    Step s;
+    s.obs = ((obs - meta_.obs_mean).array() / meta_.obs_std.array()).matrix();
+    s.act = VecF::Zero(ad);  // the current step's action is what is predicted (a placeholder of zeros)
+    s.rtg = static_cast<float>(rtg_);
+    s.t = t_++;
+    steps_.push_back(std::move(s));
+    while (static_cast<int>(steps_.size()) > K) steps_.pop_front();
+    const int len = static_cast<int>(steps_.size());
+    S_.resize(od, len);
+    A_.resize(ad, len);
+    G_.resize(1, len);
+    T_.resize(static_cast<size_t>(len));
+    for (int i = 0; i < len; ++i) {
+      S_.col(i) = steps_[static_cast<size_t>(i)].obs;
+      A_.col(i) = steps_[static_cast<size_t>(i)].act;
+      G_(0, i) = steps_[static_cast<size_t>(i)].rtg;
+      T_[static_cast<size_t>(i)] = steps_[static_cast<size_t>(i)].t;
+    }
+    tape_.reset();
+    const auto out = net_.forward(tape_, tape_.constant(G_), tape_.constant(S_), tape_.constant(A_), T_, len);
+    action = tape_.value(out.action).col(len - 1);
+  }
+  void set_last_action(const Eigen::Ref<const VecF>& action) override {
+    if (!steps_.empty()) steps_.back().act = action;
+  }
+  void set_last_reward(double reward) override {
+    if (std::isfinite(reward)) rtg_ -= reward * scale_;
+  }
+  bool needs_reward() const override { return true; }
+
+ private:
+  struct Step {
+    VecF obs, act;
+    float rtg = 0;
+    int t = 0;
+  };
+  DecisionTransformerNet net_;
+  TapeF tape_;
+  std::deque<Step> steps_;
+  MatF S_, A_, G_;
+  std::vector<int> T_;
+  double scale_ = 0.001, target_ = 0, rtg_ = 0;
+  int t_ = 0;
+};
+
 }  // namespace
 
 LoadedPolicy::LoadedPolicy(const std::string& path, const std::vector<std::string>& expected)
@@ -132,6 +241,8 @@ LoadedPolicy::LoadedPolicy(Bundle bundle, const std::string& path, const std::ve
     complete_robot_contract(meta_);
     if (meta_.kind == "rcfd")
       impl_ = std::make_unique<RcfdPolicy>(bundle_, path, expected);
+    else if (meta_.kind == "decision_transformer")
+      impl_ = std::make_unique<DtPolicy>(bundle_, path, meta_);
     else
       impl_ = std::make_unique<ActorPolicy>(bundle_, path, meta_);
   } catch (const std::exception& e) {

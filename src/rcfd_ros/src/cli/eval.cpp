@@ -99,12 +99,17 @@ int run_eval(const EvalArgs& a) {
   std::fprintf(stderr, "[eval] %s, %s policy, %d episodes, seed %llu\n", env.name().c_str(), what.c_str(), a.episodes,
                static_cast<unsigned long long>(a.seed));
   const bool tty = ::isatty(2);
-  const rcfd::EvalResult r = rcfd::evaluate(env, policy, a.episodes, a.seed, [&](int done, const rcfd::EpisodeResult&) {
-    if (run) run->end_episode();
-    if (!tty) return;  // progress only on a terminal; logs get the summary line
-    std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
-    if (done == a.episodes) std::fprintf(stderr, "\n");
-  });
+  const rcfd::EvalResult r = rcfd::evaluate(
+      env, policy, a.episodes, a.seed,
+      [&](int done, const rcfd::EpisodeResult&) {
+        if (run) run->end_episode();
+        if (!tty) return;  // progress only on a terminal; logs get the summary line
+        std::fprintf(stderr, "\r[eval] episode %d/%d", done, a.episodes);
+        if (done == a.episodes) std::fprintf(stderr, "\n");
+      },
+      [&](double reward) {
+        if (run) run->reward(reward);
+      });
   // the built-in robots' references are D4RL's; another robot's are its spec's (or none)
   const char* score = rcfd::is_builtin_robot(env.name()) ? "D4RL normalised score"
                       : env.spec().has_reference         ? "normalised score"

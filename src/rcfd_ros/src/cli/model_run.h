@@ -71,6 +71,9 @@ class ModelRun {
     y = command_.cast<double>();
   }
 
+  /// the reward of the last step (a DT/RDT policy counts its return-to-go down with it)
+  void reward(double r) { policy_.set_last_reward(r); }
+
   void end_episode() {
     policy_.reset();  // RCFD keeps a window of past observations per episode
     ++trace_episode_;

@@ -265,7 +265,8 @@ int run_render(RenderArgs a) {
     ++step;
   };
   // one episode, as `rcfd eval --episodes 1`; frames stop at --steps
-  const rcfd::EvalResult r = rcfd::evaluate(env, policy, 1, a.eval.seed);
+  const rcfd::EvalResult r =
+      rcfd::evaluate(env, policy, 1, a.eval.seed, {}, [&](double reward) { run.reward(reward); });
   const int shown = std::min(step, a.steps);
   if (film) {
     enc->finish();

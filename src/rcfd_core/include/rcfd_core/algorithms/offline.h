@@ -55,6 +55,9 @@ class OfflineAlgorithm {
   virtual std::vector<int> actor_hidden() const = 0;
   /// whether the served policy diagnoses and repairs its observations (RCFD with a GCAN)
   virtual bool has_diagnoser() const { return false; }
+  /// what the algorithm reports about its training besides losses, as a JSON object whose keys
+  /// join `rcfd train --json`'s (RDT: {"correction": ...}); empty: nothing
+  virtual std::string report_json() const { return ""; }
   /// The bundle that serves the policy; `meta` holds channels, normalisation and producer, its
   /// kind and hidden widths are this algorithm's. By default: the actor and the metadata.
   virtual Bundle make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {

@@ -30,6 +30,7 @@ enum class SeedPurpose {
   kAnalyzeBootstrap,      // `rcfd analyze`: bootstrap resamples of the mutual information
   kAnalyzeTsne,           // `rcfd analyze`: the t-SNE export's states
   kAnalyzeKsgStates,      // `rcfd analyze`: the larger state sample of the KSG estimate
+  kSequenceDropout,       // DT and RDT: the dropout masks (a stream per step: + step * golden)
 };
 
 inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
@@ -65,6 +66,8 @@ inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
       return seed + 2;
     case SeedPurpose::kAnalyzeKsgStates:
       return seed + 3;
+    case SeedPurpose::kSequenceDropout:
+      return seed ^ 0x3c6ef372fe94f82bULL;
   }
   return seed;
 }

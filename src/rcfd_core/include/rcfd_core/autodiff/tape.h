@@ -86,6 +86,8 @@ enum class Op : uint8_t {
   kGraphAggregate,
   kLinearRelu,   // relu(linear(...)) as one record, see Tape::linear_relu
   kGraphScores,  // pairwise scores inside each graph of a batch, see Tape::graph_scores
+  kGelu,
+  kCausalAttention,  // masked multi-head attention inside each sequence, see Tape::causal_attention
   kCount
 };
 const char* op_name(Op op);
@@ -143,6 +145,15 @@ class Tape {
   /// per node), y is nodes x (B*nodes) with y.block(b) = q.block(b)^T k.block(b), i.e.
   /// y_ij = q_i . k_j in every graph (the layout graph_aggregate takes as its adjacency).
   Var graph_scores(Var q, Var k, int nodes);
+  /// Causal multi-head scaled dot-product attention inside each sequence of a batch: q, k and v
+  /// are d x (B*len), one token per column, sequence b in columns [b*len, (b+1)*len); the rows
+  /// split into `heads` heads of d/heads rows. Per sequence and head, query j attends to keys
+  /// i <= j with weights softmax_i(k_i . q_j / sqrt(d/heads)), and y_j = sum_i w_ij v_i: the
+  /// attention of a GPT block (Decision Transformer) before its output projection. The weights
+  /// are kept (attention_weights) for inspection.
+  Var causal_attention(Var q, Var k, Var v, int heads, int len);
+  /// causal_attention's weights: len x (heads*B*len), block (b*heads + h) holding w_ij at (i, j)
+  const Matrix& attention_weights(Var attention) const { return node(attention).aux; }
 
   // ---- elementwise (binary ops broadcast b, see top) ----
   Var add(Var a, Var b);
@@ -157,6 +168,8 @@ class Tape {
   Var leaky_relu(Var a, T slope = T(0.01));
   Var elu(Var a, T alpha = T(1));
   Var tanh(Var a);
+  /// x Phi(x) with the exact normal CDF (PyTorch's nn.GELU default)
+  Var gelu(Var a);
   Var sigmoid(Var a);
   Var softplus(Var a);
   Var exp(Var a);

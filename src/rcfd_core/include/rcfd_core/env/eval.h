@@ -25,9 +25,12 @@ struct EvalResult {
 };
 
 /// Runs `episodes` episodes; episode i resets with the i-th draw of Rng(seed), so an evaluation
-/// is reproducible from one seed. `progress`, if set, is called after each episode.
+/// is reproducible from one seed. `progress`, if set, is called after each episode;
+/// `reward_seen`, if set, after each step with its reward (a return-conditioned policy counts
+/// down its return-to-go with it).
 EvalResult evaluate(MujocoEnv& env, const PolicyFn& policy, int episodes, uint64_t seed,
-                    const std::function<void(int done, const EpisodeResult&)>& progress = {});
+                    const std::function<void(int done, const EpisodeResult&)>& progress = {},
+                    const std::function<void(double reward)>& reward_seen = {});
 
 /// Uniform random actions in [-1, 1] from Rng(seed) (the D4RL random-score reference policy).
 PolicyFn random_policy(int act_dim, uint64_t seed);

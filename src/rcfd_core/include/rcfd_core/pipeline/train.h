@@ -10,6 +10,7 @@
 
 #include "rcfd_core/algorithms/bc.h"
 #include "rcfd_core/algorithms/cql.h"
+#include "rcfd_core/algorithms/dt.h"
 #include "rcfd_core/algorithms/edac.h"
 #include "rcfd_core/algorithms/iql.h"
 #include "rcfd_core/data/corrupt.h"
@@ -20,7 +21,7 @@
 namespace rcfd {
 
 struct TrainOptions {
-  std::string algo = "iql";  // a name of the registry (pipeline/registry.h): bc, iql, riql, cql, edac, rcfd
+  std::string algo = "iql";  // a name of the registry (pipeline/registry.h): bc, iql, riql, cql, edac, rcfd, dt, rdt
   // the robot: a built-in name or a robot spec file (the config's `env`, resolved against its
   // folder); empty: the robot the log names (DatasetInfo.env). A spec without a model (a logged
   // real robot) trains without evaluations.
@@ -41,8 +42,9 @@ struct TrainOptions {
   EdacConfig edac;
   CqlConfig cql;
   RcfdConfig rcfd;  // rcfd (its iql part is the value learning)
-  /// rcfd: ground truth of the corruption (from the bag's CorruptionRecords), for the repair
-  /// report only; never used in training
+  DtConfig dt;      // dt and rdt (obs/act dims filled from the data)
+  /// rcfd, rdt: ground truth of the corruption (from the bag's CorruptionRecords), for the repair
+  /// and correction reports only; never used in training
   const std::vector<CorruptionEntry>* truth = nullptr;
   std::function<void(const std::string&)> message;  // stage notes (GCAN training, repair)
   std::string config_text;                          // the resolved configuration, written to run_dir/config.yaml
@@ -70,6 +72,7 @@ struct TrainResult {
   int64_t resumed_from = 0;
   bool interrupted = false;  // stopped early; the checkpoint holds the last step (resume with --resume)
   std::string repair_json;   // rcfd with GCAN: what the offline repair found and changed
+  std::string report_json;   // the algorithm's own report (OfflineAlgorithm::report_json; RDT: its correction)
   GcanTrainReport gcan;
 };
 

@@ -34,14 +34,19 @@ struct FeedForward {
 };
 
 /// A deployable policy. act() takes a raw observation (the policy normalises it itself); a policy
-/// may keep a window of past observations (RCFD), so reset() starts an episode and
-/// set_last_action() tells it the command actually sent.
+/// may keep a window of past observations (RCFD) or a context of past steps (DT, RDT), so
+/// reset() starts an episode, set_last_action() tells it the command actually sent and
+/// set_last_reward() the reward that command earned (a return-conditioned policy counts its
+/// return-to-go down by it; others ignore it).
 class Policy {
  public:
   virtual ~Policy() = default;
   virtual void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) = 0;
   virtual void reset() {}
   virtual void set_last_action(const Eigen::Ref<const VecF>& action) {}
+  virtual void set_last_reward(double reward) {}
+  /// DT, RDT: whether the policy needs set_last_reward() after every step
+  virtual bool needs_reward() const { return false; }
   /// RCFD: the runtime's diagnosis of the last act() (null for other policies)
   virtual const RuntimeOutput* diagnosis() const { return nullptr; }
   virtual const RcfdRuntime* runtime() const { return nullptr; }
@@ -61,8 +66,8 @@ class Policy {
 };
 
 /// A policy loaded from a bundle (any kind: deterministic_tanh, tanh_gaussian acting with
-/// tanh(mean), rcfd acting through its runtime). Refuses a bundle whose observation channels
-/// differ from `expected_obs_names` (when given) with a message listing the mismatch.
+/// tanh(mean), rcfd acting through its runtime, decision_transformer acting on its context). Refuses a bundle whose
+/// observation channels differ from `expected_obs_names` (when given) with a message listing the mismatch.
 class LoadedPolicy : public Policy {
  public:
   explicit LoadedPolicy(const std::string& path, const std::vector<std::string>& expected_obs_names = {});
@@ -71,6 +76,8 @@ class LoadedPolicy : public Policy {
   void act(const Eigen::Ref<const VecF>& obs, Eigen::Ref<VecF> action) override { impl_->act(obs, action); }
   void reset() override { impl_->reset(); }
   void set_last_action(const Eigen::Ref<const VecF>& action) override { impl_->set_last_action(action); }
+  void set_last_reward(double reward) override { impl_->set_last_reward(reward); }
+  bool needs_reward() const override { return impl_->needs_reward(); }
   const RuntimeOutput* diagnosis() const override { return impl_->diagnosis(); }
   const RcfdRuntime* runtime() const override { return impl_->runtime(); }
   void set_repair(bool on) override { impl_->set_repair(on); }
