@@ -335,7 +335,77 @@ class Rcfd:
         self.opt.step()
 
 
-ALGOS = {"bc": Bc, "iql": Iql, "riql": Iql, "cql": Cql, "edac": Edac, "rcfd": Rcfd}
+class DtBlock(nn.Module):
+    """CORL's DT block: pre-LN, torch's multi-head attention under a causal mask, a 4x GELU MLP."""
+
+    def __init__(self, d, heads, p):
+        super().__init__()
+        self.ln1, self.ln2 = nn.LayerNorm(d), nn.LayerNorm(d)
+        self.att = nn.MultiheadAttention(d, heads, dropout=0.0, batch_first=True)
+        self.drop = nn.Dropout(p)
+        self.mlp = nn.Sequential(nn.Linear(d, 4 * d), nn.GELU(), nn.Linear(4 * d, d), nn.Dropout(p))
+
+    def forward(self, x, mask):
+        h = self.ln1(x)
+        x = x + self.drop(self.att(h, h, h, attn_mask=mask, need_weights=False)[0])
+        return x + self.mlp(self.ln2(x))
+
+
+class Dt:
+    """Decision Transformer (CORL's dt.py) with RDT's additions where the settings ask for them:
+    a reward head on the action tokens, Gaussian-weighted losses, prediction dropout. AdamW with
+    the warm-up, gradient-norm clip. Trains on a fixed random batch of windows (the cost of a step
+    does not depend on the data); the correction's bookkeeping is not timed (it is a few
+    elementwise passes over the predictions)."""
+
+    def __init__(self, c):
+        self.c = c
+        o, a, d, K = c["obs"], c["act"], c["embed"], c["context"]
+        self.K = K
+        self.state_emb, self.action_emb, self.return_emb = nn.Linear(o, d), nn.Linear(a, d), nn.Linear(1, d)
+        self.timestep_emb = nn.Embedding(c["max_steps"] + K, d)
+        self.emb_norm, self.out_norm = nn.LayerNorm(d), nn.LayerNorm(d)
+        self.emb_drop, self.pred_drop = nn.Dropout(c["embedding_dropout"]), nn.Dropout(c["prediction_dropout"])
+        self.blocks = nn.ModuleList([DtBlock(d, c["heads"], c["residual_dropout"]) for _ in range(c["layers"])])
+        self.action_head = nn.Sequential(nn.Linear(d, a), nn.Tanh())
+        mods = [self.state_emb, self.action_emb, self.return_emb, self.timestep_emb, self.emb_norm, self.out_norm,
+                self.blocks, self.action_head]
+        self.reward_head = None
+        if c["reward_head"]:
+            self.reward_head = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, 1))
+            mods.append(self.reward_head)
+        self.params = [p for m in mods for p in m.parameters()]
+        self.opt = torch.optim.AdamW(self.params, lr=c["lr"], weight_decay=c["weight_decay"])
+        B = c["batch"]
+        self.mask = torch.triu(torch.ones(3 * K, 3 * K, dtype=torch.bool), 1)
+        self.s, self.a = torch.randn(B, K, o), torch.rand(B, K, a) * 2 - 1
+        self.g, self.r = torch.rand(B, K, 1), torch.rand(B, K, 1) * 0.004
+        self.t = torch.randint(0, c["max_steps"], (B, 1)) + torch.arange(K)
+        self.valid = torch.ones(B, K, 1)
+
+    def update(self, *unused):
+        c, B, K = self.c, self.s.shape[0], self.K
+        pos = self.timestep_emb(self.t)
+        tokens = torch.stack([self.return_emb(self.g) + pos, self.state_emb(self.s) + pos,
+                              self.action_emb(self.a) + pos], dim=2).reshape(B, 3 * K, -1)
+        x = self.emb_drop(self.emb_norm(tokens))
+        for blk in self.blocks:
+            x = blk(x, self.mask)
+        x = self.pred_drop(self.out_norm(x))
+        err = (self.action_head(x[:, 1::3]) - self.a) ** 2
+        w = torch.exp(-c["action_weight_coef"] * err.mean(-1, keepdim=True)).detach() * self.valid
+        loss = (err * w).mean()
+        if self.reward_head is not None and c["reward_loss"] > 0:
+            rerr = (self.reward_head(x[:, 2::3]) - self.r) ** 2
+            wr = torch.exp(-c["reward_weight_coef"] * rerr.mean(-1, keepdim=True)).detach() * self.valid
+            loss = loss + c["reward_loss"] * (rerr * wr).mean()
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.params, c["clip_grad"])
+        self.opt.step()
+
+
+ALGOS = {"bc": Bc, "iql": Iql, "riql": Iql, "cql": Cql, "edac": Edac, "rcfd": Rcfd, "dt": Dt, "rdt": Dt}
 
 DEFAULTS = {"obs": 11, "act": 3, "batch": 256, "hidden": [256, 256], "lr": 3e-4, "gamma": 0.99, "tau": 0.005,
             "num_critics": 2, "expectile": 0.7, "beta": 3.0, "max_weight": 100.0, "quantile": 0.0,

@@ -204,6 +204,23 @@ std::string torch_settings(const TrainOptions& o, int obs_dim, int act_dim) {
               {"intervention_prob", c.perturbation ? c.intervention_prob : 0.0},
               {"intervention_noise", c.intervention_noise},
               {"temperature", c.temperature}});
+  } else if (o.algo == "dt" || o.algo == "rdt") {
+    const DtConfig& c = o.dt;
+    j.update({{"embed", c.net.embed},
+              {"layers", c.net.layers},
+              {"heads", c.net.heads},
+              {"context", c.net.context},
+              {"max_steps", c.net.max_steps},
+              {"embedding_dropout", c.net.embedding_dropout},
+              {"residual_dropout", c.net.residual_dropout},
+              {"prediction_dropout", c.net.prediction_dropout},
+              {"reward_head", c.net.reward_head},
+              {"lr", c.lr},
+              {"weight_decay", c.weight_decay},
+              {"clip_grad", c.clip_grad},
+              {"action_weight_coef", c.action_weight_coef},
+              {"reward_weight_coef", c.reward_weight_coef},
+              {"reward_loss", c.reward_loss}});
   }
   return j.dump();
 }

@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <type_traits>
+#include <unsupported/Eigen/SpecialFunctions>
 
 #include "tape_accumulate.h"
 #include "tape_internal.h"
@@ -459,7 +460,9 @@ Var Tape<T>::unary(Op op, Var a, T s0, T s1) {
       Y = X.tanh();
       break;
     case Op::kGelu:
-      Y = X.unaryExpr([](T x) { return T(0.5) * x * (T(1) + std::erf(x * T(M_SQRT1_2))); });
+      // Phi(x) kept for the backward pass; Eigen's erf is vectorised for float
+      n.aux = (T(0.5) * (T(1) + (X * T(M_SQRT1_2)).erf())).matrix();
+      Y = X * n.aux.array();
       break;
     case Op::kSigmoid:
       Y = T(1) / (T(1) + (-X).exp());

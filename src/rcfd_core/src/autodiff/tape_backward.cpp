@@ -201,12 +201,11 @@ void Tape<T>::backward_node(Node& n) {
       accumulate(n.a, (dY.array() * (T(1) - Y.array().square())).matrix());
       break;
     case Op::kGelu: {
-      // d/dx x Phi(x) = Phi(x) + x phi(x)
-      const Matrix& X = *nodes_[n.a]->val;
-      accumulate(n.a, (dY.array() * X.array().unaryExpr([](T x) {
-                        return T(0.5) * (T(1) + std::erf(x * T(M_SQRT1_2))) +
-                               x * std::exp(T(-0.5) * x * x) * T(0.5 * M_2_SQRTPI * M_SQRT1_2);
-                      })).matrix());
+      // d/dx x Phi(x) = Phi(x) + x phi(x), Phi kept by the forward pass in aux
+      const auto X = nodes_[n.a]->val->array();
+      accumulate(
+          n.a,
+          (dY.array() * (n.aux.array() + X * (T(-0.5) * X.square()).exp() * T(0.5 * M_2_SQRTPI * M_SQRT1_2))).matrix());
       break;
     }
     case Op::kSigmoid:
