@@ -9,7 +9,7 @@ work: runs/sweeps/table1
 run: {eval_every: 5000, eval_episodes: 10, attacker_steps: 20000}
 slurm:
   cpus: {default: 1, cql: 2, edac: 2}
-  time: {default: "02:00:00", bc: "00:20:00", iql: "00:40:00", riql: "01:30:00", cql: "06:00:00", edac: "04:00:00"}
+  time: {default: "02:00:00", bc: "00:20:00", iql: "00:40:00", riql: "01:30:00", cql: "06:00:00", edac: "04:00:00", rdt: "08:00:00"}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   algo: [bc, iql, riql, cql, edac, rcfd]
@@ -21,6 +21,9 @@ grids:
   - {element: [obs, act, rew, dyn], mode: [random, adversarial], seed: 1}
   - {element: none, seed: 2}
   - {element: [obs, act, rew, dyn], mode: [random, adversarial], seed: 2}
+  # RDT's column last: a step costs about 25 IQL steps (docs/results/sequence-models.md)
+  - {algo: rdt, element: none, seed: [0, 1, 2]}
+  - {algo: rdt, element: [obs, act, rew, dyn], mode: [random, adversarial], seed: [0, 1, 2]}
 report:
   out: docs/results/sweeps
   title: "Tables 1 and 2 at 20k steps"
@@ -30,13 +33,19 @@ report:
     through its runtime repair), mean ± std over training seeds.
   tables:
     - {title: "Clean logs", rows: [robot], columns: algo, metric: final_normalized, filter: {element: none},
-       order: {algo: [bc, iql, riql, cql, edac, rcfd]}}
+       order: {algo: [bc, iql, riql, cql, edac, rdt, rcfd]}}
     - {title: "Table 1: random corruption", rows: [robot, element], columns: algo, metric: final_normalized,
-       filter: {mode: random}, order: {algo: [bc, iql, riql, cql, edac, rcfd], element: [obs, act, rew, dyn]}}
+       filter: {mode: random}, order: {algo: [bc, iql, riql, cql, edac, rdt, rcfd], element: [obs, act, rew, dyn]}}
     - {title: "Table 2: adversarial corruption", rows: [robot, element], columns: algo, metric: final_normalized,
-       filter: {mode: adversarial}, order: {algo: [bc, iql, riql, cql, edac, rcfd], element: [obs, act, rew, dyn]}}
+       filter: {mode: adversarial}, order: {algo: [bc, iql, riql, cql, edac, rdt, rcfd], element: [obs, act, rew, dyn]}}
     - {title: "RCFD's offline detection (observation F1)", rows: [robot, mode], metric: detection.observation.f1,
        digits: 3, filter: {algo: rcfd, element: obs}}
+    - {title: "RCFD's offline detection (action F1)", rows: [robot, mode], metric: detection.action.f1,
+       digits: 3, filter: {algo: rcfd, element: act}}
+    - {title: "RDT's correction of actions (F1 over distinct transitions)", rows: [robot, mode],
+       metric: correction.action.f1, digits: 3, filter: {algo: rdt, element: act}}
+    - {title: "RDT's correction of rewards (F1 over distinct transitions)", rows: [robot, mode],
+       metric: correction.reward.f1, digits: 3, filter: {algo: rdt, element: rew}}
   plots:
     - {file: table1-random-curves.png, title: "Random corruption: learning curves", panels: [robot, element],
        series: algo, filter: {mode: random}}

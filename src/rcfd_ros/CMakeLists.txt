@@ -105,6 +105,9 @@ if(CATKIN_ENABLE_TESTING)
   set(RCFD_TEST_RCFD ${CMAKE_CURRENT_BINARY_DIR}/test_hopper_rcfd.rcfd)
   add_custom_command(OUTPUT ${RCFD_TEST_RCFD} COMMAND make_test_policy ${RCFD_TEST_RCFD} hopper rcfd DEPENDS make_test_policy)
   add_custom_target(rcfd_test_rcfd ALL DEPENDS ${RCFD_TEST_RCFD})
+  set(RCFD_TEST_DT ${CMAKE_CURRENT_BINARY_DIR}/test_hopper_dt.rcfd)
+  add_custom_command(OUTPUT ${RCFD_TEST_DT} COMMAND make_test_policy ${RCFD_TEST_DT} hopper dt DEPENDS make_test_policy)
+  add_custom_target(rcfd_test_dt ALL DEPENDS ${RCFD_TEST_DT})
   set(RCFD_PRETRAINED ${RCFD_WORKSPACE_DIR}/bags/hopper-rcfd.rcfd)
   # the nodelet variant: under the sanitizers the (uninstrumented) nodelet host must preload the
   # ASan runtime before our plugin
@@ -116,10 +119,10 @@ if(CATKIN_ENABLE_TESTING)
   endif()
   # what every rostest may launch or run
   set(RCFD_ROSTEST_DEPENDS rcfd sim_node policy_node fault_injector_node episode_monitor diagnosis_markers transition_recorder rcfd_nodelets
-      rcfd_test_policy rcfd_test_rcfd ${catkin_EXPORTED_TARGETS})
+      rcfd_test_policy rcfd_test_rcfd rcfd_test_dt ${catkin_EXPORTED_TARGETS})
 
   # One entry per rostest: "<name>|<launch file in test/rcfd_ros>|<gtest source>|<roslaunch args>".
-  # A .test.in is configured into the build tree first (@RCFD_TEST_POLICY@, @RCFD_TEST_RCFD@,
+  # A .test.in is configured into the build tree first (@RCFD_TEST_POLICY@, @RCFD_TEST_RCFD@, @RCFD_TEST_DT@,
   # @RCFD_PRETRAINED@, @RCFD_NODELET_ENV@, @CMAKE_CURRENT_BINARY_DIR@). With a gtest source the
   # name is its target; without one the launch file runs a test binary of an entry above it (or
   # rostest's hztest) and the name only labels the entry. Args register a launch file again.
@@ -130,6 +133,8 @@ if(CATKIN_ENABLE_TESTING)
     "test_serve|serve.test.in|test_serve.cpp|"
     # the same loop with an RCFD bundle: the runtime's diagnosis, repair and actions through ROS
     "test_serve_rcfd|serve_rcfd.test.in|test_serve_rcfd.cpp|"
+    # the same loop with a Decision Transformer: context, return-to-go counted down by rcfd/reward
+    "test_serve_dt|serve_dt.test.in|test_serve_dt.cpp|"
     # fault_injector_node through a real roscore: every fault kind, schedules, ground truth
     "test_fault_injector|fault_injector.test|test_fault_injector.cpp|"
     # live reconfiguration of policy_node, fault_injector_node and sim_node (dynamic_reconfigure)

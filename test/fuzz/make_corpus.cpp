@@ -4,6 +4,7 @@
 // raw_log/: a short hopper rollout as joint_states + rcfd/reward; bundle/: small deterministic and
 // RCFD policies; config/: the shipped robot files; joint_state/: hopper states encoded the way the
 // joint_state target reads its bytes.
+#include <rcfd_core/algorithms/dt.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_core/env/eval.h>
 #include <rcfd_core/pipeline/train.h>
@@ -151,6 +152,23 @@ int main(int argc, char** argv) {
     m.obs_mean = mean;
     m.obs_std = sd;
     rcfd::save_rcfd_bundle((out / "bundle" / "hopper-rcfd-4.rcfd").string(), m, algo, &gcan);
+
+    // a Decision Transformer: 4 wide, one block, a context of 2 steps, 10 timesteps
+    rcfd::DtConfig dc;
+    dc.net.obs_dim = env.obs_dim();
+    dc.net.act_dim = env.act_dim();
+    dc.net.embed = 4;
+    dc.net.layers = 1;
+    dc.net.context = 2;
+    dc.net.max_steps = 10;
+    dc.target_return = 100;
+    rcfd::DecisionTransformerNet net("dt", dc.net);
+    net.init(rng);
+    rcfd::ParamList dp;
+    net.collect(dp);
+    m.algo = "dt";
+    m.hidden = {};
+    rcfd::make_dt_bundle(m, dc, dp).save((out / "bundle" / "hopper-dt-4.rcfd").string());
   }
 
   // robot files, as shipped

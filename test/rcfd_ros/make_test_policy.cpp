@@ -1,6 +1,8 @@
-// Test fixture: writes a randomly initialised deterministic tanh policy bundle for a robot, or
-// with "rcfd" an RCFD bundle (untrained policy, GCAN trained briefly on random-policy episodes).
-//   make_test_policy OUT.rcfd ROBOT [rcfd]
+// Test fixture: writes a randomly initialised deterministic tanh policy bundle for a robot, with
+// "rcfd" an RCFD bundle (untrained policy, GCAN trained briefly on random-policy episodes), or
+// with "dt" a randomly initialised small Decision Transformer (context 5, conditioned on 300).
+//   make_test_policy OUT.rcfd ROBOT [rcfd|dt]
+#include <rcfd_core/algorithms/dt.h>
 #include <rcfd_core/env/env.h>
 #include <rcfd_core/env/eval.h>
 #include <rcfd_core/pipeline/train.h>
@@ -53,15 +55,41 @@ int make_rcfd(const char* out, rcfd::MujocoEnv& env) {
   rcfd::save_rcfd_bundle(out, m, algo, &g);
   return 0;
 }
+int make_dt(const char* out, rcfd::MujocoEnv& env) {
+  rcfd::DtConfig c;
+  c.net.obs_dim = env.obs_dim();
+  c.net.act_dim = env.act_dim();
+  c.net.embed = 32;
+  c.net.layers = 1;
+  c.net.context = 5;
+  c.target_return = 300;
+  rcfd::DecisionTransformerNet net("dt", c.net);
+  rcfd::Rng rng(13);
+  net.init(rng);
+  rcfd::ParamList p;
+  net.collect(p);
+  rcfd::PolicyMeta m;
+  m.algo = "dt";
+  m.env = env.name();
+  m.obs_names = env.obs_names();
+  m.act_names = env.act_names();
+  m.obs_mean = rcfd::VecF::Zero(env.obs_dim());
+  m.obs_std = rcfd::VecF::Ones(env.obs_dim());
+  m.producer = "make_test_policy dt";
+  rcfd::make_dt_bundle(m, c, p).save(out);
+  return 0;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 3 && !(argc == 4 && std::string(argv[3]) == "rcfd")) {
-    std::fprintf(stderr, "usage: make_test_policy OUT.rcfd ROBOT [rcfd]\n");
+  const std::string kind = argc == 4 ? argv[3] : "";
+  if (argc != 3 && !(argc == 4 && (kind == "rcfd" || kind == "dt"))) {
+    std::fprintf(stderr, "usage: make_test_policy OUT.rcfd ROBOT [rcfd|dt]\n");
     return 2;
   }
   rcfd::MujocoEnv env(argv[2]);
-  if (argc == 4) return make_rcfd(argv[1], env);
+  if (kind == "rcfd") return make_rcfd(argv[1], env);
+  if (kind == "dt") return make_dt(argv[1], env);
   rcfd::Rng rng(11);
   rcfd::DeterministicTanhPolicy pi("actor", env.obs_dim(), env.act_dim(), {64, 64});
   pi.init(rng);

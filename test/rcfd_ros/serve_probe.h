@@ -3,6 +3,7 @@
 // rcfd/diagnosis and rcfd/episode, publishes joint_states and pauses the simulator.
 #pragma once
 
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <gtest/gtest.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
@@ -147,6 +148,17 @@ struct ServeProbe {
            std::to_string(diagnoses.size()) + " diagnoses, episodes [" + eps + "]";
   }
 };
+
+/// Records policy_node's statuses on /diagnostics into `out` (under p.mu). diagnostic_updater
+/// names the status "<node>: policy", after the node (named policy in every launch file), not
+/// after a nodelet manager hosting it.
+inline ros::Subscriber record_policy_statuses(ServeProbe& p, std::vector<diagnostic_msgs::DiagnosticStatus>& out) {
+  return p.nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&p, &out](const auto& m) {
+    std::lock_guard<std::mutex> l(p.mu);
+    for (const auto& st : m->status)
+      if (st.name == "policy: policy") out.push_back(st);
+  });
+}
 
 /// A Hopper JointState, stamped half a second ahead, whose rooty velocity is NaN.
 inline sensor_msgs::JointState hopper_state_with_nan_velocity() {

@@ -95,14 +95,8 @@ TEST(Serve, RostopicEchoesEveryTopic) {
 
 TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
   rcfd_test::ServeProbe p;
-  // policy_node's diagnostics: diagnostic_updater names its status "<node>: policy", after the
-  // node (named policy in both launch files), not after a nodelet manager hosting it
   std::vector<diagnostic_msgs::DiagnosticStatus> statuses;
-  ros::Subscriber ds = p.nh.subscribe<diagnostic_msgs::DiagnosticArray>("/diagnostics", 100, [&](const auto& m) {
-    std::lock_guard<std::mutex> l(p.mu);
-    for (const auto& st : m->status)
-      if (st.name == "policy: policy") statuses.push_back(st);
-  });
+  ros::Subscriber ds = rcfd_test::record_policy_statuses(p, statuses);
   ASSERT_TRUE(ros::service::waitForService("/sim/pause", ros::Duration(10)));
   ASSERT_TRUE(p.wait("10 commands", [&] { return p.commands.size() >= 10; }));
   // policy_node must hear this test's joint_states before the bad ones are sent

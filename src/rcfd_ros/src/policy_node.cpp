@@ -62,6 +62,16 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
       "rcfd/episode", 10, [this](const rcfd_msgs::EpisodeStats::ConstPtr& m) { on_episode(m); }, ros::VoidConstPtr(),
       input_queue);
   ep_sub_ = nh_.subscribe(ep);
+  // a return-conditioned policy (DT, RDT) counts its return-to-go down by each step's reward,
+  // paired with the state by stamp (sim_node publishes it on rcfd/reward right after the state)
+  needs_reward_ = policy_->needs_reward();
+  if (needs_reward_) {
+    ros::SubscribeOptions rw = ros::SubscribeOptions::create<rcfd_msgs::StepReward>(
+        "rcfd/reward", static_cast<uint32_t>(p_.queue_size),
+        [this](const rcfd_msgs::StepReward::ConstPtr& m) { on_reward(m); }, ros::VoidConstPtr(), input_queue);
+    rw.transport_hints = ros::TransportHints().tcpNoDelay();
+    rew_sub_ = nh_.subscribe(rw);
+  }
   diag_.setHardwareID("policy/" + m.algo);
   diag_.add("policy", this, &PolicyNode::diagnose);
   started_ = last_valid_ = ros::WallTime::now();
@@ -73,7 +83,9 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   reconfigure_->setCallback([this](PolicyConfig& c, uint32_t level) { on_reconfigure(c, level); });
   ROS_INFO("policy_node: serving %s (%s, %s policy) for %s: %zu observation channels, %zu actions%s", p_.model.c_str(),
            m.algo.c_str(), m.kind.c_str(), m.env.c_str(), m.obs_names.size(), m.act_names.size(),
-           rcfd_ && !p_.repair ? ", repair off (diagnosis only)" : "");
+           rcfd_ && !p_.repair ? ", repair off (diagnosis only)"
+           : needs_reward_     ? ", return-to-go counted down by rcfd/reward"
+                               : "");
 }
 
 void PolicyNode::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg) {
@@ -82,9 +94,73 @@ void PolicyNode::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg) {
   reset_pending_ = true;
 }
 
+void PolicyNode::reset_policy() {
+  policy_->reset();
+  acted_since_reset_ = false;
+  rewards_.clear();
+}
+
+bool PolicyNode::take_reward(const ros::Time& stamp) {
+  for (auto it = rewards_.begin(); it != rewards_.end(); ++it) {
+    if (!stamp.isZero() && it->first != stamp) continue;
+    if (stamp.isZero()) it = std::prev(rewards_.end());  // unstamped states: the latest reward
+    policy_->set_last_reward(it->second);
+    ++rewards_counted_;
+    rewards_.erase(rewards_.begin(), std::next(it));  // older ones belong to states already served
+    return true;
+  }
+  return false;
+}
+
+void PolicyNode::on_reward(const rcfd_msgs::StepReward::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!std::isfinite(msg->reward)) {
+    ROS_WARN_THROTTLE(1.0, "policy_node: a non-finite reward on rcfd/reward (ignored)");
+    return;
+  }
+  rewards_.emplace_back(msg->header.stamp, msg->reward);
+  while (rewards_.size() > 64) rewards_.pop_front();
+  if (pending_ && (pending_->header.stamp.isZero() || pending_->header.stamp == msg->header.stamp)) {
+    take_reward(pending_->header.stamp);
+    const auto m = std::move(pending_);
+    pending_.reset();
+    act_on(*m, pending_t0_);
+  }
+}
+
+void PolicyNode::flush_pending() {
+  if (!pending_) return;
+  ++rewards_missing_;
+  ROS_WARN_THROTTLE(1.0, "policy_node: no reward on rcfd/reward for the state stamped %.3f s: acting without it",
+                    pending_->header.stamp.toSec());
+  const auto m = std::move(pending_);
+  pending_.reset();
+  act_on(*m, pending_t0_);
+}
+
+void PolicyNode::serve_state(const sensor_msgs::JointState::ConstPtr& msg, std::chrono::steady_clock::time_point t0) {
+  // an episode's first state follows no step; with nobody publishing rewards there is none to wait for
+  if (!needs_reward_ || !acted_since_reset_ || take_reward(msg->header.stamp)) {
+    act_on(*msg, t0);
+    return;
+  }
+  if (rew_sub_.getNumPublishers() == 0) {
+    ++rewards_missing_;
+    ROS_WARN_THROTTLE(5.0,
+                      "policy_node: nobody publishes rcfd/reward: the %s policy's return-to-go is not counted down",
+                      policy_->meta().algo.c_str());
+    act_on(*msg, t0);
+    return;
+  }
+  pending_ = msg;
+  pending_t0_ = t0;
+  pending_since_ = ros::WallTime::now();
+}
+
 void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
   ++received_;
+  flush_pending();  // a newer state: the one still waiting for its reward is served now
   // out-of-order or stale stamps are dropped (a zero stamp is accepted: some drivers leave it unset)
   if (!msg->header.stamp.isZero()) {
     if (!last_stamp_.isZero() && msg->header.stamp == last_stamp_ && have_last_cmd_) {
@@ -109,7 +185,7 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
                msg->header.stamp.toSec(), last_stamp_.toSec(), ros::Time::now().toSec());
       last_stamp_ = ros::Time();
       have_last_cmd_ = false;
-      policy_->reset();
+      reset_policy();
       reset_pending_ = false;
     }
     if (!last_stamp_.isZero() && msg->header.stamp <= last_stamp_) {
@@ -151,13 +227,14 @@ void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   if (!msg->header.stamp.isZero()) {
     last_stamp_ = msg->header.stamp;
     if (reset_pending_ && msg->header.stamp > episode_end_) {
-      // the first state after an episode end: the diagnoser's window must not mix episodes
-      policy_->reset();
+      // the first state after an episode end: the diagnoser's window (the transformer's context)
+      // must not mix episodes
+      reset_policy();
       reset_pending_ = false;
       ++episode_resets_;
     }
   }
-  act_on(*msg, t0);
+  serve_state(msg, t0);
 }
 
 void PolicyNode::act_on(const sensor_msgs::JointState& msg, std::chrono::steady_clock::time_point t0) {
@@ -165,6 +242,7 @@ void PolicyNode::act_on(const sensor_msgs::JointState& msg, std::chrono::steady_
     return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   };
   const rcfd::CommandSource source = rcfd::serve_command(*policy_, obs_, act_, rcfd::CommandRules{p_.max_repaired});
+  acted_since_reset_ = true;  // the policy's context holds this state (and the command sent)
   if (const rcfd::RuntimeOutput* ro = policy_->diagnosis())
     for (size_t c = 0; c < ro->flags.size(); ++c) channel_repairs_[c] += ro->flags[c];
   if (source == rcfd::CommandSource::kTooManyRepaired) {
@@ -248,6 +326,8 @@ void PolicyNode::publish_safe(const std::string& why, bool answers_state) {
 
 void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
   std::lock_guard<std::mutex> lock(mu_);
+  // a state's reward comes right after it: one still missing after 50 ms is not coming
+  if (pending_ && (ros::WallTime::now() - pending_since_).toSec() > 0.05) flush_pending();
   // armed by the first valid JointState: before it, nothing is commanded (diagnostics say waiting)
   if (acted_ > 0 && (ros::WallTime::now() - last_valid_).toSec() > p_.input_timeout) {
     if (!timed_out_)
@@ -347,6 +427,10 @@ void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("episode resets", episode_resets_);
   stat.add("clock resets", clock_resets_);
   stat.add("repeated states answered again", repeats_);
+  if (needs_reward_) {
+    stat.add("rewards counted down", rewards_counted_);
+    stat.add("states served without their reward", rewards_missing_);
+  }
   if (rcfd_) {
     stat.add("fallbacks (too many corrupted channels)", fallbacks_);
     for (size_t c = 0; c < channel_repairs_.size(); ++c)

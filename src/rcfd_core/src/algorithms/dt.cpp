@@ -270,8 +270,9 @@ std::string DecisionTransformer::report_json() const {
   return j.dump();
 }
 
-Bundle DecisionTransformer::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
-  const DecisionTransformerConfig& c = cfg_.net;
+Bundle make_dt_bundle(const PolicyMeta& meta, const DtConfig& cfg, const ParamList& net_params,
+                      const std::map<std::string, std::string>& extra) {
+  const DecisionTransformerConfig& c = cfg.net;
   std::map<std::string, std::string> x = extra;
   x["rcfd.dt.embed"] = std::to_string(c.embed);
   x["rcfd.dt.layers"] = std::to_string(c.layers);
@@ -279,9 +280,15 @@ Bundle DecisionTransformer::make_bundle(const PolicyMeta& meta, const std::map<s
   x["rcfd.dt.context"] = std::to_string(c.context);
   x["rcfd.dt.max_steps"] = std::to_string(c.max_steps);
   x["rcfd.dt.reward_head"] = c.reward_head ? "true" : "false";
-  x["rcfd.dt.reward_scale"] = num(cfg_.reward_scale);
-  x["rcfd.dt.target_return"] = num(cfg_.target_return);
-  return make_policy_bundle(meta, params_, x);
+  x["rcfd.dt.reward_scale"] = num(cfg.reward_scale);
+  x["rcfd.dt.target_return"] = num(cfg.target_return);
+  PolicyMeta m = meta;
+  m.kind = "decision_transformer";
+  return make_policy_bundle(m, net_params, x);
+}
+
+Bundle DecisionTransformer::make_bundle(const PolicyMeta& meta, const std::map<std::string, std::string>& extra) {
+  return make_dt_bundle(meta, cfg_, params_, extra);
 }
 
 }  // namespace rcfd

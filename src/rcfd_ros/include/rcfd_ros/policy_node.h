@@ -29,12 +29,14 @@
 #include <rcfd_core/serving/policy.h>
 #include <rcfd_msgs/Diagnosis.h>
 #include <rcfd_msgs/EpisodeStats.h>
+#include <rcfd_msgs/StepReward.h>
 #include <rcfd_ros/PolicyConfig.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
 
 #include <chrono>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -67,6 +69,16 @@ class PolicyNode {
  private:
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
   void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg);
+  /// DT, RDT: the reward of the step that ended in the state with the same stamp
+  void on_reward(const rcfd_msgs::StepReward::ConstPtr& msg);
+  /// acts on a valid state, first counting the return-to-go down by the reward of the step that
+  /// produced it (a return-conditioned policy); without that reward yet, holds the state for it
+  void serve_state(const sensor_msgs::JointState::ConstPtr& msg, std::chrono::steady_clock::time_point t0);
+  /// the held state served without its reward (a newer state came, or the reward is late)
+  void flush_pending();
+  /// tells the policy the reward stamped `stamp` (zero: the latest one) if it was received
+  bool take_reward(const ros::Time& stamp);
+  void reset_policy();
   /// answers_state: the safe command is this accepted state's answer (not a rejection or timeout)
   void publish_safe(const std::string& why, bool answers_state = false);
   void publish_command(const std_msgs::Float64MultiArray& cmd);
@@ -85,7 +97,14 @@ class PolicyNode {
   std::optional<JointStateMap> map_;       // the model's observation and action layouts
   bool rcfd_ = false;                      // an RCFD bundle: diagnosis and repair
   std::vector<uint64_t> channel_repairs_;  // per observation channel
-  ros::Subscriber js_sub_, ep_sub_;
+  ros::Subscriber js_sub_, ep_sub_, rew_sub_;
+  // DT, RDT: the rewards received and not yet paired with a state, the state waiting for its own
+  bool needs_reward_ = false, acted_since_reset_ = false;
+  std::deque<std::pair<ros::Time, double>> rewards_;
+  sensor_msgs::JointState::ConstPtr pending_;
+  std::chrono::steady_clock::time_point pending_t0_;
+  ros::WallTime pending_since_;
+  uint64_t rewards_counted_ = 0, rewards_missing_ = 0;
   ros::Publisher cmd_pub_, diag_pub_;
   ros::WallTimer watchdog_;
   diagnostic_updater::Updater diag_;

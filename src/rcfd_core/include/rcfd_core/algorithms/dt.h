@@ -57,6 +57,11 @@ struct CorrectionStats {
   double recall() const { return corrupted > 0 ? double(true_positives) / corrupted : 0; }
 };
 
+/// The bundle of a Decision Transformer policy (kind decision_transformer): the network's
+/// parameters, its sizes, the reward scale and the target return under rcfd.dt.*.
+Bundle make_dt_bundle(const PolicyMeta& meta, const DtConfig& cfg, const ParamList& net_params,
+                      const std::map<std::string, std::string>& extra = {});
+
 class DecisionTransformer : public OfflineAlgorithm {
  public:
   /// `log` is the training data (kept by reference: it must outlive the algorithm); states enter
