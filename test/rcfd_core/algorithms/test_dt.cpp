@@ -174,4 +174,7 @@ TEST(RobustDecisionTransformer, CorrectionFindsCorruptedActions) {
       EXPECT_NEAR(std::abs(rdt.actions()(0, e.index)), 0.5f, 0.15f);
     }
   EXPECT_NE(rdt.report_json().find("\"recall\""), std::string::npos);
+  // what it learnt despite the corrupted actions: the expert's action, asked for the expert's return
+  LoadedPolicy served(rdt.make_bundle(meta_for(d, "rdt"), {}), "rdt bundle");
+  for (float a : serve_episode(served)) EXPECT_NEAR(a, 0.5f, 0.1f);
 }

@@ -226,13 +226,22 @@ std::map<std::string, double> DecisionTransformer::update(const Batch& b) {
   if (rew_loss.id >= 0) res["reward"] = t.scalar(rew_loss);
   // the correction, on the predictions this step made (before the update)
   const bool test = steps_ > cfg_.correct_start && steps_ % cfg_.correct_every == 0;
+  // the counts in log.csv, and with the log's CorruptionRecords the precision and recall so far
+  // over distinct transitions (RDT logs them per batch)
+  auto log_field = [&](const char* name, int row, const ParamF& done, const std::vector<uint8_t>& truth) {
+    res[std::string(name) + "_corrected"] = moments_.value(row, 3);
+    if (truth.empty()) return;
+    const CorrectionStats st = stats(row, done, truth);
+    res[std::string(name) + "_correction_precision"] = st.precision();
+    res[std::string(name) + "_correction_recall"] = st.recall();
+  };
   if (cfg_.correct_actions_z > 0) {
     correct(t.value(out.action), a_, acts_, 0, cfg_.correct_actions_z, test, act_done_, false);
-    res["actions_corrected"] = moments_.value(0, 3);
+    log_field("actions", 0, act_done_, act_truth_);
   }
   if (cfg_.correct_rewards_z > 0) {
     correct(t.value(out.reward), r_, rews_, 1, cfg_.correct_rewards_z, test, rew_done_, true);
-    res["rewards_corrected"] = moments_.value(1, 3);
+    log_field("rewards", 1, rew_done_, rew_truth_);
   }
   return res;
 }
