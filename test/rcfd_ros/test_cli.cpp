@@ -179,6 +179,39 @@ TEST(Cli, TrainWithBf16Products) {
   fs::remove_all(dir);
 }
 
+// RDT on a log with corrupted actions: its correction scored against the bag's CorruptionRecords
+// in --json, and the bundle served by `rcfd eval` as training evaluated it (context, return-to-go)
+TEST(Cli, TrainRdtReportsItsCorrectionAndServesAsEvaluated) {
+  const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_rdt_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string ws = RCFD_WORKSPACE_DIR;
+  const std::string bag = (dir / "act.bag").string(), cfg = (dir / "hopper.yaml").string();
+  const Result c = run("corrupt --in " + ws + "/bags/hopper-medium-replay.bag --out " + bag +
+                       " --element act --mode random --rate 0.3 --scale 1.0 --seed 0");
+  ASSERT_EQ(c.rc, 0) << c.out;
+  // a small transformer, corrections from the third step at a low threshold (so some happen)
+  std::ofstream(cfg) << "defaults: " << ws << "/config/defaults.yaml\nenv: hopper\nrdt:\n  embed: 16\n  layers: 1\n"
+                     << "  context: 5\n  correct_start: 2\n  correct_actions_z: 0.5\n";
+  const Result t = run("train --algo rdt --bag " + bag + " --config " + cfg +
+                       " --steps 6 --eval-every 0 --eval-episodes 1 --seed 1 --out " + (dir / "rdt.rcfd").string() +
+                       " --run-dir " + (dir / "run").string() + " --json");
+  ASSERT_EQ(t.rc, 0) << t.out;
+  const auto j = nlohmann::json::parse(last_line(t.out));
+  ASSERT_TRUE(j.contains("correction") && j["correction"].is_object()) << j.dump();
+  const auto& a = j["correction"]["action"];
+  EXPECT_GT(a["corrupted"].get<int>(), 10000) << a.dump();  // about 0.3 of the 50,000 actions
+  EXPECT_GT(a["transitions_corrected"].get<int>(), 0) << a.dump();
+  EXPECT_GE(a["precision"].get<double>(), 0.0);
+  EXPECT_LE(a["precision"].get<double>(), 1.0);
+  EXPECT_EQ(j["correction"], nlohmann::json::parse(std::ifstream(dir / "run" / "report.json"))["correction"]);
+  // served by rcfd eval from the same initial state (seed 42): training's final return exactly
+  const Result e = run("eval --env hopper --model " + (dir / "rdt.rcfd").string() + " --episodes 1 --seed 42 --json");
+  ASSERT_EQ(e.rc, 0) << e.out;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(last_line(e.out))["returns"][0].get<double>(),
+                   j["final_return"].get<double>());
+  fs::remove_all(dir);
+}
+
 TEST(Cli, CollectInspectSubsampleEval) {
   const fs::path dir = fs::temp_directory_path() / ("rcfd_cli_pipe_" + std::to_string(::getpid()));
   fs::create_directories(dir);

@@ -357,6 +357,29 @@ TEST(TapeForward, CausalAttentionMatchesItsDefinition) {
   EXPECT_NEAR(t.value(g)(0, 0), -0.15865525393145707, 1e-12);
   EXPECT_EQ(t.value(g)(0, 1), 0.0);
   EXPECT_NEAR(t.value(g)(0, 2), 1.9544997361036416, 1e-12);
+  // large enough to run its sequences on two threads: the same values and gradients, bit for bit
+  {
+    const int D = 32, L = 32, S = 6;
+    const MatD q = rnd(D, S * L, 94, -2, 2), k = rnd(D, S * L, 95, -2, 2), v = rnd(D, S * L, 96);
+    auto run = [&](int threads, MatD& y, std::vector<MatD>& g) {
+      Eigen::setNbThreads(threads);
+      TapeD tt;
+      std::vector<Var> in = {tt.variable(q), tt.variable(k), tt.variable(v)};
+      Var out = tt.causal_attention(in[0], in[1], in[2], 2, L);
+      tt.backward(tt.sum(tt.mul(out, tt.constant(rnd(D, S * L, 97)))));
+      y = tt.value(out);
+      g.clear();
+      for (Var x : in) g.push_back(tt.grad(x));
+    };
+    const int saved = Eigen::nbThreads();
+    MatD y1, y2;
+    std::vector<MatD> g1, g2;
+    run(1, y1, g1);
+    run(2, y2, g2);
+    Eigen::setNbThreads(saved);
+    EXPECT_EQ(y1, y2);
+    for (size_t i = 0; i < g1.size(); ++i) EXPECT_EQ(g1[i], g2[i]) << "input " << i;
+  }
   // shapes are checked by name
   EXPECT_THROW(t.causal_attention(t.input(Q), t.input(K), t.input(V), 4, len), std::invalid_argument);
   EXPECT_THROW(t.causal_attention(t.input(Q), t.input(K), t.input(V), heads, 3), std::invalid_argument);

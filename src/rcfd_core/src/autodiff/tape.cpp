@@ -352,7 +352,10 @@ Var Tape<T>::causal_attention(Var q, Var k, Var v, int heads, int len) {
   Matrix& W = n.aux;  // the weights, one len x len block per (sequence, head)
   W.resize(len, heads * Q.cols());
   n.own_val.resize(Q.rows(), Q.cols());
-  for (Eigen::Index b = 0; b < seqs; ++b)
+  // the sequences on Eigen's threads (each writes its own columns); their small products then
+  // run single-threaded instead of forking for each
+  const int threads = member_threads(static_cast<int>(seqs), dh * heads, len, len * 8);
+  for_members(static_cast<int>(seqs), threads, [&](int b) {
     for (Eigen::Index h = 0; h < heads; ++h) {
       auto S = W.middleCols((b * heads + h) * len, len);
       const Eigen::Index c = b * len;
@@ -367,6 +370,7 @@ Var Tape<T>::causal_attention(Var q, Var k, Var v, int heads, int len) {
       }
       n.own_val.block(h * dh, c, dh, len).noalias() = V.block(h * dh, c, dh, len) * S;
     }
+  });
   count_product_flops(len, Q.cols(), Q.rows());  // the scores, every sequence and head
   count_product_flops(Q.rows(), Q.cols(), len);  // the weighted values
   return finish(n);

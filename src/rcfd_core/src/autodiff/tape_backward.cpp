@@ -406,15 +406,18 @@ void Tape<T>::backward_node(Node& n) {
       const int q = n.inputs[0], k = n.inputs[1], v = n.inputs[2];
       const Matrix &Q = *nodes_[q]->val, &K = *nodes_[k]->val, &V = *nodes_[v]->val, &W = n.aux;
       const Eigen::Index heads = n.i0, len = n.i1, dh = Q.rows() / heads, seqs = Q.cols() / len;
-      if (n.pows.size() != 4) n.pows.resize(4);
-      Matrix &dQ = n.pows[0], &dK = n.pows[1], &dV = n.pows[2], &dZ = n.pows[3];
+      const int threads = member_threads(static_cast<int>(seqs), dh * heads, len, len * 8);
+      // dQ, dK, dV, then one len x len scratch per thread
+      if (n.pows.size() != static_cast<size_t>(3 + threads)) n.pows.resize(static_cast<size_t>(3 + threads));
+      Matrix &dQ = n.pows[0], &dK = n.pows[1], &dV = n.pows[2];
       dQ.resize(Q.rows(), Q.cols());
       dK.resize(K.rows(), K.cols());
       dV.resize(V.rows(), V.cols());
-      dZ.resize(len, len);
+      for (int t = 0; t < threads; ++t) n.pows[static_cast<size_t>(3 + t)].resize(len, len);
       // per sequence and head, y = V w with w = softmax(s K^T Q) (masked): dV = dy w^T,
       // dw = V^T dy, dz = w (dw - sum_i dw w) per query, dQ = s K dz, dK = s Q dz^T
-      for (Eigen::Index b = 0; b < seqs; ++b)
+      for_members(static_cast<int>(seqs), threads, [&](int b) {
+        Matrix& dZ = n.pows[static_cast<size_t>(3 + (threads > 1 ? omp_get_thread_num() : 0))];
         for (Eigen::Index h = 0; h < heads; ++h) {
           const auto Wb = W.middleCols((b * heads + h) * len, len);
           const Eigen::Index r = h * dh, c = b * len;
@@ -428,6 +431,7 @@ void Tape<T>::backward_node(Node& n) {
           dQ.block(r, c, dh, len).noalias() = K.block(r, c, dh, len) * dZ;
           dK.block(r, c, dh, len).noalias() = Q.block(r, c, dh, len) * dZ.transpose();
         }
+      });
       count_product_flops(4 * Q.rows(), Q.cols(), len);  // dV, dw, dQ and dK
       accumulate(q, dQ);
       accumulate(k, dK);

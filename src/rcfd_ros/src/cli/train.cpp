@@ -117,8 +117,10 @@ json train_json(const TrainArgs& a, const rcfd::TrainOptions& opt, const rcfd::T
             {"matmul_kernel", rcfd::matmul_kernel_name()}};
   for (const auto& [st, sc] : r.eval_curve) j["eval_curve"].push_back({st, sc});
   if (!std::isnan(r.final_unrepaired_normalized)) j["final_unrepaired_normalized"] = r.final_unrepaired_normalized;
-  if (!r.report_json.empty())
-    for (const auto& [k, v] : json::parse(r.report_json).items()) j[k] = v;
+  if (!r.report_json.empty()) {
+    const json report = json::parse(r.report_json);  // kept: items() refers to it
+    for (const auto& el : report.items()) j[el.key()] = el.value();
+  }
   if (!r.repair_json.empty()) {
     j["repair"] = json::parse(r.repair_json);
     j["gcan"] = {{"steps", r.gcan.steps},
