@@ -28,14 +28,18 @@ report:
   tables:
     - {title: "Normalised score", rows: [element], columns: algo, metric: final_normalized, digits: 1,
        order: {algo: [dt, rdt], element: [none, act, rew]}}
-    - {title: "RDT's correction of actions (distinct transitions)", rows: [element], metric: correction.action.precision,
-       digits: 3, filter: {algo: rdt}}
-    - {title: "RDT's correction of actions: recall", rows: [element], metric: correction.action.recall,
-       digits: 3, filter: {algo: rdt}}
-    - {title: "RDT's correction of rewards: precision", rows: [element], metric: correction.reward.precision,
-       digits: 3, filter: {algo: rdt}}
-    - {title: "RDT's correction of rewards: recall", rows: [element], metric: correction.reward.recall,
-       digits: 3, filter: {algo: rdt}}
+    - {title: "RDT's correction of actions on the log with corrupted actions: precision", rows: [element],
+       metric: correction.action.precision, digits: 3, filter: {algo: rdt, element: act}}
+    - {title: "RDT's correction of actions on the log with corrupted actions: recall", rows: [element],
+       metric: correction.action.recall, digits: 3, filter: {algo: rdt, element: act}}
+    - {title: "RDT's correction of rewards on the log with corrupted rewards: precision", rows: [element],
+       metric: correction.reward.precision, digits: 3, filter: {algo: rdt, element: rew}}
+    - {title: "RDT's correction of rewards on the log with corrupted rewards: recall", rows: [element],
+       metric: correction.reward.recall, digits: 3, filter: {algo: rdt, element: rew}}
+    - {title: "Logged actions RDT replaced (distinct transitions; on the clean log every one is a false correction)",
+       rows: [element], metric: correction.action.transitions_corrected, digits: 0, filter: {algo: rdt}}
+    - {title: "Logged rewards RDT replaced (distinct transitions)", rows: [element],
+       metric: correction.reward.transitions_corrected, digits: 0, filter: {algo: rdt}}
     - {title: "Training steps per second (one thread)", rows: [element], columns: algo, metric: steps_per_s,
        digits: 2, order: {algo: [dt, rdt]}}
   plots:
