@@ -36,7 +36,9 @@ TEST(ServeDt, EveryStepsRewardIsCountedDown) {
   }));
   std::lock_guard<std::mutex> l(p.mu);
   const auto& s = statuses.back();
-  EXPECT_EQ(value_of(s, "states served without their reward"), "0");
+  // at most the first step's: its reward can be published before the node's rcfd/reward
+  // subscription has connected (the state's own subscription connected first)
+  EXPECT_LE(std::stoull(value_of(s, "states served without their reward")), 1u);
   EXPECT_EQ(s.level, diagnostic_msgs::DiagnosticStatus::OK) << s.message;
 }
 
