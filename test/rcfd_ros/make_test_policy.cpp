@@ -13,6 +13,19 @@
 #include <string>
 
 namespace {
+// the bundle metadata of a policy for env's channels, unnormalised
+rcfd::PolicyMeta meta_of(const rcfd::MujocoEnv& env, const std::string& algo, const std::string& producer) {
+  rcfd::PolicyMeta m;
+  m.algo = algo;
+  m.env = env.name();
+  m.obs_names = env.obs_names();
+  m.act_names = env.act_names();
+  m.obs_mean = rcfd::VecF::Zero(env.obs_dim());
+  m.obs_std = rcfd::VecF::Ones(env.obs_dim());
+  m.producer = producer;
+  return m;
+}
+
 int make_rcfd(const char* out, rcfd::MujocoEnv& env) {
   rcfd::Dataset d;
   d.info.env = env.name();
@@ -44,14 +57,9 @@ int make_rcfd(const char* out, rcfd::MujocoEnv& env) {
   cfg.iql.act_dim = env.act_dim();
   cfg.iql.hidden = {32, 32};
   rcfd::RcfdAlgorithm algo(cfg, 5);
-  rcfd::PolicyMeta m;
-  m.algo = "rcfd";
-  m.env = env.name();
-  m.obs_names = env.obs_names();
-  m.act_names = env.act_names();
+  rcfd::PolicyMeta m = meta_of(env, "rcfd", "make_test_policy rcfd");
   m.obs_mean = mean;
   m.obs_std = sd;
-  m.producer = "make_test_policy rcfd";
   rcfd::save_rcfd_bundle(out, m, algo, &g);
   return 0;
 }
@@ -68,15 +76,7 @@ int make_dt(const char* out, rcfd::MujocoEnv& env) {
   net.init(rng);
   rcfd::ParamList p;
   net.collect(p);
-  rcfd::PolicyMeta m;
-  m.algo = "dt";
-  m.env = env.name();
-  m.obs_names = env.obs_names();
-  m.act_names = env.act_names();
-  m.obs_mean = rcfd::VecF::Zero(env.obs_dim());
-  m.obs_std = rcfd::VecF::Ones(env.obs_dim());
-  m.producer = "make_test_policy dt";
-  rcfd::make_dt_bundle(m, c, p).save(out);
+  rcfd::make_dt_bundle(meta_of(env, "dt", "make_test_policy dt"), c, p).save(out);
   return 0;
 }
 }  // namespace
@@ -95,15 +95,8 @@ int main(int argc, char** argv) {
   pi.init(rng);
   rcfd::ParamList p;
   pi.collect(p);
-  rcfd::PolicyMeta m;
-  m.algo = "test";
-  m.env = env.name();
-  m.obs_names = env.obs_names();
-  m.act_names = env.act_names();
+  rcfd::PolicyMeta m = meta_of(env, "test", "make_test_policy");
   m.hidden = {64, 64};
-  m.obs_mean = rcfd::VecF::Zero(env.obs_dim());
-  m.obs_std = rcfd::VecF::Ones(env.obs_dim());
-  m.producer = "make_test_policy";
   rcfd::save_policy_bundle(argv[1], m, p);
   return 0;
 }

@@ -101,15 +101,15 @@ void PolicyNode::reset_policy() {
 }
 
 bool PolicyNode::take_reward(const ros::Time& stamp) {
-  for (auto it = rewards_.begin(); it != rewards_.end(); ++it) {
-    if (!stamp.isZero() && it->first != stamp) continue;
-    if (stamp.isZero()) it = std::prev(rewards_.end());  // unstamped states: the latest reward
-    policy_->set_last_reward(it->second);
-    ++rewards_counted_;
-    rewards_.erase(rewards_.begin(), std::next(it));  // older ones belong to states already served
-    return true;
-  }
-  return false;
+  // the reward of this stamp; for an unstamped state the latest one
+  const auto it = stamp.isZero() ? (rewards_.empty() ? rewards_.end() : std::prev(rewards_.end()))
+                                 : std::find_if(rewards_.begin(), rewards_.end(),
+                                                [&stamp](const auto& r) { return r.first == stamp; });
+  if (it == rewards_.end()) return false;
+  policy_->set_last_reward(it->second);
+  ++rewards_counted_;
+  rewards_.erase(rewards_.begin(), std::next(it));  // older ones belong to states already served
+  return true;
 }
 
 void PolicyNode::on_reward(const rcfd_msgs::StepReward::ConstPtr& msg) {

@@ -57,10 +57,11 @@ DtConfig small_config() {
   return c;
 }
 
+// windows from uniformly drawn transitions, as the training loop draws them
 Batch uniform_batch(const Dataset& d, Rng& rng, int B) {
   Batch b;
   b.resize(d.obs_dim(), d.act_dim(), B);
-  for (int j = 0; j < B; ++j) b.index[static_cast<size_t>(j)] = static_cast<Eigen::Index>(rng.index(d.size()));
+  sample_batch(d.obs, d.next_obs, d, rng, b);
   return b;
 }
 
