@@ -15,7 +15,7 @@ train:
 bc:                        # behaviour cloning, deterministic tanh actor
   hidden: [256, 256]       # hidden layer widths [256, 256]
   lr: 3.0e-4               # Adam learning rate [3e-4]
-  normalize_obs: false     # standardise observations with the dataset's mean/std [false]
+  normalize_obs: true      # standardise observations with the dataset's mean/std, as every algorithm here [false]
 
 iql:                       # Implicit Q-Learning (CORL settings, deterministic actor)
   hidden: [256, 256]       # widths of Q, V and actor [256, 256]
@@ -26,7 +26,10 @@ iql:                       # Implicit Q-Learning (CORL settings, deterministic a
   beta: 3.0                # inverse temperature of the advantage weights [3.0]
   max_weight: 100.0        # clamp of exp(beta * advantage) [100]
   num_critics: 2           # twin critics [2]
-  normalize_obs: false     # the IQL baseline of the RIQL repository does not normalise [false]
+  normalize_obs: true      # one treatment for every algorithm: states standardised by the log's (corrupted)
+                           # statistics, as CORL's IQL, RIQL and RDT do (RIQL's IQL baseline does not) [false]
+  normalize_reward: false  # rewards x 1000 / (max - min episode return), the IQL paper's locomotion
+                           # normalisation (CORL: on for hopper only); see docs/training.md [false]
   actor_lr_steps: 0        # cosine schedule length of the actor's lr; 0 = the run's --steps [0]
 
 riql:                      # Robust IQL (Yang et al., ICLR 2024; RIQL_config.py defaults)
@@ -42,28 +45,37 @@ riql:                      # Robust IQL (Yang et al., ICLR 2024; RIQL_config.py 
   huber_sigma: 1.0         # critic loss huber(d; sigma), threshold 1/sigma^2 (code parameterisation) [1.0]
   clip_target: true        # clamp the TD target to [-100, 1000] [true]
   normalize_obs: true      # standardise observations with the (corrupted) data's statistics [true]
+  normalize_reward: false  # as iql.normalize_reward (RIQL's code: never) [false]
   actor_lr_steps: 0        # 0 = the run's --steps [0]
+  # per_corruption: RIQL_config.py's per-task huber_sigma / quantile / num_critics, chosen from
+  # the log's CorruptionRecords (mode, and the first of obs, act, rew, dyn it corrupts); set per
+  # robot in config/<robot>.yaml. A clean log, or one without records, keeps the values above.
 
-edac:                      # EDAC (An et al., 2021; the RIQL repository's EDAC.py settings)
-  hidden: [256, 256]       # widths of actor and critics [256, 256]
+edac:                      # EDAC (An et al., 2021; CORL's edac.py and medium_replay_v2 configs)
+  hidden: [256, 256, 256]  # widths of actor and critics (CORL, RIQL's EDAC.py: 3 x 256) [256, 256]
   lr: 3.0e-4               # Adam learning rate of actor, critics and temperature [3e-4]
   gamma: 0.99              # [0.99]
   tau: 0.005               # [0.005]
-  num_critics: 10          # critic ensemble size N [10]
-  eta: 1.0                 # weight of the ensemble-diversity term [1.0]
-  normalize_obs: false     # the attacker EDAC of RIQL is trained on raw observations [false]
+  num_critics: 10          # critic ensemble size N (EDAC paper / CORL medium-replay: halfcheetah and
+                           # walker2d 10, hopper 50, set in hopper.yaml) [10]
+  eta: 1.0                 # weight of the ensemble-diversity term (EDAC paper, medium-replay: 1.0) [1.0]
+  normalize_obs: true      # as every algorithm here (CORL's and RIQL's EDAC: raw states; the
+                           # attacker of `rcfd corrupt` stays on raw states) [false]
+  normalize_reward: false  # CORL: false [false]
 
-cql:                       # CQL(H) with importance-sampled logsumexp (Kumar et al., 2020)
-  hidden: [256, 256]       # widths of actor and critics [256, 256]
-  critic_lr: 3.0e-4        # [3e-4]
-  actor_lr: 1.0e-4         # [1e-4]
-  alpha_lr: 3.0e-4         # temperature learning rate [3e-4]
+cql:                       # CQL(H) with importance-sampled logsumexp (Kumar et al., 2020); the values of
+                           # CORL's cql.py medium_replay_v2 configs (the same for the three robots)
+  hidden: [256, 256, 256]  # widths of actor and critics (CORL: 3 x 256) [256, 256]
+  critic_lr: 3.0e-4        # CORL qf_lr [3e-4]
+  actor_lr: 3.0e-5         # CORL policy_lr (RIQL's CQL.py: 3e-5 too) [1e-4]
+  alpha_lr: 3.0e-4         # temperature learning rate (CORL: 3e-4) [3e-4]
   gamma: 0.99              # [0.99]
   tau: 0.005               # [0.005]
-  cql_alpha: 5.0           # weight of the conservative term [5.0]
-  n_actions: 10            # sampled actions per source: random, pi(s), pi(s') [10]
-  temperature: 1.0         # logsumexp temperature [1.0]
-  normalize_obs: false     # [false]
+  cql_alpha: 10.0          # weight of the conservative term (CORL cql_alpha; RIQL's min-Q weight: 10) [5.0]
+  n_actions: 10            # sampled actions per source: random, pi(s), pi(s') (CORL: 10) [10]
+  temperature: 1.0         # logsumexp temperature (CORL: 1.0) [1.0]
+  normalize_obs: true      # CORL: normalize=true [false]
+  normalize_reward: false  # CORL: false [false]
 
 rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults), see rcfd_core/rcfd.h
   hidden: [256, 256]       # widths of the IQL critics and value network [256, 256]
@@ -75,6 +87,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   max_weight: 100.0        # [100]
   num_critics: 2           # [2]
   robust_value: false      # true = RIQL's value learning (N=5, Huber, quantile 0.25) [false]
+  normalize_reward: false  # as iql.normalize_reward, for its value learning [false]
   actor_lr_steps: 0        # cosine schedule length, 0 = the run's --steps [0]
   lr: 3.0e-4               # Adam learning rate of encoder, SCM, decoder and policy [3e-4]
   latent: 8                # size of the causal features c and of the non-causal n [8]

@@ -115,6 +115,7 @@ if(CATKIN_ENABLE_TESTING)
     rcfd_apply_flags(test_core_${name})
   endforeach()
   target_compile_definitions(test_core_train PRIVATE RCFD_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../config")
+  target_link_libraries(test_core_train yaml-cpp)
   target_compile_definitions(test_core_robot_spec PRIVATE RCFD_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../config")
   target_link_libraries(test_core_robot_spec mujoco::mujoco)
   # rcfd_core used by another package: its test builds test/rcfd_core/package/dependent against the devel space

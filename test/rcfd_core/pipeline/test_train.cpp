@@ -6,11 +6,13 @@
 #include <rcfd_core/pipeline/train.h>
 #include <rcfd_core/rcfd/runtime.h>
 #include <rcfd_core/serving/policy.h>
+#include <yaml-cpp/yaml.h>
 
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 using namespace rcfd;
 namespace fs = std::filesystem;
@@ -309,23 +311,143 @@ TEST(Train, ConfigErrorsNameFileAndKey) {
 }
 
 TEST(Train, RobotConfigsReadLikeOneFileWithEveryDefault) {
-  // config/<robot>.yaml names defaults.yaml and sets env: the resolved configuration equals that of
-  // one file holding env and every section of the defaults, key for key and in the same order
+  // config/<robot>.yaml names defaults.yaml, sets env and overrides some keys: the resolved
+  // configuration equals that of one file holding env and every section of the defaults with the
+  // robot's keys set in it (a replaced key keeps its place, a new one comes last in its section)
   const fs::path dir = RCFD_CONFIG_DIR;
   std::ifstream din(dir / "defaults.yaml");
   const std::string defaults((std::istreambuf_iterator<char>(din)), std::istreambuf_iterator<char>());
   for (const std::string robot : {"hopper", "walker2d", "halfcheetah"}) {
     const fs::path whole = tmp(robot + "-whole.yaml");
     std::ofstream(whole) << "env: " << robot << "\n" << defaults;
+    const YAML::Node own = YAML::LoadFile((dir / (robot + ".yaml")).string());
     for (const std::string& algo : algorithm_names()) {
       const TrainOptions a = load_train_options((dir / (robot + ".yaml")).string(), algo);
       const TrainOptions b = load_train_options(whole.string(), algo);
-      EXPECT_EQ(a.config_text, b.config_text) << robot << " " << algo;
+      YAML::Node expect = YAML::Load(b.config_text);
+      for (auto sec = own.begin(); sec != own.end(); ++sec) {
+        if (!sec->second.IsMap()) continue;
+        for (auto k = sec->second.begin(); k != sec->second.end(); ++k)
+          expect[sec->first.as<std::string>()][k->first.as<std::string>()] = k->second;
+      }
+      std::ostringstream e;
+      e << expect;
+      EXPECT_EQ(a.config_text, e.str()) << robot << " " << algo;
       EXPECT_EQ(a.config_text.rfind("env: " + robot + "\n", 0), 0u) << a.config_text.substr(0, 80);
       EXPECT_EQ(a.batch, b.batch);
       EXPECT_EQ(a.normalize_obs, b.normalize_obs);
     }
+    // RIQL's per-task table (RIQL_config.py) is in every robot's file, eight cells
+    EXPECT_EQ(load_train_options((dir / (robot + ".yaml")).string(), "riql").riql_per_corruption.size(), 8u) << robot;
   }
+  // one treatment of states for every algorithm
+  for (const std::string& algo : algorithm_names())
+    EXPECT_TRUE(load_train_options((dir / "hopper.yaml").string(), algo).normalize_obs) << algo;
+}
+
+TEST(Train, RewardNormalisationScalesByTheSpreadOfEpisodeReturns) {
+  Dataset d;
+  d.reset(1, 1, 6);
+  const VecF z = VecF::Zero(1);
+  // episode 0 returns 3, episode 1 returns -2, episode 2 (unfinished) returns 7
+  const float r[] = {1, 2, -2, 3, 4};
+  const uint32_t ep[] = {0, 0, 1, 2, 2};
+  for (int i = 0; i < 5; ++i) d.push(z, z, r[i], z, false, i == 1 || i == 2, ep[i], 0);
+  d.shrink();
+  double lo = 0, hi = 0;
+  EXPECT_DOUBLE_EQ(reward_normalization_scale(d, &lo, &hi), 1000.0 / 9.0);
+  EXPECT_DOUBLE_EQ(lo, -2.0);
+  EXPECT_DOUBLE_EQ(hi, 7.0);
+  Dataset one;
+  one.reset(1, 1, 2);
+  one.push(z, z, 1.0f, z, false, false, 0, 0);
+  one.push(z, z, 2.0f, z, true, false, 0, 1);
+  one.shrink();
+  try {
+    reward_normalization_scale(one);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("normalize_reward"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Train, NormalisedRewardsMakeTrainingBlindToTheRewardsUnit) {
+  // with normalize_reward, a log whose rewards are 4x larger trains the same policy bit for bit
+  // (x4 is exact in floating point); without it the policies differ
+  const Dataset d = random_hopper_data(500);
+  Dataset big = d;
+  big.rew *= 4.0f;
+  auto train = [&](const Dataset& data, bool norm, const std::string& name) {
+    TrainOptions o = small("iql", tmp("run_rnorm_" + name));
+    o.eval_every = 0;
+    o.normalize_reward = norm;
+    const TrainResult r = train_offline(data, o, tmp(name + ".rcfd").string(), "test");
+    if (norm) {
+      EXPECT_NE(r.report_json.find("reward_normalization"), std::string::npos) << r.report_json;
+      EXPECT_TRUE(fs::exists(tmp("run_rnorm_" + name) / "report.json"));
+    } else {
+      EXPECT_EQ(r.report_json, "");
+    }
+    return actor_values(tmp(name + ".rcfd").string());
+  };
+  EXPECT_EQ(train(d, true, "n1"), train(big, true, "n4"));
+  EXPECT_NE(train(d, false, "r1"), train(big, false, "r4"));
+}
+
+TEST(Train, RiqlTakesItsPerCorruptionSettingFromTheRecords) {
+  std::vector<RiqlCorruptionSetting> table = {
+      {"random", "obs", 0.1, 0.25, 3}, {"random", "rew", 1.0, -1, 0}, {"adversarial", "obs", 1.0, 0.25, 5}};
+  auto rec = [](const char* field, const char* mode) {
+    CorruptionEntry e;
+    e.field = field;
+    e.mode = mode;
+    return e;
+  };
+  const std::vector<CorruptionEntry> obs_and_rew = {rec("reward", "random"), rec("observation", "random")};
+  const std::vector<CorruptionEntry> adv_obs = {rec("next_observation", "adversarial"),
+                                                rec("observation", "adversarial")};
+  const std::vector<CorruptionEntry> act = {rec("action", "random")};
+  EXPECT_EQ(riql_setting_for(table, &obs_and_rew), &table[0]);  // obs before rew, as RIQL's if-chain
+  EXPECT_EQ(riql_setting_for(table, &adv_obs), &table[2]);
+  EXPECT_EQ(riql_setting_for(table, &act), nullptr);  // no such cell: the section's values
+  EXPECT_EQ(riql_setting_for(table, nullptr), nullptr);
+  // read from a config, applied in training and reported
+  const fs::path p = tmp("riql_table.yaml");
+  std::ofstream(p) << "env: hopper\nriql:\n  huber_sigma: 1.0\n  per_corruption:\n    random:\n"
+                      "      obs: {huber_sigma: 0.1, quantile: 0.25, num_critics: 3}\n";
+  TrainOptions o = load_train_options(p.string(), "riql");
+  ASSERT_EQ(o.riql_per_corruption.size(), 1u);
+  EXPECT_EQ(o.riql_per_corruption[0].num_critics, 3);
+  const TrainOptions s = small("riql", tmp("run_riql_cell"));
+  o.steps = 20, o.batch = s.batch, o.eval_every = 0, o.eval_episodes = 1, o.run_dir = s.run_dir,
+  o.iql.hidden = {32, 32};
+  o.truth = &obs_and_rew;
+  const TrainResult r = train_offline(random_hopper_data(300), o, tmp("riql_cell.rcfd").string(), "test");
+  EXPECT_NE(r.report_json.find("\"riql_setting\""), std::string::npos) << r.report_json;
+  EXPECT_NE(r.report_json.find("\"num_critics\":3"), std::string::npos) << r.report_json;
+  EXPECT_NE(r.report_json.find("random obs"), std::string::npos) << r.report_json;
+  // mistakes name the cell
+  std::ofstream(p) << "riql:\n  per_corruption:\n    random:\n      observations: {quantile: 0.1}\n";
+  try {
+    load_train_options(p.string(), "riql");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("riql.per_corruption.random: unknown element 'observations'"),
+              std::string::npos)
+        << e.what();
+  }
+  std::ofstream(p) << "riql:\n  per_corruption:\n    random:\n      obs: {sigma: 0.1}\n";
+  try {
+    load_train_options(p.string(), "riql");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown key riql.per_corruption.random.obs.sigma"), std::string::npos)
+        << e.what();
+  }
+  std::ofstream(p) << "iql:\n  per_corruption: {}\n";  // IQL has no such table
+  EXPECT_THROW(load_train_options(p.string(), "iql"), std::invalid_argument);
+  std::ofstream(p) << "dt:\n  normalize_reward: true\n";  // returns-to-go keep their units
+  EXPECT_THROW(load_train_options(p.string(), "dt"), std::invalid_argument);
 }
 
 TEST(Train, RobotKeysOverrideTheDefaultsKeyByKey) {

@@ -28,6 +28,11 @@ class ConfigSection {
       config_error(path_, name_ + "." + key + ": " + e.what());
     }
   }
+  /// the node of `key` (undefined when absent), marking the key known
+  YAML::Node child(const std::string& key) {
+    seen_.insert(key);
+    return node_[key];
+  }
   /// refuses a key nobody asked for, naming the file, the key and the known ones
   void refuse_unknown() const {
     for (auto it = node_.begin(); it != node_.end(); ++it) {

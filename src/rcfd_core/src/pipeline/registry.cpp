@@ -2,6 +2,7 @@
 #include "rcfd_core/pipeline/registry.h"
 
 #include <algorithm>
+#include <nlohmann/json.hpp>
 
 #include "config_section.h"
 #include "rcfd_core/algorithms/bc.h"
@@ -62,8 +63,46 @@ void bc_section(ConfigSection& s, TrainOptions& o) {
 }
 AlgorithmSetup bc_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return make_sized<Bc>(o.bc, d, o); }
 
+// the IQL paper's reward normalisation, for the algorithms that learn values from rewards
+void reward_key(ConfigSection& s, TrainOptions& o) { s.key("normalize_reward", o.normalize_reward); }
+
+// riql.per_corruption: {random|adversarial: {obs|act|rew|dyn: {huber_sigma, quantile, num_critics}}}
+std::vector<RiqlCorruptionSetting> read_per_corruption(const YAML::Node& n, const ConfigSection& s) {
+  std::vector<RiqlCorruptionSetting> table;
+  const std::string at = s.name() + ".per_corruption";
+  if (!n.IsMap()) s.error(at + ": expected a mapping of corruption modes (random, adversarial)");
+  for (auto m = n.begin(); m != n.end(); ++m) {
+    const auto mode = m->first.as<std::string>();
+    if (mode != "random" && mode != "adversarial")
+      s.error(at + ": unknown corruption mode '" + mode + "' (known: random, adversarial)");
+    if (!m->second.IsMap()) s.error(at + "." + mode + ": expected a mapping of elements (obs, act, rew, dyn)");
+    for (auto e = m->second.begin(); e != m->second.end(); ++e) {
+      RiqlCorruptionSetting c;
+      c.mode = mode;
+      c.element = e->first.as<std::string>();
+      const std::string cell = at + "." + mode + "." + c.element;
+      if (c.element != "obs" && c.element != "act" && c.element != "rew" && c.element != "dyn")
+        s.error(at + "." + mode + ": unknown element '" + c.element + "' (known: obs, act, rew, dyn)");
+      if (!e->second.IsMap()) s.error(cell + ": expected a mapping (huber_sigma, quantile, num_critics)");
+      ConfigSection v(e->second, s.path(), cell);
+      v.key("huber_sigma", c.huber_sigma);
+      v.key("quantile", c.quantile);
+      v.key("num_critics", c.num_critics);
+      v.refuse_unknown();
+      if (e->second["huber_sigma"] && !(c.huber_sigma > 0)) s.error(cell + ".huber_sigma must be positive");
+      if (e->second["quantile"] && !(c.quantile >= 0 && c.quantile <= 1)) s.error(cell + ".quantile must be in [0, 1]");
+      if (e->second["num_critics"] && c.num_critics < 1) s.error(cell + ".num_critics must be >= 1");
+      table.push_back(c);
+    }
+  }
+  return table;
+}
+
 // ---- iql, riql ----
-void iql_section(ConfigSection& s, TrainOptions& o) { iql_keys(s, o.iql, "lr"); }
+void iql_section(ConfigSection& s, TrainOptions& o) {
+  iql_keys(s, o.iql, "lr");
+  reward_key(s, o);
+}
 void riql_defaults(TrainOptions& o) {
   use_riql_value_learning(o.iql);
   o.normalize_obs = true;
@@ -73,6 +112,8 @@ void riql_section(ConfigSection& s, TrainOptions& o) {
   s.key("quantile", o.iql.quantile);
   s.key("huber_sigma", o.iql.huber_sigma);
   s.key("clip_target", o.iql.clip_target);
+  reward_key(s, o);
+  if (const YAML::Node t = s.child("per_corruption")) o.riql_per_corruption = read_per_corruption(t, s);
 }
 AlgorithmSetup iql_make_named(const Dataset& d, const TrainOptions& o, const char* name) {
   IqlConfig c = o.iql;
@@ -82,11 +123,32 @@ AlgorithmSetup iql_make_named(const Dataset& d, const TrainOptions& o, const cha
   return {std::make_unique<IqlAlgorithm>(c, derive_seed(o.seed, SeedPurpose::kAlgorithm), name), nullptr};
 }
 AlgorithmSetup iql_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return iql_make_named(d, o, "iql"); }
-AlgorithmSetup riql_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return iql_make_named(d, o, "riql"); }
+// RIQL with the cell of its per-task table that matches the log's corruption, as RIQL's code
+// picks it from its corruption flags
+AlgorithmSetup riql_make(const Dataset& d, const TrainOptions& o, TrainResult& res) {
+  const RiqlCorruptionSetting* cell = riql_setting_for(o.riql_per_corruption, o.truth);
+  if (!cell) return iql_make_named(d, o, "riql");
+  TrainOptions t = o;
+  if (cell->huber_sigma > 0) t.iql.huber_sigma = cell->huber_sigma;
+  if (cell->quantile >= 0) t.iql.quantile = cell->quantile;
+  if (cell->num_critics > 0) t.iql.num_critics = cell->num_critics;
+  nlohmann::json j = res.report_json.empty() ? nlohmann::json::object() : nlohmann::json::parse(res.report_json);
+  j["riql_setting"] = {{"corruption", cell->mode + " " + cell->element},
+                       {"huber_sigma", t.iql.huber_sigma},
+                       {"quantile", t.iql.quantile},
+                       {"num_critics", t.iql.num_critics}};
+  res.report_json = j.dump();
+  if (o.message)
+    o.message("riql: per_corruption setting for " + cell->mode + " " + cell->element +
+              " corruption (from the log's CorruptionRecords): huber_sigma " + std::to_string(t.iql.huber_sigma) +
+              ", quantile " + std::to_string(t.iql.quantile) + ", num_critics " + std::to_string(t.iql.num_critics));
+  return iql_make_named(d, t, "riql");
+}
 
 // ---- cql ----
 void cql_section(ConfigSection& s, TrainOptions& o) {
   rl_keys(s, o.cql);
+  reward_key(s, o);
   s.key("critic_lr", o.cql.critic_lr);
   s.key("actor_lr", o.cql.actor_lr);
   s.key("alpha_lr", o.cql.alpha_lr);
@@ -99,6 +161,7 @@ AlgorithmSetup cql_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
 // ---- edac ----
 void edac_section(ConfigSection& s, TrainOptions& o) {
   rl_keys(s, o.edac);
+  reward_key(s, o);
   s.key("lr", o.edac.lr);
   s.key("num_critics", o.edac.num_critics);
   s.key("eta", o.edac.eta);
@@ -144,6 +207,7 @@ void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
 void rcfd_section(ConfigSection& s, TrainOptions& o) {
   RcfdConfig& r = o.rcfd;
   iql_keys(s, r.iql, "value_lr");
+  reward_key(s, o);
   bool robust = false;
   s.key("robust_value", robust);
   if (robust) use_riql_value_learning(r.iql);

@@ -1,12 +1,15 @@
 // rcfd_core: the offline training loop, the same for every algorithm of the registry.
 #include "rcfd_core/pipeline/train.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <sstream>
+#include <unordered_map>
 
 #include "rcfd_core/autodiff/gemm.h"
 #include "rcfd_core/autodiff/seed.h"
@@ -27,6 +30,40 @@ void obs_stats(const Dataset& d, VecF& mean, VecF& sd) {
                               n;
   mean = m.cast<float>();
   sd = (var.cwiseSqrt().array() + 1e-3).cast<float>().matrix();
+}
+
+double reward_normalization_scale(const Dataset& d, double* min_return, double* max_return) {
+  std::unordered_map<uint32_t, double> ret;
+  for (Eigen::Index i = 0; i < d.size(); ++i) ret[d.episode[static_cast<size_t>(i)]] += d.rew(0, i);
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const auto& [ep, r] : ret) {
+    lo = std::min(lo, r);
+    hi = std::max(hi, r);
+  }
+  if (ret.size() < 2 || !(hi - lo > 1e-9))
+    throw std::invalid_argument("normalize_reward: the log's episode returns do not spread (" +
+                                std::to_string(ret.size()) + " episode(s), returns " + std::to_string(lo) + " to " +
+                                std::to_string(hi) + "): nothing to normalise by; set normalize_reward: false");
+  if (min_return) *min_return = lo;
+  if (max_return) *max_return = hi;
+  return 1000.0 / (hi - lo);
+}
+
+const RiqlCorruptionSetting* riql_setting_for(const std::vector<RiqlCorruptionSetting>& table,
+                                              const std::vector<CorruptionEntry>* truth) {
+  if (!truth || truth->empty() || table.empty()) return nullptr;
+  // RIQL's get_config is an if/elif chain over its flags in this order
+  static const std::pair<const char*, const char*> order[] = {
+      {"observation", "obs"}, {"action", "act"}, {"reward", "rew"}, {"next_observation", "dyn"}};
+  for (const auto& [field, element] : order) {
+    const auto rec =
+        std::find_if(truth->begin(), truth->end(), [&](const CorruptionEntry& e) { return e.field == field; });
+    if (rec == truth->end()) continue;
+    for (const auto& s : table)
+      if (s.element == element && s.mode == rec->mode) return &s;
+    return nullptr;
+  }
+  return nullptr;
 }
 
 namespace {
@@ -126,6 +163,16 @@ class Run {
     if (opt.normalize_obs) obs_stats(d, mean, sd);
     obs_n_ = (d.obs.colwise() - mean).array().colwise() / sd.array();
     next_n_ = (d.next_obs.colwise() - mean).array().colwise() / sd.array();
+    if (!res_.report_json.empty()) report_ = nlohmann::json::parse(res_.report_json);  // the algorithm's setup
+    if (opt.normalize_reward) {
+      double lo = 0, hi = 0;
+      reward_scale_ = static_cast<float>(reward_normalization_scale(d, &lo, &hi));
+      report_["reward_normalization"] = {{"scale", reward_scale_}, {"min_return", lo}, {"max_return", hi}};
+      if (opt.message)
+        opt.message("rewards normalised for training: x 1000 / (max - min episode return) = x " +
+                    std::to_string(reward_scale_) + " (returns " + std::to_string(lo) + " to " + std::to_string(hi) +
+                    ")");
+    }
     meta_.algo = opt.algo;
     meta_.env = spec_.name;
     meta_.kind = algo_->policy_kind();
@@ -174,6 +221,8 @@ class Run {
   std::unique_ptr<OfflineAlgorithm> algo_;
   std::shared_ptr<const Dataset> prepared_;
   MatF obs_n_, next_n_;
+  float reward_scale_ = 1.0f;                         // normalize_reward
+  nlohmann::json report_ = nlohmann::json::object();  // report.json: the setup's items, then the algorithm's
   PolicyMeta meta_;
   std::string ckpt_, csv_path_, csv_;
   std::vector<std::string> kept_rows_, loss_names_;
@@ -291,6 +340,7 @@ TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress
   pg.steps = opt_.steps;
   for (int64_t step = start_ + 1; step <= opt_.steps; ++step) {
     sample_batch(obs_n_, next_n_, data(), rng_, b);
+    if (reward_scale_ != 1.0f) b.rew *= reward_scale_;
     pg.losses = algo_->update(b);
     for (const auto& [k, v] : pg.losses)
       if (!std::isfinite(v))
@@ -323,7 +373,9 @@ TrainResult Run::train(const std::function<void(const TrainProgress&)>& progress
   res_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res_.steps_per_s = (opt_.steps - start_) / std::max(res_.seconds, 1e-9);
   if (start_ >= opt_.steps || !env_) evaluate_now(opt_.steps);
-  res_.report_json = algo_->report_json();
+  const std::string algo_report = algo_->report_json();
+  if (!algo_report.empty()) report_.update(nlohmann::json::parse(algo_report));
+  res_.report_json = report_.empty() ? "" : report_.dump();
   if (!res_.report_json.empty())
     write_file_atomic((fs::path(opt_.run_dir) / "report.json").string(), res_.report_json + "\n");
   return res_;

@@ -329,7 +329,8 @@ int run_exec(const ExecArgs& a) {
               {"wall_s", wall},
               {"finished", now_iso()}};
   for (const char* k : {"final_normalized", "final_return", "final_unrepaired_normalized", "steps_per_s", "seconds",
-                        "eval_curve", "resumed_from", "matmul", "matmul_kernel", "transitions", "gcan", "correction"})
+                        "eval_curve", "resumed_from", "matmul", "matmul_kernel", "transitions", "gcan", "correction",
+                        "riql_setting", "reward_normalization"})
     if (train.contains(k)) res[k] = train[k];
   if (train.contains("repair")) res["detection"] = detection(train);
   if (!analysis.is_null()) res["analysis"] = analysis;

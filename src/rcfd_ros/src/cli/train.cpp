@@ -147,7 +147,8 @@ int run_train(const TrainArgs& a, const std::string& cmdline) {
                static_cast<long long>(a.steps), static_cast<unsigned long long>(a.seed),
                rcfd::matmul_kernel_description().c_str(), opt.run_dir.c_str(), a.resume ? " (resume)" : "");
   const bool tty = ::isatty(2);
-  // CorruptionRecords only score the offline repair (rcfd); training never reads them
+  // CorruptionRecords score the offline repair (rcfd) and the correction (rdt), and pick RIQL's
+  // per-corruption setting (riql.per_corruption); nothing learns from them
   if (!truth.empty()) opt.truth = &truth;
   opt.message = [](const std::string& m) { std::fprintf(stderr, "[train] %s\n", m.c_str()); };
   const rcfd::TrainResult r =

@@ -20,6 +20,15 @@
 
 namespace rcfd {
 
+/// One cell of RIQL's per-task table (RIQL_config.py::get_config): the values RIQL uses when the
+/// log's corruption is `mode` (random, adversarial) on `element` (obs, act, rew, dyn). A value
+/// left unset (negative, or 0 critics) keeps the section's.
+struct RiqlCorruptionSetting {
+  std::string mode, element;
+  double huber_sigma = -1, quantile = -1;
+  int num_critics = 0;
+};
+
 struct TrainOptions {
   std::string algo = "iql";  // a name of the registry (pipeline/registry.h): bc, iql, riql, cql, edac, rcfd, dt, rdt
   // the robot: a built-in name or a robot spec file (the config's `env`, resolved against its
@@ -30,6 +39,9 @@ struct TrainOptions {
   uint64_t seed = 0;
   int batch = 256;
   bool normalize_obs = false;
+  /// rewards times 1000 / (max - min episode return of the log), the IQL paper's locomotion
+  /// normalisation (iql, riql, rcfd, cql, edac)
+  bool normalize_reward = false;
   int64_t eval_every = 10000;  // 0 = only at the end
   int eval_episodes = 10;
   uint64_t eval_seed = 42;  // every evaluation starts from the same initial states
@@ -43,13 +55,28 @@ struct TrainOptions {
   CqlConfig cql;
   RcfdConfig rcfd;  // rcfd (its iql part is the value learning)
   DtConfig dt;      // dt and rdt (obs/act dims filled from the data)
-  /// rcfd, rdt: ground truth of the corruption (from the bag's CorruptionRecords), for the repair
-  /// and correction reports only; never used in training
+  /// riql: RIQL's per-corruption settings (riql.per_corruption), the one matching the log's
+  /// CorruptionRecords applied over the section's values (riql_setting_for)
+  std::vector<RiqlCorruptionSetting> riql_per_corruption;
+  /// Ground truth of the corruption (from the bag's CorruptionRecords): rcfd and rdt score their
+  /// repair and correction with it; riql picks its per-corruption setting from its fields and
+  /// mode, as RIQL's code picks it from its corruption flags. Nothing learns from it.
   const std::vector<CorruptionEntry>* truth = nullptr;
   std::function<void(const std::string&)> message;  // stage notes (GCAN training, repair)
   std::string config_text;                          // the resolved configuration, written to run_dir/config.yaml
   const std::atomic<bool>* stop = nullptr;          // set (e.g. by SIGINT): checkpoint now and return
 };
+
+/// The setting of `table` for the corruption `truth` describes: its mode, and the first of obs,
+/// act, rew, dyn that it corrupts (RIQL's if-chain order); null when the table has no such cell or
+/// there is no truth (a clean or a real log).
+const RiqlCorruptionSetting* riql_setting_for(const std::vector<RiqlCorruptionSetting>& table,
+                                              const std::vector<CorruptionEntry>* truth);
+
+/// The IQL paper's reward scale for locomotion: 1000 / (max - min) over the returns of the log's
+/// episodes (each episode id's rewards summed, an unfinished last one included). Throws, naming
+/// the option, when the returns do not spread (fewer than two episodes, or all equal).
+double reward_normalization_scale(const Dataset& d, double* min_return = nullptr, double* max_return = nullptr);
 
 /// Reads `config/<robot>.yaml`: the `train` section and the section named after the algorithm.
 /// Unknown keys are refused, naming the file and key.
