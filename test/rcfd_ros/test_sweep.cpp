@@ -275,6 +275,51 @@ TEST(Sweep, TablesAreMeanAndStdOverSeedsInTheAxesOrder) {
   EXPECT_FALSE(metric(ci, "mi.ci95.2").has_value());
 }
 
+TEST(Sweep, ComparisonsGiveTheDifferenceWithABootstrapInterval) {
+  auto r = [](const std::string& robot, const std::string& algo, int seed, double score) {
+    return json{{"inputs", {{"robot", robot}, {"element", "obs"}, {"algo", algo}, {"seed", seed}}},
+                {"final_normalized", score}};
+  };
+  // rcfd is iql + 5 in every cell, riql iql + 2 on hopper and iql - 2 on walker2d; seeds agree
+  // within a cell, so only the drawing of cells moves the differences
+  std::vector<json> rs;
+  const double base[2][3] = {{12, 12, 12}, {30, 30, 30}};
+  const char* robots[2] = {"hopper", "walker2d"};
+  for (int c = 0; c < 2; ++c)
+    for (int s = 0; s < 3; ++s) {
+      rs.push_back(r(robots[c], "iql", s, base[c][s]));
+      rs.push_back(r(robots[c], "rcfd", s, base[c][s] + 5));
+      rs.push_back(r(robots[c], "riql", s, base[c][s] + (c == 0 ? 2 : -2)));
+    }
+  rs.push_back(r("halfcheetah", "rcfd", 0, 99));  // a cell the others lack: left out
+  const json cmp = {
+      {"method", "rcfd"}, {"against", {"iql", "riql"}}, {"cells", {"robot", "element"}}, {"bootstrap", 2000}};
+  const std::string t = markdown_comparison(rs, cmp, "test");
+  EXPECT_NE(t.find("over the 2 cells (robot x element)"), std::string::npos) << t;
+  EXPECT_NE(t.find("3 seed(s) per cell"), std::string::npos) << t;
+  // means over cells: iql (12 + 30) / 2 = 21, riql 21, rcfd 26; the interval of a constant
+  // difference is that constant, and every resample is above 0
+  EXPECT_NE(t.find("| rcfd | 26.0 |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| iql (best) | 21.0 | +5.0 | [+5.0, +5.0] | 1.000 |"), std::string::npos) << t;
+  EXPECT_NE(t.find("the best of the others (iql): +5.0, 95 % interval [+5.0, +5.0]: ahead"), std::string::npos) << t;
+  // riql's difference is 3 on hopper and 7 on walker2d: the interval spans them, and it is
+  // deterministic (the same seed, the same text). The seeds of different methods are different
+  // runs, drawn independently (no pairing by seed index)
+  EXPECT_NE(t.find("| riql | 21.0 | +5.0 | [+3.0, +7.0] |"), std::string::npos) << t;
+  EXPECT_EQ(t, markdown_comparison(rs, cmp, "test"));
+  // noise larger than the difference: the interval covers 0
+  std::vector<json> noisy;
+  for (int s = 0; s < 4; ++s) {
+    noisy.push_back(r("hopper", "iql", s, s % 2 ? 40 : 0));
+    noisy.push_back(r("hopper", "rcfd", s, s % 2 ? 0 : 42));
+  }
+  const std::string n =
+      markdown_comparison(noisy, {{"method", "rcfd"}, {"against", {"iql"}}, {"cells", {"robot"}}}, "t");
+  EXPECT_NE(n.find("no difference shown"), std::string::npos) << n;
+  EXPECT_NE(markdown_comparison({}, cmp, "test").find("no cell has results"), std::string::npos);
+  EXPECT_THROW(markdown_comparison(rs, {{"method", "rcfd"}, {"cells", {"robot"}}}, "test"), std::exception);
+}
+
 TEST(Sweep, CurvesAverageTheEvaluationsOfEachStepOverSeeds) {
   auto r = [](int seed, const std::string& v, json curve) {
     return json{{"inputs", {{"robot", "hopper"}, {"variant", v}, {"seed", seed}}}, {"eval_curve", curve}};

@@ -106,6 +106,14 @@ std::optional<double> metric(const json& result, const std::string& path);
 /// `metric` over the results that share them (seeds), with n when it differs between cells.
 std::string markdown_table(const std::vector<json>& results, const json& table, const std::string& where);
 
+/// The Markdown of one comparison of the report (`comparisons:`, see docs/sweeps.md): `method`
+/// against each of `against` (values of the `by` axis, default algo) over the cells of the
+/// `cells` axes where every one of them has results: each method's mean over cells (of its mean
+/// over seeds), and the difference from `method` to each other one and to the best of them with a
+/// bootstrap 95 % interval (`bootstrap` resamples, default 10,000: cells drawn with replacement,
+/// then each method's seeds within each drawn cell) and the share of resamples above 0.
+std::string markdown_comparison(const std::vector<json>& results, const json& cmp, const std::string& where);
+
 /// Learning curves for a plot: for every distinct value of the `panels` axes and the `series`
 /// axis, the mean and std over seeds of the evaluation curve at each step.
 json curve_data(const std::vector<json>& results, const json& plot);

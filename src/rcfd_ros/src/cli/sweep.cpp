@@ -684,6 +684,10 @@ int run_report_one(const ReportArgs& a) {
     o << rcfd_sweep::markdown_table(results, t, spec.path + ": report.tables") << "\n";
     if (t.contains("note")) o << t["note"].get<std::string>() << "\n\n";
   }
+  for (const auto& c : rep.value("comparisons", json::array())) {
+    o << rcfd_sweep::markdown_comparison(results, c, spec.path + ": report.comparisons") << "\n";
+    if (c.contains("note")) o << c["note"].get<std::string>() << "\n\n";
+  }
   bool plotted = true;
   for (const auto& p : rep.value("plots", json::array())) {
     if (!p.contains("file")) throw UserError(spec.path + ": report.plots: every plot needs a `file`");

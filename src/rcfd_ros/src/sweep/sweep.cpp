@@ -11,12 +11,16 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <map>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -668,6 +672,121 @@ std::string markdown_table(const std::vector<json>& results, const json& table, 
     o << "\n";
   }
   if (row_keys.empty()) o << "| (no results yet) |\n";
+  return o.str();
+}
+
+std::string markdown_comparison(const std::vector<json>& results, const json& cmp, const std::string& where) {
+  if (!cmp.contains("method") || !cmp["method"].is_string())
+    fail(where, "`method` (a value of the `by` axis) is required");
+  const std::string method = cmp["method"], by = cmp.value("by", std::string("algo"));
+  const std::vector<std::string> others = string_list(cmp, "against", where),
+                                 cell_axes = string_list(cmp, "cells", where);
+  if (others.empty()) fail(where, "`against` (the values to compare with) is required");
+  if (cell_axes.empty()) fail(where, "`cells` (the axes that make a cell, e.g. [robot, element]) is required");
+  const std::string m = cmp.value("metric", std::string("final_normalized"));
+  const json filter = cmp.value("filter", json::object());
+  const int resamples = cmp.value("bootstrap", 10000);
+  if (resamples < 100) fail(where, "`bootstrap` must be at least 100");
+  std::vector<std::string> names = {method};
+  names.insert(names.end(), others.begin(), others.end());
+  // cell -> method -> values over seeds
+  std::map<std::string, std::map<std::string, std::vector<double>>> cells;
+  for (const json& r : results) {
+    if (!matches(r, filter)) continue;
+    const std::string who = input_text(r, by);
+    if (std::find(names.begin(), names.end(), who) == names.end()) continue;
+    const auto v = metric(r, m);
+    if (!v) continue;
+    std::string key;
+    for (const auto& a : cell_axes) key += (key.empty() ? "" : ", ") + input_text(r, a);
+    cells[key][who].push_back(*v);
+  }
+  std::vector<std::string> keys;  // cells every method has
+  size_t seeds_min = std::numeric_limits<size_t>::max(), seeds_max = 0;
+  for (const auto& [k, per] : cells) {
+    bool all = true;
+    for (const auto& n : names) all = all && per.count(n);
+    if (!all) continue;
+    keys.push_back(k);
+    for (const auto& n : names) {
+      seeds_min = std::min(seeds_min, per.at(n).size());
+      seeds_max = std::max(seeds_max, per.at(n).size());
+    }
+  }
+  std::ostringstream o;
+  if (cmp.contains("title")) o << "**" << cmp["title"].get<std::string>() << "** — ";
+  o << m << ", " << by << " " << method << " against " << by << " ";
+  for (size_t i = 0; i < others.size(); ++i) o << (i ? ", " : "") << others[i];
+  if (keys.empty()) {
+    o << "\n\n(no cell has results of every method yet)\n";
+    return o.str();
+  }
+  o << " over the " << keys.size() << " cells (";
+  for (size_t i = 0; i < cell_axes.size(); ++i) o << (i ? " x " : "") << cell_axes[i];
+  o << ") where every one has results, "
+    << (seeds_min == seeds_max ? std::to_string(seeds_min)
+                               : std::to_string(seeds_min) + " to " + std::to_string(seeds_max))
+    << " seed(s) per cell; 95 % intervals from " << resamples << " bootstrap resamples (cells, then seeds)\n\n";
+  // the mean over cells of each method's mean over seeds
+  auto mean_of = [&](const std::string& n) {
+    double s = 0;
+    for (const auto& k : keys) s += stat(cells[k][n]).mean;
+    return s / static_cast<double>(keys.size());
+  };
+  std::map<std::string, double> mean;
+  for (const auto& n : names) mean[n] = mean_of(n);
+  std::string best = others[0];
+  for (const auto& n : others)
+    if (mean[n] > mean[best]) best = n;
+  // bootstrap: each resample draws cells with replacement, then each method's seeds in each cell
+  std::mt19937_64 rng(cmp.value("seed", 0));
+  std::map<std::string, std::vector<double>> diffs;
+  std::vector<double> best_diff;
+  std::uniform_int_distribution<size_t> pick_cell(0, keys.size() - 1);
+  for (int b = 0; b < resamples; ++b) {
+    std::map<std::string, double> sum;
+    for (size_t c = 0; c < keys.size(); ++c) {
+      const auto& per = cells[keys[pick_cell(rng)]];
+      for (const auto& n : names) {
+        const auto& v = per.at(n);
+        std::uniform_int_distribution<size_t> pick(0, v.size() - 1);
+        double s = 0;
+        for (size_t i = 0; i < v.size(); ++i) s += v[pick(rng)];
+        sum[n] += s / static_cast<double>(v.size());
+      }
+    }
+    for (const auto& n : others) diffs[n].push_back((sum[method] - sum[n]) / static_cast<double>(keys.size()));
+    best_diff.push_back(diffs[best].back());
+  }
+  auto interval = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    auto at = [&](double q) { return v[static_cast<size_t>(std::floor(q * static_cast<double>(v.size() - 1)))]; };
+    double above = 0;
+    for (double x : v) above += x > 0;
+    return std::array<double, 3>{at(0.025), at(0.975), above / static_cast<double>(v.size())};
+  };
+  const int digits = cmp.value("digits", 1);
+  char buf[160];
+  o << "| " << by << " | mean over cells | " << method << " minus it | 95 % interval | share of resamples above 0 |\n"
+    << "|---|---|---|---|---|\n";
+  std::snprintf(buf, sizeof buf, "| %s | %.*f | | | |\n", method.c_str(), digits, mean[method]);
+  o << buf;
+  for (const auto& n : others) {
+    const auto iv = interval(diffs[n]);
+    std::snprintf(buf, sizeof buf, "| %s%s | %.*f | %+.*f | [%+.*f, %+.*f] | %.3f |\n", n.c_str(),
+                  n == best ? " (best)" : "", digits, mean[n], digits, mean[method] - mean[n], digits, iv[0], digits,
+                  iv[1], iv[2]);
+    o << buf;
+  }
+  const auto iv = interval(best_diff);
+  o << "\n" << method << " minus the best of the others (" << best << "): ";
+  std::snprintf(buf, sizeof buf, "%+.*f, 95 %% interval [%+.*f, %+.*f]", digits, mean[method] - mean[best], digits,
+                iv[0], digits, iv[1]);
+  o << buf
+    << (iv[0] > 0   ? ": ahead"
+        : iv[1] < 0 ? ": behind"
+                    : ": the interval covers 0, no difference shown")
+    << ".\n";
   return o.str();
 }
 
