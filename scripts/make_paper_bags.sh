@@ -2,24 +2,27 @@
 # Regenerates the paper-size logs bags/<robot>-replay-paper.bag: online SAC on each robot for
 # exactly the number of transitions of the paper's Table A1 (D4RL medium-replay-v2 as the paper
 # counts it: hopper 200,920, halfcheetah 101,000, walker2d 100,930), every transition it saw kept
-# in order (no subsampling), then the checksums in bags/SHA256SUMS.
+# in order (no subsampling), then their checksums in bags/SHA256SUMS.
 #   bash scripts/make_paper_bags.sh [OUT_DIR]    (default bags/; the SAC policies land beside the logs)
-# Two logs at a time, one core each: hopper on one core, walker2d then halfcheetah on the other.
+# walker2d's SAC takes two gradient steps per environment step: at one its log ends far below a
+# medium policy (docs: bags/README.md). Two logs at a time, one core each: hopper on one core,
+# walker2d then halfcheetah on the other (about 50 minutes on the 2-core build machine).
+# Progress logs: runs/paper-bags/<robot>.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RCFD=${RCFD:-devel/lib/rcfd_ros/rcfd}
 OUT=${1:-bags}
-mkdir -p "$OUT"
+mkdir -p "$OUT" runs/paper-bags
 # every path as the repository sees it: the commands are recorded in each bag's DatasetInfo.producer
 OUT=$(realpath --relative-to=. "$OUT")
 export OMP_NUM_THREADS=1 OMP_WAIT_POLICY=passive
-collect() {  # env transitions
-  "$RCFD" collect --env "$1" --max-steps "$2" --seed 0 --compression bz2 --out "$OUT/$1-replay-paper.bag" \
-    --policy-out "$OUT/$1-replay-paper.sac.rcfd" --json
+collect() {  # env transitions [updates-per-step, default 1]
+  "$RCFD" collect --env "$1" --max-steps "$2" ${3:+--updates-per-step "$3"} --seed 0 --compression bz2 \
+    --out "$OUT/$1-replay-paper.bag" --policy-out "$OUT/$1-replay-paper.sac.rcfd" --json
 }
-collect hopper 200920 > "$OUT/hopper-replay-paper.log" 2>&1 &
-{ collect walker2d 100930 > "$OUT/walker2d-replay-paper.log" 2>&1
-  collect halfcheetah 101000 > "$OUT/halfcheetah-replay-paper.log" 2>&1; } &
+collect hopper 200920 > runs/paper-bags/hopper.log 2>&1 &
+{ collect walker2d 100930 2 > runs/paper-bags/walker2d.log 2>&1
+  collect halfcheetah 101000 > runs/paper-bags/halfcheetah.log 2>&1; } &
 wait
-tail -n 1 "$OUT"/*-replay-paper.log
-(cd "$OUT" && sha256sum ./*.bag ./*.rcfd | sed 's| \./| |' > SHA256SUMS.tmp && mv SHA256SUMS.tmp SHA256SUMS)
+tail -n 1 runs/paper-bags/*.log
+(cd "$OUT" && sha256sum ./*.bag | sed 's| \./| |' > SHA256SUMS.tmp && mv SHA256SUMS.tmp SHA256SUMS)

@@ -35,4 +35,27 @@ TEST(Collect, RecordsEveryTransitionInOrder) {
   CollectResult r2 = collect_sac(cfg);
   EXPECT_EQ(r2.data.obs, d.obs);
   EXPECT_EQ(r2.data.act, d.act);
+  EXPECT_EQ(r.updates, 400 - 100 + 1);  // one update per step from update_after on
+}
+
+TEST(Collect, UpdatesPerStepSetsTheRatioOfGradientStepsToData) {
+  CollectConfig cfg;
+  cfg.max_steps = 300;
+  cfg.start_steps = 100;
+  cfg.update_after = 101;
+  cfg.batch = 16;
+  cfg.eval_every = 0;
+  cfg.sac.hidden = {16, 16};
+  cfg.updates_per_step = 2.0;
+  const CollectResult two = collect_sac(cfg);
+  EXPECT_EQ(two.updates, 2 * 200);
+  EXPECT_EQ(two.data.size(), 300);
+  cfg.updates_per_step = 0.5;
+  const CollectResult half = collect_sac(cfg);
+  EXPECT_EQ(half.updates, 100);  // every other environment step
+  // the random phase is the same data whatever the ratio; what the policy does after it is not
+  EXPECT_EQ(two.data.act.leftCols(100), half.data.act.leftCols(100));
+  EXPECT_NE(two.data.act.rightCols(100), half.data.act.rightCols(100));
+  cfg.updates_per_step = 0;
+  EXPECT_THROW(collect_sac(cfg), std::invalid_argument);
 }

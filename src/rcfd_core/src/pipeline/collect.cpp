@@ -39,6 +39,9 @@ void describe(Dataset& D, const MujocoEnv& env, int64_t max_steps) {
 CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(const CollectProgress&)>& progress) {
   if (cfg.max_steps <= 0) throw std::invalid_argument("collect: max_steps must be positive");
   if (cfg.batch <= 0) throw std::invalid_argument("collect: batch must be positive");
+  if (!(cfg.updates_per_step > 0 && cfg.updates_per_step <= 64))
+    throw std::invalid_argument("collect: updates_per_step must be in (0, 64], got " +
+                                std::to_string(cfg.updates_per_step));
   MujocoEnv env(cfg.env), eval_env(cfg.env);
   SacConfig sc = cfg.sac;
   sc.obs_dim = env.obs_dim();
@@ -54,7 +57,7 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
   VecD obs = env.reset(episode_seeds.next()), next(env.obs_dim()), act_d(env.act_dim());
   VecF o = obs.cast<float>(), a(env.act_dim()), o2(env.obs_dim());
   uint32_t ep = 0, st = 0;
-  double ep_ret = 0;
+  double ep_ret = 0, credit = 0;
   std::deque<double> recent;
   Batch b;
   b.resize(env.obs_dim(), env.act_dim(), cfg.batch);
@@ -87,10 +90,15 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
     } else {
       o = o2;
     }
-    // one gradient step per environment step on a uniform minibatch of everything seen so far
+    // updates_per_step gradient steps per environment step (a fraction carried over), each on a
+    // uniform minibatch of everything seen so far
     if (t >= cfg.update_after) {
-      sample_batch(D.obs, D.next_obs, D, rng, b);  // everything seen so far
-      pg.losses = sac.update(b);
+      credit += cfg.updates_per_step;
+      for (; credit >= 1.0; credit -= 1.0) {
+        sample_batch(D.obs, D.next_obs, D, rng, b);
+        pg.losses = sac.update(b);
+        ++res.updates;
+      }
     }
     const bool eval_now = cfg.eval_every > 0 && t % cfg.eval_every == 0 && t > cfg.start_steps;
     if (eval_now) res.final_eval_return = pg.last_eval = evaluate_agent(eval_env, sac, cfg);

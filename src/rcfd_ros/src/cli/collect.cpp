@@ -43,9 +43,11 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
   rcfd::MujocoEnv probe(a.cfg.env);  // validates --env
   const std::string policy_out =
       a.policy_out.empty() ? (fs::path(a.out).replace_extension(".sac.rcfd").string()) : a.policy_out;
-  std::fprintf(stderr, "[collect] SAC on %s until evaluation return %.1f or %lld steps, seed %llu -> %s\n",
+  std::fprintf(stderr,
+               "[collect] SAC on %s until evaluation return %.1f or %lld steps, %g update(s) per step, seed %llu -> "
+               "%s\n",
                probe.name().c_str(), a.cfg.until_return, static_cast<long long>(a.cfg.max_steps),
-               static_cast<unsigned long long>(a.cfg.seed), a.out.c_str());
+               a.cfg.updates_per_step, static_cast<unsigned long long>(a.cfg.seed), a.out.c_str());
   const bool tty = ::isatty(2);
   rcfd::CollectConfig cfg = a.cfg;
   cfg.stop = &g_stop;
@@ -75,6 +77,8 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
               {"transitions", D.size()},
               {"episodes", D.num_episodes()},
               {"steps", res.steps},
+              {"updates", res.updates},
+              {"updates_per_step", a.cfg.updates_per_step},
               {"seconds", res.seconds},
               {"final_eval_return", res.final_eval_return},
               {"final_eval_normalized", probe.normalized_score(res.final_eval_return)},
@@ -100,6 +104,9 @@ void add_collect(CLI::App& app, Commands& commands) {
       ->capture_default_str();
   cmd->add_option("--max-steps", c.max_steps, "environment steps at most")->capture_default_str();
   cmd->add_option("--start-steps", c.start_steps, "uniform random actions first")->capture_default_str();
+  cmd->add_option("--updates-per-step", c.updates_per_step,
+                  "SAC gradient steps per environment step (a fraction accumulates: 0.5 = every other step)")
+      ->capture_default_str();
   cmd->add_option("--eval-every", c.eval_every, "steps between evaluations")->capture_default_str();
   cmd->add_option("--eval-episodes", c.eval_episodes, "episodes per evaluation")->capture_default_str();
   cmd->add_option("--seed", c.seed, "seed of the whole run")->capture_default_str();

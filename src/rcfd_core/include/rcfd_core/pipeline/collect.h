@@ -18,6 +18,10 @@ struct CollectConfig {
   int64_t max_steps = 300000;
   int64_t start_steps = 10000;  // uniform random actions before the policy acts
   int64_t update_after = 1000;  // first gradient step
+  // gradient steps per environment step from update_after on: 1 is SAC's usual ratio; 2 learns
+  // about twice as fast per step of data, 0.5 half as fast (a fraction accumulates: 0.5 = one
+  // step every other environment step)
+  double updates_per_step = 1.0;
   int batch = 256;
   int64_t eval_every = 5000;
   int eval_episodes = 5;
@@ -40,6 +44,7 @@ struct CollectResult {
   std::unique_ptr<Sac> agent;
   double final_eval_return = 0;
   int64_t steps = 0;
+  int64_t updates = 0;  // SAC gradient steps taken
   bool reached = false;
   bool interrupted = false;
   double seconds = 0;
