@@ -13,6 +13,9 @@ variants:
   no_disentangle: {rcfd: {disentangle: false}}
   no_perturbation: {rcfd: {perturbation: false}}
   no_gcan: {rcfd: {gcan: false}}
+  # IQL with standardised states, as every algorithm now trains (config/defaults.yaml); named so
+  # that its runs are told apart from the earlier raw-state IQL runs in the results file
+  standardised: {iql: {normalize_obs: true}}
 axes:
   robot: hopper
   log: medium-replay
@@ -24,12 +27,12 @@ axes:
   steps: 100000
 # seed by seed, so a grid stopped half-way holds every variant of its first seeds
 grids:
-  - {seed: 0}
-  - {seed: 0, algo: iql, variant: full}
-  - {seed: 1}
-  - {seed: 1, algo: iql, variant: full}
-  - {seed: 2}
-  - {seed: 2, algo: iql, variant: full}
+  - {seed: 0, variant: [full, no_disentangle, no_perturbation, no_gcan]}
+  - {seed: 0, algo: iql, variant: standardised}
+  - {seed: 1, variant: [full, no_disentangle, no_perturbation, no_gcan]}
+  - {seed: 1, algo: iql, variant: standardised}
+  - {seed: 2, variant: [full, no_disentangle, no_perturbation, no_gcan]}
+  - {seed: 2, algo: iql, variant: standardised}
 report:
   out: docs/results/sweeps
   title: "RCFD ablations (the paper's Figure 3)"

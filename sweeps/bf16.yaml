@@ -3,6 +3,9 @@
 # AVX512-BF16; the result records which). Timings in docs/results/engine-speed.md.
 #   rcfd sweep run sweeps/bf16.yaml; rcfd sweep report sweeps/bf16.yaml
 name: bf16
+# 2: every algorithm standardises states, CQL and EDAC at 3 x 256, RIQL per task (a change of the
+# defaults that changes results)
+code_version: "2"
 results: docs/results/sweeps/bf16.jsonl
 work: runs/sweeps/bf16
 run: {eval_every: 5000, eval_episodes: 10}

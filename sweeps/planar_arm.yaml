@@ -3,6 +3,9 @@
 # gradient steps, three seeds.
 #   rcfd sweep run sweeps/planar_arm.yaml; rcfd sweep report sweeps/planar_arm.yaml
 name: planar_arm
+# 2: every algorithm standardises states, CQL and EDAC at 3 x 256, RIQL per task (a change of the
+# defaults that changes results)
+code_version: "2"
 results: docs/results/sweeps/planar_arm.jsonl
 work: runs/sweeps/planar_arm
 run: {eval_every: 5000, eval_episodes: 10}

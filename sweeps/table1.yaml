@@ -4,6 +4,9 @@
 # (2 % of the paper's budget; the paper-scale grid is this spec with larger logs and steps).
 #   rcfd sweep plan sweeps/table1.yaml; rcfd sweep run sweeps/table1.yaml; rcfd sweep report sweeps/table1.yaml
 name: table1
+# 2: every algorithm standardises states, CQL and EDAC at 3 x 256, RIQL per task (a change of the
+# defaults that changes results)
+code_version: "2"
 results: docs/results/sweeps/table1.jsonl
 work: runs/sweeps/table1
 run: {eval_every: 5000, eval_episodes: 10, attacker_steps: 20000}

@@ -114,7 +114,7 @@ TEST(Sweep, IdsAreStableAndChangeWithEveryInputThatDecidesARun) {
   differs(body, "the log's bytes");
 }
 
-TEST(Sweep, IdsFollowTheRobotsFileNotItsCommentsNorTheCodesDefaults) {
+TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaults) {
   Fixture f("config");
   const fs::path cfg = f.dir / "config";
   fs::create_directories(cfg);
@@ -129,8 +129,14 @@ TEST(Sweep, IdsFollowTheRobotsFileNotItsCommentsNorTheCodesDefaults) {
   // the defaults are the code's: a key added there (with the value the code had) leaves the id
   { std::ofstream(cfg / "defaults.yaml", std::ios::app) << "# another comment\n"; }
   EXPECT_EQ(id(), first);
+  // another algorithm's section is not what an IQL run reads
+  { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "cql:\n  cql_alpha: 3.0\n"; }
+  EXPECT_EQ(id(), first);
   { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "iql:\n  expectile: 0.8\n"; }
-  EXPECT_NE(id(), first) << "a value of the robot's file must change the id";
+  const std::string second = id();
+  EXPECT_NE(second, first) << "a value of the robot's file must change the id";
+  { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "train:\n  batch_size: 128\n"; }
+  EXPECT_NE(id(), second) << "every algorithm reads train";
 }
 
 TEST(Sweep, SpecErrorsNameTheFileAndTheKey) {
@@ -273,6 +279,24 @@ TEST(Sweep, TablesAreMeanAndStdOverSeedsInTheAxesOrder) {
   const json ci = {{"mi", {{"ci95", {0.19, 0.28}}}}};
   EXPECT_EQ(metric(ci, "mi.ci95.1").value(), 0.28);  // an array element by index
   EXPECT_FALSE(metric(ci, "mi.ci95.2").has_value());
+}
+
+TEST(Sweep, PlotsAgainstAnAxisAverageTheFinalScoreOverSeeds) {
+  auto r = [](double rate, const std::string& algo, int seed, double score) {
+    return json{{"inputs", {{"robot", "walker2d"}, {"rate", rate}, {"algo", algo}, {"seed", seed}}},
+                {"final_normalized", score}};
+  };
+  const std::vector<json> rs = {r(0.3, "iql", 0, 10), r(0.1, "iql", 0, 30), r(0.1, "iql", 1, 20), r(0.1, "rcfd", 0, 40),
+                                json{{"inputs", {{"algo", "iql"}}}}};
+  const json c = curve_data(rs, {{"file", "f4.png"}, {"panels", {"robot"}}, {"series", "algo"}, {"x", "rate"}});
+  EXPECT_EQ(c["xlabel"], "rate");
+  ASSERT_EQ(c["panels"].size(), 1u);  // the result without a rate is left out
+  const json& iql = c["panels"][0]["series"][0];
+  EXPECT_EQ(iql["name"], "algo iql");
+  EXPECT_EQ(iql["step"], json({0.1, 0.3}));
+  EXPECT_EQ(iql["mean"], json({25.0, 10.0}));
+  EXPECT_EQ(iql["n"], json({2, 1}));
+  EXPECT_EQ(c["panels"][0]["series"][1]["mean"], json({40.0}));
 }
 
 TEST(Sweep, ComparisonsGiveTheDifferenceWithABootstrapInterval) {

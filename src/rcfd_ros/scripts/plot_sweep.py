@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Learning curves of a sweep (the data `rcfd sweep report` writes for each of a spec's plots):
-one panel per value of the plot's `panels` axes, one line per value of its `series` axis, the mean
-over seeds with a band of one standard deviation.
+"""Plots of a sweep (the data `rcfd sweep report` writes for each of a spec's plots): learning
+curves, or a final metric against an axis such as the corruption rate; one panel per value of
+the plot's `panels` axes, one line per value of its `series` axis, the mean over seeds with a
+band of one standard deviation.
 
 usage: plot_sweep.py curves.json out.png
 Needs Debian's python3-matplotlib."""
@@ -22,7 +23,7 @@ def main():
         data = json.load(f)
     panels = data.get("panels", [])
     if not panels:
-        sys.exit(f"{sys.argv[1]}: no results with learning curves yet")
+        sys.exit(f"{sys.argv[1]}: no results to plot yet")
     cols = min(3, len(panels))
     rows = math.ceil(len(panels) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
@@ -33,7 +34,7 @@ def main():
             (line,) = ax.plot(s["step"], s["mean"], marker="o", ms=3, label=f"{s['name']} (n={max(s['n'])})")
             ax.fill_between(s["step"], lo, hi, color=line.get_color(), alpha=0.2)
         ax.set_title(panel["title"], fontsize=9)
-        ax.set_xlabel("gradient steps")
+        ax.set_xlabel(data.get("xlabel", "gradient steps"))
         ax.set_ylabel(data.get("ylabel", ""))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)

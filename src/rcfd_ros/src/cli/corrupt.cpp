@@ -48,11 +48,12 @@ void train_attacker(const CorruptArgs& a, const rcfd::Dataset& clean, const std:
   if (!fs::exists(cfg))
     throw UserError("no attacker: pass --attacker, or --config for training one (" + cfg + " not found)");
   rcfd::TrainOptions to = rcfd::load_train_options(cfg, "edac");
-  // RIQL's attacker whatever the EDAC baseline's settings: 10 critics, 3 x 256, raw observations
-  // and rewards (its EDAC.py); learning rates and discount from the config
-  to.edac.num_critics = 10;
-  to.edac.eta = 1.0;
+  // RIQL's attacker whatever the EDAC baseline's settings (its EDAC.py): 10 critics, eta 1,
+  // 3 x 256, Adam 3e-4, gamma 0.99, tau 0.005, batch 256, raw observations and rewards; the
+  // config gives only the robot
+  to.edac = rcfd::EdacConfig{};
   to.edac.hidden = {256, 256, 256};
+  to.batch = 256;
   to.normalize_obs = false;
   to.normalize_reward = false;
   to.steps = a.attacker_steps;

@@ -426,7 +426,10 @@ std::vector<Run> plan(const Spec& spec) {
                      p["protocol"].get<std::string>() + "-r" + num(p["rate"]) + "-e" + num(p["scale"]) + "-c" +
                      num(p["corruption_seed"]);
       json what = {{"source", r.log_checksum}, {"corruption", r.corruption}, {"rcfd", RCFD_VERSION}};
-      if (p["mode"] == "adversarial") what["attacker_steps"] = spec.run.value("attacker_steps", 20000);
+      if (p["mode"] == "adversarial") {
+        what["attacker_steps"] = spec.run.value("attacker_steps", 20000);
+        what["attacker"] = "edac-10x3x256";  // rcfd corrupt's attacker (RIQL's EDAC.py)
+      }
       r.log = (fs::path(spec.shared) / (robot + "-" + p["log"].get<std::string>() + "-" + r.corruption + "-" +
                                         hash_hex(what.dump()).substr(0, 8) + ".bag"))
                   .string();
@@ -444,12 +447,17 @@ std::vector<Run> plan(const Spec& spec) {
         fail(cfg_src, e.what());
       }
       if (spec.variants.count(variant)) deep_merge(root, spec.variants.at(variant));
-      // the id covers the robot's file with the variant merged in (parsed: comments and layout
-      // do not count) and the name of the defaults file it names, not that file's content: the
-      // defaults are part of the code, like the code covered by code_version, so adding a key
-      // with the value the code had before leaves every id as it was
+      // the id covers what the run reads of the robot's file with the variant merged in (parsed:
+      // comments and layout do not count): the name of the defaults file it names, env, train and
+      // the algorithm's own section; not the defaults file's content (the defaults are part of
+      // the code, like the code covered by code_version, so adding a key with the value the code
+      // had before leaves every id as it was), nor the sections of other algorithms
+      YAML::Node used(YAML::NodeType::Map);
+      for (const char* k : {"defaults", "env", "train"})
+        if (root[k]) used[k] = root[k];
+      if (root[algo]) used[algo] = root[algo];
       YAML::Emitter canonical;
-      canonical << root;
+      canonical << used;
       const std::string config_hash = hash_hex(canonical.c_str());
       if (root["defaults"])
         root["defaults"] = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
@@ -794,23 +802,39 @@ json curve_data(const std::vector<json>& results, const json& plot) {
   const std::string where = "plot " + plot.value("file", std::string("?"));
   const std::vector<std::string> panels = string_list(plot, "panels", where);
   const std::string series = plot.value("series", "");
-  const std::string m = plot.value("metric", "eval_curve");
+  // x: an axis (e.g. rate): the metric (default final_normalized) against that axis' values;
+  // else the learning curve `metric` (default eval_curve) against the gradient steps
+  const std::string x = plot.value("x", "");
+  const std::string m = plot.value("metric", x.empty() ? "eval_curve" : "final_normalized");
   const json filter = plot.value("filter", json::object());
-  // panel -> series -> step -> values
+  // panel -> series -> step (or x) -> values
   std::map<std::string, std::map<std::string, std::map<double, std::vector<double>>>> g;
   std::vector<std::string> panel_order;
   for (const json& r : results) {
-    if (!matches(r, filter) || !r.contains(m) || !r[m].is_array()) continue;
+    if (!matches(r, filter)) continue;
+    std::optional<double> xv, yv;
+    if (!x.empty()) {
+      xv = metric(r, "inputs." + x);
+      yv = metric(r, m);
+      if (!xv || !yv) continue;
+    } else if (!r.contains(m) || !r[m].is_array()) {
+      continue;
+    }
     std::string pk;
     for (const auto& a : panels) pk += (pk.empty() ? "" : ", ") + a + " " + input_text(r, a);
     if (!g.count(pk)) panel_order.push_back(pk);
     const std::string sk = series.empty() ? m : input_text(r, series);
+    if (!x.empty()) {
+      g[pk][sk][*xv].push_back(*yv);
+      continue;
+    }
     for (const auto& pt : r[m])
       if (pt.is_array() && pt.size() == 2 && pt[0].is_number() && pt[1].is_number())
         g[pk][sk][pt[0].get<double>()].push_back(pt[1].get<double>());
   }
   sort_values(panel_order, json());
   json out = {{"title", plot.value("title", std::string())},
+              {"xlabel", plot.value("xlabel", x.empty() ? std::string("gradient steps") : x)},
               {"ylabel", plot.value("ylabel", std::string("normalised score"))},
               {"panels", json::array()}};
   for (const auto& pk : panel_order) {
