@@ -102,6 +102,9 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   lambda_independence: 0.0 # weight of HSIC(phi(s), mean n), not in the paper (docs/results/rcfd.md) [0.0]
   lambda_dynamics: 0.0     # weight of the dynamics head f(phi(s), a) -> (s', r), not in the paper [0.0]
   hsic_samples: 128        # states of each batch in the HSIC term [128]
+  lambda_capacity: 0.0     # weight of (KL(q(n|s) || N(0, I)) - n_capacity)^2, a capacity target for n
+                           # (Burgess et al., 2018), not in the paper [0.0]
+  n_capacity: 0.0          # nats of information n is held to carry about s [0.0]
   dynamics_hidden: [128]   # the dynamics head's hidden layers [128]
   intervention_prob: 0.2   # fraction of each batch perturbed [0.2]
   intervention_noise: 0.1  # std of the noise on n [0.1]

@@ -230,6 +230,55 @@ TEST(Rcfd, AblationsTrainWithoutTheirParts) {
   EXPECT_GT(c.state_params().size(), c.actor_params().size() + a.state_params().size() - a.actor_params().size());
 }
 
+TEST(Rcfd, CapacityTargetHoldsTheInformationOfNAtItsValue) {
+  // states of four independent unit Gaussians; with the capacity term KL(q(n|s) || N(0, I)) is
+  // pulled to n_capacity nats, from above or below
+  auto batch = [](Rng& rng, int B) {
+    Batch b;
+    b.resize(4, 1, B);
+    rng.fill_normal(b.obs);
+    b.next_obs = b.obs;
+    b.act.setZero();
+    b.rew.setZero();
+    b.done.setZero();
+    return b;
+  };
+  auto kl_n_after = [&](double lambda, double capacity) {
+    RcfdConfig cfg;
+    cfg.iql.obs_dim = 4;
+    cfg.iql.act_dim = 1;
+    cfg.iql.hidden = {16};
+    cfg.encoder_hidden = {32};
+    cfg.decoder_hidden = {32};
+    cfg.actor_hidden = {16};
+    cfg.latent = 4;
+    cfg.perturbation = false;
+    cfg.lambda_capacity = lambda;
+    cfg.n_capacity = capacity;
+    cfg.lr = 3e-3;
+    cfg.iql.actor_lr_steps = 100000;
+    RcfdAlgorithm algo(cfg, 3);
+    Rng rng(4);
+    std::map<std::string, double> l;
+    double sum = 0;
+    for (int i = 0; i < 600; ++i) {
+      l = algo.update(batch(rng, 128));
+      if (i >= 500) sum += l.at("kl_n");
+    }
+    EXPECT_EQ(l.count("capacity"), lambda > 0 ? 1u : 0u);
+    return sum / 100;
+  };
+  const double free = kl_n_after(0.0, 0.0);
+  EXPECT_NEAR(kl_n_after(5.0, 0.5), 0.5, 0.15) << "without the term: " << free;
+  EXPECT_NEAR(kl_n_after(5.0, 3.0), 3.0, 0.3) << "without the term: " << free;
+  EXPECT_GT(std::max(std::abs(free - 0.5), std::abs(free - 3.0)), 1.0);  // the term moved it
+  RcfdConfig bad;
+  bad.iql.obs_dim = 1;
+  bad.iql.act_dim = 1;
+  bad.n_capacity = -1;
+  EXPECT_THROW(RcfdAlgorithm(bad, 1), std::invalid_argument);
+}
+
 // the representation step runs beside the critics' backward pass on a second thread: the same
 // parameters bit for bit as on one thread, and as the representation step run after the value
 // learning (its losses are those of the serial order)

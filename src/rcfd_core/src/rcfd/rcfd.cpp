@@ -171,6 +171,8 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
     throw std::invalid_argument("RCFD: intervention_prob must be in [0, 1]");
   if (cfg.temperature <= 0) throw std::invalid_argument("RCFD: temperature must be positive");
   if (cfg.hsic_samples < 2) throw std::invalid_argument("RCFD: hsic_samples must be at least 2");
+  if (cfg.lambda_capacity < 0 || cfg.n_capacity < 0)
+    throw std::invalid_argument("RCFD: lambda_capacity and n_capacity must be >= 0");
   vae_.init(rng_);
   actor_.init(rng_);
   if (cfg.disentangle) vae_.collect(rep_params_);
@@ -281,7 +283,8 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
   Var s = joint_ ? joint_->repaired_input(t, b) : t.constant(b.obs);
   Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
   Var feat = s, total{};
-  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{};
+  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{}, l_capacity{};
+  double kl_n_value = 0;
   if (cfg_.disentangle) {
     const auto enc = vae_.encode(t, s);
     xi_eps_.resize(m, B);
@@ -298,11 +301,17 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
       return t.scale(t.mean(t.colwise_sum(t.add_scalar(t.sub(t.add(t.square(mu), t.exp(lv)), lv), Real(-1)))),
                      Real(0.5));
     };
-    kl = t.add(kl_of(enc.mu_eps, enc.logvar_eps), kl_of(enc.mu_n, enc.logvar_n));
+    Var kl_n = kl_of(enc.mu_n, enc.logvar_n);
+    kl = t.add(kl_of(enc.mu_eps, enc.logvar_eps), kl_n);
     dag = vae_.dag_penalty(t);
     l_vae = t.add(t.add(recon, t.scale(kl, static_cast<Real>(cfg_.kl_weight))),
                   t.add(t.scale(dag, Real(3)), t.scale(t.square(dag), Real(0.5))));
     total = t.scale(l_vae, static_cast<Real>(cfg_.lambda_vae));
+    if (cfg_.lambda_capacity > 0) {
+      l_capacity = t.square(t.add_scalar(kl_n, static_cast<Real>(-cfg_.n_capacity)));
+      total = t.add(total, t.scale(l_capacity, static_cast<Real>(cfg_.lambda_capacity)));
+    }
+    kl_n_value = t.scalar(kl_n);
     const int P = static_cast<int>(std::lround(cfg_.intervention_prob * static_cast<double>(B)));
     if (cfg_.perturbation && P >= 2) {
       // counterfactual states: the same causal features, perturbed non-causal ones
@@ -365,6 +374,8 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
     }
     if (l_ind.id >= 0) out["independence"] = t.scalar(l_ind);
     if (l_dyn.id >= 0) out["dynamics"] = t.scalar(l_dyn);
+    out["kl_n"] = kl_n_value;
+    if (l_capacity.id >= 0) out["capacity"] = t.scalar(l_capacity);
   }
   if (joint_) out["consistency"] = t.scalar(l_cons);
 }

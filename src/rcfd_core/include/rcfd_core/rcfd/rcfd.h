@@ -60,6 +60,11 @@ struct RcfdConfig {
   double lambda_independence = 0.0;
   double lambda_dynamics = 0.0;
   int hsic_samples = 128;
+  // A capacity target for n (Burgess et al., "Understanding disentangling in beta-VAE", 2018):
+  // lambda_capacity (KL(q(n|s) || N(0, I)) - n_capacity)^2 keeps n carrying about n_capacity nats
+  // about s, so that independence terms cannot be met by n holding nothing (not in the paper)
+  double lambda_capacity = 0.0;
+  double n_capacity = 0.0;
   std::vector<int> dynamics_hidden = {128};
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;

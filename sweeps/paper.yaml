@@ -1,0 +1,79 @@
+# The paper's evaluation (Tables 1 and 2, and a table of simultaneous corruption) on the
+# paper-size logs (bags/<robot>-replay-paper.bag: the sample counts of the paper's Table A1).
+# IQL, RIQL and RCFD at 100,000 gradient steps, three seeds, every cell; CQL and RDT, whose steps
+# cost 20 to 30 times IQL's here, at 20,000 (the largest budget the plan affords them: see
+# docs/results/paper.md). One element corrupted at rate 0.3, scale 1.0 (RIQL's protocol; the
+# corruption seed 0, apart from the training seed), random or adversarial (RIQL's EDAC attacker,
+# 20,000 steps); the simultaneous table corrupts all four elements on independent index sets.
+# Grids run seed by seed, IQL, RIQL and RCFD first, so a stopped grid holds whole tables.
+#   rcfd sweep run sweeps/paper.yaml -j 2; rcfd sweep report sweeps/paper.yaml
+name: paper
+results: docs/results/sweeps/paper.jsonl
+work: runs/sweeps/paper
+run: {eval_every: 10000, eval_episodes: 10, attacker_steps: 20000}
+slurm:
+  cpus: 1
+  time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
+axes:
+  robot: [hopper, walker2d, halfcheetah]
+  log: replay-paper
+  corruption_seed: 0
+grids:
+  - {algo: [iql, riql, rcfd], element: none, steps: 100000, seed: 0}
+  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: [iql, riql, rcfd], element: none, steps: 100000, seed: 1}
+  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: [iql, riql, rcfd], element: none, steps: 100000, seed: 2}
+  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
+  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
+  - {algo: [iql, riql, rcfd], element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
+  - {algo: [cql, rdt], element: none, steps: 20000, seed: 0}
+  - {algo: [cql, rdt], element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: 0}
+  - {algo: [cql, rdt], element: none, steps: 20000, seed: [1, 2]}
+  - {algo: [cql, rdt], element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: [1, 2]}
+report:
+  out: docs/results/sweeps
+  title: "The paper's Tables 1 and 2 on the paper-size logs"
+  description: >-
+    SAC replay logs of the paper's sizes (hopper 200,920, walker2d 100,930, halfcheetah 101,000
+    transitions); one element corrupted at rate 0.3, scale 1.0 (RIQL's protocol), or all four at
+    once; IQL, RIQL and RCFD trained 100,000 gradient steps, CQL and RDT 20,000; normalised score
+    of the final evaluation over 10 episodes (RCFD as served, through its runtime repair), mean ±
+    std over training seeds. Every algorithm sees standardised states; RIQL uses its per-task
+    table.
+  tables:
+    - {title: "Clean logs", rows: [robot], columns: algo, metric: final_normalized, filter: {element: none},
+       order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper]}}
+    - {title: "Table 1: random corruption", rows: [robot, element], columns: algo, metric: final_normalized,
+       filter: {mode: random, element: [obs, act, rew]},
+       order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper], element: [obs, act, rew]}}
+    - {title: "Table 2: adversarial corruption", rows: [robot, element], columns: algo, metric: final_normalized,
+       filter: {mode: adversarial}, order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper],
+       element: [obs, act, rew]}}
+    - {title: "All four elements corrupted at once (rate 0.3 each)", rows: [robot], columns: algo,
+       metric: final_normalized, filter: {element: "obs,act,rew,dyn"},
+       order: {algo: [iql, riql, rcfd], robot: [halfcheetah, walker2d, hopper]}}
+    - {title: "RCFD's offline detection (observation F1)", rows: [robot, mode], metric: detection.observation.f1,
+       digits: 3, filter: {algo: rcfd, element: obs}}
+    - {title: "RCFD's offline detection (action F1)", rows: [robot, mode], metric: detection.action.f1,
+       digits: 3, filter: {algo: rcfd, element: act}}
+    - {title: "RCFD's offline detection (reward F1)", rows: [robot, mode], metric: detection.reward.f1,
+       digits: 3, filter: {algo: rcfd, element: rew}}
+    - {title: "RDT's correction of actions (F1 over distinct transitions)", rows: [robot, mode],
+       metric: correction.action.f1, digits: 3, filter: {algo: rdt, element: act}}
+    - {title: "RDT's correction of rewards (F1 over distinct transitions)", rows: [robot, mode],
+       metric: correction.reward.f1, digits: 3, filter: {algo: rdt, element: rew}}
+  comparisons:
+    - {title: "Table 1, RCFD against IQL and RIQL (the same budget)", method: rcfd, against: [iql, riql],
+       cells: [robot, element], filter: {mode: random, element: [obs, act, rew]}}
+    - {title: "Table 1, RCFD against every baseline (CQL and RDT at 20k steps)", method: rcfd,
+       against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: random, element: [obs, act, rew]}}
+    - {title: "Table 2, RCFD against IQL and RIQL (the same budget)", method: rcfd, against: [iql, riql],
+       cells: [robot, element], filter: {mode: adversarial}}
+    - {title: "Table 2, RCFD against every baseline (CQL and RDT at 20k steps)", method: rcfd,
+       against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: adversarial}}
+    - {title: "All four at once, RCFD against IQL and RIQL", method: rcfd, against: [iql, riql], cells: [robot],
+       filter: {element: "obs,act,rew,dyn"}}
+  plots:
+    - {file: paper-random-curves.png, title: "Random corruption: learning curves", panels: [robot, element],
+       series: algo, filter: {mode: random, element: [obs, act, rew]}}
