@@ -7,12 +7,21 @@ results: docs/results/sweeps/disentanglement.jsonl
 work: runs/sweeps/disentanglement
 run: {eval_every: 0, eval_episodes: 10, analyze: {samples: 100, bootstrap: 500}}
 slurm: {cpus: 1, time: "01:00:00"}
+# The terms beyond the paper, on hopper: HSIC alone, and HSIC with n held to a capacity of 4 nats
+# (so that independence cannot come from n carrying nothing)
+variants:
+  hsic100: {rcfd: {lambda_independence: 100}}
+  capacity4_hsic10: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 10}}
+  capacity4_hsic100: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 100}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
   algo: rcfd
   steps: 10000
   seed: 0
+grids:
+  - {variant: default}
+  - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100]}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"
@@ -21,10 +30,16 @@ report:
     with 30 % of the observations corrupted at random (scale 1.0, RIQL's protocol), then
     `rcfd analyze` on the same log. The paper reports 0.23 nats [0.19, 0.28].
   tables:
-    - {title: "I(c; n), KDE (nats)", rows: [robot], metric: analysis.mutual_information.nats, digits: 3}
-    - {title: "KDE 95 % CI, low", rows: [robot], metric: analysis.mutual_information.ci95.0, digits: 3}
-    - {title: "KDE 95 % CI, high", rows: [robot], metric: analysis.mutual_information.ci95.1, digits: 3}
-    - {title: "I(c; n), KSG k = 3 on 100 pairs", rows: [robot], metric: analysis.mutual_information.ksg.nats, digits: 3}
-    - {title: "I(c; n), KSG k = 3 on 1,000 pairs", rows: [robot], metric: analysis.mutual_information.ksg_large.nats,
+    - {title: "I(c; n), KDE (nats)", rows: [robot, variant], metric: analysis.mutual_information.nats, digits: 3}
+    - {title: "KDE 95 % CI, low", rows: [robot, variant], metric: analysis.mutual_information.ci95.0, digits: 3}
+    - {title: "KDE 95 % CI, high", rows: [robot, variant], metric: analysis.mutual_information.ci95.1, digits: 3}
+    - {title: "I(c; n), KSG k = 3 on 100 pairs", rows: [robot, variant], metric: analysis.mutual_information.ksg.nats, digits: 3}
+    - {title: "I(c; n), KSG k = 3 on 1,000 pairs", rows: [robot, variant], metric: analysis.mutual_information.ksg_large.nats,
        digits: 3}
-    - {title: "Normalised score", rows: [robot], metric: final_normalized}
+    - {title: "Normalised score", rows: [robot, variant], metric: final_normalized}
+    - {title: "Spread of c (mean std of its components)", rows: [robot, variant], metric: analysis.feature_spread.c_mean,
+       digits: 3}
+    - {title: "Spread of n (mean std of its components; near 0: n collapsed)", rows: [robot, variant],
+       metric: analysis.feature_spread.n_mean, digits: 3}
+    - {title: "Decoder sensitivity to n (0: the decoder ignores n)", rows: [robot, variant],
+       metric: analysis.decoder_sensitivity_to_n, digits: 3}

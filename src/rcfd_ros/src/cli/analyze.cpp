@@ -82,9 +82,24 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
   const Eigen::VectorXd sc = spread(c_big), sn = spread(n_big);
   std::printf("feature spread (std of each component, %d states): c %.3f .. %.3f, n %.3f .. %.3f\n", big, sc.minCoeff(),
               sc.maxCoeff(), sn.minCoeff(), sn.maxCoeff());
+  // how far the decoder moves with n: 0 when it ignores n (a counterfactual state is then the
+  // state itself), at the encoder's means of the same states
+  rcfd::MatF states(d.obs_dim(), std::min<int>(big, 500));
+  {
+    rcfd::Rng rng(rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeKsgStates));
+    for (Eigen::Index k = 0; k < states.cols(); ++k) {
+      const auto i = static_cast<Eigen::Index>(rng.index(static_cast<uint64_t>(d.size())));
+      states.col(k) = ((d.obs.col(i) - rt.meta().obs_mean).array() / rt.meta().obs_std.array()).matrix();
+    }
+  }
+  const double sensitivity = rt.vae().decoder_sensitivity_to_n(states);
+  std::printf("decoder sensitivity to n: %.3f (%lld states)\n", sensitivity, static_cast<long long>(states.cols()));
   j["feature_spread"] = {{"c", std::vector<double>(sc.data(), sc.data() + sc.size())},
                          {"n", std::vector<double>(sn.data(), sn.data() + sn.size())},
+                         {"c_mean", sc.mean()},
+                         {"n_mean", sn.mean()},
                          {"samples", big}};
+  j["decoder_sensitivity_to_n"] = sensitivity;
   j["mutual_information"]["ksg"] = {{"k", 3}, {"nats", ksg}, {"samples", a.samples}};
   j["mutual_information"]["ksg_large"] = {{"k", 3}, {"nats", ksg_big}, {"samples", big}};
 }
