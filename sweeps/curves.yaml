@@ -12,7 +12,7 @@ variants:
   raw: {}
   reward_norm: {iql: {normalize_reward: true}}
 axes:
-  robot: [hopper, walker2d, halfcheetah]
+  robot: [hopper]
   log: replay-paper
   element: none
   algo: iql

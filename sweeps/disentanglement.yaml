@@ -13,6 +13,8 @@ variants:
   hsic100: {rcfd: {lambda_independence: 100}}
   capacity4_hsic10: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 10}}
   capacity4_hsic100: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 100}}
+  capacity4_hsic1000: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 1000}}
+  capacity4_hsic300_256: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 300, hsic_samples: 256}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -21,7 +23,7 @@ axes:
   seed: 0
 grids:
   - {variant: default}
-  - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100]}
+  - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100, capacity4_hsic1000, capacity4_hsic300_256]}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"

@@ -334,6 +334,15 @@ int run_exec(const ExecArgs& a) {
     if (train.contains(k)) res[k] = train[k];
   if (train.contains("repair")) res["detection"] = detection(train);
   if (!analysis.is_null()) res["analysis"] = analysis;
+  // what the corruption did, per element (adversarial: how far the attack lowered the attacker's Q)
+  if (!r.clean() && fs::exists(r.log + ".out")) {
+    try {
+      const json c = json::parse(last_line(read_file(r.log + ".out")));
+      if (c.contains("elements")) res["corruption"] = c["elements"];
+    } catch (const std::exception&) {
+      // a summary that does not parse is left out; the run's own result stands
+    }
+  }
   rcfd_sweep::write_atomic(r.run_dir + "/result.json", res.dump(1) + "\n");
   rcfd_sweep::append_line(spec.results, res.dump());
   std::printf("[sweep] %s: done in %s, normalised score %.1f\n", r.id.c_str(), fmt_duration(wall).c_str(),
