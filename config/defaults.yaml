@@ -105,6 +105,8 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   lambda_capacity: 0.0     # weight of (KL(q(n|s) || N(0, I)) - n_capacity)^2, a capacity target for n
                            # (Burgess et al., 2018), not in the paper [0.0]
   n_capacity: 0.0          # nats of information n is held to carry about s [0.0]
+  lambda_variance: 0.0     # weight of VICReg's variance floor on phi(s) and mean n (Bardes et al.,
+                           # 2022): every component's batch std held at 1 or more, not in the paper [0.0]
   dynamics_hidden: [128]   # the dynamics head's hidden layers [128]
   intervention_prob: 0.2   # fraction of each batch perturbed [0.2]
   intervention_noise: 0.1  # std of the noise on n [0.1]

@@ -4,9 +4,11 @@
 # counts it: hopper 200,920, halfcheetah 101,000, walker2d 100,930), every transition it saw kept
 # in order (no subsampling), then their checksums in bags/SHA256SUMS.
 #   bash scripts/make_paper_bags.sh [OUT_DIR]    (default bags/; the SAC policies land beside the logs)
-# walker2d's SAC takes two gradient steps per environment step: at one its log ends far below a
-# medium policy (docs: bags/README.md). Two logs at a time, one core each: hopper on one core,
-# walker2d then halfcheetah on the other (about 50 minutes on the 2-core build machine).
+# walker2d is the exception: at 100,930 steps its SAC evaluates at about 290 (normalised 6), far
+# below a medium policy, also with two gradient steps per environment step, so its log runs until
+# the medium target of the shipped logs, evaluation return 1500 (bags/README.md). Two logs at a
+# time, one core each: hopper on one core, walker2d then halfcheetah on the other (about an hour
+# and a half on the 2-core build machine).
 # Progress logs: runs/paper-bags/<robot>.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,13 +18,15 @@ mkdir -p "$OUT" runs/paper-bags
 # every path as the repository sees it: the commands are recorded in each bag's DatasetInfo.producer
 OUT=$(realpath --relative-to=. "$OUT")
 export OMP_NUM_THREADS=1 OMP_WAIT_POLICY=passive
-collect() {  # env transitions [updates-per-step, default 1]
-  "$RCFD" collect --env "$1" --max-steps "$2" ${3:+--updates-per-step "$3"} --seed 0 --compression bz2 \
-    --out "$OUT/$1-replay-paper.bag" --policy-out "$OUT/$1-replay-paper.sac.rcfd" --json
+collect() {  # env [options of rcfd collect]
+  local env=$1
+  shift
+  "$RCFD" collect --env "$env" "$@" --seed 0 --compression bz2 \
+    --out "$OUT/$env-replay-paper.bag" --policy-out "$OUT/$env-replay-paper.sac.rcfd" --json
 }
-collect hopper 200920 > runs/paper-bags/hopper.log 2>&1 &
-{ collect walker2d 100930 2 > runs/paper-bags/walker2d.log 2>&1
-  collect halfcheetah 101000 > runs/paper-bags/halfcheetah.log 2>&1; } &
+collect hopper --max-steps 200920 > runs/paper-bags/hopper.log 2>&1 &
+{ collect walker2d --until-return 1500 --max-steps 300000 > runs/paper-bags/walker2d.log 2>&1
+  collect halfcheetah --max-steps 101000 > runs/paper-bags/halfcheetah.log 2>&1; } &
 wait
 tail -n 1 runs/paper-bags/*.log
 (cd "$OUT" && sha256sum ./*.bag | sed 's| \./| |' > SHA256SUMS.tmp && mv SHA256SUMS.tmp SHA256SUMS)

@@ -7,14 +7,17 @@ results: docs/results/sweeps/disentanglement.jsonl
 work: runs/sweeps/disentanglement
 run: {eval_every: 0, eval_episodes: 10, analyze: {samples: 100, bootstrap: 500}}
 slurm: {cpus: 1, time: "01:00:00"}
-# The terms beyond the paper, on hopper: HSIC alone, and HSIC with n held to a capacity of 4 nats
-# (so that independence cannot come from n carrying nothing)
+# The terms beyond the paper, on hopper: HSIC alone; HSIC with n held to a capacity of 4 nats;
+# HSIC with VICReg's variance floor on c and n (so that independence cannot come from a feature
+# collapsing to a constant)
 variants:
   hsic100: {rcfd: {lambda_independence: 100}}
   capacity4_hsic10: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 10}}
   capacity4_hsic100: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 100}}
   capacity4_hsic1000: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 1000}}
   capacity4_hsic300_256: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 300, hsic_samples: 256}}
+  variance10_hsic100: {rcfd: {lambda_variance: 10, lambda_independence: 100}}
+  variance10_hsic1000: {rcfd: {lambda_variance: 10, lambda_independence: 1000}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -23,7 +26,8 @@ axes:
   seed: 0
 grids:
   - {variant: default}
-  - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100, capacity4_hsic1000, capacity4_hsic300_256]}
+  - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100, capacity4_hsic1000, capacity4_hsic300_256,
+                   variance10_hsic100, variance10_hsic1000]}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"

@@ -101,6 +101,38 @@ TEST(Rcfd, InfoNceMatchesItsHandComputedValue) {
   EXPECT_THROW(info_nce(t, t.constant(a), t.constant(p), t.constant(n), MatF(), 0.0), std::invalid_argument);
 }
 
+TEST(Rcfd, VarianceFloorIsVicregsAndLiftsACollapsedFeature) {
+  // rows with population std 2, 0.5 and 0: relu(1 - sqrt(var + 1e-4)) = 0, 0.5 - 1e-4, 0.99;
+  // the floor is their mean
+  MatF x(3, 4);
+  x << 1, -1, 3, -3, 0.5, -0.5, 0.5, -0.5, 7, 7, 7, 7;
+  TapeF t;
+  const double want = (0.0 + (1 - std::sqrt(0.25 + 1e-4)) + (1 - std::sqrt(1e-4))) / 3;
+  EXPECT_NEAR(t.scalar(variance_floor(t, t.constant(x))), want, 1e-6);
+  // z = w * u, w trained on the floor alone from a near collapse: w grows until std(z) reaches 1
+  // (Adam's momentum carries it a little past, where the floor's gradient is 0)
+  Rng rng(2);
+  MatF u(1, 256);
+  rng.fill_normal(u);
+  u.array() -= u.mean();
+  u /= std::sqrt(u.array().square().mean());  // std exactly 1
+  ParamF w("w", 1, 1);
+  w.value(0, 0) = 0.01f;
+  Adam opt(ParamList{&w}, AdamConfig{0.01});
+  for (int s = 0; s < 400; ++s) {
+    t.reset();
+    Var v = variance_floor(t, t.matmul(t.param(w), t.constant(u)));
+    t.backward(v);
+    opt.step();
+  }
+  EXPECT_GT(std::abs(w.value(0, 0)), 0.99f);
+  EXPECT_LT(std::abs(w.value(0, 0)), 1.25f);
+  t.reset();
+  EXPECT_EQ(t.scalar(variance_floor(t, t.matmul(t.param(w), t.constant(u)))), 0.0);
+  t.reset();
+  EXPECT_THROW(variance_floor(t, t.constant(MatF::Zero(2, 1))), std::invalid_argument);
+}
+
 TEST(Rcfd, HsicSeparatesDependenceAndItsGradientRemovesIt) {
   const int N = 128;
   Rng rng(4);

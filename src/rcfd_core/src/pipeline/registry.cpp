@@ -225,6 +225,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("hsic_samples", r.hsic_samples);
   s.key("lambda_capacity", r.lambda_capacity);
   s.key("n_capacity", r.n_capacity);
+  s.key("lambda_variance", r.lambda_variance);
   s.key("dynamics_hidden", r.dynamics_hidden);
   s.key("intervention_prob", r.intervention_prob);
   s.key("intervention_noise", r.intervention_noise);

@@ -144,6 +144,13 @@ Var hsic(TapeF& t, Var x, Var y, const MatF& centre) {
   return t.scale(t.sum(t.mul(khh, l)), static_cast<Real>(1.0 / (static_cast<double>(N) * static_cast<double>(N))));
 }
 
+Var variance_floor(TapeF& t, Var x) {
+  if (t.value(x).cols() < 2) shape_error("variance floor samples", "at least 2 columns", t.value(x).rows(), 1);
+  Var centred = t.sub(x, t.rowwise_mean(x));
+  Var sd = t.sqrt(t.add_scalar(t.rowwise_mean(t.square(centred)), Real(1e-4)));
+  return t.mean(t.relu(t.add_scalar(t.scale(sd, Real(-1)), Real(1))));
+}
+
 MatF info_nce_self_exclusion(Eigen::Index K, Eigen::Index P) {
   MatF m = MatF::Zero(K, P);
   for (Eigen::Index j = 0; j < std::min(K, P); ++j) m(j, j) = kInfoNceExcluded;
@@ -171,8 +178,8 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
     throw std::invalid_argument("RCFD: intervention_prob must be in [0, 1]");
   if (cfg.temperature <= 0) throw std::invalid_argument("RCFD: temperature must be positive");
   if (cfg.hsic_samples < 2) throw std::invalid_argument("RCFD: hsic_samples must be at least 2");
-  if (cfg.lambda_capacity < 0 || cfg.n_capacity < 0)
-    throw std::invalid_argument("RCFD: lambda_capacity and n_capacity must be >= 0");
+  if (cfg.lambda_capacity < 0 || cfg.n_capacity < 0 || cfg.lambda_variance < 0)
+    throw std::invalid_argument("RCFD: lambda_capacity, n_capacity and lambda_variance must be >= 0");
   vae_.init(rng_);
   actor_.init(rng_);
   if (cfg.disentangle) vae_.collect(rep_params_);
@@ -283,7 +290,7 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
   Var s = joint_ ? joint_->repaired_input(t, b) : t.constant(b.obs);
   Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
   Var feat = s, total{};
-  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{}, l_capacity{};
+  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{}, l_capacity{}, l_var{};
   double kl_n_value = 0;
   if (cfg_.disentangle) {
     const auto enc = vae_.encode(t, s);
@@ -334,6 +341,10 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
       l_ind = hsic(t, t.slice_cols(enc.phi, 0, H), t.slice_cols(enc.mu_n, 0, H), hsic_centre_);
       total = t.add(total, t.scale(l_ind, static_cast<Real>(cfg_.lambda_independence)));
     }
+    if (cfg_.lambda_variance > 0) {
+      l_var = t.add(variance_floor(t, enc.phi), variance_floor(t, enc.mu_n));
+      total = t.add(total, t.scale(l_var, static_cast<Real>(cfg_.lambda_variance)));
+    }
     if (cfg_.lambda_dynamics > 0) {
       // f(phi(s), a) predicts the (normalised) next state and the reward
       dyn_target_.resize(cfg_.iql.obs_dim + 1, B);
@@ -376,6 +387,7 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
     if (l_dyn.id >= 0) out["dynamics"] = t.scalar(l_dyn);
     out["kl_n"] = kl_n_value;
     if (l_capacity.id >= 0) out["capacity"] = t.scalar(l_capacity);
+    if (l_var.id >= 0) out["variance"] = t.scalar(l_var);
   }
   if (joint_) out["consistency"] = t.scalar(l_cons);
 }

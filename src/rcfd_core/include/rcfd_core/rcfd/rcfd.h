@@ -65,6 +65,9 @@ struct RcfdConfig {
   // about s, so that independence terms cannot be met by n holding nothing (not in the paper)
   double lambda_capacity = 0.0;
   double n_capacity = 0.0;
+  // VICReg's variance term on phi(s) and the mean of n (variance_floor), against the collapse an
+  // independence term rewards (not in the paper); 0 = off
+  double lambda_variance = 0.0;
   std::vector<int> dynamics_hidden = {128};
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
@@ -141,6 +144,12 @@ Var info_nce(TapeF& t, Var anchors, Var positives, Var negatives, const MatF& ex
 /// distance (computed from the values, no gradient through it). 0 when x and y are independent
 /// (in the limit); differentiable in x and y. `centre` is the N x N matrix I - 1/N (caller kept).
 Var hsic(TapeF& t, Var x, Var y, const MatF& centre);
+
+/// VICReg's variance term (Bardes, Ponce and LeCun, ICLR 2022): the mean over the rows j of x
+/// (features x samples) of relu(1 - sqrt(var_j + 1e-4)), var_j over the columns. 0 once every
+/// feature's batch standard deviation is at least 1; it stops features from collapsing to a
+/// constant, which an independence term alone rewards.
+Var variance_floor(TapeF& t, Var x);
 constexpr Real kInfoNceExcluded = Real(-1e4);  // far below any |z . z'| <= 1: exp() of it is 0
 /// K x P: kInfoNceExcluded at (j, j), 0 elsewhere (negatives are the batch, anchors its first P)
 MatF info_nce_self_exclusion(Eigen::Index K, Eigen::Index P);
