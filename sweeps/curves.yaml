@@ -12,7 +12,7 @@ variants:
   raw: {}
   reward_norm: {iql: {normalize_reward: true}}
 axes:
-  robot: [hopper]
+  robot: [hopper, halfcheetah]
   log: replay-paper
   element: none
   algo: iql

@@ -18,6 +18,9 @@ variants:
   capacity4_hsic300_256: {rcfd: {lambda_capacity: 1, n_capacity: 4, lambda_independence: 300, hsic_samples: 256}}
   variance10_hsic100: {rcfd: {lambda_variance: 10, lambda_independence: 100}}
   variance10_hsic1000: {rcfd: {lambda_variance: 10, lambda_independence: 1000}}
+  variance30_hsic300: {rcfd: {lambda_variance: 30, lambda_independence: 300}}
+  variance100_hsic1000: {rcfd: {lambda_variance: 100, lambda_independence: 1000}}
+  variance300_hsic3000: {rcfd: {lambda_variance: 300, lambda_independence: 3000}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -27,7 +30,9 @@ axes:
 grids:
   - {variant: default}
   - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100, capacity4_hsic1000, capacity4_hsic300_256,
-                   variance10_hsic100, variance10_hsic1000]}
+                   variance10_hsic100, variance10_hsic1000, variance30_hsic300, variance100_hsic1000,
+                   variance300_hsic3000]}
+  - {robot: [walker2d, halfcheetah], variant: variance100_hsic1000}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"
