@@ -32,7 +32,7 @@ grids:
   - {robot: hopper, variant: [hsic100, capacity4_hsic10, capacity4_hsic100, capacity4_hsic1000, capacity4_hsic300_256,
                    variance10_hsic100, variance10_hsic1000, variance30_hsic300, variance100_hsic1000,
                    variance300_hsic3000]}
-  - {robot: [walker2d, halfcheetah], variant: variance100_hsic1000}
+  - {robot: [walker2d, halfcheetah], variant: [variance100_hsic1000, variance300_hsic3000]}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"
