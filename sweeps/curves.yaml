@@ -24,7 +24,7 @@ report:
   title: "IQL's learning curves on the paper-size logs"
   description: >-
     IQL (config/<robot>.yaml; states standardised) on each robot's paper-size SAC replay log
-    (hopper 200,920, walker2d 100,930, halfcheetah 101,000 transitions), clean; 200,000 gradient
+    (hopper 200,920 and halfcheetah 101,000 transitions; walker2d once its log exists), clean; 200,000 gradient
     steps, evaluated every 10,000 over 10 episodes; `raw`: rewards as logged, `reward_norm`:
     rewards x 1000 / (max - min episode return). Normalised score of the final evaluation.
   tables:

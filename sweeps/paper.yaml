@@ -15,7 +15,9 @@ slurm:
   cpus: 1
   time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
 axes:
-  robot: [hopper, walker2d, halfcheetah]
+  # walker2d joins when its paper-size log exists (bags/README.md: its SAC was still far below a
+  # medium policy after 178,000 steps); its runs will get their own ids, the others keep theirs
+  robot: [hopper, halfcheetah]
   log: replay-paper
   corruption_seed: 0
 grids:
@@ -35,8 +37,8 @@ report:
   out: docs/results/sweeps
   title: "The paper's Tables 1 and 2 on the paper-size logs"
   description: >-
-    SAC replay logs of the paper's sizes (hopper 200,920, walker2d 100,930, halfcheetah 101,000
-    transitions); one element corrupted at rate 0.3, scale 1.0 (RIQL's protocol), or all four at
+    SAC replay logs of the paper's sizes (hopper 200,920 and halfcheetah 101,000 transitions;
+    walker2d's log does not exist yet); one element corrupted at rate 0.3, scale 1.0 (RIQL's protocol), or all four at
     once; IQL, RIQL and RCFD trained 100,000 gradient steps, CQL and RDT 20,000; normalised score
     of the final evaluation over 10 episodes (RCFD as served, through its runtime repair), mean ±
     std over training seeds. Every algorithm sees standardised states; RIQL uses its per-task
