@@ -4,15 +4,23 @@
 
 using namespace rcfd;
 
-TEST(Collect, RecordsEveryTransitionInOrder) {
+namespace {
+/// a short hopper collection by a small SAC, without evaluations
+CollectConfig short_collect(int max_steps, int start_steps, int update_after, int batch, int hidden) {
   CollectConfig cfg;
   cfg.env = "hopper";
-  cfg.max_steps = 400;
-  cfg.start_steps = 200;
-  cfg.update_after = 100;
-  cfg.batch = 32;
+  cfg.max_steps = max_steps;
+  cfg.start_steps = start_steps;
+  cfg.update_after = update_after;
+  cfg.batch = batch;
   cfg.eval_every = 0;
-  cfg.sac.hidden = {32, 32};
+  cfg.sac.hidden = {hidden, hidden};
+  return cfg;
+}
+}  // namespace
+
+TEST(Collect, RecordsEveryTransitionInOrder) {
+  CollectConfig cfg = short_collect(400, 200, 100, 32, 32);
   cfg.seed = 4;
   CollectResult r = collect_sac(cfg);
   const Dataset& d = r.data;
@@ -39,13 +47,7 @@ TEST(Collect, RecordsEveryTransitionInOrder) {
 }
 
 TEST(Collect, UpdatesPerStepSetsTheRatioOfGradientStepsToData) {
-  CollectConfig cfg;
-  cfg.max_steps = 300;
-  cfg.start_steps = 100;
-  cfg.update_after = 101;
-  cfg.batch = 16;
-  cfg.eval_every = 0;
-  cfg.sac.hidden = {16, 16};
+  CollectConfig cfg = short_collect(300, 100, 101, 16, 16);
   cfg.updates_per_step = 2.0;
   const CollectResult two = collect_sac(cfg);
   EXPECT_EQ(two.updates, 2 * 200);

@@ -10,6 +10,7 @@
 
 #include "bandit.h"
 #include "chain.h"
+#include "small_rcfd.h"
 
 using namespace rcfd;
 
@@ -229,13 +230,7 @@ TEST(Rcfd, BootstrapsTheChainThroughCausalFeatures) {
 }
 
 TEST(Rcfd, AblationsTrainWithoutTheirParts) {
-  RcfdConfig cfg;
-  cfg.iql.obs_dim = 1;
-  cfg.iql.act_dim = 1;
-  cfg.iql.hidden = {16};
-  cfg.encoder_hidden = {16};
-  cfg.decoder_hidden = {16};
-  cfg.actor_hidden = {16};
+  RcfdConfig cfg = rcfd_test::small_rcfd_config(1, 1, 16, 16);
   Rng rng(1);
   cfg.perturbation = false;
   RcfdAlgorithm a(cfg, 1);
@@ -276,13 +271,7 @@ TEST(Rcfd, CapacityTargetHoldsTheInformationOfNAtItsValue) {
     return b;
   };
   auto kl_n_after = [&](double lambda, double capacity) {
-    RcfdConfig cfg;
-    cfg.iql.obs_dim = 4;
-    cfg.iql.act_dim = 1;
-    cfg.iql.hidden = {16};
-    cfg.encoder_hidden = {32};
-    cfg.decoder_hidden = {32};
-    cfg.actor_hidden = {16};
+    RcfdConfig cfg = rcfd_test::small_rcfd_config(4, 1, 16, 32);
     cfg.latent = 4;
     cfg.perturbation = false;
     cfg.lambda_capacity = lambda;

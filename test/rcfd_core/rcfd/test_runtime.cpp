@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "gcan_fixtures.h"
+#include "small_rcfd.h"
 
 using namespace rcfd;
 using rcfd_test::Corrupted;
@@ -35,13 +36,7 @@ PolicyMeta linear_meta() {
 /// an RCFD bundle of a small (untrained) policy with trained_gcan() as its diagnoser, written once
 const std::string& runtime_bundle() {
   static const std::string path = [] {
-    RcfdConfig cfg;
-    cfg.iql.obs_dim = 4;
-    cfg.iql.act_dim = 2;
-    cfg.iql.hidden = {16};
-    cfg.encoder_hidden = {16};
-    cfg.decoder_hidden = {16};
-    cfg.actor_hidden = {16};
+    const RcfdConfig cfg = rcfd_test::small_rcfd_config(4, 2, 16, 16);
     RcfdAlgorithm algo(cfg, 2);
     const auto p = tmp("rt.rcfd");
     save_rcfd_bundle(p.string(), linear_meta(), algo, &trained_gcan());

@@ -144,7 +144,10 @@ void DecisionTransformer::fill_windows(const Batch& b) {
   }
 }
 
-CorrectionStats DecisionTransformer::stats(int row, const ParamF& done, const std::vector<uint8_t>& truth) const {
+CorrectionStats DecisionTransformer::stats(Field f) const {
+  const int row = f;
+  const ParamF& done = f == kActions ? act_done_ : rew_done_;
+  const std::vector<uint8_t>& truth = f == kActions ? act_truth_ : rew_truth_;
   CorrectionStats s;
   s.flagged = static_cast<int64_t>(moments_.value(row, 3));
   for (Eigen::Index i = 0; i < done.value.cols(); ++i) s.transitions += done.value(0, i) > 0 ? 1 : 0;
@@ -162,8 +165,12 @@ CorrectionStats DecisionTransformer::stats(int row, const ParamF& done, const st
 // RDT's iterative correction of one field: the error of each real token, its z-score against the
 // running statistics; outliers (when testing) are replaced by the prediction in the training
 // data; then the statistics take in this batch's errors
-void DecisionTransformer::correct(const MatF& pred, const MatF& logged, ParamF& store, int row, double z, bool test,
-                                  ParamF& done, bool rewards) {
+void DecisionTransformer::correct(Field f, const MatF& pred, double z, bool test) {
+  const bool rewards = f == kRewards;
+  const int row = f;
+  const MatF& logged = rewards ? r_ : a_;
+  ParamF& store = rewards ? rews_ : acts_;
+  ParamF& done = rewards ? rew_done_ : act_done_;
   std::vector<double> errs;
   errs.reserve(static_cast<size_t>(pred.cols()));
   RunningMoments m{moments_.value(row, 0), moments_.value(row, 1), moments_.value(row, 2)};
@@ -228,20 +235,20 @@ std::map<std::string, double> DecisionTransformer::update(const Batch& b) {
   const bool test = steps_ > cfg_.correct_start && steps_ % cfg_.correct_every == 0;
   // the counts in log.csv, and with the log's CorruptionRecords the precision and recall so far
   // over distinct transitions (RDT logs them per batch)
-  auto log_field = [&](const char* name, int row, const ParamF& done, const std::vector<uint8_t>& truth) {
-    res[std::string(name) + "_corrected"] = moments_.value(row, 3);
-    if (truth.empty()) return;
-    const CorrectionStats st = stats(row, done, truth);
+  auto log_field = [&](const char* name, Field f) {
+    res[std::string(name) + "_corrected"] = moments_.value(f, 3);
+    if ((f == kActions ? act_truth_ : rew_truth_).empty()) return;
+    const CorrectionStats st = stats(f);
     res[std::string(name) + "_correction_precision"] = st.precision();
     res[std::string(name) + "_correction_recall"] = st.recall();
   };
   if (cfg_.correct_actions_z > 0) {
-    correct(t.value(out.action), a_, acts_, 0, cfg_.correct_actions_z, test, act_done_, false);
-    log_field("actions", 0, act_done_, act_truth_);
+    correct(kActions, t.value(out.action), cfg_.correct_actions_z, test);
+    log_field("actions", kActions);
   }
   if (cfg_.correct_rewards_z > 0) {
-    correct(t.value(out.reward), r_, rews_, 1, cfg_.correct_rewards_z, test, rew_done_, true);
-    log_field("rewards", 1, rew_done_, rew_truth_);
+    correct(kRewards, t.value(out.reward), cfg_.correct_rewards_z, test);
+    log_field("rewards", kRewards);
   }
   return res;
 }

@@ -8,10 +8,11 @@ namespace rcfd {
 Sac::Sac(const SacConfig& cfg, uint64_t seed)
     : cfg_(cfg),
       rng_(seed),
-      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.lr, cfg.target_entropy, cfg.init_log_alpha, rng_),
+      actor_(cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.lr, cfg.alpha_lr > 0 ? cfg.alpha_lr : cfg.lr, cfg.target_entropy,
+             cfg.init_log_alpha, rng_),
       critics_(cfg.obs_dim, cfg.act_dim, cfg.hidden, 2) {
   if (cfg_.target_entropy == 0.0) cfg_.target_entropy = -static_cast<double>(cfg.act_dim);
-  critics_.init(rng_, cfg.lr);
+  critics_.init(rng_, cfg.critic_lr > 0 ? cfg.critic_lr : cfg.lr);
 }
 
 ParamList Sac::params() { return soft_actor_critic_state(actor_, critics_); }

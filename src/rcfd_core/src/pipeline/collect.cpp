@@ -42,6 +42,8 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
   if (!(cfg.updates_per_step > 0 && cfg.updates_per_step <= 64))
     throw std::invalid_argument("collect: updates_per_step must be in (0, 64], got " +
                                 std::to_string(cfg.updates_per_step));
+  if (!(cfg.sac.lr > 0) || !(cfg.sac.critic_lr >= 0) || !(cfg.sac.alpha_lr >= 0))
+    throw std::invalid_argument("collect: SAC learning rates must be positive (critic_lr, alpha_lr: 0 = lr)");
   MujocoEnv env(cfg.env), eval_env(cfg.env);
   SacConfig sc = cfg.sac;
   sc.obs_dim = env.obs_dim();

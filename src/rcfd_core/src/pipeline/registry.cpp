@@ -125,24 +125,23 @@ AlgorithmSetup iql_make_named(const Dataset& d, const TrainOptions& o, const cha
 AlgorithmSetup iql_make(const Dataset& d, const TrainOptions& o, TrainResult&) { return iql_make_named(d, o, "iql"); }
 // RIQL with the cell of its per-task table that matches the log's corruption, as RIQL's code
 // picks it from its corruption flags
-AlgorithmSetup riql_make(const Dataset& d, const TrainOptions& o, TrainResult& res) {
+AlgorithmSetup riql_make(const Dataset& d, const TrainOptions& o, TrainResult&) {
   const RiqlCorruptionSetting* cell = riql_setting_for(o.riql_per_corruption, o.truth);
   if (!cell) return iql_make_named(d, o, "riql");
   TrainOptions t = o;
   if (cell->huber_sigma > 0) t.iql.huber_sigma = cell->huber_sigma;
   if (cell->quantile >= 0) t.iql.quantile = cell->quantile;
   if (cell->num_critics > 0) t.iql.num_critics = cell->num_critics;
-  nlohmann::json j = res.report_json.empty() ? nlohmann::json::object() : nlohmann::json::parse(res.report_json);
-  j["riql_setting"] = {{"corruption", cell->mode + " " + cell->element},
-                       {"huber_sigma", t.iql.huber_sigma},
-                       {"quantile", t.iql.quantile},
-                       {"num_critics", t.iql.num_critics}};
-  res.report_json = j.dump();
   if (o.message)
     o.message("riql: per_corruption setting for " + cell->mode + " " + cell->element +
               " corruption (from the log's CorruptionRecords): huber_sigma " + std::to_string(t.iql.huber_sigma) +
               ", quantile " + std::to_string(t.iql.quantile) + ", num_critics " + std::to_string(t.iql.num_critics));
-  return iql_make_named(d, t, "riql");
+  AlgorithmSetup setup = iql_make_named(d, t, "riql");
+  setup.report["riql_setting"] = {{"corruption", cell->mode + " " + cell->element},
+                                  {"huber_sigma", t.iql.huber_sigma},
+                                  {"quantile", t.iql.quantile},
+                                  {"num_critics", t.iql.num_critics}};
+  return setup;
 }
 
 // ---- cql ----

@@ -163,7 +163,7 @@ class Run {
     if (opt.normalize_obs) obs_stats(d, mean, sd);
     obs_n_ = (d.obs.colwise() - mean).array().colwise() / sd.array();
     next_n_ = (d.next_obs.colwise() - mean).array().colwise() / sd.array();
-    if (!res_.report_json.empty()) report_ = nlohmann::json::parse(res_.report_json);  // the algorithm's setup
+    if (setup.report.is_object()) report_ = std::move(setup.report);  // what the algorithm's set-up chose
     if (opt.normalize_reward) {
       double lo = 0, hi = 0;
       reward_scale_ = static_cast<float>(reward_normalization_scale(d, &lo, &hi));

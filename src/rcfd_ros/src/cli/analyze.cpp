@@ -32,19 +32,27 @@ void validate(const AnalyzeArgs& a) {
   if (a.samples < 10) throw UserError("--samples must be at least 10");
 }
 
+// `count` randomly chosen states of d, one per column, normalised as the policy sees them
+rcfd::MatF sample_states(const rcfd::RcfdRuntime& rt, const rcfd::Dataset& d, int count, uint64_t seed) {
+  rcfd::Rng rng(seed);
+  rcfd::MatF states(d.obs_dim(), count);
+  for (int k = 0; k < count; ++k) {
+    const auto i = static_cast<Eigen::Index>(rng.index(static_cast<uint64_t>(d.size())));
+    states.col(k) = ((d.obs.col(i) - rt.meta().obs_mean).array() / rt.meta().obs_std.array()).matrix();
+  }
+  return states;
+}
+
 // causal (c) and non-causal (n) features of `count` randomly chosen states of d, one per column
-// (the states normalised as the policy sees them)
 void sample_features(const rcfd::RcfdRuntime& rt, const rcfd::Dataset& d, int count, uint64_t seed, rcfd::MatD& c,
                      rcfd::MatD& n) {
   const int m = rt.latent();
-  rcfd::Rng rng(seed);
+  const rcfd::MatF states = sample_states(rt, d, count, seed);
   c.resize(m, count);
   n.resize(m, count);
-  rcfd::VecF s(d.obs_dim()), cf(m), nf(m);
+  rcfd::VecF cf(m), nf(m);
   for (int k = 0; k < count; ++k) {
-    const auto i = static_cast<Eigen::Index>(rng.index(static_cast<uint64_t>(d.size())));
-    s = ((d.obs.col(i) - rt.meta().obs_mean).array() / rt.meta().obs_std.array()).matrix();
-    rt.vae().features(s, cf, nf);
+    rt.vae().features(states.col(k), cf, nf);
     c.col(k) = cf.cast<double>();
     n.col(k) = nf.cast<double>();
   }
@@ -84,14 +92,8 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
               sc.maxCoeff(), sn.minCoeff(), sn.maxCoeff());
   // how far the decoder moves with n: 0 when it ignores n (a counterfactual state is then the
   // state itself), at the encoder's means of the same states
-  rcfd::MatF states(d.obs_dim(), std::min<int>(big, 500));
-  {
-    rcfd::Rng rng(rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeKsgStates));
-    for (Eigen::Index k = 0; k < states.cols(); ++k) {
-      const auto i = static_cast<Eigen::Index>(rng.index(static_cast<uint64_t>(d.size())));
-      states.col(k) = ((d.obs.col(i) - rt.meta().obs_mean).array() / rt.meta().obs_std.array()).matrix();
-    }
-  }
+  const rcfd::MatF states =
+      sample_states(rt, d, std::min<int>(big, 500), rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeKsgStates));
   const double sensitivity = rt.vae().decoder_sensitivity_to_n(states);
   std::printf("decoder sensitivity to n: %.3f (%lld states)\n", sensitivity, static_cast<long long>(states.cols()));
   j["feature_spread"] = {{"c", std::vector<double>(sc.data(), sc.data() + sc.size())},

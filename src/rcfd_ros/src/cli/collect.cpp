@@ -107,6 +107,15 @@ void add_collect(CLI::App& app, Commands& commands) {
   cmd->add_option("--updates-per-step", c.updates_per_step,
                   "SAC gradient steps per environment step (a fraction accumulates: 0.5 = every other step)")
       ->capture_default_str();
+  cmd->add_option("--lr", c.sac.lr, "SAC's Adam learning rate (actor; critics and temperature unless set)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--critic-lr", c.sac.critic_lr, "the critics' learning rate (0: --lr)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--alpha-lr", c.sac.alpha_lr, "the temperature's learning rate (0: --lr)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--eval-every", c.eval_every, "steps between evaluations")->capture_default_str();
   cmd->add_option("--eval-episodes", c.eval_episodes, "episodes per evaluation")->capture_default_str();
   cmd->add_option("--seed", c.seed, "seed of the whole run")->capture_default_str();

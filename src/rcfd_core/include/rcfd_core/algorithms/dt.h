@@ -90,16 +90,16 @@ class DecisionTransformer : public OfflineAlgorithm {
   /// the training data as corrected so far (actions act_dim x N, rewards 1 x N, raw units)
   const MatF& actions() const { return acts_.value; }
   const MatF& rewards() const { return rews_.value; }
-  CorrectionStats action_correction() const { return stats(0, act_done_, act_truth_); }
-  CorrectionStats reward_correction() const { return stats(1, rew_done_, rew_truth_); }
+  CorrectionStats action_correction() const { return stats(kActions); }
+  CorrectionStats reward_correction() const { return stats(kRewards); }
 
  private:
   void fill_windows(const Batch& b);
   void recompute_returns(int64_t transition);
-  // one field's test and correction on this step's predictions (row: 0 actions, 1 rewards)
-  void correct(const MatF& pred, const MatF& logged, ParamF& store, int row, double z, bool test, ParamF& done,
-               bool rewards);
-  CorrectionStats stats(int row, const ParamF& done, const std::vector<uint8_t>& truth) const;
+  enum Field : int { kActions = 0, kRewards = 1 };  // a corrected field (its row of moments_)
+  // one field's test and correction on this step's predictions of it
+  void correct(Field f, const MatF& pred, double z, bool test);
+  CorrectionStats stats(Field f) const;
 
   DtConfig cfg_;
   const Dataset& log_;

@@ -13,7 +13,9 @@ struct SacConfig {
   std::vector<int> hidden = {256, 256};
   double gamma = 0.99;
   double tau = 0.005;
-  double lr = 3e-4;             // actor, critics and temperature
+  double lr = 3e-4;             // actor (and critics, temperature where theirs is 0); Haarnoja et al.
+  double critic_lr = 0;         // 0: lr (CleanRL's SAC: 1e-3)
+  double alpha_lr = 0;          // 0: lr (CleanRL's SAC: 1e-3)
   double init_log_alpha = 0.0;  // alpha = 1 at the start
   double target_entropy = 0.0;  // 0 = -act_dim
 };

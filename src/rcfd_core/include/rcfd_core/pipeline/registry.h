@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,8 @@ struct AlgorithmSetup {
   /// the data to train on when the algorithm's data stage changed it (RCFD: the repaired log);
   /// null: the log itself
   std::shared_ptr<const Dataset> train_data;
+  /// what the set-up chose, for the run's report.json (RIQL: its per-corruption setting); null: nothing
+  nlohmann::json report = nullptr;
 };
 
 struct AlgorithmEntry {
