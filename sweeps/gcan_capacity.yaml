@@ -1,0 +1,47 @@
+# Is the GCAN's detection short of 0.9 on walker2d and halfcheetah because the network underfits
+# their dynamics? The default GCAN against longer training, a wider network, both, and a longer
+# window of past values per node, on every robot's log with 30 % of its observations corrupted at
+# random (RIQL's protocol and the sensor-consistent one). The repair report is RCFD's data stage
+# (GCAN training, calibration, repair of the whole log); 10 policy steps only.
+#   rcfd sweep run sweeps/gcan_capacity.yaml; rcfd sweep report sweeps/gcan_capacity.yaml
+name: gcan_capacity
+results: docs/results/sweeps/gcan_capacity.jsonl
+work: runs/sweeps/gcan_capacity
+run: {eval_every: 0, eval_episodes: 1}
+slurm: {cpus: 1, time: "00:30:00"}
+variants:
+  default: {}
+  steps16k: {rcfd: {gcan_steps: 16000}}
+  wide: {rcfd: {gcan_embed: 64, gcan_hidden: 128}}
+  steps16k_wide: {rcfd: {gcan_steps: 16000, gcan_embed: 64, gcan_hidden: 128}}
+  window5: {rcfd: {gcan_window: 5}}
+axes:
+  robot: [hopper, walker2d, halfcheetah]
+  element: obs
+  protocol: [riql, sensor]
+  algo: rcfd
+  steps: 10
+report:
+  out: docs/results/sweeps
+  title: "The GCAN's capacity and detection"
+  description: >-
+    Medium-replay logs, 30 % of the observations corrupted at random (scale 1.0, corruption seed
+    0); RCFD's default configuration but for the variant's keys (default: 4,000 GCAN steps, node
+    embedding 32, output MLP 64, window 3); P / R / F1 of the offline repair's observation flags.
+  tables:
+    - {title: "Observation F1, RIQL protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
+       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, wide, steps16k_wide, window5]}}
+    - {title: "Observation F1, sensor protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
+       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, wide, steps16k_wide, window5]}}
+    - {title: "Observation precision, RIQL protocol", rows: [robot], columns: variant,
+       metric: detection.observation.precision, digits: 3, filter: {protocol: riql},
+       order: {variant: [default, steps16k, wide, steps16k_wide, window5]}}
+    - {title: "Observation recall, RIQL protocol", rows: [robot], columns: variant,
+       metric: detection.observation.recall, digits: 3, filter: {protocol: riql},
+       order: {variant: [default, steps16k, wide, steps16k_wide, window5]}}
+    - {title: "Observation precision, sensor protocol", rows: [robot], columns: variant,
+       metric: detection.observation.precision, digits: 3, filter: {protocol: sensor},
+       order: {variant: [default, steps16k, wide, steps16k_wide, window5]}}
+    - {title: "Observation recall, sensor protocol", rows: [robot], columns: variant,
+       metric: detection.observation.recall, digits: 3, filter: {protocol: sensor},
+       order: {variant: [default, steps16k, wide, steps16k_wide, window5]}}
