@@ -29,7 +29,8 @@ iql:                       # Implicit Q-Learning (CORL settings, deterministic a
   normalize_obs: true      # one treatment for every algorithm: states standardised by the log's (corrupted)
                            # statistics, as CORL's IQL, RIQL and RDT do (RIQL's IQL baseline does not) [false]
   normalize_reward: false  # rewards x 1000 / (max - min episode return), the IQL paper's locomotion
-                           # normalisation (CORL: on for hopper only); see docs/training.md [false]
+                           # normalisation (CORL: on for hopper only); off: no better on either paper-size
+                           # log (docs/results/paper.md); see docs/training.md [false]
   actor_lr_steps: 0        # cosine schedule length of the actor's lr; 0 = the run's --steps [0]
 
 riql:                      # Robust IQL (Yang et al., ICLR 2024; RIQL_config.py defaults)
