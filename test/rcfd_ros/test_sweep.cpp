@@ -90,6 +90,37 @@ TEST(Sweep, ExpandsTheProductOfItsAxesAndDropsCorruptionAxesOfCleanRuns) {
   EXPECT_EQ(g.points.size(), 2u + 4u - 1u);
 }
 
+TEST(Sweep, OnlySelectsPartOfTheGridByItsAxesValues) {
+  Fixture f("only");
+  const std::vector<rcfd_sweep::Run> runs = plan(load_spec(
+      f.spec("axes: {robot: [hopper, walker2d], log: small, algo: [iql, riql, rcfd], seed: [0, 1], steps: 100}\n")));
+  ASSERT_EQ(runs.size(), 12u);
+  EXPECT_EQ(select_runs(runs, {}).size(), 12u);
+  const std::vector<rcfd_sweep::Run> two = select_runs(runs, {"algo=iql,riql", "seed=1"});
+  ASSERT_EQ(two.size(), 4u);  // 2 robots x 2 algorithms, seed 1
+  for (const rcfd_sweep::Run& r : two) {
+    EXPECT_NE(r.inputs["algo"], "rcfd");
+    EXPECT_EQ(r.inputs["seed"], 1);
+  }
+  // the grid's order is kept
+  std::vector<std::string> order;
+  for (const rcfd_sweep::Run& r : runs)
+    if (r.inputs["algo"] != "rcfd" && r.inputs["seed"] == 1) order.push_back(r.id);
+  for (size_t i = 0; i < two.size(); ++i) EXPECT_EQ(two[i].id, order[i]);
+  auto error = [&](const std::vector<std::string>& filters) {
+    try {
+      select_runs(runs, filters);
+    } catch (const SweepError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(error({"algo"}).find("expected axis=value"), std::string::npos);
+  EXPECT_NE(error({"colour=red"}).find("no run has the axis 'colour'"), std::string::npos);
+  EXPECT_NE(error({"colour=red"}).find("algo"), std::string::npos);  // the known axes listed
+  EXPECT_NE(error({"algo=cql"}).find("no run of the spec matches"), std::string::npos);
+}
+
 TEST(Sweep, IdsAreStableAndChangeWithEveryInputThatDecidesARun) {
   Fixture f("ids");
   const std::string body = "axes: {robot: hopper, log: small, algo: iql, element: obs, seed: 3, steps: 100}\n";

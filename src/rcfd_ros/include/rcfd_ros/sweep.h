@@ -64,6 +64,12 @@ struct Run {
 /// checksums its logs and computes the ids. Order: the spec's grid order, duplicates dropped.
 std::vector<Run> plan(const Spec& spec);
 
+/// The runs whose inputs match every filter "axis=v1,v2,..." (a run matches a filter when its
+/// value of the axis is one of the listed ones; numbers compare as written in the inputs), in
+/// their order. Throws SweepError naming the filter when it is malformed, names an axis no run
+/// has, or when nothing matches.
+std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std::string>& filters);
+
 /// 128-bit FNV-1a of the bytes, as 32 hex digits.
 std::string hash_hex(const std::string& bytes);
 /// hash_hex of a file's bytes (throws SweepError naming the file if it cannot be read).

@@ -512,12 +512,14 @@ int run_plan(const PlanArgs& a, bool status) {
 struct LocalArgs {
   std::string spec;
   int jobs = 0, threads = 1;
+  std::vector<std::string> only;  // axis=v1,v2 filters: run that part of the grid
 };
 
 int run_local(const LocalArgs& a) {
   const Spec spec = rcfd_sweep::load_spec(a.spec);
-  const std::vector<Run> runs = rcfd_sweep::plan(spec);
-  write_manifest(spec, runs);
+  const std::vector<Run> all = rcfd_sweep::plan(spec);
+  write_manifest(spec, all);
+  const std::vector<Run> runs = rcfd_sweep::select_runs(all, a.only);
   if (!fs::exists("/usr/bin/parallel")) throw UserError("GNU parallel is not installed (apt-get install parallel)");
   if (a.threads < 1) throw UserError("--threads must be at least 1");
   const int cores = static_cast<int>(std::thread::hardware_concurrency());
@@ -530,8 +532,11 @@ int run_local(const LocalArgs& a) {
   const std::string ids_file = spec.work + "/ids-" + tag + ".txt", joblog = spec.work + "/joblog-" + tag + ".txt";
   rcfd_sweep::write_atomic(ids_file, ids);
   const std::set<std::string> done = done_ids(spec);
-  std::printf("[sweep] %s: %zu runs, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n", spec.path.c_str(),
-              runs.size(), done.size(), jobs, a.threads, joblog.c_str());
+  size_t done_here = 0;
+  for (const Run& r : runs) done_here += done.count(r.id);
+  std::printf("[sweep] %s: %zu runs%s, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n",
+              spec.path.c_str(), runs.size(), a.only.empty() ? "" : " selected by --only", done_here, jobs, a.threads,
+              joblog.c_str());
   std::fflush(stdout);
   ::setenv("OMP_NUM_THREADS", std::to_string(a.threads).c_str(), 1);
   ::setenv("OMP_WAIT_POLICY", "passive", 1);
@@ -568,6 +573,7 @@ struct SubmitArgs {
   std::string spec, partition, sbatch = "sbatch";
   int max_parallel = 0;
   bool dry_run = false;
+  std::vector<std::string> only;  // axis=v1,v2 filters: submit that part of the grid
 };
 
 // a per-algorithm value of the spec's slurm section (cpus: {default: 1, cql: 2} or cpus: 2)
@@ -584,8 +590,9 @@ std::string slurm_value(const Spec& spec, const char* key, const std::string& al
 
 int run_submit(const SubmitArgs& a) {
   const Spec spec = rcfd_sweep::load_spec(a.spec);
-  const std::vector<Run> runs = rcfd_sweep::plan(spec);
-  write_manifest(spec, runs);
+  const std::vector<Run> all = rcfd_sweep::plan(spec);
+  write_manifest(spec, all);
+  const std::vector<Run> runs = rcfd_sweep::select_runs(all, a.only);
   const std::set<std::string> done = done_ids(spec);
   std::map<std::string, std::vector<std::string>> by_algo;
   for (const Run& r : runs) {
@@ -772,6 +779,10 @@ void add_sweep(CLI::App& app, Commands& commands) {
     cmd->add_option("spec", a->spec, "sweep spec (YAML)")->required();
     cmd->add_option("-j,--jobs", a->jobs, "runs at once (default: cores / threads)");
     cmd->add_option("--threads", a->threads, "threads per run (OMP_NUM_THREADS)")->capture_default_str();
+    cmd->add_option("--only", a->only,
+                    "run only the runs whose axis has one of these values, e.g. --only algo=iql,riql --only seed=0 "
+                    "(repeatable; every filter must match)")
+        ->allow_extra_args(false);
     commands.push_back({cmd, [a](const std::string&) { return run_local(*a); }});
   }
   {
@@ -782,6 +793,8 @@ void add_sweep(CLI::App& app, Commands& commands) {
     cmd->add_option("--max-parallel", a->max_parallel, "at most this many tasks of an array at once (%N)");
     cmd->add_option("--sbatch", a->sbatch, "the sbatch program")->capture_default_str();
     cmd->add_flag("--dry-run", a->dry_run, "write the batch scripts, submit nothing");
+    cmd->add_option("--only", a->only, "submit only the runs whose axis has one of these values (as sweep run)")
+        ->allow_extra_args(false);
     commands.push_back({cmd, [a](const std::string&) { return run_submit(*a); }});
   }
   {
