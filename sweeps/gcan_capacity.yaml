@@ -15,6 +15,7 @@ variants:
   wide: {rcfd: {gcan_embed: 64, gcan_hidden: 128}}
   steps16k_wide: {rcfd: {gcan_steps: 16000, gcan_embed: 64, gcan_hidden: 128}}
   window5: {rcfd: {gcan_window: 5}}
+  steps32k: {rcfd: {gcan_steps: 32000}}
   steps32k_wide: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
@@ -31,18 +32,18 @@ report:
     embedding 32, output MLP 64, window 3); P / R / F1 of the offline repair's observation flags.
   tables:
     - {title: "Observation F1, RIQL protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, wide, steps16k_wide, steps32k_wide, window5]}}
+       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
     - {title: "Observation F1, sensor protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, wide, steps16k_wide, steps32k_wide, window5]}}
+       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
     - {title: "Observation precision, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
     - {title: "Observation recall, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
     - {title: "Observation precision, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
     - {title: "Observation recall, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
