@@ -22,7 +22,14 @@ CollectConfig short_collect(int max_steps, int start_steps, int update_after, in
 TEST(Collect, RecordsEveryTransitionInOrder) {
   CollectConfig cfg = short_collect(400, 200, 100, 32, 32);
   cfg.seed = 4;
-  CollectResult r = collect_sac(cfg);
+  CollectProgress last;
+  CollectResult r = collect_sac(cfg, [&](const CollectProgress& p) { last = p; });
+  // the last report: the final step, the latest update's losses and the temperature it reached
+  EXPECT_EQ(last.step, 400);
+  EXPECT_DOUBLE_EQ(last.alpha, r.agent->alpha());
+  EXPECT_LT(last.alpha, 1.0);  // 301 updates moved it from 1 towards the target entropy
+  EXPECT_GT(last.alpha, 0.0);
+  EXPECT_GT(last.losses.q, 0.0);
   const Dataset& d = r.data;
   ASSERT_EQ(d.size(), 400);
   EXPECT_EQ(d.obs.cols(), 400);

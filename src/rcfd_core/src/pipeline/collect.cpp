@@ -112,6 +112,7 @@ CollectResult collect_sac(const CollectConfig& cfg, const std::function<void(con
       pg.episodes = ep;
       pg.recent_return = recent.empty() ? 0 : std::accumulate(recent.begin(), recent.end(), 0.0) / recent.size();
       pg.steps_per_s = t / std::max(1e-9, elapsed());
+      pg.alpha = sac.alpha();
       progress(pg);
     }
     res.steps = t;

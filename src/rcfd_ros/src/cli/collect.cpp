@@ -54,9 +54,12 @@ int run_collect(const CollectArgs& a, const std::string& cmdline) {
   auto res = rcfd::collect_sac(cfg, [&](const rcfd::CollectProgress& p) {
     const double eta = p.steps_per_s > 0 ? (p.max_steps - p.step) / p.steps_per_s : 0;
     std::fprintf(
-        stderr, "%s[collect] step %lld/%lld | episodes %zu | last-10 return %.1f | eval %.1f | %.0f steps/s | ETA %s%s",
+        stderr,
+        "%s[collect] step %lld/%lld | episodes %zu | last-10 return %.1f | eval %.1f | q loss %.3g, alpha %.3g, "
+        "entropy %.2f | %.0f steps/s | ETA %s%s",
         tty ? "\r" : "", static_cast<long long>(p.step), static_cast<long long>(p.max_steps), p.episodes,
-        p.recent_return, p.last_eval, p.steps_per_s, fmt_duration(eta).c_str(), tty ? "   " : "\n");
+        p.recent_return, p.last_eval, p.losses.q, p.alpha, p.losses.entropy, p.steps_per_s, fmt_duration(eta).c_str(),
+        tty ? "   " : "\n");
   });
   if (tty) std::fprintf(stderr, "\n");
   if (res.interrupted)

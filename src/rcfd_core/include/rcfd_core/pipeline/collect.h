@@ -36,7 +36,8 @@ struct CollectProgress {
   double recent_return = 0;  // mean of the last 10 training episodes
   double last_eval = 0;      // last deterministic evaluation return
   double steps_per_s = 0;
-  SacLosses losses;
+  SacLosses losses;  // of the latest update (zeros before the first)
+  double alpha = 0;  // SAC's temperature now
 };
 
 struct CollectResult {
