@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <set>
 
 namespace fs = std::filesystem;
@@ -158,8 +159,26 @@ TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaul
   { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "# a comment changes nothing\n"; }
   EXPECT_EQ(id(), first);
   // the defaults are the code's: a key added there (with the value the code had) leaves the id
+  const rcfd_sweep::Run before = plan(load_spec(f.spec(body, "c.yaml")))[0];
+  EXPECT_FALSE(before.defaults_hash.empty());
   { std::ofstream(cfg / "defaults.yaml", std::ios::app) << "# another comment\n"; }
   EXPECT_EQ(id(), first);
+  EXPECT_EQ(plan(load_spec(f.spec(body, "c.yaml")))[0].defaults_hash, before.defaults_hash);
+  // ... but a result made with other defaults is counted, so `sweep plan` can warn about it
+  {
+    std::ifstream in(cfg / "defaults.yaml");
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t at = text.find("  lr: 3.0e-4");  // BC's learning rate, the first in the file
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, 12, "  lr: 1.0e-3");
+    std::ofstream(cfg / "defaults.yaml") << text;
+  }
+  const std::vector<rcfd_sweep::Run> now = plan(load_spec(f.spec(body, "c.yaml")));
+  EXPECT_EQ(now[0].id, first);
+  EXPECT_NE(now[0].defaults_hash, before.defaults_hash);
+  EXPECT_EQ(results_with_other_defaults(now, {json{{"id", first}, {"defaults_hash", before.defaults_hash}}}), 1u);
+  EXPECT_EQ(results_with_other_defaults(now, {json{{"id", first}, {"defaults_hash", now[0].defaults_hash}}}), 0u);
+  EXPECT_EQ(results_with_other_defaults(now, {json{{"id", first}}}), 0u);  // older results record none
   // another algorithm's section is not what an IQL run reads
   { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "cql:\n  cql_alpha: 3.0\n"; }
   EXPECT_EQ(id(), first);

@@ -47,16 +47,17 @@ Spec load_spec(const std::string& path);
 
 /// One run of the grid, resolved.
 struct Run {
-  std::string id;            // "<algo>-<robot>-<log>-<corruption>-<variant>-s<seed>-<hash>"
-  json inputs;               // the point: every axis' value
-  std::string source_log;    // the clean log
-  std::string log;           // the log the run trains on (source_log when clean, else in shared/)
-  std::string log_checksum;  // of source_log
-  std::string corruption;    // "" when clean, else "<element>-<mode>-<protocol>-r<rate>-e<scale>-c<seed>"
-  std::string robot_config;  // the robot's configuration (config_path), without the variant
-  std::string config;        // resolved config file (work/configs/<hash>.yaml)
-  std::string config_hash;   // of the robot's file with the variant merged in (parsed)
-  std::string run_dir;       // work/runs/<id>
+  std::string id;             // "<algo>-<robot>-<log>-<corruption>-<variant>-s<seed>-<hash>"
+  json inputs;                // the point: every axis' value
+  std::string source_log;     // the clean log
+  std::string log;            // the log the run trains on (source_log when clean, else in shared/)
+  std::string log_checksum;   // of source_log
+  std::string corruption;     // "" when clean, else "<element>-<mode>-<protocol>-r<rate>-e<scale>-c<seed>"
+  std::string robot_config;   // the robot's configuration (config_path), without the variant
+  std::string config;         // resolved config file (work/configs/<hash>.yaml)
+  std::string config_hash;    // of the robot's file with the variant merged in (parsed)
+  std::string defaults_hash;  // of the defaults file that file names (parsed; not part of the id); "" if none
+  std::string run_dir;        // work/runs/<id>
   bool clean() const { return corruption.empty(); }
 };
 
@@ -69,6 +70,11 @@ std::vector<Run> plan(const Spec& spec);
 /// their order. Throws SweepError naming the filter when it is malformed, names an axis no run
 /// has, or when nothing matches.
 std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std::string>& filters);
+
+/// How many of the runs have a result (in `results`) made with another defaults file than the
+/// one the run would read now (results without a recorded defaults_hash do not count): the
+/// defaults are not part of a run's id, so such results count as done although a default changed.
+size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vector<json>& results);
 
 /// 128-bit FNV-1a of the bytes, as 32 hex digits.
 std::string hash_hex(const std::string& bytes);

@@ -322,6 +322,7 @@ int run_exec(const ExecArgs& a) {
               {"log", r.source_log},
               {"log_checksum", r.log_checksum},
               {"config_hash", r.config_hash},
+              {"defaults_hash", r.defaults_hash},
               {"code_version", spec.code_version},
               {"commit", commit},
               {"cpu", cpu_model()},
@@ -492,8 +493,16 @@ int run_plan(const PlanArgs& a, bool status) {
     std::printf("%s: %d runs, %d done, %d to run; %s\nmanifest: %s/manifest.jsonl; results: %s\n", spec.path.c_str(),
                 total, done, total - done, estimate(c, workers).c_str(), spec.work.c_str(), spec.results.c_str());
   }
+  const size_t stale = rcfd_sweep::results_with_other_defaults(runs, rcfd_sweep::read_results(spec.results));
+  if (stale > 0)
+    std::fprintf(stderr,
+                 "[sweep] warning: %zu finished runs were made with another defaults file than the one their "
+                 "configs name now (the defaults are not part of a run's id): if a changed default matters to "
+                 "them, raise code_version in %s to run them again\n",
+                 stale, spec.path.c_str());
   if (a.json)
     std::cout << json{{"sweep", spec.name},
+                      {"other_defaults", stale},
                       {"runs", total},
                       {"done", done},
                       {"running", n_of(State::kRunning)},

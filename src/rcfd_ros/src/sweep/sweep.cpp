@@ -404,6 +404,19 @@ bool FileLock::held(const std::string& path) {
   return busy;
 }
 
+size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vector<json>& results) {
+  std::map<std::string, std::string> made_with;  // id -> defaults_hash of its latest result
+  for (const json& r : results)
+    if (r.contains("id") && r.contains("defaults_hash") && r["defaults_hash"].is_string())
+      made_with[r["id"].get<std::string>()] = r["defaults_hash"].get<std::string>();
+  size_t n = 0;
+  for (const Run& r : runs) {
+    const auto it = made_with.find(r.id);
+    if (it != made_with.end() && it->second != r.defaults_hash) ++n;
+  }
+  return n;
+}
+
 std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std::string>& filters) {
   auto text = [](const json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
   std::vector<Run> out = runs;
@@ -440,6 +453,7 @@ std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std
 std::vector<Run> plan(const Spec& spec) {
   std::map<std::string, std::string> checksums;
   std::map<std::string, std::pair<std::string, std::string>> configs;  // key -> file, hash
+  std::map<std::string, std::string> defaults_hashes;                  // key -> hash of its defaults file
   std::vector<Run> runs;
   std::set<std::string> ids;
   for (const json& p : spec.points) {
@@ -492,10 +506,23 @@ std::vector<Run> plan(const Spec& spec) {
       YAML::Emitter canonical;
       canonical << used;
       const std::string config_hash = hash_hex(canonical.c_str());
-      if (root["defaults"])
-        root["defaults"] = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
-                               .lexically_normal()
-                               .string();
+      std::string defaults_hash;
+      if (root["defaults"]) {
+        const std::string defaults = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
+                                         .lexically_normal()
+                                         .string();
+        root["defaults"] = defaults;
+        YAML::Node d;
+        try {
+          d = YAML::LoadFile(defaults);
+        } catch (const YAML::Exception& e) {
+          fail(defaults, e.what());
+        }
+        YAML::Emitter dem;
+        dem << d;
+        defaults_hash = hash_hex(dem.c_str());
+      }
+      defaults_hashes[key] = defaults_hash;
       // a robot spec file named relative to the robot's config, likewise
       if (root["env"] && root["env"].IsScalar() && !rcfd::is_builtin_robot(root["env"].as<std::string>()) &&
           fs::path(root["env"].as<std::string>()).is_relative())
@@ -517,6 +544,7 @@ std::vector<Run> plan(const Spec& spec) {
     r.robot_config = cfg_src;
     r.config = c->second.first;
     r.config_hash = c->second.second;
+    r.defaults_hash = defaults_hashes[key];
     json what = {
         {"inputs", p},
         {"log", r.log_checksum},
