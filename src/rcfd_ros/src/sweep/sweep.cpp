@@ -419,34 +419,34 @@ size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vect
 
 std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std::string>& filters) {
   auto text = [](const json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
+  auto joined = [](const auto& items, const char* sep) {
+    std::string out;
+    for (const std::string& x : items) out += (out.empty() ? "" : sep) + x;
+    return out;
+  };
+  std::set<std::string> axes;  // every axis some run has
+  for (const Run& r : runs)
+    for (const auto& [k, v] : r.inputs.items()) axes.insert(k);
   std::vector<Run> out = runs;
   for (const std::string& f : filters) {
     const size_t eq = f.find('=');
     if (eq == std::string::npos || eq == 0 || eq + 1 == f.size())
       throw SweepError("--only " + f + ": expected axis=value[,value...], e.g. algo=iql,riql");
     const std::string axis = f.substr(0, eq);
+    if (!axes.count(axis))
+      throw SweepError("--only " + f + ": no run has the axis '" + axis + "' (the runs' axes: " + joined(axes, ", ") +
+                       ")");
     std::set<std::string> values;
     std::stringstream list(f.substr(eq + 1));
     for (std::string v; std::getline(list, v, ',');)
       if (!v.empty()) values.insert(v);
-    std::set<std::string> axes;
-    for (const Run& r : runs)
-      for (const auto& [k, v] : r.inputs.items()) axes.insert(k);
-    if (!axes.count(axis)) {
-      std::string known;
-      for (const std::string& k : axes) known += (known.empty() ? "" : ", ") + k;
-      throw SweepError("--only " + f + ": no run has the axis '" + axis + "' (the runs' axes: " + known + ")");
-    }
     std::vector<Run> kept;
     for (const Run& r : out)
       if (r.inputs.contains(axis) && values.count(text(r.inputs[axis]))) kept.push_back(r);
     out = std::move(kept);
   }
-  if (out.empty() && !filters.empty()) {
-    std::string all;
-    for (const std::string& f : filters) all += (all.empty() ? "" : " ") + f;
-    throw SweepError("--only " + all + ": no run of the spec matches");
-  }
+  if (out.empty() && !filters.empty())
+    throw SweepError("--only " + joined(filters, " ") + ": no run of the spec matches");
   return out;
 }
 
