@@ -11,6 +11,8 @@ name: paper
 results: docs/results/sweeps/paper.jsonl
 work: runs/sweeps/paper
 run: {eval_every: 10000, eval_episodes: 10, attacker_steps: 20000}
+variants:
+  gcan32k_wide: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128}}
 slurm:
   cpus: 1
   time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
@@ -21,18 +23,37 @@ axes:
   log: replay-paper
   corruption_seed: 0
 grids:
-  - {algo: [iql, riql, rcfd], element: none, steps: 100000, seed: 0}
-  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
-  - {algo: [iql, riql, rcfd], element: none, steps: 100000, seed: 1}
-  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
-  - {algo: [iql, riql, rcfd], element: none, steps: 100000, seed: 2}
-  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
-  - {algo: [iql, riql, rcfd], element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
-  - {algo: [iql, riql, rcfd], element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
-  - {algo: [cql, rdt], element: none, steps: 20000, seed: 0}
-  - {algo: [cql, rdt], element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: 0}
-  - {algo: [cql, rdt], element: none, steps: 20000, seed: [1, 2]}
-  - {algo: [cql, rdt], element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: [1, 2]}
+  # RCFD's GCAN on halfcheetah: 32,000 training steps, node embedding 64, output MLP 128, the best
+  # setting of sweeps/gcan_capacity.yaml there (observation F1 0.775 -> 0.924 under RIQL's
+  # protocol on the medium-replay log); hopper keeps the default, which was its best (0.936)
+  - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: hopper, variant: default, element: none, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 0}
+  - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: hopper, variant: default, element: none, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 1}
+  - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: hopper, variant: default, element: none, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 2}
+  - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
+  - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
+  - {algo: [iql, riql], variant: default, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: hopper, variant: default, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
+  - {algo: [cql, rdt], variant: default, element: none, steps: 20000, seed: 0}
+  - {algo: [cql, rdt], variant: default, element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: 0}
+  - {algo: [cql, rdt], variant: default, element: none, steps: 20000, seed: [1, 2]}
+  - {algo: [cql, rdt], variant: default, element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: [1, 2]}
 report:
   out: docs/results/sweeps
   title: "The paper's Tables 1 and 2 on the paper-size logs"

@@ -217,6 +217,27 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
   EXPECT_GT(fs::file_size(dir / "report" / "curves.png"), 1000u);
 }
 
+TEST_F(SweepCli, AReportWithoutResultsSaysSoAndDropsAStalePlot) {
+  const fs::path out = dir / "empty-report";
+  const std::string s = spec("empty",
+                             "axes: {robot: hopper, log: tiny, algo: iql, element: [none, obs], steps: 100}\n"
+                             "report:\n  out: " +
+                                 out.string() +
+                                 "\n  tables: [{rows: [element], metric: final_normalized}]\n"
+                                 "  plots: [{file: curves.png, title: Curves, panels: [element], series: seed}]\n");
+  fs::create_directories(out);
+  std::ofstream(out / "curves.png") << "an image of results that no longer count";
+  const Result r = rcfd("sweep report " + s);
+  ASSERT_EQ(r.rc, 0) << r.out;
+  std::ifstream md(out / "empty.md");
+  std::stringstream text;
+  text << md.rdbuf();
+  EXPECT_NE(text.str().find("0 of 2 planned runs finished"), std::string::npos) << text.str();
+  EXPECT_NE(text.str().find("*Curves: no results to plot yet.*"), std::string::npos) << text.str();
+  EXPECT_EQ(text.str().find("](curves.png)"), std::string::npos) << text.str();
+  EXPECT_FALSE(fs::exists(out / "curves.png")) << "the stale plot stayed beside a report without results";
+}
+
 TEST_F(SweepCli, AFailingRunIsReportedAndRetried) {
   std::ofstream(dir / "hopper-broken.bag") << "not a bag";
   const std::string s = spec("broken", "axes: {robot: hopper, log: [tiny, broken], algo: bc, steps: 50}\n");

@@ -717,10 +717,18 @@ int run_report_one(const ReportArgs& a) {
   for (const auto& p : rep.value("plots", json::array())) {
     if (!p.contains("file")) throw UserError(spec.path + ": report.plots: every plot needs a `file`");
     const std::string png = (fs::path(out) / p["file"].get<std::string>()).string();
+    const json curves = rcfd_sweep::curve_data(results, p);
+    if (curves.value("panels", json::array()).empty()) {
+      // nothing to draw: say so, and drop an image of earlier results that no longer count
+      o << "*" << p.value("title", p["file"].get<std::string>()) << ": no results to plot yet.*\n\n";
+      std::error_code ec;
+      if (!a.no_plots && fs::remove(png, ec)) std::printf("removed %s (no results to plot)\n", png.c_str());
+      continue;
+    }
     o << "![" << p.value("title", p["file"].get<std::string>()) << "](" << p["file"].get<std::string>() << ")\n\n";
     if (a.no_plots) continue;
     const std::string data = spec.work + "/plots/" + fs::path(png).stem().string() + ".json";
-    rcfd_sweep::write_atomic(data, rcfd_sweep::curve_data(results, p).dump() + "\n");
+    rcfd_sweep::write_atomic(data, curves.dump() + "\n");
     fs::create_directories(fs::path(png).parent_path());
     const auto [msg, rc] =
         run_capture("/usr/bin/python3 '" + package_script("plot_sweep.py") + "' '" + data + "' '" + png + "' 2>&1");
