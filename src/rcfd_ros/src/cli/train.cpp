@@ -1,5 +1,6 @@
 // rcfd train: train an offline RL algorithm from transition bags.
 #include <rcfd_core/autodiff/gemm.h>
+#include <rcfd_core/pipeline/registry.h>
 #include <rcfd_core/pipeline/train.h>
 #include <unistd.h>
 
@@ -175,7 +176,9 @@ int run_train(const TrainArgs& a, const std::string& cmdline) {
 void add_train(CLI::App& app, Commands& commands) {
   auto a = std::make_shared<TrainArgs>();
   auto* cmd = app.add_subcommand("train", "train an offline RL algorithm from transition bags");
-  cmd->add_option("--algo", a->algo, "bc, iql, riql, cql, edac or rcfd")->required();
+  std::string names;
+  for (const auto& n : rcfd::algorithm_names()) names += (names.empty() ? "" : ", ") + n;
+  cmd->add_option("--algo", a->algo, "the algorithm: " + names)->required();
   cmd->add_option("--bag", a->bags, "transition bag (repeatable)")->required();
   cmd->add_option("--config", a->config, "per-robot YAML, e.g. config/hopper.yaml")->required();
   cmd->add_option("--steps", a->steps, "gradient steps")->capture_default_str();
@@ -186,7 +189,8 @@ void add_train(CLI::App& app, Commands& commands) {
   cmd->add_option("--eval-episodes", a->eval_episodes, "episodes per evaluation (default from the config)");
   cmd->add_flag("--resume", a->resume, "continue from the run folder's checkpoint");
   cmd->add_option("--matmul", a->matmul,
-                  "precision of the large matrix products: fp32, or bf16 on the AMX tile unit (float32 sums; "
+                  "precision of the large matrix products: fp32, or bf16 on the CPU's bf16 kernel (AMX or AVX512-BF16; "
+                  "float32 sums; "
                   "checkpoints record it and --resume must use the same)")
       ->capture_default_str();
   add_json_flag(cmd, a->json);
