@@ -4,7 +4,7 @@
          roslaunch launch/train.launch bag:=data.bag out:=policy.rcfd algo:=rcfd -->
   <arg name="bag" doc="transition bag (rcfd collect / rcfd corrupt / transition_recorder)"/>
   <arg name="out" doc="model bundle (.rcfd) to write"/>
-  <arg name="algo" default="rcfd" doc="bc, iql, riql, cql, edac or rcfd"/>
+  <arg name="algo" default="rcfd" doc="bc, iql, riql, cql, edac, rcfd, dt or rdt"/>
   <arg name="robot" default="hopper" doc="selects config/ROBOT.yaml when config is not given"/>
   <arg name="config" default="$(dirname)/../config/$(arg robot).yaml" doc="training config (YAML)"/>
   <arg name="steps" default="20000" doc="gradient steps"/>
