@@ -205,6 +205,24 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
   EXPECT_EQ(r.rc, 0) << r.out;
   EXPECT_EQ(results(res).size(), 4u);
 
+  // 4b. the results file says what is done, not the joblog: a result removed from it (as a
+  // restore from git would) is run again, and only that one
+  {
+    std::vector<json> rs4 = results(res);
+    const std::string gone = rs4.back()["id"].get<std::string>();
+    std::ofstream out(res, std::ios::trunc);
+    for (size_t k = 0; k + 1 < rs4.size(); ++k) out << rs4[k].dump() << "\n";
+    out.close();
+    r = rcfd("sweep run " + s);
+    EXPECT_EQ(r.rc, 0) << r.out;
+    EXPECT_NE(r.out.find("1 finished job(s) have no result"), std::string::npos) << r.out;
+    std::multiset<std::string> again;
+    for (const json& x : results(res)) again.insert(x["id"].get<std::string>());
+    EXPECT_EQ(std::set<std::string>(again.begin(), again.end()), ids);
+    EXPECT_EQ(again.size(), ids.size());
+    EXPECT_EQ(again.count(gone), 1u);
+  }
+
   // 5. the report: the table from the results, the plot drawn
   r = rcfd("sweep report " + s);
   ASSERT_EQ(r.rc, 0) << r.out;

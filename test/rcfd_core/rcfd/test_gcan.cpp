@@ -252,6 +252,19 @@ TEST(Gcan, InverseDynamicsCheckFindsCorruptedActions) {
     kept += fixed.act.col(i) == res.data.act.col(i);
   }
   EXPECT_GT(kept, clean_n * 95 / 100);
+  // without duplicates the check judges the actions of transitions whose states the GCAN flags in
+  // no channel (here nearly all: only actions are corrupted), and beats the GCAN alone just as much
+  RepairReport free_with, free_without;
+  repair_dataset(g, res.data, &free_with, &res.records, /*duplicates=*/false, /*action_check=*/true);
+  repair_dataset(g, res.data, &free_without, &res.records, /*duplicates=*/false, /*action_check=*/false);
+  const auto& fa = element(free_with, "action");
+  const auto& fb = element(free_without, "action");
+  std::printf("no duplicates, with the check: %s\nno duplicates, GCAN only: %s\n", free_with.json().c_str(),
+              free_without.json().c_str());
+  EXPECT_GT(fa.recall, 0.85);
+  EXPECT_GT(fa.precision, 0.9);
+  EXPECT_GT(fa.f1, fb.f1 + 0.1) << "without duplicates the check must beat the GCAN's action diagnosis too";
+  EXPECT_LT(fa.rmse_after, 0.3 * fa.rmse_before);
   // round trip: the same check, the same repair
   Bundle bundle;
   const Gcan h = round_trip(g, "gcan_action_check.rcfd", &bundle);

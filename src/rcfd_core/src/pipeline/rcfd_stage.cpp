@@ -49,9 +49,10 @@ void report_action_check(const Gcan& g, const TrainOptions& o) {
                 "GCAN: inverse-dynamics action check, held-out synthetic corruption: recall %.3f, false alarms %.3f "
                 "(GCAN %.3f, %.3f): %s",
                 ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
-                !o.rcfd.action_check ? "off (action_check: false)"
-                : ac.used            ? "judges the actions"
-                                     : "the GCAN judges the actions");
+                !o.rcfd.action_check            ? "off (action_check: false)"
+                : !o.rcfd.repair_action_check() ? "off without duplicates (action_check_without_duplicates: false)"
+                : ac.used                       ? "judges the actions"
+                                                : "the GCAN judges the actions");
   o.message(buf);
 }
 
@@ -71,7 +72,7 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
     if (o.normalize_obs) obs_stats(log, mean, sd);  // as the training loop normalises the log
     auto shared_log = std::shared_ptr<const Dataset>(&log, [](const Dataset*) {});  // outlives the run
     auto joint = std::make_shared<JointGcan>(shared_log, o.rcfd.gcan_cfg, o.seed, mean, sd, o.truth,
-                                             o.rcfd.action_check, o.run_dir);
+                                             o.rcfd.repair_action_check(), o.run_dir);
     joint->on_repair = [&res, &o](int64_t step, const std::string& json, const GcanTrainReport& rep) {
       res.repair_json = json;
       res.gcan = rep;
@@ -92,7 +93,7 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
   report_action_check(*gcan, o);
   RepairReport rr;
   auto repaired =
-      std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, gc.duplicates, o.rcfd.action_check));
+      std::make_shared<Dataset>(repair_dataset(*gcan, log, &rr, o.truth, gc.duplicates, o.rcfd.repair_action_check()));
   res.repair_json = rr.json();
   write_file_atomic((fs::path(o.run_dir) / "repair.json").string(), res.repair_json + "\n");
   if (o.message) o.message("GCAN: repair " + res.repair_json);

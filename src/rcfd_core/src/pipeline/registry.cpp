@@ -235,6 +235,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("awr", r.awr);
   s.key("duplicates", r.gcan_cfg.duplicates);
   s.key("action_check", r.action_check);
+  s.key("action_check_without_duplicates", r.action_check_without_duplicates);
   std::string schedule = r.joint ? "joint" : "staged";
   s.key("schedule", schedule);
   if (schedule != "joint" && schedule != "staged")

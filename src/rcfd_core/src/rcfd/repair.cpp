@@ -24,7 +24,7 @@ class DatasetRepair {
         out_(out),
         flagged_(flagged),
         duplicates_(duplicates),
-        check_acts_(duplicates && action_check && !g.action_check.empty() && g.action_check.used),
+        check_acts_(action_check && !g.action_check.empty() && g.action_check.used),
         n_(g.nodes()),
         od_(g.obs_dim()),
         ad_(g.act_dim()),
@@ -50,6 +50,7 @@ class DatasetRepair {
   void judge_with_duplicate(Eigen::Index i, int64_t p, int64_t q);
   void reconcile_copies(Eigen::Index i, int64_t q);
   void check_action(Eigen::Index i);
+  void check_action_without_duplicates(Eigen::Index i);
   void record_transition(Eigen::Index i);
   // the observation channels flagged in ws_ into element el of transition i
   void take_obs_flags(int el, Eigen::Index i) {
@@ -67,10 +68,11 @@ class DatasetRepair {
   Dataset& out_;
   RepairFlags& flagged_;
   const bool duplicates_;
-  // the inverse-dynamics check (ActionCheck) judges the actions instead of the GCAN: with
-  // duplicates only, and only where both states of the transition are known exactly (their two
-  // copies agree, or the corrupted copy took the clean one's value): a state the GCAN predicted is
-  // not exact enough for inverse dynamics, and makes its clean action look inconsistent
+  // the inverse-dynamics check (ActionCheck) judges the actions instead of the GCAN, only where
+  // both states of the transition are trusted: with duplicates, known exactly (their two copies
+  // agree, or the corrupted copy took the clean one's value); without, flagged in no channel. A
+  // state the GCAN predicted is not exact enough for inverse dynamics, and makes its clean action
+  // look inconsistent
   const bool check_acts_;
   const int n_, od_, ad_, w_;
   const EpisodeIndex idx_;
@@ -95,6 +97,7 @@ void DatasetRepair::transition(Eigen::Index i) {
     judge_with_duplicate(i, p, q);
   else
     decide(d_.next_obs, i, i, d_.act, d_.rew, kGroupObs | kGroupAct | kGroupRew);
+  if (check_acts_ && !duplicates_) check_action_without_duplicates(i);
   record_transition(i);
 }
 
@@ -193,6 +196,41 @@ void DatasetRepair::check_action(Eigen::Index i) {
     out_.act(j, i) = std::clamp(ac_hat_(j), ac.a_lo(j), ac.a_hi(j));
     feats_(0, od_ + j) = feature_of(g_, od_ + j, out_.act(j, i));
   }
+}
+
+// without duplicates, after the GCAN's diagnosis of transition i (in ws_ and feats_): where the
+// GCAN flagged no channel of the state (judge_observation), the check judges the action in place
+// of the GCAN's verdict on it. A corrupted action also makes the next state look wrong, and the
+// GCAN may have blamed the next state: then the check's verdict is taken only when it flags the
+// action and the logged next state fits again with the repaired action in its place (the next
+// state is then kept as logged); else the GCAN's verdict stands.
+void DatasetRepair::check_action_without_duplicates(Eigen::Index i) {
+  for (int j = 0; j < od_; ++j)
+    if (flagged_.get(kElementObs, i, j)) return;
+  bool next_flagged = false;
+  for (int j = 0; j < od_; ++j) next_flagged = next_flagged || ws_.flags[static_cast<size_t>(j)];
+  if (next_flagged) {
+    const ActionCheck& ac = g_.action_check;
+    if (!ac.check(d_.obs.col(i).data(), d_.next_obs.col(i).data(), d_.act.col(i).data(), ac_f_, ac_hat_, ac_repair_))
+      return;
+    fill_graph(g_, d_.next_obs, i, i, context().obs, d_.act, d_.rew, idx_, alt_);
+    for (int j = 0; j < ad_; ++j)
+      if (ac_repair_[static_cast<size_t>(j)])
+        alt_(0, od_ + j) = feature_of(g_, od_ + j, std::clamp(ac_hat_(j), ac.a_lo(j), ac.a_hi(j)));
+    std::fill(ws_alt_.forced.begin(), ws_alt_.forced.end(), 0);
+    g_.diagnose(alt_, full_, kGroupObs, ws_alt_);
+    for (int j = 0; j < od_; ++j)
+      if (ws_alt_.flags[static_cast<size_t>(j)]) return;
+    for (int j = 0; j < od_; ++j) {
+      ws_.flags[static_cast<size_t>(j)] = 0;
+      feats_(0, j) = feature_of(g_, j, d_.next_obs(j, i));
+    }
+  }
+  for (int j = 0; j < ad_; ++j) {
+    ws_.flags[static_cast<size_t>(od_ + j)] = 0;
+    feats_(0, od_ + j) = feature_of(g_, od_ + j, d_.act(j, i));
+  }
+  check_action(i);
 }
 
 // the channels of transition i (next observation, action, reward) that ws_ flags, with their

@@ -120,21 +120,27 @@ void action_check(const rcfd::ActionCheck& ac, json& j) {
                        {"gcan_false_alarm", ac.gcan_false_alarm}};
 }
 
-// GCAN alone (the runtime's regime); with the duplicate-state check; and with both checks, as
-// training repairs (where the action check was chosen)
+// GCAN alone (the runtime's regime); with the action check but no duplicates; with the
+// duplicate-state check; and with both checks (the passes with the check only where it was chosen)
 void detection(const rcfd::Gcan& gcan, const rcfd::Dataset& d, const std::vector<rcfd::CorruptionEntry>& records,
                json& j) {
-  for (int pass = 0; pass < (gcan.action_check.used ? 3 : 2); ++pass) {
-    const bool dup = pass > 0, check = pass == 2;
+  struct Pass {
+    bool dup, check;
+    const char *key, *title;
+  };
+  const Pass passes[] = {
+      {false, false, "detection_gcan_only", "diagnosis by the GCAN alone"},
+      {false, true, "detection_with_action_check", "diagnosis by the GCAN and the action check, no duplicates"},
+      {true, false, "detection_with_duplicates", "diagnosis with the duplicate-state check"},
+      {true, true, "detection_with_duplicates_and_action_check",
+       "diagnosis with the duplicate-state and action checks"}};
+  for (const Pass& ps : passes) {
+    if (ps.check && !gcan.action_check.used) continue;
+    const bool dup = ps.dup, check = ps.check;
     rcfd::RepairReport rr;
     rcfd::repair_dataset(gcan, d, &rr, records.empty() ? nullptr : &records, dup, check);
-    const char* key = check ? "detection_with_duplicates_and_action_check"
-                      : dup ? "detection_with_duplicates"
-                            : "detection_gcan_only";
-    j[key] = json::parse(rr.json());
-    std::printf("%s:\n", check ? "diagnosis with the duplicate-state and action checks (training's repair)"
-                         : dup ? "diagnosis with the duplicate-state check"
-                               : "diagnosis by the GCAN alone");
+    j[ps.key] = json::parse(rr.json());
+    std::printf("%s:\n", ps.title);
     for (const auto& e : rr.elements) {
       if (e.has_truth && e.truth > 0)
         std::printf(

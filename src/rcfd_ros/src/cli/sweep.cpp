@@ -524,6 +524,41 @@ struct LocalArgs {
   std::vector<std::string> only;  // axis=v1,v2 filters: run that part of the grid
 };
 
+// The results file, not the joblog, says what is done: a job the joblog records as finished
+// (exit 0) whose run has no result (its line was removed, or the file restored from git) is
+// dropped from the joblog, so that --resume-failed runs it again. The joblog is rewritten only
+// when there is such a job.
+void forget_unrecorded_successes(const std::string& joblog, const std::vector<Run>& runs,
+                                 const std::set<std::string>& done) {
+  std::ifstream in(joblog);
+  if (!in) return;
+  std::string line, kept;
+  size_t dropped = 0;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (header) {  // Seq Host Starttime JobRuntime Send Receive Exitval Signal Command
+      header = false;
+      kept += line + "\n";
+      continue;
+    }
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; f.size() < 8 && std::getline(ss, x, '\t');) f.push_back(x);
+    long seq = 0;
+    if (f.size() == 8) seq = std::strtol(f[0].c_str(), nullptr, 10);
+    if (seq >= 1 && static_cast<size_t>(seq) <= runs.size() && f[6] == "0" && f[7] == "0" &&
+        !done.count(runs[static_cast<size_t>(seq) - 1].id)) {
+      ++dropped;
+      continue;
+    }
+    kept += line + "\n";
+  }
+  if (dropped == 0) return;
+  rcfd_sweep::write_atomic(joblog, kept);
+  std::printf("[sweep] %s: %zu finished job(s) have no result in the results file; they run again\n", joblog.c_str(),
+              dropped);
+}
+
 int run_local(const LocalArgs& a) {
   const Spec spec = rcfd_sweep::load_spec(a.spec);
   const std::vector<Run> all = rcfd_sweep::plan(spec);
@@ -543,6 +578,7 @@ int run_local(const LocalArgs& a) {
   const std::set<std::string> done = done_ids(spec);
   size_t done_here = 0;
   for (const Run& r : runs) done_here += done.count(r.id);
+  forget_unrecorded_successes(joblog, runs, done);
   std::printf("[sweep] %s: %zu runs%s, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n",
               spec.path.c_str(), runs.size(), a.only.empty() ? "" : " selected by --only", done_here, jobs, a.threads,
               joblog.c_str());

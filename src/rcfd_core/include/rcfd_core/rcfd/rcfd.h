@@ -72,6 +72,10 @@ struct RcfdConfig {
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
+  // ... also without duplicates, where the GCAN flags neither state of the transition (repair.h)
+  bool action_check_without_duplicates = false;
+  /// whether the offline repair lets the action check judge actions (repair_dataset's action_check)
+  bool repair_action_check() const { return action_check && (gcan_cfg.duplicates || action_check_without_duplicates); }
   // the schedule of the GCAN (joint.h): inside J (true) or trained alone first (false); joint
   // repairs the log after gcan_cfg.steps steps and then every joint_repair_every steps
   bool joint = false;

@@ -24,10 +24,12 @@ namespace rcfd {
 /// regime: GCAN repairs are not accurate enough to feed back without one false alarm breeding
 /// the next).
 ///
-/// action_check (with duplicates): where g.action_check was chosen over the GCAN's action
-/// diagnosis at training (ActionCheck::used), it judges the actions of the transitions whose two
-/// states are known exactly (copies that agree, or a corrupted copy replaced by the clean one);
-/// the GCAN judges the others. false: the GCAN judges every action.
+/// action_check: where g.action_check was chosen over the GCAN's action diagnosis at training
+/// (ActionCheck::used), it judges the actions of the transitions whose two states are trusted,
+/// the GCAN the others. With duplicates a state is trusted when it is known exactly (copies that
+/// agree, or a corrupted copy replaced by the clean one); without, when the GCAN flags none of
+/// its channels (the state and the next state as logged; an episode's first state, taken as
+/// logged, counts as trusted). false: the GCAN judges every action.
 Dataset repair_dataset(const Gcan& g, const Dataset& d, RepairReport* report,
                        const std::vector<CorruptionEntry>* truth = nullptr, bool duplicates = true,
                        bool action_check = true);
