@@ -118,7 +118,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   awr: true                # false = plain BC instead of advantage-weighted BC [true]
   duplicates: false        # true = the GCAN trains on, calibrates with and repairs by the two logged copies of each state (the RIQL protocol leaves them; a faulty sensor does not) [false]
   action_check: true       # offline repair may judge actions by inverse dynamics of (s, s') [true]
-  action_check_without_duplicates: false  # ... also without duplicates, for transitions whose states the GCAN flags in no channel [false]
+  action_check_without_duplicates: true  # ... also without duplicates, for transitions whose states the GCAN flags in no channel (docs/rcfd.md) [true]
   schedule: staged         # joint = the GCAN trains inside J, its repair of each batch differentiable into the encoder's input; staged = the GCAN trains alone first, then the rest on the log it repaired (docs/rcfd.md) [staged]
   joint_repair_every: 4000 # joint: steps between repairs of the log by the current GCAN, the first after gcan_steps [4000]
   gcan_steps: 4000         # staged: GCAN training steps before the policy; joint: steps before the first repair [4000]

@@ -73,7 +73,7 @@ struct RcfdConfig {
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
   // ... also without duplicates, where the GCAN flags neither state of the transition (repair.h)
-  bool action_check_without_duplicates = false;
+  bool action_check_without_duplicates = true;
   /// whether the offline repair lets the action check judge actions (repair_dataset's action_check)
   bool repair_action_check() const { return action_check && (gcan_cfg.duplicates || action_check_without_duplicates); }
   // the schedule of the GCAN (joint.h): inside J (true) or trained alone first (false); joint
