@@ -14,6 +14,10 @@
 
 namespace rcfd_ros {
 
+namespace {
+constexpr double kSettleSeconds = 1.0;  // wall time between the last episode and the summary
+}  // namespace
+
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
@@ -115,15 +119,22 @@ void EpisodeMonitor::on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& m) {
     std::fflush(stdout);
     if (episodes_ == 0 || static_cast<int>(eps_.size()) < episodes_) return;
     done_ = true;
+    end_stamp_ = m->header.stamp;
   }
-  finish();
+  // the last states' diagnoses and fault records come on their own topics and may still be on
+  // their way (a summary written at once scored 399 of 400 states under load): the summary waits
+  settle_ = nh_.createWallTimer(
+      ros::WallDuration(kSettleSeconds), [this](const ros::WallTimerEvent&) { finish(); }, /*oneshot=*/true);
 }
 
 std::string EpisodeMonitor::summary_json() { return summary().dump(); }
 
 nlohmann::json EpisodeMonitor::summary() {
   std::lock_guard<std::mutex> l(mu_);
-  const MonitorScores s = score(eps_, diag_, faults_, truth_, velocity_clip_);
+  // the states up to the end of the last scored episode (all of them while it runs)
+  std::map<ros::Time, rcfd_msgs::Diagnosis> upto;
+  if (!end_stamp_.isZero()) upto.insert(diag_.begin(), diag_.upper_bound(end_stamp_));
+  const MonitorScores s = score(eps_, end_stamp_.isZero() ? diag_ : upto, faults_, truth_, velocity_clip_);
   using nlohmann::json;
   json eps = json::array();
   double mr = 0, mn = 0, vr = 0, vn = 0;

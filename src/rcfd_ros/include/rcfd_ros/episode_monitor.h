@@ -81,6 +81,10 @@ class EpisodeMonitor {
   std::string truth_topic_, robot_;
   double velocity_clip_ = 0;  // the robot's, for the truth in observation units
   bool done_ = false;
+  // after the last episode: the stamp of its end (later states belong to no scored episode), and
+  // the wait that lets the records of its last states, on other topics, arrive before the summary
+  ros::Time end_stamp_;
+  ros::WallTimer settle_;
 };
 
 }  // namespace rcfd_ros
