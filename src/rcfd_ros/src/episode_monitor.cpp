@@ -21,10 +21,12 @@ constexpr double kSettleSeconds = 1.0;  // wall time between the last episode an
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
-                    const std::map<ros::Time, sensor_msgs::JointState>& truth, double velocity_clip) {
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth, double velocity_clip, ros::Time until) {
   MonitorScores s;
   s.episodes = episodes;
-  for (const auto& [t, d] : diagnoses) {
+  const auto last = until.isZero() ? diagnoses.end() : diagnoses.upper_bound(until);
+  for (auto dit = diagnoses.begin(); dit != last; ++dit) {
+    const auto& [t, d] = *dit;
     s.fallbacks += d.fallback;
     s.repaired += d.num_repaired;
     const auto it = faults.find(t);
@@ -132,9 +134,7 @@ std::string EpisodeMonitor::summary_json() { return summary().dump(); }
 nlohmann::json EpisodeMonitor::summary() {
   std::lock_guard<std::mutex> l(mu_);
   // the states up to the end of the last scored episode (all of them while it runs)
-  std::map<ros::Time, rcfd_msgs::Diagnosis> upto;
-  if (!end_stamp_.isZero()) upto.insert(diag_.begin(), diag_.upper_bound(end_stamp_));
-  const MonitorScores s = score(eps_, end_stamp_.isZero() ? diag_ : upto, faults_, truth_, velocity_clip_);
+  const MonitorScores s = score(eps_, diag_, faults_, truth_, velocity_clip_, end_stamp_);
   using nlohmann::json;
   json eps = json::array();
   double mr = 0, mn = 0, vr = 0, vn = 0;

@@ -50,6 +50,7 @@ class DatasetRepair {
   void judge_with_duplicate(Eigen::Index i, int64_t p, int64_t q);
   void reconcile_copies(Eigen::Index i, int64_t q);
   void check_action(Eigen::Index i);
+  void apply_action_check(Eigen::Index i);
   void check_action_without_duplicates(Eigen::Index i);
   void record_transition(Eigen::Index i);
   // the observation channels flagged in ws_ into element el of transition i
@@ -187,9 +188,14 @@ void DatasetRepair::reconcile_copies(Eigen::Index i, int64_t q) {
 // judges transition i's action from its (decided) state and next state, repairs it in out_ and
 // writes the result into the now row of feats_
 void DatasetRepair::check_action(Eigen::Index i) {
+  if (g_.action_check.check(out_.obs.col(i).data(), out_.next_obs.col(i).data(), d_.act.col(i).data(), ac_f_, ac_hat_,
+                            ac_repair_))
+    apply_action_check(i);
+}
+
+// the channels the check flagged (ac_repair_, of its prediction ac_hat_) into out_ and feats_
+void DatasetRepair::apply_action_check(Eigen::Index i) {
   const ActionCheck& ac = g_.action_check;
-  if (!ac.check(out_.obs.col(i).data(), out_.next_obs.col(i).data(), d_.act.col(i).data(), ac_f_, ac_hat_, ac_repair_))
-    return;
   for (int j = 0; j < ad_; ++j) {
     if (!ac_repair_[static_cast<size_t>(j)]) continue;
     flagged_.set(kElementAct, i, od_ + j);
@@ -230,7 +236,10 @@ void DatasetRepair::check_action_without_duplicates(Eigen::Index i) {
     ws_.flags[static_cast<size_t>(od_ + j)] = 0;
     feats_(0, od_ + j) = feature_of(g_, od_ + j, d_.act(j, i));
   }
-  check_action(i);
+  if (next_flagged)
+    apply_action_check(i);  // judged above, on the same (logged) states
+  else
+    check_action(i);
 }
 
 // the channels of transition i (next observation, action, reward) that ws_ flags, with their

@@ -52,11 +52,13 @@ struct MonitorScores {
   ErrorSums faulted, all;  // with truth: the channels a fault hit; every channel of every state
 };
 
-/// Scores diagnoses against faults (both keyed by JointState stamp; the first message per stamp).
+/// Scores diagnoses against faults (both keyed by JointState stamp; the first message per stamp);
+/// with `until`, only the diagnoses stamped at or before it (zero: every one).
 MonitorScores score(const std::vector<rcfd_msgs::EpisodeStats>& episodes,
                     const std::map<ros::Time, rcfd_msgs::Diagnosis>& diagnoses,
                     const std::map<ros::Time, rcfd_msgs::Fault>& faults,
-                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {}, double velocity_clip = 0);
+                    const std::map<ros::Time, sensor_msgs::JointState>& truth = {}, double velocity_clip = 0,
+                    ros::Time until = ros::Time());
 
 class EpisodeMonitor {
  public:

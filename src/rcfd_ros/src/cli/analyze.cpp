@@ -136,9 +136,8 @@ void detection(const rcfd::Gcan& gcan, const rcfd::Dataset& d, const std::vector
        "diagnosis with the duplicate-state and action checks"}};
   for (const Pass& ps : passes) {
     if (ps.check && !gcan.action_check.used) continue;
-    const bool dup = ps.dup, check = ps.check;
     rcfd::RepairReport rr;
-    rcfd::repair_dataset(gcan, d, &rr, records.empty() ? nullptr : &records, dup, check);
+    rcfd::repair_dataset(gcan, d, &rr, records.empty() ? nullptr : &records, ps.dup, ps.check);
     j[ps.key] = json::parse(rr.json());
     std::printf("%s:\n", ps.title);
     for (const auto& e : rr.elements) {

@@ -533,14 +533,9 @@ void forget_unrecorded_successes(const std::string& joblog, const std::vector<Ru
   std::ifstream in(joblog);
   if (!in) return;
   std::string line, kept;
+  if (std::getline(in, line)) kept = line + "\n";  // Seq Host Starttime JobRuntime Send Receive Exitval Signal Command
   size_t dropped = 0;
-  bool header = true;
   while (std::getline(in, line)) {
-    if (header) {  // Seq Host Starttime JobRuntime Send Receive Exitval Signal Command
-      header = false;
-      kept += line + "\n";
-      continue;
-    }
     std::vector<std::string> f;
     std::stringstream ss(line);
     for (std::string x; f.size() < 8 && std::getline(ss, x, '\t');) f.push_back(x);
