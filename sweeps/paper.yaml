@@ -12,7 +12,11 @@ results: docs/results/sweeps/paper.jsonl
 work: runs/sweeps/paper
 run: {eval_every: 10000, eval_episodes: 10, attacker_steps: 20000}
 variants:
-  gcan32k_wide: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128}}
+  # RCFD's action check as the network of docs/rcfd.md, named so that RCFD's runs made with the
+  # earlier least-squares check (results kept in the jsonl, no longer planned) are not mistaken
+  # for them; IQL's and RIQL's runs do not use it and keep their ids
+  netcheck: {rcfd: {action_check_model: mlp}}
+  gcan32k_wide: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, action_check_model: mlp}}
 slurm:
   cpus: 1
   time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
@@ -27,28 +31,28 @@ grids:
   # setting of sweeps/gcan_capacity.yaml there (observation F1 0.775 -> 0.924 under RIQL's
   # protocol on the medium-replay log); hopper keeps the default, which was its best (0.936)
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 0}
-  - {algo: rcfd, robot: hopper, variant: default, element: none, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 0}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 0}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
-  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 1}
-  - {algo: rcfd, robot: hopper, variant: default, element: none, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 1}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 1}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
-  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 2}
-  - {algo: rcfd, robot: hopper, variant: default, element: none, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 2}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
-  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
-  - {algo: rcfd, robot: hopper, variant: default, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
   - {algo: [iql, riql], variant: default, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
-  - {algo: rcfd, robot: hopper, variant: default, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: hopper, variant: netcheck, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
   - {algo: [cql, rdt], variant: default, element: none, steps: 20000, seed: 0}
   - {algo: [cql, rdt], variant: default, element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: 0}

@@ -5,8 +5,10 @@
 #include <gtest/gtest.h>
 #include <rcfd_core/analysis/analysis.h>
 #include <rcfd_core/rcfd/repair.h>
+#include <rcfd_core/rcfd/robust_stats.h>
 #include <rcfd_core/rcfd/transition_graph.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "gcan_fixtures.h"
@@ -217,12 +219,13 @@ TEST(Gcan, FindsReplacedRewards) {
 
 TEST(Gcan, InverseDynamicsCheckFindsCorruptedActions) {
   // the linear system's action is fixed by its state change (v' = 0.9 v + 0.5 a + noise 0.005):
-  // least squares on (s, s' - s) recovers it almost exactly, so the check must find nearly every
-  // corrupted action (a + U[-1, 1] std), restore it closely, be chosen over the GCAN on held-out
-  // data, and survive a bundle round trip
+  // least squares on (s, s' - s) recovers it almost exactly, so the quadratic check must find nearly
+  // every corrupted action (a + U[-1, 1] std), restore it closely, be chosen over the GCAN on
+  // held-out data, and survive a bundle round trip
   const auto res = corrupted_linear_log(4, CorruptElement::kAct, 7);
   GcanConfig cfg = small_gcan();
   cfg.steps = 3000;
+  cfg.action_check_model = ActionCheck::Model::kQuadratic;
   GcanTrainReport rep;
   const Gcan g = train_gcan(res.data, cfg, 8, &rep);
   const ActionCheck& ac = g.action_check;
@@ -274,12 +277,100 @@ TEST(Gcan, InverseDynamicsCheckFindsCorruptedActions) {
   const Dataset again = repair_dataset(h, res.data, nullptr, nullptr, /*duplicates=*/true);
   EXPECT_TRUE(again.act == fixed.act);
   // a bundle written before the check existed loads without one, and the GCAN judges the actions
-  bundle.tensors.erase("gcan.action_check.weights");
+  for (const char* t : {"gcan.action_check.weights", "gcan.action_check.channels", "gcan.action_check.s_mean",
+                        "gcan.action_check.s_std", "gcan.action_check.d_std"})
+    bundle.tensors.erase(t);
+  bundle.metadata.erase("rcfd.gcan.action_check");
   const Gcan old = Gcan::load(bundle);
   EXPECT_TRUE(old.action_check.empty());
   RepairReport old_r;
   repair_dataset(old, res.data, &old_r, &res.records, /*duplicates=*/true);
   EXPECT_EQ(element(old_r, "action").flagged, b.flagged);
+}
+
+namespace {
+
+// the linear system with a stop on each joint: while p_j > 0.3 the joint rests on it and its action
+// moves nothing (v' = 0.5 v), so the state change says nothing of that action there
+constexpr float kStop = 0.5f;
+Dataset stopped_system_log(int episodes, int length, uint64_t seed) {
+  Rng rng(seed);
+  Dataset d = rcfd_test::linear_system_log(1, 1, seed);
+  d.reset(4, 2, static_cast<Eigen::Index>(episodes) * length);
+  const float dt = 0.1f;
+  for (int e = 0; e < episodes; ++e) {
+    VecF s(4), s2(4), a(2);
+    for (int k = 0; k < 4; ++k) s(k) = static_cast<float>(rng.uniform(-1, 1));
+    for (int t = 0; t < length; ++t) {
+      for (int j = 0; j < 2; ++j)
+        a(j) = std::tanh(-0.3f * s(2 * j) - 0.2f * s(2 * j + 1) + static_cast<float>(rng.normal(0, 0.5)));
+      for (int j = 0; j < 2; ++j) {
+        const bool stopped = s(2 * j) > kStop;
+        s2(2 * j) = s(2 * j) + dt * s(2 * j + 1) + static_cast<float>(rng.normal(0, 0.005));
+        s2(2 * j + 1) = (stopped ? 0.5f * s(2 * j + 1) : 0.9f * s(2 * j + 1) + 0.5f * a(j)) +
+                        static_cast<float>(rng.normal(0, 0.005));
+      }
+      const float r = -(s(0) * s(0) + s(2) * s(2)) - 0.1f * a.squaredNorm();
+      d.push(s, a, r, s2, false, t + 1 == length, static_cast<uint32_t>(e), static_cast<uint32_t>(t));
+      s = s2;
+    }
+  }
+  d.shrink();
+  return d;
+}
+
+}  // namespace
+
+TEST(Gcan, NetworkCheckKnowsWhereAnActionMovesNothing) {
+  // with the joints often on their stops, an action there leaves no trace: a fixed fence on
+  // |a^ - a| flags those clean actions, while the network's Laplace head widens b where the state
+  // change says nothing, so its score stays calibrated; the network check must beat the quadratic
+  // one clearly on the same log, without duplicates, and survive a bundle round trip
+  CorruptionOptions o;
+  o.elements = {CorruptElement::kAct};
+  o.rate = 0.3;
+  o.scale = 1.0;
+  o.seed = 9;
+  const auto res = corrupt_dataset(stopped_system_log(60, 100, 11), o);
+  GcanConfig cfg = small_gcan();
+  cfg.duplicates = false;
+  cfg.steps = 1500;
+  RepairReport net_r, quad_r;
+  cfg.action_check_model = ActionCheck::Model::kMlp;
+  const Gcan net = train_gcan(res.data, cfg, 12);
+  cfg.action_check_model = ActionCheck::Model::kQuadratic;
+  const Gcan quad = train_gcan(res.data, cfg, 12);
+  ASSERT_FALSE(net.action_check.empty());
+  ASSERT_EQ(net.action_check.nets.size(), 2u);
+  const Dataset fixed = repair_dataset(net, res.data, &net_r, &res.records, /*duplicates=*/false);
+  repair_dataset(quad, res.data, &quad_r, &res.records, /*duplicates=*/false);
+  const auto& n = element(net_r, "action");
+  const auto& q = element(quad_r, "action");
+  std::printf("network check (held-out recall %.3f): %s\nquadratic check (held-out recall %.3f): %s\n",
+              net.action_check.check_recall, net_r.json().c_str(), quad.action_check.check_recall,
+              quad_r.json().c_str());
+  EXPECT_TRUE(net.action_check.used);
+  EXPECT_GT(n.f1, q.f1 + 0.1);
+  EXPECT_GT(n.precision, 0.85);
+  EXPECT_LT(n.rmse_after, n.rmse_before);
+  // round trip: the same networks, the same repair
+  const Gcan h = round_trip(net, "gcan_network_check.rcfd");
+  ASSERT_EQ(h.action_check.model, ActionCheck::Model::kMlp);
+  EXPECT_EQ(h.action_check.threshold, net.action_check.threshold);
+  const Dataset again = repair_dataset(h, res.data, nullptr, nullptr, /*duplicates=*/false);
+  EXPECT_TRUE(again.act == fixed.act);
+}
+
+TEST(RobustStats, ErlangQuantileMatchesItsTail) {
+  EXPECT_NEAR(erlang_upper_quantile(1, 0.01), -std::log(0.01), 1e-9);  // a unit exponential
+  for (int k : {2, 3, 6}) {
+    const double x = erlang_upper_quantile(k, 0.01);
+    double term = 1, sum = 1;
+    for (int i = 1; i < k; ++i) sum += (term *= x / i);
+    EXPECT_NEAR(std::exp(-x) * sum, 0.01, 1e-9) << k;
+  }
+  EXPECT_THROW(erlang_upper_quantile(0, 0.1), std::invalid_argument);
+  EXPECT_THROW(erlang_upper_quantile(2, 1.0), std::invalid_argument);
 }
 
 TEST(RepairMetrics, CountsFlagsAgainstTheRecords) {

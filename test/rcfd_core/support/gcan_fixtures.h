@@ -37,6 +37,8 @@ inline rcfd::GcanConfig small_gcan() {
   g.steps = 12000;
   g.batch = 64;
   g.lr = 2e-3;
+  g.action_check_hidden = {64, 64};  // the linear system's inverse dynamics are simple
+  g.action_check_steps = 1500;
   return g;
 }
 

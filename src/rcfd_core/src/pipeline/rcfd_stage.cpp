@@ -46,9 +46,10 @@ void report_action_check(const Gcan& g, const TrainOptions& o) {
   const ActionCheck& ac = g.action_check;
   char buf[256];
   std::snprintf(buf, sizeof buf,
-                "GCAN: inverse-dynamics action check, held-out synthetic corruption: recall %.3f, false alarms %.3f "
-                "(GCAN %.3f, %.3f): %s",
-                ac.check_recall, ac.check_false_alarm, ac.gcan_recall, ac.gcan_false_alarm,
+                "GCAN: inverse-dynamics action check (%s), held-out synthetic corruption: recall %.3f, false alarms "
+                "%.3f (GCAN %.3f, %.3f): %s",
+                action_check_model_name(ac.model), ac.check_recall, ac.check_false_alarm, ac.gcan_recall,
+                ac.gcan_false_alarm,
                 !o.rcfd.action_check            ? "off (action_check: false)"
                 : !o.rcfd.repair_action_check() ? "off without duplicates (action_check_without_duplicates: false)"
                 : ac.used                       ? "judges the actions"

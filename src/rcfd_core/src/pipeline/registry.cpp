@@ -236,6 +236,18 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("duplicates", r.gcan_cfg.duplicates);
   s.key("action_check", r.action_check);
   s.key("action_check_without_duplicates", r.action_check_without_duplicates);
+  std::string check_model = action_check_model_name(r.gcan_cfg.action_check_model);
+  s.key("action_check_model", check_model);
+  try {
+    r.gcan_cfg.action_check_model = parse_action_check_model(check_model);
+  } catch (const std::invalid_argument& e) {
+    s.error(std::string("rcfd.action_check_model: ") + e.what());
+  }
+  s.key("action_check_hidden", r.gcan_cfg.action_check_hidden);
+  s.key("action_check_steps", r.gcan_cfg.action_check_steps);
+  if (r.gcan_cfg.action_check_steps < 1) s.error("rcfd.action_check_steps must be positive");
+  for (int h : r.gcan_cfg.action_check_hidden)
+    if (h < 1) s.error("rcfd.action_check_hidden: every width must be positive");
   std::string schedule = r.joint ? "joint" : "staged";
   s.key("schedule", schedule);
   if (schedule != "joint" && schedule != "staged")

@@ -294,6 +294,7 @@ void Gcan::save(Bundle& b) const {
                       {"false_alarm", cfg_.false_alarm},
                       {"queries", gcan_queries_name(cfg_.queries)},
                       {"detection", gcan_detection_name(cfg_.detection)},
+                      {"action_check_model", action_check_model_name(cfg_.action_check_model)},
                       {"obs_names", obs_names_}};
   b.metadata["rcfd.gcan.config"] = c.dump();
   if (!action_check.empty()) {
@@ -301,7 +302,15 @@ void Gcan::save(Bundle& b) const {
     b.tensors["gcan.action_check.s_mean"] = ac.s_mean;
     b.tensors["gcan.action_check.s_std"] = ac.s_std;
     b.tensors["gcan.action_check.d_std"] = ac.d_std;
-    b.tensors["gcan.action_check.weights"] = ac.weights;
+    if (ac.model == ActionCheck::Model::kMlp) {
+      MatF norm(2, act_dim_);
+      norm.row(0) = ac.a_mean.transpose();
+      norm.row(1) = ac.a_std.transpose();
+      b.tensors["gcan.action_check.a_norm"] = norm;
+      b.put(const_cast<ActionCheck&>(ac).params());
+    } else {
+      b.tensors["gcan.action_check.weights"] = ac.weights;
+    }
     MatF per(5, act_dim_);
     per.row(0) = ac.a_lo.transpose();
     per.row(1) = ac.a_hi.transpose();
@@ -310,6 +319,8 @@ void Gcan::save(Bundle& b) const {
     per.row(4) = ac.low.transpose();
     b.tensors["gcan.action_check.channels"] = per;
     b.metadata["rcfd.gcan.action_check"] = nlohmann::json{
+        {"model", action_check_model_name(ac.model)},
+        {"hidden", ac.model == ActionCheck::Model::kMlp ? ac.nets[0].config().hidden : std::vector<int>{}},
         {"used", ac.used},
         {"check_recall", ac.check_recall},
         {"check_false_alarm", ac.check_false_alarm},
@@ -332,6 +343,7 @@ Gcan Gcan::load(const Bundle& b) {
   // bundles written before these options existed used identity queries and the GDN score
   cfg.queries = parse_gcan_queries(c.value("queries", std::string("identity")));
   cfg.detection = parse_gcan_detection(c.value("detection", std::string("score")));
+  cfg.action_check_model = parse_action_check_model(c.value("action_check_model", std::string("quadratic")));
   const int od = c.at("obs_dim").get<int>(), ad = c.at("act_dim").get<int>();
   const int64_t nodes = int64_t{od} + ad + 1;
   b.check_layer_sizes("rcfd.gcan.config embed, hidden", {cfg.window + 1, cfg.embed, cfg.hidden, cfg.embed});
@@ -358,28 +370,50 @@ Gcan Gcan::load(const Bundle& b) {
     g.stats[static_cast<size_t>(j)] = {tmp(0, j), tmp(1, j), tmp(2, j), tmp(3, j), tmp(4, j), tmp(5, j), tmp(6, j)};
   take("gcan.group_thresholds", tmp, 3, 1);
   for (int k = 0; k < 3; ++k) g.group_threshold[k] = tmp(k, 0);
-  if (b.tensors.count("gcan.action_check.weights")) {
+  if (b.tensors.count("gcan.action_check.channels")) {
     ActionCheck& ac = g.action_check;
     const int od = g.obs_dim_, ad = g.act_dim_;
+    const auto meta = nlohmann::json::parse(b.meta("rcfd.gcan.action_check"));
+    // bundles written before the network existed hold the quadratic fit
+    try {
+      ac.model = parse_action_check_model(meta.value("model", std::string("quadratic")));
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error("bundle metadata rcfd.gcan.action_check: model " + std::string(e.what()));
+    }
     take("gcan.action_check.s_mean", tmp, od, 1);
     ac.s_mean = tmp.col(0);
     take("gcan.action_check.s_std", tmp, od, 1);
     ac.s_std = tmp.col(0);
     take("gcan.action_check.d_std", tmp, od, 1);
     ac.d_std = tmp.col(0);
-    take("gcan.action_check.weights", ac.weights, ActionCheck::feature_count(od), ad);
+    if (ac.model == ActionCheck::Model::kMlp) {
+      MlpConfig mc;
+      mc.in = 2 * od;
+      mc.hidden = meta.at("hidden").get<std::vector<int>>();
+      mc.out = 2 * ad;
+      std::vector<int64_t> sizes{mc.in};
+      for (int h : mc.hidden) sizes.push_back(h);
+      sizes.push_back(mc.out);
+      b.check_layer_sizes("rcfd.gcan.action_check hidden", sizes);
+      for (int k = 0; k < 2; ++k) ac.nets.emplace_back("gcan.action_check.net" + std::to_string(k), mc);
+      b.get(ac.params());
+      take("gcan.action_check.a_norm", tmp, 2, ad);
+      ac.a_mean = tmp.row(0).transpose();
+      ac.a_std = tmp.row(1).transpose();
+    } else {
+      take("gcan.action_check.weights", ac.weights, ActionCheck::feature_count(od), ad);
+    }
     take("gcan.action_check.channels", tmp, 5, ad);
     ac.a_lo = tmp.row(0).transpose();
     ac.a_hi = tmp.row(1).transpose();
     ac.median = tmp.row(2).transpose();
     ac.threshold = tmp.row(3).transpose();
     ac.low = tmp.row(4).transpose();
-    const auto j = nlohmann::json::parse(b.meta("rcfd.gcan.action_check"));
-    ac.used = j.at("used");
-    ac.check_recall = j.at("check_recall");
-    ac.check_false_alarm = j.at("check_false_alarm");
-    ac.gcan_recall = j.at("gcan_recall");
-    ac.gcan_false_alarm = j.at("gcan_false_alarm");
+    ac.used = meta.at("used");
+    ac.check_recall = meta.at("check_recall");
+    ac.check_false_alarm = meta.at("check_false_alarm");
+    ac.gcan_recall = meta.at("gcan_recall");
+    ac.gcan_false_alarm = meta.at("gcan_false_alarm");
   }
   return g;
 }

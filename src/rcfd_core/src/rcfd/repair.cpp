@@ -80,7 +80,7 @@ class DatasetRepair {
   MatF feats_, full_, other_, alt_;
   GcanWorkspace ws_, ws_alt_;
   std::vector<uint8_t> next_exact_;  // per transition: its next state is known exactly
-  VecF ac_f_, ac_hat_;
+  ActionCheck::Work ac_w_;
   std::vector<uint8_t> ac_repair_;
 };
 
@@ -188,18 +188,18 @@ void DatasetRepair::reconcile_copies(Eigen::Index i, int64_t q) {
 // judges transition i's action from its (decided) state and next state, repairs it in out_ and
 // writes the result into the now row of feats_
 void DatasetRepair::check_action(Eigen::Index i) {
-  if (g_.action_check.check(out_.obs.col(i).data(), out_.next_obs.col(i).data(), d_.act.col(i).data(), ac_f_, ac_hat_,
+  if (g_.action_check.check(out_.obs.col(i).data(), out_.next_obs.col(i).data(), d_.act.col(i).data(), i, ac_w_,
                             ac_repair_))
     apply_action_check(i);
 }
 
-// the channels the check flagged (ac_repair_, of its prediction ac_hat_) into out_ and feats_
+// the channels the check flagged (ac_repair_, of its prediction ac_w_.a_hat) into out_ and feats_
 void DatasetRepair::apply_action_check(Eigen::Index i) {
   const ActionCheck& ac = g_.action_check;
   for (int j = 0; j < ad_; ++j) {
     if (!ac_repair_[static_cast<size_t>(j)]) continue;
     flagged_.set(kElementAct, i, od_ + j);
-    out_.act(j, i) = std::clamp(ac_hat_(j), ac.a_lo(j), ac.a_hi(j));
+    out_.act(j, i) = std::clamp(ac_w_.a_hat(j), ac.a_lo(j), ac.a_hi(j));
     feats_(0, od_ + j) = feature_of(g_, od_ + j, out_.act(j, i));
   }
 }
@@ -217,12 +217,11 @@ void DatasetRepair::check_action_without_duplicates(Eigen::Index i) {
   for (int j = 0; j < od_; ++j) next_flagged = next_flagged || ws_.flags[static_cast<size_t>(j)];
   if (next_flagged) {
     const ActionCheck& ac = g_.action_check;
-    if (!ac.check(d_.obs.col(i).data(), d_.next_obs.col(i).data(), d_.act.col(i).data(), ac_f_, ac_hat_, ac_repair_))
-      return;
+    if (!ac.check(d_.obs.col(i).data(), d_.next_obs.col(i).data(), d_.act.col(i).data(), i, ac_w_, ac_repair_)) return;
     fill_graph(g_, d_.next_obs, i, i, context().obs, d_.act, d_.rew, idx_, alt_);
     for (int j = 0; j < ad_; ++j)
       if (ac_repair_[static_cast<size_t>(j)])
-        alt_(0, od_ + j) = feature_of(g_, od_ + j, std::clamp(ac_hat_(j), ac.a_lo(j), ac.a_hi(j)));
+        alt_(0, od_ + j) = feature_of(g_, od_ + j, std::clamp(ac_w_.a_hat(j), ac.a_lo(j), ac.a_hi(j)));
     std::fill(ws_alt_.forced.begin(), ws_alt_.forced.end(), 0);
     g_.diagnose(alt_, full_, kGroupObs, ws_alt_);
     for (int j = 0; j < od_; ++j)

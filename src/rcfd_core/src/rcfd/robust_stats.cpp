@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace rcfd {
 
@@ -36,6 +37,26 @@ double normal_quantile(double p) {
   const double q = p - 0.5, r = q * q;
   return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
          (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+}
+
+double erlang_upper_quantile(int k, double alpha) {
+  if (k < 1 || !(alpha > 0 && alpha < 1))
+    throw std::invalid_argument("erlang_upper_quantile: k must be positive and alpha in (0, 1)");
+  const auto tail = [k](double x) {
+    double term = 1, sum = 1;
+    for (int i = 1; i < k; ++i) {
+      term *= x / i;
+      sum += term;
+    }
+    return std::exp(-x) * sum;
+  };
+  double lo = 0, hi = 1;
+  while (tail(hi) > alpha) hi *= 2;
+  for (int it = 0; it < 200 && hi - lo > 1e-12 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (tail(mid) > alpha ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 }  // namespace rcfd

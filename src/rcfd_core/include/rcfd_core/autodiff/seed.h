@@ -22,6 +22,7 @@ enum class SeedPurpose {
   kGcanModel,             // the GCAN's initialisation
   kGcanTraining,          // the GCAN's minibatches
   kActionCheck,           // synthetic corruption for judging the inverse-dynamics action check
+  kActionCheckModel,      // the inverse-dynamics networks of the action check: initialisation, minibatches
   kCollectAgent,          // online collection: SAC's actions and updates
   kCollectEpisodes,       // online collection: each episode's reset seed
   kCollectEvaluation,     // online collection: evaluation episodes
@@ -50,6 +51,8 @@ inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
       return seed ^ 0x6a09e667f3bcc909ULL;
     case SeedPurpose::kActionCheck:
       return seed ^ 0xa54ff53a5f1d36f1ULL;
+    case SeedPurpose::kActionCheckModel:
+      return seed ^ 0x9b05688c2b3e6c1fULL;
     case SeedPurpose::kCollectAgent:
       return seed ^ kGolden;
     case SeedPurpose::kCollectEpisodes:

@@ -136,6 +136,17 @@ constexpr double kLaplaceQuartileRatio = 1.5;
 /// residual exceeded by this fraction of clean ones: -b ln(kActionCheckLowTail).
 constexpr double kActionCheckLowTail = 0.05;
 
+/// The networks of the kMlp check (action_check.h; their widths and steps are GcanConfig's):
+/// Adam's learning rate, the minibatch, and how often the held-out negative log-likelihood picks
+/// the checkpoint kept.
+constexpr double kActionCheckLr = 1e-3;
+constexpr int kActionCheckBatch = 256;
+constexpr int kActionCheckValidateEvery = 500;
+
+/// Range of the network's log b (in units of the action's spread): keeps exp(-log b) finite.
+constexpr float kActionCheckLogScaleMin = -7.0f;
+constexpr float kActionCheckLogScaleMax = 3.0f;
+
 /// Held-out actions are corrupted by U[-1, 1] x their standard deviation to compare the check
 /// with the GCAN (the paper's random action corruption at scale 1).
 constexpr double kActionCheckNoise = 1.0;

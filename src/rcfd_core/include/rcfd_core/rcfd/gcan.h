@@ -89,6 +89,15 @@ struct GcanConfig {
   // times the attention-edge deviation; kEdges, the attention-edge deviation alone (the paper's
   // delta_ij > tau on channel j's outgoing edges, tau calibrated per channel like the score's)
   enum class Detection { kScore, kEdges } detection = Detection::kScore;
+  // the inverse-dynamics action check's model (action_check.h): a cross-fitted network with a
+  // Laplace head (kMlp) or least squares on quadratic features (kQuadratic)
+  ActionCheck::Model action_check_model = ActionCheck::Model::kMlp;
+  // kMlp: hidden widths and training steps of each of its two networks. 3 x 256 and 4,000 steps were
+  // chosen on the medium-replay logs with random action corruption (docs/rcfd.md): the held-out
+  // likelihood was best between 2,000 and 4,000 steps on every robot, and longer training overfits
+  // the corrupted targets (walker2d: recall at 3 % false alarms 0.45 at 3,000 steps, 0.33 at 6,000)
+  std::vector<int> action_check_hidden = {256, 256, 256};
+  int action_check_steps = 4000;
 };
 
 /// "identity" / "features", "score" / "edges" (for config files and bundles); parse_* throw
