@@ -14,8 +14,10 @@ work: runs/sweeps/action_check
 run: {eval_every: 0, eval_episodes: 1}
 slurm: {cpus: 1, time: "00:30:00"}
 variants:
-  gcan: {}
-  check: {rcfd: {action_check_without_duplicates: true}}
+  # explicit, so that a change of the defaults does not change what a variant means
+  gcan: {rcfd: {action_check_without_duplicates: false}}
+  quadratic: {rcfd: {action_check_without_duplicates: true, action_check_model: quadratic}}
+  network: {rcfd: {action_check_without_duplicates: true, action_check_model: mlp}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: [act, obs, rew]
@@ -31,25 +33,26 @@ report:
   description: >-
     Medium-replay logs, 30 % of one element corrupted at random (scale 1.0, RIQL's protocol,
     corruption seed 0); RCFD's default configuration (no duplicate copies used anywhere) but for
-    the variant: `gcan`, the GCAN judges every action; `check`, the inverse-dynamics check judges
-    the actions of the transitions whose states the GCAN does not flag, where the check was
-    chosen over the GCAN on held-out data. P / R / F1 of the offline repair's action flags.
+    the variant: `gcan`, the GCAN judges every action; `quadratic` and `network`, the
+    inverse-dynamics check (least squares on quadratic features, or the cross-fitted networks
+    with a Laplace head) judges the actions of the transitions whose states the GCAN does not
+    flag, where the check was chosen over the GCAN on held-out data. P / R / F1 of the offline repair's action flags.
   tables:
     - {title: "Action F1 on the action logs", rows: [robot], columns: variant, metric: detection.action.f1,
-       digits: 3, filter: {element: act}, order: {variant: [gcan, check]}}
+       digits: 3, filter: {element: act}, order: {variant: [gcan, quadratic, network]}}
     - {title: "Action precision on the action logs", rows: [robot], columns: variant,
-       metric: detection.action.precision, digits: 3, filter: {element: act}, order: {variant: [gcan, check]}}
+       metric: detection.action.precision, digits: 3, filter: {element: act}, order: {variant: [gcan, quadratic, network]}}
     - {title: "Action recall on the action logs", rows: [robot], columns: variant, metric: detection.action.recall,
-       digits: 3, filter: {element: act}, order: {variant: [gcan, check]}}
+       digits: 3, filter: {element: act}, order: {variant: [gcan, quadratic, network]}}
     - {title: "Action repair RMSE after (before in the next table)", rows: [robot], columns: variant,
-       metric: detection.action.repair_rmse_after, digits: 3, filter: {element: act}, order: {variant: [gcan, check]}}
+       metric: detection.action.repair_rmse_after, digits: 3, filter: {element: act}, order: {variant: [gcan, quadratic, network]}}
     - {title: "Action repair RMSE before", rows: [robot], columns: variant,
-       metric: detection.action.repair_rmse_before, digits: 3, filter: {element: act}, order: {variant: [gcan, check]}}
+       metric: detection.action.repair_rmse_before, digits: 3, filter: {element: act}, order: {variant: [gcan, quadratic, network]}}
     - {title: "Clean actions flagged on the observation and reward logs (of 50,000)", rows: [robot, element],
        columns: variant, metric: detection.action.flagged, digits: 0, filter: {element: [obs, rew], protocol: riql},
        order: {variant: [gcan, check], element: [obs, rew]}}
     - {title: "Clean actions flagged on the sensor-protocol observation logs (of 50,000)", rows: [robot],
        columns: variant, metric: detection.action.flagged, digits: 0, filter: {element: obs, protocol: sensor},
-       order: {variant: [gcan, check]}}
+       order: {variant: [gcan, quadratic, network]}}
     - {title: "Observation F1 (unchanged by the check)", rows: [robot, protocol], columns: variant,
-       metric: detection.observation.f1, digits: 3, filter: {element: obs}, order: {variant: [gcan, check]}}
+       metric: detection.observation.f1, digits: 3, filter: {element: obs}, order: {variant: [gcan, quadratic, network]}}

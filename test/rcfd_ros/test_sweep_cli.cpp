@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstdio>
@@ -241,7 +242,8 @@ TEST_F(SweepCli, AReportWithoutResultsSaysSoAndDropsAStalePlot) {
                              "axes: {robot: hopper, log: tiny, algo: iql, element: [none, obs], steps: 100}\n"
                              "report:\n  out: " +
                                  out.string() +
-                                 "\n  tables: [{rows: [element], metric: final_normalized}]\n"
+                                 "\n  tables: [{rows: [element], metric: final_normalized},\n"
+                                 "           {rows: [element], columns: algo, metric: final_normalized}]\n"
                                  "  plots: [{file: curves.png, title: Curves, panels: [element], series: seed}]\n");
   fs::create_directories(out);
   std::ofstream(out / "curves.png") << "an image of results that no longer count";
@@ -254,6 +256,20 @@ TEST_F(SweepCli, AReportWithoutResultsSaysSoAndDropsAStalePlot) {
   EXPECT_NE(text.str().find("*Curves: no results to plot yet.*"), std::string::npos) << text.str();
   EXPECT_EQ(text.str().find("](curves.png)"), std::string::npos) << text.str();
   EXPECT_FALSE(fs::exists(out / "curves.png")) << "the stale plot stayed beside a report without results";
+  // every empty table is well formed: its separator has as many columns as its header
+  std::istringstream lines(text.str());
+  std::string prev, line;
+  int separators = 0;
+  while (std::getline(lines, line)) {
+    if (line.rfind("|---", 0) == 0) {
+      ++separators;
+      EXPECT_EQ(std::count(line.begin(), line.end(), '|'), std::count(prev.begin(), prev.end(), '|')) << prev << "\n"
+                                                                                                      << line;
+    }
+    prev = line;
+  }
+  EXPECT_EQ(separators, 2) << text.str();
+  EXPECT_NE(text.str().find("(no runs)"), std::string::npos) << text.str();
 }
 
 TEST_F(SweepCli, AFailingRunIsReportedAndRetried) {

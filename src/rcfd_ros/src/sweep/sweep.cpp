@@ -708,11 +708,15 @@ std::string markdown_table(const std::vector<json>& results, const json& table, 
   std::ostringstream o;
   if (table.contains("title")) o << "**" << table["title"].get<std::string>() << "**";
   o << (table.contains("title") ? " — " : "") << m << " (" << (scale != 1.0 ? "x" + num(scale) + ", " : "")
-    << (common == 1 ? std::string("one seed") : "mean ± std over " + std::to_string(common) + " seeds")
+    << (common == 0   ? std::string("no runs")
+        : common == 1 ? std::string("one seed")
+                      : "mean ± std over " + std::to_string(common) + " seeds")
     << (ns.size() > 1 ? "; (n) where a cell has another count" : "") << ")\n\n|";
   for (const auto& a : rows) o << " " << a << " |";
   if (col.empty()) {
     o << " " << m << " |";
+  } else if (col_vals.empty()) {
+    o << " " << col << " |";  // no results yet: one column, as the separator below has
   } else {
     for (const auto& c : col_vals) o << " " << col << " " << c << " |";
   }
