@@ -50,7 +50,7 @@ report:
        metric: detection.action.repair_rmse_before, digits: 3, filter: {element: act}, order: {variant: [gcan, quadratic, network]}}
     - {title: "Clean actions flagged on the observation and reward logs (of 50,000)", rows: [robot, element],
        columns: variant, metric: detection.action.flagged, digits: 0, filter: {element: [obs, rew], protocol: riql},
-       order: {variant: [gcan, check], element: [obs, rew]}}
+       order: {variant: [gcan, quadratic, network], element: [obs, rew]}}
     - {title: "Clean actions flagged on the sensor-protocol observation logs (of 50,000)", rows: [robot],
        columns: variant, metric: detection.action.flagged, digits: 0, filter: {element: obs, protocol: sensor},
        order: {variant: [gcan, quadratic, network]}}
