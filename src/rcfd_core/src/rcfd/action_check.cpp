@@ -27,6 +27,14 @@ ActionCheck::Model parse_action_check_model(const std::string& name) {
   throw std::invalid_argument("'" + name + "', expected mlp or quadratic");
 }
 
+MlpConfig ActionCheck::network_config(int obs_dim, int act_dim, const std::vector<int>& hidden) {
+  MlpConfig mc;
+  mc.in = 2 * obs_dim;
+  mc.hidden = hidden;
+  mc.out = 2 * act_dim;
+  return mc;
+}
+
 ParamList ActionCheck::params() {
   ParamList p;
   for (Mlp& n : nets) n.collect(p);
@@ -72,11 +80,11 @@ bool ActionCheck::check(const float* s, const float* s_next, const float* a, Eig
   const int ad = static_cast<int>(w.a_hat.size());
   repair.assign(static_cast<size_t>(ad), 0);
   if (model == Model::kMlp) {
+    w.term.resize(ad);
     float score = 0;
-    for (int j = 0; j < ad; ++j) score += std::abs(w.a_hat(j) - a[j]) / (w.scale(j) * median(j));
+    for (int j = 0; j < ad; ++j) score += w.term(j) = std::abs(w.a_hat(j) - a[j]) / (w.scale(j) * median(j));
     if (!(score > threshold(0))) return false;
-    for (int j = 0; j < ad; ++j)
-      repair[static_cast<size_t>(j)] = std::abs(w.a_hat(j) - a[j]) / (w.scale(j) * median(j)) > low(j);
+    for (int j = 0; j < ad; ++j) repair[static_cast<size_t>(j)] = w.term(j) > low(j);
     return true;
   }
   bool any = false;
@@ -169,10 +177,7 @@ void fit_networks(ActionCheck& ac, const Dataset& d, const std::vector<Eigen::In
   MatF zv, yv;
   inputs(calib_idx, zv, yv);
   Rng rng(derive_seed(seed, SeedPurpose::kActionCheckModel));
-  MlpConfig mc;
-  mc.in = 2 * od;
-  mc.hidden = cfg.action_check_hidden;
-  mc.out = 2 * ad;
+  const MlpConfig mc = ActionCheck::network_config(od, ad, cfg.action_check_hidden);
   ac.nets.clear();
   TapeF t;
   for (int k = 0; k < 2; ++k) {

@@ -387,10 +387,7 @@ Gcan Gcan::load(const Bundle& b) {
     take("gcan.action_check.d_std", tmp, od, 1);
     ac.d_std = tmp.col(0);
     if (ac.model == ActionCheck::Model::kMlp) {
-      MlpConfig mc;
-      mc.in = 2 * od;
-      mc.hidden = meta.at("hidden").get<std::vector<int>>();
-      mc.out = 2 * ad;
+      const MlpConfig mc = ActionCheck::network_config(od, ad, meta.at("hidden").get<std::vector<int>>());
       std::vector<int64_t> sizes{mc.in};
       for (int h : mc.hidden) sizes.push_back(h);
       sizes.push_back(mc.out);

@@ -40,6 +40,7 @@ struct ActionCheck {
   /// buffers of one judgement (no allocation after the first)
   struct Work {
     VecF f, out, a_hat, scale;  // features, network output, prediction, per-channel scale (mlp: b)
+    VecF term;                  // kMlp: each channel's term of the transition's score
   };
   Model model = Model::kMlp;
   VecF s_mean, s_std, d_std;  // per observation channel
@@ -60,6 +61,8 @@ struct ActionCheck {
   /// kMlp: the network that judges transition `row` of a log (trained on the rows of the other
   /// parity; on a log it was not fitted on, either network is out of sample)
   static int net_for(Eigen::Index row) { return static_cast<int>((row + 1) % 2); }
+  /// kMlp: the shape of each network, z (2 obs_dim) -> (mu, log b) (2 act_dim)
+  static MlpConfig network_config(int obs_dim, int act_dim, const std::vector<int>& hidden);
   /// the prediction for one transition (row: its index in the log) into w.a_hat (action units)
   /// and w.scale (kMlp: b in action units; kQuadratic: 1)
   void predict(const float* s, const float* s_next, Eigen::Index row, Work& w) const;
