@@ -3,6 +3,7 @@
 // correction finding corrupted actions, and the trajectory view's padding.
 #include <gtest/gtest.h>
 #include <rcfd_core/algorithms/dt.h>
+#include <rcfd_core/nn/transformer.h>
 #include <rcfd_core/serving/policy.h>
 
 #include <cmath>
@@ -93,6 +94,45 @@ std::vector<float> serve_episode(LoadedPolicy& p) {
 }
 
 }  // namespace
+
+TEST(DecisionTransformer, DropoutDropsItsShareAndKeepsTheMean) {
+  // 100,000 elements of ones (odd column count: the last mask element has no partner draw)
+  const double p = 0.1;
+  TapeF t;
+  const MatF x = MatF::Ones(100, 1001);
+  Rng rng(7), again(7);
+  MatF mask, mask_again, mask_next;
+  Var y = dropout(t, t.constant(x), p, &rng, mask);
+  const MatF& Y = t.value(y);
+  const double dropped = static_cast<double>((Y.array() == 0.0f).count()) / static_cast<double>(Y.size());
+  // binomial sd of the share over 100,100 elements: 0.00095
+  EXPECT_NEAR(dropped, p, 0.004);
+  EXPECT_TRUE(((Y.array() == 0.0f) || (Y.array() - static_cast<float>(1.0 / (1.0 - p))).abs() < 1e-6f).all());
+  EXPECT_NEAR(Y.mean(), 1.0, 0.006);
+  // neighbouring elements (the two halves of one draw) drop independently: P(both) = p^2
+  double both = 0, pairs = 0;
+  for (Eigen::Index i = 0; i + 1 < Y.size(); i += 2, ++pairs) both += Y.data()[i] == 0.0f && Y.data()[i + 1] == 0.0f;
+  EXPECT_NEAR(both / pairs, p * p, 0.003);
+  // the same seed gives the same mask, the next call another one; gradient = the mask
+  TapeF t2;
+  dropout(t2, t2.constant(x), p, &again, mask_again);
+  EXPECT_TRUE(mask_again == mask);
+  dropout(t2, t2.constant(x), p, &again, mask_next);
+  EXPECT_GT((mask_next.array() != mask.array()).count(), 1000);
+  TapeF t3;
+  Param<float> w("w", 100, 1001);
+  w.value.setOnes();
+  Rng r3(7);
+  MatF m3;
+  t3.backward(t3.sum(dropout(t3, t3.param(w), p, &r3, m3)));
+  EXPECT_TRUE(w.grad.isApprox(m3));
+  // p = 0 or no generator: the input itself
+  TapeF t4;
+  Var in = t4.constant(x);
+  EXPECT_EQ(dropout(t4, in, 0.0, &rng, mask).id, in.id);
+  EXPECT_EQ(dropout(t4, in, p, nullptr, mask).id, in.id);
+  EXPECT_THROW(dropout(t4, in, 1.0, &rng, mask), std::invalid_argument);
+}
 
 TEST(DecisionTransformer, LearnsReturnConditioningAndServesItFromABundle) {
   const Dataset d = conditioned_episodes(40, 1);

@@ -251,10 +251,10 @@ void Tape<T>::backward_node(Node& n) {
       break;
     }
     case Op::kColwiseSum:
-      accumulate(n.a, dY.row(0).replicate(nodes_[n.a]->val->rows(), 1));
+      accumulate(n.a, dY.row(0).colwise().replicate(nodes_[n.a]->val->rows()));
       break;
     case Op::kRowwiseSum:
-      accumulate(n.a, dY.col(0).replicate(1, nodes_[n.a]->val->cols()));
+      accumulate(n.a, dY.col(0).rowwise().replicate(nodes_[n.a]->val->cols()));
       break;
     case Op::kSliceRows: {
       Node& na = *nodes_[n.a];

@@ -82,7 +82,10 @@ void for_members(int count, int threads, F&& f) {
 
 enum Bcast : int { kSame = 0, kColVec = 1, kRowVec = 2, kScalar = 3 };
 
-// calls f with b expanded (lazily) to r x c according to the broadcast mode
+// calls f with b expanded (lazily) to r x c according to the broadcast mode. The vectorwise
+// replicate keeps the factor along the vector's own length at 1 at compile time: the general
+// replicate(r, c) takes an integer modulo per coefficient and does not vectorise (it was 14 % of a
+// Decision Transformer step, in the layer norms' gains)
 template <typename T, typename F>
 void with_bcast(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c, F&& f) {
   switch (mode) {
@@ -90,10 +93,10 @@ void with_bcast(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c, F&& f
       f(b.array());
       break;
     case kColVec:
-      f(b.col(0).array().replicate(1, c));
+      f(b.col(0).array().rowwise().replicate(c));
       break;
     case kRowVec:
-      f(b.row(0).array().replicate(r, 1));
+      f(b.row(0).array().colwise().replicate(r));
       break;
     case kScalar:
       f(Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>::Constant(r, c, b(0, 0)));

@@ -2,6 +2,8 @@
 #include "rcfd_core/nn/transformer.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <stdexcept>
 
 namespace rcfd {
@@ -12,7 +14,21 @@ Var dropout(TapeF& t, Var x, double p, Rng* rng, MatF& mask) {
   const MatF& X = t.value(x);
   mask.resize(X.rows(), X.cols());
   const float keep = static_cast<float>(1.0 / (1.0 - p));
-  for (Eigen::Index i = 0; i < mask.size(); ++i) mask.data()[i] = rng->uniform() < p ? 0.0f : keep;
+  // one draw of the engine seeds a SplitMix64 stream (Steele et al. 2014) for the mask: two
+  // elements per 64-bit output, each dropped when its 32 bits fall below p * 2^32 (the engine per
+  // element was a tenth of a Decision Transformer step)
+  const auto drop_below = static_cast<uint64_t>(std::ldexp(p, 32));
+  float* m = mask.data();
+  const Eigen::Index size = mask.size();
+  uint64_t state = rng->next();
+  for (Eigen::Index i = 0; i < size; i += 2) {
+    uint64_t bits = (state += 0x9e3779b97f4a7c15ull);
+    bits = (bits ^ (bits >> 30)) * 0xbf58476d1ce4e5b9ull;
+    bits = (bits ^ (bits >> 27)) * 0x94d049bb133111ebull;
+    bits ^= bits >> 31;
+    m[i] = (bits & 0xffffffffu) < drop_below ? 0.0f : keep;
+    if (i + 1 < size) m[i + 1] = (bits >> 32) < drop_below ? 0.0f : keep;
+  }
   return t.mul(x, t.constant(mask));
 }
 
