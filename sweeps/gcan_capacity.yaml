@@ -1,5 +1,6 @@
 # Is the GCAN's detection short of 0.9 on walker2d and halfcheetah because the network underfits
-# their dynamics? The default GCAN against longer training, a wider network, both (16,000 and 32,000 steps), and a longer
+# their dynamics? The default GCAN against longer training, a wider network, both (16,000, 32,000
+# and 64,000 steps; node embedding 64 / output MLP 128, and 128 / 256), and a longer
 # window of past values per node, on every robot's log with 30 % of its observations corrupted at
 # random (RIQL's protocol and the sensor-consistent one). The repair report is RCFD's data stage
 # (GCAN training, calibration, repair of the whole log); 10 policy steps only.
@@ -17,6 +18,8 @@ variants:
   window5: {rcfd: {gcan_window: 5}}
   steps32k: {rcfd: {gcan_steps: 32000}}
   steps32k_wide: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128}}
+  steps64k_wide: {rcfd: {gcan_steps: 64000, gcan_embed: 64, gcan_hidden: 128}}
+  steps32k_wider: {rcfd: {gcan_steps: 32000, gcan_embed: 128, gcan_hidden: 256}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -32,18 +35,18 @@ report:
     embedding 32, output MLP 64, window 3); P / R / F1 of the offline repair's observation flags.
   tables:
     - {title: "Observation F1, RIQL protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
+       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, window5]}}
     - {title: "Observation F1, sensor protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
+       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, window5]}}
     - {title: "Observation precision, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, window5]}}
     - {title: "Observation recall, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, window5]}}
     - {title: "Observation precision, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, window5]}}
     - {title: "Observation recall, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, window5]}}
