@@ -3,6 +3,7 @@
 #include <rcfd_core/analysis/analysis.h>
 
 #include <cmath>
+#include <cstdio>
 
 using namespace rcfd;
 
@@ -80,4 +81,36 @@ TEST(Analysis, KsgRecoversTheMutualInformationOfCorrelatedGaussians) {
   EXPECT_NEAR(ksg_mutual_information(3.0 * x, y), base, 1e-6);
   EXPECT_THROW(ksg_mutual_information(x, y, 300), std::invalid_argument);
   EXPECT_THROW(ksg_mutual_information(x, MatD(1, 10)), std::invalid_argument);
+}
+
+TEST(Analysis, AtTheFeaturesDimensionTheKdeFailsAndKsgIsBiasedLow) {
+  // c and n of RCFD have 8 dimensions each (16 joint). The paper's KDE on 100 pairs cannot
+  // measure mutual information there: below zero for independent features, near zero for
+  // features that share 1.15 nats. KSG on 1,000 pairs is centred at 0 for independent features
+  // and finds dependence, but below its true value (docs/results/rcfd.md reads it as a lower
+  // bound)
+  MatD x, y;
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    correlated_pairs(8, 100, 0.0, seed, x, y);
+    const auto ind = kde_mutual_information(x, y, 100, seed);
+    EXPECT_LT(ind.mi, -0.2) << "seed " << seed;
+    correlated_pairs(8, 100, 0.5, seed, x, y);
+    const auto dep = kde_mutual_information(x, y, 100, seed);
+    EXPECT_LT(dep.mi, 0.5 * gaussian_mi(8, 0.5)) << "seed " << seed;
+    correlated_pairs(8, 1000, 0.0, seed, x, y);
+    const double none = ksg_mutual_information(x, y);
+    EXPECT_LT(std::abs(none), 0.07) << "seed " << seed;
+    correlated_pairs(8, 1000, 0.2, seed, x, y);  // 0.163 nats
+    const double weak = ksg_mutual_information(x, y);
+    EXPECT_GT(weak, 0.03) << "seed " << seed;  // well clear of independence's +-0.015
+    EXPECT_LT(weak, gaussian_mi(8, 0.2)) << "seed " << seed;
+    correlated_pairs(8, 1000, 0.5, seed, x, y);  // 1.151 nats
+    const double strong = ksg_mutual_information(x, y);
+    EXPECT_GT(strong, 0.3 * gaussian_mi(8, 0.5)) << "seed " << seed;
+    EXPECT_LT(strong, 0.8 * gaussian_mi(8, 0.5)) << "seed " << seed;
+    std::printf(
+        "seed %d: KDE on 100 pairs: independent %.3f, rho 0.5 %.3f; KSG on 1,000: independent %.3f, "
+        "rho 0.2 %.3f, rho 0.5 %.3f\n",
+        static_cast<int>(seed), ind.mi, dep.mi, none, weak, strong);
+  }
 }
