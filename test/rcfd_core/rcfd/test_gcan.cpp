@@ -4,6 +4,7 @@
 // case.
 #include <gtest/gtest.h>
 #include <rcfd_core/analysis/analysis.h>
+#include <rcfd_core/autodiff/gemm.h>
 #include <rcfd_core/rcfd/repair.h>
 #include <rcfd_core/rcfd/robust_stats.h>
 #include <rcfd_core/rcfd/transition_graph.h>
@@ -153,6 +154,42 @@ TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
   const double rate = double(element(r, "observation").flagged) / double(clean.size());
   std::printf("clean: %s\n", r.json().c_str());
   EXPECT_LT(rate, 0.08) << "false-alarm rate on clean data";
+}
+
+TEST(Gcan, OneSamplePredictionMatchesTheTrainingForwardOnEveryKernel) {
+  // 16 nodes and a wide network, so the per-step products take rcfd's own float32 kernels where
+  // the CPU has them; the runtime's predict() must agree with the tape's forward pass on each
+  GcanConfig cfg;
+  cfg.embed = 64;
+  cfg.hidden = 128;
+  Gcan g(cfg, 12, 3, {}, 3);
+  const int n = g.nodes(), w = cfg.window;
+  Rng rng(4);
+  MatF feats(w + 1, n);
+  rng.fill_uniform(feats, -1.0, 1.0);
+  feats.row(w).setOnes();
+  feats(0, 2) = 0.0f;  // one hidden current value
+  feats(w, 2) = 0.0f;
+  const MatF mask = g.edge_mask();
+  TapeF t;
+  const MatF ref = t.value(g.forward(t, feats, mask));
+  ASSERT_EQ(ref.cols(), n);
+  const float tol = 1e-4f * (1.0f + ref.cwiseAbs().maxCoeff());
+  Gcan frozen = g;
+  frozen.freeze();
+  int kernels = 0;
+  for (F32Kernel k : {F32Kernel::kEigen, F32Kernel::kAvx2, F32Kernel::kAvx512}) {
+    if (!f32_kernel_available(k)) continue;
+    ++kernels;
+    set_f32_kernel(k);
+    GcanWorkspace a, b;
+    g.predict(feats, mask, a);
+    frozen.predict(feats, mask, b);
+    EXPECT_LT((a.pred.transpose() - ref).cwiseAbs().maxCoeff(), tol) << f32_kernel_name(k);
+    EXPECT_LT((b.pred.transpose() - ref).cwiseAbs().maxCoeff(), tol) << f32_kernel_name(k) << ", frozen";
+  }
+  reset_f32_kernel();
+  EXPECT_GE(kernels, 1);
 }
 
 TEST(Gcan, BundleRoundTripPredictsIdentically) {

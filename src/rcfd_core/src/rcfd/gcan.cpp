@@ -9,6 +9,7 @@
 #include <random>
 #include <stdexcept>
 
+#include "rcfd_core/autodiff/gemm.h"
 #include "rcfd_core/autodiff/seed.h"
 #include "rcfd_core/data/bundle.h"
 #include "rcfd_core/rcfd/dag.h"
@@ -207,31 +208,62 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   return total;
 }
 
+namespace {
+// C (m x n, leading dimension ldc) = op(A) op(B) (+ a bias per row, then relu) for predict()'s
+// per-step products: rcfd's float32 kernel where the CPU has one and the shape suits it, else
+// Eigen's product (which packs A again on every call: most of a step of a wide GCAN)
+void step_product(bool ta, bool tb, int m, int n, int k, const float* A, int lda, const float* B, int ldb, float* C,
+                  int ldc, const float* bias = nullptr, bool relu = false) {
+  if (f32_kernel() != F32Kernel::kEigen && f32_worthwhile(m, n, k)) {
+    gemm_f32(ta, tb, m, n, k, A, lda, B, ldb, C, ldc, /*accumulate=*/false, bias, relu);
+    return;
+  }
+  using Stride = Eigen::OuterStride<>;
+  const Eigen::Map<const MatF, 0, Stride> a(A, ta ? k : m, ta ? m : k, Stride(lda)),
+      b(B, tb ? n : k, tb ? k : n, Stride(ldb));
+  Eigen::Map<MatF, 0, Stride> c(C, m, n, Stride(ldc));
+  if (ta && tb)
+    c.noalias() = a.transpose() * b.transpose();
+  else if (ta)
+    c.noalias() = a.transpose() * b;
+  else if (tb)
+    c.noalias() = a * b.transpose();
+  else
+    c.noalias() = a * b;
+  if (bias) c.colwise() += Eigen::Map<const VecF>(bias, m);
+  if (relu) c = c.cwiseMax(0.0f);
+}
+
+// step_product of two whole column-major matrices into C (resized)
+void step_product(const MatF& A, const MatF& B, MatF& C, const float* bias = nullptr, bool relu = false) {
+  C.resize(A.rows(), B.cols());
+  step_product(false, false, static_cast<int>(A.rows()), static_cast<int>(B.cols()), static_cast<int>(A.cols()),
+               A.data(), static_cast<int>(A.rows()), B.data(), static_cast<int>(B.rows()), C.data(),
+               static_cast<int>(C.rows()), bias, relu);
+}
+}  // namespace
+
 void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const {
   const int d = cfg_.embed, dk = cfg_.key_dim, H = cfg_.heads;
   if (feats.rows() != cfg_.window + 1 || feats.cols() != n_)
     shape_error("GCAN::predict features", shape_str(cfg_.window + 1, n_), feats.rows(), feats.cols());
-  w.h.resize(d, n_);
-  w.h.noalias() = ws_.value * feats;
-  w.h.colwise() += bs_.value.col(0);
+  const int n = n_, w1 = cfg_.window - 1;
+  step_product(ws_.value, feats, w.h, bs_.value.data());
   w.h = (w.h + id_.value).cwiseMax(0.0f);
   w.p.resize(d, n_);
-  w.p.noalias() = wr_.value * feats.middleRows(1, cfg_.window - 1);
-  w.p.colwise() += br_.value.col(0);
+  step_product(false, false, d, n, w1, wr_.value.data(), d, feats.data() + 1, static_cast<int>(feats.rows()),
+               w.p.data(), d, br_.value.data());
   w.p = (w.p + id_.value).cwiseMax(0.0f);
   const bool from_features = cfg_.queries == GcanConfig::Queries::kFeatures;
-  if (!frozen_ || from_features) {
-    w.id_plus.resize(H * dk, n_);
-    w.id_plus.noalias() = wq_.value * (from_features ? w.p : id_.value);  // queries
-  }
+  if (!frozen_ || from_features) step_product(wq_.value, from_features ? w.p : id_.value, w.id_plus);  // queries
   const MatF& queries = frozen_ && !from_features ? queries_ : w.id_plus;
-  w.k.resize(H * dk, n_);
-  w.k.noalias() = wk_.value * w.h;
+  step_product(wk_.value, w.h, w.k);
   w.e.setZero(n_, n_);
   const float inv = 1.0f / std::sqrt(static_cast<float>(dk));
+  w.a.resize(n_, n_);
   for (int hh = 0; hh < H; ++hh) {
-    w.a.resize(n_, n_);
-    w.a.noalias() = queries.middleRows(hh * dk, dk).transpose() * w.k.middleRows(hh * dk, dk);
+    step_product(true, false, n, n, dk, queries.data() + hh * dk, static_cast<int>(queries.rows()),
+                 w.k.data() + hh * dk, static_cast<int>(w.k.rows()), w.a.data(), n);
     w.e.array() += 1.0f / (1.0f + (-inv * w.a.array()).exp());
   }
   w.e /= static_cast<float>(H);
@@ -239,16 +271,12 @@ void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const 
     w.a = prior_edges_.array() * w.e.array() * mask.array();
   else
     w.a = (1.0f / (1.0f + (-theta_.value.array()).exp())) * w.e.array() * mask.array();
-  w.v.resize(d, n_);
-  w.v.noalias() = wv_.value * w.h;
+  step_product(wv_.value, w.h, w.v);
   w.zp.resize(2 * d, n_);
-  w.zp.topRows(d).noalias() = w.v * w.a.transpose();
+  step_product(false, true, d, n, n, w.v.data(), d, w.a.data(), n, w.zp.data(), 2 * d);
   w.zp.bottomRows(d) = w.p;
   const Linear &l1 = const_cast<Mlp&>(out_).layer(0), &l2 = const_cast<Mlp&>(out_).layer(1);
-  w.hid.resize(cfg_.hidden, n_);
-  w.hid.noalias() = l1.weight.value * w.zp;
-  w.hid.colwise() += l1.bias.value.col(0);
-  w.hid = w.hid.cwiseMax(0.0f);
+  step_product(l1.weight.value, w.zp, w.hid, l1.bias.value.data(), /*relu=*/true);
   w.pred.resize(n_);
   w.pred.transpose().noalias() = l2.weight.value * w.hid;  // (1 x hidden)(hidden x n), no temporary
   w.pred.array() += l2.bias.value(0, 0);
