@@ -192,3 +192,26 @@ TEST(NoAlloc, RcfdRuntimeStep) {
   EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 55 runtime steps";
   EXPECT_GT(flagged, 5) << "the repair path must have run";
 }
+
+TEST(NoAlloc, GcanPredictOnEveryFloat32Kernel) {
+  // 16 nodes: the per-step products take rcfd's float32 kernels where the CPU has them (the
+  // linear system above has 7 and stays on Eigen)
+  GcanConfig cfg;
+  cfg.embed = 64;
+  cfg.hidden = 128;
+  Gcan g(cfg, 12, 3, {}, 3);
+  g.freeze();
+  const MatF feats = MatF::Random(cfg.window + 1, g.nodes()), mask = g.edge_mask();
+  for (F32Kernel k : {F32Kernel::kEigen, F32Kernel::kAvx2, F32Kernel::kAvx512}) {
+    if (!f32_kernel_available(k)) continue;
+    set_f32_kernel(k);
+    GcanWorkspace w;
+    g.predict(feats, mask, w);  // sizes the workspace and the kernel's panel once
+    g_allocs = 0;
+    g_counting = true;
+    for (int i = 0; i < 50; ++i) g.predict(feats, mask, w);
+    g_counting = false;
+    EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 50 predictions on " << f32_kernel_name(k);
+  }
+  reset_f32_kernel();
+}
