@@ -12,7 +12,7 @@ variants:
   raw: {}
   reward_norm: {iql: {normalize_reward: true}}
 axes:
-  robot: [hopper, halfcheetah]
+  robot: [hopper, halfcheetah, walker2d]
   log: replay-paper
   element: none
   algo: iql
@@ -24,7 +24,7 @@ report:
   title: "IQL's learning curves on the paper-size logs"
   description: >-
     IQL (config/<robot>.yaml; states standardised) on each robot's paper-size SAC replay log
-    (hopper 200,920 and halfcheetah 101,000 transitions; walker2d once its log exists), clean; 200,000 gradient
+    (hopper 200,920, halfcheetah 101,000 and walker2d 200,000 transitions), clean; 200,000 gradient
     steps, evaluated every 10,000 over 10 episodes; `raw`: rewards as logged, `reward_norm`:
     rewards x 1000 / (max - min episode return). Normalised score of the final evaluation.
   tables:

@@ -21,39 +21,49 @@ slurm:
   cpus: 1
   time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
 axes:
-  # walker2d joins when its paper-size log exists (bags/README.md: its SAC was still far below a
-  # medium policy after 178,000 steps); its runs will get their own ids, the others keep theirs
-  robot: [hopper, halfcheetah]
+  # walker2d's log has 200,000 transitions, not the paper's 100,930: its SAC reached the medium
+  # target only then (bags/README.md)
+  robot: [hopper, halfcheetah, walker2d]
   log: replay-paper
   corruption_seed: 0
 grids:
-  # RCFD's GCAN on halfcheetah: 32,000 training steps, node embedding 64, output MLP 128, the best
-  # setting of sweeps/gcan_capacity.yaml there (observation F1 0.775 -> 0.924 under RIQL's
-  # protocol on the medium-replay log); hopper keeps the default, which was its best (0.936)
+  # RCFD's GCAN on halfcheetah and walker2d: 32,000 training steps, node embedding 64, output MLP
+  # 128, the best setting of sweeps/gcan_capacity.yaml on halfcheetah (observation F1 0.775 ->
+  # 0.924 under RIQL's protocol on the medium-replay log) and within 0.014 of walker2d's best
+  # (0.895 against 0.909 at 32k steps narrow; 0.858 with the default); hopper keeps the default,
+  # which was its best (0.936)
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 0}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 0}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: none, steps: 100000, seed: 0}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 1}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 1}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: none, steps: 100000, seed: 1}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: none, steps: 100000, seed: 2}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 2}
   - {algo: [iql, riql], variant: default, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: [obs, act, rew], mode: adversarial, steps: 100000, seed: [0, 1, 2]}
   - {algo: [iql, riql], variant: default, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
+  - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: "obs,act,rew,dyn", mode: random, steps: 100000, seed: [0, 1, 2]}
   - {algo: [cql, rdt], variant: default, element: none, steps: 20000, seed: 0}
   - {algo: [cql, rdt], variant: default, element: [obs, act, rew], mode: [random, adversarial], steps: 20000, seed: 0}
   - {algo: [cql, rdt], variant: default, element: none, steps: 20000, seed: [1, 2]}
@@ -63,7 +73,7 @@ report:
   title: "The paper's Tables 1 and 2 on the paper-size logs"
   description: >-
     SAC replay logs of the paper's sizes (hopper 200,920 and halfcheetah 101,000 transitions;
-    walker2d's log does not exist yet); one element corrupted at rate 0.3, scale 1.0 (RIQL's protocol), or all four at
+    walker2d 200,000, twice the paper's, where its SAC reached the medium target); one element corrupted at rate 0.3, scale 1.0 (RIQL's protocol), or all four at
     once; IQL, RIQL and RCFD trained 100,000 gradient steps, CQL and RDT 20,000; normalised score
     of the final evaluation over 10 episodes (RCFD as served, through its runtime repair), mean ±
     std over training seeds. Every algorithm sees standardised states; RIQL uses its per-task
