@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <utility>
 
 namespace rcfd_ros {
 
@@ -113,7 +114,7 @@ bool PolicyNode::take_reward(const ros::Time& stamp) {
 }
 
 void PolicyNode::on_reward(const rcfd_msgs::StepReward::ConstPtr& msg) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
   if (!std::isfinite(msg->reward)) {
     ROS_WARN_THROTTLE(1.0, "policy_node: a non-finite reward on rcfd/reward (ignored)");
     return;
@@ -126,6 +127,7 @@ void PolicyNode::on_reward(const rcfd_msgs::StepReward::ConstPtr& msg) {
     pending_.reset();
     act_on(*m, pending_t0_);
   }
+  out_.send(lock);
 }
 
 void PolicyNode::flush_pending() {
@@ -158,7 +160,12 @@ void PolicyNode::serve_state(const sensor_msgs::JointState::ConstPtr& msg, std::
 }
 
 void PolicyNode::on_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
+  handle_joint_state(msg);
+  out_.send(lock);
+}
+
+void PolicyNode::handle_joint_state(const sensor_msgs::JointState::ConstPtr& msg) {
   ++received_;
   flush_pending();  // a newer state: the one still waiting for its reward is served now
   // out-of-order or stale stamps are dropped (a zero stamp is accepted: some drivers leave it unset)
@@ -291,25 +298,26 @@ void PolicyNode::publish_diagnosis(const sensor_msgs::JointState& msg, double us
   d.num_repaired = ro ? static_cast<uint32_t>(ro->flagged) : 0;
   d.fallback = fallback;
   d.compute_time_us = static_cast<float>(us);
-  diag_pub_.publish(d);
+  out_.add(diag_pub_, boost::make_shared<rcfd_msgs::Diagnosis>(std::move(d)));
 }
 
 void PolicyNode::flag_bad_input(const std::string& kind, const std::string& why) {
   last_problem_ = why;
   bad_input_ = true;
-  // an ERROR on /diagnostics now, not at the next period (simulated time may be paused)
+  // an ERROR on /diagnostics at the watchdog's next tick (at most 0.1 s), not at the next period
+  // (simulated time may be paused); not from here, which may run inside another node's publish
   const ros::WallTime now = ros::WallTime::now();
   if (kind != last_forced_problem_ || (now - last_forced_diag_).toSec() > 0.2) {  // a stream of one kind: 5 Hz
     last_forced_diag_ = now;
     last_forced_problem_ = kind;
-    diag_.force_update();
+    force_diag_ = true;
   }
 }
 
 void PolicyNode::publish_command(const std_msgs::Float64MultiArray& cmd) {
   // as a shared message: a subscriber in the same process (a nodelet manager) gets it without
-  // serialisation, in this thread
-  cmd_pub_.publish(boost::make_shared<std_msgs::Float64MultiArray>(cmd));
+  // serialisation, in the sending thread
+  out_.add(cmd_pub_, boost::make_shared<std_msgs::Float64MultiArray>(cmd));
 }
 
 void PolicyNode::publish_safe(const std::string& why, bool answers_state) {
@@ -325,21 +333,40 @@ void PolicyNode::publish_safe(const std::string& why, bool answers_state) {
 }
 
 void PolicyNode::on_watchdog(const ros::WallTimerEvent&) {
-  std::lock_guard<std::mutex> lock(mu_);
-  // a state's reward comes right after it: one still missing after 50 ms is not coming
-  if (pending_ && (ros::WallTime::now() - pending_since_).toSec() > 0.05) flush_pending();
-  // armed by the first valid JointState: before it, nothing is commanded (diagnostics say waiting)
-  if (acted_ > 0 && (ros::WallTime::now() - last_valid_).toSec() > p_.input_timeout) {
-    if (!timed_out_)
-      ROS_ERROR("policy_node: no valid JointState for %.2f s: publishing the safe command", p_.input_timeout);
-    timed_out_ = true;
-    publish_safe("input timeout");
+  // a bad input's ERROR first, before this tick's own news (a timeout) replaces its text; without
+  // mu_: diagnose() takes it
+  bool force = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    force = std::exchange(force_diag_, false);
+  }
+  if (force) diag_.force_update();
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    // a state's reward comes right after it: one still missing after 50 ms is not coming
+    if (pending_ && (ros::WallTime::now() - pending_since_).toSec() > 0.05) flush_pending();
+    // armed by the first valid JointState: before it, nothing is commanded (diagnostics say waiting)
+    if (acted_ > 0 && (ros::WallTime::now() - last_valid_).toSec() > p_.input_timeout) {
+      if (!timed_out_)
+        ROS_ERROR("policy_node: no valid JointState for %.2f s: publishing the safe command", p_.input_timeout);
+      timed_out_ = true;
+      publish_safe("input timeout");
+    }
+    out_.send(lock);
   }
   diag_.update();
 }
 
 void PolicyNode::on_reconfigure(PolicyConfig& c, uint32_t) {
-  std::lock_guard<std::mutex> lock(mu_);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    reconfigure(c);
+    if (!std::exchange(force_diag_, false)) return;
+  }
+  diag_.force_update();  // the values in force, now
+}
+
+void PolicyNode::reconfigure(PolicyConfig& c) {
   std::vector<std::string> applied, refused;
   const auto& m = policy_->meta();
   const std::string no_repair = "the " + m.algo + " bundle does not diagnose or repair (an RCFD bundle does)";
@@ -360,7 +387,7 @@ void PolicyNode::on_reconfigure(PolicyConfig& c, uint32_t) {
     for (const auto& r : refused) why += (why.empty() ? "" : "; ") + r;
     last_reconfiguration_ = "refused: " + why;
     ROS_WARN("policy_node: reconfiguration refused: %s", why.c_str());
-    diag_.force_update();
+    force_diag_ = true;
     return;
   }
   auto note = [&applied](const std::string& name, const std::string& from, const std::string& to) {
@@ -396,10 +423,11 @@ void PolicyNode::on_reconfigure(PolicyConfig& c, uint32_t) {
   for (const auto& a : applied) what += (what.empty() ? "" : ", ") + a;
   last_reconfiguration_ = "applied: " + what;
   ROS_INFO("policy_node: reconfigured: %s", what.c_str());
-  diag_.force_update();
+  force_diag_ = true;
 }
 
 void PolicyNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
+  std::lock_guard<std::mutex> lock(mu_);
   const double wall = (ros::WallTime::now() - started_).toSec();
   if (acted_ == 0)
     stat.summary(diagnostic_msgs::DiagnosticStatus::ERROR, "waiting for valid joint_states");

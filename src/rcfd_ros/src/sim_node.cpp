@@ -5,6 +5,7 @@
 #include <rcfd_msgs/EpisodeStats.h>
 #include <rcfd_msgs/StepReward.h>
 #include <rcfd_msgs/Transition.h>
+#include <ros/callback_queue_interface.h>
 #include <rosgraph_msgs/Clock.h>
 #include <sensor_msgs/JointState.h>
 
@@ -77,7 +78,11 @@ SimNode::SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInte
   started_ = ros::WallTime::now();
   seeds_.seed(p_.seed);
   paused_ = p_.start_paused;
-  new_episode(seeds_.next());
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    new_episode(seeds_.next());
+    send(lock);
+  }
   // live parameters: the server starts from the value loaded and calls on_reconfigure once,
   // which changes nothing
   reconfigure_ = std::make_unique<dynamic_reconfigure::Server<SimConfig>>(pnh_);
@@ -95,32 +100,38 @@ void SimNode::start() {
     rt_base_ = ros::WallTime::now();
     rt_steps_ = 0;
     timer_ = nh_.createWallTimer(ros::WallDuration(rt_period_), [this](const ros::WallTimerEvent&) {
-      std::lock_guard<std::mutex> lock(mu_);
-      const ros::WallTime now = ros::WallTime::now();
-      if (paused_) {  // paused time is not owed
-        rt_base_ = now;
-        rt_steps_ = 0;
-        return;
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        const ros::WallTime now = ros::WallTime::now();
+        if (paused_) {  // paused time is not owed
+          rt_base_ = now;
+          rt_steps_ = 0;
+          return;
+        }
+        const auto due = static_cast<uint64_t>(std::floor((now - rt_base_).toSec() / rt_period_));
+        if (due <= rt_steps_) return;
+        uint64_t todo = due - rt_steps_;
+        if (todo > kMaxCatchUp) {
+          skipped_ += todo - kMaxCatchUp;
+          rt_steps_ += todo - kMaxCatchUp;
+          todo = kMaxCatchUp;
+        }
+        for (uint64_t k = 0; k < todo; ++k) {
+          realtime_period();
+          ++rt_steps_;
+        }
+        send(lock);
       }
-      const auto due = static_cast<uint64_t>(std::floor((now - rt_base_).toSec() / rt_period_));
-      if (due <= rt_steps_) return;
-      uint64_t todo = due - rt_steps_;
-      if (todo > kMaxCatchUp) {
-        skipped_ += todo - kMaxCatchUp;
-        rt_steps_ += todo - kMaxCatchUp;
-        todo = kMaxCatchUp;
-      }
-      for (uint64_t k = 0; k < todo; ++k) {
-        realtime_period();
-        ++rt_steps_;
-      }
-      diag_.update();
+      diag_.update();  // without mu_: diagnose() takes it
     });
   } else {
     // lockstep: resend the state when nobody answered (a policy that joined late)
     timer_ = nh_.createWallTimer(ros::WallDuration(p_.republish_period), [this](const ros::WallTimerEvent&) {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (!paused_ && (ros::WallTime::now() - last_publish_).toSec() >= p_.republish_period) publish_state(false);
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        if (!paused_ && (ros::WallTime::now() - last_publish_).toSec() >= p_.republish_period) publish_state(false);
+        send(lock);
+      }
       diag_.update();
     });
   }
@@ -166,12 +177,12 @@ void SimNode::publish_state(bool fresh) {
   sensor_msgs::JointState js = map_->state(*env_, action_);  // effort: the torque gear * action applied
   js.header.stamp = stamp_;
   // as a shared message: a subscriber in the same process (a nodelet manager) gets it without
-  // serialisation, in this thread
-  js_pub_.publish(boost::make_shared<sensor_msgs::JointState>(std::move(js)));
+  // serialisation, in the sending thread
+  out_.add(js_pub_, boost::make_shared<sensor_msgs::JointState>(std::move(js)));
   if (p_.use_sim_time) {
-    rosgraph_msgs::Clock c;
-    c.clock = sim_time_;
-    clock_pub_.publish(c);
+    auto c = boost::make_shared<rosgraph_msgs::Clock>();
+    c->clock = sim_time_;
+    out_.add(clock_pub_, c);
   }
   last_publish_ = ros::WallTime::now();
   if (tf_ && fresh) publish_base(stamp_);
@@ -197,11 +208,13 @@ geometry_msgs::TransformStamped body_transform(const mjData* d, int body, const 
 
 void SimNode::publish_base(const ros::Time& stamp) {
   mj_kinematics(env_->model(), env_->data());  // the poses of the state just set, not of the step's start
-  tf_->sendTransform(body_transform(env_->data(), env_->root_body(), stamp, p_.odom_frame, p_.base_frame));
+  out_.add([this, t = body_transform(env_->data(), env_->root_body(), stamp, p_.odom_frame, p_.base_frame)] {
+    tf_->sendTransform(t);
+  });
 }
 
 void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
   ++commands_;
   const int ad = env_->act_dim();
   bool ok = static_cast<int>(msg->data.size()) == ad;
@@ -213,16 +226,74 @@ void SimNode::on_command(const std_msgs::Float64MultiArray::ConstPtr& msg) {
         msg->data.size(), ad);
     return;
   }
-  if (p_.mode == "lockstep" && pending_reset_ && !paused_) {
+  rcfd::VecD a(ad);
+  for (int i = 0; i < ad; ++i) a(i) = msg->data[static_cast<size_t>(i)];
+  if (p_.mode != "lockstep" || paused_) {  // realtime: the next control period acts on it
+    action_ = a;
+    have_command_ = true;
+    return;
+  }
+  // lockstep: stepped on at once, or after the messages being sent (this command may be the
+  // answer to one of them, delivered in this thread: see outbox.h)
+  pending_.push_back(std::move(a));
+  send(lock);
+}
+
+void SimNode::lockstep_command(const rcfd::VecD& action) {
+  if (pending_reset_) {
     // the answer to the terminal state: start the next episode instead of stepping
     pending_reset_ = false;
     ++episode_;
     new_episode(seeds_.next());
     return;
   }
-  for (int i = 0; i < ad; ++i) action_(i) = msg->data[static_cast<size_t>(i)];
+  action_ = action;
   have_command_ = true;
-  if (p_.mode == "lockstep" && !paused_) step_once(action_);
+  step_once(action_);
+}
+
+class SimNode::Continuation : public ros::CallbackInterface {
+ public:
+  explicit Continuation(SimNode* node) : node_(node) {}
+  CallResult call() override {
+    std::unique_lock<std::mutex> lock(node_->mu_);
+    node_->continuation_queued_ = false;
+    node_->send(lock);
+    return Success;
+  }
+
+ private:
+  SimNode* node_;
+};
+
+SimNode::~SimNode() {
+  // a continuation still queued must not run on a destroyed node (removeByID waits for a running one)
+  if (continuation_) nh_.getCallbackQueue()->removeByID(reinterpret_cast<uint64_t>(this));
+}
+
+void SimNode::send(std::unique_lock<std::mutex>& lock) {
+  int steps = 0;
+  out_.send(lock, [this, &steps] {
+    if (pending_.empty()) return false;
+    if (++steps > kStepsPerTurn) {  // this thread's turn is over: a continuation steps on the rest
+      if (!continuation_queued_) {
+        if (!continuation_) continuation_ = boost::make_shared<Continuation>(this);
+        continuation_queued_ = true;
+        nh_.getCallbackQueue()->addCallback(continuation_, reinterpret_cast<uint64_t>(this));
+      }
+      return false;
+    }
+    if (paused_) {  // paused while they waited: the last one is held, none is stepped on
+      action_ = pending_.back();
+      have_command_ = true;
+      pending_.clear();
+      return false;
+    }
+    const rcfd::VecD a = std::move(pending_.front());
+    pending_.pop_front();
+    lockstep_command(a);
+    return true;
+  });
 }
 
 void SimNode::step_once(const rcfd::VecD& action) {
@@ -243,7 +314,7 @@ void SimNode::step_once(const rcfd::VecD& action) {
   t.next_observation.assign(next_.data(), next_.data() + next_.size());
   t.terminal = r.terminated;
   t.timeout = r.truncated;
-  tr_pub_.publish(t);
+  out_.add(tr_pub_, boost::make_shared<rcfd_msgs::Transition>(std::move(t)));
   rcfd_msgs::StepReward rew;
   rew.header.stamp = stamp_;
   rew.episode = episode_;
@@ -251,7 +322,7 @@ void SimNode::step_once(const rcfd::VecD& action) {
   rew.reward = r.reward;
   rew.terminal = r.terminated;
   rew.timeout = r.truncated;
-  rew_pub_.publish(rew);
+  out_.add(rew_pub_, boost::make_shared<rcfd_msgs::StepReward>(rew));
   episode_return_ += r.reward;
   ++step_;
   obs_ = next_;
@@ -264,7 +335,7 @@ void SimNode::step_once(const rcfd::VecD& action) {
   es.normalized_score = env_->normalized_score(episode_return_);
   es.terminated = r.terminated;
   es.truncated = r.truncated;
-  ep_pub_.publish(es);
+  out_.add(ep_pub_, boost::make_shared<rcfd_msgs::EpisodeStats>(es));
   ROS_INFO("sim_node: episode %u: return %.1f, %u steps, normalised %.1f", episode_, episode_return_, step_,
            es.normalized_score);
   if (p_.mode == "lockstep") {
@@ -276,26 +347,29 @@ void SimNode::step_once(const rcfd::VecD& action) {
 }
 
 bool SimNode::on_reset(rcfd_msgs::Reset::Request& req, rcfd_msgs::Reset::Response& res) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
   pending_reset_ = false;
+  pending_.clear();  // answers to states of the episode that ends here
   ++episode_;
   new_episode(req.seed);
+  send(lock);
   res.success = true;
   res.message = "episode " + std::to_string(episode_) + " started with seed " + std::to_string(req.seed);
   return true;
 }
 
 bool SimNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
   paused_ = req.data;
   res.success = true;
   res.message = paused_ ? "paused" : "running";
   if (!paused_) publish_state(false);
+  send(lock);
   return true;
 }
 
 void SimNode::on_reconfigure(SimConfig& c, uint32_t) {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
   if (c.real_time_factor == p_.real_time_factor) return;  // the first call (the value loaded) or nothing new
   if (p_.mode != "realtime") {
     last_reconfiguration_ = "refused: real_time_factor applies in realtime mode; this sim_node runs in " + p_.mode +
@@ -313,10 +387,12 @@ void SimNode::on_reconfigure(SimConfig& c, uint32_t) {
     if (timer_.isValid()) timer_.setPeriod(ros::WallDuration(rt_period_));
     ROS_INFO("sim_node: reconfigured: %s", last_reconfiguration_.c_str() + 9);
   }
-  diag_.force_update();
+  lock.unlock();
+  diag_.force_update();  // without mu_: diagnose() takes it
 }
 
 void SimNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
+  std::lock_guard<std::mutex> lock(mu_);
   const double wall = (ros::WallTime::now() - started_).toSec();
   const double rtf = wall > 0 ? steps_total_ * env_->dt() / wall : 0;
   stat.summary(

@@ -43,6 +43,7 @@
 #include <string>
 
 #include "rcfd_ros/joint_state_map.h"
+#include "rcfd_ros/outbox.h"
 
 namespace rcfd_ros {
 
@@ -62,12 +63,15 @@ struct PolicyParams {
 class PolicyNode {
  public:
   /// input_queue: where the joint_states and rcfd/episode callbacks run (nullptr: nh's queue). The
-  /// plain node passes an InlineCallbackQueue (callbacks in roscpp's network thread, in arrival
-  /// order across both topics); the nodelet keeps its manager's queue.
+  /// plain node and the nodelet pass an InlineCallbackQueue (callbacks in the delivering thread, in
+  /// arrival order across both topics: roscpp's network thread, or in a nodelet manager the thread
+  /// that published the state).
   PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* input_queue = nullptr);
 
  private:
   void on_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
+  /// on_joint_state's work, mu_ held; its publications wait in out_
+  void handle_joint_state(const sensor_msgs::JointState::ConstPtr& msg);
   void on_episode(const rcfd_msgs::EpisodeStats::ConstPtr& msg);
   /// DT, RDT: the reward of the step that ended in the state with the same stamp
   void on_reward(const rcfd_msgs::StepReward::ConstPtr& msg);
@@ -87,6 +91,8 @@ class PolicyNode {
   void publish_diagnosis(const sensor_msgs::JointState& msg, double us, bool fallback);
   void on_watchdog(const ros::WallTimerEvent&);
   void on_reconfigure(PolicyConfig& c, uint32_t level);
+  /// on_reconfigure's work, mu_ held
+  void reconfigure(PolicyConfig& c);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
   /// acts on obs_ through rcfd::serve_command and publishes its command (or the safe one)
   void act_on(const sensor_msgs::JointState& msg, std::chrono::steady_clock::time_point t0);
@@ -109,6 +115,10 @@ class PolicyNode {
   ros::WallTimer watchdog_;
   diagnostic_updater::Updater diag_;
   std::mutex mu_;
+  // every publication goes through out_ and leaves with mu_ released (outbox.h); a forced
+  // /diagnostics update (bad input) is made by the watchdog's next tick, outside every delivery
+  Outbox out_;
+  bool force_diag_ = false;
   rcfd::VecF obs_, act_;
   ros::Time last_stamp_, episode_end_;
   bool reset_pending_ = false;

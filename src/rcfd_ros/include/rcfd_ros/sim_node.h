@@ -28,12 +28,14 @@
 #include <std_srvs/SetBool.h>
 #include <tf2_ros/transform_broadcaster.h>
 
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 
 #include "rcfd_ros/joint_state_map.h"
+#include "rcfd_ros/outbox.h"
 
 namespace rcfd_ros {
 
@@ -59,15 +61,24 @@ geometry_msgs::TransformStamped body_transform(const mjData_* d, int body, const
 
 class SimNode {
  public:
-  /// command_queue: where the rcfd/command callback runs (nullptr: nh's queue). The plain node
-  /// passes an InlineCallbackQueue for lockstep (the step runs in roscpp's network thread); the
-  /// nodelet keeps its manager's queue.
+  /// command_queue: where the rcfd/command callback runs in lockstep mode (nullptr: nh's queue).
+  /// Both the plain node and the nodelet pass an InlineCallbackQueue: the step runs in the thread
+  /// that delivers the command (roscpp's network thread; in a nodelet manager the thread that
+  /// published it, which is sim_node's own while it sends the state, see outbox.h).
   SimNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQueueInterface* command_queue = nullptr);
+  ~SimNode();
+  SimNode(const SimNode&) = delete;
+  SimNode& operator=(const SimNode&) = delete;
   /// realtime mode steps from a timer; lockstep steps in the command callback
   void start();
 
  private:
   void on_command(const std_msgs::Float64MultiArray::ConstPtr& msg);
+  /// lockstep: the answer to the state last published (mu_ held): a step, or the next episode
+  /// after a terminal state
+  void lockstep_command(const rcfd::VecD& action);
+  /// sends out_ with mu_ released; in lockstep, steps on the commands that arrived meanwhile
+  void send(std::unique_lock<std::mutex>& lock);
   bool on_reset(rcfd_msgs::Reset::Request& req, rcfd_msgs::Reset::Response& res);
   bool on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res);
   void step_once(const rcfd::VecD& action);
@@ -90,6 +101,18 @@ class SimNode {
   ros::WallTimer timer_;
   diagnostic_updater::Updater diag_;
   std::mutex mu_;
+  // every publication goes through out_ and leaves with mu_ released (outbox.h); lockstep commands
+  // that arrive while it is sent (in a nodelet manager: the policy's answer, in this same thread)
+  // wait in pending_ and are stepped on by the sending call
+  Outbox out_;
+  std::deque<rcfd::VecD> pending_;
+  // a lockstep loop in one process never returns to its queue by itself (each step's answer comes
+  // back inside the step's send): after kStepsPerTurn steps in one send the rest waits for a
+  // continuation on nh_'s queue, so that queue's other callbacks (~pause, ~reset, timers) run
+  static constexpr int kStepsPerTurn = 32;
+  class Continuation;
+  boost::shared_ptr<Continuation> continuation_;
+  bool continuation_queued_ = false;
   rcfd::VecD obs_, next_, action_;
   ros::Time sim_time_;
   ros::Time stamp_;  // of the JointState last published
