@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 #include <rcfd_core/serving/policy.h>
 #include <rcfd_msgs/Diagnosis.h>
+#include <rcfd_msgs/Reset.h>
 #include <rcfd_msgs/Transition.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include <chrono>
 #include <cmath>
 #include <functional>
 #include <mutex>
@@ -91,6 +93,33 @@ TEST(Serve, RostopicEchoesEveryTopic) {
   EXPECT_NE(d.find("rootz/position"), std::string::npos) << d;
   const std::string t = echo("/rcfd/transitions");
   EXPECT_NE(t.find("next_observation"), std::string::npos) << t;
+}
+
+// the loop runs flat out (in one nodelet manager: in one thread, each answer inside the step that
+// asked for it); sim_node's services must still be served promptly, and the loop go on after each
+TEST(Serve, ServicesAnswerWhileTheLoopRuns) {
+  rcfd_test::ServeProbe p;
+  ASSERT_TRUE(ros::service::waitForService("/sim/reset", ros::Duration(10)));
+  ASSERT_TRUE(p.wait("10 commands", [&] { return p.commands.size() >= 10; }));
+  for (uint64_t k = 0; k < 5; ++k) {
+    rcfd_msgs::Reset r;
+    r.request.seed = 100 + k;
+    const auto t0 = std::chrono::steady_clock::now();
+    ASSERT_TRUE(ros::service::call("/sim/reset", r) && r.response.success) << "reset " << k;
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_LT(s, 2.0) << "reset " << k << " took " << s << " s";
+    const auto t1 = std::chrono::steady_clock::now();
+    ASSERT_TRUE(rcfd_test::pause_sim(k % 2 == 0)) << "pause " << k;
+    const double s1 = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    EXPECT_LT(s1, 2.0) << "pause " << (k % 2 == 0) << " took " << s1 << " s";
+  }
+  ASSERT_TRUE(rcfd_test::pause_sim(false));
+  const size_t before = [&] {
+    std::lock_guard<std::mutex> l(p.mu);
+    return p.transitions.size();
+  }();
+  EXPECT_TRUE(p.wait("20 more transitions", [&] { return p.transitions.size() > before + 20; }))
+      << "the loop did not go on after the resets";
 }
 
 TEST(Serve, WatchdogAndBadInputsGiveTheSafeCommand) {
