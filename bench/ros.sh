@@ -7,7 +7,8 @@
 #      same with a second subscriber on every topic (3b) and with `rosbag record -a` running (3c)
 #   4. sim_node + policy_node in lockstep: environment steps per second through ROS, and the
 #      ratio to the ping-pong of step 1
-#   5. the same loop with both as nodelets in one manager (intra-process, no TCP between them)
+#   5. the same loop with both as nodelets in one manager (intra-process, no TCP between them, the
+#      loop in one thread), and its ratio to the two-process loop of step 4
 # Usage: bench/ros.sh [MODEL] [SECONDS] [HZ]; results: runs/bench/ros.jsonl (one JSON line each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -102,6 +103,7 @@ print(f"rosbag record -a kept: " + ", ".join(f"{k} {v}" for k, v in rb.items() i
 for st in ("true", "false"):
     ls = r[f"lockstep_sim_time_{st}"]
     print(f"lockstep through ROS (/use_sim_time {st}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
-ln = r["lockstep_nodelets"]
-print(f"lockstep in one nodelet manager (/use_sim_time true): {ln['steps_per_second']:.0f} steps/s")
+ln, two = r["lockstep_nodelets"], r["lockstep_sim_time_true"]
+print(f"lockstep in one nodelet manager (/use_sim_time true): {ln['steps_per_second']:.0f} steps/s = "
+      f"{ln['steps_per_second'] / two['steps_per_second']:.2f} x the two-process loop")
 PY
