@@ -145,6 +145,8 @@ if(CATKIN_ENABLE_TESTING)
     "test_node_signals|node_signals.test|test_node_signals.cpp|"
     # test_serve's checks with sim_node and policy_node as nodelets in one manager
     "serve_nodelet|serve_nodelet.test.in||"
+    # test_serve_dt's checks in one nodelet manager (the state waits for its reward in one thread)
+    "serve_dt_nodelet|serve_dt_nodelet.test.in||"
     # transition_recorder live and on `rosbag play` of a raw log, in both sim modes
     "test_recorder|recorder.test.in|test_recorder.cpp|"
     "recorder_realtime|recorder.test.in||mode:=realtime"
