@@ -32,6 +32,8 @@ variants:
   # for the calibrated threshold (default 0.02)
   steps32k_wide_trim40_fa04: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.04}}
   steps32k_wide_trim40_fa08: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.08}}
+  steps32k_wide_trim40_fa12: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.12}}
+  steps32k_wide_trim40_fa16: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.16}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -44,6 +46,7 @@ grids:
   - {variant: steps32k_wide_trim40, robot: [walker2d, halfcheetah], protocol: sensor}
   - {variant: steps32k_wider_trim40, robot: [halfcheetah, walker2d, hopper], protocol: sensor}
   - {variant: [steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08], robot: [halfcheetah, walker2d, hopper], protocol: sensor}
+  - {variant: [steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16], robot: halfcheetah, protocol: sensor}
 report:
   out: docs/results/sweeps
   title: "The GCAN's capacity and detection"
@@ -53,18 +56,18 @@ report:
     embedding 32, output MLP 64, window 3); P / R / F1 of the offline repair's observation flags.
   tables:
     - {title: "Observation F1, RIQL protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wider_trim40, window5]}}
+       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
     - {title: "Observation F1, sensor protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wider_trim40, window5]}}
+       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
     - {title: "Observation precision, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
     - {title: "Observation recall, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
     - {title: "Observation precision, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
     - {title: "Observation recall, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
