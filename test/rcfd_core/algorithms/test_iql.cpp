@@ -97,37 +97,47 @@ TEST(Riql, BootstrapsTheChainToItsExpectileValues) {
 }
 
 TEST(Iql, SameSeedIsBitIdentical) {
-  IqlConfig cfg;
-  cfg.obs_dim = 4;
-  cfg.act_dim = 2;
-  cfg.hidden = {32, 32};
-  auto run = [&] {
-    auto iql = std::make_unique<Iql>(cfg, 42);
-    Rng rng(5);
-    for (int i = 0; i < 20; ++i) {
-      Batch b;
-      b.obs.resize(4, 64);
-      b.act.resize(2, 64);
-      b.next_obs.resize(4, 64);
-      b.rew.resize(1, 64);
-      rng.fill_normal(b.obs);
-      rng.fill_uniform(b.act, -1, 1);
-      rng.fill_normal(b.next_obs);
-      rng.fill_normal(b.rew);
-      b.done = MatF::Zero(1, 64);
-      iql->update(b);
+  // two critics (IQL's two phases) and five (RIQL's ensemble: the critic thread starts as soon as
+  // the value thread hands it y), each on one thread and on two: the same bits
+  for (int critics : {2, 5}) {
+    IqlConfig cfg;
+    cfg.obs_dim = 4;
+    cfg.act_dim = 2;
+    cfg.hidden = {32, 32};
+    cfg.num_critics = critics;
+    if (critics > 2) {
+      cfg.huber_sigma = 1.0;
+      cfg.quantile = 0.25;
     }
-    return iql;
-  };
-  Eigen::setNbThreads(1);
-  auto a = run();
-  Eigen::setNbThreads(2);  // the two halves of the step on two threads: same bits
-  auto b = run();
-  ParamList pa = a->params(), pb = b->params();
-  ASSERT_EQ(pa.size(), pb.size());
-  for (size_t i = 0; i < pa.size(); ++i)
-    EXPECT_EQ(std::memcmp(pa[i]->value.data(), pb[i]->value.data(), pa[i]->value.size() * sizeof(float)), 0)
-        << pa[i]->name;
+    auto run = [&] {
+      auto iql = std::make_unique<Iql>(cfg, 42);
+      Rng rng(5);
+      for (int i = 0; i < 20; ++i) {
+        Batch b;
+        b.obs.resize(4, 64);
+        b.act.resize(2, 64);
+        b.next_obs.resize(4, 64);
+        b.rew.resize(1, 64);
+        rng.fill_normal(b.obs);
+        rng.fill_uniform(b.act, -1, 1);
+        rng.fill_normal(b.next_obs);
+        rng.fill_normal(b.rew);
+        b.done = MatF::Zero(1, 64);
+        iql->update(b);
+      }
+      return iql;
+    };
+    Eigen::setNbThreads(1);
+    auto a = run();
+    Eigen::setNbThreads(2);  // the two halves of the step on two threads: same bits
+    auto b = run();
+    Eigen::setNbThreads(1);
+    ParamList pa = a->params(), pb = b->params();
+    ASSERT_EQ(pa.size(), pb.size());
+    for (size_t i = 0; i < pa.size(); ++i)
+      EXPECT_EQ(std::memcmp(pa[i]->value.data(), pb[i]->value.data(), pa[i]->value.size() * sizeof(float)), 0)
+          << pa[i]->name << ", " << critics << " critics";
+  }
 }
 
 TEST(Iql, RejectsMisshapenBatches) {
@@ -149,25 +159,27 @@ TEST(Iql, RejectsMisshapenBatches) {
 // caller on one thread and on two (it must not escape the OpenMP region), with and without an actor
 TEST(Iql, AnExceptionBesideTheCriticsReachesTheCaller) {
   const int saved = Eigen::nbThreads();
-  for (bool actor : {true, false})
-    for (int threads : {1, 2}) {
-      Eigen::setNbThreads(threads);
-      IqlConfig cfg;
-      cfg.obs_dim = 3;
-      cfg.act_dim = 1;
-      cfg.hidden = {8};
-      cfg.train_actor = actor;
-      Iql iql(cfg, 0);
-      Batch b;
-      b.obs = MatF::Ones(3, 4);
-      b.act = MatF::Zero(1, 4);
-      b.next_obs = MatF::Ones(3, 4);
-      b.rew = MatF::Zero(1, 4);
-      b.done = MatF::Zero(1, 4);
-      EXPECT_THROW(iql.update(
-                       b, [](void*) { throw std::runtime_error("beside"); }, nullptr),
-                   std::runtime_error)
-          << threads << " thread(s), actor " << actor;
-    }
+  for (int critics : {2, 5})
+    for (bool actor : {true, false})
+      for (int threads : {1, 2}) {
+        Eigen::setNbThreads(threads);
+        IqlConfig cfg;
+        cfg.obs_dim = 3;
+        cfg.act_dim = 1;
+        cfg.hidden = {8};
+        cfg.num_critics = critics;
+        cfg.train_actor = actor;
+        Iql iql(cfg, 0);
+        Batch b;
+        b.obs = MatF::Ones(3, 4);
+        b.act = MatF::Zero(1, 4);
+        b.next_obs = MatF::Ones(3, 4);
+        b.rew = MatF::Zero(1, 4);
+        b.done = MatF::Zero(1, 4);
+        EXPECT_THROW(iql.update(
+                         b, [](void*) { throw std::runtime_error("beside"); }, nullptr),
+                     std::runtime_error)
+            << threads << " thread(s), actor " << actor << ", " << critics << " critics";
+      }
   Eigen::setNbThreads(saved);
 }

@@ -202,16 +202,22 @@ TEST(NoAlloc, GcanPredictOnEveryFloat32Kernel) {
   Gcan g(cfg, 12, 3, {}, 3);
   g.freeze();
   const MatF feats = MatF::Random(cfg.window + 1, g.nodes()), mask = g.edge_mask();
-  for (F32Kernel k : {F32Kernel::kEigen, F32Kernel::kAvx2, F32Kernel::kAvx512}) {
-    if (!f32_kernel_available(k)) continue;
-    set_f32_kernel(k);
-    GcanWorkspace w;
-    g.predict(feats, mask, w);  // sizes the workspace and the kernel's panel once
-    g_allocs = 0;
-    g_counting = true;
-    for (int i = 0; i < 50; ++i) g.predict(feats, mask, w);
-    g_counting = false;
-    EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 50 predictions on " << f32_kernel_name(k);
-  }
+  // on one thread and on two (policy_node runs with the process's default thread count)
+  const int saved = Eigen::nbThreads();
+  for (int threads : {1, 2})
+    for (F32Kernel k : {F32Kernel::kEigen, F32Kernel::kAvx2, F32Kernel::kAvx512}) {
+      if (!f32_kernel_available(k)) continue;
+      Eigen::setNbThreads(threads);
+      set_f32_kernel(k);
+      GcanWorkspace w;
+      g.predict(feats, mask, w);  // sizes the workspace and the kernel's panel once
+      g_allocs = 0;
+      g_counting = true;
+      for (int i = 0; i < 50; ++i) g.predict(feats, mask, w);
+      g_counting = false;
+      EXPECT_EQ(g_allocs.load(), 0) << "heap allocations in 50 predictions on " << f32_kernel_name(k) << ", " << threads
+                                    << " thread(s)";
+    }
+  Eigen::setNbThreads(saved);
   reset_f32_kernel();
 }

@@ -1,13 +1,23 @@
 // rcfd_core: IQL update step.
 #include "rcfd_core/algorithms/iql.h"
 
+#include <atomic>
 #include <exception>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 
 #include "rcfd_core/autodiff/gemm.h"
 
 namespace rcfd {
 
 namespace {
+inline void spin_pause() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#endif
+}
+
 // runs a() and b(), concurrently on two OpenMP threads when parallel (an if(false) OpenMP region
 // would still allocate a team in libgomp, so the serial case bypasses OpenMP)
 template <typename A, typename B>
@@ -106,7 +116,7 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
   sa_.resize(cfg_.obs_dim + cfg_.act_dim, B);
   sa_.topRows(cfg_.obs_dim) = b.obs;
   sa_.bottomRows(cfg_.act_dim) = b.act;
-  TapeF &tq = tape_q_, &tv = tape_va_;
+  TapeF &tq = tape_q_, &tv = tape_va_, &tt = tape_t_;
   tq.reset();
   tv.reset();
   const bool parallel = Eigen::nbThreads() > 1;
@@ -117,29 +127,28 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
     gemm_threads_ready_ = true;
   }
   Var v_pred, loss_q, loss_v, loss_pi;
-
-  // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') before this step's update, and V(s)
-  run_pair(
-      parallel,
-      [&] {
-        q_min_ = tq.value(
-            tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile)));
-      },
-      [&] {
-        next_v_ = tv.value(v_.forward(tv, tv.constant(b.next_obs), /*frozen=*/true));
-        v_pred = v_.forward(tv, tv.constant(b.obs));
-      });
-  // td target y = r + gamma (1 - done) V(s')
-  y_.resize(1, B);
-  y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * next_v_.array();
-  if (cfg_.clip_target) y_ = y_.cwiseMax(Real(-100)).cwiseMin(Real(1000));
-
-  // phase 2: critics | value and actor, each half with its own backward pass (the value and
-  // actor half also with its optimiser steps)
   IqlLosses out;
+  // td target y = r + gamma (1 - done) V(s'), V before this step's update
+  auto td_target = [&] {
+    next_v_ = tv.value(v_.forward(tv, tv.constant(b.next_obs), /*frozen=*/true));
+    y_.resize(1, B);
+    y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * next_v_.array();
+    if (cfg_.clip_target) y_ = y_.cwiseMax(Real(-100)).cwiseMin(Real(1000));
+  };
   if (beside && !cfg_.train_actor) {
-    // a beside job and no actor (RCFD's value learning): the advantage weights first, then the
-    // critics and the value step on one thread, the job on the other
+    // a beside job and no actor (RCFD's value learning). phase 1 (no gradient): min_i
+    // Q_target_i(s, a) | V(s') and V(s); then the advantage weights, and the critics and the value
+    // step on one thread, the job on the other
+    run_pair(
+        parallel,
+        [&] {
+          q_min_ = tq.value(
+              tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile)));
+        },
+        [&] {
+          td_target();
+          v_pred = v_.forward(tv, tv.constant(b.obs));
+        });
     advantage_weights_from(tv.value(v_pred));
     run_pair(
         parallel,
@@ -148,12 +157,56 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
           out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi, /*weights_done=*/true);
         },
         [&] { beside(ctx); });
-  } else {
+  } else if (cfg_.num_critics <= 2) {
+    // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') and V(s); phase 2: the critics |
+    // the value and actor step (and the job)
+    run_pair(
+        parallel,
+        [&] {
+          q_min_ = tq.value(
+              tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile)));
+        },
+        [&] {
+          td_target();
+          v_pred = v_.forward(tv, tv.constant(b.obs));
+        });
     run_pair(
         parallel, [&] { loss_q = critic_backward(); },
         [&] {
           out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi, /*weights_done=*/false);
           if (beside) beside(ctx);
+        });
+  } else {
+    // an ensemble (RIQL's five critics): the critic passes are most of the step, so they start
+    // as soon as y is there. They need y only, the value step min_i Q_target_i(s, a): the value
+    // thread computes y first and hands it over, then the target critics, the value and actor
+    // step and the job; the critic thread waits for y, then runs its passes. RIQL's two-thread step
+    // is about a quarter faster so; with two critics the layout was slower than the phases above
+    // in two alternating pairs of runs (IQL 3.85 -> 4.74 and 3.07 -> 3.72 ms on two threads;
+    // docs/results/engine-speed.md). The producer is the first section, so a team of one thread
+    // runs it first.
+    tt.reset();
+    std::atomic<int> y_state{0};  // 0: pending, 1: ready, 2: the producer failed before it
+    run_pair(
+        parallel,
+        [&] {
+          try {
+            td_target();
+          } catch (...) {
+            y_state.store(2, std::memory_order_release);
+            throw;
+          }
+          y_state.store(1, std::memory_order_release);
+          q_min_ = tt.value(
+              tt.quantile(q_target_.forward(tt, tt.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile)));
+          v_pred = v_.forward(tv, tv.constant(b.obs));
+          out.mean_adv = value_actor_step(b, v_pred, loss_v, loss_pi, /*weights_done=*/false);
+          if (beside) beside(ctx);
+        },
+        [&] {
+          int st;
+          while ((st = y_state.load(std::memory_order_acquire)) == 0) spin_pause();
+          if (st == 1) loss_q = critic_backward();
         });
   }
   // phase 3: the critics' Adam step and Polyak update, half of every parameter on each thread

@@ -222,14 +222,16 @@ void step_product(bool ta, bool tb, int m, int n, int k, const float* A, int lda
   const Eigen::Map<const MatF, 0, Stride> a(A, ta ? k : m, ta ? m : k, Stride(lda)),
       b(B, tb ? n : k, tb ? k : n, Stride(ldb));
   Eigen::Map<MatF, 0, Stride> c(C, m, n, Stride(ldc));
+  // coefficient-based: no blocking buffers and no thread team (Eigen's blocked product allocates
+  // them when it runs on more than one thread), so a prediction never allocates on any kernel
   if (ta && tb)
-    c.noalias() = a.transpose() * b.transpose();
+    c.noalias() = a.transpose().lazyProduct(b.transpose());
   else if (ta)
-    c.noalias() = a.transpose() * b;
+    c.noalias() = a.transpose().lazyProduct(b);
   else if (tb)
-    c.noalias() = a * b.transpose();
+    c.noalias() = a.lazyProduct(b.transpose());
   else
-    c.noalias() = a * b;
+    c.noalias() = a.lazyProduct(b);
   if (bias) c.colwise() += Eigen::Map<const VecF>(bias, m);
   if (relu) c = c.cwiseMax(0.0f);
 }

@@ -81,7 +81,8 @@ class Iql {
   DeterministicTanhPolicy actor_;
   ParamList q_params_, q_target_params_, v_params_, actor_params_;
   Adam q_opt_, v_opt_, actor_opt_;
-  TapeF tape_q_, tape_va_;                                // critics | value + actor: recorded on two threads
+  TapeF tape_q_, tape_va_;  // critics | value + actor: recorded on two threads
+  TapeF tape_t_;            // the target critics' forward pass (no gradient), on the value thread
   MatF sa_, q_min_, next_v_, y_, v_weight_, adv_weight_;  // per-step buffers, reused
   int64_t steps_ = 0;
   bool gemm_threads_ready_ = false;  // prepare_gemm_threads done (bf16 products, two threads)
