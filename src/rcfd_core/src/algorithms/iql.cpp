@@ -135,10 +135,8 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
     y_.array() = b.rew.array() + static_cast<Real>(cfg_.gamma) * (Real(1) - b.done.array()) * next_v_.array();
     if (cfg_.clip_target) y_ = y_.cwiseMax(Real(-100)).cwiseMin(Real(1000));
   };
-  if (beside && !cfg_.train_actor) {
-    // a beside job and no actor (RCFD's value learning). phase 1 (no gradient): min_i
-    // Q_target_i(s, a) | V(s') and V(s); then the advantage weights, and the critics and the value
-    // step on one thread, the job on the other
+  // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') and V(s)
+  auto phase1 = [&] {
     run_pair(
         parallel,
         [&] {
@@ -149,6 +147,12 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
           td_target();
           v_pred = v_.forward(tv, tv.constant(b.obs));
         });
+  };
+  if (beside && !cfg_.train_actor) {
+    // a beside job and no actor (RCFD's value learning). phase 1 (no gradient): min_i
+    // Q_target_i(s, a) | V(s') and V(s); then the advantage weights, and the critics and the value
+    // step on one thread, the job on the other
+    phase1();
     advantage_weights_from(tv.value(v_pred));
     run_pair(
         parallel,
@@ -160,16 +164,7 @@ IqlLosses Iql::update(const Batch& b, void (*beside)(void*), void* ctx) {
   } else if (cfg_.num_critics <= 2) {
     // phase 1 (no gradient): min_i Q_target_i(s, a) | V(s') and V(s); phase 2: the critics |
     // the value and actor step (and the job)
-    run_pair(
-        parallel,
-        [&] {
-          q_min_ = tq.value(
-              tq.quantile(q_target_.forward(tq, tq.constant(sa_), /*frozen=*/true), static_cast<Real>(cfg_.quantile)));
-        },
-        [&] {
-          td_target();
-          v_pred = v_.forward(tv, tv.constant(b.obs));
-        });
+    phase1();
     run_pair(
         parallel, [&] { loss_q = critic_backward(); },
         [&] {
