@@ -267,8 +267,16 @@ class SimNode::Continuation : public ros::CallbackInterface {
 };
 
 SimNode::~SimNode() {
-  // a continuation still queued must not run on a destroyed node (removeByID waits for a running one)
-  if (continuation_) nh_.getCallbackQueue()->removeByID(reinterpret_cast<uint64_t>(this));
+  // no command and no timer starts a send any more, and no send queues a continuation (it finds
+  // one queued); one still queued must not run on a destroyed node (removeByID waits for a
+  // running one)
+  cmd_sub_.shutdown();
+  timer_.stop();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    continuation_queued_ = true;
+  }
+  nh_.getCallbackQueue()->removeByID(reinterpret_cast<uint64_t>(this));
 }
 
 void SimNode::send(std::unique_lock<std::mutex>& lock) {
