@@ -47,6 +47,7 @@ grids:
   - {variant: steps32k_wider_trim40, robot: [halfcheetah, walker2d, hopper], protocol: sensor}
   - {variant: [steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08], robot: [halfcheetah, walker2d, hopper], protocol: sensor}
   - {variant: [steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16], robot: halfcheetah, protocol: sensor}
+  - {variant: steps32k_wide_trim40_fa12, robot: [walker2d, hopper], protocol: sensor}
 report:
   out: docs/results/sweeps
   title: "The GCAN's capacity and detection"
