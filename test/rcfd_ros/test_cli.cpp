@@ -141,6 +141,25 @@ TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   EXPECT_FALSE(fs::exists("/tmp/never.rcfd"));
 }
 
+// `bench train` on a list of algorithms; with IQL and RCFD both it states RCFD's step over IQL's
+// (the training-speed goal) and records it in the JSON; a wrong name in the list is refused
+TEST(Cli, BenchTrainStatesRcfdOverIql) {
+  Result r = run("bench train --algo iql,rcfd --steps 2 --threads 1 --no-torch --no-bf16 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("rcfd step / iql step, fp32: 1 thread(s) "), std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(last_line(r.out));
+  ASSERT_TRUE(j.contains("rcfd_over_iql")) << r.out;
+  const double ratio = j["rcfd_over_iql"]["1"].get<double>();
+  EXPECT_NEAR(ratio,
+              j["algos"]["rcfd"]["step_ms_by_threads"]["1"].get<double>() /
+                  j["algos"]["iql"]["step_ms_by_threads"]["1"].get<double>(),
+              1e-9);
+  EXPECT_GT(ratio, 0.5);  // RCFD's step holds IQL's value learning and more
+  r = run("bench train --algo iql,sac --steps 2 --threads 1 --no-torch");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("--algo:"), std::string::npos) << r.out;
+}
+
 // a short IQL run with bf16 products on the CPU's bf16 kernel: it trains, says which, records it in
 // the bundle, and repeats exactly
 TEST(Cli, TrainWithBf16Products) {

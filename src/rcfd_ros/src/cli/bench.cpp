@@ -249,12 +249,16 @@ int run_bench_train(const BenchTrainArgs& a) {
   if (a.algo == "all") {
     algos = rcfd::algorithm_names();
   } else {
-    try {
-      rcfd::find_algorithm(a.algo);
-    } catch (const std::invalid_argument& e) {
-      throw UserError(std::string("--algo: ") + e.what());
+    std::stringstream list(a.algo);
+    for (std::string name; std::getline(list, name, ',');) {
+      try {
+        rcfd::find_algorithm(name);
+      } catch (const std::invalid_argument& e) {
+        throw UserError(std::string("--algo: ") + e.what());
+      }
+      algos.push_back(name);
     }
-    algos = {a.algo};
+    if (algos.empty()) throw UserError("--algo: expected an algorithm, a comma-separated list or all");
   }
   std::printf("products: fp32 on %s; bf16 kernel: %s\n", rcfd::matmul_kernel_description().c_str(),
               rcfd::bf16_kernel_name(rcfd::bf16_kernel()));
@@ -262,6 +266,22 @@ int run_bench_train(const BenchTrainArgs& a) {
             {"bf16_kernel", rcfd::bf16_kernel_name(rcfd::bf16_kernel())},
             {"f32_kernel", rcfd::matmul_kernel_name()}};
   for (const auto& algo : algos) j["algos"][algo] = bench_train_one(a, algo, threads);
+  // the training-speed goal for RCFD: its step at most 1.5x IQL's, float32, per thread count
+  if (j["algos"].contains("rcfd") && j["algos"].contains("iql")) {
+    const json &r = j["algos"]["rcfd"]["step_ms_by_threads"], &q = j["algos"]["iql"]["step_ms_by_threads"];
+    json ratio = json::object();
+    std::string line;
+    for (const auto& [t, ms] : r.items())
+      if (q.contains(t) && q[t].get<double>() > 0) {
+        ratio[t] = ms.get<double>() / q[t].get<double>();
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%s%s thread(s) %.2fx", line.empty() ? "" : ", ", t.c_str(),
+                      ratio[t].get<double>());
+        line += buf;
+      }
+    std::printf("rcfd step / iql step, fp32: %s (goal: at most 1.5x)\n", line.c_str());
+    j["rcfd_over_iql"] = ratio;
+  }
   if (a.json) std::cout << j.dump() << std::endl;
   return 0;
 }
@@ -404,7 +424,10 @@ void add_bench_train(CLI::App* bench, Commands& commands) {
   auto a = std::make_shared<BenchTrainArgs>();
   auto* cmd = bench->add_subcommand(
       "train", "every algorithm's update step vs the machine's matrix-product rate and vs PyTorch on the CPU");
-  cmd->add_option("--algo", a->algo, "an algorithm (bc, iql, riql, cql, edac, rcfd) or all")->capture_default_str();
+  cmd->add_option("--algo", a->algo,
+                  "an algorithm (bc, iql, riql, cql, edac, rcfd, dt, rdt), a comma-separated list, or all; with iql "
+                  "and rcfd both, RCFD's step over IQL's is printed too")
+      ->capture_default_str();
   cmd->add_option("--config", a->config, "training config whose settings the step uses")->capture_default_str();
   cmd->add_option("--steps", a->steps, "timed update steps per setting (PyTorch: half as many)")->capture_default_str();
   cmd->add_option("--threads", a->threads, "thread counts to time, comma-separated")->capture_default_str();
