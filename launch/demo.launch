@@ -21,7 +21,7 @@
   <arg name="fault_duration" default="0" doc="s the fault lasts (0 = forever)"/>
   <arg name="stuck_after" default="3" doc="a channel repeating its value bit for bit over this many messages is stuck (0: off)"/>
   <arg name="latch_offsets" default="false" doc="latch persistent offsets (biased sensors; see docs/ros.md)"/>
-  <arg name="max_repaired" default="11" doc="more channels flagged at once gives the safe command (11 = never for Hopper: the random attack hits every channel, as rcfd eval --obs-noise does)"/>
+  <arg name="max_repaired" default="1000" doc="more channels flagged at once gives the safe command (1000 = never, on any robot: the random attack hits every channel, as rcfd eval --obs-noise does; policy_node holds a value above the model's channel count as that count)"/>
   <arg name="rviz" default="false" doc="true: the robot in rviz with its diagnosis markers and repaired ghost (launch/view.launch)"/>
   <arg name="mode" default="$(eval 'realtime' if rviz else 'lockstep')" doc="sim_node mode: lockstep (as fast as the policy answers) or realtime (at the robot's control rate; the default with rviz)"/>
   <arg name="output" default="" doc="JSON summary file written at the end (empty: none)"/>

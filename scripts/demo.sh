@@ -35,29 +35,16 @@ if /usr/bin/python3 -c "import sklearn, matplotlib" 2>/dev/null; then PLOT="--pl
 tail -n 1 "$OUT/analyze.txt" > "$OUT/analyze.json"
 echo "== 5. in MuJoCo with live observation corruption (rate 0.3): IQL, RCFD, RCFD without repair =="
 "$RCFD" eval --env "$ROBOT" --model "$OUT/iql_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --json | tail -n 1 > "$OUT/eval_iql.json"
-"$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --json | tail -n 1 > "$OUT/eval_rcfd.json"
-"$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --obs-noise 0.3 --no-repair --json | tail -n 1 > "$OUT/eval_rcfd_norepair.json"
 "$RCFD" eval --env "$ROBOT" --model "$OUT/rcfd_$ROBOT.rcfd" --episodes 10 --seed 42 --json | tail -n 1 > "$OUT/eval_rcfd_clean.json"
-echo "== 6. through ROS: sim_node -> fault_injector_node (random, rate 0.3) -> policy_node, repair on and off =="
-# shellcheck disable=SC1091
-set +u  # ROS's setup scripts read unset variables
-source "$(dirname "$(dirname "$(dirname "$RCFD")")")/setup.bash"
-set -u
-PORT=$((11400 + $$ % 500))
-export ROS_MASTER_URI=http://localhost:$PORT
-for repair in true false; do
-  rm -f "$OUT/ros_repair_$repair.json"
-  timeout 300 roslaunch -p "$PORT" launch/demo.launch model:="$PWD/$OUT/rcfd_$ROBOT.rcfd" robot:="$ROBOT" episodes:=10 \
-    seed:=42 repair:=$repair output:="$PWD/$OUT/ros_repair_$repair.json" > "$OUT/ros_repair_$repair.log" 2>&1 || true
-  grep '^\[monitor\]' "$OUT/ros_repair_$repair.log" || true
-  [ -s "$OUT/ros_repair_$repair.json" ] || { echo "demo.launch (repair $repair) wrote no summary; log: $OUT/ros_repair_$repair.log" >&2; exit 1; }
-done
+echo "== 6. RCFD with repair on and off, in-process and through ROS: sim_node -> fault_injector_node (random, rate 0.3) -> policy_node =="
+scripts/runtime_detection.sh "$RCFD" "$OUT/rcfd_$ROBOT.rcfd" "$ROBOT" "$OUT" 10 42 > /dev/null
+grep -h '^\[monitor\]' "$OUT"/ros_repair_*.log || true
 /usr/bin/python3 - "$OUT" "$ROBOT" "$STEPS" <<'PY' | tee "$OUT/summary.md"
 import json, sys
 out, robot, steps = sys.argv[1:4]
 j = lambda n: json.load(open(f"{out}/{n}.json"))
 a = j("analyze")
-rows = [("IQL", j("eval_iql")), ("RCFD", j("eval_rcfd")), ("RCFD, repair off", j("eval_rcfd_norepair"))]
+rows = [("IQL", j("eval_iql")), ("RCFD", j("inproc_repair_on")), ("RCFD, repair off", j("inproc_repair_off"))]
 print(f"# make demo: {robot}, random observation corruption (rate 0.3, scale 1.0), {steps} training steps, seed 0\n")
 print("| policy | live corruption | return | normalised score | detection precision / recall |")
 print("|---|---|---|---|---|")

@@ -43,6 +43,17 @@ PolicyNode::PolicyNode(ros::NodeHandle nh, ros::NodeHandle pnh, ros::CallbackQue
   map_.emplace(m.obs_names, m.act_names, m.gear, m.velocity_clip, "joint_states");
   rcfd_ = m.kind == "rcfd";
   if (rcfd_ && !p_.repair) policy_->set_repair(false);
+  const int channels = static_cast<int>(m.obs_names.size());
+  if (rcfd_ && p_.max_repaired > channels) {
+    // more than every channel: flagged channels never give the safe command; held as the model's count,
+    // the largest value the live parameter accepts
+    ROS_INFO(
+        "policy_node: ~max_repaired %d is above the model's %d observation channels: the safe command "
+        "never comes from flagged channels (~max_repaired = %d)",
+        p_.max_repaired, channels, channels);
+    p_.max_repaired = channels;
+    pnh_.setParam("max_repaired", channels);
+  }
   if (rcfd_) {
     policy_->set_stuck_after(p_.stuck_after);
     policy_->set_latch_offsets(p_.latch_offsets);
