@@ -374,11 +374,22 @@ TEST(Cli, AnalyzeExportsAndPlotsFromAnotherDirectory) {
   const std::string args =
       std::string("analyze --model ") + RCFD_SHIPPED_BUNDLE + " --bag " + RCFD_WORKSPACE_DIR +
       "/bags/hopper-medium-replay.bag --samples 20 --bootstrap 20 --tsne-points 50 --tsne-out x.csv";
-  Result r = run(args + " --json", dir.string());
+  Result r = run(args + " --ksg-draws 5 --json", dir.string());
   ASSERT_EQ(r.rc, 0) << r.out;
   auto j = nlohmann::json::parse(last_line(r.out));
   EXPECT_EQ(j["tsne_export"], "x.csv");
   EXPECT_EQ(j["mutual_information"]["samples"], 20);
+  // the KSG estimate on 200 states and its spread over 5 independent draws of 200 (the first is the estimate)
+  const auto& ksg = j["mutual_information"]["ksg_large"];
+  EXPECT_EQ(ksg["samples"], 200);
+  EXPECT_EQ(ksg["draws"], 5);
+  const double low = ksg["range95"][0], high = ksg["range95"][1], est = ksg["nats"], sd = ksg["draws_sd"];
+  EXPECT_LE(low, est);
+  EXPECT_GE(high, est);
+  EXPECT_LT(low, high) << "independent draws of states give different estimates";
+  EXPECT_GT(sd, 0.0);
+  EXPECT_GE(double(ksg["draws_mean"]), low);
+  EXPECT_LE(double(ksg["draws_mean"]), high);
   EXPECT_TRUE(j.contains("detection_gcan_only")) << r.out;
   std::ifstream csv(dir / "x.csv");
   std::string header;
@@ -387,6 +398,9 @@ TEST(Cli, AnalyzeExportsAndPlotsFromAnotherDirectory) {
   r = run(std::string("analyze --model ") + RCFD_SHIPPED_BUNDLE + " --bag x.bag --plot x.png", dir.string());
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.out.find("rcfd: error: --plot needs --tsne-out"), std::string::npos) << r.out;
+  r = run(args + " --ksg-draws 0", dir.string());
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_NE(r.out.find("rcfd: error: --ksg-draws must be at least 1"), std::string::npos) << r.out;
 
   if (std::system("/usr/bin/python3 -c 'import sklearn, matplotlib' 2>/dev/null") != 0) {
     fs::remove_all(dir);

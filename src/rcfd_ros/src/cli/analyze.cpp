@@ -8,6 +8,8 @@
 #include <rcfd_core/rcfd/repair.h>
 #include <rcfd_core/rcfd/runtime.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -20,7 +22,7 @@ namespace {
 
 struct AnalyzeArgs {
   std::string model, bag, tsne_out, plot;
-  int samples = 100, bootstrap = 500, tsne_points = 500;
+  int samples = 100, bootstrap = 500, tsne_points = 500, ksg_draws = 20;
   uint64_t seed = 0;
   bool json = false;
 };
@@ -30,6 +32,7 @@ void validate(const AnalyzeArgs& a) {
   if (!fs::exists(a.model)) throw UserError("--model " + a.model + ": no such file");
   if (!fs::exists(a.bag)) throw UserError("--bag " + a.bag + ": no such file");
   if (a.samples < 10) throw UserError("--samples must be at least 10");
+  if (a.ksg_draws < 1) throw UserError("--ksg-draws must be at least 1");
 }
 
 // `count` randomly chosen states of d, one per column, normalised as the policy sees them
@@ -74,13 +77,35 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
                              {"bootstrap", mi.bootstrap},
                              {"bandwidth", {{"joint", mi.h_joint}, {"c", mi.h_c}, {"n", mi.h_n}}}};
   // the KSG estimator beside it: on the same pairs, and on ten times as many (its bias is small
-  // where the KDE's grows with the dimension)
+  // where the KDE's grows with the dimension), the larger sample drawn --ksg-draws times from the
+  // log (independent state samples; the first is the reported estimate): the spread of those draws
+  // is the estimate's sampling spread. No bootstrap: a resample's repeated pairs sit at distance 0,
+  // which KSG's nearest-neighbour counts cannot take.
   rcfd::MatD c_big, n_big;
   const int big = 10 * a.samples;
-  sample_features(rt, d, big, rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeKsgStates), c_big, n_big);
+  const uint64_t ksg_seed = rcfd::derive_seed(a.seed, rcfd::SeedPurpose::kAnalyzeKsgStates);
+  sample_features(rt, d, big, ksg_seed, c_big, n_big);
   const double ksg = rcfd::ksg_mutual_information(c, n), ksg_big = rcfd::ksg_mutual_information(c_big, n_big);
-  std::printf("mutual information I(c; n), KSG (k = 3): %.3f nats on the same %d pairs, %.3f on %d pairs\n", ksg,
-              a.samples, ksg_big, big);
+  std::vector<double> draws{ksg_big};
+  for (int r = 1; r < a.ksg_draws; ++r) {
+    rcfd::MatD cr, nr;
+    sample_features(rt, d, big, ksg_seed + 0x9e3779b97f4a7c15ULL * static_cast<uint64_t>(r), cr, nr);
+    draws.push_back(rcfd::ksg_mutual_information(cr, nr));
+  }
+  std::vector<double> sorted = draws;
+  std::sort(sorted.begin(), sorted.end());
+  auto quantile = [&](double q) {  // linear interpolation between order statistics
+    const double pos = q * static_cast<double>(sorted.size() - 1);
+    const size_t lo = static_cast<size_t>(pos), hi = std::min(lo + 1, sorted.size() - 1);
+    return sorted[lo] + (pos - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
+  };
+  double mean = 0, var = 0;
+  for (double v : draws) mean += v / static_cast<double>(draws.size());
+  for (double v : draws) var += (v - mean) * (v - mean) / static_cast<double>(std::max<size_t>(draws.size() - 1, 1));
+  std::printf(
+      "mutual information I(c; n), KSG (k = 3): %.3f nats on the same %d pairs, %.3f on %d pairs (%d draws of %d "
+      "pairs: mean %.3f, sd %.3f, 95%% range [%.3f, %.3f])\n",
+      ksg, a.samples, ksg_big, big, a.ksg_draws, big, mean, std::sqrt(var), quantile(0.025), quantile(0.975));
   // the spread of each component: a collapsed n (spread near 0) makes any estimate small for the
   // trivial reason that n holds nothing
   auto spread = [](const rcfd::MatD& x) {
@@ -103,7 +128,13 @@ void mutual_information(const AnalyzeArgs& a, const rcfd::RcfdRuntime& rt, const
                          {"samples", big}};
   j["decoder_sensitivity_to_n"] = sensitivity;
   j["mutual_information"]["ksg"] = {{"k", 3}, {"nats", ksg}, {"samples", a.samples}};
-  j["mutual_information"]["ksg_large"] = {{"k", 3}, {"nats", ksg_big}, {"samples", big}};
+  j["mutual_information"]["ksg_large"] = {{"k", 3},
+                                          {"nats", ksg_big},
+                                          {"samples", big},
+                                          {"draws", a.ksg_draws},
+                                          {"draws_mean", mean},
+                                          {"draws_sd", std::sqrt(var)},
+                                          {"range95", {quantile(0.025), quantile(0.975)}}};
 }
 
 void action_check(const rcfd::ActionCheck& ac, json& j) {
@@ -219,6 +250,10 @@ void add_analyze(CLI::App& app, Commands& commands) {
   cmd->add_option("--samples", a->samples, "state pairs for the mutual information")->capture_default_str();
   cmd->add_option("--bootstrap", a->bootstrap, "bootstrap resamples of the mutual information")->capture_default_str();
   cmd->add_option("--seed", a->seed, "seed of the state sample and the bootstrap")->capture_default_str();
+  cmd->add_option(
+         "--ksg-draws", a->ksg_draws,
+         "independent samples of 10 x --samples states for the KSG estimate's spread (the first is the estimate)")
+      ->capture_default_str();
   cmd->add_option("--tsne-out", a->tsne_out, "write c and n of --tsne-points states as CSV");
   cmd->add_option("--tsne-points", a->tsne_points, "states in the t-SNE export")->capture_default_str();
   cmd->add_option("--plot", a->plot, "t-SNE plot (PNG) of the export, via scripts/plot_tsne.py");
