@@ -58,3 +58,10 @@ report:
   plots:
     - {file: ablation-curves.png, title: "Figure 3: RCFD learning curves", panels: [robot], series: variant,
        filter: {algo: rcfd}, order: [full, no_disentangle, no_perturbation, no_gcan]}
+    # the paper's Figure 3: the final score of each variant (mean and std over seeds), IQL on
+    # standardised states beside them
+    - {file: ablation-bars.png, title: "Figure 3: RCFD ablation (hopper, random obs)",
+       kind: bar, x: variant, xlabel: "", filter: {variant: [full, no_disentangle, no_perturbation, no_gcan, standardised]},
+       order: [full, no_disentangle, no_perturbation, no_gcan, standardised],
+       labels: {full: RCFD, no_disentangle: w/o disentanglement, no_perturbation: w/o perturbation,
+                no_gcan: w/o GCAN, standardised: IQL}}

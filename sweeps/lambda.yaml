@@ -53,3 +53,14 @@ report:
       rows: [variant]
       metric: detection.observation.f1
       digits: 3
+  plots:
+    # the paper's Figure 5: the score against each weight, the others at Table A2's values (the
+    # variant joint is that point in every panel)
+    - file: lambda.png
+      title: "Figure 5: loss weights, hopper, random observation corruption (joint objective)"
+      x: variant
+      xlabel: "weight"
+      x_values:
+        "(a) lambda_contrastive": {contrastive_0: 0, contrastive_0.3: 0.3, joint: 0.5, contrastive_0.7: 0.7, contrastive_1.0: 1.0}
+        "(b) lambda_consistency": {consistency_0: 0, consistency_0.3: 0.3, consistency_0.5: 0.5, joint: 0.7, consistency_1.0: 1.0}
+        "(c) lambda_cause": {cause_0: 0, cause_0.3: 0.3, joint: 0.5, cause_0.7: 0.7, cause_1.0: 1.0}

@@ -349,6 +349,54 @@ TEST(Sweep, PlotsAgainstAnAxisAverageTheFinalScoreOverSeeds) {
   EXPECT_EQ(c["panels"][0]["series"][1]["mean"], json({40.0}));
 }
 
+TEST(Sweep, PlotsAgainstNamedValuesGiveOnePanelPerKeyAndShareTheCommonPoint) {
+  // the paper's Figure 5: variants that each set one weight, the default point in every panel
+  auto r = [](const std::string& variant, int seed, double score) {
+    return json{{"inputs", {{"robot", "hopper"}, {"variant", variant}, {"seed", seed}}}, {"final_normalized", score}};
+  };
+  const std::vector<json> rs = {r("joint", 0, 10), r("joint", 1, 20), r("cause_0", 0, 5), r("contrastive_1.0", 0, 7),
+                                r("staged", 0, 99)};
+  const json plot = {{"file", "f5.png"},
+                     {"x", "variant"},
+                     {"x_values",
+                      {{"(a) contrastive", {{"contrastive_1.0", 1.0}, {"joint", 0.5}}},
+                       {"(c) cause", {{"cause_0", 0.0}, {"joint", 0.5}}}}}};
+  const json c = curve_data(rs, plot);
+  ASSERT_EQ(c["panels"].size(), 2u);
+  EXPECT_EQ(c["panels"][0]["title"], "(a) contrastive");
+  EXPECT_EQ(c["panels"][1]["title"], "(c) cause");
+  const json& a = c["panels"][0]["series"][0];
+  EXPECT_EQ(a["step"], json({0.5, 1.0}));
+  EXPECT_EQ(a["mean"], json({15.0, 7.0}));  // the two seeds of the default point, then contrastive 1.0
+  EXPECT_EQ(a["n"], json({2, 1}));
+  EXPECT_EQ(c["panels"][1]["series"][0]["step"], json({0.0, 0.5}));  // staged is in no panel
+  EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"x", "variant"}, {"x_values", {{"p", {{"joint", "half"}}}}}}),
+               std::invalid_argument);
+  EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"x_values", {{"p", {{"joint", 0.5}}}}}}), std::invalid_argument);
+}
+
+TEST(Sweep, BarPlotsPutOneBarPerValueInTheGivenOrder) {
+  // the paper's Figure 3: one bar per variant, mean and std over seeds
+  auto r = [](const std::string& variant, int seed, double score) {
+    return json{{"inputs", {{"robot", "hopper"}, {"variant", variant}, {"seed", seed}}}, {"final_normalized", score}};
+  };
+  const std::vector<json> rs = {r("no_gcan", 0, 4), r("full", 0, 10), r("full", 1, 20), r("no_perturbation", 0, 6)};
+  const json c = curve_data(rs, {{"file", "f3.png"},
+                                 {"kind", "bar"},
+                                 {"x", "variant"},
+                                 {"order", {"full", "no_perturbation", "no_gcan"}},
+                                 {"labels", {{"full", "RCFD"}}}});
+  EXPECT_EQ(c["kind"], "bar");
+  EXPECT_EQ(c["xticklabels"], json({"RCFD", "no_perturbation", "no_gcan"}));
+  ASSERT_EQ(c["panels"].size(), 1u);
+  const json& s = c["panels"][0]["series"][0];
+  EXPECT_EQ(s["step"], json({0.0, 1.0, 2.0}));
+  EXPECT_EQ(s["mean"], json({15.0, 6.0, 4.0}));
+  EXPECT_NEAR(s["std"][0].get<double>(), std::sqrt(50.0), 1e-12);
+  EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"kind", "bar"}}), std::invalid_argument);  // bars of what?
+  EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"kind", "pie"}, {"x", "variant"}}), std::invalid_argument);
+}
+
 TEST(Sweep, ComparisonsGiveTheDifferenceWithABootstrapInterval) {
   auto r = [](const std::string& robot, const std::string& algo, int seed, double score) {
     return json{{"inputs", {{"robot", robot}, {"element", "obs"}, {"algo", algo}, {"seed", seed}}},

@@ -868,40 +868,82 @@ json curve_data(const std::vector<json>& results, const json& plot) {
   const std::vector<std::string> panels = string_list(plot, "panels", where);
   const std::string series = plot.value("series", "");
   // x: an axis (e.g. rate): the metric (default final_normalized) against that axis' values;
-  // else the learning curve `metric` (default eval_curve) against the gradient steps
+  // else the learning curve `metric` (default eval_curve) against the gradient steps.
+  // x_values {panel: {value of x: number}}: the x of a named axis value (e.g. a variant that sets
+  // one loss weight), one panel per key; a result counts in every panel that names its value.
+  // kind bar: x is categorical, one bar per value (in `order`, an array of values), at 0, 1, ...
+  // with its label
   const std::string x = plot.value("x", "");
+  const std::string kind = plot.value("kind", "line");
+  if (kind != "line" && kind != "bar") throw std::invalid_argument(where + ": kind must be line or bar, not " + kind);
+  if (kind == "bar" && x.empty()) throw std::invalid_argument(where + ": kind bar needs x (the axis of the bars)");
+  const json x_values = plot.value("x_values", json());
+  if (!x_values.is_null()) {
+    if (x.empty() || !x_values.is_object() || x_values.empty())
+      throw std::invalid_argument(where + ": x_values must be {panel: {value of x: number}} beside x");
+    for (const auto& [pname, m] : x_values.items()) {
+      if (!m.is_object())
+        throw std::invalid_argument(where + ": x_values." + pname + " must map values of x to numbers");
+      for (const auto& [v, num] : m.items())
+        if (!num.is_number())
+          throw std::invalid_argument(where + ": x_values." + pname + "." + v + " must be a number");
+    }
+  }
   const std::string m = plot.value("metric", x.empty() ? "eval_curve" : "final_normalized");
   const json filter = plot.value("filter", json::object());
+  // bars: the categories in their order
+  std::vector<std::string> categories;
+  if (kind == "bar") {
+    for (const json& r : results)
+      if (matches(r, filter) && metric(r, m)) {
+        const std::string v = input_text(r, x);
+        if (std::find(categories.begin(), categories.end(), v) == categories.end()) categories.push_back(v);
+      }
+    sort_values(categories, plot.value("order", json()));  // the bars in `order`, then the others
+  }
   // panel -> series -> step (or x) -> values
   std::map<std::string, std::map<std::string, std::map<double, std::vector<double>>>> g;
   std::vector<std::string> panel_order;
   for (const json& r : results) {
     if (!matches(r, filter)) continue;
-    std::optional<double> xv, yv;
-    if (!x.empty()) {
-      xv = metric(r, "inputs." + x);
-      yv = metric(r, m);
-      if (!xv || !yv) continue;
-    } else if (!r.contains(m) || !r[m].is_array()) {
-      continue;
-    }
     std::string pk;
     for (const auto& a : panels) pk += (pk.empty() ? "" : ", ") + a + " " + input_text(r, a);
-    if (!g.count(pk)) panel_order.push_back(pk);
     const std::string sk = series.empty() ? m : input_text(r, series);
+    auto add = [&](const std::string& panel, double xv, double yv) {
+      if (!g.count(panel)) panel_order.push_back(panel);
+      g[panel][sk][xv].push_back(yv);
+    };
     if (!x.empty()) {
-      g[pk][sk][*xv].push_back(*yv);
+      const std::optional<double> yv = metric(r, m);
+      if (!yv) continue;
+      if (kind == "bar") {
+        const auto it = std::find(categories.begin(), categories.end(), input_text(r, x));
+        add(pk, static_cast<double>(it - categories.begin()), *yv);
+      } else if (!x_values.is_null()) {
+        for (const auto& [pname, mp] : x_values.items())
+          if (mp.contains(input_text(r, x))) add(pk.empty() ? pname : pname + ", " + pk, mp[input_text(r, x)], *yv);
+      } else if (const std::optional<double> xv = metric(r, "inputs." + x)) {
+        add(pk, *xv, *yv);
+      }
       continue;
     }
+    if (!r.contains(m) || !r[m].is_array()) continue;
+    if (!g.count(pk)) panel_order.push_back(pk);
     for (const auto& pt : r[m])
       if (pt.is_array() && pt.size() == 2 && pt[0].is_number() && pt[1].is_number())
         g[pk][sk][pt[0].get<double>()].push_back(pt[1].get<double>());
   }
-  sort_values(panel_order, json());
+  sort_values(panel_order, json());  // with x_values the panels are named by its keys: in their order
   json out = {{"title", plot.value("title", std::string())},
+              {"kind", kind},
               {"xlabel", plot.value("xlabel", x.empty() ? std::string("gradient steps") : x)},
               {"ylabel", plot.value("ylabel", std::string("normalised score"))},
               {"panels", json::array()}};
+  if (kind == "bar") {  // labels {value: text}: a bar's label other than its value
+    const json labels = plot.value("labels", json::object());
+    out["xticklabels"] = json::array();
+    for (const auto& c : categories) out["xticklabels"].push_back(labels.contains(c) ? text_of(labels[c]) : c);
+  }
   for (const auto& pk : panel_order) {
     json panel = {{"title", pk}, {"series", json::array()}};
     std::vector<std::string> names;
