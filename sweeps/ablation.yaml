@@ -16,6 +16,10 @@ variants:
   # IQL with standardised states, as every algorithm now trains (config/defaults.yaml); named so
   # that its runs are told apart from the earlier raw-state IQL runs in the results file
   standardised: {iql: {normalize_obs: true}}
+  # the paper's one objective against the two stages, both at the current code (full's runs
+  # are older; staged is full's configuration named anew, so that it runs again)
+  joint: {rcfd: {schedule: joint}}
+  staged: {rcfd: {schedule: staged}}
 axes:
   robot: hopper
   log: medium-replay
@@ -33,6 +37,9 @@ grids:
   - {seed: 1, algo: iql, variant: standardised}
   - {seed: 2, variant: [full, no_disentangle, no_perturbation, no_gcan]}
   - {seed: 2, algo: iql, variant: standardised}
+  - {seed: 0, variant: [joint, staged]}
+  - {seed: 1, variant: [joint, staged]}
+  - {seed: 2, variant: [joint, staged]}
 report:
   out: docs/results/sweeps
   title: "RCFD ablations (the paper's Figure 3)"
@@ -45,7 +52,7 @@ report:
     - title: Normalised score
       rows: [algo, variant]
       metric: final_normalized
-      order: {variant: [full, no_disentangle, no_perturbation, no_gcan]}
+      order: {variant: [full, no_disentangle, no_perturbation, no_gcan, staged, joint]}
     - title: Observation detection of the offline repair
       rows: [algo, variant]
       metric: detection.observation.f1

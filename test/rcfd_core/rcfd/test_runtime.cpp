@@ -177,6 +177,65 @@ TEST_F(RuntimeTest, RaisesThresholdsAfterARepair) {
   EXPECT_GT(caught2, cor2 * 8 / 10) << "the raised thresholds must still catch most corrupted states";
 }
 
+namespace {
+// follows clean episode e of the linear log from its start, `shift(t, obs)` changing what is
+// received at step t; per step after `from`: flagged on channel j, and |used - true| on j
+struct Followed {
+  int steps = 0, flagged = 0;
+  float err_used = 0, err_received = 0;
+};
+template <class Shift>
+Followed follow(const RcfdRuntime& rt, RuntimeState& st, RuntimeOutput& out, const Corrupted& c, int e, int j, int from,
+                Shift shift) {
+  Followed f;
+  rt.reset(st);
+  const Eigen::Index begin = static_cast<Eigen::Index>(e) * 100;
+  for (Eigen::Index k = 0; k < 100; ++k) {
+    const Eigen::Index t = begin + k;
+    VecF o = c.clean.obs.col(t);
+    shift(static_cast<int>(k), o);
+    rt.step(st, o, out);
+    rt.set_last_action(st, c.clean.act.col(t));
+    if (k >= from) {
+      ++f.steps;
+      f.flagged += out.flags[static_cast<size_t>(j)];
+      f.err_used += std::abs(out.repaired(j) - c.clean.obs(j, t));
+      f.err_received += std::abs(o(j) - c.clean.obs(j, t));
+    }
+  }
+  return f;
+}
+}  // namespace
+
+TEST_F(RuntimeTest, LatchesAPersistentOffsetAndNotASpike) {
+  // a bias of 3 stds on j0's velocity from step 30: with the latch on, the offset is latched
+  // within a few states of its onset and subtracted, so the values used are close to the truth;
+  // a one-state spike of the same size (the value back on its trajectory the state after) is not
+  // latched: the state after it does not fit the received past
+  const int j = 1, onset = 30;
+  const float b = 3.0f * rt.gcan().scale_std(j);
+  auto bias = [&](int k, VecF& o) {
+    if (k >= onset) o(j) += b;
+  };
+  auto spike = [&](int k, VecF& o) {
+    if (k == onset) o(j) += b;
+  };
+  rt.set_latch_offsets(false);
+  const Followed off = follow(rt, st, out, c, 7, j, onset + 5, bias);
+  rt.set_latch_offsets(true);
+  const Followed on = follow(rt, st, out, c, 7, j, onset + 5, bias);
+  std::printf("bias: flagged %d / %d states with the latch (%d without), error used %.3f against received %.3f\n",
+              on.flagged, on.steps, off.flagged, on.err_used / on.steps, on.err_received / on.steps);
+  EXPECT_LT(off.flagged, off.steps / 2) << "without the latch the bias fits its own window";
+  EXPECT_GT(on.flagged, on.steps * 9 / 10);
+  EXPECT_LT(on.err_used, 0.25f * on.err_received) << "the latched offset is subtracted";
+  // the latch survives the episode's reset (a sensor's bias is not the episode's): clear it
+  st = rt.make_state();
+  const Followed sp = follow(rt, st, out, c, 7, j, onset + 2, spike);
+  std::printf("spike: flagged %d of the %d states after it\n", sp.flagged, sp.steps);
+  EXPECT_LT(sp.flagged, sp.steps / 10) << "a spike is no offset: nothing stays latched";
+}
+
 TEST_F(RuntimeTest, ServesALoadedPolicyAndRefusesAnotherRobot) {
   const std::string path = runtime_bundle();
   // a loaded policy acts through the same runtime

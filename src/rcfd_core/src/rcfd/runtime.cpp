@@ -138,6 +138,7 @@ RuntimeState RcfdRuntime::make_state() const {
   st.missing.assign(static_cast<size_t>(od), 0);
   st.bias = VecF::Zero(od);
   st.onset = VecF::Zero(od);
+  st.onset_age.assign(static_cast<size_t>(od), 0);
   return st;
 }
 
@@ -237,18 +238,36 @@ int RcfdRuntime::diagnose(RuntimeState& st, const Eigen::Ref<const VecF>& obs, b
 
 // Persistent offsets (set_latch_offsets). A fault that holds still (a bias) fits a window that
 // holds it too: only its onset is inconsistent. A strong flag on one or two channels (score over
-// kOnsetFactor x threshold) marks a candidate onset with the offset seen (value - prediction);
-// when the next state then fits the received past without any flag, the offset persisted and is
-// latched: subtracted from the channel from now on, its past included. A latched channel that is
-// flagged while its value as received fits the prediction again is unlatched (it ended).
+// kOnsetFactor x threshold) marks a candidate onset with the offset seen (value - prediction).
+// The window's past rows fill with the offset one state at a time, so the states right after the
+// onset may still be flagged: the candidate waits while its channel stays flagged and off the
+// prediction on the onset's side, for at most window - 2 states. When a state then fits the
+// received past without any flag, the offset is put to the test: the channel, its value now and
+// its past since the onset less the onset's offset, must fit as well (a bias does: those are its
+// clean values; a transient corruption followed by a clean value does not: the clean value less
+// the offset is off). Then the offset persisted and is latched: subtracted from the channel from
+// now on, its past rows since the onset included. A latched channel that is flagged while its
+// value as received fits the prediction again is unlatched (it ended).
 void RcfdRuntime::track_offsets(RuntimeState& st, const Eigen::Ref<const VecF>& obs, const GcanWorkspace& ws,
                                 int count) const {
   const Gcan& g = gcan_;
-  const int od = g.obs_dim();
+  const int od = g.obs_dim(), rows = g.config().window - 1;
   auto missing = [&](int j) { return st.missing[static_cast<size_t>(j)] != 0; };
   auto strong_flag = [&](int j) {
     return ws.flags[static_cast<size_t>(j)] &&
            ws.scores(j) > kOnsetFactor * std::max(g.stats[static_cast<size_t>(j)].threshold, kThresholdFloor);
+  };
+  // the offset hypothesis of channel j (see above), judged where the state fits the received past:
+  // its diagnosis is then st.ws, so st.feats_alt and st.ws_alt are free
+  auto persists = [&](int j) {
+    if (&ws == &st.ws_alt) return false;
+    st.feats_alt = st.feats;  // same size: no allocation
+    const int age = std::min(st.onset_age[static_cast<size_t>(j)], rows - 1);
+    for (int r = 0; r <= age + 1; ++r) st.feats_alt(r, j) -= st.onset(j);  // now, and the past rows since the onset
+    g.predict(st.feats_alt, mask_full_, st.ws_alt);
+    const float err = std::abs(st.ws_alt.pred(j) - st.feats_alt(0, j));
+    return g.channel_score(j, err, st.ws_alt.dev(j)) <=
+           std::max(g.stats[static_cast<size_t>(j)].threshold, kThresholdFloor);
   };
   int latched = 0, strong = 0;
   for (int j = 0; j < od; ++j) {
@@ -256,17 +275,33 @@ void RcfdRuntime::track_offsets(RuntimeState& st, const Eigen::Ref<const VecF>& 
     if (st.bias(j) != 0.0f && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
         std::abs(raw - ws.pred(j)) < kOffsetEndFraction * std::abs(st.bias(j)))
       st.bias(j) = 0.0f;  // ended (this state's flag stands: it was judged with the offset removed)
-    if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j)) {
+    if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j) && persists(j)) {
       st.bias(j) = st.onset(j);
-      st.past_obs(0, j) -= st.bias(j);  // the onset state, the newest in the window (this one follows)
+      // the onset state and those after it, the newest rows of the window (this state follows them)
+      const int age = std::min(st.onset_age[static_cast<size_t>(j)], rows - 1);
+      for (int r = 0; r <= age; ++r) st.past_obs(r, j) -= st.bias(j);
     }
     latched += st.bias(j) != 0.0f;
     strong += strong_flag(j);
   }
   const bool localised = latch_offsets_ && strong >= 1 && strong <= kMaxOnsetChannels && latched == 0;
   for (int j = 0; j < od; ++j) {
-    const bool onset = localised && strong_flag(j) && !missing(j);
-    st.onset(j) = onset ? corrected(st, obs, j) - ws.pred(j) : 0.0f;
+    int& age = st.onset_age[static_cast<size_t>(j)];
+    if (localised && strong_flag(j) && !missing(j)) {
+      st.onset(j) = corrected(st, obs, j) - ws.pred(j);
+      age = 0;
+      continue;
+    }
+    // a candidate waits while its channel stays flagged, off the prediction on the onset's side
+    const float off = missing(j) ? 0.0f : corrected(st, obs, j) - ws.pred(j);
+    const bool waits = latch_offsets_ && st.onset(j) != 0.0f && st.bias(j) == 0.0f && count > 0 && !missing(j) &&
+                       ws.flags[static_cast<size_t>(j)] && off * st.onset(j) > 0.0f && age + 1 < rows;
+    if (waits) {
+      ++age;
+    } else {
+      st.onset(j) = 0.0f;
+      age = 0;
+    }
   }
 }
 

@@ -50,8 +50,10 @@ struct RuntimeState {
   std::vector<uint8_t> missing;
   // persistent offsets (normalised units; 0: none): an offset latched on a channel is subtracted
   // from its values until they fit without it again; it survives episode resets (a sensor's bias
-  // is not the episode's). onset: the offset a strong, localised flag saw in the last state
+  // is not the episode's). onset: the offset a strong, localised flag saw, onset_age the states
+  // since (0: in the last state), while the candidate waits for a state that fits
   VecF bias, onset;
+  std::vector<int> onset_age;
   VecF norm;
 };
 
@@ -92,6 +94,7 @@ class RcfdRuntime {
     st.last_obs.setConstant(std::numeric_limits<float>::quiet_NaN());
     std::fill(st.repeats.begin(), st.repeats.end(), 0);
     st.onset.setZero();
+    std::fill(st.onset_age.begin(), st.onset_age.end(), 0);
   }
   /// replaces the action remembered for the next step's diagnosis (by default the one step()
   /// returned) with the command actually sent, e.g. a safe command
@@ -112,11 +115,13 @@ class RcfdRuntime {
   int stuck_after() const { return stuck_after_; }
   /// Persistent offsets (off by default). A bias fits a window that holds the same bias; only its
   /// onset is inconsistent. On: a strong flag (score over kOnsetFactor x threshold) on one or two channels
-  /// whose next state fits the received past is taken as the onset of an offset, which is then
-  /// subtracted (and the channel reported as repaired) until the values fit without it again; it
-  /// survives episode resets. The risk: a strong false alarm followed by a fitting state latches
-  /// an offset that nothing later contradicts (with the linear test system's small GCAN 42 % of
-  /// clean states ended up flagged), so it is for deployments that expect biased sensors.
+  /// is a candidate onset; when a later state fits the received past (no flag at all) while the
+  /// states between kept the channel flagged off the prediction on the onset's side (at most
+  /// window - 2 of them: the past rows must fill with the offset first), it is taken as the onset of an offset, which
+  /// is then subtracted (and the channel reported as repaired) until the values fit without it again; it survives
+  /// episode resets. The risk: a strong false alarm followed by a fitting state latches an offset that nothing later
+  /// contradicts (with the linear test system's small GCAN 42 % of clean states ended up flagged), so it is for
+  /// deployments that expect biased sensors.
   void set_latch_offsets(bool on) { latch_offsets_ = on; }
   /// the factor on the thresholds while the window holds a repair (kAfterRepairThresholdFactor;
   /// 1 judges those states like any other)
