@@ -50,6 +50,8 @@ grids:
   - {variant: steps32k_wide_trim40_fa12, robot: [walker2d, hopper], protocol: sensor}
   # the sensor protocol's best single setting under RIQL's protocol too: one setting for all six cells?
   - {variant: steps32k_wide_trim40_fa12, robot: [hopper, walker2d, halfcheetah], protocol: riql}
+  # it is not (RIQL's protocol: precision 0.58 on hopper): the lower false-alarm targets there
+  - {variant: [steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40], robot: [hopper, walker2d, halfcheetah], protocol: riql}
 report:
   out: docs/results/sweeps
   title: "The GCAN's capacity and detection"
