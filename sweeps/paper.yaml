@@ -17,6 +17,10 @@ variants:
   # for them; IQL's and RIQL's runs do not use it and keep their ids
   netcheck: {rcfd: {action_check_model: mlp}}
   gcan32k_wide: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, action_check_model: mlp}}
+  # the paper's one objective J (schedule joint): on the hopper random-observation log at 100k
+  # steps it scored 36.4 +- 3.6 over three seeds against the staged schedule's 24.5 +- 25.5
+  # (sweeps/ablation.yaml), so its column starts on hopper
+  joint_netcheck: {rcfd: {schedule: joint, action_check_model: mlp}}
 slurm:
   cpus: 1
   time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
@@ -48,6 +52,8 @@ grids:
   - {algo: rcfd, robot: hopper, variant: netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
+  - {algo: rcfd, robot: hopper, variant: joint_netcheck, element: none, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: hopper, variant: joint_netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 2}
@@ -79,38 +85,44 @@ report:
     std over training seeds. Every algorithm sees standardised states; RIQL uses its per-task
     table.
   tables:
-    - {title: "Clean logs", rows: [robot], columns: algo, metric: final_normalized, filter: {element: none},
+    - {title: "Clean logs", rows: [robot], columns: algo, metric: final_normalized, filter: {element: none, variant: [default, netcheck, gcan32k_wide]},
        order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper]}}
     - {title: "Table 1: random corruption", rows: [robot, element], columns: algo, metric: final_normalized,
-       filter: {mode: random, element: [obs, act, rew]},
+       filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]},
        order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper], element: [obs, act, rew]}}
+    - {title: "RCFD with the paper's one objective (schedule joint) beside the staged one, hopper", rows: [element, mode],
+       columns: variant, metric: final_normalized, filter: {algo: rcfd, robot: hopper, variant: [netcheck, joint_netcheck]},
+       order: {variant: [netcheck, joint_netcheck], element: [none, obs, act, rew]}}
     - {title: "Table 2: adversarial corruption", rows: [robot, element], columns: algo, metric: final_normalized,
-       filter: {mode: adversarial}, order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper],
+       filter: {mode: adversarial, variant: [default, netcheck, gcan32k_wide]}, order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper],
        element: [obs, act, rew]}}
     - {title: "All four elements corrupted at once (rate 0.3 each)", rows: [robot], columns: algo,
-       metric: final_normalized, filter: {element: "obs,act,rew,dyn"},
+       metric: final_normalized, filter: {element: "obs,act,rew,dyn", variant: [default, netcheck, gcan32k_wide]},
        order: {algo: [iql, riql, rcfd], robot: [halfcheetah, walker2d, hopper]}}
     - {title: "RCFD's offline detection (observation F1)", rows: [robot, mode], metric: detection.observation.f1,
-       digits: 3, filter: {algo: rcfd, element: obs}}
+       digits: 3, filter: {algo: rcfd, element: obs, variant: [default, netcheck, gcan32k_wide]}}
     - {title: "RCFD's offline detection (action F1)", rows: [robot, mode], metric: detection.action.f1,
-       digits: 3, filter: {algo: rcfd, element: act}}
+       digits: 3, filter: {algo: rcfd, element: act, variant: [default, netcheck, gcan32k_wide]}}
     - {title: "RCFD's offline detection (reward F1)", rows: [robot, mode], metric: detection.reward.f1,
-       digits: 3, filter: {algo: rcfd, element: rew}}
+       digits: 3, filter: {algo: rcfd, element: rew, variant: [default, netcheck, gcan32k_wide]}}
     - {title: "RDT's correction of actions (F1 over distinct transitions)", rows: [robot, mode],
        metric: correction.action.f1, digits: 3, filter: {algo: rdt, element: act}}
     - {title: "RDT's correction of rewards (F1 over distinct transitions)", rows: [robot, mode],
        metric: correction.reward.f1, digits: 3, filter: {algo: rdt, element: rew}}
   comparisons:
     - {title: "Table 1, RCFD against IQL and RIQL (the same budget)", method: rcfd, against: [iql, riql],
-       cells: [robot, element], filter: {mode: random, element: [obs, act, rew]}}
+       cells: [robot, element], filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
     - {title: "Table 1, RCFD against every baseline (CQL and RDT at 20k steps)", method: rcfd,
-       against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: random, element: [obs, act, rew]}}
+       against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
+    - {title: "Table 1 on hopper, RCFD with the one objective (joint) against IQL and RIQL", method: rcfd,
+       against: [iql, riql], cells: [element], filter: {robot: hopper, mode: random, element: [obs, act, rew],
+       variant: [default, joint_netcheck]}}
     - {title: "Table 2, RCFD against IQL and RIQL (the same budget)", method: rcfd, against: [iql, riql],
-       cells: [robot, element], filter: {mode: adversarial}}
+       cells: [robot, element], filter: {mode: adversarial, variant: [default, netcheck, gcan32k_wide]}}
     - {title: "Table 2, RCFD against every baseline (CQL and RDT at 20k steps)", method: rcfd,
-       against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: adversarial}}
+       against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: adversarial, variant: [default, netcheck, gcan32k_wide]}}
     - {title: "All four at once, RCFD against IQL and RIQL", method: rcfd, against: [iql, riql], cells: [robot],
-       filter: {element: "obs,act,rew,dyn"}}
+       filter: {element: "obs,act,rew,dyn", variant: [default, netcheck, gcan32k_wide]}}
   plots:
     - {file: paper-random-curves.png, title: "Random corruption: learning curves", panels: [robot, element],
-       series: algo, filter: {mode: random, element: [obs, act, rew]}}
+       series: algo, filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
