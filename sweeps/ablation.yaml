@@ -40,6 +40,14 @@ grids:
   - {seed: 0, variant: [joint, staged]}
   - {seed: 1, variant: [joint, staged]}
   - {seed: 2, variant: [joint, staged]}
+  # the paper's Figure 3 reports the mean "under random corruption": the same ablation on the logs
+  # with corrupted actions and rewards
+  - {seed: 0, element: [act, rew], variant: [full, no_disentangle, no_perturbation, no_gcan]}
+  - {seed: 0, element: [act, rew], algo: iql, variant: standardised}
+  - {seed: 1, element: [act, rew], variant: [full, no_disentangle, no_perturbation, no_gcan]}
+  - {seed: 1, element: [act, rew], algo: iql, variant: standardised}
+  - {seed: 2, element: [act, rew], variant: [full, no_disentangle, no_perturbation, no_gcan]}
+  - {seed: 2, element: [act, rew], algo: iql, variant: standardised}
 report:
   out: docs/results/sweeps
   title: "RCFD ablations (the paper's Figure 3)"
@@ -52,23 +60,32 @@ report:
     - title: Normalised score
       rows: [algo, variant]
       metric: final_normalized
+      filter: {element: obs}
       order: {variant: [full, no_disentangle, no_perturbation, no_gcan, staged, joint]}
+    - title: Normalised score on each corrupted element
+      rows: [algo, variant]
+      columns: element
+      metric: final_normalized
+      order: {variant: [full, no_disentangle, no_perturbation, no_gcan, staged, joint], element: [obs, act, rew]}
     - title: Observation detection of the offline repair
       rows: [algo, variant]
       metric: detection.observation.f1
       digits: 3
+      filter: {element: obs}
       order: {variant: [full, no_disentangle, no_perturbation, no_gcan]}
     - title: Training speed (steps/s, one thread)
       rows: [algo, variant]
       metric: steps_per_s
       digits: 0
   plots:
-    - {file: ablation-curves.png, title: "Figure 3: RCFD learning curves", panels: [robot], series: variant,
-       filter: {algo: rcfd}, order: [full, no_disentangle, no_perturbation, no_gcan]}
+    - {file: ablation-curves.png, title: "Figure 3: RCFD learning curves", panels: [robot, element], series: variant,
+       filter: {algo: rcfd, variant: [full, no_disentangle, no_perturbation, no_gcan]},
+       order: [full, no_disentangle, no_perturbation, no_gcan]}
     # the paper's Figure 3: the final score of each variant (mean and std over seeds), IQL on
     # standardised states beside them
-    - {file: ablation-bars.png, title: "Figure 3: RCFD ablation (hopper, random obs)",
-       kind: bar, x: variant, xlabel: "", filter: {variant: [full, no_disentangle, no_perturbation, no_gcan, standardised]},
+    - {file: ablation-bars.png, title: "Figure 3: RCFD ablation (hopper, random corruption)",
+       kind: bar, x: variant, xlabel: "", panels: [element],
+       filter: {variant: [full, no_disentangle, no_perturbation, no_gcan, standardised]},
        order: [full, no_disentangle, no_perturbation, no_gcan, standardised],
        labels: {full: RCFD, no_disentangle: w/o disentanglement, no_perturbation: w/o perturbation,
                 no_gcan: w/o GCAN, standardised: IQL}}

@@ -33,6 +33,11 @@ grids:
   - {seed: 0}
   - {seed: 1}
   - {seed: 2}
+  # the paper's Figure 5 covers "all corruption scenarios": the same weights on the logs with
+  # corrupted actions and rewards
+  - {seed: 0, element: [act, rew]}
+  - {seed: 1, element: [act, rew]}
+  - {seed: 2, element: [act, rew]}
 report:
   out: docs/results/sweeps
   title: "Loss weights (the paper's Figure 5), joint objective"
@@ -42,23 +47,28 @@ report:
     point (0.5, 0.5, 0.7); each other variant changes one weight. Detection is the observation F1
     of the last repair of the log by the GCAN trained inside J.
   tables:
-    - title: Normalised score
+    - title: Normalised score, random observation corruption
       rows: [variant]
       columns: seed
       metric: final_normalized
+      filter: {element: obs}
     - title: Normalised score over seeds
       rows: [variant]
+      columns: element
       metric: final_normalized
+      order: {element: [obs, act, rew]}
     - title: Observation F1 of the GCAN's last repair
       rows: [variant]
       metric: detection.observation.f1
       digits: 3
+      filter: {element: obs}
   plots:
     # the paper's Figure 5: the score against each weight, the others at Table A2's values (the
     # variant joint is that point in every panel)
     - file: lambda.png
-      title: "Figure 5: loss weights, hopper, random observation corruption (joint objective)"
+      title: "Figure 5: loss weights, hopper, random corruption (joint objective)"
       x: variant
+      panels: [element]
       xlabel: "weight"
       x_values:
         "(a) lambda_contrastive": {contrastive_0: 0, contrastive_0.3: 0.3, joint: 0.5, contrastive_0.7: 0.7, contrastive_1.0: 1.0}
