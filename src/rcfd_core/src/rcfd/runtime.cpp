@@ -259,10 +259,9 @@ void RcfdRuntime::track_offsets(RuntimeState& st, const Eigen::Ref<const VecF>& 
   };
   // the offset hypothesis of channel j (see above), judged where the state fits the received past:
   // its diagnosis is then st.ws, so st.feats_alt and st.ws_alt are free
-  auto persists = [&](int j) {
+  auto persists = [&](int j, int age) {
     if (&ws == &st.ws_alt) return false;
-    st.feats_alt = st.feats;  // same size: no allocation
-    const int age = std::min(st.onset_age[static_cast<size_t>(j)], rows - 1);
+    st.feats_alt = st.feats;                                               // same size: no allocation
     for (int r = 0; r <= age + 1; ++r) st.feats_alt(r, j) -= st.onset(j);  // now, and the past rows since the onset
     g.predict(st.feats_alt, mask_full_, st.ws_alt);
     const float err = std::abs(st.ws_alt.pred(j) - st.feats_alt(0, j));
@@ -275,10 +274,10 @@ void RcfdRuntime::track_offsets(RuntimeState& st, const Eigen::Ref<const VecF>& 
     if (st.bias(j) != 0.0f && ws.flags[static_cast<size_t>(j)] && !missing(j) &&
         std::abs(raw - ws.pred(j)) < kOffsetEndFraction * std::abs(st.bias(j)))
       st.bias(j) = 0.0f;  // ended (this state's flag stands: it was judged with the offset removed)
-    if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j) && persists(j)) {
+    // the states since the onset, the newest rows of the window (this state follows them)
+    const int age = std::min(st.onset_age[static_cast<size_t>(j)], rows - 1);
+    if (st.onset(j) != 0.0f && count == 0 && st.bias(j) == 0.0f && !missing(j) && persists(j, age)) {
       st.bias(j) = st.onset(j);
-      // the onset state and those after it, the newest rows of the window (this state follows them)
-      const int age = std::min(st.onset_age[static_cast<size_t>(j)], rows - 1);
       for (int r = 0; r <= age; ++r) st.past_obs(r, j) -= st.bias(j);
     }
     latched += st.bias(j) != 0.0f;

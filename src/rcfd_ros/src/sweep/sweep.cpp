@@ -928,10 +928,9 @@ json curve_data(const std::vector<json>& results, const json& plot) {
       continue;
     }
     if (!r.contains(m) || !r[m].is_array()) continue;
-    if (!g.count(pk)) panel_order.push_back(pk);
     for (const auto& pt : r[m])
       if (pt.is_array() && pt.size() == 2 && pt[0].is_number() && pt[1].is_number())
-        g[pk][sk][pt[0].get<double>()].push_back(pt[1].get<double>());
+        add(pk, pt[0].get<double>(), pt[1].get<double>());
   }
   sort_values(panel_order, json());  // with x_values the panels are named by its keys: in their order
   json out = {{"title", plot.value("title", std::string())},
