@@ -140,6 +140,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   gcan_trim: 0.3           # trimmed loss: each batch counts only its best-fitting 1 - trim of samples [0.3]
   gcan_queries: identity   # attention queries from the node's learned identity (identity) or its receiver features, the paper's q_i = W_Q x_i without the node's current value (features) [identity]
   gcan_detection: score    # channel score: GDN's prediction error + edge_weight x attention-edge deviation (score), or the edge deviation alone, the paper's delta_ij > tau (edges) [score]
+  gcan_nodes: channel      # what a sender node embeds: its own variable's values now and before (channel), or the whole current transition, the paper's X = W_e [s, a, r] + b read literally (transition) [channel]
 
 dt:                        # Decision Transformer (Chen et al. 2021), as RDT's own DT baseline (RDT algos/DT.py)
   batch_size: 64           # windows per gradient step (RDT: 64; CORL's DT: 4096) [64]

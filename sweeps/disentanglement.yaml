@@ -21,6 +21,7 @@ variants:
   variance30_hsic300: {rcfd: {lambda_variance: 30, lambda_independence: 300}}
   variance100_hsic1000: {rcfd: {lambda_variance: 100, lambda_independence: 1000}}
   variance300_hsic3000: {rcfd: {lambda_variance: 300, lambda_independence: 3000}}
+  variance1000_hsic10000: {rcfd: {lambda_variance: 1000, lambda_independence: 10000}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -33,6 +34,10 @@ grids:
                    variance10_hsic100, variance10_hsic1000, variance30_hsic300, variance100_hsic1000,
                    variance300_hsic3000]}
   - {robot: [walker2d, halfcheetah], variant: [variance100_hsic1000, variance300_hsic3000]}
+  # seeds 1 and 2 of the default and of the floor at 300 with HSIC at 3000 on every robot, and a
+  # tenfold stronger pair where walker2d and halfcheetah stayed above 0.23
+  - {robot: [walker2d, halfcheetah], variant: variance1000_hsic10000}
+  - {seed: [1, 2], variant: [default, variance300_hsic3000]}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"

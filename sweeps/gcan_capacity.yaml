@@ -34,6 +34,11 @@ variants:
   steps32k_wide_trim40_fa08: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.08}}
   steps32k_wide_trim40_fa12: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.12}}
   steps32k_wide_trim40_fa16: {rcfd: {gcan_steps: 32000, gcan_embed: 64, gcan_hidden: 128, gcan_trim: 0.4, gcan_false_alarm: 0.16}}
+  # what a sender node embeds: the paper's X = W_e [s, a, r] + b read literally (the whole
+  # transition) against the per-channel form, both at the same code (channel is the default named
+  # anew, so that it runs beside transition)
+  nodes_channel: {rcfd: {gcan_nodes: channel}}
+  nodes_transition: {rcfd: {gcan_nodes: transition}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -52,6 +57,7 @@ grids:
   - {variant: steps32k_wide_trim40_fa12, robot: [hopper, walker2d, halfcheetah], protocol: riql}
   # it is not (RIQL's protocol: precision 0.58 on hopper): the lower false-alarm targets there
   - {variant: [steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40], robot: [hopper, walker2d, halfcheetah], protocol: riql}
+  - {variant: [nodes_transition, nodes_channel]}
 report:
   out: docs/results/sweeps
   title: "The GCAN's capacity and detection"
@@ -61,18 +67,18 @@ report:
     embedding 32, output MLP 64, window 3); P / R / F1 of the offline repair's observation flags.
   tables:
     - {title: "Observation F1, RIQL protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
+       digits: 3, filter: {protocol: riql}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5, nodes_channel, nodes_transition]}}
     - {title: "Observation F1, sensor protocol", rows: [robot], columns: variant, metric: detection.observation.f1,
-       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
+       digits: 3, filter: {protocol: sensor}, order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5, nodes_channel, nodes_transition]}}
     - {title: "Observation precision, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5, nodes_channel, nodes_transition]}}
     - {title: "Observation recall, RIQL protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: riql},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5, nodes_channel, nodes_transition]}}
     - {title: "Observation precision, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.precision, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5, nodes_channel, nodes_transition]}}
     - {title: "Observation recall, sensor protocol", rows: [robot], columns: variant,
        metric: detection.observation.recall, digits: 3, filter: {protocol: sensor},
-       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5]}}
+       order: {variant: [default, steps16k, steps32k, wide, steps16k_wide, steps32k_wide, steps64k_wide, steps32k_wider, steps32k_embed128, steps32k_hidden256, steps32k_wide_trim40, steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40_fa12, steps32k_wide_trim40_fa16, steps32k_wider_trim40, window5, nodes_channel, nodes_transition]}}

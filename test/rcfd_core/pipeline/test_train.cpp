@@ -208,11 +208,12 @@ TEST(Train, JointRcfdRepairsTheLogAsItTrainsAndResumes) {
   EXPECT_TRUE(j.rcfd.joint);
   EXPECT_EQ(j.rcfd.joint_repair_every, 500);
   // the GCAN's paper-form options: read, and a wrong value names its key and the choices
-  std::ofstream(bad) << "rcfd:\n  gcan_queries: features\n  gcan_detection: edges\n";
+  std::ofstream(bad) << "rcfd:\n  gcan_queries: features\n  gcan_detection: edges\n  gcan_nodes: transition\n";
   const TrainOptions g = load_train_options(bad.string(), "rcfd");
   EXPECT_EQ(g.rcfd.gcan_cfg.queries, GcanConfig::Queries::kFeatures);
   EXPECT_EQ(g.rcfd.gcan_cfg.detection, GcanConfig::Detection::kEdges);
-  for (const char* key : {"gcan_queries", "gcan_detection"}) {
+  EXPECT_EQ(g.rcfd.gcan_cfg.nodes, GcanConfig::Nodes::kTransition);
+  for (const char* key : {"gcan_queries", "gcan_detection", "gcan_nodes"}) {
     std::ofstream(bad) << "rcfd:\n  " << key << ": sideways\n";
     try {
       load_train_options(bad.string(), "rcfd");

@@ -159,37 +159,89 @@ TEST(Gcan, CleanDataIsFlaggedAtAboutTheCalibratedRate) {
 TEST(Gcan, OneSamplePredictionMatchesTheTrainingForwardOnEveryKernel) {
   // 16 nodes and a wide network, so the per-step products take rcfd's own float32 kernels where
   // the CPU has them; the runtime's predict() must agree with the tape's forward pass on each
-  GcanConfig cfg;
-  cfg.embed = 64;
-  cfg.hidden = 128;
-  Gcan g(cfg, 12, 3, {}, 3);
-  const int n = g.nodes(), w = cfg.window;
-  Rng rng(4);
-  MatF feats(w + 1, n);
-  rng.fill_uniform(feats, -1.0, 1.0);
-  feats.row(w).setOnes();
-  feats(0, 2) = 0.0f;  // one hidden current value
-  feats(w, 2) = 0.0f;
-  const MatF mask = g.edge_mask();
-  TapeF t;
-  const MatF ref = t.value(g.forward(t, feats, mask));
-  ASSERT_EQ(ref.cols(), n);
-  const float tol = 1e-4f * (1.0f + ref.cwiseAbs().maxCoeff());
-  Gcan frozen = g;
-  frozen.freeze();
-  int kernels = 0;
-  for (F32Kernel k : {F32Kernel::kEigen, F32Kernel::kAvx2, F32Kernel::kAvx512}) {
-    if (!f32_kernel_available(k)) continue;
-    ++kernels;
-    set_f32_kernel(k);
+  // (both node forms: a sender's own values, or the whole transition)
+  for (const auto nodes : {GcanConfig::Nodes::kChannel, GcanConfig::Nodes::kTransition}) {
+    GcanConfig cfg;
+    cfg.embed = 64;
+    cfg.hidden = 128;
+    cfg.nodes = nodes;
+    Gcan g(cfg, 12, 3, {}, 3);
+    const int n = g.nodes(), w = cfg.window;
+    Rng rng(4);
+    MatF feats(w + 1, n);
+    rng.fill_uniform(feats, -1.0, 1.0);
+    feats.row(w).setOnes();
+    feats(0, 2) = 0.0f;  // one hidden current value
+    feats(w, 2) = 0.0f;
+    const MatF mask = g.edge_mask();
+    // two samples in one batch, so that each column must take its own sample's transition
+    MatF batch(w + 1, 2 * n), mask2(n, 2 * n);
+    batch << feats, feats.reverse();
+    mask2 << mask, mask;
+    TapeF t;
+    const MatF ref2 = t.value(g.forward(t, batch, mask2));
+    ASSERT_EQ(ref2.cols(), 2 * n);
+    const float tol = 1e-4f * (1.0f + ref2.cwiseAbs().maxCoeff());
+    Gcan frozen = g;
+    frozen.freeze();
+    int kernels = 0;
+    for (F32Kernel k : {F32Kernel::kEigen, F32Kernel::kAvx2, F32Kernel::kAvx512}) {
+      if (!f32_kernel_available(k)) continue;
+      ++kernels;
+      set_f32_kernel(k);
+      for (int b = 0; b < 2; ++b) {
+        const MatF one = batch.middleCols(b * n, n), ref = ref2.middleCols(b * n, n);
+        GcanWorkspace a, c;
+        g.predict(one, mask, a);
+        frozen.predict(one, mask, c);
+        EXPECT_LT((a.pred.transpose() - ref).cwiseAbs().maxCoeff(), tol)
+            << f32_kernel_name(k) << " " << gcan_nodes_name(nodes) << " sample " << b;
+        EXPECT_LT((c.pred.transpose() - ref).cwiseAbs().maxCoeff(), tol)
+            << f32_kernel_name(k) << " " << gcan_nodes_name(nodes) << " sample " << b << ", frozen";
+      }
+    }
+    reset_f32_kernel();
+    EXPECT_GE(kernels, 1);
+  }
+}
+
+TEST(Gcan, LiteralTransitionNodesSeeTheValueTheyPredict) {
+  // the paper's X = W_e [s, a, r] + b read literally gives every sender the current value of the
+  // channel it helps to predict; the per-channel form never shows a channel its own value
+  for (const auto nodes : {GcanConfig::Nodes::kChannel, GcanConfig::Nodes::kTransition}) {
+    GcanConfig cfg;
+    cfg.nodes = nodes;
+    const Gcan g(cfg, 6, 2, {}, 7);
+    const int n = g.nodes(), w = cfg.window;
+    Rng rng(8);
+    MatF feats(w + 1, n);
+    rng.fill_uniform(feats, -1.0, 1.0);
+    feats.row(w).setOnes();
+    const MatF mask = g.edge_mask();
     GcanWorkspace a, b;
     g.predict(feats, mask, a);
-    frozen.predict(feats, mask, b);
-    EXPECT_LT((a.pred.transpose() - ref).cwiseAbs().maxCoeff(), tol) << f32_kernel_name(k);
-    EXPECT_LT((b.pred.transpose() - ref).cwiseAbs().maxCoeff(), tol) << f32_kernel_name(k) << ", frozen";
+    MatF moved = feats;
+    moved(0, 3) += 2.0f;
+    g.predict(moved, mask, b);
+    const float self = std::abs(b.pred(3) - a.pred(3)), other = std::abs(b.pred(1) - a.pred(1));
+    EXPECT_GT(other, 1e-6f) << gcan_nodes_name(nodes) << ": channel 3 sends to channel 1";
+    if (nodes == GcanConfig::Nodes::kChannel)
+      EXPECT_EQ(self, 0.0f) << "a channel's prediction must not see its own current value";
+    else
+      EXPECT_GT(self, 1e-6f) << "the literal form hands the channel's value to every sender";
   }
-  reset_f32_kernel();
-  EXPECT_GE(kernels, 1);
+  // the option travels with the bundle
+  GcanConfig cfg = small_gcan();
+  cfg.nodes = GcanConfig::Nodes::kTransition;
+  cfg.steps = 50;
+  const Gcan g = train_gcan(corrupted_obs().data, cfg, 5);
+  const Gcan h = round_trip(g, "gcan_transition.rcfd");
+  EXPECT_EQ(h.config().nodes, GcanConfig::Nodes::kTransition);
+  MatF feats = MatF::Random(g.config().window + 1, g.nodes());
+  GcanWorkspace w1, w2;
+  g.predict(feats, g.edge_mask(), w1);
+  h.predict(feats, g.edge_mask(), w2);
+  EXPECT_EQ((w1.pred - w2.pred).cwiseAbs().maxCoeff(), 0.0f);
 }
 
 TEST(Gcan, BundleRoundTripPredictsIdentically) {

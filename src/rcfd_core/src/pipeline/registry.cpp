@@ -188,9 +188,16 @@ void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
   s.key("gcan_edge_weight", g.edge_weight);
   s.key("gcan_false_alarm", g.false_alarm);
   s.key("gcan_trim", g.trim);
-  std::string queries = gcan_queries_name(g.queries), detection = gcan_detection_name(g.detection);
+  std::string queries = gcan_queries_name(g.queries), detection = gcan_detection_name(g.detection),
+              nodes = gcan_nodes_name(g.nodes);
   s.key("gcan_queries", queries);
   s.key("gcan_detection", detection);
+  s.key("gcan_nodes", nodes);
+  try {
+    g.nodes = parse_gcan_nodes(nodes);
+  } catch (const std::invalid_argument& e) {
+    s.error(std::string("rcfd.gcan_nodes: ") + e.what());
+  }
   try {
     g.queries = parse_gcan_queries(queries);
   } catch (const std::invalid_argument& e) {

@@ -37,6 +37,15 @@ GcanConfig::Detection parse_gcan_detection(const std::string& name) {
   throw std::invalid_argument("'" + name + "', expected score or edges");
 }
 
+const char* gcan_nodes_name(GcanConfig::Nodes n) {
+  return n == GcanConfig::Nodes::kTransition ? "transition" : "channel";
+}
+GcanConfig::Nodes parse_gcan_nodes(const std::string& name) {
+  if (name == "channel") return GcanConfig::Nodes::kChannel;
+  if (name == "transition") return GcanConfig::Nodes::kTransition;
+  throw std::invalid_argument("'" + name + "', expected channel or transition");
+}
+
 Gcan::Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<std::string>& obs_names, uint64_t seed)
     : cfg_(cfg), obs_dim_(obs_dim), act_dim_(act_dim), n_(obs_dim + act_dim + 1), obs_names_(obs_names) {
   if (obs_dim <= 0 || act_dim <= 0) throw std::invalid_argument("GCAN: obs_dim and act_dim must be positive");
@@ -51,8 +60,9 @@ Gcan::Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<st
 
 void Gcan::build(uint64_t seed) {
   const int d = cfg_.embed, w = cfg_.window, hk = cfg_.heads * cfg_.key_dim;
+  const int sender_in = cfg_.nodes == GcanConfig::Nodes::kTransition ? 2 * n_ : w + 1;
   id_ = ParamF("gcan.identity", d, n_);
-  ws_ = ParamF("gcan.sender.weight", d, w + 1);
+  ws_ = ParamF("gcan.sender.weight", d, sender_in);
   bs_ = ParamF("gcan.sender.bias", d, 1);
   wr_ = ParamF("gcan.receiver.weight", d, w - 1);
   br_ = ParamF("gcan.receiver.bias", d, 1);
@@ -67,8 +77,8 @@ void Gcan::build(uint64_t seed) {
     rng.fill_uniform(p.value, -bound, bound);
   };
   uni(id_, 1.0 * d);
-  uni(ws_, w + 1);
-  uni(bs_, w + 1);
+  uni(ws_, sender_in);
+  uni(bs_, sender_in);
   uni(wr_, w - 1);
   uni(br_, w - 1);
   uni(wq_, d);
@@ -138,7 +148,19 @@ Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out) {
   Var id = t.param(id_);
   Var idt = t.matmul(id, T);
   Var x = t.constant(X);
-  Var h = t.relu(t.add(t.linear(t.param(ws_), x, t.param(bs_)), idt));
+  Var sender_in = x;
+  if (cfg_.nodes == GcanConfig::Nodes::kTransition) {
+    // every column (b, j) gets sample b's whole transition: current values, then known flags
+    const int w = cfg_.window;
+    transition_.resize(2 * n_, C);
+    for (Eigen::Index c = 0; c < C; ++c) {
+      const Eigen::Index c0 = c / n_ * n_;
+      transition_.col(c).head(n_) = X.row(0).segment(c0, n_).transpose();
+      transition_.col(c).tail(n_) = X.row(w).segment(c0, n_).transpose();
+    }
+    sender_in = t.constant(transition_);
+  }
+  Var h = t.relu(t.add(t.linear(t.param(ws_), sender_in, t.param(bs_)), idt));
   Var p = t.relu(t.add(t.linear(t.param(wr_), t.slice_rows(x, 1, cfg_.window - 1), t.param(br_)), idt));
   const bool from_features = cfg_.queries == GcanConfig::Queries::kFeatures;
   Var q = t.matmul(t.param(wq_), from_features ? p : id);
@@ -250,8 +272,20 @@ void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const 
   if (feats.rows() != cfg_.window + 1 || feats.cols() != n_)
     shape_error("GCAN::predict features", shape_str(cfg_.window + 1, n_), feats.rows(), feats.cols());
   const int n = n_, w1 = cfg_.window - 1;
-  step_product(ws_.value, feats, w.h, bs_.value.data());
-  w.h = (w.h + id_.value).cwiseMax(0.0f);
+  if (cfg_.nodes == GcanConfig::Nodes::kTransition) {
+    // one embedding of the whole transition, shared by every sender but for its identity
+    w.transition.resize(2 * n_);
+    w.transition.head(n_) = feats.row(0).transpose();
+    w.transition.tail(n_) = feats.row(cfg_.window).transpose();
+    w.sent.resize(d);
+    step_product(false, false, d, 1, 2 * n, ws_.value.data(), d, w.transition.data(), 2 * n, w.sent.data(), d,
+                 bs_.value.data());
+    w.h.resize(d, n_);
+    w.h = (id_.value.colwise() + w.sent).cwiseMax(0.0f);
+  } else {
+    step_product(ws_.value, feats, w.h, bs_.value.data());
+    w.h = (w.h + id_.value).cwiseMax(0.0f);
+  }
   w.p.resize(d, n_);
   step_product(false, false, d, n, w1, wr_.value.data(), d, feats.data() + 1, static_cast<int>(feats.rows()),
                w.p.data(), d, br_.value.data());
@@ -324,6 +358,7 @@ void Gcan::save(Bundle& b) const {
                       {"false_alarm", cfg_.false_alarm},
                       {"queries", gcan_queries_name(cfg_.queries)},
                       {"detection", gcan_detection_name(cfg_.detection)},
+                      {"nodes", gcan_nodes_name(cfg_.nodes)},
                       {"action_check_model", action_check_model_name(cfg_.action_check_model)},
                       {"obs_names", obs_names_}};
   b.metadata["rcfd.gcan.config"] = c.dump();
@@ -373,6 +408,7 @@ Gcan Gcan::load(const Bundle& b) {
   // bundles written before these options existed used identity queries and the GDN score
   cfg.queries = parse_gcan_queries(c.value("queries", std::string("identity")));
   cfg.detection = parse_gcan_detection(c.value("detection", std::string("score")));
+  cfg.nodes = parse_gcan_nodes(c.value("nodes", std::string("channel")));
   cfg.action_check_model = parse_action_check_model(c.value("action_check_model", std::string("quadratic")));
   const int od = c.at("obs_dim").get<int>(), ad = c.at("act_dim").get<int>();
   const int64_t nodes = int64_t{od} + ad + 1;

@@ -7,7 +7,9 @@
 // as they are), plus a learned identity v_j.
 //
 //   sender   h_j = relu(W_s [k_j x_j(t), x_j(t-1), ..., k_j] + b_s + v_j), k_j = 1 if x_j(t) is
-//            known, 0 when hidden (flagged, or not yet observed)
+//            known, 0 when hidden (flagged, or not yet observed); nodes: transition reads the
+//            paper's X = W_e [s, a, r] + b literally instead: every sender embeds the whole
+//            transition, h_j = relu(W_s [k_1 x_1(t), ..., k_n x_n(t), k_1, ..., k_n] + b_s + v_j)
 //   receiver p_i = relu(W_r [x_i(t-1), ...] + b_r + v_i)        (never sees x_i(t))
 //   edges    A_ij = A0_ij * mean_h sigmoid(q_i^h . k_j^h / sqrt(d_k)) * mask_ij,
 //            k = W_K h (from the data), A0 = sigmoid(theta), q = W_Q v (from the identities; by
@@ -89,6 +91,11 @@ struct GcanConfig {
   // times the attention-edge deviation; kEdges, the attention-edge deviation alone (the paper's
   // delta_ij > tau on channel j's outgoing edges, tau calibrated per channel like the score's)
   enum class Detection { kScore, kEdges } detection = Detection::kScore;
+  // what a sender node embeds: kChannel, its own variable's current and past values (the paper's
+  // X = W_e [s, a, r] + b read node by node); kTransition, the whole current transition (the
+  // formula read literally: every sender then also carries the current value of the channel it
+  // helps to predict)
+  enum class Nodes { kChannel, kTransition } nodes = Nodes::kChannel;
   // the inverse-dynamics action check's model (action_check.h): a cross-fitted network with a
   // Laplace head (kMlp) or least squares on quadratic features (kQuadratic)
   ActionCheck::Model action_check_model = ActionCheck::Model::kMlp;
@@ -106,6 +113,9 @@ const char* gcan_queries_name(GcanConfig::Queries q);
 GcanConfig::Queries parse_gcan_queries(const std::string& name);
 const char* gcan_detection_name(GcanConfig::Detection d);
 GcanConfig::Detection parse_gcan_detection(const std::string& name);
+/// "channel" / "transition"
+const char* gcan_nodes_name(GcanConfig::Nodes n);
+GcanConfig::Nodes parse_gcan_nodes(const std::string& name);
 
 /// One channel's calibration.
 struct GcanChannelStats {
@@ -122,6 +132,7 @@ enum GcanGroup : unsigned { kGroupObs = 1u, kGroupAct = 2u, kGroupRew = 4u };
 struct GcanWorkspace {
   MatF id_plus, h, p, k, v, e, a, zp, hid;
   VecF pred, dev, scores, cur, known;
+  VecF transition, sent;  // nodes: transition, the sender input and its embedding
   MatF mask;
   std::vector<uint8_t> flags;   // per channel, after diagnose()
   std::vector<uint8_t> forced;  // per channel, set by the caller: known bad (e.g. NaN)
@@ -234,6 +245,7 @@ class Gcan {
   MatF queries_, prior_edges_;  // when frozen
   Mlp out_;
   MatF tile_, eye_, dag_mask_, prior_am1_, prior_bm1_;  // constants for the batch graph
+  MatF transition_;                                     // nodes: transition, each column's whole transition
   MatF trim_keep_;                                      // per column: 1 for the samples the trimmed loss keeps
   std::vector<float> trim_loss_, trim_sorted_;          // per sample; a copy for the selection
 };
