@@ -124,6 +124,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   action_check_steps: 4000 # mlp: training steps of each network (the checkpoint with the best held-out likelihood is kept) [4000]
   schedule: staged         # joint = the GCAN trains inside J, its repair of each batch differentiable into the encoder's input; staged = the GCAN trains alone first, then the rest on the log it repaired (docs/rcfd.md) [staged]
   joint_repair_every: 4000 # joint: steps between repairs of the log by the current GCAN, the first after gcan_steps [4000]
+  joint_input_gradient: true # joint: the encoder's losses reach the GCAN through its repair of the input (true), or L_consistency alone trains it (false) [true]
   gcan_steps: 4000         # staged: GCAN training steps before the policy; joint: steps before the first repair [4000]
   gcan_batch: 128          # [128]
   gcan_window: 3           # values per node: now and 2 previous steps [3]

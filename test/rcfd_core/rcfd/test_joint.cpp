@@ -142,6 +142,15 @@ TEST(JointObjective, EveryTermOfJReachesTheGcan) {
   run.steps(50);
   ASSERT_TRUE(run.joint->has_repair());
   EXPECT_GT((run.gcan_values() - start).cwiseAbs().maxCoeff(), 1e-4f);
+  // joint_input_gradient off: the repair still feeds the encoder, but nothing of J but
+  // L_consistency (here weighted 0) moves the GCAN
+  JointRun stopped(c.data, 0.0, 12);
+  stopped.joint->input_gradient = false;
+  const MatF start2 = stopped.gcan_values();
+  stopped.steps(static_cast<int>(stopped.joint->gcan().config().steps) + 50);
+  ASSERT_TRUE(stopped.joint->has_repair());
+  EXPECT_GT(stopped.joint->flagged_states(), 0u);
+  EXPECT_EQ((stopped.gcan_values() - start2).cwiseAbs().maxCoeff(), 0.0f);
 }
 
 TEST(JointObjective, LambdaConsistencyChangesTheGcansStep) {

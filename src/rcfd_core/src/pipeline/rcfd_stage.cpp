@@ -74,6 +74,7 @@ AlgorithmSetup make_rcfd_setup(const Dataset& log, const TrainOptions& o, TrainR
     auto shared_log = std::shared_ptr<const Dataset>(&log, [](const Dataset*) {});  // outlives the run
     auto joint = std::make_shared<JointGcan>(shared_log, o.rcfd.gcan_cfg, o.seed, mean, sd, o.truth,
                                              o.rcfd.repair_action_check(), o.run_dir);
+    joint->input_gradient = o.rcfd.joint_input_gradient;
     joint->on_repair = [&res, &o](int64_t step, const std::string& json, const GcanTrainReport& rep) {
       res.repair_json = json;
       res.gcan = rep;

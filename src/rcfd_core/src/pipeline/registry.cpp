@@ -262,6 +262,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   r.joint = schedule == "joint";
   s.key("joint_repair_every", r.joint_repair_every);
   if (r.joint_repair_every < 1) s.error("rcfd.joint_repair_every must be positive");
+  s.key("joint_input_gradient", r.joint_input_gradient);
   rcfd_gcan_keys(s, r.gcan_cfg);
   if (r.latent < 1) s.error("rcfd.latent must be positive");
   if (r.gcan_cfg.false_alarm <= 0 || r.gcan_cfg.false_alarm >= 1) s.error("rcfd.gcan_false_alarm must be in (0, 1)");

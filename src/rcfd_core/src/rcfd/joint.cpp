@@ -93,6 +93,7 @@ Var JointGcan::repaired_input(TapeF& t, const Batch& b) {
     rp_mask_.middleCols(k * n, n) = base;
   }
   Var pred = g_->forward(t, rp_x_, rp_mask_);  // 1 x (K n), sample-major
+  if (!input_gradient) pred = t.stop_gradient(pred);
   // observation channels, channel-major, then od x K
   rp_order_.resize(static_cast<size_t>(od * K));
   for (int j = 0; j < od; ++j)

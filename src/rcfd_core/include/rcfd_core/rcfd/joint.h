@@ -48,8 +48,11 @@ class JointGcan {
   /// L_consistency (without l_consistency) on cfg.batch graphs of the training transitions
   Var consistency(TapeF& t, Rng& rng);
   /// b.obs with the channels the latest repair flagged replaced by s + alpha (x^(theta) - s), in
-  /// the batch's normalisation; b.index names the transitions
+  /// the batch's normalisation; b.index names the transitions. The gradient of what the input
+  /// feeds reaches the GCAN through x^ unless input_gradient is off (then x^ is a constant there,
+  /// and only L_consistency trains the GCAN)
   Var repaired_input(TapeF& t, const Batch& b);
+  bool input_gradient = true;
   /// the latest repair's observations, next observations, actions and rewards for b's transitions
   /// (normalised like b) into out; b itself when nothing was repaired yet
   void repaired_batch(const Batch& b, Batch& out) const;

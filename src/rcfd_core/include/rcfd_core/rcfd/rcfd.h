@@ -80,6 +80,10 @@ struct RcfdConfig {
   // repairs the log after gcan_cfg.steps steps and then every joint_repair_every steps
   bool joint = false;
   int64_t joint_repair_every = 4000;
+  // joint: whether the losses of the encoder's input (the VAE's, L_cause, L_contrastive, L_BC)
+  // reach the GCAN through its repair of the flagged channels (true, J as one objective) or the
+  // GCAN learns from L_consistency alone (false)
+  bool joint_input_gradient = true;
   GcanConfig gcan_cfg;  // includes lambda_consistency, and `duplicates`: whether the GCAN's
                         // training set, calibration and the offline repair use the two
                         // logged copies of each state (off: nothing does)
