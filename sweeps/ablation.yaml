@@ -20,6 +20,10 @@ variants:
   # are older; staged is full's configuration named anew, so that it runs again)
   joint: {rcfd: {schedule: joint}}
   staged: {rcfd: {schedule: staged}}
+  # the joint schedule with the GCAN trained by L_consistency alone (its repair still feeds the
+  # encoder): the joint runs' GCAN lost recall as the policy's losses reached it (observation F1
+  # 0.93 at the first repair, 0.65 at the end)
+  joint_stopped: {rcfd: {schedule: joint, joint_input_gradient: false}}
 axes:
   robot: hopper
   log: medium-replay
@@ -40,6 +44,7 @@ grids:
   - {seed: 0, variant: [joint, staged]}
   - {seed: 1, variant: [joint, staged]}
   - {seed: 2, variant: [joint, staged]}
+  - {seed: [0, 1, 2], variant: joint_stopped}
   # the paper's Figure 3 reports the mean "under random corruption": the same ablation on the logs
   # with corrupted actions and rewards
   - {seed: 0, element: [act, rew], variant: [full, no_disentangle, no_perturbation, no_gcan]}
