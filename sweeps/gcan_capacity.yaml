@@ -58,6 +58,7 @@ grids:
   # it is not (RIQL's protocol: precision 0.58 on hopper): the lower false-alarm targets there
   - {variant: [steps32k_wide_trim40_fa04, steps32k_wide_trim40_fa08, steps32k_wide_trim40], robot: [hopper, walker2d, halfcheetah], protocol: riql}
   - {variant: [nodes_transition, nodes_channel]}
+  - {variant: [nodes_transition, nodes_channel], seed: [1, 2]}
 report:
   out: docs/results/sweeps
   title: "The GCAN's capacity and detection"
