@@ -236,6 +236,30 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
   EXPECT_GT(fs::file_size(dir / "report" / "curves.png"), 1000u);
 }
 
+TEST_F(SweepCli, TheEstimateTakesTheMedianRunNotAPausedOne) {
+  // three finished IQL runs on hopper at 100 steps/s with 2 s of fixed cost, one of them paused
+  // for a long time (1 step/s): two pending 1,000-step runs take 2 x (1000 / 100 + 2) s
+  const std::string s = spec("estimate",
+                             "axes: {robot: hopper, log: tiny, element: none, algo: iql, steps: 1000, "
+                             "seed: [0, 1]}\n");
+  fs::create_directories(dir / "estimate");
+  std::ofstream out(dir / "estimate" / "results.jsonl");
+  for (double sps : {100.0, 1.0, 100.0})
+    out << json{{"id", "other-" + std::to_string(sps)},
+                {"inputs", {{"algo", "iql"}, {"robot", "hopper"}, {"steps", 1000}}},
+                {"steps_per_s", sps},
+                {"wall_s", 1000.0 / sps + 2.0},
+                {"threads", 1}}
+               .dump()
+        << "\n";
+  out.close();
+  const Result r = rcfd("sweep status " + s + " --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  const json st = json::parse(last_line(r.out));
+  EXPECT_EQ(st["pending"], 2);
+  EXPECT_NEAR(st["core_hours_left"].get<double>() * 3600.0, 24.0, 0.01) << r.out;
+}
+
 TEST_F(SweepCli, AReportWithoutResultsSaysSoAndDropsAStalePlot) {
   const fs::path out = dir / "empty-report";
   const std::string s = spec("empty",

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -381,10 +382,19 @@ const char* state_name(State s) {
 // core-seconds of one run, from finished runs of the same algorithm (same robot preferred): its
 // steps at their steps/s plus their fixed cost (reading the log, RCFD's GCAN stage, evaluations:
 // wall time not spent in gradient steps), times their threads; negative when nothing is measured
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
 double core_seconds(const Run& r, const std::vector<json>& results) {
-  // the step time weighted by steps (a 10-step run says little about a step's cost), the fixed cost per run
-  double step_s[2] = {0, 0}, steps_sum[2] = {0, 0}, fixed[2] = {0, 0};
-  int n[2] = {0, 0};
+  // per finished run of the algorithm (the same robot preferred) its core time per gradient step
+  // and its fixed cost; the medians over those runs, so that a run slowed by other jobs or paused
+  // (SIGSTOP) does not stand for every other. Runs of a few steps say little about a step's cost:
+  // only runs of at least a tenth of this run's steps give the step time, when there are any.
+  std::vector<double> step_s[2], fixed[2], short_step_s[2];
+  const double want = r.inputs["steps"].get<double>();
   for (const json& x : results) {
     if (!x.contains("inputs") || x["inputs"].value("algo", "") != r.inputs["algo"] || !x.contains("steps_per_s") ||
         !x.contains("wall_s"))
@@ -393,15 +403,13 @@ double core_seconds(const Run& r, const std::vector<json>& results) {
     const double steps = std::max(1.0, x["inputs"].value("steps", 0.0) - x.value("resumed_from", 0.0));
     for (int k = 0; k < 2; ++k) {
       if (k == 0 && x["inputs"].value("robot", "") != r.inputs["robot"]) continue;
-      step_s[k] += threads * steps / sps;
-      steps_sum[k] += steps;
-      fixed[k] += threads * std::max(0.0, x["wall_s"].get<double>() - steps / sps);
-      ++n[k];
+      (steps * 10 >= want ? step_s[k] : short_step_s[k]).push_back(threads / sps);
+      fixed[k].push_back(threads * std::max(0.0, x["wall_s"].get<double>() - steps / sps));
     }
   }
-  const int k = n[0] > 0 ? 0 : 1;
-  if (n[k] == 0) return -1;
-  return step_s[k] / steps_sum[k] * r.inputs["steps"].get<double>() + fixed[k] / n[k];
+  const int k = fixed[0].empty() ? 1 : 0;
+  if (fixed[k].empty()) return -1;
+  return median_of(step_s[k].empty() ? short_step_s[k] : step_s[k]) * want + median_of(fixed[k]);
 }
 
 // this sweep's results, then those of the other sweeps whose results lie beside them (for the
