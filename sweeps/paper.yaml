@@ -21,6 +21,10 @@ variants:
   # steps it scored 36.4 +- 3.6 over three seeds against the staged schedule's 24.5 +- 25.5
   # (sweeps/ablation.yaml), so its column starts on hopper
   joint_netcheck: {rcfd: {schedule: joint, action_check_model: mlp}}
+  # the same with the GCAN trained by L_consistency alone (joint_input_gradient: false): on the
+  # hopper medium-replay log the joint GCAN's observation F1 fell from 0.93 to 0.65 as the
+  # encoder's losses reached it, and stayed at 0.92 with that path stopped (sweeps/ablation.yaml)
+  joint_stopped_netcheck: {rcfd: {schedule: joint, joint_input_gradient: false, action_check_model: mlp}}
 slurm:
   cpus: 1
   time: {default: "01:00:00", cql: "03:00:00", rdt: "03:00:00"}
@@ -54,6 +58,7 @@ grids:
   - {algo: rcfd, robot: walker2d, variant: gcan32k_wide, element: [obs, act, rew], mode: random, steps: 100000, seed: 1}
   - {algo: rcfd, robot: hopper, variant: joint_netcheck, element: none, steps: 100000, seed: 0}
   - {algo: rcfd, robot: hopper, variant: joint_netcheck, element: [obs, act, rew], mode: random, steps: 100000, seed: 0}
+  - {algo: rcfd, robot: hopper, variant: joint_stopped_netcheck, element: [obs, none, act, rew], mode: random, steps: 100000, seed: 0}
   - {algo: [iql, riql], variant: default, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: hopper, variant: netcheck, element: none, steps: 100000, seed: 2}
   - {algo: rcfd, robot: halfcheetah, variant: gcan32k_wide, element: none, steps: 100000, seed: 2}
@@ -91,8 +96,8 @@ report:
        filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]},
        order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper], element: [obs, act, rew]}}
     - {title: "RCFD with the paper's one objective (schedule joint) beside the staged one, hopper", rows: [element, mode],
-       columns: variant, metric: final_normalized, filter: {algo: rcfd, robot: hopper, variant: [netcheck, joint_netcheck]},
-       order: {variant: [netcheck, joint_netcheck], element: [none, obs, act, rew]}}
+       columns: variant, metric: final_normalized, filter: {algo: rcfd, robot: hopper, variant: [netcheck, joint_netcheck, joint_stopped_netcheck]},
+       order: {variant: [netcheck, joint_netcheck, joint_stopped_netcheck], element: [none, obs, act, rew]}}
     - {title: "Table 2: adversarial corruption", rows: [robot, element], columns: algo, metric: final_normalized,
        filter: {mode: adversarial, variant: [default, netcheck, gcan32k_wide]}, order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper],
        element: [obs, act, rew]}}
@@ -110,6 +115,9 @@ report:
     - {title: "RDT's correction of rewards (F1 over distinct transitions)", rows: [robot, mode],
        metric: correction.reward.f1, digits: 3, filter: {algo: rdt, element: rew}}
   comparisons:
+    - {title: "Table 1 on hopper, RCFD joint with the GCAN trained by L_consistency alone against IQL and RIQL",
+       method: rcfd, against: [iql, riql], cells: [element], filter: {robot: hopper, mode: random,
+       element: [obs, act, rew], variant: [default, joint_stopped_netcheck]}}
     - {title: "Table 1, RCFD against IQL and RIQL (the same budget)", method: rcfd, against: [iql, riql],
        cells: [robot, element], filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
     - {title: "Table 1, RCFD against every baseline (CQL and RDT at 20k steps)", method: rcfd,
