@@ -153,10 +153,9 @@ Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out) {
     // every column (b, j) gets sample b's whole transition: current values, then known flags
     const int w = cfg_.window;
     transition_.resize(2 * n_, C);
-    for (Eigen::Index c = 0; c < C; ++c) {
-      const Eigen::Index c0 = c / n_ * n_;
-      transition_.col(c).head(n_) = X.row(0).segment(c0, n_).transpose();
-      transition_.col(c).tail(n_) = X.row(w).segment(c0, n_).transpose();
+    for (Eigen::Index c0 = 0; c0 < C; c0 += n_) {
+      transition_.block(0, c0, n_, n_) = X.row(0).segment(c0, n_).transpose().replicate(1, n_);
+      transition_.block(n_, c0, n_, n_) = X.row(w).segment(c0, n_).transpose().replicate(1, n_);
     }
     sender_in = t.constant(transition_);
   }
@@ -280,7 +279,6 @@ void Gcan::predict(const MatF& feats, const MatF& mask, GcanWorkspace& w) const 
     w.sent.resize(d);
     step_product(false, false, d, 1, 2 * n, ws_.value.data(), d, w.transition.data(), 2 * n, w.sent.data(), d,
                  bs_.value.data());
-    w.h.resize(d, n_);
     w.h = (id_.value.colwise() + w.sent).cwiseMax(0.0f);
   } else {
     step_product(ws_.value, feats, w.h, bs_.value.data());

@@ -379,15 +379,16 @@ const char* state_name(State s) {
   }
 }
 
-// core-seconds of one run, from finished runs of the same algorithm (same robot preferred): its
-// steps at their steps/s plus their fixed cost (reading the log, RCFD's GCAN stage, evaluations:
-// wall time not spent in gradient steps), times their threads; negative when nothing is measured
+// the median of a non-empty list
 double median_of(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const size_t m = v.size() / 2;
   return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
 }
 
+// core-seconds of one run, from finished runs of the same algorithm (same robot preferred): its
+// steps at their steps/s plus their fixed cost (reading the log, RCFD's GCAN stage, evaluations:
+// wall time not spent in gradient steps), times their threads; negative when nothing is measured
 double core_seconds(const Run& r, const std::vector<json>& results) {
   // per finished run of the algorithm (the same robot preferred) its core time per gradient step
   // and its fixed cost; the medians over those runs, so that a run slowed by other jobs or paused
