@@ -137,7 +137,7 @@ TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   const std::string cfg = std::string(RCFD_WORKSPACE_DIR) + "/config/hopper.yaml";
   r = run("train --algo iql --bag " + bag + " --config " + cfg + " --out /tmp/never.rcfd --matmul fp16");
   EXPECT_NE(r.rc, 0);
-  EXPECT_NE(r.out.find("--matmul: matmul precision: expected fp32 or bf16, got 'fp16'"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--matmul: matmul precision: 'fp16', expected fp32 or bf16"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists("/tmp/never.rcfd"));
 }
 
@@ -283,7 +283,7 @@ TEST(Cli, CollectInspectSubsampleEval) {
   EXPECT_TRUE(std::isfinite(j["elements"]["act"]["q_after"].get<double>()));  // lowering Q: test_corrupt.cpp
   r = run("corrupt --in " + bag + " --out " + adv + " --element speed");
   EXPECT_NE(r.rc, 0);
-  EXPECT_NE(r.out.find("--element 'speed'"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--element: 'speed', expected obs, act, rew or dyn"), std::string::npos) << r.out;
 
   r = run("eval --env hopper --policy random --episodes 3 --seed 1 --json");
   ASSERT_EQ(r.rc, 0) << r.out;

@@ -117,7 +117,7 @@ TEST(Gemm, ParsesPrecisionNames) {
     parse_matmul_precision("fp16");
     FAIL() << "fp16 accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("expected fp32 or bf16, got 'fp16'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'fp16', expected fp32 or bf16"), std::string::npos) << e.what();
   }
 }
 

@@ -211,5 +211,14 @@ TEST(Corrupt, SensorProtocolCorruptsEachReadingWhereverTheLogHoldsIt) {
   }
   EXPECT_EQ(parse_protocol("sensor"), CorruptProtocol::kSensor);
   EXPECT_STREQ(protocol_name(parse_protocol("riql")), "riql");
-  EXPECT_THROW(parse_protocol("twin"), std::invalid_argument);
+  try {
+    parse_protocol("twin");
+    FAIL() << "twin accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "protocol: 'twin', expected riql or sensor");
+  }
+  // every element's name parses back to it, and a list keeps the fixed order obs, act, rew, dyn
+  for (CorruptElement e : {CorruptElement::kObs, CorruptElement::kAct, CorruptElement::kRew, CorruptElement::kDyn})
+    EXPECT_EQ(parse_elements(element_name(e)), std::vector<CorruptElement>{e});
+  EXPECT_EQ(parse_elements("dyn,obs"), (std::vector<CorruptElement>{CorruptElement::kObs, CorruptElement::kDyn}));
 }

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "cpu_features.h"
+#include "rcfd_core/util/names.h"
 
 namespace rcfd {
 
@@ -352,12 +353,14 @@ MatmulPrecision effective_matmul_precision() {
                                                                                             : MatmulPrecision::kFloat32;
 }
 
-const char* matmul_precision_name(MatmulPrecision p) { return p == MatmulPrecision::kBf16 ? "bf16" : "fp32"; }
+namespace {
+constexpr NamedValue<MatmulPrecision> kPrecisionNames[] = {{MatmulPrecision::kFloat32, "fp32"},
+                                                           {MatmulPrecision::kBf16, "bf16"}};
+}  // namespace
 
+const char* matmul_precision_name(MatmulPrecision p) { return name_in(kPrecisionNames, p); }
 MatmulPrecision parse_matmul_precision(const std::string& s) {
-  if (s == "fp32") return MatmulPrecision::kFloat32;
-  if (s == "bf16") return MatmulPrecision::kBf16;
-  throw std::invalid_argument("matmul precision: expected fp32 or bf16, got '" + s + "'");
+  return value_named(kPrecisionNames, s, "matmul precision");
 }
 
 bool bf16_worthwhile(long m, long n, long k) {

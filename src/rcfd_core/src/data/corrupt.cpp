@@ -5,39 +5,26 @@
 #include <sstream>
 
 #include "rcfd_core/algorithms/edac.h"
+#include "rcfd_core/util/names.h"
 
 namespace rcfd {
 
-const char* element_name(CorruptElement e) {
-  switch (e) {
-    case CorruptElement::kObs:
-      return "obs";
-    case CorruptElement::kAct:
-      return "act";
-    case CorruptElement::kRew:
-      return "rew";
-    case CorruptElement::kDyn:
-      return "dyn";
-  }
-  return "?";
-}
+namespace {
+constexpr NamedValue<CorruptElement> kElementNames[] = {{CorruptElement::kObs, "obs"},
+                                                        {CorruptElement::kAct, "act"},
+                                                        {CorruptElement::kRew, "rew"},
+                                                        {CorruptElement::kDyn, "dyn"}};
+constexpr NamedValue<CorruptProtocol> kProtocolNames[] = {{CorruptProtocol::kRiql, "riql"},
+                                                          {CorruptProtocol::kSensor, "sensor"}};
+}  // namespace
+
+const char* element_name(CorruptElement e) { return name_in(kElementNames, e); }
 
 std::vector<CorruptElement> parse_elements(const std::string& list) {
   bool want[4] = {false, false, false, false};
   std::stringstream ss(list);
   std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (item == "obs")
-      want[0] = true;
-    else if (item == "act")
-      want[1] = true;
-    else if (item == "rew")
-      want[2] = true;
-    else if (item == "dyn")
-      want[3] = true;
-    else
-      throw std::invalid_argument("--element '" + item + "': expected obs, act, rew or dyn (comma-separated)");
-  }
+  while (std::getline(ss, item, ',')) want[static_cast<int>(value_named(kElementNames, item, "--element"))] = true;
   std::vector<CorruptElement> out;
   for (int i = 0; i < 4; ++i)
     if (want[i]) out.push_back(static_cast<CorruptElement>(i));
@@ -45,13 +32,9 @@ std::vector<CorruptElement> parse_elements(const std::string& list) {
   return out;
 }
 
-const char* protocol_name(CorruptProtocol p) { return p == CorruptProtocol::kSensor ? "sensor" : "riql"; }
+const char* protocol_name(CorruptProtocol p) { return name_in(kProtocolNames, p); }
 
-CorruptProtocol parse_protocol(const std::string& name) {
-  if (name == "riql") return CorruptProtocol::kRiql;
-  if (name == "sensor") return CorruptProtocol::kSensor;
-  throw std::invalid_argument("--protocol '" + name + "': expected riql or sensor");
-}
+CorruptProtocol parse_protocol(const std::string& name) { return value_named(kProtocolNames, name, "protocol"); }
 
 namespace {
 const char* field_name(CorruptElement e) {

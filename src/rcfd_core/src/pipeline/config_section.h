@@ -28,6 +28,18 @@ class ConfigSection {
       config_error(path_, name_ + "." + key + ": " + e.what());
     }
   }
+  /// reads the name in `key` into an enumeration through its name and parse functions; a name the
+  /// parser refuses is an error naming the key and the choices
+  template <typename E>
+  void named(const std::string& key, E& out, const char* (*name)(E), E (*parse)(const std::string&)) {
+    std::string s = name(out);
+    this->key(key, s);
+    try {
+      out = parse(s);
+    } catch (const std::invalid_argument& e) {
+      config_error(path_, name_ + "." + key + ": " + e.what());
+    }
+  }
   /// the node of `key` (undefined when absent), marking the key known
   YAML::Node child(const std::string& key) {
     seen_.insert(key);

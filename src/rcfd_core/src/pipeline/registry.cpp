@@ -188,26 +188,9 @@ void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
   s.key("gcan_edge_weight", g.edge_weight);
   s.key("gcan_false_alarm", g.false_alarm);
   s.key("gcan_trim", g.trim);
-  std::string queries = gcan_queries_name(g.queries), detection = gcan_detection_name(g.detection),
-              nodes = gcan_nodes_name(g.nodes);
-  s.key("gcan_queries", queries);
-  s.key("gcan_detection", detection);
-  s.key("gcan_nodes", nodes);
-  try {
-    g.nodes = parse_gcan_nodes(nodes);
-  } catch (const std::invalid_argument& e) {
-    s.error(std::string("rcfd.gcan_nodes: ") + e.what());
-  }
-  try {
-    g.queries = parse_gcan_queries(queries);
-  } catch (const std::invalid_argument& e) {
-    s.error(std::string("rcfd.gcan_queries: ") + e.what());
-  }
-  try {
-    g.detection = parse_gcan_detection(detection);
-  } catch (const std::invalid_argument& e) {
-    s.error(std::string("rcfd.gcan_detection: ") + e.what());
-  }
+  s.named("gcan_queries", g.queries, gcan_queries_name, parse_gcan_queries);
+  s.named("gcan_detection", g.detection, gcan_detection_name, parse_gcan_detection);
+  s.named("gcan_nodes", g.nodes, gcan_nodes_name, parse_gcan_nodes);
 }
 
 void rcfd_section(ConfigSection& s, TrainOptions& o) {
@@ -243,13 +226,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("duplicates", r.gcan_cfg.duplicates);
   s.key("action_check", r.action_check);
   s.key("action_check_without_duplicates", r.action_check_without_duplicates);
-  std::string check_model = action_check_model_name(r.gcan_cfg.action_check_model);
-  s.key("action_check_model", check_model);
-  try {
-    r.gcan_cfg.action_check_model = parse_action_check_model(check_model);
-  } catch (const std::invalid_argument& e) {
-    s.error(std::string("rcfd.action_check_model: ") + e.what());
-  }
+  s.named("action_check_model", r.gcan_cfg.action_check_model, action_check_model_name, parse_action_check_model);
   s.key("action_check_hidden", r.gcan_cfg.action_check_hidden);
   s.key("action_check_steps", r.gcan_cfg.action_check_steps);
   if (r.gcan_cfg.action_check_steps < 1) s.error("rcfd.action_check_steps must be positive");

@@ -14,18 +14,17 @@
 #include "rcfd_core/rcfd/gcan.h"
 #include "rcfd_core/rcfd/robust_stats.h"
 #include "rcfd_core/rcfd/transition_graph.h"
+#include "rcfd_core/util/names.h"
 
 namespace rcfd {
 
-const char* action_check_model_name(ActionCheck::Model m) {
-  return m == ActionCheck::Model::kMlp ? "mlp" : "quadratic";
-}
+namespace {
+constexpr NamedValue<ActionCheck::Model> kModelNames[] = {{ActionCheck::Model::kMlp, "mlp"},
+                                                          {ActionCheck::Model::kQuadratic, "quadratic"}};
+}  // namespace
 
-ActionCheck::Model parse_action_check_model(const std::string& name) {
-  if (name == "mlp") return ActionCheck::Model::kMlp;
-  if (name == "quadratic") return ActionCheck::Model::kQuadratic;
-  throw std::invalid_argument("'" + name + "', expected mlp or quadratic");
-}
+const char* action_check_model_name(ActionCheck::Model m) { return name_in(kModelNames, m); }
+ActionCheck::Model parse_action_check_model(const std::string& name) { return value_named(kModelNames, name); }
 
 MlpConfig ActionCheck::network_config(int obs_dim, int act_dim, const std::vector<int>& hidden) {
   MlpConfig mc;

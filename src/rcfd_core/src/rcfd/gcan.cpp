@@ -13,6 +13,7 @@
 #include "rcfd_core/autodiff/seed.h"
 #include "rcfd_core/data/bundle.h"
 #include "rcfd_core/rcfd/dag.h"
+#include "rcfd_core/util/names.h"
 
 namespace rcfd {
 
@@ -20,31 +21,21 @@ namespace {
 std::string joint_of(const std::string& name) { return name.substr(0, name.find('/')); }
 }  // namespace
 
-const char* gcan_queries_name(GcanConfig::Queries q) {
-  return q == GcanConfig::Queries::kFeatures ? "features" : "identity";
-}
-GcanConfig::Queries parse_gcan_queries(const std::string& name) {
-  if (name == "identity") return GcanConfig::Queries::kIdentity;
-  if (name == "features") return GcanConfig::Queries::kFeatures;
-  throw std::invalid_argument("'" + name + "', expected identity or features");
-}
-const char* gcan_detection_name(GcanConfig::Detection d) {
-  return d == GcanConfig::Detection::kEdges ? "edges" : "score";
-}
-GcanConfig::Detection parse_gcan_detection(const std::string& name) {
-  if (name == "score") return GcanConfig::Detection::kScore;
-  if (name == "edges") return GcanConfig::Detection::kEdges;
-  throw std::invalid_argument("'" + name + "', expected score or edges");
-}
+namespace {
+constexpr NamedValue<GcanConfig::Queries> kQueriesNames[] = {{GcanConfig::Queries::kIdentity, "identity"},
+                                                             {GcanConfig::Queries::kFeatures, "features"}};
+constexpr NamedValue<GcanConfig::Detection> kDetectionNames[] = {{GcanConfig::Detection::kScore, "score"},
+                                                                 {GcanConfig::Detection::kEdges, "edges"}};
+constexpr NamedValue<GcanConfig::Nodes> kNodesNames[] = {{GcanConfig::Nodes::kChannel, "channel"},
+                                                         {GcanConfig::Nodes::kTransition, "transition"}};
+}  // namespace
 
-const char* gcan_nodes_name(GcanConfig::Nodes n) {
-  return n == GcanConfig::Nodes::kTransition ? "transition" : "channel";
-}
-GcanConfig::Nodes parse_gcan_nodes(const std::string& name) {
-  if (name == "channel") return GcanConfig::Nodes::kChannel;
-  if (name == "transition") return GcanConfig::Nodes::kTransition;
-  throw std::invalid_argument("'" + name + "', expected channel or transition");
-}
+const char* gcan_queries_name(GcanConfig::Queries q) { return name_in(kQueriesNames, q); }
+GcanConfig::Queries parse_gcan_queries(const std::string& name) { return value_named(kQueriesNames, name); }
+const char* gcan_detection_name(GcanConfig::Detection d) { return name_in(kDetectionNames, d); }
+GcanConfig::Detection parse_gcan_detection(const std::string& name) { return value_named(kDetectionNames, name); }
+const char* gcan_nodes_name(GcanConfig::Nodes n) { return name_in(kNodesNames, n); }
+GcanConfig::Nodes parse_gcan_nodes(const std::string& name) { return value_named(kNodesNames, name); }
 
 Gcan::Gcan(const GcanConfig& cfg, int obs_dim, int act_dim, const std::vector<std::string>& obs_names, uint64_t seed)
     : cfg_(cfg), obs_dim_(obs_dim), act_dim_(act_dim), n_(obs_dim + act_dim + 1), obs_names_(obs_names) {
