@@ -6,7 +6,8 @@
 #      (callback to publish, and the state's age when its diagnosis is back: p50, p99, max); the
 #      same with a second subscriber on every topic (3b) and with `rosbag record -a` running (3c)
 #   4. sim_node + policy_node in lockstep: environment steps per second through ROS, and the
-#      ratio to the ping-pong of step 1
+#      ratio to the ping-pong of step 1; with /use_sim_time and a /clock tick per step, with a tick
+#      per 10 steps (sim_node's ~clock_every), and on wall time
 #   5. the same loop with both as nodelets in one manager (intra-process, no TCP between them, the
 #      loop in one thread), and its ratio to the two-process loop of step 4
 # Usage: bench/ros.sh [MODEL] [SECONDS] [HZ]; results: runs/bench/ros.jsonl (one JSON line each).
@@ -67,13 +68,16 @@ print(",".join(f'"{k.strip("/")}":{v.message_count}' for k, v in sorted(t.items(
 PY
 )" | tee -a "$OUT"
 kill $P; wait $P 2>/dev/null || true
-for sim_time in true false; do
-  echo "== 4. lockstep sim_node + policy_node (/use_sim_time $sim_time) =="
+for setting in "true 1" "true 10" "false 1"; do
+  read -r sim_time every <<< "$setting"
+  label="lockstep_sim_time_$sim_time"
+  [ "$every" = 1 ] || label="${label}_clock_every_$every"
+  echo "== 4. lockstep sim_node + policy_node (/use_sim_time $sim_time, ~clock_every $every) =="
   rosparam set /use_sim_time $sim_time
-  $B/sim_node _robot:=hopper _mode:=lockstep > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
+  $B/sim_node _robot:=hopper _mode:=lockstep _clock_every:="$every" > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
   $B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy2.log 2>&1 & P=$!
   # the counter's own /clock subscription is remapped away: it would be a third receiver per step
-  run "lockstep_sim_time_$sim_time" $B/ros_bench lockstep 10 /clock:=/ros_bench_unused_clock
+  run "$label" $B/ros_bench lockstep 10 /clock:=/ros_bench_unused_clock
   kill $P $S; wait $P $S 2>/dev/null || true
 done
 echo "== 5. lockstep with sim_node and policy_node as nodelets in one manager (/use_sim_time true) =="
@@ -100,9 +104,11 @@ for lab, what in (("policy_flood", "alone"), ("policy_flood_listener", "with a s
 li, rb = r["listener_counts"], r["rosbag_counts"]
 print(f"second subscriber received: {li['joint_states']} joint_states, {li['commands']} commands, {li['diagnoses']} diagnoses")
 print(f"rosbag record -a kept: " + ", ".join(f"{k} {v}" for k, v in rb.items() if k != "label"))
-for st in ("true", "false"):
-    ls = r[f"lockstep_sim_time_{st}"]
-    print(f"lockstep through ROS (/use_sim_time {st}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
+for lab, what in (("lockstep_sim_time_true", "/use_sim_time true, a /clock tick per step"),
+                  ("lockstep_sim_time_true_clock_every_10", "/use_sim_time true, ~clock_every 10"),
+                  ("lockstep_sim_time_false", "/use_sim_time false")):
+    ls = r[lab]
+    print(f"lockstep through ROS ({what}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
 ln, two = r["lockstep_nodelets"], r["lockstep_sim_time_true"]
 print(f"lockstep in one nodelet manager (/use_sim_time true): {ln['steps_per_second']:.0f} steps/s = "
       f"{ln['steps_per_second'] / two['steps_per_second']:.2f} x the two-process loop")

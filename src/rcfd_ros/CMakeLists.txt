@@ -129,6 +129,8 @@ if(CATKIN_ENABLE_TESTING)
   set(RCFD_ROSTESTS
     # sim_node alone, driven through its topics and services
     "test_sim_node|sim_node.test|test_sim_node.cpp|"
+    # the same with a /clock tick per four steps (~clock_every)
+    "sim_node_clock_every|sim_node.test||clock_every:=4"
     # closed loop sim_node <-> policy_node with the test actor: actions, diagnosis, watchdog, bad inputs
     "test_serve|serve.test.in|test_serve.cpp|"
     # the same loop with an RCFD bundle: the runtime's diagnosis, repair and actions through ROS

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <functional>
 #include <mutex>
+#include <set>
 #include <vector>
 
 #include "serve_probe.h"
@@ -99,6 +100,38 @@ TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
   }
   EXPECT_EQ(p.transitions.back().action, (std::vector<float>{0.1f, -0.1f, 0.0f}));
   for (size_t i = 1; i < p.clocks.size(); ++i) EXPECT_GE(p.clocks[i], p.clocks[i - 1]);
+}
+
+// /clock ticks once per ~clock_every fresh states (1 in sim_node.test, 4 in its second entry), and
+// every tick is the stamp of a published state; stamps advance by one control period per step
+TEST(SimNode, ClockTicksOncePerClockEverySteps) {
+  int every = 1;
+  ros::param::get("/sim/clock_every", every);
+  Probe p;
+  ASSERT_TRUE(p.connected());
+  constexpr int kSteps = 12;
+  size_t first = 0, clocks_before = 0;
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    first = p.transitions.size();
+    clocks_before = p.clocks.size();
+  }
+  for (int k = 0; k < kSteps; ++k) {
+    const size_t before = p.n_transitions();
+    p.send({0.0, 0.0, 0.0});
+    ASSERT_TRUE(
+        p.wait("the transition of step " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
+  }
+  ros::WallDuration(0.3).sleep();  // the last tick travels on its own connection
+  std::lock_guard<std::mutex> l(p.mu);
+  ASSERT_EQ(p.transitions.size(), first + kSteps) << "a step ended an episode: the count below assumes none did";
+  std::set<ros::Time> stamps, ticks;
+  for (size_t i = first; i < p.transitions.size(); ++i) stamps.insert(p.transitions[i].header.stamp);
+  for (size_t i = clocks_before; i < p.clocks.size(); ++i)
+    if (stamps.count(p.clocks[i])) ticks.insert(p.clocks[i]);  // a republished state ticks again: same time
+  EXPECT_GE(ticks.size(), static_cast<size_t>(kSteps / every)) << "clock_every " << every;
+  EXPECT_LE(ticks.size(), static_cast<size_t>((kSteps + every - 1) / every)) << "clock_every " << every;
+  for (size_t i = clocks_before + 1; i < p.clocks.size(); ++i) EXPECT_GE(p.clocks[i], p.clocks[i - 1]);
 }
 
 TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {

@@ -36,6 +36,8 @@ SimParams SimParams::load(ros::NodeHandle& pnh, ros::NodeHandle& nh) {
     throw std::invalid_argument(
         "/use_sim_time must be set explicitly (true: sim_node drives /clock; false: wall time)");
   ros::param::get("/use_sim_time", p.use_sim_time);
+  pnh.param("clock_every", p.clock_every, p.clock_every);
+  if (p.clock_every < 1) throw std::invalid_argument("~clock_every must be >= 1, got " + std::to_string(p.clock_every));
   (void)nh;
   return p;
 }
@@ -167,6 +169,7 @@ void SimNode::new_episode(uint64_t seed) {
   episode_seed_ = seed;
   obs_ = env_->reset(seed);
   step_ = 0;
+  tick_next_ = true;
   episode_return_ = 0;
   publish_state();
 }
@@ -179,7 +182,11 @@ void SimNode::publish_state(bool fresh) {
   // as a shared message: a subscriber in the same process (a nodelet manager) gets it without
   // serialisation, in the sending thread
   out_.add(js_pub_, boost::make_shared<sensor_msgs::JointState>(std::move(js)));
-  if (p_.use_sim_time) {
+  // the clock ticks every clock_every fresh states, at a reset and with every republished state
+  // (nothing else is moving then); the states' stamps carry the time of every step
+  if (p_.use_sim_time && (!fresh || tick_next_ || ++clock_wait_ >= p_.clock_every)) {
+    clock_wait_ = 0;
+    tick_next_ = false;
     auto c = boost::make_shared<rosgraph_msgs::Clock>();
     c->clock = sim_time_;
     out_.add(clock_pub_, c);

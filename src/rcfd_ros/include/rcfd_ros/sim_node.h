@@ -2,7 +2,7 @@
 //
 // Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
 // rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with
-// /use_sim_time, /clock (one tick per control step; never backwards, across resets too). At an episode end the terminal
+// /use_sim_time, /clock (one tick per control step, or per ~clock_every steps; never backwards, across resets too). At an episode end the terminal
 // state is published first; in lockstep mode the answer to it is discarded and the reset state
 // follows, so every command acts on the state it was computed from. Per step the JointState of s'
 // goes out first (the policy's answer is the lockstep loop's critical path), then /clock, then the
@@ -47,6 +47,7 @@ struct SimParams {
   double republish_period = 0.5;  // lockstep: wall seconds before the state is sent again unanswered
   bool start_paused = false;      // as after ~pause true: nothing steps until ~pause false
   bool use_sim_time = false;      // from /use_sim_time, which must be set explicitly
+  int clock_every = 1;            // /use_sim_time: one /clock tick per this many control steps (and at every reset)
   bool publish_tf = true;         // the floating base on /tf: odom_frame -> base_frame, per fresh state
   std::string odom_frame = "odom";
   std::string base_frame;  // empty: the name of the model's root body (the URDF's root link)
@@ -115,6 +116,8 @@ class SimNode {
   bool continuation_queued_ = false;
   rcfd::VecD obs_, next_, action_;
   ros::Time sim_time_;
+  int clock_wait_ = 0;     // fresh states since the last /clock tick
+  bool tick_next_ = true;  // the next state ticks /clock whatever clock_every says (a reset)
   ros::Time stamp_;  // of the JointState last published
   rcfd::Rng seeds_;  // episode reset seeds: the sequence rcfd::evaluate draws (`rcfd eval --seed`)
   uint32_t episode_ = 0, step_ = 0;
