@@ -408,6 +408,16 @@ Dataset stopped_system_log(int episodes, int length, uint64_t seed) {
   return d;
 }
 
+// that log with 30 % of its actions corrupted at random (scale 1)
+CorruptionResult stopped_log_with_corrupted_actions() {
+  CorruptionOptions o;
+  o.elements = {CorruptElement::kAct};
+  o.rate = 0.3;
+  o.scale = 1.0;
+  o.seed = 9;
+  return corrupt_dataset(stopped_system_log(60, 100, 11), o);
+}
+
 }  // namespace
 
 TEST(Gcan, NetworkCheckKnowsWhereAnActionMovesNothing) {
@@ -415,12 +425,7 @@ TEST(Gcan, NetworkCheckKnowsWhereAnActionMovesNothing) {
   // |a^ - a| flags those clean actions, while the network's Laplace head widens b where the state
   // change says nothing, so its score stays calibrated; the network check must beat the quadratic
   // one clearly on the same log, without duplicates, and survive a bundle round trip
-  CorruptionOptions o;
-  o.elements = {CorruptElement::kAct};
-  o.rate = 0.3;
-  o.scale = 1.0;
-  o.seed = 9;
-  const auto res = corrupt_dataset(stopped_system_log(60, 100, 11), o);
+  const auto res = stopped_log_with_corrupted_actions();
   GcanConfig cfg = small_gcan();
   cfg.duplicates = false;
   cfg.steps = 1500;
@@ -448,6 +453,57 @@ TEST(Gcan, NetworkCheckKnowsWhereAnActionMovesNothing) {
   EXPECT_EQ(h.action_check.threshold, net.action_check.threshold);
   const Dataset again = repair_dataset(h, res.data, nullptr, nullptr, /*duplicates=*/false);
   EXPECT_TRUE(again.act == fixed.act);
+}
+
+namespace {
+// every fitted value of two action checks, and their comparison with the GCAN, are the same
+void expect_same_check(ActionCheck a, ActionCheck b) {
+  ASSERT_EQ(a.model, b.model);
+  EXPECT_EQ(a.threshold, b.threshold);
+  EXPECT_EQ(a.median, b.median);
+  EXPECT_EQ(a.low, b.low);
+  EXPECT_EQ(a.s_mean, b.s_mean);
+  EXPECT_EQ(a.check_recall, b.check_recall);
+  EXPECT_EQ(a.check_false_alarm, b.check_false_alarm);
+  EXPECT_EQ(a.gcan_recall, b.gcan_recall);
+  EXPECT_EQ(a.gcan_false_alarm, b.gcan_false_alarm);
+  EXPECT_EQ(a.used, b.used);
+  const ParamList pa = a.params(), pb = b.params();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t k = 0; k < pa.size(); ++k) EXPECT_EQ(pa[k]->value, pb[k]->value) << pa[k]->name;
+}
+}  // namespace
+
+TEST(Gcan, ACachedActionCheckIsTheFitAndFollowsTheGcan) {
+  // the joint schedule calibrates its GCAN again at every repair: the action check is fitted once
+  // and only compared again with the GCAN of the moment. Cached or fitted anew, the check must be
+  // the same, for the GCAN it was fitted with and for another one
+  const Dataset d = stopped_log_with_corrupted_actions().data;
+  GcanConfig cfg = small_gcan();
+  cfg.duplicates = false;
+  cfg.steps = 300;
+  cfg.action_check_model = ActionCheck::Model::kMlp;
+  const Gcan first = train_gcan(d, cfg, 12), other = train_gcan(d, cfg, 13);
+  const EpisodeIndex idx(d);
+  std::vector<Eigen::Index> train_idx, hold_idx;
+  split_holdout(d, cfg.holdout, train_idx, hold_idx);
+  FittedActionCheck cache;
+  auto calibrated = [&](const Gcan& g, FittedActionCheck* c) {
+    Gcan out = g;
+    Rng rng(1);
+    GcanTrainReport rep;
+    calibrate_gcan(out, d, idx, train_idx, hold_idx, /*duplicates=*/false, rng, 12, rep, c);
+    return out;
+  };
+  const Gcan cached_first = calibrated(first, &cache);
+  ASSERT_TRUE(cache.valid);
+  ASSERT_FALSE(cache.check.empty());
+  expect_same_check(cached_first.action_check, first.action_check);  // train_gcan's own fit
+  const Gcan cached_other = calibrated(other, &cache), fitted_other = calibrated(other, nullptr);
+  expect_same_check(cached_other.action_check, fitted_other.action_check);
+  // the comparison with the GCAN was made again, not copied: the two GCANs differ in it
+  EXPECT_NE(cached_other.action_check.gcan_recall - cached_other.action_check.gcan_false_alarm,
+            cached_first.action_check.gcan_recall - cached_first.action_check.gcan_false_alarm);
 }
 
 TEST(RobustStats, ErlangQuantileMatchesItsTail) {

@@ -346,4 +346,18 @@ double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
   return r2;
 }
 
+double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
+                        const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed,
+                        FittedActionCheck& fitted) {
+  if (!fitted.valid) {
+    fitted.r2 = fit_action_check(g, d, fit_idx, calib_idx, idx, seed);
+    fitted.check = g.action_check;
+    fitted.valid = true;
+    return fitted.r2;
+  }
+  g.action_check = fitted.check;
+  if (!g.action_check.empty()) compare_with_gcan(g, d, calib_idx, mean_action(d, calib_idx), idx, seed);
+  return fitted.r2;
+}
+
 }  // namespace rcfd

@@ -124,7 +124,7 @@ GcanConfig select_training_set(const GcanConfig& cfg, const Dataset& d, const Ep
 
 void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::vector<Eigen::Index>& train_idx,
                     const std::vector<Eigen::Index>& hold_idx, bool duplicates, Rng& rng, uint64_t seed,
-                    GcanTrainReport& rep) {
+                    GcanTrainReport& rep, FittedActionCheck* check) {
   // calibration on the held-out transitions whose whole context is certified clean, when
   // duplicates and there are enough of them; else on all held-out transitions
   const std::vector<Eigen::Index> clean = duplicates ? idx.certified_among(d, hold_idx) : std::vector<Eigen::Index>{};
@@ -135,7 +135,8 @@ void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const st
   fit_repair_weights(g, d, idx, calib, rng);  // the training's generator, continued
   // calibrated where the held-out states are certified clean (a corrupted state would make its
   // clean action look inconsistent)
-  rep.action_check_r2 = fit_action_check(g, d, train_idx, calib, idx, seed);
+  rep.action_check_r2 = check ? fit_action_check(g, d, train_idx, calib, idx, seed, *check)
+                              : fit_action_check(g, d, train_idx, calib, idx, seed);
 }
 
 Gcan train_gcan(const Dataset& d, const GcanConfig& cfg, uint64_t seed, GcanTrainReport* report,

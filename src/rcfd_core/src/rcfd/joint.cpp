@@ -139,7 +139,7 @@ void JointGcan::repaired_batch(const Batch& b, Batch& out) const {
 void JointGcan::calibrate(int64_t step) {
   Rng rng(derive_seed(seed_, SeedPurpose::kGcanTraining) + static_cast<uint64_t>(step));
   GcanTrainReport rep = rep_;
-  calibrate_gcan(*g_, *log_, idx_, train_idx_, hold_idx_, cfg_.duplicates, rng, seed_, rep);
+  calibrate_gcan(*g_, *log_, idx_, train_idx_, hold_idx_, cfg_.duplicates, rng, seed_, rep, &check_);
   rep.steps = step;
   rep_ = rep;
   calibrated_ = true;

@@ -2,18 +2,17 @@
 //
 // Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
 // rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with
-// /use_sim_time, /clock (one tick per control step, or per ~clock_every steps; never backwards, across resets too). At an episode end the terminal
-// state is published first; in lockstep mode the answer to it is discarded and the reset state
-// follows, so every command acts on the state it was computed from. Per step the JointState of s'
-// goes out first (the policy's answer is the lockstep loop's critical path), then /clock, then the
-// transition and reward records; consumers align topics by header stamp, never by arrival order. Publishes
-// /tf: the floating base (~odom_frame -> the root body, e.g. odom -> torso) at every new state, for
-// robot_state_publisher's tree of the rest (docs/ros.md#the-robot-in-rviz). Subscribes
-// rcfd/command (std_msgs/Float64MultiArray, one value per actuator, ros_control JointGroupEffortController layout).
-// Services ~reset (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the
-// command, step: as fast as the policy answers, deterministic) and realtime (step at the control rate times the
-// real-time factor, holding the last command and counting late or missing ones). Live parameter
-// (dynamic_reconfigure, cfg/Sim.cfg): ~real_time_factor in realtime mode, from the next control
+// /use_sim_time, /clock (one tick per control step, or per ~clock_every steps; never backwards, across resets too). At
+// an episode end the terminal state is published first; in lockstep mode the answer to it is discarded and the reset
+// state follows, so every command acts on the state it was computed from. Per step the JointState of s' goes out first
+// (the policy's answer is the lockstep loop's critical path), then /clock, then the transition and reward records;
+// consumers align topics by header stamp, never by arrival order. Publishes /tf: the floating base (~odom_frame -> the
+// root body, e.g. odom -> torso) at every new state, for robot_state_publisher's tree of the rest
+// (docs/ros.md#the-robot-in-rviz). Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per actuator,
+// ros_control JointGroupEffortController layout). Services ~reset (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool).
+// Modes: lockstep (publish the state, wait for the command, step: as fast as the policy answers, deterministic) and
+// realtime (step at the control rate times the real-time factor, holding the last command and counting late or missing
+// ones). Live parameter (dynamic_reconfigure, cfg/Sim.cfg): ~real_time_factor in realtime mode, from the next control
 // period on; a change in lockstep mode is refused with a reason.
 #pragma once
 
@@ -118,8 +117,8 @@ class SimNode {
   ros::Time sim_time_;
   int clock_wait_ = 0;     // fresh states since the last /clock tick
   bool tick_next_ = true;  // the next state ticks /clock whatever clock_every says (a reset)
-  ros::Time stamp_;  // of the JointState last published
-  rcfd::Rng seeds_;  // episode reset seeds: the sequence rcfd::evaluate draws (`rcfd eval --seed`)
+  ros::Time stamp_;        // of the JointState last published
+  rcfd::Rng seeds_;        // episode reset seeds: the sequence rcfd::evaluate draws (`rcfd eval --seed`)
   uint32_t episode_ = 0, step_ = 0;
   uint64_t episode_seed_ = 0;
   double episode_return_ = 0;

@@ -87,4 +87,20 @@ ActionCheck::Model parse_action_check_model(const std::string& name);
 double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
                         const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed);
 
+/// A check fitted once, for a GCAN that is calibrated again and again on the same log (the joint
+/// schedule): the fit and its fences read the log and the seed only, never the GCAN, so a second
+/// fit would give the same check.
+struct FittedActionCheck {
+  bool valid = false;
+  ActionCheck check;
+  double r2 = 0;
+};
+
+/// fit_action_check with `fitted` as a cache: the first call fits and fills it; later calls (the
+/// same d, fit_idx, calib_idx and seed) take the cached check and only compare it again with g's
+/// current action diagnosis (ActionCheck::used). The result is the same as fit_action_check's.
+double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
+                        const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed,
+                        FittedActionCheck& fitted);
+
 }  // namespace rcfd

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "rcfd_core/data/dataset.h"
+#include "rcfd_core/rcfd/action_check.h"
 #include "rcfd_core/rcfd/episode_index.h"
 #include "rcfd_core/rcfd/gcan.h"
 
@@ -52,10 +53,11 @@ GcanConfig select_training_set(const GcanConfig& cfg, const Dataset& d, const Ep
 
 /// Everything after a GCAN's network is trained: its scores calibrated on held-out transitions
 /// (with duplicates, those certified clean when there are enough), its repair weights, and its
-/// inverse-dynamics action check; fills rep's calibration fields.
+/// inverse-dynamics action check; fills rep's calibration fields. With `check`, the action check
+/// is fitted once and reused by later calls on the same log (fit_action_check's cache).
 void calibrate_gcan(Gcan& g, const Dataset& d, const EpisodeIndex& idx, const std::vector<Eigen::Index>& train_idx,
                     const std::vector<Eigen::Index>& hold_idx, bool duplicates, Rng& rng, uint64_t seed,
-                    GcanTrainReport& rep);
+                    GcanTrainReport& rep, FittedActionCheck* check = nullptr);
 
 /// Trains a GCAN on a dataset (its own robust per-channel normalisation), then computes its
 /// held-out statistics, thresholds and repair weights. progress(step, loss) is called every 100

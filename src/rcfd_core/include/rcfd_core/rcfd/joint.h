@@ -89,6 +89,7 @@ class JointGcan {
   VecF chan_scale_, chan_shift_;  // per observation channel: GCAN features to the batches' units
   bool calibrated_ = false;
   GcanTrainReport rep_;
+  FittedActionCheck check_;  // the action check, fitted at the first calibration (it does not depend on the GCAN)
   std::string report_json_;
   // the latest repair: its data (normalised observations) and per state the flagged channels
   std::shared_ptr<const Dataset> repaired_;
