@@ -9,6 +9,7 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/SetBool.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <mutex>
@@ -102,19 +103,21 @@ TEST(SimNode, PublishesNamedJointStatesAndStepsInLockstep) {
   for (size_t i = 1; i < p.clocks.size(); ++i) EXPECT_GE(p.clocks[i], p.clocks[i - 1]);
 }
 
-// /clock ticks once per ~clock_every fresh states (1 in sim_node.test, 4 in its second entry), and
-// every tick is the stamp of a published state; stamps advance by one control period per step
+// /clock ticks once per ~clock_every fresh states (1 in sim_node.test, 4 in its second entry),
+// and at every republished state (the count starts again), reset and pause; each tick is the
+// time of a published state
 TEST(SimNode, ClockTicksOncePerClockEverySteps) {
   int every = 1;
   ros::param::get("/sim/clock_every", every);
   Probe p;
   ASSERT_TRUE(p.connected());
-  constexpr int kSteps = 12;
-  size_t first = 0, clocks_before = 0;
+  constexpr int kSteps = 13;
+  size_t s0 = 0, c0 = 0, t0 = 0;
   {
     std::lock_guard<std::mutex> l(p.mu);
-    first = p.transitions.size();
-    clocks_before = p.clocks.size();
+    s0 = p.states.size();
+    c0 = p.clocks.size();
+    t0 = p.transitions.size();
   }
   for (int k = 0; k < kSteps; ++k) {
     const size_t before = p.n_transitions();
@@ -123,15 +126,59 @@ TEST(SimNode, ClockTicksOncePerClockEverySteps) {
         p.wait("the transition of step " + std::to_string(k), [&] { return p.transitions.size() == before + 1; }));
   }
   ros::WallDuration(0.3).sleep();  // the last tick travels on its own connection
-  std::lock_guard<std::mutex> l(p.mu);
-  ASSERT_EQ(p.transitions.size(), first + kSteps) << "a step ended an episode: the count below assumes none did";
-  std::set<ros::Time> stamps, ticks;
-  for (size_t i = first; i < p.transitions.size(); ++i) stamps.insert(p.transitions[i].header.stamp);
-  for (size_t i = clocks_before; i < p.clocks.size(); ++i)
-    if (stamps.count(p.clocks[i])) ticks.insert(p.clocks[i]);  // a republished state ticks again: same time
-  EXPECT_GE(ticks.size(), static_cast<size_t>(kSteps / every)) << "clock_every " << every;
-  EXPECT_LE(ticks.size(), static_cast<size_t>((kSteps + every - 1) / every)) << "clock_every " << every;
-  for (size_t i = clocks_before + 1; i < p.clocks.size(); ++i) EXPECT_GE(p.clocks[i], p.clocks[i - 1]);
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    // the states in order: fresh ones (a new stamp) and republished ones (the last stamp again)
+    std::vector<std::pair<ros::Time, bool>> events;  // (stamp, fresh)
+    ros::Time last = p.states[s0 - 1].header.stamp;
+    for (size_t i = s0; i < p.states.size(); ++i) {
+      const ros::Time t = p.states[i].header.stamp;
+      events.emplace_back(t, t != last);
+      last = t;
+    }
+    ASSERT_GE(events.size(), static_cast<size_t>(kSteps));
+    for (size_t i = t0; i < p.transitions.size(); ++i)  // a new episode's state would tick too
+      ASSERT_FALSE(p.transitions[i].terminal || p.transitions[i].timeout) << "an episode ended at step " << i - t0;
+    const std::set<ros::Time> ticks(p.clocks.begin() + static_cast<std::ptrdiff_t>(c0), p.clocks.end());
+    // the ticks sim_node's rule gives from some count carried over from before this test
+    bool matched = false;
+    for (int phase = 0; phase < every && !matched; ++phase) {
+      std::set<ros::Time> expected;
+      int wait = phase;
+      for (const auto& [t, fresh] : events)
+        if (!fresh || ++wait >= every) {
+          expected.insert(t);
+          wait = 0;
+        }
+      matched = expected == ticks;
+    }
+    EXPECT_TRUE(matched) << ticks.size() << " ticks for " << events.size() << " states, clock_every " << every;
+    for (size_t i = c0 + 1; i < p.clocks.size(); ++i) EXPECT_GE(p.clocks[i], p.clocks[i - 1]);
+  }
+  // a reset ticks at its state's time whatever the count
+  rcfd_msgs::Reset r;
+  r.request.seed = 5;
+  size_t s1 = 0;
+  {
+    std::lock_guard<std::mutex> l(p.mu);
+    s1 = p.states.size();
+  }
+  ASSERT_TRUE(ros::service::call("/sim/reset", r));
+  ASSERT_TRUE(p.wait("the reset state", [&] { return p.states.size() > s1; }));
+  ASSERT_TRUE(p.wait("a tick at the reset state's time", [&] {
+    return std::find(p.clocks.begin(), p.clocks.end(), p.states[s1].header.stamp) != p.clocks.end();
+  }));
+  // a pause holds the clock at the last state's time, ticked or not
+  const size_t before = p.n_transitions();
+  p.send({0.0, 0.0, 0.0});
+  ASSERT_TRUE(p.wait("one step before the pause", [&] { return p.transitions.size() == before + 1; }));
+  std_srvs::SetBool pause;
+  pause.request.data = true;
+  ASSERT_TRUE(ros::service::call("/sim/pause", pause));
+  EXPECT_TRUE(p.wait("a tick at the paused state's time",
+                     [&] { return !p.clocks.empty() && p.clocks.back() == p.transitions.back().header.stamp; }));
+  pause.request.data = false;
+  ASSERT_TRUE(ros::service::call("/sim/pause", pause));
 }
 
 TEST(SimNode, RejectsBadCommandsAndKeepsRunning) {

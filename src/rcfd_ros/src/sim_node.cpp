@@ -184,15 +184,17 @@ void SimNode::publish_state(bool fresh) {
   out_.add(js_pub_, boost::make_shared<sensor_msgs::JointState>(std::move(js)));
   // the clock ticks every clock_every fresh states, at a reset and with every republished state
   // (nothing else is moving then); the states' stamps carry the time of every step
-  if (p_.use_sim_time && (!fresh || tick_next_ || ++clock_wait_ >= p_.clock_every)) {
-    clock_wait_ = 0;
-    tick_next_ = false;
-    auto c = boost::make_shared<rosgraph_msgs::Clock>();
-    c->clock = sim_time_;
-    out_.add(clock_pub_, c);
-  }
+  if (p_.use_sim_time && (!fresh || tick_next_ || ++clock_wait_ >= p_.clock_every)) tick_clock();
   last_publish_ = ros::WallTime::now();
   if (tf_ && fresh) publish_base(stamp_);
+}
+
+void SimNode::tick_clock() {
+  clock_wait_ = 0;
+  tick_next_ = false;
+  auto c = boost::make_shared<rosgraph_msgs::Clock>();
+  c->clock = sim_time_;
+  out_.add(clock_pub_, c);
 }
 
 geometry_msgs::TransformStamped body_transform(const mjData* d, int body, const ros::Time& stamp,
@@ -379,6 +381,8 @@ bool SimNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Respo
   res.success = true;
   res.message = paused_ ? "paused" : "running";
   if (!paused_) publish_state(false);
+  // a pause holds the clock where the last state is: a tick if that state had none
+  if (paused_ && p_.use_sim_time && clock_wait_ > 0) tick_clock();
   send(lock);
   return true;
 }

@@ -24,11 +24,11 @@ std::vector<CorruptElement> parse_elements(const std::string& list) {
   bool want[4] = {false, false, false, false};
   std::stringstream ss(list);
   std::string item;
-  while (std::getline(ss, item, ',')) want[static_cast<int>(value_named(kElementNames, item, "--element"))] = true;
+  while (std::getline(ss, item, ',')) want[static_cast<int>(value_named(kElementNames, item, "element"))] = true;
   std::vector<CorruptElement> out;
   for (int i = 0; i < 4; ++i)
     if (want[i]) out.push_back(static_cast<CorruptElement>(i));
-  if (out.empty()) throw std::invalid_argument("--element: no element given");
+  if (out.empty()) throw std::invalid_argument("element: none given");
   return out;
 }
 

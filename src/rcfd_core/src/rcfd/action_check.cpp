@@ -349,9 +349,13 @@ double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
 double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
                         const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed,
                         FittedActionCheck& fitted) {
-  if (!fitted.valid) {
+  if (!fitted.valid || fitted.seed != seed || fitted.fit_rows != fit_idx.size() ||
+      fitted.calib_rows != calib_idx.size()) {
     fitted.r2 = fit_action_check(g, d, fit_idx, calib_idx, idx, seed);
     fitted.check = g.action_check;
+    fitted.seed = seed;
+    fitted.fit_rows = fit_idx.size();
+    fitted.calib_rows = calib_idx.size();
     fitted.valid = true;
     return fitted.r2;
   }

@@ -2,18 +2,19 @@
 //
 // Publishes joint_states (sensor_msgs/JointState: every MJCF joint, position/velocity/effort),
 // rcfd/transitions, rcfd/reward (rcfd_msgs/StepReward, stamped like the JointState of its s'), rcfd/episode and, with
-// /use_sim_time, /clock (one tick per control step, or per ~clock_every steps; never backwards, across resets too). At
-// an episode end the terminal state is published first; in lockstep mode the answer to it is discarded and the reset
-// state follows, so every command acts on the state it was computed from. Per step the JointState of s' goes out first
-// (the policy's answer is the lockstep loop's critical path), then /clock, then the transition and reward records;
-// consumers align topics by header stamp, never by arrival order. Publishes /tf: the floating base (~odom_frame -> the
-// root body, e.g. odom -> torso) at every new state, for robot_state_publisher's tree of the rest
-// (docs/ros.md#the-robot-in-rviz). Subscribes rcfd/command (std_msgs/Float64MultiArray, one value per actuator,
-// ros_control JointGroupEffortController layout). Services ~reset (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool).
-// Modes: lockstep (publish the state, wait for the command, step: as fast as the policy answers, deterministic) and
-// realtime (step at the control rate times the real-time factor, holding the last command and counting late or missing
-// ones). Live parameter (dynamic_reconfigure, cfg/Sim.cfg): ~real_time_factor in realtime mode, from the next control
-// period on; a change in lockstep mode is refused with a reason.
+// /use_sim_time, /clock (one tick per control step, or per ~clock_every steps and at every reset, republish and pause;
+// never backwards, across resets too). At an episode end the terminal state is published first; in lockstep mode the
+// answer to it is discarded and the reset state follows, so every command acts on the state it was computed from. Per
+// step the JointState of s' goes out first (the policy's answer is the lockstep loop's critical path), then /clock,
+// then the transition and reward records; consumers align topics by header stamp, never by arrival order. Publishes
+// /tf: the floating base (~odom_frame -> the root body, e.g. odom -> torso) at every new state, for
+// robot_state_publisher's tree of the rest (docs/ros.md#the-robot-in-rviz). Subscribes rcfd/command
+// (std_msgs/Float64MultiArray, one value per actuator, ros_control JointGroupEffortController layout). Services ~reset
+// (rcfd_msgs/Reset) and ~pause (std_srvs/SetBool). Modes: lockstep (publish the state, wait for the command, step: as
+// fast as the policy answers, deterministic) and realtime (step at the control rate times the real-time factor, holding
+// the last command and counting late or missing ones). Live parameter (dynamic_reconfigure, cfg/Sim.cfg):
+// ~real_time_factor in realtime mode, from the next control period on; a change in lockstep mode is refused with a
+// reason.
 #pragma once
 
 #include <diagnostic_updater/diagnostic_updater.h>
@@ -46,8 +47,8 @@ struct SimParams {
   double republish_period = 0.5;  // lockstep: wall seconds before the state is sent again unanswered
   bool start_paused = false;      // as after ~pause true: nothing steps until ~pause false
   bool use_sim_time = false;      // from /use_sim_time, which must be set explicitly
-  int clock_every = 1;            // /use_sim_time: one /clock tick per this many control steps (and at every reset)
-  bool publish_tf = true;         // the floating base on /tf: odom_frame -> base_frame, per fresh state
+  int clock_every = 1;     // /use_sim_time: a /clock tick per this many steps (and at resets, republishes, pauses)
+  bool publish_tf = true;  // the floating base on /tf: odom_frame -> base_frame, per fresh state
   std::string odom_frame = "odom";
   std::string base_frame;  // empty: the name of the model's root body (the URDF's root link)
   /// reads ~ parameters and /use_sim_time; throws std::invalid_argument naming the bad one
@@ -84,6 +85,7 @@ class SimNode {
   void step_once(const rcfd::VecD& action);
   /// fresh: a new state (new stamp); false: the same state again (same stamp)
   void publish_state(bool fresh = true);
+  void tick_clock();  // /clock at sim_time_ (under mu_, sent by send())
   /// odom_frame -> base_frame from MuJoCo's pose of the root body at the state stamped `stamp`
   void publish_base(const ros::Time& stamp);
   void new_episode(uint64_t seed);

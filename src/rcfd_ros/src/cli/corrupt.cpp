@@ -31,9 +31,13 @@ rcfd::CorruptionOptions corruption_options(const CorruptArgs& a) {
   if (!(a.rate >= 0 && a.rate <= 1)) throw UserError("--rate must be in [0, 1]");
   if (!(a.scale >= 0)) throw UserError("--scale must be >= 0");
   rcfd::CorruptionOptions opt;
-  opt.elements = rcfd::parse_elements(a.elements);
+  try {  // the shared parsers name the value; the command line names its option
+    opt.elements = rcfd::parse_elements(a.elements);
+    opt.protocol = rcfd::parse_protocol(a.protocol);
+  } catch (const std::invalid_argument& e) {
+    throw UserError(std::string("--") + e.what());
+  }
   opt.adversarial = a.mode == "adversarial";
-  opt.protocol = rcfd::parse_protocol(a.protocol);
   opt.rate = a.rate;
   opt.scale = a.scale;
   opt.seed = a.seed;

@@ -94,11 +94,15 @@ struct FittedActionCheck {
   bool valid = false;
   ActionCheck check;
   double r2 = 0;
+  // what it was fitted on: a call with another seed or other index sets fits anew
+  uint64_t seed = 0;
+  size_t fit_rows = 0, calib_rows = 0;
 };
 
 /// fit_action_check with `fitted` as a cache: the first call fits and fills it; later calls (the
 /// same d, fit_idx, calib_idx and seed) take the cached check and only compare it again with g's
-/// current action diagnosis (ActionCheck::used). The result is the same as fit_action_check's.
+/// current action diagnosis (ActionCheck::used); a cache of another seed or other index sets is
+/// fitted anew. The result is the same as fit_action_check's.
 double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
                         const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed,
                         FittedActionCheck& fitted);
