@@ -7,7 +7,8 @@
 #      same with a second subscriber on every topic (3b) and with `rosbag record -a` running (3c)
 #   4. sim_node + policy_node in lockstep: environment steps per second through ROS, and the
 #      ratio to the ping-pong of step 1; with /use_sim_time and a /clock tick per step, with a tick
-#      per 10 steps (sim_node's ~clock_every), and on wall time
+#      per 10 steps (sim_node's ~clock_every), and on wall time; each beside a ping-pong measured
+#      right before it
 #   5. the same loop with both as nodelets in one manager (intra-process, no TCP between them, the
 #      loop in one thread), and its ratio to the two-process loop of step 4
 # Usage: bench/ros.sh [MODEL] [SECONDS] [HZ]; results: runs/bench/ros.jsonl (one JSON line each).
@@ -60,11 +61,15 @@ until rosnode list 2>/dev/null | grep -q ros_bench_record; do sleep 0.2; done
 sleep 1  # rosbag record subscribes to the topics it finds on its first poll of the master
 run policy_flood_rosbag $B/ros_bench flood "$HZ" "$SECONDS_FLOOD"
 kill -INT $REC; wait $REC 2>/dev/null || true
+# rosbag's wrapper can exit before its recorder has closed the bag (flood.bag.active until then)
+for _ in $(seq 50); do [ -f "$TMPD/flood.bag" ] && break; sleep 0.2; done
 echo "{\"label\":\"rosbag_counts\",$(/usr/bin/python3 - "$TMPD/flood.bag" <<'PY'
-import sys, rosbag
-b = rosbag.Bag(sys.argv[1])
-t = b.get_type_and_topic_info().topics
-print(",".join(f'"{k.strip("/")}":{v.message_count}' for k, v in sorted(t.items())) + "}")
+import json, sys, rosbag
+try:
+    t = rosbag.Bag(sys.argv[1]).get_type_and_topic_info().topics
+    print(",".join(f'"{k.strip("/")}":{v.message_count}' for k, v in sorted(t.items())) + "}")
+except Exception as e:  # the summary below says so instead of failing
+    print(f'"error":{json.dumps(str(e))}' + "}")
 PY
 )" | tee -a "$OUT"
 kill $P; wait $P 2>/dev/null || true
@@ -73,6 +78,12 @@ for setting in "true 1" "true 10" "false 1"; do
   label="lockstep_sim_time_$sim_time"
   [ "$every" = 1 ] || label="${label}_clock_every_$every"
   echo "== 4. lockstep sim_node + policy_node (/use_sim_time $sim_time, ~clock_every $every) =="
+  # a ping-pong right before each loop: this VM's speed drifts within minutes, so each loop's
+  # ratio is taken against the baseline measured next to it
+  rosparam set /use_sim_time false
+  $B/ros_bench echo & E=$!
+  run "pingpong_before_$label" $B/ros_bench rtt 3000
+  kill $E; wait $E 2>/dev/null || true
   rosparam set /use_sim_time $sim_time
   $B/sim_node _robot:=hopper _mode:=lockstep _clock_every:="$every" > /tmp/rcfd_ros_bench_sim.log 2>&1 & S=$!
   $B/policy_node _model:="$MODEL" _max_repaired:=11 > /tmp/rcfd_ros_bench_policy2.log 2>&1 & P=$!
@@ -103,12 +114,13 @@ for lab, what in (("policy_flood", "alone"), ("policy_flood_listener", "with a s
           f"state to diagnosis back p50 {fl['age_p50_us']:.0f} us, p99 {fl['age_p99_us']:.0f} us, max {fl['age_max_us']:.0f} us")
 li, rb = r["listener_counts"], r["rosbag_counts"]
 print(f"second subscriber received: {li['joint_states']} joint_states, {li['commands']} commands, {li['diagnoses']} diagnoses")
-print(f"rosbag record -a kept: " + ", ".join(f"{k} {v}" for k, v in rb.items() if k != "label"))
+print(f"rosbag record -a kept: " + ", ".join(f"{k} {v}" for k, v in rb.items() if k != "label"))  # or its error
 for lab, what in (("lockstep_sim_time_true", "/use_sim_time true, a /clock tick per step"),
                   ("lockstep_sim_time_true_clock_every_10", "/use_sim_time true, ~clock_every 10"),
                   ("lockstep_sim_time_false", "/use_sim_time false")):
-    ls = r[lab]
-    print(f"lockstep through ROS ({what}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate")
+    ls, near = r[lab], r[f"pingpong_before_{lab}"]
+    print(f"lockstep through ROS ({what}): {ls['steps_per_second']:.0f} steps/s = {ls['steps_per_second'] / pp['per_second']:.2f} x the ping-pong rate "
+          f"({ls['steps_per_second'] / near['per_second']:.2f} x the {near['per_second']:.0f} round trips/s measured right before it)")
 ln, two = r["lockstep_nodelets"], r["lockstep_sim_time_true"]
 print(f"lockstep in one nodelet manager (/use_sim_time true): {ln['steps_per_second']:.0f} steps/s = "
       f"{ln['steps_per_second'] / two['steps_per_second']:.2f} x the two-process loop")
