@@ -169,7 +169,7 @@ void SimNode::new_episode(uint64_t seed) {
   episode_seed_ = seed;
   obs_ = env_->reset(seed);
   step_ = 0;
-  tick_next_ = true;
+  clock_wait_ = p_.clock_every - 1;  // the reset state ticks whatever the count
   episode_return_ = 0;
   publish_state();
 }
@@ -184,14 +184,13 @@ void SimNode::publish_state(bool fresh) {
   out_.add(js_pub_, boost::make_shared<sensor_msgs::JointState>(std::move(js)));
   // the clock ticks every clock_every fresh states, at a reset and with every republished state
   // (nothing else is moving then); the states' stamps carry the time of every step
-  if (p_.use_sim_time && (!fresh || tick_next_ || ++clock_wait_ >= p_.clock_every)) tick_clock();
+  if (p_.use_sim_time && (!fresh || ++clock_wait_ >= p_.clock_every)) tick_clock();
   last_publish_ = ros::WallTime::now();
   if (tf_ && fresh) publish_base(stamp_);
 }
 
 void SimNode::tick_clock() {
   clock_wait_ = 0;
-  tick_next_ = false;
   auto c = boost::make_shared<rosgraph_msgs::Clock>();
   c->clock = sim_time_;
   out_.add(clock_pub_, c);

@@ -117,10 +117,9 @@ class SimNode {
   bool continuation_queued_ = false;
   rcfd::VecD obs_, next_, action_;
   ros::Time sim_time_;
-  int clock_wait_ = 0;     // fresh states since the last /clock tick
-  bool tick_next_ = true;  // the next state ticks /clock whatever clock_every says (a reset)
-  ros::Time stamp_;        // of the JointState last published
-  rcfd::Rng seeds_;        // episode reset seeds: the sequence rcfd::evaluate draws (`rcfd eval --seed`)
+  int clock_wait_ = 0;  // fresh states since the last /clock tick
+  ros::Time stamp_;     // of the JointState last published
+  rcfd::Rng seeds_;     // episode reset seeds: the sequence rcfd::evaluate draws (`rcfd eval --seed`)
   uint32_t episode_ = 0, step_ = 0;
   uint64_t episode_seed_ = 0;
   double episode_return_ = 0;
