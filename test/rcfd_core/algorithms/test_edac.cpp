@@ -44,6 +44,9 @@ TEST(Edac, ActionGradientsOnTheTapeMatchAutodiff) {
   rng.fill_normal(obs);
   rng.fill_uniform(act, -1, 1);
   EXPECT_NEAR(e.diversity(obs, act), reference_diversity(e, obs, act), 1e-4);
+  EdacConfig flat = small_cfg();
+  flat.hidden.clear();
+  EXPECT_THROW(Edac(flat, 1), std::invalid_argument);
 }
 
 TEST(Edac, DiversityWeightGradientMatchesFiniteDifferences) {

@@ -93,6 +93,17 @@ std::vector<void (*)()>& grad_checks() {
 GRAD_TEST(MatMulTransposeTrace) {
   check_grad("matmul", {rnd(3, 4, 1), rnd(4, 2, 2)}, [](TapeD& t, auto& v) { return t.matmul(v[0], v[1]); });
   check_grad("transpose", {rnd(3, 4, 3)}, [](TapeD& t, auto& v) { return t.transpose(v[0]); });
+  // three members of 2 x 4 weights against 2 x 5 inputs each
+  check_grad("members_matmul_tn", {rnd(6, 4, 10), rnd(6, 5, 11)},
+             [](TapeD& t, auto& v) { return t.members_matmul_tn(v[0], v[1], 3); });
+  // operands that also reach the loss by a later record (their gradients are added to), and one
+  // value as both operands (each member's W_k^T W_k)
+  check_grad("members_matmul_tn, operands used again", {rnd(6, 4, 18), rnd(6, 5, 19)}, [](TapeD& t, auto& v) {
+    Var y = t.members_matmul_tn(v[0], v[1], 3);
+    return t.add(t.sum(t.square(y)), t.add(t.sum(t.square(v[0])), t.sum(t.square(v[1]))));
+  });
+  check_grad("members_matmul_tn of itself", {rnd(6, 4, 20)},
+             [](TapeD& t, auto& v) { return t.members_matmul_tn(v[0], v[0], 3); });
   check_grad("trace", {rnd(4, 4, 4)}, [](TapeD& t, auto& v) { return t.trace(v[0]); });
   // three graphs of four nodes, two feature rows
   check_grad("graph_aggregate", {rnd(2, 12, 5), rnd(4, 12, 6)},
@@ -317,6 +328,35 @@ TEST(TapeForward, KnownValues) {
   Var sp = t.softplus(t.input(big));
   EXPECT_DOUBLE_EQ(t.value(sp)(0, 0), 100.0);
   EXPECT_NEAR(t.value(sp)(0, 1), std::exp(-100.0), 1e-50);
+}
+
+TEST(TapeForward, MembersMatMulTnIsEachMembersTransposedProduct) {
+  const MatD W = rnd(6, 4, 12), G = rnd(6, 5, 13);
+  TapeD t;
+  const MatD y = t.value(t.members_matmul_tn(t.constant(W), t.constant(G), 3));
+  ASSERT_EQ(y.rows(), 12);
+  ASSERT_EQ(y.cols(), 5);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT(
+        (y.middleRows(4 * k, 4) - W.middleRows(2 * k, 2).transpose() * G.middleRows(2 * k, 2)).cwiseAbs().maxCoeff(),
+        1e-12)
+        << "member " << k;
+  EXPECT_THROW(t.members_matmul_tn(t.constant(W), t.constant(G), 4), std::invalid_argument);
+  EXPECT_THROW(t.members_matmul_tn(t.constant(W), t.constant(rnd(4, 5, 14)), 3), std::invalid_argument);
+  // in float, at sizes the matrix-product kernels take, forward and backward
+  const MatF Wf = rnd(128, 48, 15).cast<float>(), Gf = rnd(128, 40, 16).cast<float>();
+  Tape<float> tf;
+  Var wv = tf.variable(Wf), gv = tf.variable(Gf);
+  Var yf = tf.members_matmul_tn(wv, gv, 2);
+  const MatF dy = rnd(96, 40, 17).cast<float>();
+  tf.backward(tf.sum(tf.mul(yf, tf.constant(dy))));
+  for (int k = 0; k < 2; ++k) {
+    const auto Wk = Wf.middleRows(64 * k, 64), Gk = Gf.middleRows(64 * k, 64);
+    const auto dYk = dy.middleRows(48 * k, 48);
+    EXPECT_LT((tf.value(yf).middleRows(48 * k, 48) - Wk.transpose() * Gk).cwiseAbs().maxCoeff(), 1e-4) << k;
+    EXPECT_LT((tf.grad(wv).middleRows(64 * k, 64) - Gk * dYk.transpose()).cwiseAbs().maxCoeff(), 1e-4) << k;
+    EXPECT_LT((tf.grad(gv).middleRows(64 * k, 64) - Wk * dYk).cwiseAbs().maxCoeff(), 1e-4) << k;
+  }
 }
 
 // causal attention against a direct evaluation of its definition: per sequence and head, token j

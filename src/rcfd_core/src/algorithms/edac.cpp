@@ -13,33 +13,30 @@ Edac::Edac(const EdacConfig& cfg, uint64_t seed)
           {cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.num_critics, cfg.lr, cfg.lr, cfg.target_entropy}, seed),
       cfg_(cfg) {
   if (cfg.num_critics < 2) throw std::invalid_argument("EDAC: num_critics must be >= 2");
+  if (cfg.hidden.empty()) throw std::invalid_argument("EDAC: the critics need at least one hidden layer (hidden)");
   critics_.init(rng_, cfg.lr, /*edac_init=*/true);
 }
 
 // g_k = d Q_k / d a for every critic k, as tape ops on the weights: going down the layers,
 // g <- relu'(pre_l) . (W_{l+1}^T g), ending with the action columns of the first weight.
 Var Edac::action_gradients(TapeF& t, const std::vector<Var>& pre) {
+  // d q_k / d a for every critic k at once: W_last_k^T, then back through each layer's ReLU and
+  // W_l^T, member by member inside one record per layer (Tape::members_matmul_tn)
   const int N = cfg_.num_critics, od = cfg_.obs_dim, ad = cfg_.act_dim;
   const size_t L = critics_.q.num_layers();
   masks_.resize(pre.size());
   for (size_t l = 0; l < pre.size(); ++l) masks_[l] = (t.value(pre[l]).array() > 0).cast<Real>().matrix();
-  std::vector<Var> per_member;
-  for (int k = 0; k < N; ++k) {
-    Linear& last = critics_.q.layer(L - 1);
-    // d q / d z_{L-2} = W_last_k^T (a column, broadcast over the batch)
-    Var g = t.transpose(t.slice_rows(t.param(last.weight), k, 1));
-    for (size_t l = L - 1; l-- > 0;) {
-      const int h = critics_.q.layer(l).out();
-      g = t.mul(t.slice_rows(t.constant(masks_[l]), k * h, h), g);          // through the ReLU
-      Var w = t.slice_rows(t.param(critics_.q.layer(l).weight), k * h, h);  // member k's W_l
-      if (l > 0)
-        g = t.matmul(t.transpose(w), g);
-      else
-        g = t.matmul(t.transpose(t.slice_cols(w, od, ad)), g);  // action columns only
-    }
-    per_member.push_back(g);
+  const Eigen::Index B = t.value(pre.front()).cols();
+  if (ones_.rows() != N || ones_.cols() != B) ones_ = MatF::Ones(N, B);
+  // member k's block: W_last_k^T (a column) over the batch, (N*h) x B
+  Var g = t.members_matmul_tn(t.param(critics_.q.layer(L - 1).weight), t.constant(ones_), N);
+  for (size_t l = L - 1; l-- > 0;) {
+    g = t.mul(t.constant(masks_[l]), g);  // through the ReLU
+    Var w = t.param(critics_.q.layer(l).weight);
+    if (l == 0) w = t.slice_cols(w, od, ad);  // the action columns only
+    g = t.members_matmul_tn(w, g, N);
   }
-  return t.concat_rows(per_member);  // (N*ad) x B
+  return g;  // (N*ad) x B
 }
 
 std::map<std::string, double> Edac::update(const Batch& b) {

@@ -66,7 +66,8 @@ constexpr std::array<const char*, static_cast<size_t>(Op::kCount)> kOpNames = {"
                                                                                "linear_relu",
                                                                                "graph_scores",
                                                                                "gelu",
-                                                                               "causal_attention"};
+                                                                               "causal_attention",
+                                                                               "members_matmul_tn"};
 static_assert(kOpNames.size() == static_cast<size_t>(Op::kCount), "op name table out of sync");
 static_assert(kOpNames.back() != nullptr, "op name table has a hole");
 
@@ -234,6 +235,29 @@ Var Tape<T>::affine(Op op, Var w, Var x, Var b, int members) {
     else
       Y.colwise() += Bv.col(0);
   }
+  return finish(n);
+}
+
+template <typename T>
+Var Tape<T>::members_matmul_tn(Var w, Var g, int members) {
+  const Matrix &W = value(w), &G = value(g);
+  if (members < 1 || W.rows() % members != 0)
+    throw std::invalid_argument("members_matmul_tn: weight rows (" + std::to_string(W.rows()) +
+                                ") not divisible by members (" + std::to_string(members) + ")");
+  if (G.rows() != W.rows())
+    shape_error("members_matmul_tn right operand", std::to_string(W.rows()) + " rows", G.rows(), G.cols());
+  const Eigen::Index out = W.rows() / members, in = W.cols();
+  Node& n = push(Op::kMembersMatMulTN, w.id, g.id);
+  n.i0 = members;
+  Matrix& Y = n.own_val;
+  Y.resize(members * in, G.cols());
+  count_product_flops(members * in, G.cols(), out);
+  for_members(members, member_threads(members, in, G.cols(), out), [&](int k) {
+    const auto Wk = W.middleRows(k * out, out);
+    const auto Gk = G.middleRows(k * out, out);
+    auto Yk = Y.middleRows(k * in, in);
+    if (!fast_product<T>(true, Wk, false, Gk, Yk, false)) Yk.noalias() = Wk.transpose() * Gk;
+  });
   return finish(n);
 }
 

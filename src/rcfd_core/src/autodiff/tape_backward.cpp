@@ -98,10 +98,12 @@ void Tape<T>::backward_node(Node& n) {
       } else {
         Node &nw = *nodes_[n.a], &nx = *nodes_[n.b];
         // the members' blocks tile the input gradient exactly: a fresh one is written, not added to
-        const bool x_fresh = nx.requires_grad && *nx.fresh,
-                   w_fresh = nw.requires_grad && *nw.fresh;  // (and the weight's)
-        if (nx.requires_grad) *nx.fresh = false;
+        // (and the weight's; read in the order of the writes below, each flag cleared before the
+        // next is read, so that operands sharing one buffer add to each other)
+        const bool w_fresh = nw.requires_grad && *nw.fresh;
         if (nw.requires_grad) *nw.fresh = false;
+        const bool x_fresh = nx.requires_grad && *nx.fresh;
+        if (nx.requires_grad) *nx.fresh = false;
         // members on several threads where Eigen has them (each writes its own rows)
         for_members(members, member_threads(members, out, in, X.cols()), [&](int k) {
           const auto dYk = dZ.middleRows(k * out, out);
@@ -400,6 +402,46 @@ void Tape<T>::backward_node(Node& n) {
       }
       accumulate(n.a, n.aux);
       accumulate(n.b, n.aux2);
+      break;
+    }
+    case Op::kMembersMatMulTN: {
+      // y_k = W_k^T g_k: dW_k = g_k dy_k^T, dg_k = W_k dy_k; the members' blocks tile both
+      // gradients exactly, so a fresh one is written, not added to
+      Node &nw = *nodes_[n.a], &ng = *nodes_[n.b];
+      const Matrix &W = *nw.val, &G = *ng.val;
+      const int members = n.i0;
+      const Eigen::Index out = W.rows() / members, in = W.cols();
+      if (nw.requires_grad) count_product_flops(W.rows(), in, G.cols());
+      if (ng.requires_grad) count_product_flops(G.rows(), G.cols(), in);
+      // the weight's flag is cleared before the input's is read: where both share one buffer
+      // (the same value, or leaves of one parameter) the second write adds to the first
+      const bool w_fresh = nw.requires_grad && *nw.fresh;
+      if (nw.requires_grad) *nw.fresh = false;
+      const bool g_fresh = ng.requires_grad && *ng.fresh;
+      if (ng.requires_grad) *ng.fresh = false;
+      for_members(members, member_threads(members, out, in, G.cols()), [&](int k) {
+        const auto dYk = dY.middleRows(k * in, in);
+        if (nw.requires_grad) {
+          auto d = nw.grad->middleRows(k * out, out);
+          const auto Gk = G.middleRows(k * out, out);
+          if (!fast_product<T>(false, Gk, true, dYk, d, !w_fresh)) {
+            if (w_fresh)
+              d.noalias() = Gk * dYk.transpose();
+            else
+              d.noalias() += Gk * dYk.transpose();
+          }
+        }
+        if (ng.requires_grad) {
+          auto d = ng.grad->middleRows(k * out, out);
+          const auto Wk = W.middleRows(k * out, out);
+          if (!fast_product<T>(false, Wk, false, dYk, d, !g_fresh)) {
+            if (g_fresh)
+              d.noalias() = Wk * dYk;
+            else
+              d.noalias() += Wk * dYk;
+          }
+        }
+      });
       break;
     }
     case Op::kCausalAttention: {

@@ -40,6 +40,7 @@ class Edac : public OfflineSoftActorCritic {
   TapeF tape_;
   MatF eps_next_, eps_, y_;
   std::vector<MatF> masks_;
+  MatF ones_;  // N x B ones: the last layer's weights as columns over the batch
 };
 
 /// An EDAC agent (actor and critics) from a bundle written by `rcfd train --algo edac`.

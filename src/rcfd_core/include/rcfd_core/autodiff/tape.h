@@ -88,6 +88,7 @@ enum class Op : uint8_t {
   kGraphScores,  // pairwise scores inside each graph of a batch, see Tape::graph_scores
   kGelu,
   kCausalAttention,  // masked multi-head attention inside each sequence, see Tape::causal_attention
+  kMembersMatMulTN,  // W_k^T g_k for every member of a stacked ensemble, see Tape::members_matmul_tn
   kCount
 };
 const char* op_name(Op op);
@@ -129,6 +130,11 @@ class Tape {
   /// relu(linear(w, x, b, members)) as one record: the bias and the rectifier in one pass over
   /// the output, and one buffer fewer (the values are those of the two ops in sequence).
   Var linear_relu(Var w, Var x, Var b, int members = 1);
+  /// W_k^T g_k for each of `members` stacked members: w is (members*out) x in, g is
+  /// (members*out) x B, y is (members*in) x B with member k in rows [k*in, (k+1)*in); the input
+  /// gradient of an ensemble's layer taken as a value (EDAC's per-critic action gradients), one
+  /// record for every member, without copying or transposing their weights.
+  Var members_matmul_tn(Var w, Var g, int members);
   Var transpose(Var a);
   Var inverse(Var a);
   /// x = a^-1 b
