@@ -109,6 +109,12 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   lambda_variance: 0.0     # weight of VICReg's variance floor on phi(s) and mean n (Bardes et al.,
                            # 2022): every component's batch std held at 1 or more, not in the paper [0.0]
   dynamics_hidden: [128]   # the dynamics head's hidden layers [128]
+  lambda_mask: 0.0         # CausalVAE's mask layer: the decoder reads g(A o c) + eps, weight of
+                           # ||c - g(A o c)||^2 (Yang et al., 2021), not in the RCFD paper; 0 = off [0.0]
+  mask_hidden: [32]        # the mask layer's per-component nets' hidden layers [32]
+  lambda_conditional_prior: 0.0 # weight of the next state's negative ELBO with a conditional prior
+                           # p(eps' | phi(s), a) for its factors (CausalVAE's / iVAE's p(z | u)), not in the paper [0.0]
+  prior_hidden: [128]      # the conditional prior's hidden layers [128]
   intervention_prob: 0.2   # fraction of each batch perturbed [0.2]
   intervention_noise: 0.1  # std of the noise on n [0.1]
   temperature: 0.1         # InfoNCE temperature [0.1]

@@ -22,6 +22,19 @@ variants:
   variance100_hsic1000: {rcfd: {lambda_variance: 100, lambda_independence: 1000}}
   variance300_hsic3000: {rcfd: {lambda_variance: 300, lambda_independence: 3000}}
   variance1000_hsic10000: {rcfd: {lambda_variance: 1000, lambda_independence: 10000}}
+  # CausalVAE's own parts (Yang et al., 2021) in their label-free form: the mask layer, and the
+  # conditional prior of the next state's factors given (phi(s), a), alone and together
+  mask1: {rcfd: {lambda_mask: 1}}
+  prior1: {rcfd: {lambda_conditional_prior: 1}}
+  mask1_prior1: {rcfd: {lambda_mask: 1, lambda_conditional_prior: 1}}
+  # the KL at full weight (beta 1), where what the prior saves counts ten times more, with and
+  # without the conditional prior
+  kl1: {rcfd: {kl_weight: 1}}
+  prior1_kl1: {rcfd: {lambda_conditional_prior: 1, kl_weight: 1}}
+  # the conditional prior with VICReg's variance floor, which keeps n from shrinking
+  prior1_variance100: {rcfd: {lambda_conditional_prior: 1, lambda_variance: 100}}
+  # and with HSIC at ten times the floor, the strongest pair above
+  prior1_variance300_hsic3000: {rcfd: {lambda_conditional_prior: 1, lambda_variance: 300, lambda_independence: 3000}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   element: obs
@@ -38,6 +51,13 @@ grids:
   # tenfold stronger pair where walker2d and halfcheetah stayed above 0.23
   - {robot: [walker2d, halfcheetah], variant: variance1000_hsic10000}
   - {seed: [1, 2], variant: [default, variance300_hsic3000]}
+  - {variant: [mask1, prior1, mask1_prior1]}
+  - {robot: hopper, variant: [kl1, prior1_kl1]}
+  - {variant: [prior1_variance100, prior1_variance300_hsic3000]}
+  # seeds 1 and 2 of the conditional prior where it moved the state into c, and of the prior
+  # with the floor and HSIC where it gave the lowest estimate
+  - {robot: [walker2d, halfcheetah], variant: prior1, seed: [1, 2]}
+  - {robot: hopper, variant: prior1_variance300_hsic3000, seed: [1, 2]}
 report:
   out: docs/results/sweeps
   title: "Disentanglement: I(c; n) on every robot"

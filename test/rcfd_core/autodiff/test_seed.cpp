@@ -20,14 +20,14 @@ void expect_distinct(const std::vector<SeedPurpose>& together, const char* what)
 TEST(DeriveSeed, TheStreamsOfOneRunAreDistinct) {
   // rcfd train (RCFD draws every one of these; the other algorithms the first two). The GCAN's
   // initialisation shares kAlgorithm's stream (seed.h says why); it differs from every other one.
-  expect_distinct(
-      {SeedPurpose::kAlgorithm, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel, SeedPurpose::kRcfdDynamics,
-       SeedPurpose::kGcanTraining, SeedPurpose::kActionCheck, SeedPurpose::kActionCheckModel},
-      "training");
-  expect_distinct(
-      {SeedPurpose::kGcanModel, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel, SeedPurpose::kRcfdDynamics,
-       SeedPurpose::kGcanTraining, SeedPurpose::kActionCheck, SeedPurpose::kActionCheckModel},
-      "training (GCAN)");
+  expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel,
+                   SeedPurpose::kRcfdDynamics, SeedPurpose::kRcfdMask, SeedPurpose::kRcfdPrior,
+                   SeedPurpose::kGcanTraining, SeedPurpose::kActionCheck, SeedPurpose::kActionCheckModel},
+                  "training");
+  expect_distinct({SeedPurpose::kGcanModel, SeedPurpose::kMinibatch, SeedPurpose::kRcfdModel,
+                   SeedPurpose::kRcfdDynamics, SeedPurpose::kRcfdMask, SeedPurpose::kRcfdPrior,
+                   SeedPurpose::kGcanTraining, SeedPurpose::kActionCheck, SeedPurpose::kActionCheckModel},
+                  "training (GCAN)");
   expect_distinct({SeedPurpose::kAlgorithm, SeedPurpose::kCollectAgent, SeedPurpose::kCollectEpisodes,
                    SeedPurpose::kCollectEvaluation},
                   "collection");

@@ -225,6 +225,40 @@ TEST(Train, JointRcfdRepairsTheLogAsItTrainsAndResumes) {
   }
 }
 
+TEST(Train, AResumeWhoseConfigurationTrainsOtherPartsIsRefused) {
+  // the checkpoint of an RCFD run with the mask layer, resumed without it (the same parameter
+  // names minus the mask nets, so every model tensor is found) and the other way round: the
+  // optimizer's moments, stored by position, would land on other parameters
+  const Dataset d = random_hopper_data(300);
+  auto opts = [](const char* run, double mask) {
+    TrainOptions o = small("rcfd", tmp(run));
+    o.rcfd.iql.hidden = {32, 32};
+    o.rcfd.iql.actor_lr_steps = 1000;
+    o.rcfd.encoder_hidden = o.rcfd.decoder_hidden = o.rcfd.actor_hidden = {32};
+    o.rcfd.latent = 4;
+    o.rcfd.gcan = false;
+    o.rcfd.lambda_mask = mask;
+    o.eval_every = 0;
+    return o;
+  };
+  for (const double before : {1.0, 0.0}) {
+    const char* run = before > 0 ? "run_mask_dropped" : "run_mask_added";
+    TrainOptions first = opts(run, before);
+    first.steps = 30;
+    train_offline(d, first, tmp("mask_partial.rcfd").string(), "test");
+    TrainOptions rest = opts(run, 1.0 - before);
+    rest.resume = true;
+    try {
+      train_offline(d, rest, tmp("mask_resumed.rcfd").string(), "test");
+      ADD_FAILURE() << "resumed with lambda_mask " << before << " -> " << 1.0 - before;
+    } catch (const std::exception& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("checkpoint"), std::string::npos) << before << ": " << what;
+      EXPECT_NE(what.find("configuration changed"), std::string::npos) << before << ": " << what;
+    }
+  }
+}
+
 TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const Dataset d = random_hopper_data(500);
   const TrainOptions full = small("iql", tmp("run_full"));

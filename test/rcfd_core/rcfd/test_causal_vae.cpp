@@ -300,6 +300,129 @@ TEST(Rcfd, CapacityTargetHoldsTheInformationOfNAtItsValue) {
   EXPECT_THROW(RcfdAlgorithm(bad, 1), std::invalid_argument);
 }
 
+TEST(Rcfd, TheMaskLayerReadsEachFactorsParentsOnly) {
+  // CausalVAE's mask layer: g_i sees c masked by column i of A, so with the single edge 0 -> 2,
+  // row 2 moves with c_0 alone and the other rows not at all
+  RcfdConfig cfg = rcfd_test::small_rcfd_config(3, 1, 16, 16);
+  cfg.latent = 3;
+  cfg.lambda_mask = 1.0;
+  RcfdAlgorithm algo(cfg, 2);
+  algo.vae().adjacency().value.setZero();
+  algo.vae().adjacency().value(0, 2) = 0.8f;
+  algo.vae().adjacency().value(1, 1) = 5.0f;  // a self-loop is no edge
+  MatF c(3, 4);
+  c << 0.5f, -1.0f, 0.5f, 0.5f,  // c_0: columns 0, 2, 3 alike
+      0.3f, 0.3f, -2.0f, 0.3f,   // c_1: columns 0, 1, 3 alike
+      0.1f, 0.1f, 0.1f, 1.5f;    // c_2: columns 0, 1, 2 alike
+  TapeF t;
+  const MatF g = t.value(algo.mask_parents(t, t.constant(c)));
+  ASSERT_EQ(g.rows(), 3);
+  ASSERT_EQ(g.cols(), 4);
+  for (int i = 0; i < 2; ++i)  // no parents: one value for every state
+    EXPECT_LT((g.row(i).array() - g(i, 0)).abs().maxCoeff(), 1e-6) << "row " << i;
+  EXPECT_GT(std::abs(g(2, 1) - g(2, 0)), 1e-4);  // c_0 moved
+  EXPECT_NEAR(g(2, 2), g(2, 0), 1e-6);           // c_1 is not a parent
+  EXPECT_NEAR(g(2, 3), g(2, 0), 1e-6);           // nor c_2 itself
+  // trained with the rest, kept in the run's state and not served
+  Rng rng(3);
+  auto batch = [&rng] {
+    Batch b;
+    b.resize(3, 1, 64);
+    rng.fill_normal(b.obs);
+    b.obs.row(2) = b.obs.row(0) * 0.7f + b.obs.row(2) * 0.3f;
+    b.next_obs = b.obs;
+    rng.fill_uniform(b.act, -1, 1);
+    b.rew.setZero();
+    b.done.setZero();
+    return b;
+  };
+  std::map<std::string, double> l;
+  double first = 0, last = 0;
+  for (int i = 0; i < 300; ++i) {
+    l = algo.update(batch());
+    (i < 20 ? first : last) += i < 20 || i >= 280 ? l.at("mask") : 0.0;
+  }
+  EXPECT_TRUE(std::isfinite(l.at("mask")));
+  EXPECT_LT(last, 0.8 * first);
+  RcfdConfig plain = cfg;
+  plain.lambda_mask = 0;
+  RcfdAlgorithm without(plain, 2);
+  EXPECT_EQ(without.update(batch()).count("mask"), 0u);
+  TapeF t2;
+  EXPECT_THROW(without.mask_parents(t2, t2.constant(c)), std::logic_error);
+  // the decoder reads g(A o c) + eps: with l_m weighted 1e-12 the mask nets still learn, from the
+  // reconstruction through the decoder (Adam's step is about the learning rate for them, against
+  // 1e-4 of it for a gradient of 1e-12 alone)
+  RcfdConfig faint = cfg;
+  faint.lambda_mask = 1e-12;
+  RcfdAlgorithm f(faint, 2);
+  auto mask_weights = [&f] {
+    std::vector<float> v;
+    for (ParamF* p : f.state_params())
+      if (p->name.rfind("vae.mask.", 0) == 0) v.insert(v.end(), p->value.data(), p->value.data() + p->value.size());
+    return v;
+  };
+  const std::vector<float> w0 = mask_weights();
+  ASSERT_FALSE(w0.empty());
+  for (int i = 0; i < 5; ++i) f.update(batch());
+  const std::vector<float> w1 = mask_weights();
+  float moved = 0;
+  for (size_t i = 0; i < w0.size(); ++i) moved = std::max(moved, std::abs(w1[i] - w0[i]));
+  EXPECT_GT(moved, 1e-4f);
+  EXPECT_GT(algo.state_params().size(), without.state_params().size());
+  EXPECT_EQ(algo.actor_params().size(), without.actor_params().size());
+}
+
+TEST(Rcfd, TheConditionalPriorPredictsTheNextStatesFactors) {
+  // s' = s + 0.5 a: the next state's factors are a function of (s, a), so the learned prior
+  // p(eps' | phi(s), a) comes to fit q(eps' | s') far better than N(0, I) fits q(eps | s); with
+  // s' drawn independently of (s, a) it cannot
+  auto batch = [](Rng& rng, int B, bool dynamics) {
+    Batch b;
+    b.resize(3, 1, B);
+    rng.fill_normal(b.obs);
+    rng.fill_uniform(b.act, -1, 1);
+    if (dynamics) {
+      b.next_obs = b.obs;
+      b.next_obs.row(0) += 0.5f * b.act.row(0);
+    } else {
+      rng.fill_normal(b.next_obs);
+    }
+    b.rew.setZero();
+    b.done.setZero();
+    return b;
+  };
+  auto ratio_after = [&](bool dynamics) {
+    RcfdConfig cfg = rcfd_test::small_rcfd_config(3, 1, 16, 32);
+    cfg.latent = 3;
+    cfg.perturbation = false;
+    cfg.lambda_conditional_prior = 1.0;
+    cfg.prior_hidden = {32};
+    cfg.lr = 3e-3;
+    cfg.iql.actor_lr_steps = 100000;
+    RcfdAlgorithm algo(cfg, 4);
+    Rng rng(5);
+    double prior = 0, kl_eps = 0;
+    for (int i = 0; i < 800; ++i) {
+      const auto l = algo.update(batch(rng, 128, dynamics));
+      if (i >= 700) {
+        prior += l.at("conditional_prior");
+        kl_eps += l.at("kl") - l.at("kl_n");
+      }
+    }
+    EXPECT_GT(kl_eps / 100, 0.5);  // eps carries the state
+    return prior / kl_eps;
+  };
+  const double with_dynamics = ratio_after(true), without = ratio_after(false);
+  EXPECT_LT(with_dynamics, 0.3) << "s' independent of (s, a): " << without;
+  EXPECT_GT(without, 0.7);
+  RcfdConfig bad;
+  bad.iql.obs_dim = 1;
+  bad.iql.act_dim = 1;
+  bad.lambda_conditional_prior = -1;
+  EXPECT_THROW(RcfdAlgorithm(bad, 1), std::invalid_argument);
+}
+
 // the representation step runs beside the critics' backward pass on a second thread: the same
 // parameters bit for bit as on one thread, and as the representation step run after the value
 // learning (its losses are those of the serial order)

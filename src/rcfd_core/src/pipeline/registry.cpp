@@ -216,6 +216,16 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   s.key("n_capacity", r.n_capacity);
   s.key("lambda_variance", r.lambda_variance);
   s.key("dynamics_hidden", r.dynamics_hidden);
+  s.key("lambda_mask", r.lambda_mask);
+  s.key("mask_hidden", r.mask_hidden);
+  s.key("lambda_conditional_prior", r.lambda_conditional_prior);
+  s.key("prior_hidden", r.prior_hidden);
+  if (r.lambda_mask < 0) s.error("rcfd.lambda_mask must be >= 0");
+  if (r.lambda_conditional_prior < 0) s.error("rcfd.lambda_conditional_prior must be >= 0");
+  for (int h : r.mask_hidden)
+    if (h < 1) s.error("rcfd.mask_hidden: every width must be positive");
+  for (int h : r.prior_hidden)
+    if (h < 1) s.error("rcfd.prior_hidden: every width must be positive");
   s.key("intervention_prob", r.intervention_prob);
   s.key("intervention_noise", r.intervention_noise);
   s.key("temperature", r.temperature);

@@ -102,12 +102,35 @@ int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rn
   if (saved != now)
     throw std::runtime_error("checkpoint " + path + " was trained with " + saved + " products, this run uses " + now +
                              " (resume with --matmul " + saved + ")");
-  b.get(algo.state_params());
+  auto changed = [&path](const std::string& why) {
+    return std::runtime_error("checkpoint " + path + ": " + why +
+                              " (was the training configuration changed since it was written?)");
+  };
+  try {
+    b.get(algo.state_params());
+  } catch (const std::exception& e) {
+    throw changed(e.what());
+  }
+  // the optimizers' state is stored by position: a run whose configuration adds or drops trained
+  // parts (another set of parameters) must not take moments meant for others
   const auto opts = algo.optimizers();
+  if (b.tensors.count("opt" + std::to_string(opts.size()) + ".0"))
+    throw changed("it holds more optimizers' state than this run has (" + std::to_string(opts.size()) + ")");
   for (size_t k = 0; k < opts.size(); ++k) {
     const auto st = opts[k]->state();
-    for (size_t i = 0; i < st.size(); ++i) *st[i] = b.tensor("opt" + std::to_string(k) + "." + std::to_string(i));
-    opts[k]->set_steps(std::stoll(b.meta("opt" + std::to_string(k) + ".t")));
+    const std::string pre = "opt" + std::to_string(k) + ".";
+    if (b.tensors.count(pre + std::to_string(st.size())) ||
+        (!st.empty() && !b.tensors.count(pre + std::to_string(st.size() - 1))))
+      throw changed("optimizer " + std::to_string(k) + "'s state does not hold this run's " +
+                    std::to_string(st.size()) + " tensors");
+    for (size_t i = 0; i < st.size(); ++i) {
+      const MatF& m = b.tensor(pre + std::to_string(i));
+      if (m.rows() != st[i]->rows() || m.cols() != st[i]->cols())
+        throw changed("optimizer state '" + pre + std::to_string(i) + "' is " + shape_str(m.rows(), m.cols()) +
+                      ", this run's parameter needs " + shape_str(st[i]->rows(), st[i]->cols()));
+      *st[i] = m;
+    }
+    opts[k]->set_steps(std::stoll(b.meta(pre + "t")));
   }
   std::istringstream s(b.meta("rcfd.rng"));
   s >> rng.engine();

@@ -308,12 +308,25 @@ void compare_with_gcan(Gcan& g, const Dataset& d, const std::vector<Eigen::Index
   ac.used = ac.check_recall - ac.check_false_alarm > ac.gcan_recall - ac.gcan_false_alarm;
 }
 
+// RCFD_GCAN_DEBUG: the check's fit and its comparison with the GCAN, on stderr
+void debug_print(const ActionCheck& ac, double r2) {
+  if (!std::getenv("RCFD_GCAN_DEBUG")) return;
+  std::fprintf(stderr,
+               "action check (%s): R2 %.3f, held-out recall %.3f false alarms %.3f; GCAN recall %.3f false alarms "
+               "%.3f; used %d\n",
+               action_check_model_name(ac.model), r2, ac.check_recall, ac.check_false_alarm, ac.gcan_recall,
+               ac.gcan_false_alarm, ac.used);
+  for (Eigen::Index j = 0; j < ac.median.size(); ++j)
+    std::fprintf(stderr, "  action %d median %.4f threshold %.4f low %.4f\n", static_cast<int>(j), ac.median(j),
+                 ac.threshold(j), ac.low(j));
+}
+
 }  // namespace
 
 double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Index>& fit_idx,
                         const std::vector<Eigen::Index>& calib_idx, const EpisodeIndex& idx, uint64_t seed) {
   ActionCheck& ac = g.action_check;
-  const int ad = d.act_dim(), nf = ActionCheck::feature_count(d.obs_dim());
+  const int nf = ActionCheck::feature_count(d.obs_dim());
   ac = ActionCheck{};
   ac.model = g.config().action_check_model;
   if (fit_idx.size() < kActionCheckSamplesPerFeature * static_cast<size_t>(nf) ||
@@ -333,16 +346,7 @@ double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
   const VecF amean = mean_action(d, calib_idx);
   const double r2 = calibrate_fences(ac, d, calib_idx, amean, g.config().false_alarm);
   compare_with_gcan(g, d, calib_idx, amean, idx, seed);
-  if (std::getenv("RCFD_GCAN_DEBUG")) {
-    std::fprintf(stderr,
-                 "action check (%s): R2 %.3f, held-out recall %.3f false alarms %.3f; GCAN recall %.3f false alarms "
-                 "%.3f; used %d\n",
-                 action_check_model_name(ac.model), r2, ac.check_recall, ac.check_false_alarm, ac.gcan_recall,
-                 ac.gcan_false_alarm, ac.used);
-    for (int j = 0; j < ad; ++j)
-      std::fprintf(stderr, "  action %d median %.4f threshold %.4f low %.4f\n", j, ac.median(j), ac.threshold(j),
-                   ac.low(j));
-  }
+  debug_print(ac, r2);
   return r2;
 }
 
@@ -360,7 +364,10 @@ double fit_action_check(Gcan& g, const Dataset& d, const std::vector<Eigen::Inde
     return fitted.r2;
   }
   g.action_check = fitted.check;
-  if (!g.action_check.empty()) compare_with_gcan(g, d, calib_idx, mean_action(d, calib_idx), idx, seed);
+  if (!g.action_check.empty()) {
+    compare_with_gcan(g, d, calib_idx, mean_action(d, calib_idx), idx, seed);
+    debug_print(g.action_check, fitted.r2);
+  }
   return fitted.r2;
 }
 

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "rcfd_core/autodiff/seed.h"
 #include "rcfd_core/rcfd/dag.h"
@@ -173,13 +174,19 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
       actor_("policy", cfg.disentangle ? cfg.latent : cfg.iql.obs_dim, cfg.iql.act_dim, cfg.actor_hidden,
              static_cast<Real>(cfg.iql.max_action)),
       dynamics_("vae.dynamics", MlpConfig{cfg.latent + cfg.iql.act_dim, cfg.dynamics_hidden, cfg.iql.obs_dim + 1,
-                                          Activation::kRelu, Activation::kNone, false, 1}) {
+                                          Activation::kRelu, Activation::kNone, false, 1}),
+      mask_("vae.mask",
+            MlpConfig{cfg.latent, cfg.mask_hidden, 1, Activation::kElu, Activation::kNone, false, cfg.latent}),
+      prior_("vae.prior", MlpConfig{cfg.latent + cfg.iql.act_dim, cfg.prior_hidden, 2 * cfg.latent, Activation::kRelu,
+                                    Activation::kNone, false, 1}) {
   if (cfg.intervention_prob < 0 || cfg.intervention_prob > 1)
     throw std::invalid_argument("RCFD: intervention_prob must be in [0, 1]");
   if (cfg.temperature <= 0) throw std::invalid_argument("RCFD: temperature must be positive");
   if (cfg.hsic_samples < 2) throw std::invalid_argument("RCFD: hsic_samples must be at least 2");
   if (cfg.lambda_capacity < 0 || cfg.n_capacity < 0 || cfg.lambda_variance < 0)
     throw std::invalid_argument("RCFD: lambda_capacity, n_capacity and lambda_variance must be >= 0");
+  if (cfg.lambda_mask < 0 || cfg.lambda_conditional_prior < 0)
+    throw std::invalid_argument("RCFD: lambda_mask and lambda_conditional_prior must be >= 0");
   vae_.init(rng_);
   actor_.init(rng_);
   if (cfg.disentangle) vae_.collect(rep_params_);
@@ -188,6 +195,16 @@ RcfdAlgorithm::RcfdAlgorithm(const RcfdConfig& cfg, uint64_t seed)
     Rng dyn_rng(derive_seed(seed, SeedPurpose::kRcfdDynamics));
     dynamics_.init(dyn_rng);
     dynamics_.collect(rep_params_);
+  }
+  if (cfg.disentangle && cfg.lambda_mask > 0) {
+    Rng mask_rng(derive_seed(seed, SeedPurpose::kRcfdMask));
+    mask_.init(mask_rng);
+    mask_.collect(rep_params_);
+  }
+  if (cfg.disentangle && cfg.lambda_conditional_prior > 0) {
+    Rng prior_rng(derive_seed(seed, SeedPurpose::kRcfdPrior));
+    prior_.init(prior_rng);
+    prior_.collect(rep_params_);
   }
   actor_.collect(rep_params_);
   opt_ = Adam(rep_params_, AdamConfig{cfg.lr});
@@ -225,6 +242,8 @@ ParamList RcfdAlgorithm::state_params() {
   ParamList p = iql_.params();  // critics, targets, value (and IQL's untrained actor)
   for (ParamF* q : actor_params()) p.push_back(q);
   if (cfg_.disentangle && cfg_.lambda_dynamics > 0) dynamics_.collect(p);
+  if (cfg_.disentangle && cfg_.lambda_mask > 0) mask_.collect(p);
+  if (cfg_.disentangle && cfg_.lambda_conditional_prior > 0) prior_.collect(p);
   if (joint_)
     for (ParamF* q : joint_->params()) p.push_back(q);
   return p;
@@ -280,6 +299,22 @@ std::map<std::string, double> RcfdAlgorithm::update(const Batch& b) {
   return out;
 }
 
+Var RcfdAlgorithm::mask_parents(TapeF& t, Var c) {
+  // member i reads c o A_i (A_ji c_j: c masked by column i of A, self-loops off)
+  if (!cfg_.disentangle || !(cfg_.lambda_mask > 0))
+    throw std::logic_error("RCFD: the mask layer is off (lambda_mask 0 or disentangle false)");
+  const int m = cfg_.latent;
+  Var a = t.mul(t.param(vae_.adjacency()), t.constant(vae_.off_diagonal_mask()));
+  std::vector<Var> cols, reps;
+  cols.reserve(static_cast<size_t>(m));
+  reps.reserve(static_cast<size_t>(m));
+  for (int i = 0; i < m; ++i) {
+    cols.push_back(t.slice_cols(a, i, 1));
+    reps.push_back(c);
+  }
+  return mask_.forward(t, t.mul(t.concat_rows(reps), t.concat_rows(cols)));
+}
+
 void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t step,
                                         std::map<std::string, double>& out) {
   const Eigen::Index B = b.size();
@@ -290,7 +325,7 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
   Var s = joint_ ? joint_->repaired_input(t, b) : t.constant(b.obs);
   Var w = cfg_.awr ? t.constant(iql_.advantage_weights()) : t.input(MatF::Ones(1, B));
   Var feat = s, total{};
-  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{}, l_capacity{}, l_var{};
+  Var l_vae{}, l_cause{}, l_con{}, recon{}, kl{}, dag{}, l_ind{}, l_dyn{}, l_capacity{}, l_var{}, l_mask{}, l_prior{};
   double kl_n_value = 0;
   if (cfg_.disentangle) {
     const auto enc = vae_.encode(t, s);
@@ -298,10 +333,19 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
     xi_n_.resize(m, B);
     rng_.fill_normal(xi_eps_);
     rng_.fill_normal(xi_n_);
-    Var eps = t.add(enc.mu_eps, t.mul(t.exp(t.scale(enc.logvar_eps, Real(0.5))), t.constant(xi_eps_)));
-    Var n = t.add(enc.mu_n, t.mul(t.exp(t.scale(enc.logvar_n, Real(0.5))), t.constant(xi_n_)));
+    // a reparameterised draw mu + e^{lv / 2} xi
+    auto draw = [&t](Var mu, Var lv, Var xi) { return t.add(mu, t.mul(t.exp(t.scale(lv, Real(0.5))), xi)); };
+    Var eps = draw(enc.mu_eps, enc.logvar_eps, t.constant(xi_eps_));
+    Var n = draw(enc.mu_n, enc.logvar_n, t.constant(xi_n_));
     Var c = vae_.scm(t, eps);
-    Var s_hat = vae_.decode(t, c, n);
+    // the decoder's causal input: c, or the mask layer's c^ = g(A o c) + eps
+    Var c_dec = c;
+    if (cfg_.lambda_mask > 0) {
+      Var g = mask_parents(t, c);
+      c_dec = t.add(g, eps);
+      l_mask = t.mean(t.colwise_sum(t.square(t.sub(c, g))));
+    }
+    Var s_hat = vae_.decode(t, c_dec, n);
     recon = t.scale(t.mean(t.colwise_sum(t.square(t.sub(s_hat, s)))), Real(0.5));
     auto kl_of = [&](Var mu, Var lv) {
       // 0.5 sum(mu^2 + exp(lv) - lv - 1) per sample, averaged
@@ -314,6 +358,31 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
     l_vae = t.add(t.add(recon, t.scale(kl, static_cast<Real>(cfg_.kl_weight))),
                   t.add(t.scale(dag, Real(3)), t.scale(t.square(dag), Real(0.5))));
     total = t.scale(l_vae, static_cast<Real>(cfg_.lambda_vae));
+    if (l_mask.id >= 0) total = t.add(total, t.scale(l_mask, static_cast<Real>(cfg_.lambda_mask)));
+    if (cfg_.lambda_conditional_prior > 0) {
+      // the next state's negative ELBO under the conditional prior: its reconstruction, KL(q(n' | s')
+      // || N(0, I)) and KL(q(eps' | s') || N(mu_p, e^lv_p)), the prior's moments from (phi(s), a);
+      // what (phi(s), a) predicts of s' is cheap in eps', the rest costs its full KL in either
+      const auto next = vae_.encode(t, t.constant(rb.next_obs));
+      xi_next_.resize(2 * m, B);
+      rng_.fill_normal(xi_next_);
+      Var eps1 = draw(next.mu_eps, next.logvar_eps, t.input(xi_next_.topRows(m)));
+      Var n1 = draw(next.mu_n, next.logvar_n, t.input(xi_next_.bottomRows(m)));
+      Var c1 = vae_.scm(t, eps1);
+      if (cfg_.lambda_mask > 0) c1 = t.add(mask_parents(t, c1), eps1);
+      Var recon1 =
+          t.scale(t.mean(t.colwise_sum(t.square(t.sub(vae_.decode(t, c1, n1), t.constant(rb.next_obs))))), Real(0.5));
+      Var pp = prior_.forward(t, t.concat_rows({enc.phi, t.constant(rb.act)}));
+      Var mu_p = t.slice_rows(pp, 0, m);
+      Var lv_p = t.clamp(t.slice_rows(pp, m, m), Real(-10), Real(4));
+      // 0.5 sum(lv_p - lv_q + (e^lv_q + (mu_q - mu_p)^2) / e^lv_p - 1) per sample, averaged
+      Var ratio = t.div(t.add(t.exp(next.logvar_eps), t.square(t.sub(next.mu_eps, mu_p))), t.exp(lv_p));
+      l_prior =
+          t.scale(t.mean(t.colwise_sum(t.add_scalar(t.add(t.sub(lv_p, next.logvar_eps), ratio), Real(-1)))), Real(0.5));
+      Var elbo1 =
+          t.add(recon1, t.scale(t.add(l_prior, kl_of(next.mu_n, next.logvar_n)), static_cast<Real>(cfg_.kl_weight)));
+      total = t.add(total, t.scale(elbo1, static_cast<Real>(cfg_.lambda_conditional_prior)));
+    }
     if (cfg_.lambda_capacity > 0) {
       l_capacity = t.square(t.add_scalar(kl_n, static_cast<Real>(-cfg_.n_capacity)));
       total = t.add(total, t.scale(l_capacity, static_cast<Real>(cfg_.lambda_capacity)));
@@ -325,7 +394,7 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
       xi_pert_.resize(m, P);
       rng_.fill_normal(xi_pert_, 0.0, cfg_.intervention_noise);
       Var n_t = t.add(t.slice_cols(n, 0, P), t.constant(xi_pert_));
-      Var s_t = vae_.decode(t, t.slice_cols(c, 0, P), n_t);
+      Var s_t = vae_.decode(t, t.slice_cols(c_dec, 0, P), n_t);
       Var phi_t = vae_.encode(t, s_t).phi;
       Var phi_s = t.slice_cols(enc.phi, 0, P);
       l_cause = cause_loss(t, phi_s, phi_t);
@@ -388,6 +457,8 @@ void RcfdAlgorithm::representation_step(const Batch& b, const Batch& rb, int64_t
     out["kl_n"] = kl_n_value;
     if (l_capacity.id >= 0) out["capacity"] = t.scalar(l_capacity);
     if (l_var.id >= 0) out["variance"] = t.scalar(l_var);
+    if (l_mask.id >= 0) out["mask"] = t.scalar(l_mask);
+    if (l_prior.id >= 0) out["conditional_prior"] = t.scalar(l_prior);
   }
   if (joint_) out["consistency"] = t.scalar(l_cons);
 }

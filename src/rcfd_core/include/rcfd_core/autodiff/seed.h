@@ -32,6 +32,8 @@ enum class SeedPurpose {
   kAnalyzeTsne,           // `rcfd analyze`: the t-SNE export's states
   kAnalyzeKsgStates,      // `rcfd analyze`: the larger state sample of the KSG estimate
   kSequenceDropout,       // DT and RDT: the dropout masks (a stream per step: + step * golden)
+  kRcfdMask,              // RCFD's mask layer (lambda_mask > 0): its initialisation
+  kRcfdPrior,             // RCFD's conditional prior (lambda_conditional_prior > 0): its initialisation
 };
 
 inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
@@ -71,6 +73,10 @@ inline uint64_t derive_seed(uint64_t seed, SeedPurpose p) {
       return seed + 3;
     case SeedPurpose::kSequenceDropout:
       return seed ^ 0x3c6ef372fe94f82bULL;
+    case SeedPurpose::kRcfdMask:
+      return seed ^ 0xbb67ae8584caa73bULL;
+    case SeedPurpose::kRcfdPrior:
+      return seed ^ 0xcbbb9d5dc1059ed8ULL;
   }
   return seed;
 }

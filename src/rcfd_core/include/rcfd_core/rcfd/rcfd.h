@@ -28,9 +28,17 @@
 // ELBO term, yet section 4.1 trains the encoder by the ELBO: l_vae (default 1) makes that
 // explicit.
 //
-// Beyond the paper, both off by default: l_independence HSIC(phi(s), mean n) and
-// l_dynamics ||f(phi(s), a) - (s', r)||^2 (the dynamics head is trained with the rest and is not
-// part of the served bundle).
+// Beyond the paper, all off by default: l_independence HSIC(phi(s), mean n);
+// l_dynamics ||f(phi(s), a) - (s', r)||^2; CausalVAE's mask layer (Yang et al., 2021, its eq. 5
+// and l_m): the decoder reads c^ = g(A o c) + eps, g_i a small ELU net of c masked by i's
+// parents (column i of A), and l_mask = ||c - g(A o c)||^2; and a conditional prior for the next
+// state's exogenous factors, p(eps' | phi(s), a) (CausalVAE's and iVAE's p(z | u) with
+// u = (phi(s), a), the label-free auxiliary variable a log offers), in the next state's own negative
+// ELBO 0.5 ||s' - g(c', n')||^2 + kl_weight (KL(q(eps' | s') || p(eps' | phi(s), a)) + KL(q(n' | s')
+// || N(0, I))): what the past predicts of s' is cheap in c', what it does not costs as much in
+// either, which the paper's n (corruption-sensitive, unpredictable) should take. The
+// dynamics head, the mask nets and the prior are trained with the rest and are not part of the
+// served bundle.
 //
 // Ablations (Figure 3): disentangle = false (the policy acts on s; no VAE, no perturbation),
 // perturbation = false (l_cause = l_contrastive = 0), gcan = false (no diagnosis or repair).
@@ -69,6 +77,13 @@ struct RcfdConfig {
   // independence term rewards (not in the paper); 0 = off
   double lambda_variance = 0.0;
   std::vector<int> dynamics_hidden = {128};
+  // CausalVAE's mask layer and its l_m weight (0 = off: the decoder reads c), the nets' hidden layers
+  double lambda_mask = 0.0;
+  std::vector<int> mask_hidden = {32};
+  // the weight of the next state's negative ELBO under the conditional prior (0 = off), its net's
+  // hidden layers
+  double lambda_conditional_prior = 0.0;
+  std::vector<int> prior_hidden = {128};
   double intervention_prob = 0.2, intervention_noise = 0.1, temperature = 0.1;
   bool disentangle = true, perturbation = true, gcan = true, awr = true;
   bool action_check = true;  // offline repair may judge actions by inverse dynamics (gcan.h, ActionCheck)
@@ -121,6 +136,8 @@ class CausalVae {
   /// InfoNCE are met for nothing).
   double decoder_sensitivity_to_n(const MatF& states, double delta = 0.1) const;
   ParamF& adjacency() { return a_; }
+  /// 1 off the diagonal, 0 on it (A's self-loops are not edges)
+  const MatF& off_diagonal_mask() const { return offdiag_; }
   Mlp& encoder() { return enc_; }
   const Mlp& encoder() const { return enc_; }
   /// (I - A^T)^-1 of the SCM layer: c = scm_inverse() * eps
@@ -191,6 +208,9 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   Iql& value_learner() { return iql_; }
   /// call after loading parameters (refreshes the SCM inverse)
   void refresh() { vae_.refresh(); }
+  /// the mask layer's g(A o c) for causal features c (m x B): row i is g_i of c masked by i's
+  /// parents, the entries A_ji of column i (lambda_mask > 0)
+  Var mask_parents(TapeF& t, Var c);
 
  private:
   RcfdConfig cfg_;
@@ -203,7 +223,9 @@ class RcfdAlgorithm : public OfflineAlgorithm {
   Adam opt_;
   TapeF tape_;
   Mlp dynamics_;  // f(phi(s), a) -> (s', r), training only (not in the bundle)
-  MatF xi_eps_, xi_n_, xi_pert_, self_mask_, hsic_centre_, dyn_target_;
+  Mlp mask_;      // the mask layer's g_i, one member per component of c, training only
+  Mlp prior_;     // (phi(s), a) -> mean and log-variance of eps', training only
+  MatF xi_eps_, xi_n_, xi_pert_, xi_next_, self_mask_, hsic_centre_, dyn_target_;
   mutable VecF c_;
   std::shared_ptr<const Gcan> gcan_;
   std::shared_ptr<JointGcan> joint_;
