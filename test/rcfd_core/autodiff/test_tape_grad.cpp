@@ -1,6 +1,7 @@
 // Finite-difference gradient check of every differentiable op (central differences, double).
 #include <gtest/gtest.h>
 #include <rcfd_core/autodiff/tape.h>
+#include <rcfd_core/nn/transformer.h>
 
 #include <functional>
 #include <set>
@@ -423,6 +424,76 @@ TEST(TapeForward, CausalAttentionMatchesItsDefinition) {
   // shapes are checked by name
   EXPECT_THROW(t.causal_attention(t.input(Q), t.input(K), t.input(V), 4, len), std::invalid_argument);
   EXPECT_THROW(t.causal_attention(t.input(Q), t.input(K), t.input(V), heads, 3), std::invalid_argument);
+}
+
+// coefficient-wise ops large enough to split their columns over two threads (forward records,
+// gradients, layer norm, the dropout mask): the same values and gradients as on one thread, bit
+// for bit, with an odd column count so that the ranges are uneven
+TEST(TapeForward, LargeCoefficientWiseOpsAgreeOnOneAndTwoThreads) {
+  using TapeF = Tape<float>;
+  const int rows = 40, cols = 1001;  // 40,040 coefficients: above the split size
+  Rng g(7);
+  MatF x(rows, cols), y(rows, cols), col(rows, 1), row(1, cols), r(rows, cols);
+  g.fill_uniform(x, -2.0, 2.0);
+  g.fill_uniform(y, 0.5, 2.0);
+  g.fill_uniform(col, 0.5, 1.5);
+  g.fill_uniform(row, 0.5, 1.5);
+  g.fill_uniform(r, 0.5, 1.5);
+  auto run = [&](int threads, std::vector<MatF>& out) {
+    Eigen::setNbThreads(threads);
+    TapeF t;
+    Var X = t.variable(x), Y = t.variable(y), C = t.variable(col), R = t.variable(row);
+    MatF s(1, 1);
+    s(0, 0) = 1.25f;
+    Var S = t.variable(s);
+    std::vector<Var> terms = {t.scale(X, 0.5f),
+                              t.add_scalar(X, 0.25f),
+                              t.relu(X),
+                              t.leaky_relu(X, 0.1f),
+                              t.elu(X),
+                              t.tanh(X),
+                              t.gelu(X),
+                              t.sigmoid(X),
+                              t.softplus(X),
+                              t.exp(X),
+                              t.log(Y),
+                              t.square(X),
+                              t.sqrt(Y),
+                              t.abs(X),
+                              t.clamp(X, -0.5f, 0.75f),
+                              t.smooth_l1(X, 0.5f),
+                              t.layer_norm(X),
+                              t.add(X, Y),
+                              t.sub(X, C),
+                              t.mul(X, R),
+                              t.div(X, Y),
+                              t.mul(X, S),
+                              t.minimum(X, C),
+                              t.maximum(X, R),
+                              t.div(X, C)};
+    MatF mask;
+    Rng dg(11);
+    terms.push_back(dropout(t, X, 0.3, &dg, mask));
+    Var total = terms[0];
+    for (size_t i = 1; i < terms.size(); ++i) total = t.add(total, terms[i]);
+    t.backward(t.sum(t.mul(total, t.constant(r))));
+    out.clear();
+    for (Var v : terms) out.push_back(t.value(v));
+    for (Var v : {X, Y, C, R, S}) out.push_back(t.grad(v));
+    out.push_back(mask);
+  };
+  const int saved = Eigen::nbThreads();
+  std::vector<MatF> one, two;
+  run(1, one);
+  run(2, two);
+  Eigen::setNbThreads(saved);
+  ASSERT_EQ(one.size(), two.size());
+  for (size_t i = 0; i < one.size(); ++i) EXPECT_EQ(one[i], two[i]) << "output " << i;
+  // the mask drops about 30 % and scales the rest by 1 / 0.7
+  const MatF& mask = one.back();
+  const double dropped = (mask.array() == 0.0f).cast<double>().mean();
+  EXPECT_NEAR(dropped, 0.3, 0.01);
+  EXPECT_TRUE(((mask.array() == 0.0f) || (mask.array() - 1.0f / 0.7f).abs() < 1e-6f).all());
 }
 
 TEST(TapeErrors, ShapeMismatchesNameTheOp) {

@@ -407,30 +407,34 @@ Var Tape<T>::binary(Op op, Var a, Var b) {
   Node& n = push(op, a.id, b.id);
   n.bcast = mode;
   n.own_val.resize(A.rows(), A.cols());
-  auto Y = n.own_val.array();
-  with_bcast<T>(mode, B, A.rows(), A.cols(), [&](const auto& Bx) {
-    switch (op) {
-      case Op::kAdd:
-        Y = A.array() + Bx;
-        break;
-      case Op::kSub:
-        Y = A.array() - Bx;
-        break;
-      case Op::kMul:
-        Y = A.array() * Bx;
-        break;
-      case Op::kDiv:
-        Y = A.array() / Bx;
-        break;
-      case Op::kMinimum:
-        Y = A.array().min(Bx);
-        break;
-      case Op::kMaximum:
-        Y = A.array().max(Bx);
-        break;
-      default:
-        throw std::logic_error(std::string("not a binary op: ") + op_name(op));
-    }
+  // large inputs in column ranges on Eigen's threads
+  for_column_chunks(A.rows(), A.cols(), [&](Eigen::Index c0, Eigen::Index nc) {
+    const auto Ax = A.middleCols(c0, nc).array();
+    auto Y = n.own_val.middleCols(c0, nc).array();
+    with_bcast_cols<T>(mode, B, A.rows(), c0, nc, [&](const auto& Bx) {
+      switch (op) {
+        case Op::kAdd:
+          Y = Ax + Bx;
+          break;
+        case Op::kSub:
+          Y = Ax - Bx;
+          break;
+        case Op::kMul:
+          Y = Ax * Bx;
+          break;
+        case Op::kDiv:
+          Y = Ax / Bx;
+          break;
+        case Op::kMinimum:
+          Y = Ax.min(Bx);
+          break;
+        case Op::kMaximum:
+          Y = Ax.max(Bx);
+          break;
+        default:
+          throw std::logic_error(std::string("not a binary op: ") + op_name(op));
+      }
+    });
   });
   return finish(n);
 }
@@ -462,67 +466,74 @@ Var Tape<T>::maximum(Var a, Var b) {
 
 template <typename T>
 Var Tape<T>::unary(Op op, Var a, T s0, T s1) {
-  const auto X = value(a).array();
+  const Matrix& A = value(a);
   Node& n = push(op, a.id);
   n.s0 = s0;
   n.s1 = s1;
-  n.own_val.resize(value(a).rows(), value(a).cols());
-  auto Y = n.own_val.array();
-  switch (op) {
-    case Op::kScale:
-      Y = X * s0;
-      break;
-    case Op::kAddScalar:
-      Y = X + s0;
-      break;
-    case Op::kRelu:
-      Y = X.max(T(0));
-      break;
-    case Op::kLeakyRelu:
-      Y = (X > T(0)).select(X, X * s0);
-      break;
-    case Op::kElu:
-      Y = (X > T(0)).select(X, s0 * (X.exp() - T(1)));
-      break;
-    case Op::kTanh:
-      Y = X.tanh();
-      break;
-    case Op::kGelu:
-      // Phi(x) kept for the backward pass; Eigen's erf is vectorised for float
-      n.aux = (T(0.5) * (T(1) + (X * T(M_SQRT1_2)).erf())).matrix();
-      Y = X * n.aux.array();
-      break;
-    case Op::kSigmoid:
-      Y = T(1) / (T(1) + (-X).exp());
-      break;
-    // softplus = max(x, 0) + log1p(exp(-|x|)), stable for large |x|
-    case Op::kSoftplus:
-      Y = X.max(T(0)) + (-X.abs()).exp().log1p();
-      break;
-    case Op::kExp:
-      Y = X.exp();
-      break;
-    case Op::kLog:
-      Y = X.log();
-      break;
-    case Op::kSquare:
-      Y = X.square();
-      break;
-    case Op::kSqrt:
-      Y = X.sqrt();
-      break;
-    case Op::kAbs:
-      Y = X.abs();
-      break;
-    case Op::kClamp:
-      Y = X.max(s0).min(s1);
-      break;
-    case Op::kSmoothL1:
-      Y = (X.abs() < s0).select(T(0.5) * X.square() / s0, X.abs() - T(0.5) * s0);
-      break;
-    default:
-      throw std::logic_error(std::string("not a unary op: ") + op_name(op));
-  }
+  n.own_val.resize(A.rows(), A.cols());
+  if (op == Op::kGelu) n.aux.resize(A.rows(), A.cols());
+  // large inputs in column ranges on Eigen's threads
+  for_column_chunks(A.rows(), A.cols(), [&](Eigen::Index c0, Eigen::Index nc) {
+    const auto X = A.middleCols(c0, nc).array();
+    auto Y = n.own_val.middleCols(c0, nc).array();
+    switch (op) {
+      case Op::kScale:
+        Y = X * s0;
+        break;
+      case Op::kAddScalar:
+        Y = X + s0;
+        break;
+      case Op::kRelu:
+        Y = X.max(T(0));
+        break;
+      case Op::kLeakyRelu:
+        Y = (X > T(0)).select(X, X * s0);
+        break;
+      case Op::kElu:
+        Y = (X > T(0)).select(X, s0 * (X.exp() - T(1)));
+        break;
+      case Op::kTanh:
+        Y = X.tanh();
+        break;
+      case Op::kGelu: {
+        // Phi(x) kept for the backward pass; Eigen's erf is vectorised for float
+        auto Phi = n.aux.middleCols(c0, nc).array();
+        Phi = T(0.5) * (T(1) + (X * T(M_SQRT1_2)).erf());
+        Y = X * Phi;
+        break;
+      }
+      case Op::kSigmoid:
+        Y = T(1) / (T(1) + (-X).exp());
+        break;
+      // softplus = max(x, 0) + log1p(exp(-|x|)), stable for large |x|
+      case Op::kSoftplus:
+        Y = X.max(T(0)) + (-X.abs()).exp().log1p();
+        break;
+      case Op::kExp:
+        Y = X.exp();
+        break;
+      case Op::kLog:
+        Y = X.log();
+        break;
+      case Op::kSquare:
+        Y = X.square();
+        break;
+      case Op::kSqrt:
+        Y = X.sqrt();
+        break;
+      case Op::kAbs:
+        Y = X.abs();
+        break;
+      case Op::kClamp:
+        Y = X.max(s0).min(s1);
+        break;
+      case Op::kSmoothL1:
+        Y = (X.abs() < s0).select(T(0.5) * X.square() / s0, X.abs() - T(0.5) * s0);
+        break;
+      default:
+        throw std::logic_error(std::string("not a unary op: ") + op_name(op));
+    }
+  });
   return finish(n);
 }
 

@@ -18,9 +18,18 @@ void Tape<T>::accumulate(int id, const E& e) {
   if (g.rows() != e.rows() || g.cols() != e.cols())
     shape_error(std::string("backward of ") + op_name(n.op) + " (gradient)", shape_str(g.rows(), g.cols()), e.rows(),
                 e.cols());
-  if (*n.fresh) {
+  const bool fresh = *n.fresh;
+  *n.fresh = false;
+  if constexpr (tape_detail::coefficient_wise<E>::value) {
+    // large coefficient-wise gradients in column ranges on Eigen's threads
+    tape_detail::for_column_chunks(g.rows(), g.cols(), [&](Eigen::Index c0, Eigen::Index nc) {
+      if (fresh)
+        g.middleCols(c0, nc).noalias() = e.middleCols(c0, nc);
+      else
+        g.middleCols(c0, nc).noalias() += e.middleCols(c0, nc);
+    });
+  } else if (fresh) {
     g.noalias() = e;
-    *n.fresh = false;
   } else {
     g.noalias() += e;
   }

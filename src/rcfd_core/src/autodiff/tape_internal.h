@@ -7,6 +7,7 @@
 #include <exception>
 #include <stdexcept>
 #include <type_traits>
+#include <utility>
 
 #include "rcfd_core/autodiff/gemm.h"
 #include "rcfd_core/autodiff/tensor.h"
@@ -80,30 +81,95 @@ void for_members(int count, int threads, F&& f) {
   if (first) std::rethrow_exception(first);
 }
 
+// coefficient-wise ops split their columns over Eigen's threads from this many coefficients on
+// (a fork of two spinning OpenMP threads costs a few microseconds; 32k coefficients of the
+// cheapest op take about ten)
+constexpr Eigen::Index kColumnChunkCoefficients = Eigen::Index{1} << 15;
+
+// threads for a coefficient-wise pass over a rows x cols matrix: 1 below the size above, inside a
+// parallel region or with one Eigen thread
+inline int column_threads(Eigen::Index rows, Eigen::Index cols) {
+  if (cols < 2 || rows * cols < kColumnChunkCoefficients || omp_in_parallel()) return 1;
+  return static_cast<int>(std::min<Eigen::Index>(Eigen::nbThreads(), cols));
+}
+
+// f(first column, column count) over contiguous column ranges, one per thread of column_threads:
+// every coefficient is computed as the one-thread pass computes it, so the result does not depend
+// on the thread count
+template <typename F>
+void for_column_chunks(Eigen::Index rows, Eigen::Index cols, F&& f) {
+  const int threads = column_threads(rows, cols);
+  if (threads <= 1) {
+    f(Eigen::Index{0}, cols);
+    return;
+  }
+  for_members(threads, threads, [&](int t) {
+    const Eigen::Index c0 = cols * t / threads, c1 = cols * (t + 1) / threads;
+    f(c0, c1 - c0);
+  });
+}
+
+// whether an Eigen expression is coefficient-wise (each coefficient reads only coefficients, no
+// product or reduction is evaluated on access), so that a block of it may be evaluated alone
+template <typename E>
+struct coefficient_wise : std::false_type {};
+template <typename E>
+struct coefficient_wise<const E> : coefficient_wise<E> {};
+template <typename S, int R, int C, int O, int MR, int MC>
+struct coefficient_wise<Eigen::Matrix<S, R, C, O, MR, MC>> : std::true_type {};
+template <typename S, int R, int C, int O, int MR, int MC>
+struct coefficient_wise<Eigen::Array<S, R, C, O, MR, MC>> : std::true_type {};
+template <typename X>
+struct coefficient_wise<Eigen::MatrixWrapper<X>> : coefficient_wise<X> {};
+template <typename X>
+struct coefficient_wise<Eigen::ArrayWrapper<X>> : coefficient_wise<X> {};
+template <typename X>
+struct coefficient_wise<Eigen::Transpose<X>> : coefficient_wise<X> {};
+template <typename X, int R, int C, bool I>
+struct coefficient_wise<Eigen::Block<X, R, C, I>> : coefficient_wise<X> {};
+template <typename X, int R, int C>
+struct coefficient_wise<Eigen::Replicate<X, R, C>> : coefficient_wise<X> {};
+template <typename Op, typename X>
+struct coefficient_wise<Eigen::CwiseNullaryOp<Op, X>> : std::true_type {};
+template <typename Op, typename X>
+struct coefficient_wise<Eigen::CwiseUnaryOp<Op, X>> : coefficient_wise<X> {};
+template <typename Op, typename L, typename R>
+struct coefficient_wise<Eigen::CwiseBinaryOp<Op, L, R>>
+    : std::bool_constant<coefficient_wise<L>::value && coefficient_wise<R>::value> {};
+template <typename C, typename A, typename B>
+struct coefficient_wise<Eigen::Select<C, A, B>>
+    : std::bool_constant<coefficient_wise<C>::value && coefficient_wise<A>::value && coefficient_wise<B>::value> {};
+
 enum Bcast : int { kSame = 0, kColVec = 1, kRowVec = 2, kScalar = 3 };
 
-// calls f with b expanded (lazily) to r x c according to the broadcast mode. The vectorwise
-// replicate keeps the factor along the vector's own length at 1 at compile time: the general
-// replicate(r, c) takes an integer modulo per coefficient and does not vectorise (it was 14 % of a
-// Decision Transformer step, in the layer norms' gains)
+// calls f with columns [c0, c0 + n) of b expanded (lazily) to the r-row result according to the
+// broadcast mode. The vectorwise replicate keeps the factor along the vector's own length at 1 at
+// compile time: the general replicate(r, c) takes an integer modulo per coefficient and does not
+// vectorise (it was 14 % of a Decision Transformer step, in the layer norms' gains)
 template <typename T, typename F>
-void with_bcast(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c, F&& f) {
+void with_bcast_cols(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c0, Eigen::Index n, F&& f) {
   switch (mode) {
     case kSame:
-      f(b.array());
+      f(b.middleCols(c0, n).array());
       break;
     case kColVec:
-      f(b.col(0).array().rowwise().replicate(c));
+      f(b.col(0).array().rowwise().replicate(n));
       break;
     case kRowVec:
-      f(b.row(0).array().colwise().replicate(r));
+      f(b.row(0).segment(c0, n).array().colwise().replicate(r));
       break;
     case kScalar:
-      f(Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>::Constant(r, c, b(0, 0)));
+      f(Eigen::Array<T, Eigen::Dynamic, Eigen::Dynamic>::Constant(r, n, b(0, 0)));
       break;
     default:
       throw std::logic_error("bad broadcast mode");
   }
+}
+
+// ... and with all c columns
+template <typename T, typename F>
+void with_bcast(int mode, const Mat<T>& b, Eigen::Index r, Eigen::Index c, F&& f) {
+  with_bcast_cols<T>(mode, b, r, 0, c, std::forward<F>(f));
 }
 
 }  // namespace rcfd::tape_detail

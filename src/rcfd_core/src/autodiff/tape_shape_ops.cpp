@@ -143,14 +143,17 @@ Var Tape<T>::layer_norm(Var a, T eps) {
   Matrix &Y = n.own_val, &inv_std = n.aux2;
   Y.resize(X.rows(), X.cols());
   inv_std.resize(1, X.cols());
-  // y = (x - mean) / sqrt(var + eps), biased variance over the rows of each column
-  for (Eigen::Index j = 0; j < X.cols(); ++j) {
-    const T mu = X.col(j).mean();
-    Y.col(j).array() = X.col(j).array() - mu;
-    const T var = Y.col(j).squaredNorm() / static_cast<T>(X.rows());
-    inv_std(0, j) = T(1) / std::sqrt(var + eps);
-    Y.col(j) *= inv_std(0, j);
-  }
+  // y = (x - mean) / sqrt(var + eps), biased variance over the rows of each column (large inputs
+  // in column ranges on Eigen's threads)
+  for_column_chunks(X.rows(), X.cols(), [&](Eigen::Index c0, Eigen::Index nc) {
+    for (Eigen::Index j = c0; j < c0 + nc; ++j) {
+      const T mu = X.col(j).mean();
+      Y.col(j).array() = X.col(j).array() - mu;
+      const T var = Y.col(j).squaredNorm() / static_cast<T>(X.rows());
+      inv_std(0, j) = T(1) / std::sqrt(var + eps);
+      Y.col(j) *= inv_std(0, j);
+    }
+  });
   return finish(n);
 }
 
