@@ -63,7 +63,7 @@ test: build
 
 # the main job on the shipped data (grows as the pipeline lands)
 demo: build
-	@RCFD_DEMO_DEPS=1 bash scripts/deps.sh
+	@bash scripts/deps.sh
 	@bash scripts/demo.sh $(RCFD)
 
 bench: build

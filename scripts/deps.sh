@@ -14,7 +14,7 @@ pkgs=(
   libbz2-dev libroslz4-dev
   libmujoco-dev libqhull-dev libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev zlib1g-dev
   libgtest-dev googletest clang-format
-  parallel python3-matplotlib
+  parallel python3-matplotlib python3-sklearn
   slurm-wlm munge
   python3-onnx python3-numpy
 )
@@ -23,12 +23,11 @@ pkgs=(
 # is only for people looking (RCFD_VIEW_DEPS=1 adds it and Xvfb, for scripts/rviz_screenshot.sh)
 # rcfd sweep: GNU parallel runs grids locally, matplotlib draws the reports' plots; Slurm and munge
 # are for the test that submits a sweep to a single-node Slurm cluster started on localhost; the
-# onnx package checks and runs the models of `rcfd export --onnx` (scripts/onnx_run.py)
+# onnx package checks and runs the models of `rcfd export --onnx` (scripts/onnx_run.py); scikit-learn
+# draws the t-SNE of c and n (`rcfd analyze --plot`, the demo)
 if [ "${RCFD_VIEW_DEPS:-0}" = 1 ]; then pkgs+=(rviz xvfb); fi
-# the demo's t-SNE plot of c and n: RCFD_DEMO_DEPS=1 (make demo sets it)
-if [ "${RCFD_DEMO_DEPS:-0}" = 1 ]; then pkgs+=(python3-sklearn); fi
 # benchmark references (PyTorch on OpenBLAS) only when asked: RCFD_BENCH_DEPS=1
-if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev python3-matplotlib python3-sklearn); fi
+if [ "${RCFD_BENCH_DEPS:-0}" = 1 ]; then pkgs+=(python3-torch libopenblas-dev); fi
 # make fuzz: clang's libFuzzer, its sanitizer runtimes and OpenMP runtime: RCFD_FUZZ_DEPS=1
 if [ "${RCFD_FUZZ_DEPS:-0}" = 1 ]; then pkgs+=(clang libfuzzer-14-dev libclang-rt-14-dev libomp-dev); fi
 missing=()
