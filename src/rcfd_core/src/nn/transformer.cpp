@@ -18,30 +18,30 @@ Var dropout(TapeF& t, Var x, double p, Rng* rng, MatF& mask) {
   const float keep = static_cast<float>(1.0 / (1.0 - p));
   // one draw of the engine seeds a SplitMix64 stream (Steele et al. 2014) for the mask: two
   // elements per 64-bit output, each dropped when its 32 bits fall below p * 2^32 (the engine per
-  // element was a tenth of a Decision Transformer step)
-  // element pair k takes the stream's output k + 1, a function of k alone, so large masks are
-  // drawn in column ranges on the engine's threads with the same bits
+  // element was a tenth of a Decision Transformer step). Pair k takes the stream's output k + 1,
+  // a function of k alone: the loop carries no state (it vectorises) and large masks are drawn in
+  // ranges of pairs on the engine's threads with the same bits
   const auto drop_below = static_cast<uint64_t>(std::ldexp(p, 32));
   float* m = mask.data();
-  const Eigen::Index size = mask.size();
+  const Eigen::Index size = mask.size(), pairs = (size + 1) / 2;
   const uint64_t seed = rng->next();
-  constexpr uint64_t kGamma = 0x9e3779b97f4a7c15ull;
-  // chunks split at even coefficients so that no pair straddles two threads
-  const Eigen::Index pairs = (size + 1) / 2;
-  const int threads = size >= (Eigen::Index{1} << 15) ? Eigen::nbThreads() : 1;
-  auto draw = [&](Eigen::Index k0, Eigen::Index k1) {
-    uint64_t state = seed + static_cast<uint64_t>(k0) * kGamma;
-    for (Eigen::Index k = k0; k < k1; ++k) {
-      uint64_t bits = (state += kGamma);
-      bits = (bits ^ (bits >> 30)) * 0xbf58476d1ce4e5b9ull;
-      bits = (bits ^ (bits >> 27)) * 0x94d049bb133111ebull;
-      bits ^= bits >> 31;
-      const Eigen::Index i = 2 * k;
-      m[i] = (bits & 0xffffffffu) < drop_below ? 0.0f : keep;
-      if (i + 1 < size) m[i + 1] = (bits >> 32) < drop_below ? 0.0f : keep;
-    }
+  auto output = [seed](Eigen::Index k) {
+    uint64_t bits = seed + static_cast<uint64_t>(k + 1) * 0x9e3779b97f4a7c15ull;
+    bits = (bits ^ (bits >> 30)) * 0xbf58476d1ce4e5b9ull;
+    bits = (bits ^ (bits >> 27)) * 0x94d049bb133111ebull;
+    return bits ^ (bits >> 31);
   };
-  if (threads <= 1 || omp_in_parallel()) {
+  auto draw = [m, size, keep, drop_below, output](Eigen::Index k0, Eigen::Index k1) {
+    const Eigen::Index whole = std::min(k1, size / 2);
+    for (Eigen::Index k = k0; k < whole; ++k) {
+      const uint64_t bits = output(k);
+      m[2 * k] = (bits & 0xffffffffu) < drop_below ? 0.0f : keep;
+      m[2 * k + 1] = (bits >> 32) < drop_below ? 0.0f : keep;
+    }
+    if (whole < k1) m[2 * whole] = (output(whole) & 0xffffffffu) < drop_below ? 0.0f : keep;  // odd size
+  };
+  const int threads = size >= (Eigen::Index{1} << 15) && !omp_in_parallel() ? Eigen::nbThreads() : 1;
+  if (threads <= 1) {
     draw(0, pairs);
   } else {
 #pragma omp parallel for num_threads(threads) schedule(static)
