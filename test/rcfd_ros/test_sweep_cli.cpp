@@ -260,6 +260,38 @@ TEST_F(SweepCli, TheEstimateTakesTheMedianRunNotAPausedOne) {
   EXPECT_NEAR(st["core_hours_left"].get<double>() * 3600.0, 24.0, 0.01) << r.out;
 }
 
+TEST_F(SweepCli, StatusAndPlanCountThePartThatOnlySelects) {
+  // 2 algorithms x 3 seeds; nothing has run
+  const std::string s = spec("only",
+                             "axes: {robot: hopper, log: tiny, element: none, algo: [iql, bc], steps: 100, "
+                             "seed: [0, 1, 2]}\n");
+  Result r = rcfd("sweep status " + s + " --only seed=1,2 --only algo=bc --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  json st = json::parse(last_line(r.out));
+  EXPECT_EQ(st["runs"], 2);
+  EXPECT_EQ(st["pending"], 2);
+  EXPECT_NE(r.out.find("0/2 selected by --only done"), std::string::npos) << r.out;
+  // the listed runs are the selected ones
+  EXPECT_EQ(r.out.find("iql-"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("-s0-"), std::string::npos) << r.out;
+  // plan counts the part, and its manifest keeps the whole grid
+  r = rcfd("sweep plan " + s + " --only seed=0 --json");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  st = json::parse(last_line(r.out));
+  EXPECT_EQ(st["runs"], 2);
+  std::ifstream manifest(dir / "only" / "manifest.jsonl");
+  int lines = 0;
+  for (std::string l; std::getline(manifest, l);) lines += !l.empty();
+  EXPECT_EQ(lines, 6);
+  // a filter nothing matches, or an axis no run has, is an error naming it
+  r = rcfd("sweep status " + s + " --only seed=7");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("--only seed=7: no run of the spec matches"), std::string::npos) << r.out;
+  r = rcfd("sweep plan " + s + " --only colour=red");
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("no run has the axis 'colour'"), std::string::npos) << r.out;
+}
+
 TEST_F(SweepCli, AReportWithoutResultsSaysSoAndDropsAStalePlot) {
   const fs::path out = dir / "empty-report";
   const std::string s = spec("empty",

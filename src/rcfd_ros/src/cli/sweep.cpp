@@ -456,6 +456,7 @@ struct PlanArgs {
   std::string spec;
   bool json = false, list = false;
   int workers = 0;
+  std::vector<std::string> only;  // axis=v1,v2 filters: count that part of the grid
 };
 
 void write_manifest(const Spec& spec, const std::vector<Run>& runs) {
@@ -479,8 +480,10 @@ std::string estimate(const Counts& c, int workers) {
 
 int run_plan(const PlanArgs& a, bool status) {
   const Spec spec = rcfd_sweep::load_spec(a.spec);
-  const std::vector<Run> runs = rcfd_sweep::plan(spec);
-  if (!status) write_manifest(spec, runs);
+  const std::vector<Run> all = rcfd_sweep::plan(spec);
+  if (!status) write_manifest(spec, all);  // the whole grid's, whatever --only selects
+  const std::vector<Run> runs = rcfd_sweep::select_runs(all, a.only);
+  const std::string selected = a.only.empty() ? "" : " selected by --only";
   std::vector<State> states;
   const Counts c = count(spec, runs, &states);
   const int workers = a.workers > 0 ? a.workers : static_cast<int>(std::thread::hardware_concurrency());
@@ -491,16 +494,17 @@ int run_plan(const PlanArgs& a, bool status) {
   auto n_of = [&](State s) { return c.n.count(s) ? c.n.at(s) : 0; };
   if (status) {
     const int width = 40, fill = total > 0 ? done * width / total : 0;
-    std::printf("[%s%s] %d/%d done, %d running, %d failed, %d partial, %d pending; %s\n",
-                std::string(fill, '#').c_str(), std::string(width - fill, '.').c_str(), done, total,
+    std::printf("[%s%s] %d/%d%s done, %d running, %d failed, %d partial, %d pending; %s\n",
+                std::string(fill, '#').c_str(), std::string(width - fill, '.').c_str(), done, total, selected.c_str(),
                 n_of(State::kRunning), n_of(State::kFailed), n_of(State::kPartial), n_of(State::kPending),
                 estimate(c, workers).c_str());
     for (size_t i = 0; i < runs.size(); ++i)
       if (states[i] == State::kFailed)
         std::printf("  failed: %s (see %s/failed.json)\n", runs[i].id.c_str(), runs[i].run_dir.c_str());
   } else {
-    std::printf("%s: %d runs, %d done, %d to run; %s\nmanifest: %s/manifest.jsonl; results: %s\n", spec.path.c_str(),
-                total, done, total - done, estimate(c, workers).c_str(), spec.work.c_str(), spec.results.c_str());
+    std::printf("%s: %d runs%s, %d done, %d to run; %s\nmanifest: %s/manifest.jsonl; results: %s\n", spec.path.c_str(),
+                total, selected.c_str(), done, total - done, estimate(c, workers).c_str(), spec.work.c_str(),
+                spec.results.c_str());
   }
   const size_t stale = rcfd_sweep::results_with_other_defaults(runs, rcfd_sweep::read_results(spec.results));
   if (stale > 0)
@@ -613,6 +617,7 @@ int run_local(const LocalArgs& a) {
   PlanArgs pa;
   pa.spec = a.spec;
   pa.workers = jobs * a.threads;
+  pa.only = a.only;  // the status of the part that ran
   run_plan(pa, true);
   if (g_signalled) return 130;
   return rc == 0 ? 0 : 1;
@@ -808,6 +813,9 @@ void add_sweep(CLI::App& app, Commands& commands) {
     cmd->add_option("spec", a->spec, "sweep spec (YAML), e.g. sweeps/ablation.yaml")->required();
     cmd->add_flag("--list", a->list, "list every run with its state");
     cmd->add_option("--workers", a->workers, "cores the estimate assumes (default: this machine's)");
+    cmd->add_option("--only", a->only,
+                    "count only the runs whose axis has one of these values (as sweep run); the manifest keeps "
+                    "every run");
     add_json_flag(cmd, a->json);
     commands.push_back({cmd, [a](const std::string&) { return run_plan(*a, false); }});
   }
@@ -818,6 +826,7 @@ void add_sweep(CLI::App& app, Commands& commands) {
     cmd->add_option("spec", a->spec, "sweep spec (YAML)")->required();
     cmd->add_flag("--list", a->list, "list every run, done ones too");
     cmd->add_option("--workers", a->workers, "cores the ETA assumes (default: this machine's)");
+    cmd->add_option("--only", a->only, "show only the runs whose axis has one of these values (as sweep run)");
     add_json_flag(cmd, a->json);
     commands.push_back({cmd, [a](const std::string&) { return run_plan(*a, true); }});
   }
