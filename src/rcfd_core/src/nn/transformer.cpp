@@ -1,12 +1,12 @@
 // rcfd_core: the Decision Transformer's network.
 #include "rcfd_core/nn/transformer.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
+
+#include "../autodiff/tape_internal.h"
 
 namespace rcfd {
 
@@ -40,13 +40,8 @@ Var dropout(TapeF& t, Var x, double p, Rng* rng, MatF& mask) {
     }
     if (whole < k1) m[2 * whole] = (output(whole) & 0xffffffffu) < drop_below ? 0.0f : keep;  // odd size
   };
-  const int threads = size >= (Eigen::Index{1} << 15) && !omp_in_parallel() ? Eigen::nbThreads() : 1;
-  if (threads <= 1) {
-    draw(0, pairs);
-  } else {
-#pragma omp parallel for num_threads(threads) schedule(static)
-    for (int c = 0; c < threads; ++c) draw(pairs * c / threads, pairs * (c + 1) / threads);
-  }
+  // ranges of pairs as the tape splits coefficient-wise work (two coefficients per pair)
+  tape_detail::for_column_chunks(2, pairs, [&draw](Eigen::Index k0, Eigen::Index n) { draw(k0, k0 + n); });
   return t.mul(x, t.constant(mask));
 }
 
