@@ -262,7 +262,7 @@ TEST(Train, AResumeWhoseConfigurationTrainsOtherPartsIsRefused) {
 TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const Dataset d = random_hopper_data(500);
   const TrainOptions full = small("iql", tmp("run_full"));
-  train_offline(d, full, tmp("full.rcfd").string(), "test");
+  const TrainResult whole = train_offline(d, full, tmp("full.rcfd").string(), "test");
 
   TrainOptions first = small("iql", tmp("run_resumed"));
   first.steps = 30;  // "killed" right after the checkpoint at step 30
@@ -272,6 +272,13 @@ TEST(Train, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const TrainResult r = train_offline(d, rest, tmp("resumed.rcfd").string(), "test");
   EXPECT_EQ(r.resumed_from, 30);
   EXPECT_EQ(actor_values(tmp("full.rcfd").string()), actor_values(tmp("resumed.rcfd").string()));
+  // the learning curve too: the evaluation before the interruption (step 30) and the one after
+  ASSERT_EQ(whole.eval_curve.size(), 2u);
+  EXPECT_EQ(r.eval_curve, whole.eval_curve);
+  // resumed again from its last checkpoint (the final step): evaluated once more, listed once
+  const TrainResult again = train_offline(d, rest, tmp("resumed2.rcfd").string(), "test");
+  EXPECT_EQ(again.resumed_from, 60);
+  EXPECT_EQ(again.eval_curve, whole.eval_curve);
 
   // the log has every step once, in order
   std::ifstream in(tmp("run_resumed") / "log.csv");

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -74,7 +75,37 @@ std::string rng_state(Rng& r) {
   return s.str();
 }
 
-void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng, int64_t step) {
+// the evaluations so far as "step score;step score..." (scores to the last bit): a resumed run's
+// learning curve starts where the interrupted one's did
+std::string curve_text(const std::vector<std::pair<int64_t, double>>& curve) {
+  std::string out;
+  char buf[64];
+  for (const auto& [step, score] : curve) {
+    std::snprintf(buf, sizeof buf, "%s%lld %.17g", out.empty() ? "" : ";", static_cast<long long>(step), score);
+    out += buf;
+  }
+  return out;
+}
+
+std::vector<std::pair<int64_t, double>> curve_of(const std::string& path, const std::string& text) {
+  std::vector<std::pair<int64_t, double>> curve;
+  std::istringstream in(text);
+  for (std::string item; std::getline(in, item, ';');) {
+    std::istringstream one(item);
+    long long step = 0;
+    std::string score;  // strtod reads "nan" too (an evaluation without a robot model)
+    char* end = nullptr;
+    double v = 0;
+    if (one >> step >> score) v = std::strtod(score.c_str(), &end);
+    if (!end || *end != '\0')
+      throw std::runtime_error("checkpoint " + path + ": rcfd.eval_curve: expected 'step score', got '" + item + "'");
+    curve.emplace_back(step, v);
+  }
+  return curve;
+}
+
+void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng, int64_t step,
+                     const std::vector<std::pair<int64_t, double>>& curve) {
   Bundle b;
   b.put(algo.state_params());
   const auto opts = algo.optimizers();
@@ -88,10 +119,12 @@ void save_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng, 
   b.metadata["rcfd.rng"] = rng_state(rng);
   b.metadata["rcfd.matmul"] = matmul_precision_name(effective_matmul_precision());
   b.metadata["rcfd.matmul_kernel"] = matmul_kernel_name();
+  b.metadata["rcfd.eval_curve"] = curve_text(curve);
   b.save(path);
 }
 
-int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng) {
+int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rng,
+                        std::vector<std::pair<int64_t, double>>& curve) {
   const Bundle b = Bundle::load(path);
   if (b.meta("rcfd.algo") != algo.name())
     throw std::runtime_error("checkpoint " + path + " is for algorithm '" + b.meta("rcfd.algo") + "', not '" +
@@ -136,6 +169,9 @@ int64_t load_checkpoint(const std::string& path, OfflineAlgorithm& algo, Rng& rn
   s >> rng.engine();
   const int64_t step = std::stoll(b.meta("rcfd.checkpoint_step"));
   algo.set_steps(step);
+  // checkpoints written before the curve was kept have none: the resumed curve starts there
+  curve = b.has_meta("rcfd.eval_curve") ? curve_of(path, b.meta("rcfd.eval_curve"))
+                                        : std::vector<std::pair<int64_t, double>>{};
   return step;
 }
 
@@ -232,7 +268,7 @@ class Run {
   // ahead of its log (the log's write failed, the disk is full) would lose the rows between
   void checkpoint(int64_t step) {
     write_file_atomic(csv_path_, csv_);
-    save_checkpoint(ckpt_, *algo_, rng_, step);
+    save_checkpoint(ckpt_, *algo_, rng_, step, res_.eval_curve);
   }
 
   const Dataset& log_;
@@ -293,7 +329,7 @@ void Run::check_robot() {
 
 void Run::resume() {
   if (!opt_.resume || !fs::exists(ckpt_)) return;
-  start_ = load_checkpoint(ckpt_, *algo_, rng_);
+  start_ = load_checkpoint(ckpt_, *algo_, rng_, res_.eval_curve);
   res_.resumed_from = start_;
   kept_rows_ = log_rows_until(csv_path_, start_);
 }
@@ -314,6 +350,8 @@ EvalResult Run::evaluate_now(int64_t step) {
     served.set_repair(false);
     res_.final_unrepaired_normalized = evaluate_served(*env_, served, opt_).mean_normalized;
   }
+  // a run resumed from its last step evaluates that step again (the same score): once in the curve
+  if (!res_.eval_curve.empty() && res_.eval_curve.back().first == step) res_.eval_curve.pop_back();
   res_.eval_curve.emplace_back(step, er.mean_normalized);
   res_.final_return = er.mean_return;
   res_.final_normalized = er.mean_normalized;
