@@ -107,26 +107,10 @@ void Tape<T>::backward_node(Node& n) {
         // members on several threads where Eigen has them (each writes its own rows)
         for_members(members, member_threads(members, out, in, X.cols()), [&](int k) {
           const auto dYk = dZ.middleRows(k * out, out);
-          if (nw.requires_grad) {
-            auto g = nw.grad->middleRows(k * out, out);
-            const auto Xk = X.middleRows(k * in, in);
-            if (!fast_product<T>(false, dYk, true, Xk, g, !w_fresh)) {
-              if (w_fresh)
-                g.noalias() = dYk * Xk.transpose();
-              else
-                g.noalias() += dYk * Xk.transpose();
-            }
-          }
-          if (nx.requires_grad) {
-            auto g = nx.grad->middleRows(k * in, in);
-            const auto Wk = W.middleRows(k * out, out);
-            if (!fast_product<T>(true, Wk, false, dYk, g, !x_fresh)) {
-              if (x_fresh)
-                g.noalias() = Wk.transpose() * dYk;
-              else
-                g.noalias() += Wk.transpose() * dYk;
-            }
-          }
+          if (nw.requires_grad)
+            product_into<T, false, true>(dYk, X.middleRows(k * in, in), nw.grad->middleRows(k * out, out), w_fresh);
+          if (nx.requires_grad)
+            product_into<T, true, false>(W.middleRows(k * out, out), dYk, nx.grad->middleRows(k * in, in), x_fresh);
         });
         if (nw.requires_grad && (nw.grad->rows() != W.rows() || nw.grad->cols() != W.cols()))
           shape_error("backward of linear (ensemble weight)", shape_str(W.rows(), W.cols()), nw.grad->rows(),
@@ -421,26 +405,10 @@ void Tape<T>::backward_node(Node& n) {
       if (ng.requires_grad) *ng.fresh = false;
       for_members(members, member_threads(members, out, in, G.cols()), [&](int k) {
         const auto dYk = dY.middleRows(k * in, in);
-        if (nw.requires_grad) {
-          auto d = nw.grad->middleRows(k * out, out);
-          const auto Gk = G.middleRows(k * out, out);
-          if (!fast_product<T>(false, Gk, true, dYk, d, !w_fresh)) {
-            if (w_fresh)
-              d.noalias() = Gk * dYk.transpose();
-            else
-              d.noalias() += Gk * dYk.transpose();
-          }
-        }
-        if (ng.requires_grad) {
-          auto d = ng.grad->middleRows(k * out, out);
-          const auto Wk = W.middleRows(k * out, out);
-          if (!fast_product<T>(false, Wk, false, dYk, d, !g_fresh)) {
-            if (g_fresh)
-              d.noalias() = Wk * dYk;
-            else
-              d.noalias() += Wk * dYk;
-          }
-        }
+        if (nw.requires_grad)
+          product_into<T, false, true>(G.middleRows(k * out, out), dYk, nw.grad->middleRows(k * out, out), w_fresh);
+        if (ng.requires_grad)
+          product_into<T, false, false>(W.middleRows(k * out, out), dYk, ng.grad->middleRows(k * out, out), g_fresh);
       });
       break;
     }

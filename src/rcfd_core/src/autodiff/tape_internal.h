@@ -53,6 +53,27 @@ bool fast_product(bool ta, const MA& a, bool tb, const MB& b, MD&& dst, bool acc
   return true;
 }
 
+// dst = op(a) op(b), written when fresh, else added to: on rcfd's kernels where they fit, else
+// Eigen (the ensemble layers' per-member gradient blocks)
+template <typename T, bool TA, bool TB, typename MA, typename MB, typename MD>
+void product_into(const MA& a, const MB& b, MD&& dst, bool fresh) {
+  if (fast_product<T>(TA, a, TB, b, dst, !fresh)) return;
+  auto eigen = [&](const auto& x, const auto& y) {
+    if (fresh)
+      dst.noalias() = x * y;
+    else
+      dst.noalias() += x * y;
+  };
+  if constexpr (TA && TB)
+    eigen(a.transpose(), b.transpose());
+  else if constexpr (TA)
+    eigen(a.transpose(), b);
+  else if constexpr (TB)
+    eigen(a, b.transpose());
+  else
+    eigen(a, b);
+}
+
 // threads for a loop over `members` independent m x n x k products (an ensemble's layers): Eigen's
 // thread count outside a parallel region, for products worth a fork (64^3 and up); else 1
 inline int member_threads(int members, Eigen::Index m, Eigen::Index n, Eigen::Index k) {
