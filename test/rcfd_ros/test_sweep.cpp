@@ -165,20 +165,40 @@ TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaul
   EXPECT_EQ(id(), first);
   EXPECT_EQ(plan(load_spec(f.spec(body, "c.yaml")))[0].defaults_hash, before.defaults_hash);
   // ... but a result made with other defaults is counted, so `sweep plan` can warn about it
-  {
+  // the first occurrence of `from` in the defaults file becomes `to`
+  auto edit_defaults = [&](const std::string& from, const std::string& to) {
     std::ifstream in(cfg / "defaults.yaml");
     std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const size_t at = text.find("  lr: 3.0e-4");  // BC's learning rate, the first in the file
-    ASSERT_NE(at, std::string::npos);
-    text.replace(at, 12, "  lr: 1.0e-3");
+    const size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
     std::ofstream(cfg / "defaults.yaml") << text;
-  }
+  };
+  edit_defaults("  lr: 3.0e-4", "  lr: 1.0e-3");  // BC's learning rate, the first in the file
   const std::vector<rcfd_sweep::Run> now = plan(load_spec(f.spec(body, "c.yaml")));
   EXPECT_EQ(now[0].id, first);
   EXPECT_NE(now[0].defaults_hash, before.defaults_hash);
+  // a result that records only the whole file's hash is counted when the file changed anywhere
   EXPECT_EQ(results_with_other_defaults(now, {json{{"id", first}, {"defaults_hash", before.defaults_hash}}}), 1u);
   EXPECT_EQ(results_with_other_defaults(now, {json{{"id", first}, {"defaults_hash", now[0].defaults_hash}}}), 0u);
   EXPECT_EQ(results_with_other_defaults(now, {json{{"id", first}}}), 0u);  // older results record none
+  // ... one that records the sections it read, only when they changed: BC's section is not IQL's
+  ASSERT_FALSE(before.defaults_sections_hash.empty());
+  EXPECT_EQ(now[0].defaults_sections_hash, before.defaults_sections_hash);
+  const json made_before = {{"id", first},
+                            {"defaults_hash", before.defaults_hash},
+                            {"defaults_sections_hash", before.defaults_sections_hash}};
+  EXPECT_EQ(results_with_other_defaults(now, {made_before}), 0u);
+  edit_defaults("  expectile: 0.7", "  expectile: 0.6");  // IQL's, the first expectile in the file
+  const std::vector<rcfd_sweep::Run> iql_changed = plan(load_spec(f.spec(body, "c.yaml")));
+  EXPECT_EQ(iql_changed[0].id, first);
+  EXPECT_NE(iql_changed[0].defaults_sections_hash, before.defaults_sections_hash);
+  EXPECT_EQ(results_with_other_defaults(iql_changed, {made_before}), 1u);
+  // the latest result of a run is the one that counts
+  const json made_now = {{"id", first},
+                         {"defaults_hash", iql_changed[0].defaults_hash},
+                         {"defaults_sections_hash", iql_changed[0].defaults_sections_hash}};
+  EXPECT_EQ(results_with_other_defaults(iql_changed, {made_before, made_now}), 0u);
   // another algorithm's section is not what an IQL run reads
   { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "cql:\n  cql_alpha: 3.0\n"; }
   EXPECT_EQ(id(), first);

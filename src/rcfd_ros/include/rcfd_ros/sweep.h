@@ -57,7 +57,9 @@ struct Run {
   std::string config;         // resolved config file (work/configs/<hash>.yaml)
   std::string config_hash;    // of the robot's file with the variant merged in (parsed)
   std::string defaults_hash;  // of the defaults file that file names (parsed; not part of the id); "" if none
-  std::string run_dir;        // work/runs/<id>
+  // of the sections of that defaults file the run reads (env, train, its algorithm's); "" if none
+  std::string defaults_sections_hash;
+  std::string run_dir;  // work/runs/<id>
   bool clean() const { return corruption.empty(); }
 };
 
@@ -71,8 +73,9 @@ std::vector<Run> plan(const Spec& spec);
 /// has, or when nothing matches.
 std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std::string>& filters);
 
-/// How many of the runs have a result (in `results`) made with another defaults file than the
-/// one the run would read now (results without a recorded defaults_hash do not count): the
+/// How many of the runs have a result (in `results`) made with other defaults than the run would
+/// read now: the sections it reads (`defaults_sections_hash`) where the result records them, else
+/// the whole defaults file (`defaults_hash`); results that record neither do not count. The
 /// defaults are not part of a run's id, so such results count as done although a default changed.
 size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vector<json>& results);
 

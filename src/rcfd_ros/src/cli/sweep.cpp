@@ -324,6 +324,7 @@ int run_exec(const ExecArgs& a) {
               {"log_checksum", r.log_checksum},
               {"config_hash", r.config_hash},
               {"defaults_hash", r.defaults_hash},
+              {"defaults_sections_hash", r.defaults_sections_hash},
               {"code_version", spec.code_version},
               {"commit", commit},
               {"cpu", cpu_model()},
@@ -509,9 +510,9 @@ int run_plan(const PlanArgs& a, bool status) {
   const size_t stale = rcfd_sweep::results_with_other_defaults(runs, rcfd_sweep::read_results(spec.results));
   if (stale > 0)
     std::fprintf(stderr,
-                 "[sweep] warning: %zu finished runs were made with another defaults file than the one their "
-                 "configs name now (the defaults are not part of a run's id): if a changed default matters to "
-                 "them, raise code_version in %s to run them again\n",
+                 "[sweep] warning: %zu finished runs were made with other defaults than their configs read now "
+                 "(the defaults file's env, train and algorithm sections; the defaults are not part of a run's "
+                 "id): if a changed default matters to them, raise code_version in %s to run them again\n",
                  stale, spec.path.c_str());
   if (a.json)
     std::cout << json{{"sweep", spec.name},

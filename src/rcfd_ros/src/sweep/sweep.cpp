@@ -405,14 +405,25 @@ bool FileLock::held(const std::string& path) {
 }
 
 size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vector<json>& results) {
-  std::map<std::string, std::string> made_with;  // id -> defaults_hash of its latest result
-  for (const json& r : results)
-    if (r.contains("id") && r.contains("defaults_hash") && r["defaults_hash"].is_string())
-      made_with[r["id"].get<std::string>()] = r["defaults_hash"].get<std::string>();
+  // id -> its latest result's hash of the defaults' sections the run reads, or (a result that
+  // records none) of the whole file, marked by the flag
+  std::map<std::string, std::pair<std::string, bool>> made_with;
+  auto text = [](const json& r, const char* k) {
+    return r.contains(k) && r[k].is_string() ? r[k].get<std::string>() : std::string();
+  };
+  for (const json& r : results) {
+    if (!r.contains("id") || !r["id"].is_string()) continue;
+    const std::string sections = text(r, "defaults_sections_hash"), whole = text(r, "defaults_hash");
+    if (!sections.empty())
+      made_with[r["id"].get<std::string>()] = {sections, true};
+    else if (!whole.empty())
+      made_with[r["id"].get<std::string>()] = {whole, false};
+  }
   size_t n = 0;
   for (const Run& r : runs) {
     const auto it = made_with.find(r.id);
-    if (it != made_with.end() && it->second != r.defaults_hash) ++n;
+    if (it != made_with.end() && it->second.first != (it->second.second ? r.defaults_sections_hash : r.defaults_hash))
+      ++n;
   }
   return n;
 }
@@ -450,10 +461,27 @@ std::vector<Run> select_runs(const std::vector<Run>& runs, const std::vector<std
   return out;
 }
 
+namespace {
+
+// The sections of a configuration that a run of algo reads (rcfd train's options_of: env, train
+// and the algorithm's own; the name of the defaults file where asked), canonically emitted
+std::string read_sections(const YAML::Node& root, const std::string& algo, bool with_defaults_name = false) {
+  YAML::Node used(YAML::NodeType::Map);
+  if (with_defaults_name && root["defaults"]) used["defaults"] = root["defaults"];
+  for (const char* k : {"env", "train"})
+    if (root[k]) used[k] = root[k];
+  if (root[algo]) used[algo] = root[algo];
+  YAML::Emitter canonical;
+  canonical << used;
+  return canonical.c_str();
+}
+
+}  // namespace
+
 std::vector<Run> plan(const Spec& spec) {
   std::map<std::string, std::string> checksums;
-  std::map<std::string, std::pair<std::string, std::string>> configs;  // key -> file, hash
-  std::map<std::string, std::string> defaults_hashes;                  // key -> hash of its defaults file
+  std::map<std::string, std::pair<std::string, std::string>> configs;          // key -> file, hash
+  std::map<std::string, std::pair<std::string, std::string>> defaults_hashes;  // key -> its defaults' hashes
   std::vector<Run> runs;
   std::set<std::string> ids;
   for (const json& p : spec.points) {
@@ -499,14 +527,8 @@ std::vector<Run> plan(const Spec& spec) {
       // the algorithm's own section; not the defaults file's content (the defaults are part of
       // the code, like the code covered by code_version, so adding a key with the value the code
       // had before leaves every id as it was), nor the sections of other algorithms
-      YAML::Node used(YAML::NodeType::Map);
-      for (const char* k : {"defaults", "env", "train"})
-        if (root[k]) used[k] = root[k];
-      if (root[algo]) used[algo] = root[algo];
-      YAML::Emitter canonical;
-      canonical << used;
-      const std::string config_hash = hash_hex(canonical.c_str());
-      std::string defaults_hash;
+      const std::string config_hash = hash_hex(read_sections(root, algo, true));
+      std::string defaults_hash, defaults_sections_hash;
       if (root["defaults"]) {
         const std::string defaults = fs::absolute(fs::path(cfg_src).parent_path() / root["defaults"].as<std::string>())
                                          .lexically_normal()
@@ -521,8 +543,9 @@ std::vector<Run> plan(const Spec& spec) {
         YAML::Emitter dem;
         dem << d;
         defaults_hash = hash_hex(dem.c_str());
+        defaults_sections_hash = hash_hex(read_sections(d, algo));
       }
-      defaults_hashes[key] = defaults_hash;
+      defaults_hashes[key] = {defaults_hash, defaults_sections_hash};
       // a robot spec file named relative to the robot's config, likewise
       if (root["env"] && root["env"].IsScalar() && !rcfd::is_builtin_robot(root["env"].as<std::string>()) &&
           fs::path(root["env"].as<std::string>()).is_relative())
@@ -544,7 +567,8 @@ std::vector<Run> plan(const Spec& spec) {
     r.robot_config = cfg_src;
     r.config = c->second.first;
     r.config_hash = c->second.second;
-    r.defaults_hash = defaults_hashes[key];
+    r.defaults_hash = defaults_hashes[key].first;
+    r.defaults_sections_hash = defaults_hashes[key].second;
     json what = {
         {"inputs", p},
         {"log", r.log_checksum},
