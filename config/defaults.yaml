@@ -142,6 +142,7 @@ rcfd:                      # RCFD (Electronics 2025, 14, 4064; Table A2 defaults
   gcan_lambda_dag: 0.01    # weight of h(A0) [0.01]
   gcan_lambda_sparse: 1.0e-3  # weight of mean(A0) [1e-3]
   gcan_lambda_prior: 1.0e-2   # weight of the Beta-prior term [1e-2]
+  gcan_lambda_kl: 0.0         # weight of KL(A || A0), the attention-refined edges against the prior graph; 0 = off [0]
   gcan_edge_weight: 0.5    # weight of the attention-deviation score [0.5]
   gcan_false_alarm: 0.02   # target rate of flagged clean observations [0.02]
   gcan_trim: 0.3           # trimmed loss: each batch counts only its best-fitting 1 - trim of samples [0.3]

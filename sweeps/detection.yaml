@@ -15,6 +15,12 @@ slurm: {cpus: 1, time: "00:30:00"}
 variants:
   default: {}
   twins: {rcfd: {duplicates: true}}
+  # the paper's KL(A || A0) on the GCAN's attention-refined edges (gcan_lambda_kl; off by default),
+  # with kl0 the default configuration again, run at the same commit as the others
+  kl0: {rcfd: {gcan_lambda_kl: 0.0}}
+  kl001: {rcfd: {gcan_lambda_kl: 0.01}}
+  kl01: {rcfd: {gcan_lambda_kl: 0.1}}
+  kl1: {rcfd: {gcan_lambda_kl: 1.0}}
 axes:
   robot: [hopper, walker2d, halfcheetah]
   algo: rcfd
@@ -24,6 +30,7 @@ grids:
   - {variant: default, element: [act, rew]}
   - {variant: twins, element: obs, protocol: [riql, sensor]}
   - {variant: twins, element: [act, rew]}
+  - {variant: [kl0, kl001, kl01, kl1], element: obs, protocol: [riql, sensor]}
 report:
   out: docs/results/sweeps
   title: "Detection without twins, every robot"

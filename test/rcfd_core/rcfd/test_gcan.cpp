@@ -568,3 +568,106 @@ TEST(RepairMetrics, CountsFlagsAgainstTheRecords) {
   EXPECT_EQ(element(plain, "observation").flagged, 2u);
   EXPECT_EQ(plain.json().find("\"corrupted\""), std::string::npos);
 }
+
+namespace {
+// the named parameter of a GCAN
+ParamF& gcan_param(Gcan& g, const std::string& name) {
+  for (ParamF* p : g.params())
+    if (p->name == name) return *p;
+  throw std::runtime_error("no GCAN parameter " + name);
+}
+
+// random features and the full edge mask of a batch of B graphs
+void random_graphs(const Gcan& g, int B, uint64_t seed, MatF& X, MatF& mask, MatF& target) {
+  const int n = g.nodes(), w = g.config().window;
+  Rng rng(seed);
+  X.resize(w + 1, static_cast<Eigen::Index>(B) * n);
+  rng.fill_uniform(X, -1, 1);
+  X.row(w).setOnes();  // every current value known
+  mask = g.edge_mask().replicate(1, B);
+  target = X.row(0);
+}
+
+// KL(A || A0) of the batch at the GCAN's parameters, whatever its lambda_kl
+double kl_of(Gcan& g, const MatF& X, const MatF& mask) {
+  TapeF t;
+  Var kl{};
+  g.forward(t, X, mask, nullptr, &kl);
+  return t.scalar(kl);
+}
+}  // namespace
+
+TEST(Gcan, KlOfTheAttentionEdgesFromTheirPriorMatchesItsHandValueAndItsDifferences) {
+  GcanConfig cfg;
+  cfg.embed = 8;
+  cfg.hidden = 8;
+  cfg.lambda_kl = 0.5;
+  Gcan g(cfg, 3, 1, {}, 5);
+  MatF X, mask, target;
+  random_graphs(g, 3, 7, X, mask, target);
+  // with zero queries every attention gate is sigmoid(0) = 1/2, so A = A0 / 2 on every allowed
+  // edge and KL = A log(1/2) + (1 - A) log((1 - A) / (1 - A0)), averaged over the allowed edges
+  ParamF& wq = gcan_param(g, "gcan.query.weight");
+  const MatF saved_wq = wq.value;
+  wq.value.setZero();
+  const MatF& theta = gcan_param(g, "gcan.adjacency_logits").value;
+  const MatF allowed = g.edge_mask();
+  double want = 0;
+  for (int i = 0; i < g.nodes(); ++i)
+    for (int j = 0; j < g.nodes(); ++j) {
+      if (allowed(i, j) == 0) continue;
+      const double a0 = 1 / (1 + std::exp(-double(theta(i, j)))), a = a0 / 2;
+      want += a * std::log(0.5) + (1 - a) * std::log((1 - a) / (1 - a0));
+    }
+  want /= allowed.sum();
+  EXPECT_NEAR(kl_of(g, X, mask), want, 1e-5);
+  EXPECT_GT(want, 0);
+  wq.value = saved_wq;
+  // the loss adds it at its weight
+  {
+    TapeF t;
+    std::map<std::string, Var> parts;
+    g.loss(t, X, target, mask, nullptr, &parts);
+    ASSERT_TRUE(parts.count("gcan_kl"));
+    EXPECT_NEAR(t.scalar(parts.at("gcan_kl")), kl_of(g, X, mask), 1e-7);
+  }
+  // its gradient reaches the prior graph and the attention, and matches central differences
+  TapeF t;
+  Var kl{};
+  for (ParamF* p : g.params()) p->grad.setZero();
+  g.forward(t, X, mask, nullptr, &kl);
+  t.backward(kl);
+  for (const char* name : {"gcan.adjacency_logits", "gcan.query.weight", "gcan.key.weight"}) {
+    ParamF& p = gcan_param(g, name);
+    EXPECT_GT(p.grad.norm(), 0) << name;
+    for (Eigen::Index k = 0; k < std::min<Eigen::Index>(p.value.size(), 12); ++k) {
+      const float x = p.value.data()[k], h = 1e-2f;
+      p.value.data()[k] = x + h;
+      const double up = kl_of(g, X, mask);
+      p.value.data()[k] = x - h;
+      const double down = kl_of(g, X, mask);
+      p.value.data()[k] = x;
+      const double fd = (up - down) / (2 * h);
+      EXPECT_NEAR(p.grad.data()[k], fd, 2e-3 + 0.03 * std::abs(fd)) << name << " entry " << k;
+    }
+  }
+}
+
+TEST(Gcan, KlTermPullsTheAttentionEdgesTowardsThePriorGraph) {
+  // trained on the linear system with and without the KL term (the same seed): the divergence of
+  // the attention-refined edges from the prior graph must fall with it
+  const Dataset clean = rcfd_test::linear_system_log(20, 100, 13);
+  double kl[2];
+  for (int on = 0; on < 2; ++on) {
+    GcanConfig cfg = small_gcan();
+    cfg.duplicates = false;
+    cfg.steps = 1500;
+    cfg.lambda_kl = on ? 1.0 : 0.0;
+    Gcan g = train_gcan(clean, cfg, 8);
+    MatF X, mask, target;
+    random_graphs(g, 16, 21, X, mask, target);
+    kl[on] = kl_of(g, X, mask);
+  }
+  std::printf("KL(A || A0) after training: without the term %.4f, with it %.4f\n", kl[0], kl[1]);
+  EXPECT_LT(kl[1], 0.5 * kl[0]);
+}

@@ -185,6 +185,7 @@ void rcfd_gcan_keys(ConfigSection& s, GcanConfig& g) {
   s.key("gcan_lambda_dag", g.lambda_dag);
   s.key("gcan_lambda_sparse", g.lambda_sparse);
   s.key("gcan_lambda_prior", g.lambda_prior);
+  s.key("gcan_lambda_kl", g.lambda_kl);
   s.key("gcan_edge_weight", g.edge_weight);
   s.key("gcan_false_alarm", g.false_alarm);
   s.key("gcan_trim", g.trim);

@@ -125,7 +125,7 @@ MatF Gcan::edge_mask() const {
   return m;
 }
 
-Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out) {
+Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out, Var* kl_out) {
   const Eigen::Index C = X.cols();
   if (X.rows() != cfg_.window + 1 || C % n_ != 0)
     shape_error("GCAN features", std::to_string(cfg_.window + 1) + " x (B*" + std::to_string(n_) + ")", X.rows(), C);
@@ -164,9 +164,23 @@ Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out) {
   }
   if (cfg_.heads > 1) e = t.scale(e, static_cast<Real>(1.0 / cfg_.heads));
   Var a0 = t.sigmoid(t.param(theta_));
-  Var a = t.mul(t.mul(t.matmul(a0, T), e), t.constant(mask));
+  Var a0t = t.matmul(a0, T);
+  Var m = t.constant(mask);
+  Var a = t.mul(t.mul(a0t, e), m);
   Var z = t.graph_aggregate(t.matmul(t.param(wv_), h), a, n_);
   if (a0_out) *a0_out = a0;
+  if (kl_out) {
+    // KL(Bernoulli(A) || Bernoulli(A0)) per allowed edge of every sample, A = A0 e:
+    // A log(A / A0) + (1 - A) log((1 - A) / (1 - A0)), with A / A0 = e
+    const Real eps(kPriorLogEpsilon);
+    Var ae = t.mul(a0t, e);
+    Var one_minus_a = t.add_scalar(t.scale(ae, Real(-1)), Real(1) + eps);
+    Var one_minus_a0 = t.add_scalar(t.scale(a0t, Real(-1)), Real(1) + eps);
+    Var kl = t.add(t.mul(ae, t.log(t.add_scalar(e, eps))),
+                   t.mul(t.add_scalar(one_minus_a, -eps), t.sub(t.log(one_minus_a), t.log(one_minus_a0))));
+    const double edges = static_cast<double>(mask.sum());
+    *kl_out = t.scale(t.sum(t.mul(kl, m)), static_cast<Real>(edges > 0 ? 1.0 / edges : 0.0));
+  }
   return out_.forward(t, t.concat_rows({z, p}));
 }
 
@@ -175,8 +189,9 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   const Eigen::Index C = X.cols();
   if (target.rows() != 1 || target.cols() != C)
     shape_error("GCAN target", shape_str(1, C), target.rows(), target.cols());
-  Var a0{};
-  Var pred = forward(t, X, mask, &a0);
+  Var a0{}, kl{};
+  const bool with_kl = cfg_.lambda_kl > 0;
+  Var pred = forward(t, X, mask, &a0, with_kl ? &kl : nullptr);
   Var sl = t.smooth_l1(t.sub(pred, t.constant(target)), Real(1));
   Var lp;
   if (cfg_.trim > 0) {
@@ -210,12 +225,14 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   Var total = t.add(lp, t.add(t.scale(dag, static_cast<Real>(cfg_.lambda_dag)),
                               t.add(t.scale(sparse, static_cast<Real>(cfg_.lambda_sparse)),
                                     t.scale(prior, static_cast<Real>(cfg_.lambda_prior)))));
+  if (cfg_.lambda_kl > 0) total = t.add(total, t.scale(kl, static_cast<Real>(cfg_.lambda_kl)));
   if (pred_out) *pred_out = pred;
   if (parts) {
     (*parts)["gcan_pred"] = lp;
     (*parts)["gcan_dag"] = dag;
     (*parts)["gcan_sparse"] = sparse;
     (*parts)["gcan_prior"] = prior;
+    if (with_kl) (*parts)["gcan_kl"] = kl;
   }
   return total;
 }

@@ -23,11 +23,14 @@
 //
 // L_consistency = mean smooth_l1(x^ - x) + lambda_dag h(A0) + lambda_sparse mean(A0)
 //                 (the mean over the best-fitting 1 - trim of each batch's samples)
-//                 + lambda_prior (- mean log Beta(A0; alpha, beta)),
+//                 + lambda_prior (- mean log Beta(A0; alpha, beta))
+//                 + lambda_kl mean KL(Bernoulli(A_ij) || Bernoulli(A0_ij)) (allowed edges, every sample),
 // h(A) = tr((I + A.A/m)^m) - m over the edges the mask allows (dag.h). The squared error of the paper becomes
 // quadratic-then-linear (smooth L1, beta 1) because the training log itself is corrupted: a reward replaced by U[-30,
-// 30] would otherwise dominate the gradient. The prior term is the negative log density of the Beta priors at A0 (the
-// MAP form of KL(A || A0) for a point estimate); Beta(1, 1) entries contribute nothing.
+// 30] would otherwise dominate the gradient. The prior term is the negative log density of the Beta priors at A0 (a
+// MAP form for the point estimate A0); Beta(1, 1) entries contribute nothing. The KL term is the paper's
+// D_KL(A || A0) read per edge as Bernoulli divergences between the refined edge A = A0 sigma(q k / sqrt(d_k)) and
+// its prior A0: it pulls the attention gates towards 1 (A towards A0) and A0 towards the attended graph.
 //
 // Detection, per channel j: a_j = (|x^_j - x_j| - median_j) / (IQR_j + 0.01) (GDN's robust
 // normalisation, statistics from held-out data) plus edge_weight times the same normalisation of
@@ -69,6 +72,9 @@ struct GcanConfig {
   double lambda_dag = 0.01;
   double lambda_sparse = 1e-3;
   double lambda_prior = 1e-2;
+  // weight of KL(A || A0), the paper's pull of the attention-refined edges towards the prior graph
+  // (0 = off: measured in docs/results/rcfd.md)
+  double lambda_kl = 0.0;
   double prior_alpha = 4.0, prior_beta = 1.0;  // Beta prior on the edges known to exist
   double sender_drop = 0.6;                    // probability that a training sample hides observation senders
   double edge_weight = 0.5;                    // weight of the attention-deviation score
@@ -163,8 +169,9 @@ class Gcan {
            std::map<std::string, Var>* parts = nullptr);
 
   /// The prediction of every channel of a batch of graphs (feats and mask as for loss), 1 x
-  /// (B*nodes); a0_out, if given, receives the prior edges sigmoid(theta).
-  Var forward(TapeF& t, const MatF& feats, const MatF& mask, Var* a0_out = nullptr);
+  /// (B*nodes); a0_out, if given, receives the prior edges sigmoid(theta), and kl_out the mean
+  /// KL(Bernoulli(A) || Bernoulli(A0)) over the edges the mask allows.
+  Var forward(TapeF& t, const MatF& feats, const MatF& mask, Var* a0_out = nullptr, Var* kl_out = nullptr);
 
   /// Predicts every channel of one sample (feats: (window + 1) x nodes, mask: nodes x nodes) into
   /// ws.pred, and the per-channel deviation of outgoing edges from edge_mean into ws.dev.
