@@ -98,6 +98,10 @@ report:
     - {title: "RCFD with the paper's one objective (schedule joint) beside the staged one, hopper", rows: [element, mode],
        columns: variant, metric: final_normalized, filter: {algo: rcfd, robot: hopper, variant: [netcheck, joint_netcheck, joint_stopped_netcheck]},
        order: {variant: [netcheck, joint_netcheck, joint_stopped_netcheck], element: [none, obs, act, rew]}}
+    - {title: "Table 1, the mean of the last three evaluations (80k, 90k and 100k steps)", rows: [robot, element],
+       columns: algo, metric: eval_curve.tail.3, filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]},
+       order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper], element: [obs, act, rew]},
+       note: "A single final evaluation of 10 episodes moves by tens of points between neighbouring evaluations on walker2d; the mean of the last three is the steadier reading of the same runs. A run resumed late by an earlier binary, whose curve starts at its resume, has fewer than three points and is left out here: hence the cells with fewer seeds than in Table 1."}
     - {title: "Table 2: adversarial corruption", rows: [robot, element], columns: algo, metric: final_normalized,
        filter: {mode: adversarial, variant: [default, netcheck, gcan32k_wide]}, order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper],
        element: [obs, act, rew]}}
@@ -120,6 +124,9 @@ report:
        element: [obs, act, rew], variant: [default, joint_stopped_netcheck]}}
     - {title: "Table 1, RCFD against IQL and RIQL (the same budget)", method: rcfd, against: [iql, riql],
        cells: [robot, element], filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
+    - {title: "Table 1, RCFD against IQL and RIQL, the mean of the last three evaluations", method: rcfd,
+       against: [iql, riql], metric: eval_curve.tail.3, cells: [robot, element],
+       filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
     - {title: "Table 1, RCFD against every baseline (CQL and RDT at 20k steps)", method: rcfd,
        against: [cql, iql, riql, rdt], cells: [robot, element], filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]}}
     - {title: "Table 1 on hopper, RCFD with the one objective (joint) against IQL and RIQL", method: rcfd,

@@ -349,6 +349,16 @@ TEST(Sweep, TablesAreMeanAndStdOverSeedsInTheAxesOrder) {
   const json ci = {{"mi", {{"ci95", {0.19, 0.28}}}}};
   EXPECT_EQ(metric(ci, "mi.ci95.1").value(), 0.28);  // an array element by index
   EXPECT_FALSE(metric(ci, "mi.ci95.2").has_value());
+  // a curve's tail: the mean score of its last K [step, score] points
+  const json curve = {{"eval_curve", {{10, 1.0}, {20, 4.0}, {30, 6.0}, {40, 11.0}}}};
+  EXPECT_DOUBLE_EQ(metric(curve, "eval_curve.tail.3").value(), 7.0);
+  EXPECT_DOUBLE_EQ(metric(curve, "eval_curve.tail.1").value(), 11.0);
+  EXPECT_DOUBLE_EQ(metric(curve, "eval_curve.tail.4").value(), 5.5);
+  EXPECT_FALSE(metric(curve, "eval_curve.tail.5").has_value());  // shorter than its tail
+  EXPECT_FALSE(metric(curve, "eval_curve.tail.0").has_value());
+  EXPECT_FALSE(metric(curve, "eval_curve.tail").has_value());
+  EXPECT_FALSE(metric(curve, "eval_curve.tail.x").has_value());
+  EXPECT_EQ(metric(curve, "eval_curve.1.1").value(), 4.0);  // indices as before
 }
 
 TEST(Sweep, PlotsAgainstAnAxisAverageTheFinalScoreOverSeeds) {

@@ -112,8 +112,9 @@ class FileLock {
 };
 
 /// A value in a results line by dotted path ("final_normalized", "detection.observation.f1",
-/// "inputs.seed", "analysis.mutual_information.ci95.0" for an array's element); nullopt when absent
-/// or not a number.
+/// "inputs.seed", "analysis.mutual_information.ci95.0" for an array's element, "eval_curve.tail.3"
+/// for the mean score of a curve's last 3 [step, score] points); nullopt when absent, not a number,
+/// or a curve shorter than its tail.
 std::optional<double> metric(const json& result, const std::string& path);
 
 /// The Markdown of one table of the report (see docs/sweeps.md for its keys): rows are the

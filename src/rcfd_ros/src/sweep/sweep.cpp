@@ -594,6 +594,19 @@ std::optional<double> metric(const json& result, const std::string& path) {
   while (true) {
     const size_t dot = path.find('.', start);
     const std::string key = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    if (cur->is_array() && key == "tail") {  // a curve's last K points: "eval_curve.tail.3"
+      const std::string rest = dot == std::string::npos ? std::string() : path.substr(dot + 1);
+      char* end = nullptr;
+      const long k = std::strtol(rest.c_str(), &end, 10);
+      if (rest.empty() || *end != '\0' || k < 1 || static_cast<size_t>(k) > cur->size()) return std::nullopt;
+      double sum = 0;
+      for (size_t i = cur->size() - static_cast<size_t>(k); i < cur->size(); ++i) {
+        const json& pt = (*cur)[i];
+        if (!pt.is_array() || pt.size() != 2 || !pt[1].is_number()) return std::nullopt;
+        sum += pt[1].get<double>();
+      }
+      return sum / static_cast<double>(k);
+    }
     if (cur->is_array()) {  // an index: "ci95.0"
       char* end = nullptr;
       const long i = std::strtol(key.c_str(), &end, 10);
