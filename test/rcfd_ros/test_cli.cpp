@@ -141,6 +141,17 @@ TEST(Cli, BadInputsExitNonZeroWithAMessage) {
   EXPECT_FALSE(fs::exists("/tmp/never.rcfd"));
 }
 
+// `rcfd --version` names the commit the binary was built from: this checkout's, as git says
+TEST(Cli, VersionNamesTheCommitTheBinaryWasBuiltFrom) {
+  const Result v = run("--version");
+  ASSERT_EQ(v.rc, 0) << v.out;
+  EXPECT_EQ(v.out.rfind("rcfd ", 0), 0u) << v.out;
+  const Result head = run_shell("git -C '" + std::string(RCFD_WORKSPACE_DIR) + "' rev-parse --short=12 HEAD");
+  if (head.rc != 0) GTEST_SKIP() << "not a git checkout: the binary says " << v.out;
+  EXPECT_NE(v.out.find("built from commit " + last_line(head.out)), std::string::npos)
+      << v.out << " (HEAD " << head.out << ")";
+}
+
 // `bench train` on a list of algorithms; with IQL and RCFD both it states RCFD's step over IQL's
 // (the training-speed goal) and records it in the JSON; a wrong name in the list is refused
 TEST(Cli, BenchTrainStatesRcfdOverIql) {

@@ -185,6 +185,10 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
     resumed = resumed || x["resumed_from"].get<long>() > 0;
     EXPECT_EQ(x["inputs"]["steps"], 1500);
     EXPECT_TRUE(x.contains("final_normalized") && x.contains("steps_per_s") && x.contains("cpu")) << x.dump();
+    // the binary's commit beside the tree's (the two differ when a grid runs a newer binary from
+    // an older worktree)
+    ASSERT_TRUE(x.contains("binary_commit") && x["binary_commit"].is_string()) << x.dump();
+    EXPECT_FALSE(x["binary_commit"].get<std::string>().empty()) << x.dump();
   }
   EXPECT_EQ(std::set<std::string>(got.begin(), got.end()), ids);
   EXPECT_EQ(got.size(), ids.size()) << "a run was recorded twice";

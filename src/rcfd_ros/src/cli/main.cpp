@@ -4,12 +4,14 @@
 #include <iostream>
 
 #include "common.h"
+#include "rcfd_build_commit.h"
 
 int main(int argc, char** argv) {
   using namespace rcfd_cli;
   install_stop_handlers();
   drop_roslaunch_args(argc, argv);
   CLI::App app{"rcfd: robust offline policy learning and serving (RCFD, Electronics 2025, 14, 4064)", "rcfd"};
+  app.set_version_flag("--version", std::string("rcfd ") + RCFD_VERSION + ", built from commit " + RCFD_BUILD_COMMIT);
   app.require_subcommand(1);
   Commands commands;
   for (auto add : {add_bench, add_subsample, add_corrupt, add_train, add_analyze, add_inspect, add_import, add_eval,

@@ -23,6 +23,7 @@
 #include <thread>
 
 #include "common.h"
+#include "rcfd_build_commit.h"
 
 namespace rcfd_cli {
 
@@ -57,8 +58,9 @@ std::string now_iso() {
   return buf;
 }
 
-// the commit the run's code is at, "-dirty" when tracked files other than results and documents
-// (JSON lines, Markdown, PNG) differ from it; "" outside a git checkout
+// the commit of the tree the run is started in (its configs and specs), "-dirty" when tracked
+// files other than results and documents (JSON lines, Markdown, PNG) differ from it; "" outside a
+// git checkout. The binary's own commit is RCFD_BUILD_COMMIT (recorded beside it)
 std::string git_commit() {
   const auto [out, rc] = run_capture("git rev-parse --short=12 HEAD 2>/dev/null");
   if (rc != 0) return "";
@@ -327,6 +329,7 @@ int run_exec(const ExecArgs& a) {
               {"defaults_sections_hash", r.defaults_sections_hash},
               {"code_version", spec.code_version},
               {"commit", commit},
+              {"binary_commit", RCFD_BUILD_COMMIT},
               {"cpu", cpu_model()},
               {"threads", threads_per_run()},
               {"wall_s", wall},
