@@ -99,9 +99,9 @@ report:
        columns: variant, metric: final_normalized, filter: {algo: rcfd, robot: hopper, variant: [netcheck, joint_netcheck, joint_stopped_netcheck]},
        order: {variant: [netcheck, joint_netcheck, joint_stopped_netcheck], element: [none, obs, act, rew]}}
     - {title: "Table 1, the mean of the last three evaluations (80k, 90k and 100k steps)", rows: [robot, element],
-       columns: algo, metric: eval_curve.tail.3, filter: {mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]},
-       order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper], element: [obs, act, rew]},
-       note: "A single final evaluation of 10 episodes moves by tens of points between neighbouring evaluations on walker2d; the mean of the last three is the steadier reading of the same runs. A run resumed late by an earlier binary, whose curve starts at its resume, has fewer than three points and is left out here: hence the cells with fewer seeds than in Table 1."}
+       columns: algo, metric: eval_curve.tail.3, filter: {algo: [iql, riql, rcfd], mode: random, element: [obs, act, rew], variant: [default, netcheck, gcan32k_wide]},
+       order: {algo: [iql, riql, rcfd], robot: [halfcheetah, walker2d, hopper], element: [obs, act, rew]},
+       note: "A single final evaluation of 10 episodes moves by tens of points between neighbouring evaluations on walker2d; the mean of the last three is the steadier reading of the same runs. A run resumed late by an earlier binary, whose curve starts at its resume, has fewer than three points and is left out here: hence the cells with fewer seeds than in Table 1. CQL and RDT train 20,000 steps (two evaluations) and have no such column."}
     - {title: "Table 2: adversarial corruption", rows: [robot, element], columns: algo, metric: final_normalized,
        filter: {mode: adversarial, variant: [default, netcheck, gcan32k_wide]}, order: {algo: [cql, iql, riql, rdt, rcfd], robot: [halfcheetah, walker2d, hopper],
        element: [obs, act, rew]}}

@@ -73,9 +73,10 @@ target_compile_definitions(rcfd PRIVATE RCFD_WORKSPACE_DIR="${RCFD_WORKSPACE_DIR
 # the commit the binary is built from (rcfd --version, and every sweep result beside the commit
 # of the tree it ran in): rcfd_build_commit.h, checked at every build
 add_custom_target(rcfd_build_commit
-  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_CURRENT_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/generated/rcfd_build_commit.h
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/build_commit.cmake
-  BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/generated/rcfd_build_commit.h)
+  COMMAND ${CMAKE_COMMAND} "-DSRC=${CMAKE_CURRENT_SOURCE_DIR}" "-DOUT=${CMAKE_CURRENT_BINARY_DIR}/generated/rcfd_build_commit.h"
+          -P "${CMAKE_CURRENT_SOURCE_DIR}/cmake/build_commit.cmake"
+  BYPRODUCTS "${CMAKE_CURRENT_BINARY_DIR}/generated/rcfd_build_commit.h"
+  VERBATIM)
 target_include_directories(rcfd PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 add_dependencies(rcfd ${catkin_EXPORTED_TARGETS} rcfd_build_commit)
 rcfd_apply_flags(rcfd)

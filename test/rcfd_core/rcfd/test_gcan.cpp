@@ -623,13 +623,25 @@ TEST(Gcan, KlOfTheAttentionEdgesFromTheirPriorMatchesItsHandValueAndItsDifferenc
   EXPECT_NEAR(kl_of(g, X, mask), want, 1e-5);
   EXPECT_GT(want, 0);
   wq.value = saved_wq;
-  // the loss adds it at its weight
-  {
+  // the loss adds it at its weight; at weight 0 the loss is its other terms alone
+  for (const double lambda : {0.5, 0.0}) {
+    GcanConfig c = g.config();
+    c.lambda_kl = lambda;
+    Gcan h(c, 3, 1, {}, 5);
+    ParamList from = g.params(), to = h.params();
+    for (size_t k = 0; k < from.size(); ++k) to[k]->value = from[k]->value;
     TapeF t;
     std::map<std::string, Var> parts;
-    g.loss(t, X, target, mask, nullptr, &parts);
-    ASSERT_TRUE(parts.count("gcan_kl"));
-    EXPECT_NEAR(t.scalar(parts.at("gcan_kl")), kl_of(g, X, mask), 1e-7);
+    const double total = t.scalar(h.loss(t, X, target, mask, nullptr, &parts));
+    const double others = t.scalar(parts.at("gcan_pred")) + c.lambda_dag * t.scalar(parts.at("gcan_dag")) +
+                          c.lambda_sparse * t.scalar(parts.at("gcan_sparse")) +
+                          c.lambda_prior * t.scalar(parts.at("gcan_prior"));
+    ASSERT_EQ(parts.count("gcan_kl"), lambda > 0 ? 1u : 0u);
+    const double kl = lambda > 0 ? t.scalar(parts.at("gcan_kl")) : 0.0;
+    if (lambda > 0) {
+      EXPECT_NEAR(kl, kl_of(g, X, mask), 1e-7);
+    }
+    EXPECT_NEAR(total, others + lambda * kl, 1e-5) << "lambda_kl " << lambda;
   }
   // its gradient reaches the prior graph and the attention, and matches central differences
   TapeF t;

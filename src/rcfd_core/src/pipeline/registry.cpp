@@ -256,6 +256,7 @@ void rcfd_section(ConfigSection& s, TrainOptions& o) {
   if (r.gcan_cfg.false_alarm <= 0 || r.gcan_cfg.false_alarm >= 1) s.error("rcfd.gcan_false_alarm must be in (0, 1)");
   if (r.gcan_cfg.window < 2) s.error("rcfd.gcan_window must be at least 2");
   if (r.gcan_cfg.trim < 0 || r.gcan_cfg.trim >= 1) s.error("rcfd.gcan_trim must be in [0, 1)");
+  if (r.gcan_cfg.lambda_kl < 0) s.error("rcfd.gcan_lambda_kl must be >= 0 (0 turns the KL term off)");
 }
 
 // ---- dt, rdt ----

@@ -165,19 +165,20 @@ Var Gcan::forward(TapeF& t, const MatF& X, const MatF& mask, Var* a0_out, Var* k
   if (cfg_.heads > 1) e = t.scale(e, static_cast<Real>(1.0 / cfg_.heads));
   Var a0 = t.sigmoid(t.param(theta_));
   Var a0t = t.matmul(a0, T);
+  Var ae = t.mul(a0t, e);  // A = A0 e, before the mask
   Var m = t.constant(mask);
-  Var a = t.mul(t.mul(a0t, e), m);
+  Var a = t.mul(ae, m);
   Var z = t.graph_aggregate(t.matmul(t.param(wv_), h), a, n_);
   if (a0_out) *a0_out = a0;
   if (kl_out) {
-    // KL(Bernoulli(A) || Bernoulli(A0)) per allowed edge of every sample, A = A0 e:
+    // KL(Bernoulli(A) || Bernoulli(A0)) per allowed edge of every sample:
     // A log(A / A0) + (1 - A) log((1 - A) / (1 - A0)), with A / A0 = e
     const Real eps(kPriorLogEpsilon);
-    Var ae = t.mul(a0t, e);
-    Var one_minus_a = t.add_scalar(t.scale(ae, Real(-1)), Real(1) + eps);
-    Var one_minus_a0 = t.add_scalar(t.scale(a0t, Real(-1)), Real(1) + eps);
-    Var kl = t.add(t.mul(ae, t.log(t.add_scalar(e, eps))),
-                   t.mul(t.add_scalar(one_minus_a, -eps), t.sub(t.log(one_minus_a), t.log(one_minus_a0))));
+    Var one_minus_a = t.add_scalar(t.scale(ae, Real(-1)), Real(1));
+    Var one_minus_a0 = t.add_scalar(t.scale(a0t, Real(-1)), Real(1));
+    Var kl =
+        t.add(t.mul(ae, t.log(t.add_scalar(e, eps))),
+              t.mul(one_minus_a, t.sub(t.log(t.add_scalar(one_minus_a, eps)), t.log(t.add_scalar(one_minus_a0, eps)))));
     const double edges = static_cast<double>(mask.sum());
     *kl_out = t.scale(t.sum(t.mul(kl, m)), static_cast<Real>(edges > 0 ? 1.0 / edges : 0.0));
   }
@@ -225,7 +226,7 @@ Var Gcan::loss(TapeF& t, const MatF& X, const MatF& target, const MatF& mask, Va
   Var total = t.add(lp, t.add(t.scale(dag, static_cast<Real>(cfg_.lambda_dag)),
                               t.add(t.scale(sparse, static_cast<Real>(cfg_.lambda_sparse)),
                                     t.scale(prior, static_cast<Real>(cfg_.lambda_prior)))));
-  if (cfg_.lambda_kl > 0) total = t.add(total, t.scale(kl, static_cast<Real>(cfg_.lambda_kl)));
+  if (with_kl) total = t.add(total, t.scale(kl, static_cast<Real>(cfg_.lambda_kl)));
   if (pred_out) *pred_out = pred;
   if (parts) {
     (*parts)["gcan_pred"] = lp;

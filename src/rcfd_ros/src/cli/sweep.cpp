@@ -514,8 +514,9 @@ int run_plan(const PlanArgs& a, bool status) {
   if (stale > 0)
     std::fprintf(stderr,
                  "[sweep] warning: %zu finished runs were made with other defaults than their configs read now "
-                 "(the defaults file's env, train and algorithm sections; the defaults are not part of a run's "
-                 "id): if a changed default matters to them, raise code_version in %s to run them again\n",
+                 "(the defaults file's env, train and algorithm sections, or the whole file for results that "
+                 "record only its hash; the defaults are not part of a run's id): if a changed default matters "
+                 "to them, raise code_version in %s to run them again\n",
                  stale, spec.path.c_str());
   if (a.json)
     std::cout << json{{"sweep", spec.name},

@@ -408,16 +408,14 @@ size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vect
   // id -> its latest result's hash of the defaults' sections the run reads, or (a result that
   // records none) of the whole file, marked by the flag
   std::map<std::string, std::pair<std::string, bool>> made_with;
-  auto text = [](const json& r, const char* k) {
-    return r.contains(k) && r[k].is_string() ? r[k].get<std::string>() : std::string();
-  };
+  auto recorded = [](const json& r, const char* k) { return r.contains(k) && r[k].is_string(); };
   for (const json& r : results) {
     if (!r.contains("id") || !r["id"].is_string()) continue;
-    const std::string sections = text(r, "defaults_sections_hash"), whole = text(r, "defaults_hash");
-    if (!sections.empty())
-      made_with[r["id"].get<std::string>()] = {sections, true};
-    else if (!whole.empty())
-      made_with[r["id"].get<std::string>()] = {whole, false};
+    const std::string id = r["id"];
+    if (recorded(r, "defaults_sections_hash"))  // "" when the config named no defaults file
+      made_with[id] = {r["defaults_sections_hash"].get<std::string>(), true};
+    else if (recorded(r, "defaults_hash"))
+      made_with[id] = {r["defaults_hash"].get<std::string>(), false};
   }
   size_t n = 0;
   for (const Run& r : runs) {
