@@ -405,23 +405,23 @@ bool FileLock::held(const std::string& path) {
 }
 
 size_t results_with_other_defaults(const std::vector<Run>& runs, const std::vector<json>& results) {
-  // id -> its latest result's hash of the defaults' sections the run reads, or (a result that
-  // records none) of the whole file, marked by the flag
-  std::map<std::string, std::pair<std::string, bool>> made_with;
-  auto recorded = [](const json& r, const char* k) { return r.contains(k) && r[k].is_string(); };
-  for (const json& r : results) {
-    if (!r.contains("id") || !r["id"].is_string()) continue;
-    const std::string id = r["id"];
-    if (recorded(r, "defaults_sections_hash"))  // "" when the config named no defaults file
-      made_with[id] = {r["defaults_sections_hash"].get<std::string>(), true};
-    else if (recorded(r, "defaults_hash"))
-      made_with[id] = {r["defaults_hash"].get<std::string>(), false};
-  }
+  // the hash a result records of its defaults: of the sections the run reads where it has one
+  // ("" when the config named no defaults file), else of the whole file; nullptr if neither
+  auto recorded = [](const json& r) -> const char* {
+    for (const char* k : {"defaults_sections_hash", "defaults_hash"})
+      if (r.contains(k) && r[k].is_string()) return k;
+    return nullptr;
+  };
+  std::map<std::string, const json*> latest;  // id -> its latest result that records one
+  for (const json& r : results)
+    if (r.contains("id") && r["id"].is_string() && recorded(r)) latest[r["id"].get<std::string>()] = &r;
   size_t n = 0;
   for (const Run& r : runs) {
-    const auto it = made_with.find(r.id);
-    if (it != made_with.end() && it->second.first != (it->second.second ? r.defaults_sections_hash : r.defaults_hash))
-      ++n;
+    const auto it = latest.find(r.id);
+    if (it == latest.end()) continue;
+    const char* k = recorded(*it->second);
+    const std::string& now = std::strcmp(k, "defaults_sections_hash") == 0 ? r.defaults_sections_hash : r.defaults_hash;
+    if ((*it->second)[k].get<std::string>() != now) ++n;
   }
   return n;
 }
@@ -478,8 +478,12 @@ std::string read_sections(const YAML::Node& root, const std::string& algo, bool 
 
 std::vector<Run> plan(const Spec& spec) {
   std::map<std::string, std::string> checksums;
-  std::map<std::string, std::pair<std::string, std::string>> configs;          // key -> file, hash
-  std::map<std::string, std::pair<std::string, std::string>> defaults_hashes;  // key -> its defaults' hashes
+  // key -> the resolved config file and its hashes: the run's sections, its defaults file, the
+  // defaults' sections the run reads
+  struct Resolved {
+    std::string file, config_hash, defaults_hash, defaults_sections_hash;
+  };
+  std::map<std::string, Resolved> configs;
   std::vector<Run> runs;
   std::set<std::string> ids;
   for (const json& p : spec.points) {
@@ -543,7 +547,6 @@ std::vector<Run> plan(const Spec& spec) {
         defaults_hash = hash_hex(dem.c_str());
         defaults_sections_hash = hash_hex(read_sections(d, algo));
       }
-      defaults_hashes[key] = {defaults_hash, defaults_sections_hash};
       // a robot spec file named relative to the robot's config, likewise
       if (root["env"] && root["env"].IsScalar() && !rcfd::is_builtin_robot(root["env"].as<std::string>()) &&
           fs::path(root["env"].as<std::string>()).is_relative())
@@ -560,13 +563,13 @@ std::vector<Run> plan(const Spec& spec) {
       } catch (const std::exception& e) {
         fail(spec.path, "variant " + variant + " on " + cfg_src + " for " + algo + ": " + e.what());
       }
-      c = configs.emplace(key, std::make_pair(file, config_hash)).first;
+      c = configs.emplace(key, Resolved{file, config_hash, defaults_hash, defaults_sections_hash}).first;
     }
     r.robot_config = cfg_src;
-    r.config = c->second.first;
-    r.config_hash = c->second.second;
-    r.defaults_hash = defaults_hashes[key].first;
-    r.defaults_sections_hash = defaults_hashes[key].second;
+    r.config = c->second.file;
+    r.config_hash = c->second.config_hash;
+    r.defaults_hash = c->second.defaults_hash;
+    r.defaults_sections_hash = c->second.defaults_sections_hash;
     json what = {
         {"inputs", p},
         {"log", r.log_checksum},
@@ -586,6 +589,16 @@ std::vector<Run> plan(const Spec& spec) {
   return runs;
 }
 
+namespace {
+// a non-negative integer written out in full ("3"), else nullopt
+std::optional<size_t> count_of(const std::string& s) {
+  char* end = nullptr;
+  const long v = std::strtol(s.c_str(), &end, 10);
+  if (s.empty() || *end != '\0' || v < 0) return std::nullopt;
+  return static_cast<size_t>(v);
+}
+}  // namespace
+
 std::optional<double> metric(const json& result, const std::string& path) {
   const json* cur = &result;
   size_t start = 0;
@@ -593,23 +606,20 @@ std::optional<double> metric(const json& result, const std::string& path) {
     const size_t dot = path.find('.', start);
     const std::string key = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
     if (cur->is_array() && key == "tail") {  // a curve's last K points: "eval_curve.tail.3"
-      const std::string rest = dot == std::string::npos ? std::string() : path.substr(dot + 1);
-      char* end = nullptr;
-      const long k = std::strtol(rest.c_str(), &end, 10);
-      if (rest.empty() || *end != '\0' || k < 1 || static_cast<size_t>(k) > cur->size()) return std::nullopt;
+      const auto k = count_of(dot == std::string::npos ? std::string() : path.substr(dot + 1));
+      if (!k || *k < 1 || *k > cur->size()) return std::nullopt;
       double sum = 0;
-      for (size_t i = cur->size() - static_cast<size_t>(k); i < cur->size(); ++i) {
+      for (size_t i = cur->size() - *k; i < cur->size(); ++i) {
         const json& pt = (*cur)[i];
         if (!pt.is_array() || pt.size() != 2 || !pt[1].is_number()) return std::nullopt;
         sum += pt[1].get<double>();
       }
-      return sum / static_cast<double>(k);
+      return sum / static_cast<double>(*k);
     }
     if (cur->is_array()) {  // an index: "ci95.0"
-      char* end = nullptr;
-      const long i = std::strtol(key.c_str(), &end, 10);
-      if (key.empty() || *end != '\0' || i < 0 || static_cast<size_t>(i) >= cur->size()) return std::nullopt;
-      cur = &(*cur)[static_cast<size_t>(i)];
+      const auto i = count_of(key);
+      if (!i || *i >= cur->size()) return std::nullopt;
+      cur = &(*cur)[*i];
     } else {
       if (!cur->is_object() || !cur->contains(key)) return std::nullopt;
       cur = &(*cur)[key];
