@@ -228,6 +228,33 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
     EXPECT_EQ(again.count(gone), 1u);
   }
 
+  // 4c. a joblog with lines that are not whole records (two sweeps appending to it at once, a
+  // machine stopped mid-write), which GNU parallel refuses: the lines are dropped and the grid
+  // goes on, running nothing it has a result for
+  {
+    std::vector<fs::path> logs;
+    for (const auto& e : fs::directory_iterator(work))
+      if (e.path().filename().string().rfind("joblog-", 0) == 0) logs.push_back(e.path());
+    ASSERT_EQ(logs.size(), 1u);
+    std::string last;
+    {
+      std::ifstream in(logs[0]);
+      for (std::string line; std::getline(in, line);) last = line;
+    }
+    const size_t host_end = last.find('\t', last.find('\t') + 1);
+    ASSERT_NE(host_end, std::string::npos) << last;
+    {
+      std::ofstream out(logs[0], std::ios::app);
+      out << last.substr(host_end + 1) << "\n" << last.substr(0, 9) << "\n";  // without Seq and Host; cut short
+    }
+    r = rcfd("sweep run " + s);
+    EXPECT_EQ(r.rc, 0) << r.out;
+    EXPECT_NE(r.out.find("2 line(s) were not whole records"), std::string::npos) << r.out;
+    EXPECT_EQ(results(res).size(), 4u);
+    std::ifstream in(logs[0]);
+    for (std::string line; std::getline(in, line);) EXPECT_EQ(std::count(line.begin(), line.end(), '\t'), 8) << line;
+  }
+
   // 5. the report: the table from the results, the plot drawn
   r = rcfd("sweep report " + s);
   ASSERT_EQ(r.rc, 0) << r.out;

@@ -544,32 +544,51 @@ struct LocalArgs {
 
 // The results file, not the joblog, says what is done: a job the joblog records as finished
 // (exit 0) whose run has no result (its line was removed, or the file restored from git) is
-// dropped from the joblog, so that --resume-failed runs it again. The joblog is rewritten only
-// when there is such a job.
-void forget_unrecorded_successes(const std::string& joblog, const std::vector<Run>& runs,
-                                 const std::set<std::string>& done) {
+// dropped from the joblog, so that --resume-failed runs it again. So is a line that is not a
+// whole record (two GNU parallels sharing a joblog can interleave their appends, and a machine
+// stopped mid-write leaves half a line): GNU parallel refuses such a joblog outright, and the run
+// it named is retried, which runs it only if it has no result. The joblog is rewritten only when
+// a line is dropped.
+void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const std::set<std::string>& done) {
   std::ifstream in(joblog);
   if (!in) return;
   std::string line, kept;
   if (std::getline(in, line)) kept = line + "\n";  // Seq Host Starttime JobRuntime Send Receive Exitval Signal Command
-  size_t dropped = 0;
+  size_t unrecorded = 0, malformed = 0;
+  const auto integer = [](const std::string& x, long& v) {
+    char* end = nullptr;
+    v = std::strtol(x.c_str(), &end, 10);
+    return !x.empty() && *end == '\0';
+  };
   while (std::getline(in, line)) {
     std::vector<std::string> f;
     std::stringstream ss(line);
     for (std::string x; f.size() < 8 && std::getline(ss, x, '\t');) f.push_back(x);
-    long seq = 0;
-    if (f.size() == 8) seq = std::strtol(f[0].c_str(), nullptr, 10);
-    if (seq >= 1 && static_cast<size_t>(seq) <= runs.size() && f[6] == "0" && f[7] == "0" &&
+    std::string command;
+    std::getline(ss, command);
+    long seq = 0, exitval = 0, sig = 0;
+    if (f.size() != 8 || command.empty() || !integer(f[0], seq) || seq < 1 || !integer(f[6], exitval) ||
+        !integer(f[7], sig)) {
+      ++malformed;
+      continue;
+    }
+    if (static_cast<size_t>(seq) <= runs.size() && exitval == 0 && sig == 0 &&
         !done.count(runs[static_cast<size_t>(seq) - 1].id)) {
-      ++dropped;
+      ++unrecorded;
       continue;
     }
     kept += line + "\n";
   }
-  if (dropped == 0) return;
+  if (unrecorded + malformed == 0) return;
   rcfd_sweep::write_atomic(joblog, kept);
-  std::printf("[sweep] %s: %zu finished job(s) have no result in the results file; they run again\n", joblog.c_str(),
-              dropped);
+  if (unrecorded > 0)
+    std::printf("[sweep] %s: %zu finished job(s) have no result in the results file; they run again\n", joblog.c_str(),
+                unrecorded);
+  if (malformed > 0)
+    std::printf(
+        "[sweep] %s: %zu line(s) were not whole records (interleaved or cut writes) and were dropped; "
+        "their runs are retried, and run only if they have no result\n",
+        joblog.c_str(), malformed);
 }
 
 int run_local(const LocalArgs& a) {
@@ -591,7 +610,7 @@ int run_local(const LocalArgs& a) {
   const std::set<std::string> done = done_ids(spec);
   size_t done_here = 0;
   for (const Run& r : runs) done_here += done.count(r.id);
-  forget_unrecorded_successes(joblog, runs, done);
+  mend_joblog(joblog, runs, done);
   std::printf("[sweep] %s: %zu runs%s, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n",
               spec.path.c_str(), runs.size(), a.only.empty() ? "" : " selected by --only", done_here, jobs, a.threads,
               joblog.c_str());
