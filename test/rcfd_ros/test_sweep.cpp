@@ -146,6 +146,21 @@ TEST(Sweep, IdsAreStableAndChangeWithEveryInputThatDecidesARun) {
   differs(body, "the log's bytes");
 }
 
+// Every committed result is found again by its id: the id of a fixed run (its own robot file and
+// log bytes, so that nothing of the repository enters it) is pinned. A change of how ids are
+// made (the hash, the order or form of the resolved config it reads) fails here, before it
+// orphans every results file; such a change needs code_version raised in every grid instead.
+TEST(Sweep, TheIdOfAFixedRunIsPinned) {
+  Fixture f("pinned");
+  std::ofstream(f.dir / "hopper.yaml") << "train: {batch_size: 64}\niql: {expectile: 0.8, beta: 3.0}\n";
+  const std::string body = "config_path: " + (f.dir / "{robot}.yaml").string() +
+                           "\nvariants: {wide: {iql: {hidden: [512, 512]}}}\n"
+                           "axes: {robot: hopper, log: small, algo: iql, element: act, rate: 0.2, seed: 1, "
+                           "steps: 5000, variant: wide}\n";
+  EXPECT_EQ(plan(load_spec(f.spec(body, "pinned.yaml")))[0].id,
+            "iql-hopper-small-act-random-riql-r0.2-e1-c0-wide-s1-n5000-a700462166f5");
+}
+
 TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaults) {
   Fixture f("config");
   const fs::path cfg = f.dir / "config";
