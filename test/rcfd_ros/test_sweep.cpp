@@ -31,11 +31,12 @@ struct Fixture {
   void log(const std::string& robot, const std::string& bytes) const {
     std::ofstream(dir / (robot + "-small.bag")) << bytes;
   }
-  std::string spec(const std::string& body, const std::string& file = "spec.yaml") const {
+  std::string spec(const std::string& body, const std::string& file = "spec.yaml",
+                   const std::string& config_path = std::string(RCFD_CONFIG_DIR) + "/{robot}.yaml") const {
     const fs::path p = dir / file;
     std::ofstream(p) << "name: t\nwork: " << (dir / "work").string() << "\nshared: " << (dir / "shared").string()
-                     << "\nlog_path: " << (dir / "{robot}-{log}.bag").string() << "\nconfig_path: " << RCFD_CONFIG_DIR
-                     << "/{robot}.yaml\n"
+                     << "\nlog_path: " << (dir / "{robot}-{log}.bag").string() << "\nconfig_path: " << config_path
+                     << "\n"
                      << body;
     return p.string();
   }
@@ -146,19 +147,23 @@ TEST(Sweep, IdsAreStableAndChangeWithEveryInputThatDecidesARun) {
   differs(body, "the log's bytes");
 }
 
-// Every committed result is found again by its id: the id of a fixed run (its own robot file and
-// log bytes, so that nothing of the repository enters it) is pinned. A change of how ids are
-// made (the hash, the order or form of the resolved config it reads) fails here, before it
-// orphans every results file; such a change needs code_version raised in every grid instead.
+// Every committed result is found again by its id: the id of a fixed run is pinned. The run reads
+// its own robot file and log bytes, so that no config or log of the repository enters it; what
+// does is how ids are made (the axes' defaults, the form of the resolved config, yaml-cpp's
+// emitter, the hash) and the package version (package.xml), which is part of every id. A change
+// of either fails here before it orphans every results file: raising the version does so on
+// purpose (every grid runs again), anything else needs a reason as good.
 TEST(Sweep, TheIdOfAFixedRunIsPinned) {
   Fixture f("pinned");
   std::ofstream(f.dir / "hopper.yaml") << "train: {batch_size: 64}\niql: {expectile: 0.8, beta: 3.0}\n";
-  const std::string body = "config_path: " + (f.dir / "{robot}.yaml").string() +
-                           "\nvariants: {wide: {iql: {hidden: [512, 512]}}}\n"
-                           "axes: {robot: hopper, log: small, algo: iql, element: act, rate: 0.2, seed: 1, "
-                           "steps: 5000, variant: wide}\n";
-  EXPECT_EQ(plan(load_spec(f.spec(body, "pinned.yaml")))[0].id,
-            "iql-hopper-small-act-random-riql-r0.2-e1-c0-wide-s1-n5000-a700462166f5");
+  const std::string body =
+      "variants: {wide: {iql: {hidden: [512, 512]}}}\n"
+      "axes: {robot: hopper, log: small, algo: iql, element: act, rate: 0.2, seed: 1, steps: 5000, variant: wide}\n";
+  const std::vector<rcfd_sweep::Run> runs =
+      plan(load_spec(f.spec(body, "pinned.yaml", (f.dir / "{robot}.yaml").string())));
+  ASSERT_EQ(runs.size(), 1u);
+  EXPECT_EQ(runs[0].robot_config, (f.dir / "hopper.yaml").string());
+  EXPECT_EQ(runs[0].id, "iql-hopper-small-act-random-riql-r0.2-e1-c0-wide-s1-n5000-a700462166f5");
 }
 
 TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaults) {
@@ -167,18 +172,18 @@ TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaul
   fs::create_directories(cfg);
   fs::copy_file(fs::path(RCFD_CONFIG_DIR) / "defaults.yaml", cfg / "defaults.yaml");
   fs::copy_file(fs::path(RCFD_CONFIG_DIR) / "hopper.yaml", cfg / "hopper.yaml");
-  const std::string body = "config_path: " + (cfg / "{robot}.yaml").string() +
-                           "\naxes: {robot: hopper, log: small, algo: iql, seed: 0, steps: 100}\n";
-  auto id = [&] { return plan(load_spec(f.spec(body, "c.yaml")))[0].id; };
+  const std::string body = "axes: {robot: hopper, log: small, algo: iql, seed: 0, steps: 100}\n",
+                    config_path = (cfg / "{robot}.yaml").string();
+  auto id = [&] { return plan(load_spec(f.spec(body, "c.yaml", config_path)))[0].id; };
   const std::string first = id();
   { std::ofstream(cfg / "hopper.yaml", std::ios::app) << "# a comment changes nothing\n"; }
   EXPECT_EQ(id(), first);
   // the defaults are the code's: a key added there (with the value the code had) leaves the id
-  const rcfd_sweep::Run before = plan(load_spec(f.spec(body, "c.yaml")))[0];
+  const rcfd_sweep::Run before = plan(load_spec(f.spec(body, "c.yaml", config_path)))[0];
   EXPECT_FALSE(before.defaults_hash.empty());
   { std::ofstream(cfg / "defaults.yaml", std::ios::app) << "# another comment\n"; }
   EXPECT_EQ(id(), first);
-  EXPECT_EQ(plan(load_spec(f.spec(body, "c.yaml")))[0].defaults_hash, before.defaults_hash);
+  EXPECT_EQ(plan(load_spec(f.spec(body, "c.yaml", config_path)))[0].defaults_hash, before.defaults_hash);
   // ... but a result made with other defaults is counted, so `sweep plan` can warn about it
   // the first occurrence of `from` in the defaults file becomes `to`
   auto edit_defaults = [&](const std::string& from, const std::string& to) {
@@ -190,7 +195,7 @@ TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaul
     std::ofstream(cfg / "defaults.yaml") << text;
   };
   edit_defaults("  lr: 3.0e-4", "  lr: 1.0e-3");  // BC's learning rate, the first in the file
-  const std::vector<rcfd_sweep::Run> now = plan(load_spec(f.spec(body, "c.yaml")));
+  const std::vector<rcfd_sweep::Run> now = plan(load_spec(f.spec(body, "c.yaml", config_path)));
   EXPECT_EQ(now[0].id, first);
   EXPECT_NE(now[0].defaults_hash, before.defaults_hash);
   // a result that records only the whole file's hash is counted when the file changed anywhere
@@ -205,7 +210,7 @@ TEST(Sweep, IdsFollowWhatARunReadsOfTheRobotsFileNotItsCommentsNorTheCodesDefaul
                             {"defaults_sections_hash", before.defaults_sections_hash}};
   EXPECT_EQ(results_with_other_defaults(now, {made_before}), 0u);
   edit_defaults("  expectile: 0.7", "  expectile: 0.6");  // IQL's, the first expectile in the file
-  const std::vector<rcfd_sweep::Run> iql_changed = plan(load_spec(f.spec(body, "c.yaml")));
+  const std::vector<rcfd_sweep::Run> iql_changed = plan(load_spec(f.spec(body, "c.yaml", config_path)));
   EXPECT_EQ(iql_changed[0].id, first);
   EXPECT_NE(iql_changed[0].defaults_sections_hash, before.defaults_sections_hash);
   EXPECT_EQ(results_with_other_defaults(iql_changed, {made_before}), 1u);
@@ -485,6 +490,33 @@ TEST(Sweep, ComparisonsGiveTheDifferenceWithABootstrapInterval) {
   EXPECT_NE(n.find("no difference shown"), std::string::npos) << n;
   EXPECT_NE(markdown_comparison({}, cmp, "test").find("no cell has results"), std::string::npos);
   EXPECT_THROW(markdown_comparison(rs, {{"method", "rcfd"}, {"cells", {"robot"}}}, "test"), std::exception);
+  // two runs of one method, cell and seed (here: by variant, where an IQL run and an RCFD run
+  // share the variant's name) are not pooled as seeds: the comparison names them and the axis
+  std::vector<json> shared = {{{"id", "a"},
+                               {"inputs", {{"element", "obs"}, {"algo", "rcfd"}, {"variant", "full"}, {"seed", 0}}},
+                               {"final_normalized", 30}},
+                              {{"id", "b"},
+                               {"inputs", {{"element", "obs"}, {"algo", "iql"}, {"variant", "full"}, {"seed", 0}}},
+                               {"final_normalized", 20}},
+                              {{"id", "c"},
+                               {"inputs", {{"element", "obs"}, {"algo", "rcfd"}, {"variant", "no_gcan"}, {"seed", 0}}},
+                               {"final_normalized", 25}}};
+  const json by_variant = {{"method", "full"}, {"against", {"no_gcan"}}, {"by", "variant"}, {"cells", {"element"}}};
+  try {
+    markdown_comparison(shared, by_variant, "spec.yaml: report.comparisons[0]");
+    ADD_FAILURE() << "two runs of one cell and seed were pooled";
+  } catch (const SweepError& e) {
+    EXPECT_NE(std::string(e.what()).find("has two runs (a and b)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("report.comparisons[0]"), std::string::npos) << e.what();
+  }
+  const std::string named = markdown_comparison(shared,
+                                                {{"method", "full"},
+                                                 {"against", {"no_gcan"}},
+                                                 {"by", "variant"},
+                                                 {"cells", {"element"}},
+                                                 {"filter", {{"algo", "rcfd"}}}},
+                                                "t");
+  EXPECT_NE(named.find("+5.0"), std::string::npos) << named;
 }
 
 TEST(Sweep, CurvesAverageTheEvaluationsOfEachStepOverSeeds) {

@@ -228,31 +228,52 @@ TEST_F(SweepCli, AGridStoppedAtAnyMomentFinishesWithEveryRunDoneOnce) {
     EXPECT_EQ(again.count(gone), 1u);
   }
 
-  // 4c. a joblog with lines that are not whole records (two sweeps appending to it at once, a
-  // machine stopped mid-write), which GNU parallel refuses: the lines are dropped and the grid
-  // goes on, running nothing it has a result for
+  // 4c. a joblog whose last record was cut by a machine stopped mid-write, and after it a record
+  // without its first two fields (as a second sweep writing over the first left one): GNU parallel
+  // refuses such a joblog. The lines are dropped, the cut record's run is retried and found done,
+  // and nothing runs again. Then an emptied joblog: it gets its header, so that GNU parallel
+  // appends to it, and every run is retried and found done.
   {
     std::vector<fs::path> logs;
     for (const auto& e : fs::directory_iterator(work))
-      if (e.path().filename().string().rfind("joblog-", 0) == 0) logs.push_back(e.path());
+      if (e.path().filename().string().rfind("joblog-", 0) == 0 && e.path().extension() == ".txt")
+        logs.push_back(e.path());
     ASSERT_EQ(logs.size(), 1u);
-    std::string last;
+    std::vector<std::string> lines;
     {
       std::ifstream in(logs[0]);
-      for (std::string line; std::getline(in, line);) last = line;
+      for (std::string line; std::getline(in, line);) lines.push_back(line);
     }
+    ASSERT_GE(lines.size(), 2u);
+    const std::string last = lines.back();
+    lines.pop_back();
     const size_t host_end = last.find('\t', last.find('\t') + 1);
     ASSERT_NE(host_end, std::string::npos) << last;
     {
-      std::ofstream out(logs[0], std::ios::app);
-      out << last.substr(host_end + 1) << "\n" << last.substr(0, 9) << "\n";  // without Seq and Host; cut short
+      std::ofstream out(logs[0], std::ios::trunc);
+      for (const std::string& line : lines) out << line << "\n";
+      out << last.substr(0, host_end + 6) << "\n" << last.substr(host_end + 1) << "\n";
     }
     r = rcfd("sweep run " + s);
     EXPECT_EQ(r.rc, 0) << r.out;
     EXPECT_NE(r.out.find("2 line(s) were not whole records"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("done already"), std::string::npos) << r.out;
     EXPECT_EQ(results(res).size(), 4u);
-    std::ifstream in(logs[0]);
-    for (std::string line; std::getline(in, line);) EXPECT_EQ(std::count(line.begin(), line.end(), '\t'), 8) << line;
+    auto records = [&] {
+      std::ifstream in(logs[0]);
+      std::vector<std::string> got;
+      for (std::string line; std::getline(in, line);) got.push_back(line);
+      return got;
+    };
+    for (const std::string& line : records()) EXPECT_EQ(std::count(line.begin(), line.end(), '\t'), 8) << line;
+    std::ofstream(logs[0], std::ios::trunc).close();
+    r = rcfd("sweep run " + s);
+    EXPECT_EQ(r.rc, 0) << r.out;
+    EXPECT_EQ(results(res).size(), 4u);
+    const std::vector<std::string> after = records();
+    ASSERT_FALSE(after.empty());
+    EXPECT_EQ(after[0].rfind("Seq\tHost\t", 0), 0u) << after[0];
+    EXPECT_EQ(after.size(), 5u) << "the header and one record per run";
   }
 
   // 5. the report: the table from the results, the plot drawn

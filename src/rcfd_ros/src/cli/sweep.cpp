@@ -13,11 +13,13 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <csignal>
 #include <ctime>
 #include <fstream>
 #include <iostream>
+#include <iterator>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -542,52 +544,84 @@ struct LocalArgs {
   std::vector<std::string> only;  // axis=v1,v2 filters: run that part of the grid
 };
 
+constexpr const char* kJoblogHeader = "Seq\tHost\tStarttime\tJobRuntime\tSend\tReceive\tExitval\tSignal\tCommand";
+
+// a joblog record as GNU parallel writes it: Seq (digits), Host, four numbers, Exitval and Signal
+// (integers), then the command
+bool whole_joblog_record(const std::string& line, long& seq, bool& succeeded) {
+  std::vector<std::string> f;
+  std::stringstream ss(line);
+  for (std::string x; f.size() < 8 && std::getline(ss, x, '\t');) f.push_back(x);
+  std::string command;
+  std::getline(ss, command);
+  if (f.size() != 8 || command.empty() || f[1].empty()) return false;
+  const auto digits = [](const std::string& x, bool sign_dot) {
+    if (x.empty()) return false;
+    for (char c : x)
+      if (!std::isdigit(static_cast<unsigned char>(c)) && !(sign_dot && (c == '-' || c == '.' || c == ' ')))
+        return false;
+    return true;
+  };
+  if (!digits(f[0], false)) return false;
+  for (int k = 2; k < 8; ++k)
+    if (!digits(f[static_cast<size_t>(k)], true) ||
+        f[static_cast<size_t>(k)].find_first_of("0123456789") == std::string::npos)
+      return false;
+  seq = std::strtol(f[0].c_str(), nullptr, 10);
+  succeeded = std::strtol(f[6].c_str(), nullptr, 10) == 0 && std::strtol(f[7].c_str(), nullptr, 10) == 0;
+  return seq >= 1;
+}
+
 // The results file, not the joblog, says what is done: a job the joblog records as finished
 // (exit 0) whose run has no result (its line was removed, or the file restored from git) is
 // dropped from the joblog, so that --resume-failed runs it again. So is a line that is not a
-// whole record (two GNU parallels sharing a joblog can interleave their appends, and a machine
-// stopped mid-write leaves half a line): GNU parallel refuses such a joblog outright, and the run
-// it named is retried, which runs it only if it has no result. The joblog is rewritten only when
-// a line is dropped.
+// whole record (a machine stopped mid-write cuts one; GNU parallel refuses such a joblog outright):
+// the run it named is retried, and `sweep exec` runs it only if it has no result. A joblog that
+// does not end its last line is ended. A missing or empty joblog gets its header: GNU parallel
+// appends to a joblog that has one and overwrites one that has none, so without it a second sweep
+// on the same grid would write over the first one's records. Under a lock: sweeps started at once
+// take turns. (A rewrite while another sweep runs leaves that sweep appending to the old file:
+// its records after the rewrite are lost, and their runs retried, which skips each one that has a
+// result or is held by a worker.)
 void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const std::set<std::string>& done) {
-  std::ifstream in(joblog);
-  if (!in) return;
+  rcfd_sweep::FileLock lock;
+  lock.lock(joblog + ".lock");
+  std::string text;
+  {
+    std::ifstream in(joblog, std::ios::binary);
+    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (text.empty()) {
+    rcfd_sweep::write_atomic(joblog, std::string(kJoblogHeader) + "\n");
+    return;
+  }
+  std::stringstream in(text);
   std::string line, kept;
-  if (std::getline(in, line)) kept = line + "\n";  // Seq Host Starttime JobRuntime Send Receive Exitval Signal Command
+  std::getline(in, line);
+  kept = line + "\n";  // the header, as it is (GNU parallel reads it unchecked)
   size_t unrecorded = 0, malformed = 0;
-  const auto integer = [](const std::string& x, long& v) {
-    char* end = nullptr;
-    v = std::strtol(x.c_str(), &end, 10);
-    return !x.empty() && *end == '\0';
-  };
   while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    for (std::string x; f.size() < 8 && std::getline(ss, x, '\t');) f.push_back(x);
-    std::string command;
-    std::getline(ss, command);
-    long seq = 0, exitval = 0, sig = 0;
-    if (f.size() != 8 || command.empty() || !integer(f[0], seq) || seq < 1 || !integer(f[6], exitval) ||
-        !integer(f[7], sig)) {
+    long seq = 0;
+    bool succeeded = false;
+    if (!whole_joblog_record(line, seq, succeeded)) {
       ++malformed;
       continue;
     }
-    if (static_cast<size_t>(seq) <= runs.size() && exitval == 0 && sig == 0 &&
-        !done.count(runs[static_cast<size_t>(seq) - 1].id)) {
+    if (static_cast<size_t>(seq) <= runs.size() && succeeded && !done.count(runs[static_cast<size_t>(seq) - 1].id)) {
       ++unrecorded;
       continue;
     }
     kept += line + "\n";
   }
-  if (unrecorded + malformed == 0) return;
+  if (unrecorded + malformed == 0 && text.back() == '\n') return;
   rcfd_sweep::write_atomic(joblog, kept);
   if (unrecorded > 0)
     std::printf("[sweep] %s: %zu finished job(s) have no result in the results file; they run again\n", joblog.c_str(),
                 unrecorded);
   if (malformed > 0)
     std::printf(
-        "[sweep] %s: %zu line(s) were not whole records (interleaved or cut writes) and were dropped; "
-        "their runs are retried, and run only if they have no result\n",
+        "[sweep] %s: %zu line(s) were not whole records (cut writes) and were dropped; their runs are "
+        "retried, and run only if they have no result\n",
         joblog.c_str(), malformed);
 }
 

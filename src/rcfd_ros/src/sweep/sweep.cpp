@@ -809,6 +809,7 @@ std::string markdown_comparison(const std::vector<json>& results, const json& cm
   names.insert(names.end(), others.begin(), others.end());
   // cell -> method -> values over seeds
   std::map<std::string, std::map<std::string, std::vector<double>>> cells;
+  std::map<std::string, std::string> seen;  // cell, method and seed -> the run's id
   for (const json& r : results) {
     if (!matches(r, filter)) continue;
     const std::string who = input_text(r, by);
@@ -817,6 +818,14 @@ std::string markdown_comparison(const std::vector<json>& results, const json& cm
     if (!v) continue;
     std::string key;
     for (const auto& a : cell_axes) key += (key.empty() ? "" : ", ") + input_text(r, a);
+    // two runs of one method, cell and seed differ in an axis the comparison does not name: their
+    // values would be pooled as if they were seeds
+    const std::string id = r.value("id", std::string()), slot = key + "|" + who + "|" + input_text(r, "seed");
+    const auto [at, fresh] = seen.emplace(slot, id);
+    if (!fresh)
+      fail(where, "cell (" + key + "), " + by + " " + who + ", seed " + input_text(r, "seed") + " has two runs (" +
+                      at->second + " and " + id +
+                      "): they differ in an axis that is neither in `cells` nor in `filter`; name it in one of them");
     cells[key][who].push_back(*v);
   }
   std::vector<std::string> keys;  // cells every method has
