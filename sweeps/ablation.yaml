@@ -82,6 +82,15 @@ report:
       rows: [algo, variant]
       metric: steps_per_s
       digits: 0
+  # the verdict of Figure 3 over the three corrupted elements: full RCFD against each part removed
+  # and against IQL (the cells are the elements; each one's seeds resampled)
+  comparisons:
+    - {title: "Figure 3: full RCFD against each part removed and against IQL, over obs, act and rew",
+       method: full, against: [no_disentangle, no_perturbation, no_gcan, standardised], by: variant,
+       cells: [element], filter: {element: [obs, act, rew]}}
+    - {title: "The same over the mean of the last three evaluations", method: full,
+       against: [no_disentangle, no_perturbation, no_gcan, standardised], by: variant,
+       metric: eval_curve.tail.3, cells: [element], filter: {element: [obs, act, rew]}}
   plots:
     - {file: ablation-curves.png, title: "Figure 3: RCFD learning curves", panels: [robot, element], series: variant,
        filter: {algo: rcfd, variant: [full, no_disentangle, no_perturbation, no_gcan]},
