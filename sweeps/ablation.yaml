@@ -93,12 +93,13 @@ report:
        metric: eval_curve.tail.3, cells: [element], filter: {element: [obs, act, rew]}}
   plots:
     - {file: ablation-curves.png, title: "Figure 3: RCFD learning curves", panels: [robot, element], series: variant,
+       panel_order: {element: [obs, act, rew]},
        filter: {algo: rcfd, variant: [full, no_disentangle, no_perturbation, no_gcan]},
        order: [full, no_disentangle, no_perturbation, no_gcan]}
     # the paper's Figure 3: the final score of each variant (mean and std over seeds), IQL on
     # standardised states beside them
     - {file: ablation-bars.png, title: "Figure 3: RCFD ablation (hopper, random corruption)",
-       kind: bar, x: variant, xlabel: "", panels: [element],
+       kind: bar, x: variant, xlabel: "", panels: [element], panel_order: {element: [obs, act, rew]},
        filter: {variant: [full, no_disentangle, no_perturbation, no_gcan, standardised]},
        order: [full, no_disentangle, no_perturbation, no_gcan, standardised],
        labels: {full: RCFD, no_disentangle: w/o disentanglement, no_perturbation: w/o perturbation,

@@ -443,6 +443,26 @@ TEST(Sweep, BarPlotsPutOneBarPerValueInTheGivenOrder) {
   EXPECT_EQ(s["step"], json({0.0, 1.0, 2.0}));
   EXPECT_EQ(s["mean"], json({15.0, 6.0, 4.0}));
   EXPECT_NEAR(s["std"][0].get<double>(), std::sqrt(50.0), 1e-12);
+  // one panel per element, in the paper's order rather than the names' (act, obs, rew)
+  std::vector<json> by_element;
+  for (const char* e : {"rew", "act", "obs"}) {
+    json x = r("full", 0, 1);
+    x["inputs"]["element"] = e;
+    by_element.push_back(x);
+  }
+  json spec = {{"file", "f3.png"}, {"kind", "bar"}, {"x", "variant"}, {"panels", {"element"}}};
+  auto titles = [](const json& c) {
+    std::vector<std::string> t;
+    for (const json& p : c["panels"]) t.push_back(p["title"]);
+    return t;
+  };
+  EXPECT_EQ(titles(curve_data(by_element, spec)),
+            (std::vector<std::string>{"element act", "element obs", "element rew"}));
+  spec["panel_order"] = {{"element", {"obs", "act"}}};  // rew, not listed, comes after them
+  EXPECT_EQ(titles(curve_data(by_element, spec)),
+            (std::vector<std::string>{"element obs", "element act", "element rew"}));
+  spec["panel_order"] = {{"robot", {"hopper"}}};  // not an axis of panels
+  EXPECT_THROW(curve_data(by_element, spec), std::invalid_argument);
   EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"kind", "bar"}}), std::invalid_argument);  // bars of what?
   EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"kind", "pie"}, {"x", "variant"}}), std::invalid_argument);
 }

@@ -958,10 +958,16 @@ json curve_data(const std::vector<json>& results, const json& plot) {
   // panel -> series -> step (or x) -> values
   std::map<std::string, std::map<std::string, std::map<double, std::vector<double>>>> g;
   std::vector<std::string> panel_order;
+  std::map<std::string, std::vector<std::string>> panel_values;  // panel -> its value of each axis of `panels`
   for (const json& r : results) {
     if (!matches(r, filter)) continue;
     std::string pk;
-    for (const auto& a : panels) pk += (pk.empty() ? "" : ", ") + a + " " + input_text(r, a);
+    std::vector<std::string> pv;
+    for (const auto& a : panels) {
+      pk += (pk.empty() ? "" : ", ") + a + " " + input_text(r, a);
+      pv.push_back(input_text(r, a));
+    }
+    panel_values.emplace(pk, pv);
     const std::string sk = series.empty() ? m : input_text(r, series);
     auto add = [&](const std::string& panel, double xv, double yv) {
       if (!g.count(panel)) panel_order.push_back(panel);
@@ -987,6 +993,28 @@ json curve_data(const std::vector<json>& results, const json& plot) {
         add(pk, pt[0].get<double>(), pt[1].get<double>());
   }
   sort_values(panel_order, json());  // with x_values the panels are named by its keys: in their order
+  // panel_order {axis: [values]}: the panels in that order of each axis of `panels`, the first
+  // axis first (values it does not list after those it does)
+  const json porder = plot.value("panel_order", json::object());
+  if (!porder.is_object()) throw std::invalid_argument(where + ": panel_order must be {axis of panels: [values]}");
+  for (const auto& [axis, vals] : porder.items()) {
+    if (std::find(panels.begin(), panels.end(), axis) == panels.end() || !vals.is_array())
+      throw std::invalid_argument(where + ": panel_order." + axis + " must be a list of values of an axis in panels");
+  }
+  if (!porder.empty() && x_values.is_null()) {
+    auto rank = [&](const std::string& pk, size_t k) {
+      const json& vals = porder.value(panels[k], json::array());
+      const std::string& v = panel_values.at(pk)[k];
+      for (size_t i = 0; i < vals.size(); ++i)
+        if (text_of(vals[i]) == v) return static_cast<long>(i);
+      return static_cast<long>(vals.size());
+    };
+    std::stable_sort(panel_order.begin(), panel_order.end(), [&](const std::string& a, const std::string& b) {
+      for (size_t k = 0; k < panels.size(); ++k)
+        if (rank(a, k) != rank(b, k)) return rank(a, k) < rank(b, k);
+      return false;
+    });
+  }
   json out = {{"title", plot.value("title", std::string())},
               {"kind", kind},
               {"xlabel", plot.value("xlabel", x.empty() ? std::string("gradient steps") : x)},
