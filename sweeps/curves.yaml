@@ -19,6 +19,11 @@ axes:
   variant: [raw, reward_norm]
   seed: 0
   steps: 200000
+grids:
+  - {}
+  # walker2d's pair differs most on seed 0 (final 48.2 against 64.6; the last five evaluations
+  # 46.9 against 77.1): a second seed of both
+  - {robot: walker2d, seed: 1}
 report:
   out: docs/results/sweeps
   title: "IQL's learning curves on the paper-size logs"
