@@ -461,7 +461,27 @@ TEST(Sweep, BarPlotsPutOneBarPerValueInTheGivenOrder) {
   spec["panel_order"] = {{"element", {"obs", "act"}}};  // rew, not listed, comes after them
   EXPECT_EQ(titles(curve_data(by_element, spec)),
             (std::vector<std::string>{"element obs", "element act", "element rew"}));
+  // two axes: the first one groups the panels, in its values' own order when it is not listed
+  std::vector<json> two;
+  for (const char* robot : {"walker2d", "hopper"})
+    for (const char* e : {"rew", "act", "obs"}) {
+      json x = r("full", 0, 1);
+      x["inputs"]["robot"] = robot;
+      x["inputs"]["element"] = e;
+      two.push_back(x);
+    }
+  json spec2 = {{"file", "f.png"},
+                {"kind", "bar"},
+                {"x", "variant"},
+                {"panels", {"robot", "element"}},
+                {"panel_order", {{"element", {"obs", "act", "rew"}}}}};
+  EXPECT_EQ(titles(curve_data(two, spec2)),
+            (std::vector<std::string>{"robot hopper, element obs", "robot hopper, element act",
+                                      "robot hopper, element rew", "robot walker2d, element obs",
+                                      "robot walker2d, element act", "robot walker2d, element rew"}));
   spec["panel_order"] = {{"robot", {"hopper"}}};  // not an axis of panels
+  EXPECT_THROW(curve_data(by_element, spec), std::invalid_argument);
+  spec["panel_order"] = {{"element", {true}}};  // not a value
   EXPECT_THROW(curve_data(by_element, spec), std::invalid_argument);
   EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"kind", "bar"}}), std::invalid_argument);  // bars of what?
   EXPECT_THROW(curve_data(rs, {{"file", "x.png"}, {"kind", "pie"}, {"x", "variant"}}), std::invalid_argument);

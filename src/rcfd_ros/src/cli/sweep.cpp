@@ -583,14 +583,19 @@ bool whole_joblog_record(const std::string& line, long& seq, bool& succeeded) {
 // take turns. (A rewrite while another sweep runs leaves that sweep appending to the old file:
 // its records after the rewrite are lost, and their runs retried, which skips each one that has a
 // result or is held by a worker.)
-void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const std::set<std::string>& done) {
+void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const Spec& spec) {
   rcfd_sweep::FileLock lock;
   lock.lock(joblog + ".lock");
   std::string text;
-  {
+  if (fs::exists(joblog)) {
     std::ifstream in(joblog, std::ios::binary);
+    if (!in) throw UserError(joblog + ": cannot read this joblog (GNU parallel's record of the grid's jobs)");
     text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) throw UserError(joblog + ": reading this joblog failed");
   }
+  // read after the joblog: a job that finished in between has its result written before it exits,
+  // so it is not taken for a finished job without one
+  const std::set<std::string> done = done_ids(spec);
   if (text.empty()) {
     rcfd_sweep::write_atomic(joblog, std::string(kJoblogHeader) + "\n");
     return;
@@ -644,7 +649,7 @@ int run_local(const LocalArgs& a) {
   const std::set<std::string> done = done_ids(spec);
   size_t done_here = 0;
   for (const Run& r : runs) done_here += done.count(r.id);
-  mend_joblog(joblog, runs, done);
+  mend_joblog(joblog, runs, spec);
   std::printf("[sweep] %s: %zu runs%s, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n",
               spec.path.c_str(), runs.size(), a.only.empty() ? "" : " selected by --only", done_here, jobs, a.threads,
               joblog.c_str());
@@ -812,8 +817,10 @@ int run_report_one(const ReportArgs& a) {
     o << rcfd_sweep::markdown_table(results, t, spec.path + ": report.tables") << "\n";
     if (t.contains("note")) o << t["note"].get<std::string>() << "\n\n";
   }
+  size_t k = 0;
   for (const auto& c : rep.value("comparisons", json::array())) {
-    o << rcfd_sweep::markdown_comparison(results, c, spec.path + ": report.comparisons") << "\n";
+    o << rcfd_sweep::markdown_comparison(results, c, spec.path + ": report.comparisons[" + std::to_string(k++) + "]")
+      << "\n";
     if (c.contains("note")) o << c["note"].get<std::string>() << "\n\n";
   }
   bool plotted = true;

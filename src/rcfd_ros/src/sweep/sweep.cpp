@@ -1000,14 +1000,24 @@ json curve_data(const std::vector<json>& results, const json& plot) {
   for (const auto& [axis, vals] : porder.items()) {
     if (std::find(panels.begin(), panels.end(), axis) == panels.end() || !vals.is_array())
       throw std::invalid_argument(where + ": panel_order." + axis + " must be a list of values of an axis in panels");
+    for (const json& v : vals)
+      if (!v.is_string() && !v.is_number())
+        throw std::invalid_argument(where + ": panel_order." + axis + " must list values (names or numbers)");
   }
-  if (!porder.empty() && x_values.is_null()) {
+  if (!porder.empty() && !x_values.is_null())
+    throw std::invalid_argument(where + ": panel_order does not apply beside x_values (its keys name the panels)");
+  if (!porder.empty()) {
+    // each axis' values in their order: the listed ones first, then the others as numbers, then names
+    std::vector<std::vector<std::string>> axis_order(panels.size());
+    for (size_t k = 0; k < panels.size(); ++k) {
+      for (const auto& [pk, pv] : panel_values)
+        if (std::find(axis_order[k].begin(), axis_order[k].end(), pv[k]) == axis_order[k].end())
+          axis_order[k].push_back(pv[k]);
+      sort_values(axis_order[k], porder.value(panels[k], json()));
+    }
     auto rank = [&](const std::string& pk, size_t k) {
-      const json& vals = porder.value(panels[k], json::array());
-      const std::string& v = panel_values.at(pk)[k];
-      for (size_t i = 0; i < vals.size(); ++i)
-        if (text_of(vals[i]) == v) return static_cast<long>(i);
-      return static_cast<long>(vals.size());
+      const auto& order = axis_order[k];
+      return std::find(order.begin(), order.end(), panel_values.at(pk)[k]) - order.begin();
     };
     std::stable_sort(panel_order.begin(), panel_order.end(), [&](const std::string& a, const std::string& b) {
       for (size_t k = 0; k < panels.size(); ++k)
