@@ -583,7 +583,8 @@ bool whole_joblog_record(const std::string& line, long& seq, bool& succeeded) {
 // take turns. (A rewrite while another sweep runs leaves that sweep appending to the old file:
 // its records after the rewrite are lost, and their runs retried, which skips each one that has a
 // result or is held by a worker.)
-void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const Spec& spec) {
+// Returns the ids the results file holds (read under the lock, after the joblog).
+std::set<std::string> mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const Spec& spec) {
   rcfd_sweep::FileLock lock;
   lock.lock(joblog + ".lock");
   std::string text;
@@ -598,7 +599,7 @@ void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const 
   const std::set<std::string> done = done_ids(spec);
   if (text.empty()) {
     rcfd_sweep::write_atomic(joblog, std::string(kJoblogHeader) + "\n");
-    return;
+    return done;
   }
   std::stringstream in(text);
   std::string line, kept;
@@ -618,7 +619,7 @@ void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const 
     }
     kept += line + "\n";
   }
-  if (unrecorded + malformed == 0 && text.back() == '\n') return;
+  if (unrecorded + malformed == 0 && text.back() == '\n') return done;
   rcfd_sweep::write_atomic(joblog, kept);
   if (unrecorded > 0)
     std::printf("[sweep] %s: %zu finished job(s) have no result in the results file; they run again\n", joblog.c_str(),
@@ -628,6 +629,7 @@ void mend_joblog(const std::string& joblog, const std::vector<Run>& runs, const 
         "[sweep] %s: %zu line(s) were not whole records (cut writes) and were dropped; their runs are "
         "retried, and run only if they have no result\n",
         joblog.c_str(), malformed);
+  return done;
 }
 
 int run_local(const LocalArgs& a) {
@@ -646,10 +648,9 @@ int run_local(const LocalArgs& a) {
   const std::string tag = rcfd_sweep::hash_hex(ids).substr(0, 12);
   const std::string ids_file = spec.work + "/ids-" + tag + ".txt", joblog = spec.work + "/joblog-" + tag + ".txt";
   rcfd_sweep::write_atomic(ids_file, ids);
-  const std::set<std::string> done = done_ids(spec);
+  const std::set<std::string> done = mend_joblog(joblog, runs, spec);
   size_t done_here = 0;
   for (const Run& r : runs) done_here += done.count(r.id);
-  mend_joblog(joblog, runs, spec);
   std::printf("[sweep] %s: %zu runs%s, %zu done; %d workers x %d threads (GNU parallel, joblog %s)\n",
               spec.path.c_str(), runs.size(), a.only.empty() ? "" : " selected by --only", done_here, jobs, a.threads,
               joblog.c_str());
